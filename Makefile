@@ -1,0 +1,31 @@
+# Everything a fresh machine needs is installed by these targets; nothing is assumed beforehand.
+PYTHON ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed
+
+.PHONY: demo test characters bench clean
+
+$(STAMP): pyproject.toml
+	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+	$(BIN)/python -m pip install --quiet -e '.[test]'
+	touch $(STAMP)
+
+demo: $(STAMP)
+	$(BIN)/python -m dam.demo
+
+# pytest exits 5 when it collects nothing: say so, a run that tests nothing is a failure.
+test: $(STAMP)
+	$(BIN)/python -m pytest -q; rc=$$?; \
+	if [ $$rc -eq 5 ]; then echo "make test: pytest collected no tests" >&2; fi; exit $$rc
+
+characters: $(STAMP)
+	$(BIN)/crossmap characters --out meshes
+
+bench: $(STAMP)
+	$(BIN)/python benchmarks/evaluate_memory.py
+	$(BIN)/python benchmarks/corpus_speed.py
+
+clean:
+	rm -rf $(VENV) build *.egg-info

@@ -1,0 +1,64 @@
+"""File formats: one module per format, merged here into one registry.
+
+``load(path)`` and ``save(obj, path)`` dispatch on the suffix (a folder is an OBJ-folder rig).
+Each format module ends with ``loaders = {suffix: load_fn}`` and ``savers = {(type, suffix): save_fn}``.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+from ..errors import CrossmapError, FormatError
+from ..rig import Rig
+from . import gltf, npz, objdir
+
+__all__ = ["load", "save", "load_rig", "available_formats"]
+
+_MODULES = [objdir, gltf, npz]
+LOADERS = {suffix: fn for m in _MODULES for suffix, fn in m.loaders.items()}
+SAVERS = {key: fn for m in _MODULES for key, fn in m.savers.items()}
+
+
+def _suffix(path: Path) -> str:
+    return "" if path.is_dir() or not path.suffix else path.suffix.lower()
+
+
+def available_formats() -> dict[str, list[str]]:
+    """Suffixes that can be read, and per type those that can be written (``""`` = folder)."""
+    written: dict[str, list[str]] = {}
+    for cls, suffix in SAVERS:
+        written.setdefault(cls.__name__, []).append(suffix)
+    return {"load": sorted(LOADERS), **{f"save {k}": sorted(v) for k, v in written.items()}}
+
+
+def load(path: str | os.PathLike):
+    """Read any supported file (or OBJ rig folder) into its crossmap object."""
+    path = Path(path)
+    if not path.exists():
+        raise FormatError(path, "no such file or folder")
+    suffix = _suffix(path)
+    if suffix not in LOADERS:
+        known = ", ".join(s or "(folder)" for s in sorted(LOADERS))
+        raise FormatError(path, f"unknown format {suffix!r}; readable: {known}")
+    return LOADERS[suffix](path)
+
+
+def load_rig(path: str | os.PathLike) -> Rig:
+    """Like :func:`load`, but the file must hold a rig."""
+    obj = load(path)
+    if not isinstance(obj, Rig):
+        raise FormatError(path, f"holds a {type(obj).__name__}, expected a rig")
+    return obj
+
+
+def save(obj, path: str | os.PathLike) -> None:
+    """Write ``obj`` in the format named by ``path``'s suffix (no suffix: an OBJ folder for rigs)."""
+    path = Path(path)
+    suffix = path.suffix.lower()
+    fn = SAVERS.get((type(obj), suffix))
+    if fn is None:
+        ok = ", ".join(s or "(folder)" for c, s in SAVERS if c is type(obj))
+        raise CrossmapError(f"cannot save a {type(obj).__name__} as {suffix or 'a folder'!r}; "
+                            f"writable: {ok or 'none'}")
+    fn(obj, path)

@@ -1,0 +1,88 @@
+"""NPZ files for crossmap objects: arrays plus one JSON metadata string, never pickle.
+
+Each file holds ``meta`` (a JSON string with ``kind``, ``format_version`` and the object's scalar
+fields) beside its arrays; loading uses ``allow_pickle=False``. Kinds are registered in
+:data:`KINDS` by the modules that own the object types.
+"""
+
+from __future__ import annotations
+
+import json
+import zipfile
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import CrossmapError, FormatError
+from ..rig import Rig, Sites
+from ._atomic import atomic_file
+
+__all__ = ["load_npz", "save_npz", "register_kind"]
+
+FORMAT_VERSION = 1
+
+#: kind -> (type, to_arrays(obj) -> (meta, arrays), from_arrays(meta, arrays) -> obj)
+KINDS: dict[str, tuple[type, Callable, Callable]] = {}
+
+
+def register_kind(kind: str, cls: type, to_arrays: Callable, from_arrays: Callable) -> None:
+    KINDS[kind] = (cls, to_arrays, from_arrays)
+
+
+def save_npz(obj, path: str | Path) -> None:
+    """Write ``obj`` (a registered type) to ``path`` atomically."""
+    kind = next((k for k, (cls, _, _) in KINDS.items() if type(obj) is cls), None)
+    if kind is None:
+        raise CrossmapError(f"cannot save a {type(obj).__name__} as NPZ")
+    meta, arrays = KINDS[kind][1](obj)
+    meta = {"kind": kind, "format_version": FORMAT_VERSION, **meta}
+    with atomic_file(path, "wb") as f:
+        np.savez_compressed(f, meta=np.array(json.dumps(meta)), **arrays)
+
+
+def load_npz(path: str | Path):
+    """Read a crossmap NPZ file into the object type recorded in its metadata."""
+    path = Path(path)
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            if "meta" not in z.files:
+                raise FormatError(path, "not a crossmap NPZ file (no 'meta' entry)")
+            meta = json.loads(str(z["meta"]))
+            arrays = {k: z[k] for k in z.files if k != "meta"}
+    except FileNotFoundError:
+        raise FormatError(path, "file not found") from None
+    except (zipfile.BadZipFile, EOFError, OSError, ValueError) as e:
+        raise FormatError(path, f"not a readable NPZ file ({e})") from None
+    kind = meta.get("kind")
+    if kind not in KINDS:
+        raise FormatError(path, f"unknown kind {kind!r}; expected one of {', '.join(KINDS)}")
+    if int(meta.get("format_version", 0)) > FORMAT_VERSION:
+        raise FormatError(path, f"format_version {meta['format_version']} is newer than supported")
+    try:
+        return KINDS[kind][2](meta, arrays)
+    except KeyError as e:
+        raise FormatError(path, f"{kind} file lacks the array {e}") from None
+    except CrossmapError as e:
+        raise FormatError(path, str(e)) from None
+
+
+def _rig_to_arrays(rig: Rig):
+    arrays = {"V": rig.V, "F": rig.F, "B": rig.B, "ranges": rig.ranges,
+              "names": np.array(rig.names, dtype=str), "site_labels": np.array(rig.sites.labels, dtype=str),
+              "site_faces": rig.sites.faces, "site_bary": rig.sites.bary}
+    arrays |= {f"region_{k}": v for k, v in rig.regions.items()}
+    return {"units": rig.units, "regions": list(rig.regions)}, arrays
+
+
+def _rig_from_arrays(meta, a) -> Rig:
+    sites = Sites(tuple(a["site_labels"].tolist()), a["site_faces"], a["site_bary"].reshape(-1, a["F"].shape[1]))
+    regions = {k: a[f"region_{k}"] for k in meta.get("regions", [])}
+    return Rig(a["V"], a["F"], a["B"], a["names"].tolist(), ranges=a["ranges"], regions=regions,
+               sites=sites, units=meta.get("units", "cm"))
+
+
+register_kind("rig", Rig, _rig_to_arrays, _rig_from_arrays)
+
+loaders = {".npz": load_npz}
+savers = {(Rig, ".npz"): save_npz}

@@ -1,0 +1,191 @@
+"""OBJ-folder rigs: ``neutral.obj`` plus one OBJ per target on the same topology.
+
+An optional ``rig.json`` gives control names and files, ranges, units, regions and marker sites::
+
+    {"format": "crossmap-rig", "version": 1, "units": "cm",
+     "controls": [{"name": "jawOpen", "file": "jawOpen.obj", "range": [0, 1]}, ...],
+     "regions": {"lips_upper": [...], ...},
+     "sites": {"ULip_C": {"face": 12, "bary": [0.2, 0.3, 0.5]}, ...}}
+
+Without it every ``*.obj`` but ``neutral.obj`` is a target named after its file, in name order
+(this is how ``../shared/external/ict-facekit`` is laid out).
+
+trimesh's OBJ loader is not used here: it triangulates quads and may merge or reorder vertices,
+while a blend-shape target is only meaningful with the neutral's exact vertex order and faces.
+Only ``v`` and ``f`` records are read; texture and normal indices are dropped.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import FormatError, RigError
+from ..rig import Rig, Sites, triangulate
+from ._atomic import atomic_dir
+
+__all__ = ["read_obj", "write_obj", "load_obj_folder", "save_obj_folder"]
+
+RIG_JSON_FORMAT = "crossmap-rig"
+RIG_JSON_VERSION = 1
+
+
+def _parse_faces(path: Path, records: list[str], n_verts: int) -> np.ndarray:
+    polys = []
+    for rec in records:
+        try:
+            idx = [int(tok.split("/")[0]) for tok in rec.split()]
+        except ValueError:
+            raise FormatError(path, f"malformed face record 'f {rec.strip()}'") from None
+        if len(idx) < 3:
+            raise FormatError(path, f"face with fewer than 3 corners: 'f {rec.strip()}'")
+        polys.append([i - 1 if i > 0 else n_verts + i for i in idx])
+    sizes = {len(p) for p in polys}
+    if len(sizes) == 1 and sizes <= {3, 4}:
+        F = np.asarray(polys, dtype=np.int64).reshape(len(polys), -1)
+    else:  # mixed or n-gons: a rectangular F needs triangles
+        F = np.concatenate([triangulate(np.asarray([p], np.int64)) for p in polys]) if polys \
+            else np.zeros((0, 3), np.int64)
+    if F.size and (F.min() < 0 or F.max() >= n_verts):
+        raise FormatError(path, f"face indices outside the {n_verts} vertices")
+    return F
+
+
+def read_obj(path: str | Path, *, faces: bool = True) -> tuple[np.ndarray, np.ndarray | None, str]:
+    """Read vertex positions and polygon faces of one OBJ file.
+
+    Returns
+    -------
+    V : (n_verts, 3) float64
+    F : (n_faces, 3 | 4) int64, or None when ``faces`` is False
+    face_text : str
+        The raw face records, so targets can be compared with the neutral cheaply.
+    """
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8", errors="strict")
+    except UnicodeDecodeError:
+        raise FormatError(path, "not a text OBJ file") from None
+    except OSError as e:
+        raise FormatError(path, f"cannot read: {e.strerror}") from None
+    v_records, f_records = [], []
+    for line in text.splitlines():
+        if line.startswith("v "):
+            v_records.append(line[2:])
+        elif line.startswith("f "):
+            f_records.append(line[2:])
+    if not v_records:
+        raise FormatError(path, "no vertices ('v x y z' records)")
+    try:
+        V = np.asarray([rec.split()[:3] for rec in v_records], dtype=np.float64)
+    except ValueError:
+        raise FormatError(path, "malformed vertex record (expected 'v x y z')") from None
+    if V.ndim != 2 or V.shape[1] != 3:
+        raise FormatError(path, "malformed vertex record (expected 'v x y z')")
+    if not np.isfinite(V).all():
+        bad = int(np.flatnonzero(~np.isfinite(V).all(axis=1))[0])
+        raise FormatError(path, f"vertex {bad} is NaN or infinite")
+    F = _parse_faces(path, f_records, len(V)) if faces else None
+    return V, F, "\n".join(f_records)
+
+
+def write_obj(stream, V: np.ndarray, F: np.ndarray | None = None, header: str = "") -> None:
+    """Write ``V`` (and 1-based faces ``F``) as OBJ text to a text stream."""
+    if header:
+        stream.write("".join(f"# {line}\n" for line in header.splitlines()))
+    np.savetxt(stream, V, fmt="v %.9g %.9g %.9g")
+    if F is not None and len(F):
+        np.savetxt(stream, np.asarray(F) + 1, fmt="f" + " %d" * F.shape[1])
+
+
+def _read_rig_json(path: Path) -> dict:
+    try:
+        meta = json.loads(path.read_text(encoding="utf-8"))
+    except (json.JSONDecodeError, UnicodeDecodeError) as e:
+        raise FormatError(path, f"invalid JSON: {e}") from None
+    if not isinstance(meta, dict):
+        raise FormatError(path, "expected a JSON object")
+    if meta.get("format", RIG_JSON_FORMAT) != RIG_JSON_FORMAT:
+        raise FormatError(path, f"format is {meta.get('format')!r}, expected {RIG_JSON_FORMAT!r}")
+    if int(meta.get("version", 1)) > RIG_JSON_VERSION:
+        raise FormatError(path, f"version {meta['version']} is newer than this crossmap reads "
+                                f"({RIG_JSON_VERSION})")
+    return meta
+
+
+def load_obj_folder(path: str | Path) -> Rig:
+    """Load a rig from an OBJ folder (see the module docstring for the layout)."""
+    folder = Path(path)
+    if not folder.is_dir():
+        raise FormatError(folder, "not a folder (an OBJ rig is a folder of OBJ files)")
+    objs = sorted(p for p in folder.iterdir() if p.suffix.lower() == ".obj")
+    if not objs:
+        raise FormatError(folder, "empty rig folder: no .obj files")
+    neutral = folder / "neutral.obj"
+    if not neutral.is_file():
+        raise FormatError(folder, "missing neutral.obj (the rest pose every target is measured from)")
+    meta = _read_rig_json(folder / "rig.json") if (folder / "rig.json").is_file() else {}
+    if "controls" in meta:
+        controls = [(c["name"], folder / c.get("file", f"{c['name']}.obj")) for c in meta["controls"]]
+        ranges = [c.get("range", [0.0, 1.0]) for c in meta["controls"]]
+    else:
+        controls = [(p.stem, p) for p in objs if p.name != "neutral.obj"]
+        ranges = None
+    names = [n for n, _ in controls]
+    folded = [n.lower() for n in names]
+    dup = sorted({n for n, f in zip(names, folded) if folded.count(f) > 1})
+    if dup:
+        raise FormatError(folder, f"duplicate target names: {', '.join(dup)}")
+    if not controls:
+        raise FormatError(folder, "no targets besides neutral.obj")
+
+    V, F, face_text = read_obj(neutral)
+    B = np.empty((len(controls), len(V), 3))
+    for k, (name, file) in enumerate(controls):
+        if not file.is_file():
+            raise FormatError(file, f"target {name!r} listed in rig.json is missing")
+        Vk, _, fk = read_obj(file, faces=False)
+        if len(Vk) != len(V):
+            raise FormatError(file, f"topology mismatch: {len(Vk)} vertices, neutral.obj has {len(V)}")
+        if fk != face_text:
+            Fk = _parse_faces(file, fk.splitlines(), len(Vk))
+            if Fk.shape != F.shape:
+                raise FormatError(file, f"topology mismatch: {len(Fk)} faces, neutral.obj has {len(F)}")
+            raise FormatError(file, "topology mismatch: faces differ from neutral.obj")
+        B[k] = Vk - V
+    sites = Sites.from_dict(meta.get("sites", {}), F.shape[1])
+    try:
+        return Rig(V, F, B, names, ranges=ranges, regions=meta.get("regions"), sites=sites,
+                   units=meta.get("units", "cm"))
+    except RigError as e:
+        raise FormatError(folder, str(e)) from None
+
+
+def rig_metadata(rig: Rig) -> dict:
+    """The JSON-ready description of ``rig`` beyond its arrays (shared by the OBJ and glTF writers)."""
+    return {
+        "format": RIG_JSON_FORMAT,
+        "version": RIG_JSON_VERSION,
+        "units": rig.units,
+        "controls": [{"name": n, "file": f"{n}.obj", "range": [float(lo), float(hi)]}
+                     for n, (lo, hi) in zip(rig.names, rig.ranges)],
+        "regions": {k: [int(i) for i in v] for k, v in rig.regions.items()},
+        "sites": rig.sites.to_dict(),
+    }
+
+
+def save_obj_folder(rig: Rig, path: str | Path) -> None:
+    """Write ``rig`` as an OBJ folder with ``rig.json``; the folder is replaced atomically."""
+    with atomic_dir(path) as tmp:
+        with open(tmp / "neutral.obj", "w", encoding="utf-8") as f:
+            write_obj(f, rig.V, rig.F, header="neutral")
+        for name, delta in zip(rig.names, rig.B):
+            with open(tmp / f"{name}.obj", "w", encoding="utf-8") as f:
+                write_obj(f, rig.V + delta, rig.F, header=name)
+        (tmp / "rig.json").write_text(json.dumps(rig_metadata(rig), indent=1), encoding="utf-8")
+
+
+loaders = {"": load_obj_folder}
+savers = {(Rig, ""): save_obj_folder}

@@ -1,0 +1,134 @@
+import json
+import shutil
+
+import numpy as np
+import pytest
+
+import crossmap
+from crossmap.errors import FormatError
+from crossmap.io.objdir import read_obj
+
+from conftest import ICT, assert_rigs_equal, grid_rig
+
+
+@pytest.fixture
+def folder(tmp_path, rig):
+    path = tmp_path / "rig"
+    crossmap.save(rig, path)
+    return path
+
+
+# -- bad input ------------------------------------------------------------------------------
+def test_empty_folder(tmp_path):
+    with pytest.raises(FormatError, match="empty rig folder"):
+        crossmap.load(tmp_path)
+
+
+def test_missing_neutral(folder):
+    (folder / "neutral.obj").unlink()
+    with pytest.raises(FormatError, match="missing neutral.obj"):
+        crossmap.load(folder)
+
+
+def test_topology_mismatch_names_file_and_counts(folder):
+    lines = (folder / "shape1.obj").read_text().splitlines()
+    vlines = [i for i, line in enumerate(lines) if line.startswith("v ")]
+    del lines[vlines[-1]]
+    (folder / "shape1.obj").write_text("\n".join(lines))
+    with pytest.raises(FormatError, match=r"shape1.obj: topology mismatch: 29 vertices, neutral.obj has 30"):
+        crossmap.load(folder)
+
+
+def test_face_mismatch(folder):
+    text = (folder / "shape2.obj").read_text().replace("f 1 2 8", "f 1 8 2", 1)
+    (folder / "shape2.obj").write_text(text)
+    with pytest.raises(FormatError, match="shape2.obj: topology mismatch: faces differ"):
+        crossmap.load(folder)
+
+
+def test_nan_vertex(folder):
+    text = (folder / "shape0.obj").read_text()
+    first_v = next(line for line in text.splitlines() if line.startswith("v "))
+    (folder / "shape0.obj").write_text(text.replace(first_v, "v nan 0 0", 1))
+    with pytest.raises(FormatError, match="shape0.obj: vertex 0 is NaN or infinite"):
+        crossmap.load(folder)
+
+
+def test_duplicate_target_names(folder):
+    shutil.copy(folder / "shape0.obj", folder / "Shape0.obj")
+    (folder / "rig.json").unlink()
+    with pytest.raises(FormatError, match="duplicate target names: Shape0, shape0"):
+        crossmap.load(folder)
+
+
+def test_truncated_and_binary_obj(folder, tmp_path):
+    text = (folder / "neutral.obj").read_text()
+    (folder / "neutral.obj").write_text(text[: len(text) // 2] + "\nv 1.0 2")
+    with pytest.raises(FormatError, match="neutral.obj: malformed vertex record"):
+        crossmap.load(folder)
+    bad = tmp_path / "bin.obj"
+    bad.write_bytes(b"\x89PNG\xff\xfe\x00")
+    with pytest.raises(FormatError, match="not a text OBJ"):
+        read_obj(bad)
+
+
+def test_rig_json_errors(folder):
+    (folder / "rig.json").write_text("{not json")
+    with pytest.raises(FormatError, match="rig.json: invalid JSON"):
+        crossmap.load(folder)
+    (folder / "rig.json").write_text(json.dumps({"format": "other"}))
+    with pytest.raises(FormatError, match="expected 'crossmap-rig'"):
+        crossmap.load(folder)
+    (folder / "rig.json").write_text(json.dumps({"controls": [{"name": "gone"}]}))
+    with pytest.raises(FormatError, match="gone.obj: target 'gone' listed in rig.json is missing"):
+        crossmap.load(folder)
+
+
+def test_not_a_folder_and_unknown_suffix(tmp_path):
+    f = tmp_path / "x.xyz"
+    f.write_text("")
+    with pytest.raises(FormatError, match="unknown format '.xyz'"):
+        crossmap.load(f)
+    with pytest.raises(FormatError, match="no such file"):
+        crossmap.load(tmp_path / "missing")
+
+
+# -- round trips ----------------------------------------------------------------------------
+@pytest.mark.parametrize("quads", [False, True])
+def test_obj_folder_round_trip(tmp_path, quads):
+    rig = grid_rig(quads=quads)
+    crossmap.save(rig, tmp_path / "r")
+    assert_rigs_equal(rig, crossmap.load(tmp_path / "r"), atol=1e-8)
+
+
+def test_save_replaces_folder_atomically(tmp_path, rig):
+    crossmap.save(rig, tmp_path / "r")
+    crossmap.save(grid_rig(n_shapes=2), tmp_path / "r")
+    assert crossmap.load(tmp_path / "r").n_shapes == 2
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["r"]
+
+
+def test_failed_save_keeps_the_old_folder(tmp_path, rig, monkeypatch):
+    crossmap.save(rig, tmp_path / "r")
+    import crossmap.io.objdir as objdir
+
+    def boom(*a, **k):
+        raise OSError("disk full")
+
+    monkeypatch.setattr(objdir, "write_obj", boom)
+    with pytest.raises(OSError):
+        crossmap.save(grid_rig(n_shapes=2), tmp_path / "r")
+    assert crossmap.load(tmp_path / "r").n_shapes == 3
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["r"]
+
+
+@pytest.mark.skipif(not ICT.is_dir(), reason="../shared/external/ict-facekit not present")
+def test_ict_facekit_loads_as_shipped():
+    rig = crossmap.load(ICT)
+    assert rig.n_shapes == 53 and rig.n_verts == 13294
+    assert rig.F.shape == (13226, 4)
+    assert "jawOpen" in rig.names and "mouthSmile_L" in rig.names
+    manifest = json.loads((ICT / "manifest.json").read_text())
+    assert sorted(manifest["targets"]) == sorted(rig.names)
+    k = rig.index("jawOpen")
+    assert np.linalg.norm(rig.B[k], axis=1).max() == pytest.approx(manifest["max_displacement"]["jawOpen"], rel=1e-6)
