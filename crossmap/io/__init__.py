@@ -1,23 +1,27 @@
 """File formats: one module per format, merged here into one registry.
 
-``load(path)`` and ``save(obj, path)`` dispatch on the suffix (a folder is an OBJ-folder rig).
-Each format module ends with ``loaders = {suffix: load_fn}`` and ``savers = {(type, suffix): save_fn}``.
+``load(path)`` and ``save(obj, path)`` dispatch on the suffix (a folder is an OBJ-folder rig);
+``save(obj, path, format="livelink")`` picks a writer by name where one suffix has several.
+Each format module ends with ``loaders = {suffix: load_fn}`` and ``savers = {(type, suffix): save_fn}``
+(and optionally ``named_savers = {name: save_fn}``).
 """
 
 from __future__ import annotations
 
+import inspect
 import os
 from pathlib import Path
 
 from ..errors import CrossmapError, FormatError
 from ..rig import Rig
-from . import gltf, npz, objdir
+from . import c3d, curves_csv, gltf, npz, objdir, trc
 
 __all__ = ["load", "save", "load_rig", "available_formats"]
 
-_MODULES = [objdir, gltf, npz]
+_MODULES = [objdir, gltf, npz, c3d, trc, curves_csv]
 LOADERS = {suffix: fn for m in _MODULES for suffix, fn in m.loaders.items()}
 SAVERS = {key: fn for m in _MODULES for key, fn in m.savers.items()}
+NAMED_SAVERS = {name: fn for m in _MODULES for name, fn in getattr(m, "named_savers", {}).items()}
 
 
 def _suffix(path: Path) -> str:
@@ -32,8 +36,11 @@ def available_formats() -> dict[str, list[str]]:
     return {"load": sorted(LOADERS), **{f"save {k}": sorted(v) for k, v in written.items()}}
 
 
-def load(path: str | os.PathLike):
-    """Read any supported file (or OBJ rig folder) into its crossmap object."""
+def load(path: str | os.PathLike, **options):
+    """Read any supported file (or OBJ rig folder) into its crossmap object.
+
+    ``options`` go to the format's reader (e.g. ``fps=`` for Live Link Face CSV).
+    """
     path = Path(path)
     if not path.exists():
         raise FormatError(path, "no such file or folder")
@@ -41,7 +48,12 @@ def load(path: str | os.PathLike):
     if suffix not in LOADERS:
         known = ", ".join(s or "(folder)" for s in sorted(LOADERS))
         raise FormatError(path, f"unknown format {suffix!r}; readable: {known}")
-    return LOADERS[suffix](path)
+    fn = LOADERS[suffix]
+    accepted = set(inspect.signature(fn).parameters) - {"path"}
+    if set(options) - accepted:
+        raise CrossmapError(f"{suffix or 'folder'} reader takes no option(s) "
+                            f"{', '.join(sorted(set(options) - accepted))}; it takes: {', '.join(accepted) or 'none'}")
+    return fn(path, **options)
 
 
 def load_rig(path: str | os.PathLike) -> Rig:
@@ -52,9 +64,15 @@ def load_rig(path: str | os.PathLike) -> Rig:
     return obj
 
 
-def save(obj, path: str | os.PathLike) -> None:
-    """Write ``obj`` in the format named by ``path``'s suffix (no suffix: an OBJ folder for rigs)."""
+def save(obj, path: str | os.PathLike, *, format: str | None = None) -> None:
+    """Write ``obj`` in the format named by ``path``'s suffix (no suffix: an OBJ folder for rigs),
+    or by ``format`` (one of :data:`NAMED_SAVERS`)."""
     path = Path(path)
+    if format is not None:
+        if format not in NAMED_SAVERS:
+            raise CrossmapError(f"unknown format {format!r}; named formats: {', '.join(NAMED_SAVERS)}")
+        NAMED_SAVERS[format](obj, path)
+        return
     suffix = path.suffix.lower()
     fn = SAVERS.get((type(obj), suffix))
     if fn is None:

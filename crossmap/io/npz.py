@@ -15,6 +15,8 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import CrossmapError, FormatError
+from ..capture import Capture
+from ..curves import Curves
 from ..rig import Rig, Sites
 from ._atomic import atomic_file
 
@@ -83,6 +85,15 @@ def _rig_from_arrays(meta, a) -> Rig:
 
 
 register_kind("rig", Rig, _rig_to_arrays, _rig_from_arrays)
+register_kind(
+    "capture", Capture,
+    lambda c: ({"fps": c.fps, "units": c.units, "start": c.start},
+               {"points": c.points, "labels": np.array(c.labels, dtype=str)}),
+    lambda m, a: Capture(a["points"], a["labels"].tolist(), m["fps"], m["units"], m.get("start", 0.0)))
+register_kind(
+    "curves", Curves,
+    lambda c: ({"fps": c.fps, "start": c.start}, {"values": c.values, "names": np.array(c.names, dtype=str)}),
+    lambda m, a: Curves(a["values"], a["names"].tolist(), m["fps"], m.get("start", 0.0)))
 
 loaders = {".npz": load_npz}
-savers = {(Rig, ".npz"): save_npz}
+savers = {(cls, ".npz"): save_npz for cls in (Rig, Capture, Curves)}

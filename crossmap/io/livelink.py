@@ -1,0 +1,118 @@
+"""Live Link Face CSV (Epic's iPhone app, ARKit mode): ``Timecode``, ``BlendShapeCount``, the 52
+ARKit curves in PascalCase, then 9 head and eye rotations.
+
+The timecode is ``HH:MM:SS:FF.fff`` (frames plus a sub-frame fraction), so the frame rate comes
+from the take, not the file: pass ``fps`` (default 60). Curves are read under their ARKit names
+(``jawOpen``, ``mouthSmileLeft``); head and eye rotations are not control curves and are dropped.
+Column names are matched case-insensitively.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+from pathlib import Path
+
+import numpy as np
+
+from ..curves import Curves
+from ..errors import CrossmapError, FormatError
+from ._atomic import atomic_file
+from .arkit import ARKIT_NAMES, arkit_to_rig
+
+__all__ = ["load_livelink", "save_livelink", "LIVELINK_COLUMNS"]
+
+ROTATIONS = ("HeadYaw", "HeadPitch", "HeadRoll", "LeftEyeYaw", "LeftEyePitch", "LeftEyeRoll",
+             "RightEyeYaw", "RightEyePitch", "RightEyeRoll")
+LIVELINK_COLUMNS = ("Timecode", "BlendShapeCount") + tuple(n[0].upper() + n[1:] for n in ARKIT_NAMES) + ROTATIONS
+
+
+def parse_timecode(tc: str, fps: float) -> float:
+    """``HH:MM:SS:FF.fff`` -> seconds at frame rate ``fps``."""
+    h, m, s, f = tc.strip().split(":")
+    return int(h) * 3600 + int(m) * 60 + int(s) + float(f) / fps
+
+
+def format_timecode(t: float, fps: float) -> str:
+    """Seconds -> ``HH:MM:SS:FF.fff`` at frame rate ``fps`` (rounded to 1/1000 frame)."""
+    whole = math.floor(t + 1e-9)
+    milli = round((t - whole) * fps * 1000)
+    frames, frac = divmod(milli, 1000)
+    if frames >= fps:  # rounding reached the next second
+        whole, frames, frac = whole + 1, 0, 0
+    h, rem = divmod(whole, 3600)
+    m, s = divmod(rem, 60)
+    return f"{h:02d}:{m:02d}:{s:02d}:{frames:02d}.{frac:03d}"
+
+
+def load_livelink(path: str | Path, fps: float = 60.0) -> Curves:
+    path = Path(path)
+    try:
+        rows = list(csv.reader(io.StringIO(path.read_text(encoding="utf-8"))))
+    except (UnicodeDecodeError, csv.Error) as e:
+        raise FormatError(path, f"not a Live Link Face CSV ({e})") from None
+    if not rows:
+        raise FormatError(path, "empty file")
+    header = [h.strip() for h in rows[0]]
+    known = {c.lower(): c for c in LIVELINK_COLUMNS}
+    unknown = [h for h in header if h.lower() not in known]
+    missing = [c for c in LIVELINK_COLUMNS[:54] if c.lower() not in {h.lower() for h in header}]
+    if unknown:
+        raise FormatError(path, f"unknown Live Link Face columns: {', '.join(unknown)}")
+    if missing:
+        raise FormatError(path, f"missing Live Link Face columns: {', '.join(missing)}")
+    col = {h.lower(): i for i, h in enumerate(header)}
+    data = [r for r in rows[1:] if any(x.strip() for x in r)]
+    if not data:
+        raise FormatError(path, "no frames after the header")
+    times, values = [], []
+    for lineno, r in enumerate(data, start=2):
+        if len(r) != len(header):
+            raise FormatError(path, f"line {lineno} has {len(r)} fields, the header has {len(header)}")
+        try:
+            times.append(parse_timecode(r[col["timecode"]], fps))
+            values.append([float(r[col[n.lower()]]) for n in ARKIT_NAMES])
+        except ValueError:
+            raise FormatError(path, f"line {lineno}: bad timecode or non-numeric value") from None
+    times = np.asarray(times)
+    steps = np.diff(times)
+    if len(steps) and (np.abs(steps - 1 / fps) > 0.25 / fps).any():
+        bad = int(np.argmax(np.abs(steps - 1 / fps) > 0.25 / fps)) + 3
+        raise FormatError(path, f"line {bad}: timecode does not advance by one frame at {fps:g} fps "
+                                f"(pass the take's fps)")
+    try:
+        return Curves(np.asarray(values), ARKIT_NAMES, fps, start=float(times[0]))
+    except CrossmapError as e:
+        raise FormatError(path, str(e)) from None
+
+
+def _arkit_columns(curves: Curves) -> np.ndarray:
+    """(n_frames, 52) values in ARKit order from curves named the ARKit or the rig way."""
+    by_name = {n: curves.values[:, k] for k, n in enumerate(curves.names)}
+    used, out = set(), np.zeros((curves.n_frames, len(ARKIT_NAMES)))
+    for a, name in enumerate(ARKIT_NAMES):
+        rig = arkit_to_rig(name)
+        sideless = rig[:-2] if rig.endswith(("_L", "_R")) else None
+        for candidate in (name, rig, sideless):
+            if candidate in by_name:
+                out[:, a] = by_name[candidate]
+                used.add(candidate)
+                break
+    unmapped = [n for n in curves.names if n not in used]
+    if unmapped:
+        raise CrossmapError(f"curves with no ARKit counterpart: {', '.join(unmapped)}")
+    return out
+
+
+def save_livelink(curves: Curves, path: str | Path) -> None:
+    """Write ``curves`` (ARKit or rig-style names) as a Live Link Face CSV, atomically."""
+    values = _arkit_columns(curves)
+    out = io.StringIO()
+    w = csv.writer(out, lineterminator="\n")
+    w.writerow(LIVELINK_COLUMNS)
+    for t, row in zip(curves.times, values):
+        w.writerow([format_timecode(t, curves.fps), len(ARKIT_NAMES) + len(ROTATIONS)]
+                   + [repr(float(v)) for v in row] + ["0"] * len(ROTATIONS))
+    with atomic_file(path, "w") as f:
+        f.write(out.getvalue())
