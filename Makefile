@@ -26,6 +26,7 @@ characters: $(STAMP)
 bench: $(STAMP)
 	$(BIN)/python benchmarks/evaluate_memory.py
 	$(BIN)/python benchmarks/corpus_speed.py
+	$(BIN)/python benchmarks/corpus_modes.py
 
 clean:
 	rm -rf $(VENV) build *.egg-info

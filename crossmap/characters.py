@@ -28,7 +28,7 @@ import numpy as np
 
 from .rig import Rig, Sites
 
-__all__ = ["CharacterSpec", "CHARACTERS", "build_character", "build_all", "MARKER_SET",
+__all__ = ["CharacterSpec", "CHARACTERS", "build_character", "build_all", "load_character", "MARKER_SET",
            "HEAD_RIGID_MARKERS"]
 
 BASE_SHAPES = ("jawOpen", "mouthClose", "mouthPucker", "mouthFunnel", "mouthSmile_L", "mouthSmile_R",
@@ -480,3 +480,20 @@ def main(argv=None) -> int:
 
 if __name__ == "__main__":
     raise SystemExit(main())
+
+
+def load_character(name_or_path: str | Path) -> Rig:
+    """A character by name (``meshes/<name>`` of this checkout, else built procedurally) or a rig path."""
+    from .errors import CrossmapError
+    from .io import load_rig
+
+    path = Path(name_or_path)
+    if path.exists():
+        return load_rig(path)
+    committed = Path(__file__).resolve().parents[1] / "meshes" / str(name_or_path)
+    if committed.is_dir():
+        return load_rig(committed)
+    if str(name_or_path) in CHARACTERS:
+        return build_character(str(name_or_path))
+    raise CrossmapError(f"no character {str(name_or_path)!r}: not a rig path, and not one of "
+                        f"{', '.join(CHARACTERS)}")

@@ -1,0 +1,72 @@
+"""The ``dam`` command line: a thin layer over the library.
+
+Bad input ends with exit code 2 and one line on stderr, never a traceback.
+
+Examples::
+
+    dam corpus --out corpus                      # 100 takes: 80 train, 20 test
+    dam corpus --out small --takes 10 --seed 3 --character moss --fps 30
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from crossmap.cli import run
+
+__all__ = ["main"]
+
+
+def _cmd_corpus(args) -> None:
+    from tqdm import tqdm
+
+    from crossmap.characters import load_character
+
+    from .corpus import write_corpus
+
+    character, actor = load_character(args.character), load_character(args.actor)
+
+    def progress(it, total):
+        return tqdm(it, total=total, desc="takes", unit="take", disable=args.quiet or None, file=sys.stderr)
+
+    manifest = write_corpus(args.out, n_takes=args.takes, seed=args.seed, character=character, actor=actor,
+                            character_name=args.character, actor_name=args.actor, fps=args.fps,
+                            label_swaps=args.label_swaps, progress=progress)
+    info = json.loads(Path(manifest).read_text())
+    summary = {"manifest": str(manifest), "takes": len(info["takes"]), "train": len(info["train"]),
+               "test": len(info["test"]), "train_minutes": round(info["train_duration_s"] / 60, 2)}
+    print(json.dumps(summary) if args.json else
+          f"wrote {summary['takes']} takes ({summary['train']} train, {summary['test']} test, "
+          f"{summary['train_minutes']} min of training speech) -> {manifest}")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="dam", description=__doc__.split("\n")[0],
+                                     epilog=__doc__.split("Examples::")[1],
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = parser.add_subparsers(dest="command", required=True)
+    p = sub.add_parser("corpus", help="generate the virtual actor's speech-capture corpus")
+    p.add_argument("--out", required=True, help="output folder (replaced atomically)")
+    p.add_argument("--takes", type=int, default=100, help="number of takes, one sentence each (default 100)")
+    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--character", default="tilly", help="character rig name in meshes/ or a rig path (default tilly)")
+    p.add_argument("--actor", default="actor", help="actor face rig name or path (default actor)")
+    p.add_argument("--fps", type=float, default=60.0, help="capture frame rate (default 60)")
+    p.add_argument("--label-swaps", type=float, default=0.0, metavar="P",
+                   help="probability per take of a swapped-label fault (default 0)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--json", action="store_true", help="print a JSON summary")
+    p.set_defaults(func=_cmd_corpus)
+    return parser
+
+
+def main(argv=None) -> int:
+    args = build_parser().parse_args(argv)
+    return run(args.func, args, "dam")
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
