@@ -6,6 +6,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from ._sampled import Sampled, check_fps, check_names
 from .errors import CaptureError
 
 __all__ = ["Capture", "UNIT_SCALE", "convert_units"]
@@ -22,7 +23,7 @@ def convert_units(X: np.ndarray, src: str, dst: str) -> np.ndarray:
     return np.asarray(X, dtype=np.float64) * (UNIT_SCALE[src] / UNIT_SCALE[dst])
 
 
-class Capture:
+class Capture(Sampled):
     """Labelled 3-D marker tracks at a constant frame rate.
 
     Parameters
@@ -38,20 +39,14 @@ class Capture:
 
     def __init__(self, points, labels: Sequence[str], fps: float, units: str = "mm", start: float = 0.0):
         X = np.array(points, dtype=np.float64)
-        labels = tuple(str(s) for s in labels)
         if X.ndim != 3 or X.shape[2] != 3:
             raise CaptureError(f"points must be (n_frames, n_markers, 3), got {X.shape}")
-        if len(labels) != X.shape[1]:
-            raise CaptureError(f"labels has {len(labels)} entries but points has {X.shape[1]} markers")
-        dup = sorted({s for s in labels if labels.count(s) > 1})
-        if dup:
-            raise CaptureError(f"duplicate marker labels: {', '.join(dup)}")
+        labels = check_names(labels, "marker labels", X.shape[1], CaptureError)
         if np.isinf(X).any():
             raise CaptureError("points contain infinite values (gaps must be NaN)")
         # A gap is a whole marker: a half-NaN point is a gap too.
         X[np.isnan(X).any(axis=2)] = np.nan
-        if not (np.isfinite(fps) and fps > 0):
-            raise CaptureError(f"fps must be a positive number, got {fps!r}")
+        fps = check_fps(fps, CaptureError)
         if units not in UNIT_SCALE:
             raise CaptureError(f"units must be one of mm, cm, m; got {units!r}")
         self.points, self.labels, self.fps, self.units, self.start = X, labels, float(fps), units, float(start)
@@ -63,15 +58,6 @@ class Capture:
     @property
     def n_markers(self) -> int:
         return self.points.shape[1]
-
-    @property
-    def duration(self) -> float:
-        return self.n_frames / self.fps
-
-    @property
-    def times(self) -> np.ndarray:
-        """(n_frames,) seconds."""
-        return self.start + np.arange(self.n_frames) / self.fps
 
     @property
     def visible(self) -> np.ndarray:

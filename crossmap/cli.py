@@ -20,7 +20,7 @@ import numpy as np
 
 from .errors import CrossmapError
 
-__all__ = ["main", "run"]
+__all__ = ["main", "run", "parser_from_doc"]
 
 
 def rig_info(rig) -> dict:
@@ -86,11 +86,17 @@ def _cmd_capture_info(args) -> None:
     _print(info, args.json, f"{type(obj).__name__.lower()} {args.path}")
 
 
-def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="crossmap", description=__doc__.split("\n")[0],
-                                     epilog=__doc__.split("Examples::")[1],
+def parser_from_doc(prog: str, doc: str) -> tuple[argparse.ArgumentParser, argparse._SubParsersAction]:
+    """A parser whose description is the module docstring's first line and whose epilog is its
+    ``Examples::`` block, and its sub-command group."""
+    parser = argparse.ArgumentParser(prog=prog, description=doc.split("\n")[0],
+                                     epilog="examples:" + doc.split("Examples::")[1],
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
-    sub = parser.add_subparsers(dest="command", required=True)
+    return parser, parser.add_subparsers(dest="command", required=True)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser, sub = parser_from_doc("crossmap", __doc__)
 
     from .characters import CHARACTERS
 

@@ -6,12 +6,13 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from ._sampled import Sampled, check_fps, check_names
 from .errors import CrossmapError
 
 __all__ = ["Curves"]
 
 
-class Curves:
+class Curves(Sampled):
     """Named control curves (blend-shape weights) over time.
 
     Parameters
@@ -25,18 +26,12 @@ class Curves:
 
     def __init__(self, values, names: Sequence[str], fps: float, start: float = 0.0):
         W = np.array(values, dtype=np.float64)
-        names = tuple(str(n) for n in names)
         if W.ndim != 2:
             raise CrossmapError(f"values must be (n_frames, n_controls), got {W.shape}")
-        if len(names) != W.shape[1]:
-            raise CrossmapError(f"names has {len(names)} entries but values has {W.shape[1]} columns")
-        dup = sorted({n for n in names if names.count(n) > 1})
-        if dup:
-            raise CrossmapError(f"duplicate control names: {', '.join(dup)}")
+        names = check_names(names, "control names", W.shape[1])
         if not np.isfinite(W).all():
             raise CrossmapError("curve values contain NaN or infinite values")
-        if not (np.isfinite(fps) and fps > 0):
-            raise CrossmapError(f"fps must be a positive number, got {fps!r}")
+        fps = check_fps(fps)
         self.values, self.names, self.fps, self.start = W, names, float(fps), float(start)
 
     @property
@@ -46,15 +41,6 @@ class Curves:
     @property
     def n_controls(self) -> int:
         return self.values.shape[1]
-
-    @property
-    def duration(self) -> float:
-        return self.n_frames / self.fps
-
-    @property
-    def times(self) -> np.ndarray:
-        """(n_frames,) seconds."""
-        return self.start + np.arange(self.n_frames) / self.fps
 
     def __getitem__(self, name: str) -> np.ndarray:
         try:

@@ -10,12 +10,11 @@ Examples::
 
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 from pathlib import Path
 
-from crossmap.cli import run
+from crossmap.cli import parser_from_doc, run
 
 __all__ = ["main"]
 
@@ -44,10 +43,7 @@ def _cmd_corpus(args) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="dam", description=__doc__.split("\n")[0],
-                                     epilog=__doc__.split("Examples::")[1],
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
-    sub = parser.add_subparsers(dest="command", required=True)
+    parser, sub = parser_from_doc("dam", __doc__)
     p = sub.add_parser("corpus", help="generate the virtual actor's speech-capture corpus")
     p.add_argument("--out", required=True, help="output folder (replaced atomically)")
     p.add_argument("--takes", type=int, default=100, help="number of takes, one sentence each (default 100)")

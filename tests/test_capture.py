@@ -10,7 +10,7 @@ def test_capture_rejects_bad_input():
     X = np.zeros((5, 2, 3))
     with pytest.raises(CaptureError, match=r"points must be \(n_frames, n_markers, 3\)"):
         Capture(np.zeros((5, 2)), ["a", "b"], 60)
-    with pytest.raises(CaptureError, match="labels has 1 entries but points has 2"):
+    with pytest.raises(CaptureError, match="marker labels has 1 entries but the data has 2"):
         Capture(X, ["a"], 60)
     with pytest.raises(CaptureError, match="duplicate marker labels: a"):
         Capture(X, ["a", "a"], 60)
@@ -37,7 +37,7 @@ def test_partial_nan_is_a_whole_gap_and_units_convert():
 
 
 def test_curves_rejects_bad_input_and_resamples():
-    with pytest.raises(CrossmapError, match="names has 1 entries but values has 2"):
+    with pytest.raises(CrossmapError, match="control names has 1 entries but the data has 2"):
         Curves(np.zeros((4, 2)), ["a"], 30)
     with pytest.raises(CrossmapError, match="NaN"):
         Curves(np.full((2, 1), np.nan), ["a"], 30)
