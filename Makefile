@@ -4,6 +4,8 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
+GLTF_VALIDATOR := .tools/node_modules/gltf-validator
+
 .PHONY: demo test characters bench clean
 
 $(STAMP): pyproject.toml
@@ -15,8 +17,12 @@ $(STAMP): pyproject.toml
 demo: $(STAMP)
 	$(BIN)/python -m dam.demo
 
+# The Khronos glTF validator (npm) checks the GLB writer; node ships with this machine kind.
+$(GLTF_VALIDATOR):
+	command -v npm >/dev/null && npm install --silent --no-save --no-fund --no-audit --prefix .tools gltf-validator@2.0.0-dev.3.10 || echo "npm not found: glTF validator tests will be skipped"
+
 # pytest exits 5 when it collects nothing: say so, a run that tests nothing is a failure.
-test: $(STAMP)
+test: $(STAMP) $(GLTF_VALIDATOR)
 	$(BIN)/python -m pytest -q; rc=$$?; \
 	if [ $$rc -eq 5 ]; then echo "make test: pytest collected no tests" >&2; fi; exit $$rc
 
@@ -29,4 +35,4 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/corpus_modes.py
 
 clean:
-	rm -rf $(VENV) build *.egg-info
+	rm -rf $(VENV) .tools build *.egg-info

@@ -1,4 +1,8 @@
 import json
+import os
+import shutil
+import subprocess
+from pathlib import Path
 
 import numpy as np
 import pygltflib
@@ -114,3 +118,21 @@ def test_round_trip_property(tmp_path_factory, n_shapes, nx, ny, quads, seed, un
     for suffix in (".glb", ".npz", ""):
         crossmap.save(rig, d / f"r{suffix}")
         assert_rigs_equal(rig, crossmap.load(d / f"r{suffix}"), atol=1e-6)
+
+
+VALIDATOR = Path(__file__).resolve().parents[1] / ".tools" / "node_modules" / "gltf-validator"
+
+
+@pytest.mark.skipif(shutil.which("node") is None or not VALIDATOR.is_dir(),
+                    reason="node or the Khronos gltf-validator (installed by make test) missing")
+@pytest.mark.parametrize("suffix", [".glb", ".gltf"])
+def test_khronos_validator_accepts_our_files(tmp_path, suffix):
+    rig = crossmap.load(MESHES / "moss")
+    crossmap.save(rig, tmp_path / f"moss{suffix}")
+    script = Path(__file__).parent / "js" / "gltf_validate.js"
+    env = {**os.environ, "NODE_PATH": str(VALIDATOR.parent)}
+    r = subprocess.run(["node", str(script), str(tmp_path / f"moss{suffix}")], capture_output=True, text=True,
+                       env=env, timeout=120)
+    assert r.returncode == 0, r.stderr
+    report = json.loads(r.stdout)
+    assert report["errors"] == 0 and report["warnings"] == 0, report["messages"]

@@ -180,10 +180,8 @@ def save_gltf(rig: Rig, path: str | Path) -> None:
     if path.suffix.lower() == ".glb":
         payload = b"".join(gltf.save_to_bytes())
     else:
-        gltf.buffers[0].uri = ("data:application/octet-stream;base64,"
-                               + base64.b64encode(gltf.binary_blob()).decode("ascii"))
-        gltf._glb_data = None
-        payload = json.dumps(json.loads(gltf.to_json()), separators=(",", ":")).encode()
+        gltf.convert_buffers(pygltflib.BufferFormat.DATAURI)
+        payload = gltf.to_json(separators=(",", ":")).encode()
     with atomic_file(path, "wb") as f:
         f.write(payload)
 
