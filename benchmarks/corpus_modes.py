@@ -47,7 +47,7 @@ def main() -> None:
     print(f"phones with ARI >= 0.8: {sum(r[3] >= 0.8 for r in rows)}")
 
     fig, axes = plt.subplots(2, 4, figsize=(14, 6.5))
-    for ax, (phone, n, k, ari, Z, styles) in zip(axes.ravel(), rows[:8]):
+    for ax, (phone, n, _, ari, Z, styles) in zip(axes.ravel(), rows[:8]):
         Zc = Z - Z.mean(axis=0)
         _, _, vt = np.linalg.svd(Zc, full_matrices=False)
         pc = Zc @ vt[:2].T

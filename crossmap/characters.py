@@ -20,7 +20,7 @@ Run ``crossmap characters --out meshes`` (or ``python -m crossmap.characters``) 
 from __future__ import annotations
 
 import argparse
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import igl
@@ -104,6 +104,7 @@ HEAD_RIGID_MARKERS = {
     "NoseBridge": (0.0, 0.38), "Temple_L": (1.05, 0.45), "Temple_R": (-1.05, 0.45),
 }
 _EYE_LAT = 0.30      # latitude of the eyes, above which the head is rigid
+JAW_ANGLE = np.radians(16.0)  # jawOpen at weight 1
 _RIGID_LON = 2.0     # behind this longitude the head is rigid
 
 
@@ -254,7 +255,7 @@ def _head_mesh(surf: _Surface):
     mirror[lower] = lower[::-1]
     mirror[top_pole] = top_pole
     m = len(loop)
-    # loop order: corner_R, upper (left to right), corner_L, lower (right to left)
+    # loop order: corner_R, upper (-x to +x), corner_L, lower (+x to -x)
     loop_mirror = np.empty(m, np.int64)
     nu = len(upper)
     loop_mirror[0], loop_mirror[nu + 1] = nu + 1, 0
@@ -271,9 +272,9 @@ def _head_mesh(surf: _Surface):
                             np.full(len(V) - top_pole - 1, np.nan)])
     lon_v = np.concatenate([PHI.reshape(-1), PHI[r0, slit_cols], [0.0],
                             np.full(len(V) - top_pole - 1, np.nan)])
-    sets = {"upper": upper, "lower": lower, "slit_cols": slit_cols,
+    sets = {"upper": upper, "lower": lower,
             "corners": np.array([grid[r0, front + corner], grid[r0, front - corner]]),
-            "socket": np.arange(top_pole + 1, len(V)), "grid": grid, "below": below,
+            "socket": np.arange(top_pole + 1, len(V)),
             # the socket's back (last two rings and the cap), by half: anchors for the sculptor
             "socket_back_upper": np.flatnonzero((socket_ring >= rings - 1) & (socket_side >= 0)) + top_pole + 1,
             "socket_back_lower": np.flatnonzero((socket_ring >= rings - 1) & (socket_side < 0)) + top_pole + 1,
@@ -281,7 +282,7 @@ def _head_mesh(surf: _Surface):
     return V, F, mirror, sets
 
 
-def _site(surf: _Surface, F, sets, phi: float, theta: float) -> tuple[int, np.ndarray]:
+def _site(surf: _Surface, sets, phi: float, theta: float) -> tuple[int, np.ndarray]:
     """Face index and barycentric weights of the surface point at (phi, theta)."""
     row, col = surf.fractional(phi, theta)
     i, j = int(np.floor(row)), int(np.floor(col)) % surf.spec.n_lon
@@ -342,7 +343,7 @@ class _Sculptor:
                     out[int(vid)] = disp * r
         return out
 
-    def jaw_open(self, angle=np.radians(16.0), forward=0.0):
+    def jaw_open(self, angle: float = JAW_ANGLE, forward: float = 0.0):
         hinge = np.array([0.0, -0.05 * self.spec.radii[1], -0.1 * self.spec.radii[2]])
         c, s = np.cos(angle), np.sin(angle)
         R = np.array([[1, 0, 0], [0, c, -s], [0, s, c]])
@@ -437,10 +438,10 @@ def build_character(spec: CharacterSpec | str) -> Rig:
 
     labels, faces, bary = [], [], []
     for label, (u, dth) in MARKER_SET.items():
-        f, w = _site(surf, F, sets, u * spec.mouth_half, spec.mouth_lat + dth)
+        f, w = _site(surf, sets, u * spec.mouth_half, spec.mouth_lat + dth)
         labels.append(label), faces.append(f), bary.append(w)
     for label, (phi, theta) in HEAD_RIGID_MARKERS.items():
-        f, w = _site(surf, F, sets, phi, theta)
+        f, w = _site(surf, sets, phi, theta)
         labels.append(label), faces.append(f), bary.append(w)
     regions = {
         "lips_upper": sets["upper"], "lips_lower": sets["lower"], "mouth_corners": sets["corners"],

@@ -42,7 +42,7 @@ def _cmd_corpus(args) -> None:
           f"{summary['train_minutes']} min of training speech) -> {manifest}")
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser():
     parser, sub = parser_from_doc("dam", __doc__)
     p = sub.add_parser("corpus", help="generate the virtual actor's speech-capture corpus")
     p.add_argument("--out", required=True, help="output folder (replaced atomically)")

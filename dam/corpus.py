@@ -34,7 +34,7 @@ from crossmap.io._atomic import atomic_dir
 from crossmap.rig import Rig
 
 from .alignment import Alignment, write_textgrid
-from .articulation import ACTOR_PROFILE, CHARACTER_PROFILE, RATE, articulate, to_weights
+from .articulation import ACTOR_PROFILE, CHARACTER_PROFILE, articulate, to_weights
 from .errors import DamError
 from .phones import PHONE_CLASS, SIL, Lexicon, split_stress
 

@@ -1,5 +1,4 @@
 import numpy as np
-import pytest
 from PIL import Image
 
 from crossmap.viz import render_shape_grid

@@ -12,7 +12,6 @@ Reading: the first mesh that has morph targets; its triangle primitives are conc
 from __future__ import annotations
 
 import base64
-import json
 from pathlib import Path
 
 import numpy as np
