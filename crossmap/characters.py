@@ -224,14 +224,15 @@ def _head_mesh(surf: _Surface):
     P = V[loop]
     centre = P.mean(axis=0)
     half_w = np.abs(P[:, 0]).max()
-    rings, depth = 4, 0.9 * s.radii[2] / 9.0
+    # The cavity runs mostly backwards, so its walls stay well inside the lips and chin.
+    rings, depth = 4, 1.1 * s.radii[2] / 9.0
     prev = loop
     for r in range(1, rings + 1):
         f = r / rings
         ring = P.copy()
         ring[:, 0] = P[:, 0] * (1 - 0.35 * f)
         oval = np.sqrt(np.clip(1 - (P[:, 0] / half_w) ** 2, 0, 1))
-        ring[:, 1] = centre[1] + side * oval * half_w * 0.55 * np.sin(np.pi * min(f, 0.75) / 1.5)
+        ring[:, 1] = centre[1] + side * oval * half_w * 0.3 * np.sqrt(f)
         ring[:, 2] = P[:, 2] - depth * r
         ids = len(V) + np.arange(len(loop))
         V = np.vstack([V, ring])
@@ -310,7 +311,8 @@ class _Sculptor:
             # Mouth-local shapes keep everything outside an ellipse around the mouth fixed.
             d2 = (lon / (2.6 * spec.mouth_half)) ** 2 + (th / 0.42) ** 2
             self.mouth_frame = np.union1d(self.rigid, np.flatnonzero(d2 > 1))
-            self.jaw = np.flatnonzero((th < -0.06) & (lat > -0.72) & (np.abs(lon) < 1.25))
+            # The rigid jaw ends above the under-chin, which stretches between jaw and neck.
+            self.jaw = np.flatnonzero((th < -0.06) & (lat > -0.62) & (np.abs(lon) < 1.25))
         # The socket's back is anchored: a free flap would extrapolate under biharmonic solves.
         back = np.union1d(sets["socket_back_upper"], sets["socket_back_lower"])
         self.mouth_frame = np.union1d(self.mouth_frame, back)
