@@ -41,7 +41,7 @@ _A = {a: i for i, a in enumerate(ARTICULATORS)}
 RATE = 1000.0                                                              # simulation rate, Hz
 OMEGA = np.array([30.0, 55.0, 25.0, 25.0, 35.0, 35.0, 45.0])              # rad/s per articulator
 LEAD = np.array([0.025, 0.035, 0.060, 0.040, 0.030, 0.030, 0.035])        # s of anticipation
-REST = np.array([0.03, 1.1, 0.0, 0.0, 0.0, 0.0, 0.0])                     # silence posture
+REST = np.array([0.03, 1.02, 0.0, 0.0, 0.0, 0.0, 0.0])                    # silence posture
 TREMOR = np.array([0.006, 0.0, 0.006, 0.006, 0.004, 0.004, 0.003])        # tremor amplitude
 JITTER = 0.05                                                             # per-occurrence target noise
 WEAK = 0.12                                                               # strength of unlisted articulators
@@ -77,7 +77,10 @@ _CONSONANT = {
     "W": _t(round=(1.0, 0.95), jaw=(0.1, 0.5), close=(0, 0.6)),
     "Y": _t(spread=(0.6, 0.6), jaw=(0.15, 0.5), close=(0, 0.5)),
     **{p: _t(jaw=(0.3, 0.2), close=(0, 0.3)) for p in ("K", "G", "NG", "HH")},
-    SIL: _t(close=(1.1, 0.6), jaw=(0.03, 0.6), round=(0, 0.3), spread=(0, 0.3)),
+    # Silence is the rest posture, held firmly: lips at light contact, everything else relaxed.
+    # Speech is anticipated out of silence by LEAD and the dynamics only.
+    SIL: _t(close=(1.02, 0.6), jaw=(0.03, 0.8), round=(0, 0.8), spread=(0, 0.8), upper=(0, 0.8),
+            lower=(0, 0.8), tuck=(0, 0.8)),
 }
 
 
@@ -131,6 +134,8 @@ def _occurrence_targets(phones, rng) -> tuple[list[tuple[np.ndarray, np.ndarray]
             for name, f in style.scale.items():
                 scale[_A[name]] = f
         jitter = 1 + JITTER * rng.standard_normal(len(ARTICULATORS))
+        if p == SIL:  # the rest posture does not vary
+            jitter[:] = 1.0
         for tau, s in PHONE_TARGETS[p]:
             t = tau * scale * jitter
             t[:2] = np.clip(t[:2], 0, None)
