@@ -438,19 +438,16 @@ def build_character(spec: CharacterSpec | str) -> Rig:
     B[:, sculptor.rigid] = 0.0
     V = 0.5 * (V + V[mirror] * np.array([-1.0, 1.0, 1.0]))
 
-    labels, faces, bary = [], [], []
-    for label, (u, dth) in MARKER_SET.items():
-        f, w = _site(surf, sets, u * spec.mouth_half, spec.mouth_lat + dth)
-        labels.append(label), faces.append(f), bary.append(w)
-    for label, (phi, theta) in HEAD_RIGID_MARKERS.items():
-        f, w = _site(surf, sets, phi, theta)
-        labels.append(label), faces.append(f), bary.append(w)
+    placements = [(label, u * spec.mouth_half, spec.mouth_lat + dth) for label, (u, dth) in MARKER_SET.items()]
+    placements += [(label, phi, theta) for label, (phi, theta) in HEAD_RIGID_MARKERS.items()]
+    embedded = [_site(surf, sets, phi, theta) for _, phi, theta in placements]
+    sites = Sites(tuple(label for label, _, _ in placements), [f for f, _ in embedded],
+                  np.stack([w for _, w in embedded]))
     regions = {
         "lips_upper": sets["upper"], "lips_lower": sets["lower"], "mouth_corners": sets["corners"],
         "jaw": sculptor.jaw, "head_rigid": sculptor.rigid, "mouth_socket": sets["socket"],
     }
-    return Rig(V, F, B, names, regions=regions, sites=Sites(tuple(labels), faces, np.asarray(bary)),
-               units="cm")
+    return Rig(V, F, B, names, regions=regions, sites=sites, units="cm")
 
 
 def build_all(out: str | Path, names=None, preview: bool = True, progress=print) -> list[Path]:

@@ -97,7 +97,9 @@ def load_gltf(path: str | Path) -> Rig:
         Fp = (_read_accessor(gltf, path, prim.indices, cache).reshape(-1, 3) if prim.indices is not None
               else np.arange(len(Vp)).reshape(-1, 3))
         Bp = [_read_accessor(gltf, path, t["POSITION"], cache) for t in prim.targets]
-        Vs.append(Vp), Fs.append(Fp + offset), Bs.append(np.stack(Bp))
+        Vs.append(Vp)
+        Fs.append(Fp + offset)
+        Bs.append(np.stack(Bp))
         offset += len(Vp)
     V, F, B = np.concatenate(Vs), np.concatenate(Fs), np.concatenate(Bs, axis=1)
     extras = mesh.extras if isinstance(mesh.extras, dict) else {}
