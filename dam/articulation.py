@@ -161,19 +161,22 @@ def _window_targets(centres, tau, strength) -> np.ndarray:
     return T
 
 
+# Zero-order-hold discretizations at RATE of x'' = w^2 (u - x) - 2 w x' and of the tremor band.
+_TRACKERS = [signal.cont2discrete(([w * w], [1, 2 * w, w * w]), 1 / RATE, method="zoh")[:2] for w in OMEGA]
+_TREMOR_BAND = signal.butter(2, [2 / (RATE / 2), 8 / (RATE / 2)], btype="band")
+
+
 def _second_order(u: np.ndarray, x0: np.ndarray) -> np.ndarray:
     """Critically damped tracking of step targets ``u (n, n_art)`` sampled at RATE, from rest x0."""
     out = np.empty_like(u)
-    for a, w in enumerate(OMEGA):
-        num, den, _ = signal.cont2discrete(([w * w], [1, 2 * w, w * w]), 1 / RATE, method="zoh")
+    for a, (num, den) in enumerate(_TRACKERS):
         out[:, a] = x0[a] + signal.lfilter(num.ravel(), den, u[:, a] - x0[a])
     return out
 
 
 def _tremor(n: int, rng) -> np.ndarray:
     """Band-limited (about 2-8 Hz) noise of unit RMS per articulator, (n, n_art)."""
-    b, a = signal.butter(2, [2 / (RATE / 2), 8 / (RATE / 2)], btype="band")
-    noise = signal.lfilter(b, a, rng.standard_normal((n + 2000, len(ARTICULATORS))), axis=0)[2000:]
+    noise = signal.lfilter(*_TREMOR_BAND, rng.standard_normal((n + 2000, len(ARTICULATORS))), axis=0)[2000:]
     return noise / noise.std(axis=0, keepdims=True)
 
 
