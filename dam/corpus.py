@@ -184,8 +184,9 @@ def key_poses(character: Rig, actor: Rig, rng: np.random.Generator, *, fps: floa
               hold: int = 20) -> tuple[Capture, dict]:
     """The actor performing the neutral and each character control at weight 1, ``hold`` frames each.
 
-    Returns the capture and ``{"neutral": [first, last], "controls": {name: [first, last]}}``
-    (inclusive frame ranges).
+    Returns the capture and ``{"fps", "neutral": [first, last], "controls": {name: [first, last]},
+    "frames": {name: frame}}``: inclusive frame ranges of each hold, and one representative
+    frame per control (the middle of its hold; ``"neutral"`` included).
     """
     missing = [n for n in character.names if n not in actor.names]
     if missing:
@@ -194,7 +195,9 @@ def key_poses(character: Rig, actor: Rig, rng: np.random.Generator, *, fps: floa
     w = np.repeat(np.stack(poses), hold, axis=0)
     capture = _record(actor.site_positions(w), actor.sites.labels, fps, rng, dropouts=False)
     ranges = [[i * hold, (i + 1) * hold - 1] for i in range(len(poses))]
-    return capture, {"fps": fps, "neutral": ranges[0], "controls": dict(zip(character.names, ranges[1:]))}
+    middle = {name: (a + b) // 2 for name, (a, b) in zip(("neutral",) + character.names, ranges)}
+    return capture, {"fps": fps, "neutral": ranges[0], "controls": dict(zip(character.names, ranges[1:])),
+                     "frames": middle}
 
 
 def _split(n_takes: int) -> int:

@@ -139,6 +139,10 @@ def test_corpus_cli_writes_every_file(tmp_path, capsys):
     kcap = crossmap.load(out / "keys.c3d")
     assert list(keys["controls"]) == list(moss.names)
     assert kcap.n_frames == keys["controls"][moss.names[-1]][1] + 1
+    # the actor's key frame for jawOpen opens the lips; the neutral frame does not
+    ulip, llip = kcap.index("ULip_C"), kcap.index("LLip_C")
+    gap = lambda f: np.linalg.norm(kcap.points[f, ulip] - kcap.points[f, llip])  # noqa: E731
+    assert gap(keys["frames"]["jawOpen"]) > gap(keys["frames"]["neutral"]) + 10.0  # mm
 
 
 def test_corpus_cli_bad_input(tmp_path, capsys):
