@@ -228,7 +228,7 @@ def write_corpus(out: str | Path, *, n_takes: int = 100, seed: int = 0, characte
     """Generate and write a corpus folder (replaced atomically). Returns the manifest path."""
     out = Path(out)
     takes = []
-    with atomic_dir(out) as tmp:
+    with atomic_dir(out, marker="manifest.json") as tmp:
         folder = tmp / "takes"
         folder.mkdir()
         it = generate_takes(n_takes, seed, character, actor, fps=fps, label_swaps=label_swaps)

@@ -149,3 +149,8 @@ def test_corpus_cli_bad_input(tmp_path, capsys):
     assert dam_main(["corpus", "--out", str(tmp_path / "c"), "--takes", "0", "--quiet"]) == 2
     assert "takes must be between 1" in capsys.readouterr().err
     assert not (tmp_path / "c").exists()
+    (tmp_path / "docs").mkdir()
+    (tmp_path / "docs" / "thesis.txt").write_text("precious")
+    assert dam_main(["corpus", "--out", str(tmp_path / "docs"), "--takes", "1", "--quiet"]) == 2
+    assert "has no manifest.json; refusing to replace it" in capsys.readouterr().err
+    assert (tmp_path / "docs" / "thesis.txt").read_text() == "precious"

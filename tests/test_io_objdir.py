@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 import crossmap
-from crossmap.errors import FormatError
+from crossmap.errors import CrossmapError, FormatError
 from crossmap.io.objdir import read_obj
 
 from conftest import ICT, assert_rigs_equal, grid_rig
@@ -106,6 +106,21 @@ def test_save_replaces_folder_atomically(tmp_path, rig):
     crossmap.save(grid_rig(n_shapes=2), tmp_path / "r")
     assert crossmap.load(tmp_path / "r").n_shapes == 2
     assert sorted(p.name for p in tmp_path.iterdir()) == ["r"]
+
+
+def test_save_refuses_to_replace_unrelated_things(tmp_path, rig):
+    (tmp_path / "notes").mkdir()
+    (tmp_path / "notes" / "todo.txt").write_text("keep me")
+    with pytest.raises(CrossmapError, match="not empty and has no rig.json; refusing"):
+        crossmap.save(rig, tmp_path / "notes")
+    (tmp_path / "file").write_text("keep me too")
+    with pytest.raises(CrossmapError, match="not a folder; refusing"):
+        crossmap.save(rig, tmp_path / "file")
+    assert (tmp_path / "notes" / "todo.txt").read_text() == "keep me"
+    assert (tmp_path / "file").read_text() == "keep me too"
+    (tmp_path / "empty").mkdir()
+    crossmap.save(rig, tmp_path / "empty")
+    assert crossmap.load(tmp_path / "empty").n_shapes == 3
 
 
 def test_failed_save_keeps_the_old_folder(tmp_path, rig, monkeypatch):

@@ -9,6 +9,8 @@ import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 
+from ..errors import CrossmapError
+
 __all__ = ["atomic_file", "atomic_dir", "atomic_path"]
 
 
@@ -31,9 +33,18 @@ def atomic_file(path: str | os.PathLike, mode: str = "wb") -> Iterator:
 
 
 @contextlib.contextmanager
-def atomic_dir(path: str | os.PathLike) -> Iterator[Path]:
-    """Build a folder in a temporary sibling; on success it takes the place of ``path``."""
+def atomic_dir(path: str | os.PathLike, *, marker: str) -> Iterator[Path]:
+    """Build a folder in a temporary sibling; on success it takes the place of ``path``.
+
+    An existing ``path`` is only replaced when it is an empty folder or one holding ``marker``
+    (a file every folder of this kind has, e.g. ``rig.json``), so a mistyped path can never
+    wipe an unrelated folder or file.
+    """
     path = Path(path)
+    if path.exists() and not path.is_dir():
+        raise CrossmapError(f"{path}: exists and is not a folder; refusing to replace it")
+    if path.is_dir() and any(path.iterdir()) and not (path / marker).exists():
+        raise CrossmapError(f"{path}: folder is not empty and has no {marker}; refusing to replace it")
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent))
     try:

@@ -178,7 +178,7 @@ def rig_metadata(rig: Rig) -> dict:
 
 def save_obj_folder(rig: Rig, path: str | Path) -> None:
     """Write ``rig`` as an OBJ folder with ``rig.json``; the folder is replaced atomically."""
-    with atomic_dir(path) as tmp:
+    with atomic_dir(path, marker="rig.json") as tmp:
         with open(tmp / "neutral.obj", "w", encoding="utf-8") as f:
             write_obj(f, rig.V, rig.F, header="neutral")
         for name, delta in zip(rig.names, rig.B):
