@@ -39,3 +39,9 @@ def test_help_shows_examples(capsys):
     with pytest.raises(SystemExit):
         main(["--help"])
     assert "crossmap rig info meshes/actor" in capsys.readouterr().out
+
+
+def test_capture_info_on_a_rig_says_so(capsys):
+    assert main(["capture", "info", str(MESHES / "moss")]) == 2
+    err = capsys.readouterr().err
+    assert "holds a Rig, expected a capture or curves" in err and err.count("\n") == 1
