@@ -205,21 +205,39 @@ def _split(n_takes: int) -> int:
     return int(round(0.8 * n_takes))
 
 
+def _check_options(n_takes: int, seed: int, fps: float, label_swaps: float) -> None:
+    n_sentences = len(load_sentences())
+    if not 1 <= n_takes <= n_sentences:
+        raise DamError(f"takes must be between 1 and {n_sentences} (one sentence each), got {n_takes}")
+    if seed < 0:
+        raise DamError(f"seed must be >= 0, got {seed}")
+    if not (np.isfinite(fps) and fps > 0):
+        raise DamError(f"fps must be a positive number, got {fps}")
+    if not 0 <= label_swaps <= 1:
+        raise DamError(f"label_swaps is a probability in [0, 1], got {label_swaps}")
+
+
 def generate_takes(n_takes: int, seed: int, character: Rig, actor: Rig, *, fps: float = 60.0,
                    label_swaps: float = 0.0, lexicon: Lexicon | None = None):
-    """Yield ``(take, split)`` for ``n_takes`` sentences chosen and rendered deterministically."""
+    """``(take, split)`` pairs for ``n_takes`` sentences chosen and rendered deterministically.
+
+    The options are checked at once; the takes are rendered lazily, one per iteration.
+    """
+    _check_options(n_takes, seed, fps, label_swaps)
     sentences = load_sentences()
-    if not 1 <= n_takes <= len(sentences):
-        raise DamError(f"takes must be between 1 and {len(sentences)} (one sentence each), got {n_takes}")
     order = np.random.default_rng(seed).permutation(len(sentences))[:n_takes]
     children = np.random.SeedSequence(seed).spawn(n_takes)
     n_train = _split(n_takes)
     lexicon = lexicon or Lexicon()
-    for i, (s_idx, ss) in enumerate(zip(order, children)):
-        rng = np.random.default_rng(ss)
-        take = render_take(f"take{i:03d}", sentences[s_idx], character, actor, rng, fps=fps,
-                           lexicon=lexicon, label_swap=bool(rng.uniform() < label_swaps))
-        yield take, ("train" if i < n_train else "test")
+
+    def takes():
+        for i, (s_idx, ss) in enumerate(zip(order, children)):
+            rng = np.random.default_rng(ss)
+            take = render_take(f"take{i:03d}", sentences[s_idx], character, actor, rng, fps=fps,
+                               lexicon=lexicon, label_swap=bool(rng.uniform() < label_swaps))
+            yield take, ("train" if i < n_train else "test")
+
+    return takes()
 
 
 def write_corpus(out: str | Path, *, n_takes: int = 100, seed: int = 0, character: Rig, actor: Rig,
@@ -227,6 +245,7 @@ def write_corpus(out: str | Path, *, n_takes: int = 100, seed: int = 0, characte
                  progress=None) -> Path:
     """Generate and write a corpus folder (replaced atomically). Returns the manifest path."""
     out = Path(out)
+    _check_options(n_takes, seed, fps, label_swaps)
     takes = []
     with atomic_dir(out, marker="manifest.json") as tmp:
         folder = tmp / "takes"

@@ -149,6 +149,11 @@ def test_corpus_cli_bad_input(tmp_path, capsys):
     assert dam_main(["corpus", "--out", str(tmp_path / "c"), "--takes", "0", "--quiet"]) == 2
     assert "takes must be between 1" in capsys.readouterr().err
     assert not (tmp_path / "c").exists()
+    for bad, message in ((["--fps", "0"], "fps must be a positive number"), (["--fps", "nan"], "fps must be"),
+                         (["--label-swaps", "2"], "probability in [0, 1]"), (["--seed", "-1"], "seed must be")):
+        assert dam_main(["corpus", "--out", str(tmp_path / "c"), "--quiet"] + bad) == 2
+        err = capsys.readouterr().err
+        assert message in err and err.count("\n") == 1
     (tmp_path / "docs").mkdir()
     (tmp_path / "docs" / "thesis.txt").write_text("precious")
     assert dam_main(["corpus", "--out", str(tmp_path / "docs"), "--takes", "1", "--quiet"]) == 2
