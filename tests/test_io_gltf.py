@@ -56,6 +56,13 @@ def test_duplicate_and_miscounted_target_names(tmp_path, rig):
         crossmap.load(_edit_gltf(tmp_path, rig, short))
 
 
+def test_malformed_crossmap_extras(tmp_path, rig):
+    def bad_sites(d):
+        d["meshes"][0]["extras"]["crossmap"]["sites"] = {"a": {"face": 0}}
+    with pytest.raises(FormatError, match="malformed mesh.extras.crossmap"):
+        crossmap.load(_edit_gltf(tmp_path, rig, bad_sites))
+
+
 def test_nan_positions_are_rejected(tmp_path):
     rig = grid_rig()
     crossmap.save(rig, tmp_path / "r.glb")

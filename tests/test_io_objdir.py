@@ -79,6 +79,15 @@ def test_rig_json_errors(folder):
     (folder / "rig.json").write_text(json.dumps({"format": "other"}))
     with pytest.raises(FormatError, match="expected 'crossmap-rig'"):
         crossmap.load(folder)
+    (folder / "rig.json").write_text(json.dumps({"controls": "jawOpen"}))
+    with pytest.raises(FormatError, match="rig.json: controls must be a list"):
+        crossmap.load(folder)
+    (folder / "rig.json").write_text(json.dumps({"sites": {"a": {"face": 0}}}))
+    with pytest.raises(FormatError, match="rig.json: sites must map labels"):
+        crossmap.load(folder)
+    (folder / "rig.json").write_text(json.dumps({"sites": {"a": {"face": 0, "bary": [1, 0]}}}))
+    with pytest.raises(FormatError, match="site bary must be"):
+        crossmap.load(folder)
     (folder / "rig.json").write_text(json.dumps({"controls": [{"name": "gone"}]}))
     with pytest.raises(FormatError, match="gone.obj: target 'gone' listed in rig.json is missing"):
         crossmap.load(folder)

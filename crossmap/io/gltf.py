@@ -116,10 +116,13 @@ def load_gltf(path: str | Path) -> Rig:
     if ours.get("polygon_corners") == 4 and len(F) % 2 == 0:
         F = np.column_stack([F[0::2], F[1::2, 2]])  # undo the fan split of save_gltf
     try:
+        sites = Sites.from_dict(ours.get("sites", {}), F.shape[1])
         return Rig(V, F, B, names, ranges=ours.get("ranges"), regions=ours.get("regions"),
-                   sites=Sites.from_dict(ours.get("sites", {}), F.shape[1]), units=units)
+                   sites=sites, units=units)
     except RigError as e:
         raise FormatError(path, str(e)) from None
+    except (KeyError, TypeError, ValueError, AttributeError) as e:
+        raise FormatError(path, f"malformed mesh.extras.crossmap ({type(e).__name__}: {e})") from None
 
 
 class _BlobBuilder:

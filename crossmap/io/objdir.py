@@ -128,8 +128,12 @@ def load_obj_folder(path: str | Path) -> Rig:
         raise FormatError(folder, "missing neutral.obj (the rest pose every target is measured from)")
     meta = _read_rig_json(folder / "rig.json") if (folder / "rig.json").is_file() else {}
     if "controls" in meta:
-        controls = [(c["name"], folder / c.get("file", f"{c['name']}.obj")) for c in meta["controls"]]
-        ranges = [c.get("range", [0.0, 1.0]) for c in meta["controls"]]
+        try:
+            controls = [(str(c["name"]), folder / c.get("file", f"{c['name']}.obj")) for c in meta["controls"]]
+            ranges = [c.get("range", [0.0, 1.0]) for c in meta["controls"]]
+        except (KeyError, TypeError, AttributeError):
+            raise FormatError(folder / "rig.json", 'controls must be a list of {"name", "file", "range"} '
+                                                   "objects") from None
     else:
         controls = [(p.stem, p) for p in objs if p.name != "neutral.obj"]
         ranges = None
@@ -155,7 +159,10 @@ def load_obj_folder(path: str | Path) -> Rig:
                 raise FormatError(file, f"topology mismatch: {len(Fk)} faces, neutral.obj has {len(F)}")
             raise FormatError(file, "topology mismatch: faces differ from neutral.obj")
         B[k] = Vk - V
-    sites = Sites.from_dict(meta.get("sites", {}), F.shape[1])
+    try:
+        sites = Sites.from_dict(meta.get("sites", {}), F.shape[1])
+    except (KeyError, TypeError, ValueError, AttributeError):
+        raise FormatError(folder / "rig.json", 'sites must map labels to {"face": int, "bary": [...]}') from None
     try:
         return Rig(V, F, B, names, ranges=ranges, regions=meta.get("regions"), sites=sites,
                    units=meta.get("units", "cm"))
