@@ -225,3 +225,38 @@ def test_capture_info_cli(tmp_path):
     r = subprocess.run([sys.executable, "-m", "crossmap.cli", "capture", "info", str(tmp_path / "bad.c3d")],
                        capture_output=True, text=True)
     assert r.returncode == 2 and r.stderr.count("\n") == 1 and "not a C3D file" in r.stderr
+
+
+_MUTATE = r"""
+import sys
+import numpy as np
+import crossmap
+from crossmap.errors import FormatError
+
+data = open(sys.argv[1], "rb").read()
+rng = np.random.default_rng(0)
+outcomes = {"ok": 0, "error": 0}
+for case in range(120):
+    d = bytearray(data)
+    lo, hi = (512, 1536) if case % 2 else (0, len(d))  # parameter section, or anywhere
+    for _ in range(rng.integers(1, 6)):
+        d[rng.integers(lo, hi)] = rng.integers(0, 256)
+    if case % 5 == 0:
+        d = d[: rng.integers(1, len(d))]
+    open(sys.argv[2], "wb").write(d)
+    try:
+        crossmap.load(sys.argv[2])
+        outcomes["ok"] += 1
+    except FormatError:
+        outcomes["error"] += 1
+print(outcomes)
+"""
+
+
+def test_corrupted_c3d_never_crashes_or_hangs(tmp_path):
+    """ezc3d segfaults or waits forever on some corrupt files; the reader must stop them first."""
+    crossmap.save(make_capture(n=30, m=4), tmp_path / "ok.c3d")
+    r = subprocess.run([sys.executable, "-c", _MUTATE, str(tmp_path / "ok.c3d"), str(tmp_path / "case.c3d")],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, f"reader crashed (exit {r.returncode}): {r.stderr[-500:]}"
+    assert "'error'" in r.stdout

@@ -25,6 +25,59 @@ __all__ = ["load_c3d", "save_c3d"]
 _PROCESSORS = {84: "<", 85: "<", 86: ">"}  # Intel, DEC, MIPS
 
 
+def _check_parameters(path: Path, section: bytes, endian: str) -> dict:
+    """Walk the parameter records (C3D spec) and bounds-check every field.
+
+    Returns ``{"GROUP:PARAM": (type, dims, data bytes)}``. ezc3d crashes (segfault) on some
+    corrupted parameter sections, so nothing it reads is left unchecked here.
+    """
+    def bad(what: str):
+        return FormatError(path, f"corrupt C3D parameter section: {what}")
+
+    groups, params, at = {}, {}, 4
+    while at + 2 <= len(section):
+        n_chars, ident = struct.unpack_from("bb", section, at)
+        if n_chars == 0:
+            break
+        n = abs(n_chars)
+        name_end = at + 2 + n
+        if name_end + 2 > len(section):
+            raise bad(f"record at byte {at} runs past the section")
+        try:
+            name = section[at + 2:name_end].decode("ascii").strip().upper()
+        except UnicodeDecodeError:
+            raise bad(f"non-ASCII name at byte {at}") from None
+        (step,) = struct.unpack_from(endian + "h", section, name_end)
+        body = name_end + 2
+        if ident < 0:
+            groups[-ident] = name
+            end = body + 1 + (section[body] if body < len(section) else 0)
+        else:
+            if body + 2 > len(section):
+                raise bad(f"parameter {name} runs past the section")
+            dtype, n_dims = struct.unpack_from("bB", section, body)
+            if dtype not in (-1, 1, 2, 4) or n_dims > 7:
+                raise bad(f"parameter {name} has type {dtype} and {n_dims} dimensions")
+            dims = tuple(section[body + 2:body + 2 + n_dims])
+            size = abs(dtype) * int(np.prod(dims, dtype=np.int64))
+            data = body + 2 + n_dims
+            if len(dims) != n_dims or data + size + 1 > len(section):
+                raise bad(f"parameter {name} data runs past the section")
+            params[(ident, name)] = (dtype, dims, section[data:data + size])
+            end = data + size + 1 + section[data + size]
+        if end > len(section):
+            raise bad(f"record {name} runs past the section")
+        if step == 0:
+            break
+        if step < 0 or name_end + step < end:
+            raise bad(f"record {name} points backwards or into itself")
+        at = name_end + step
+    unknown = sorted({g for g, _ in params} - set(groups))
+    if unknown:
+        raise bad(f"parameters in undeclared groups {unknown}")
+    return {f"{groups[g]}:{name}": v for (g, name), v in params.items()}
+
+
 def check_c3d_layout(path: Path) -> None:
     """Raise :class:`FormatError` unless ``path`` looks like a complete C3D file."""
     size = path.stat().st_size
@@ -43,6 +96,9 @@ def check_c3d_layout(path: Path) -> None:
     n_param_blocks = phead[2]
     if size < (param_block - 1 + n_param_blocks) * 512:
         raise FormatError(path, f"truncated C3D file: parameter section needs {n_param_blocks} blocks")
+    with open(path, "rb") as f:
+        f.seek((param_block - 1) * 512)
+        params = _check_parameters(path, f.read(n_param_blocks * 512), endian)
     n_points, n_analog, first, last = struct.unpack(endian + "4H", head[2:10])
     if phead[3] == 85:  # DEC floats keep the sign bit in the second byte
         float_storage = bool(head[13] & 0x80)
@@ -55,6 +111,15 @@ def check_c3d_layout(path: Path) -> None:
     if last < 65535 and size < need:
         raise FormatError(path, f"truncated C3D file: header promises {n_frames} frames of {n_points} "
                                 f"points ({need} bytes), file has {size}")
+    for key in ("POINT:USED", "POINT:LABELS", "POINT:RATE"):
+        if key not in params:
+            raise FormatError(path, f"C3D file lacks the parameter {key}")
+    dtype, dims, raw = params["POINT:USED"]
+    if dtype != 2 or len(raw) < 2 or struct.unpack(endian + "H", raw[:2])[0] != n_points:
+        raise FormatError(path, f"POINT:USED disagrees with the header's {n_points} points")
+    dtype, dims, _ = params["POINT:LABELS"]
+    if dtype != -1 or len(dims) not in (1, 2):
+        raise FormatError(path, "POINT:LABELS is not a character parameter")
 
 
 def load_c3d(path: str | Path) -> Capture:
