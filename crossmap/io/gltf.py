@@ -82,6 +82,15 @@ def load_gltf(path: str | Path) -> Rig:
         raise FormatError(path, f"not a readable glTF 2.0 file ({type(e).__name__}: {e})") from None
     if gltf is None:
         raise FormatError(path, "not a readable glTF 2.0 file")
+    try:
+        return _rig_from_gltf(gltf, path)
+    except FormatError:
+        raise
+    except (TypeError, IndexError, KeyError, AttributeError, ValueError) as e:  # dangling indices etc.
+        raise FormatError(path, f"malformed glTF structure ({type(e).__name__}: {e})") from None
+
+
+def _rig_from_gltf(gltf: pygltflib.GLTF2, path: Path) -> Rig:
     mesh = next((m for m in gltf.meshes if any(p.targets for p in m.primitives)), None)
     if mesh is None:
         raise FormatError(path, "no mesh with morph targets")

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import zipfile
+import zlib
 from collections.abc import Callable
 from pathlib import Path
 
@@ -54,7 +55,7 @@ def load_npz(path: str | Path):
             arrays = {k: z[k] for k in z.files if k != "meta"}
     except FileNotFoundError:
         raise FormatError(path, "file not found") from None
-    except (zipfile.BadZipFile, EOFError, OSError, ValueError) as e:
+    except (zipfile.BadZipFile, zlib.error, EOFError, OSError, ValueError, NotImplementedError) as e:
         raise FormatError(path, f"not a readable NPZ file ({e})") from None
     kind = meta.get("kind")
     if kind not in KINDS:
@@ -67,6 +68,8 @@ def load_npz(path: str | Path):
         raise FormatError(path, f"{kind} file lacks the array {e}") from None
     except CrossmapError as e:
         raise FormatError(path, str(e)) from None
+    except (ValueError, TypeError, IndexError) as e:  # arrays of the wrong shape or type
+        raise FormatError(path, f"malformed {kind} arrays ({e})") from None
 
 
 def _rig_to_arrays(rig: Rig):
