@@ -21,7 +21,7 @@ from conftest import CHARACTER_NAMES, ICT, MESHES, assert_rigs_equal, grid_rig
 def test_garbage_and_truncated(tmp_path, rig):
     bad = tmp_path / "bad.glb"
     bad.write_bytes(b"not a gltf at all")
-    with pytest.raises(FormatError, match="bad.glb: not a readable glTF"):
+    with pytest.raises(FormatError, match="bad.glb: not a GLB file"):
         crossmap.load(bad)
     crossmap.save(rig, tmp_path / "ok.glb")
     data = (tmp_path / "ok.glb").read_bytes()

@@ -12,6 +12,7 @@ Reading: the first mesh that has morph targets; its triangle primitives are conc
 from __future__ import annotations
 
 import base64
+import struct
 from pathlib import Path
 
 import numpy as np
@@ -71,9 +72,24 @@ def _read_accessor(gltf, path: Path, index: int, cache: dict) -> np.ndarray:
     return np.array(arr, dtype=np.float64 if dtype.kind == "f" else np.int64)
 
 
+def _check_glb_header(path: Path) -> None:
+    """The 12-byte GLB header: magic ``glTF``, container version 2, total length <= file size."""
+    with open(path, "rb") as f:
+        head = f.read(12)
+    if len(head) < 12 or head[:4] != b"glTF":
+        raise FormatError(path, "not a GLB file (no 'glTF' magic in the first 4 bytes)")
+    version, length = struct.unpack("<II", head[4:12])
+    if version != 2:
+        raise FormatError(path, f"GLB container version {version}; only glTF 2.0 (version 2) is supported")
+    if length > path.stat().st_size:
+        raise FormatError(path, f"truncated GLB: header promises {length} bytes, file has {path.stat().st_size}")
+
+
 def load_gltf(path: str | Path) -> Rig:
     """Load a rig from the first morph-target mesh of a ``.glb`` or ``.gltf`` file."""
     path = Path(path)
+    if path.suffix.lower() == ".glb" and path.is_file():
+        _check_glb_header(path)
     try:
         gltf = pygltflib.GLTF2().load(str(path))
     except FileNotFoundError:
