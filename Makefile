@@ -19,7 +19,8 @@ demo: $(STAMP)
 
 # The Khronos glTF validator (npm) checks the GLB writer; node ships with this machine kind.
 $(GLTF_VALIDATOR):
-	command -v npm >/dev/null && npm install --silent --no-save --no-fund --no-audit --prefix .tools gltf-validator@2.0.0-dev.3.10 || echo "npm not found: glTF validator tests will be skipped"
+	command -v npm >/dev/null && npm install --silent --no-save --no-fund --no-audit --prefix .tools gltf-validator@2.0.0-dev.3.10 \
+	  || echo "make: could not install gltf-validator (no npm, or the registry is unreachable): its tests will be skipped" >&2
 
 # pytest exits 5 when it collects nothing: say so, a run that tests nothing is a failure.
 test: $(STAMP) $(GLTF_VALIDATOR)
