@@ -73,9 +73,9 @@ def _read_accessor(gltf, path: Path, index: int, cache: dict) -> np.ndarray:
 
 
 def _check_glb_header(path: Path) -> None:
-    """The 12-byte GLB header: magic ``glTF``, container version 2, total length <= file size."""
+    """GLB header (magic ``glTF``, container version 2, length within the file) and a JSON first chunk."""
     with open(path, "rb") as f:
-        head = f.read(12)
+        head = f.read(20)
     if len(head) < 12 or head[:4] != b"glTF":
         raise FormatError(path, "not a GLB file (no 'glTF' magic in the first 4 bytes)")
     version, length = struct.unpack("<II", head[4:12])
@@ -83,6 +83,11 @@ def _check_glb_header(path: Path) -> None:
         raise FormatError(path, f"GLB container version {version}; only glTF 2.0 (version 2) is supported")
     if length > path.stat().st_size:
         raise FormatError(path, f"truncated GLB: header promises {length} bytes, file has {path.stat().st_size}")
+    if len(head) < 20 or head[16:20] != b"JSON":
+        raise FormatError(path, "corrupt GLB: the first chunk is not the JSON chunk")
+    (json_length,) = struct.unpack("<I", head[12:16])
+    if 20 + json_length > length:
+        raise FormatError(path, f"corrupt GLB: JSON chunk of {json_length} bytes runs past the file")
 
 
 def load_gltf(path: str | Path) -> Rig:
