@@ -81,17 +81,10 @@ def _cmd_rig_info(args) -> None:
 def _cmd_capture_info(args) -> None:
     from .capture import Capture
     from .curves import Curves
-    from .errors import FormatError
-    from .io import load
+    from .io import load_as
 
-    obj = load(args.path)
-    if isinstance(obj, Capture):
-        info = capture_info(obj)
-    elif isinstance(obj, Curves):
-        info = curves_info(obj)
-    else:
-        raise FormatError(args.path, f"holds a {type(obj).__name__}, expected a capture or curves "
-                                     f"(for rigs: crossmap rig info)")
+    obj = load_as(args.path, Capture, Curves)
+    info = capture_info(obj) if isinstance(obj, Capture) else curves_info(obj)
     _print(info, args.json, f"{type(obj).__name__.lower()} {args.path}")
 
 

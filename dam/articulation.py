@@ -31,7 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import signal
 
-from .phones import SIL
+from .phones import BILABIALS, SIL
 
 __all__ = ["ARTICULATORS", "PHONE_TARGETS", "STYLES", "Profile", "CHARACTER_PROFILE", "ACTOR_PROFILE",
            "articulate", "to_weights", "RATE"]
@@ -66,7 +66,7 @@ _VOWEL = {
 }
 _DIPHTHONG = {"AW": ("AA", "UH"), "AY": ("AA", "IY"), "EY": ("EH", "IY"), "OW": ("AO", "UW"), "OY": ("AO", "IY")}
 _CONSONANT = {
-    **{p: _t(close=(1.5, 1.0), jaw=(0.15, 0.4)) for p in ("B", "M", "P")},
+    **{p: _t(close=(1.5, 1.0), jaw=(0.15, 0.4)) for p in BILABIALS},
     **{p: _t(tuck=(1.0, 0.95), jaw=(0.15, 0.5), upper=(0.25, 0.5), close=(0, 0.6)) for p in ("F", "V")},
     **{p: _t(jaw=(0.25, 0.5), lower=(0.2, 0.4), close=(0, 0.6)) for p in ("TH", "DH")},
     **{p: _t(jaw=(0.2, 0.5), close=(0, 0.5)) for p in ("T", "D", "N", "L")},
@@ -111,7 +111,7 @@ _VOWEL_STYLES = [Style("emphatic", 0.35, {"jaw": 1.3, "spread": 1.3, "round": 1.
 STYLES = {
     **{p: _VOWEL_STYLES for p in list(_VOWEL) + list(_DIPHTHONG)},
     **{p: [Style("pressed", 0.5, {"close": 1.3}), Style("light", 0.5, {"close": 0.85, "jaw": 0.6})]
-       for p in ("B", "M", "P")},
+       for p in BILABIALS},
     **{p: [Style("tucked", 0.55, {}), Style("light", 0.45, {"tuck": 0.55, "upper": 1.8})] for p in ("F", "V")},
     **{p: [Style("protruded", 0.5, {"round": 1.35}), Style("flat", 0.5, {"round": 0.4, "upper": 0.6})]
        for p in ("SH", "ZH", "CH", "JH", "W", "R")},
@@ -133,13 +133,11 @@ def _occurrence_targets(phones, rng) -> tuple[list[tuple[np.ndarray, np.ndarray]
             chosen[-1] = style.name
             for name, f in style.scale.items():
                 scale[_A[name]] = f
-        jitter = 1 + JITTER * rng.standard_normal(len(ARTICULATORS))
-        if p == SIL:  # the rest posture does not vary
-            jitter[:] = 1.0
+        # (drawn for silence too, so every phone consumes the same random numbers)
+        jitter = 1 + (0.0 if p == SIL else JITTER) * rng.standard_normal(len(ARTICULATORS))
         for tau, s in PHONE_TARGETS[p]:
             t = tau * scale * jitter
-            t[:2] = np.clip(t[:2], 0, None)
-            if p in ("B", "M", "P"):
+            if p in BILABIALS:
                 t[_A["close"]] = max(t[_A["close"]], 1.2)  # a bilabial's virtual target is past contact
             parts.append((np.clip(t, 0, 2.5), s))
     return parts, chosen
@@ -176,7 +174,8 @@ def _second_order(u: np.ndarray, x0: np.ndarray) -> np.ndarray:
 
 def _tremor(n: int, rng) -> np.ndarray:
     """Band-limited (about 2-8 Hz) noise of unit RMS per articulator, (n, n_art)."""
-    noise = signal.lfilter(*_TREMOR_BAND, rng.standard_normal((n + 2000, len(ARTICULATORS))), axis=0)[2000:]
+    warmup = 2000  # samples dropped while the band-pass filter settles
+    noise = signal.lfilter(*_TREMOR_BAND, rng.standard_normal((n + warmup, len(ARTICULATORS))), axis=0)[warmup:]
     return noise / noise.std(axis=0, keepdims=True)
 
 
@@ -192,7 +191,7 @@ def articulate(phones, starts, ends, rng: np.random.Generator):
     Returns
     -------
     t : (n_samples,) float64, seconds at RATE
-    X : (n_samples, n_art) float64; closure is clipped at contact (1) and
+    X : (n_samples, n_art) float64 in [0, 1]; closure stops at contact (1)
     pressure : (n_samples,) float64, the closure excess beyond contact
     styles : list of str, the style drawn for each phone ("" where the phone has none), the
         ground truth of its mode
@@ -216,10 +215,7 @@ def articulate(phones, starts, ends, rng: np.random.Generator):
         u[:, a] = T[np.clip(idx, 0, len(T) - 1), a]
     X = _second_order(u, REST) + TREMOR * _tremor(len(t), rng)
     pressure = np.clip(X[:, _A["close"]] - 1.0, 0, None)
-    X[:, _A["close"]] = np.clip(X[:, _A["close"]], 0, 1)
-    X[:, 2:] = np.clip(X[:, 2:], 0, 1)
-    X[:, 0] = np.clip(X[:, 0], 0, 1)
-    return t, X, pressure, styles
+    return t, np.clip(X, 0, 1), pressure, styles
 
 
 @dataclass(frozen=True)
@@ -280,7 +276,7 @@ def to_weights(X: np.ndarray, pressure: np.ndarray, names, profile: Profile = CH
         "jawForward": 0.25 * g.tuck * tuck * opening,
         "cheekPuff": 0.3 * g.press * press,
     }
-    if "mouthRollLower" not in names:  # a rig without the roll: tuck the lip with press and shrug
+    if "mouthRollLower" not in names:  # a rig without the roll tucks the lower lip by pressing
         drive["mouthPress"] = np.maximum(drive["mouthPress"], 0.6 * g.tuck * tuck)
     w = np.zeros((len(X), len(names)))
     for k, name in enumerate(names):

@@ -26,6 +26,7 @@ from importlib import resources
 from pathlib import Path
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from crossmap.capture import Capture
 from crossmap.curves import Curves
@@ -36,7 +37,7 @@ from crossmap.rig import Rig
 from .alignment import Alignment, write_textgrid
 from .articulation import ACTOR_PROFILE, CHARACTER_PROFILE, articulate, to_weights
 from .errors import DamError
-from .phones import PHONE_CLASS, SIL, Lexicon, split_stress
+from .phones import BILABIALS, PHONE_CLASS, SIL, Lexicon, split_stress
 
 __all__ = ["load_sentences", "time_phones", "Take", "render_take", "key_poses", "generate_takes",
            "write_corpus", "phone_occurrences", "GENERATOR_VERSION"]
@@ -97,7 +98,7 @@ def time_phones(sentence: str, lexicon: Lexicon, rng: np.random.Generator) -> Al
                 d *= STRESS_FACTOR.get(stress, 1.0) * rate * np.exp(PHONE_SIGMA * rng.standard_normal())
                 if n_word == len(phrase) - 1 and i >= last_vowel:
                     d *= PHRASE_FINAL
-                d = max(d, MIN_BILABIAL if base in ("B", "M", "P") else MIN_DURATION)
+                d = max(d, MIN_BILABIAL if base in BILABIALS else MIN_DURATION)
                 phones.append((t, t + d, base))
                 t += d
             words.append((w0, t, word.lower()))
@@ -132,22 +133,11 @@ def _smooth_motion(n: int, fps: float, amplitude: float, rng, dims: int = 3) -> 
     return amplitude * out / 2.0
 
 
-def _rotations(angles_deg: np.ndarray) -> np.ndarray:
-    """(n, 3, 3) rotation matrices from (n, 3) yaw, pitch, roll in degrees."""
-    y, p, r = np.radians(angles_deg).T
-    cy, sy, cp, sp, cr, sr = np.cos(y), np.sin(y), np.cos(p), np.sin(p), np.cos(r), np.sin(r)
-    one, zero = np.ones_like(y), np.zeros_like(y)
-    Ry = np.stack([np.stack([cy, zero, sy], -1), np.stack([zero, one, zero], -1), np.stack([-sy, zero, cy], -1)], 1)
-    Rp = np.stack([np.stack([one, zero, zero], -1), np.stack([zero, cp, -sp], -1), np.stack([zero, sp, cp], -1)], 1)
-    Rr = np.stack([np.stack([cr, -sr, zero], -1), np.stack([sr, cr, zero], -1), np.stack([zero, zero, one], -1)], 1)
-    return Ry @ Rp @ Rr
-
-
 def _record(sites_cm: np.ndarray, labels, fps: float, rng, label_swap: bool = False,
             dropouts: bool = True) -> Capture:
     """Markers as an optical system would deliver them: moving head, noise, gaps (mm, float32)."""
     n, m, _ = sites_cm.shape
-    R = _rotations(_smooth_motion(n, fps, HEAD_DEG, rng))
+    R = Rotation.from_euler("YXZ", _smooth_motion(n, fps, HEAD_DEG, rng), degrees=True).as_matrix()
     T = HEAD_CENTRE_MM + _smooth_motion(n, fps, HEAD_MM, rng)
     X = np.einsum("nij,nmj->nmi", R, sites_cm * 10.0) + T[:, None]
     X += MARKER_NOISE_MM * rng.standard_normal(X.shape)
@@ -205,8 +195,7 @@ def _split(n_takes: int) -> int:
     return int(round(0.8 * n_takes))
 
 
-def _check_options(n_takes: int, seed: int, fps: float, label_swaps: float) -> None:
-    n_sentences = len(load_sentences())
+def _check_options(n_takes: int, n_sentences: int, seed: int, fps: float, label_swaps: float) -> None:
     if not 1 <= n_takes <= n_sentences:
         raise DamError(f"takes must be between 1 and {n_sentences} (one sentence each), got {n_takes}")
     if seed < 0:
@@ -223,8 +212,8 @@ def generate_takes(n_takes: int, seed: int, character: Rig, actor: Rig, *, fps: 
 
     The options are checked at once; the takes are rendered lazily, one per iteration.
     """
-    _check_options(n_takes, seed, fps, label_swaps)
     sentences = load_sentences()
+    _check_options(n_takes, len(sentences), seed, fps, label_swaps)
     order = np.random.default_rng(seed).permutation(len(sentences))[:n_takes]
     children = np.random.SeedSequence(seed).spawn(n_takes)
     n_train = _split(n_takes)
@@ -245,12 +234,11 @@ def write_corpus(out: str | Path, *, n_takes: int = 100, seed: int = 0, characte
                  progress=None) -> Path:
     """Generate and write a corpus folder (replaced atomically). Returns the manifest path."""
     out = Path(out)
-    _check_options(n_takes, seed, fps, label_swaps)
+    it = generate_takes(n_takes, seed, character, actor, fps=fps, label_swaps=label_swaps)  # checks options
     takes = []
     with atomic_dir(out, marker="manifest.json") as tmp:
         folder = tmp / "takes"
         folder.mkdir()
-        it = generate_takes(n_takes, seed, character, actor, fps=fps, label_swaps=label_swaps)
         for take, split in (progress(it, total=n_takes) if progress else it):
             base = folder / take.id
             save(take.capture, base.with_suffix(".c3d"))

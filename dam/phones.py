@@ -14,7 +14,7 @@ from pathlib import Path
 
 from .errors import DamError, LexiconError
 
-__all__ = ["ARPABET", "SIL", "PHONES", "VOWELS", "PHONE_CLASS", "VISEME_CLASS", "normalize_phone",
+__all__ = ["ARPABET", "SIL", "BILABIALS", "PHONES", "VOWELS", "PHONE_CLASS", "VISEME_CLASS", "normalize_phone",
            "Lexicon"]
 
 SIL = "SIL"
@@ -22,6 +22,7 @@ VOWELS = ("AA", "AE", "AH", "AO", "AW", "AY", "EH", "ER", "EY", "IH", "IY", "OW"
 CONSONANTS = ("B", "CH", "D", "DH", "F", "G", "HH", "JH", "K", "L", "M", "N", "NG", "P", "R", "S",
               "SH", "T", "TH", "V", "W", "Y", "Z", "ZH")
 ARPABET = tuple(sorted(VOWELS + CONSONANTS))
+BILABIALS = ("B", "M", "P")  # the phones whose lips must close
 PHONES = ARPABET + (SIL,)
 
 #: Manner classes, used by the duration model.
@@ -38,7 +39,7 @@ PHONE_CLASS = {
 
 #: Visual classes of phones (what the lips do), the context classes of the mode search.
 VISEME_CLASS = {
-    **{p: "bilabial" for p in ("B", "M", "P")},
+    **{p: "bilabial" for p in BILABIALS},
     **{p: "labiodental" for p in ("F", "V")},
     **{p: "dental" for p in ("DH", "TH")},
     **{p: "alveolar" for p in ("D", "L", "N", "S", "T", "Z")},

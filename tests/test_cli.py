@@ -44,4 +44,4 @@ def test_help_shows_examples(capsys):
 def test_capture_info_on_a_rig_says_so(capsys):
     assert main(["capture", "info", str(MESHES / "moss")]) == 2
     err = capsys.readouterr().err
-    assert "holds a Rig, expected a capture or curves" in err and err.count("\n") == 1
+    assert "holds a Rig, expected a Capture or Curves" in err and err.count("\n") == 1

@@ -15,7 +15,7 @@ from dam.articulation import STYLES
 from dam.cli import main as dam_main
 from dam.corpus import generate_takes, load_sentences, phone_occurrences, time_phones
 from dam.errors import LexiconError
-from dam.phones import ARPABET, Lexicon
+from dam.phones import ARPABET, BILABIALS, Lexicon
 
 
 @pytest.fixture(scope="module")
@@ -71,7 +71,7 @@ def test_every_bilabial_closes_the_lips(default_corpus, rigs):
     for (take, _), ap in zip(default_corpus, apertures):
         times = take.truth.times
         for p in take.alignment.phones:
-            if p.label in ("P", "B", "M"):
+            if p.label in BILABIALS:
                 inside = (times >= p.start) & (times < p.end)
                 assert inside.any()
                 assert ap[inside].min() < 0.05 * top, (take.id, p.label, p.start)

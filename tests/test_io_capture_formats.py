@@ -249,7 +249,7 @@ for case in range(120):
         outcomes["ok"] += 1
     except FormatError:
         outcomes["error"] += 1
-print(outcomes)
+print(outcomes["ok"], outcomes["error"])
 """
 
 
@@ -259,4 +259,5 @@ def test_corrupted_c3d_never_crashes_or_hangs(tmp_path):
     r = subprocess.run([sys.executable, "-c", _MUTATE, str(tmp_path / "ok.c3d"), str(tmp_path / "case.c3d")],
                        capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, f"reader crashed (exit {r.returncode}): {r.stderr[-500:]}"
-    assert "'error'" in r.stdout
+    ok, rejected = map(int, r.stdout.split())
+    assert ok + rejected == 120 and rejected >= 40  # most corruptions are caught, none escape

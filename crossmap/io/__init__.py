@@ -14,13 +14,13 @@ from pathlib import Path
 
 from ..errors import CrossmapError, FormatError
 from ..rig import Rig
-from . import c3d, curves_csv, gltf, npz, objdir, trc
+from . import c3d, curves_csv, gltf, livelink, npz, objdir, trc
 
-__all__ = ["load", "save", "load_rig", "available_formats"]
+__all__ = ["load", "load_as", "load_rig", "save", "available_formats"]
 
-_MODULES = [objdir, gltf, npz, c3d, trc, curves_csv]
-LOADERS = {suffix: fn for m in _MODULES for suffix, fn in m.loaders.items()}
-SAVERS = {key: fn for m in _MODULES for key, fn in m.savers.items()}
+_MODULES = [objdir, gltf, npz, c3d, trc, curves_csv, livelink]
+LOADERS = {suffix: fn for m in _MODULES for suffix, fn in getattr(m, "loaders", {}).items()}
+SAVERS = {key: fn for m in _MODULES for key, fn in getattr(m, "savers", {}).items()}
 NAMED_SAVERS = {name: fn for m in _MODULES for name, fn in getattr(m, "named_savers", {}).items()}
 
 
@@ -56,12 +56,18 @@ def load(path: str | os.PathLike, **options):
     return fn(path, **options)
 
 
+def load_as(path: str | os.PathLike, *types: type, **options):
+    """Like :func:`load`, but the file must hold one of ``types``."""
+    obj = load(path, **options)
+    if not isinstance(obj, types):
+        expected = " or ".join(t.__name__ for t in types)
+        raise FormatError(path, f"holds a {type(obj).__name__}, expected a {expected}")
+    return obj
+
+
 def load_rig(path: str | os.PathLike) -> Rig:
     """Like :func:`load`, but the file must hold a rig."""
-    obj = load(path)
-    if not isinstance(obj, Rig):
-        raise FormatError(path, f"holds a {type(obj).__name__}, expected a rig")
-    return obj
+    return load_as(path, Rig)
 
 
 def save(obj, path: str | os.PathLike, *, format: str | None = None) -> None:

@@ -4,9 +4,9 @@ Reading takes ``POINT:LABELS``, ``POINT:RATE`` and ``POINT:UNITS``; a point whos
 negative (the C3D convention for "not seen") or that ezc3d reports as NaN is a gap. Writing stores
 gaps as NaN with residual -1, so other readers that ignore NaN still see the gap.
 
-ezc3d does not return on some truncated files (it waits for bytes that never come), so the
-header's own promises (parameter blocks, data start, frames x points) are checked against the
-file size before ezc3d sees the file.
+ezc3d does not return on some truncated files and segfaults on some corrupt parameter sections,
+so before it sees a file the header's promises (parameter blocks, data start, frames x points)
+are checked against the file size and every parameter record is walked and bounds-checked.
 """
 
 from __future__ import annotations
@@ -87,20 +87,18 @@ def check_c3d_layout(path: Path) -> None:
             raise FormatError(path, "not a C3D file (no C3D header key 0x50 in the first block)")
         param_block = head[0]
         f.seek((param_block - 1) * 512)
-        phead = f.read(4)
-    if param_block < 2 or len(phead) < 4:
+        section = f.read(255 * 512)  # the most a one-byte block count can promise
+    if param_block < 2 or len(section) < 4:
         raise FormatError(path, "truncated C3D file: parameter section missing")
-    endian = _PROCESSORS.get(phead[3])
+    endian = _PROCESSORS.get(section[3])
     if endian is None:
-        raise FormatError(path, f"not a C3D file (unknown processor type {phead[3]})")
-    n_param_blocks = phead[2]
-    if size < (param_block - 1 + n_param_blocks) * 512:
+        raise FormatError(path, f"not a C3D file (unknown processor type {section[3]})")
+    n_param_blocks = section[2]
+    if len(section) < n_param_blocks * 512:
         raise FormatError(path, f"truncated C3D file: parameter section needs {n_param_blocks} blocks")
-    with open(path, "rb") as f:
-        f.seek((param_block - 1) * 512)
-        params = _check_parameters(path, f.read(n_param_blocks * 512), endian)
+    params = _check_parameters(path, section[: n_param_blocks * 512], endian)
     n_points, n_analog, first, last = struct.unpack(endian + "4H", head[2:10])
-    if phead[3] == 85:  # DEC floats keep the sign bit in the second byte
+    if section[3] == 85:  # DEC floats keep the sign bit in the second byte
         float_storage = bool(head[13] & 0x80)
     else:
         float_storage = struct.unpack(endian + "f", head[12:16])[0] < 0

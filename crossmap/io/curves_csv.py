@@ -15,7 +15,7 @@ import numpy as np
 from ..curves import Curves
 from ..errors import CrossmapError, FormatError
 from ._atomic import atomic_file
-from .livelink import load_livelink, save_livelink
+from .livelink import load_livelink
 
 __all__ = ["load_csv", "load_curves_csv", "save_curves_csv"]
 
@@ -77,4 +77,4 @@ def save_curves_csv(curves: Curves, path: str | Path) -> None:
 
 loaders = {".csv": load_csv}
 savers = {(Curves, ".csv"): save_curves_csv}
-named_savers = {"livelink": save_livelink, "curves-csv": save_curves_csv}
+named_savers = {"curves-csv": save_curves_csv}

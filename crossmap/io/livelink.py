@@ -57,7 +57,7 @@ def load_livelink(path: str | Path, fps: float = 60.0) -> Curves:
     header = [h.strip() for h in rows[0]]
     known = {c.lower(): c for c in LIVELINK_COLUMNS}
     unknown = [h for h in header if h.lower() not in known]
-    missing = [c for c in LIVELINK_COLUMNS[:54] if c.lower() not in {h.lower() for h in header}]
+    missing = [c for c in LIVELINK_COLUMNS[:2 + len(ARKIT_NAMES)] if c.lower() not in {h.lower() for h in header}]
     if unknown:
         raise FormatError(path, f"unknown Live Link Face columns: {', '.join(unknown)}")
     if missing:
@@ -116,3 +116,7 @@ def save_livelink(curves: Curves, path: str | Path) -> None:
                    + [repr(float(v)) for v in row] + ["0"] * len(ROTATIONS))
     with atomic_file(path, "w") as f:
         f.write(out.getvalue())
+
+
+# .csv files are read by curves_csv, which recognizes Live Link Face headers.
+named_savers = {"livelink": save_livelink}
