@@ -27,9 +27,9 @@ from sklearn.cluster import KMeans  # noqa: E402
 from sklearn.metrics import adjusted_rand_score  # noqa: E402
 
 from crossmap.characters import load_character  # noqa: E402
-from crossmap.io._atomic import atomic_file  # noqa: E402
-from dam.articulation import STYLES  # noqa: E402
-from dam.corpus import generate_takes, phone_occurrences  # noqa: E402
+from crossmap.io.atomic import atomic_file  # noqa: E402
+from dam.actor.articulation import STYLES  # noqa: E402
+from dam.actor.corpus import generate_takes, phone_occurrences  # noqa: E402
 
 
 def main() -> None:

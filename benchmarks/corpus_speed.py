@@ -23,7 +23,7 @@ from pathlib import Path  # noqa: E402
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from crossmap.characters import load_character  # noqa: E402
-from dam.corpus import generate_takes, write_corpus  # noqa: E402
+from dam.actor.corpus import generate_takes, write_corpus  # noqa: E402
 from dam.phones import Lexicon  # noqa: E402
 
 BUDGET_S = 60.0

@@ -38,9 +38,9 @@ def peak_of(fn) -> tuple[float, float]:
 
 def main() -> None:
     rigs = {n: crossmap.load(ROOT / "meshes" / n) for n in CHARACTERS}
-    name, rig = max(rigs.items(), key=lambda kv: (kv[1].n_shapes, kv[1].n_verts))
+    name, rig = max(rigs.items(), key=lambda kv: (kv[1].n_controls, kv[1].n_verts))
     rng = np.random.default_rng(0)
-    w = rng.uniform(0, 1, size=(36_000, rig.n_shapes))
+    w = rng.uniform(0, 1, size=(36_000, rig.n_controls))
     up, lo = rig.region("lips_upper"), rig.region("lips_lower")
 
     def streamed():
@@ -60,7 +60,7 @@ def main() -> None:
     b_full = b_peak * len(w) / len(minute)
     check = streamed()[:3_600]
     assert np.allclose(check, whole_minute())
-    print(f"character {name}: {rig.n_verts} vertices, {rig.n_shapes} controls; weights {w.shape}")
+    print(f"character {name}: {rig.n_verts} vertices, {rig.n_controls} controls; weights {w.shape}")
     print(f"streamed (chunk 256), 36000 frames: peak {s_peak:8.1f} MiB  {s_time:6.2f} s")
     print(f"whole array, 3600 frames:           peak {b_peak:8.1f} MiB  {b_time:6.2f} s")
     print(f"whole array, 36000 frames (linear): peak {b_full:8.1f} MiB")

@@ -463,7 +463,7 @@ def build_all(out: str | Path, names=None, preview: bool = True, progress=print)
         save(rig, folder)
         if preview:
             render_shape_grid(rig, folder / "preview.png", title=name)
-        progress(f"{name}: {rig.n_verts} vertices, {len(rig.F)} faces, {rig.n_shapes} controls -> {folder}")
+        progress(f"{name}: {rig.n_verts} vertices, {len(rig.F)} faces, {rig.n_controls} controls -> {folder}")
         written.append(folder)
     return written
 

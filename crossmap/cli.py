@@ -29,7 +29,7 @@ def rig_info(rig) -> dict:
     lo, hi = rig.bounds
     return {
         "n_verts": rig.n_verts, "n_faces": len(rig.F), "corners_per_face": int(rig.F.shape[1]),
-        "n_controls": rig.n_shapes, "units": rig.units,
+        "n_controls": rig.n_controls, "units": rig.units,
         "controls": [{"name": n, "range": [float(a), float(b)]} for n, (a, b) in zip(rig.names, rig.ranges)],
         "bounds": {"min": lo.tolist(), "max": hi.tolist()},
         "n_sites": len(rig.sites), "regions": {k: len(v) for k, v in rig.regions.items()},

@@ -97,9 +97,9 @@ class Rig:
         Triangles or quads.
     B : (n_shapes, n_verts, 3) float64
         Per-control deltas from the neutral.
-    names : sequence of str, length n_shapes
+    names : sequence of str, length n_controls
         Control (target) names, unique.
-    ranges : (n_shapes, 2) float64, optional
+    ranges : (n_controls, 2) float64, optional
         ``[lo, hi]`` per control; default ``[0, 1]``.
     regions : mapping str -> (m,) int64, optional
         Named vertex subsets. ``lips_upper`` and ``lips_lower`` are paired index-for-index.
@@ -133,7 +133,7 @@ class Rig:
                 raise RigError(f"{label} contains NaN or infinite values")
         ranges = np.tile([0.0, 1.0], (len(B), 1)) if ranges is None else np.asarray(ranges, np.float64)
         if ranges.shape != (len(B), 2) or not (ranges[:, 0] < ranges[:, 1]).all():
-            raise RigError(f"ranges must be (n_shapes, 2) with lo < hi, got shape {ranges.shape}")
+            raise RigError(f"ranges must be (n_controls, 2) with lo < hi, got shape {ranges.shape}")
         self.regions = {}
         for key, idx in (regions or {}).items():
             idx = np.asarray(idx, dtype=np.int64).reshape(-1)
@@ -164,7 +164,7 @@ class Rig:
         return len(self.V)
 
     @property
-    def n_shapes(self) -> int:
+    def n_controls(self) -> int:
         return len(self.B)
 
     @property
@@ -173,7 +173,7 @@ class Rig:
         return np.stack([self.V.min(axis=0), self.V.max(axis=0)])
 
     @property
-    def size(self) -> float:
+    def diagonal(self) -> float:
         """Bounding-box diagonal of the neutral, in ``units``."""
         return float(np.linalg.norm(np.ptp(self.V, axis=0)))
 
@@ -185,8 +185,8 @@ class Rig:
             raise RigError(f"no control named {name!r}; controls are {', '.join(self.names)}") from None
 
     def weights(self, **values: float) -> np.ndarray:
-        """(n_shapes,) weight vector with the named controls set, e.g. ``rig.weights(jawOpen=1)``."""
-        w = np.zeros(self.n_shapes)
+        """(n_controls,) weight vector with the named controls set, e.g. ``rig.weights(jawOpen=1)``."""
+        w = np.zeros(self.n_controls)
         for name, value in values.items():
             w[self.index(name)] = value
         return w
@@ -194,8 +194,8 @@ class Rig:
     # -- evaluation -------------------------------------------------------------------------
     def _check_w(self, w) -> np.ndarray:
         w = np.asarray(w, dtype=np.float64)
-        if w.shape[-1:] != (self.n_shapes,) or w.ndim not in (1, 2):
-            raise RigError(f"w must be ({self.n_shapes},) or (n_frames, {self.n_shapes}), got {w.shape}")
+        if w.shape[-1:] != (self.n_controls,) or w.ndim not in (1, 2):
+            raise RigError(f"w must be ({self.n_controls},) or (n_frames, {self.n_controls}), got {w.shape}")
         return w
 
     def evaluate(self, w, out: np.ndarray | None = None) -> np.ndarray:
@@ -203,7 +203,7 @@ class Rig:
 
         Parameters
         ----------
-        w : (n_shapes,) or (n_frames, n_shapes) float
+        w : (n_controls,) or (n_frames, n_controls) float
         out : (n_verts, 3) or (n_frames, n_verts, 3) float64, optional
             Buffer to write into (may be a ``np.memmap`` for takes larger than memory).
 
@@ -219,7 +219,7 @@ class Rig:
         elif out.shape != shape:
             raise RigError(f"out must have shape {shape}, got {out.shape}")
         flat = out.reshape(lead + (-1,))
-        np.matmul(w, self.B.reshape(self.n_shapes, -1), out=flat)
+        np.matmul(w, self.B.reshape(self.n_controls, -1), out=flat)
         flat += self.V.reshape(-1)
         return out
 
@@ -252,7 +252,7 @@ class Rig:
 
         Parameters
         ----------
-        w : (n_shapes,) or (n_frames, n_shapes) float, optional (neutral if omitted)
+        w : (n_controls,) or (n_frames, n_controls) float, optional (neutral if omitted)
 
         Returns
         -------
@@ -283,7 +283,7 @@ class Rig:
 
         Parameters
         ----------
-        w : (n_shapes,) or (n_frames, n_shapes)
+        w : (n_controls,) or (n_frames, n_controls)
 
         Returns
         -------
@@ -298,7 +298,7 @@ class Rig:
         return float(np.linalg.norm(a - b))
 
     def __repr__(self) -> str:
-        return (f"Rig(n_verts={self.n_verts}, n_faces={len(self.F)}, n_shapes={self.n_shapes}, "
+        return (f"Rig(n_verts={self.n_verts}, n_faces={len(self.F)}, n_controls={self.n_controls}, "
                 f"n_sites={len(self.sites)}, units={self.units!r})")
 
 

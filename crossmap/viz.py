@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .io._atomic import atomic_file
+from .io.atomic import atomic_file
 from .rig import Rig
 
 __all__ = ["polydata", "render_shape_grid"]
@@ -39,7 +39,7 @@ def render_shape_grid(rig: Rig, path: str | Path, *, title: str = "", cols: int 
     three-quarter front view, so a shape that moves the wrong region stands out.
     """
     pv = _pyvista()
-    n = rig.n_shapes + 1
+    n = rig.n_controls + 1
     rows = -(-n // cols)
     plotter = pv.Plotter(off_screen=True, shape=(rows, cols),
                          window_size=(cols * panel[0], rows * panel[1]), border=False)
@@ -51,7 +51,7 @@ def render_shape_grid(rig: Rig, path: str | Path, *, title: str = "", cols: int 
         plotter.set_background("white")
         if i >= n:
             continue
-        w = np.zeros(rig.n_shapes)
+        w = np.zeros(rig.n_controls)
         label = "neutral" if i == 0 else rig.names[i - 1]
         if i:
             w[i - 1] = 1.0

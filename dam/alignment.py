@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from crossmap.io._atomic import atomic_path
+from crossmap.io.atomic import atomic_path
 
 from .errors import DamError, FormatError
 from .phones import SIL, normalize_phone

@@ -24,7 +24,7 @@ def _cmd_corpus(args) -> None:
 
     from crossmap.characters import load_character
 
-    from .corpus import write_corpus
+    from .actor.corpus import write_corpus
 
     character, actor = load_character(args.character), load_character(args.actor)
 

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from dam.articulation import (ARTICULATORS, OMEGA, PHONE_TARGETS, RATE, REST, STYLES, _second_order,
+from dam.actor.articulation import (ARTICULATORS, OMEGA, PHONE_TARGETS, RATE, REST, STYLES, _second_order,
                               _window_targets, articulate, to_weights)
 from dam.phones import PHONES
 

@@ -25,7 +25,7 @@ def char(request):
 
 def test_scale_and_controls_span_the_papers_table(char):
     assert 1_200 <= char.n_verts <= 9_500
-    assert 11 <= char.n_shapes <= 16
+    assert 11 <= char.n_controls <= 16
     assert set(BASE_SHAPES) <= set(char.names)
     assert np.isfinite(char.V).all() and np.isfinite(char.B).all()
 
@@ -47,7 +47,7 @@ def test_left_right_pairs_mirror(char):
     for name in char.names:
         if name.endswith("_L"):
             L, R = char.B[char.index(name)], char.B[char.index(name[:-1] + "R")]
-            assert np.abs(R - L[m] * FLIP).max() <= 1e-6 * char.size, name
+            assert np.abs(R - L[m] * FLIP).max() <= 1e-6 * char.diagonal, name
             assert np.abs(L).max() > 0.1  # the shape does something
 
 
@@ -72,7 +72,7 @@ def test_marker_sites_and_rigid_head(char):
 
 def test_evaluate_is_linear(char):
     rng = np.random.default_rng(0)
-    w1, w2 = rng.uniform(size=(2, char.n_shapes))
+    w1, w2 = rng.uniform(size=(2, char.n_controls))
     lhs = char.evaluate(w1 + 2 * w2) - char.V
     np.testing.assert_allclose(lhs, (char.evaluate(w1) - char.V) + 2 * (char.evaluate(w2) - char.V), atol=1e-9)
 

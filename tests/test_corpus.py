@@ -11,9 +11,9 @@ from sklearn.metrics import adjusted_rand_score
 import crossmap
 from crossmap.characters import load_character
 from dam.alignment import read_textgrid
-from dam.articulation import STYLES
+from dam.actor.articulation import STYLES
 from dam.cli import main as dam_main
-from dam.corpus import generate_takes, load_sentences, phone_occurrences, time_phones
+from dam.actor.corpus import generate_takes, load_sentences, phone_occurrences, time_phones
 from dam.errors import LexiconError
 from dam.phones import ARPABET, BILABIALS, Lexicon
 

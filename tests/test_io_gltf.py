@@ -90,7 +90,7 @@ def test_written_glb_follows_the_morph_target_conventions(tmp_path, rig):
     g = pygltflib.GLTF2().load(str(tmp_path / "r.glb"))
     mesh = g.meshes[0]
     assert mesh.extras["targetNames"] == list(rig.names)
-    assert len(mesh.weights) == rig.n_shapes
+    assert len(mesh.weights) == rig.n_controls
     for t in mesh.primitives[0].targets:
         acc = g.accessors[t["POSITION"]]
         assert acc.min is not None and acc.max is not None and acc.type == "VEC3"

@@ -113,7 +113,7 @@ def test_obj_folder_round_trip(tmp_path, quads):
 def test_save_replaces_folder_atomically(tmp_path, rig):
     crossmap.save(rig, tmp_path / "r")
     crossmap.save(grid_rig(n_shapes=2), tmp_path / "r")
-    assert crossmap.load(tmp_path / "r").n_shapes == 2
+    assert crossmap.load(tmp_path / "r").n_controls == 2
     assert sorted(p.name for p in tmp_path.iterdir()) == ["r"]
 
 
@@ -129,7 +129,7 @@ def test_save_refuses_to_replace_unrelated_things(tmp_path, rig):
     assert (tmp_path / "file").read_text() == "keep me too"
     (tmp_path / "empty").mkdir()
     crossmap.save(rig, tmp_path / "empty")
-    assert crossmap.load(tmp_path / "empty").n_shapes == 3
+    assert crossmap.load(tmp_path / "empty").n_controls == 3
 
 
 def test_failed_save_keeps_the_old_folder(tmp_path, rig, monkeypatch):
@@ -142,14 +142,14 @@ def test_failed_save_keeps_the_old_folder(tmp_path, rig, monkeypatch):
     monkeypatch.setattr(objdir, "write_obj", boom)
     with pytest.raises(OSError):
         crossmap.save(grid_rig(n_shapes=2), tmp_path / "r")
-    assert crossmap.load(tmp_path / "r").n_shapes == 3
+    assert crossmap.load(tmp_path / "r").n_controls == 3
     assert sorted(p.name for p in tmp_path.iterdir()) == ["r"]
 
 
 @pytest.mark.skipif(not ICT.is_dir(), reason="../shared/external/ict-facekit not present")
 def test_ict_facekit_loads_as_shipped():
     rig = crossmap.load(ICT)
-    assert rig.n_shapes == 53 and rig.n_verts == 13294
+    assert rig.n_controls == 53 and rig.n_verts == 13294
     assert rig.F.shape == (13226, 4)
     assert "jawOpen" in rig.names and "mouthSmile_L" in rig.names
     manifest = json.loads((ICT / "manifest.json").read_text())

@@ -57,16 +57,16 @@ def test_rejects_bad_sites_and_regions(rig):
 # -- evaluation -----------------------------------------------------------------------------
 def test_evaluate_is_linear_on_random_weights(rig):
     rng = np.random.default_rng(1)
-    w1, w2 = rng.uniform(size=(2, rig.n_shapes))
+    w1, w2 = rng.uniform(size=(2, rig.n_controls))
     a, b = rng.normal(size=2)
     lhs = rig.evaluate(a * w1 + b * w2) - rig.V
     rhs = a * (rig.evaluate(w1) - rig.V) + b * (rig.evaluate(w2) - rig.V)
     np.testing.assert_allclose(lhs, rhs, atol=1e-12)
-    np.testing.assert_allclose(rig.evaluate(np.eye(rig.n_shapes)[1]), rig.V + rig.B[1])
+    np.testing.assert_allclose(rig.evaluate(np.eye(rig.n_controls)[1]), rig.V + rig.B[1])
 
 
 def test_evaluate_batch_out_buffer_and_stream_agree(rig):
-    w = np.random.default_rng(2).uniform(size=(23, rig.n_shapes))
+    w = np.random.default_rng(2).uniform(size=(23, rig.n_controls))
     full = rig.evaluate(w)
     assert full.shape == (23, rig.n_verts, 3)
     np.testing.assert_allclose(full[7], rig.evaluate(w[7]))
@@ -84,7 +84,7 @@ def test_evaluate_batch_out_buffer_and_stream_agree(rig):
 
 def test_site_positions_match_the_evaluated_surface(rig, quad_rig):
     for r in (rig, quad_rig):
-        w = np.random.default_rng(3).uniform(size=(4, r.n_shapes))
+        w = np.random.default_rng(3).uniform(size=(4, r.n_controls))
         verts = r.evaluate(w)
         expect = np.einsum("sc,tscd->tsd", r.sites.bary, verts[:, r.F[r.sites.faces]])
         np.testing.assert_allclose(r.site_positions(w), expect, atol=1e-12)
@@ -92,7 +92,7 @@ def test_site_positions_match_the_evaluated_surface(rig, quad_rig):
 
 
 def test_lip_aperture_is_mean_paired_distance(rig):
-    w = np.random.default_rng(4).uniform(size=rig.n_shapes)
+    w = np.random.default_rng(4).uniform(size=rig.n_controls)
     V = rig.evaluate(w)
     expect = np.linalg.norm(V[rig.region("lips_upper")] - V[rig.region("lips_lower")], axis=1).mean()
     assert rig.lip_aperture(w) == pytest.approx(expect)

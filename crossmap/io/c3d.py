@@ -18,7 +18,7 @@ import numpy as np
 
 from ..capture import UNIT_SCALE, Capture
 from ..errors import CrossmapError, FormatError
-from ._atomic import atomic_path
+from .atomic import atomic_path
 
 __all__ = ["load_c3d", "save_c3d"]
 

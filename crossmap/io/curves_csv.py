@@ -14,7 +14,7 @@ import numpy as np
 
 from ..curves import Curves
 from ..errors import CrossmapError, FormatError
-from ._atomic import atomic_file
+from .atomic import atomic_file
 from .livelink import load_livelink
 
 __all__ = ["load_csv", "load_curves_csv", "save_curves_csv"]

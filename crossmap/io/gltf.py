@@ -20,7 +20,7 @@ import pygltflib
 
 from ..errors import FormatError, RigError
 from ..rig import Rig, Sites, triangulate
-from ._atomic import atomic_file
+from .atomic import atomic_file
 from .objdir import rig_metadata
 
 __all__ = ["load_gltf", "save_gltf"]
@@ -196,7 +196,7 @@ def rig_to_gltf(rig: Rig) -> pygltflib.GLTF2:
             "sites": meta["sites"], "polygon_corners": int(rig.F.shape[1])}
     prim = pygltflib.Primitive(attributes=pygltflib.Attributes(POSITION=i_pos), indices=i_idx,
                                targets=targets, mode=pygltflib.TRIANGLES)
-    gltf.meshes.append(pygltflib.Mesh(primitives=[prim], weights=[0.0] * rig.n_shapes,
+    gltf.meshes.append(pygltflib.Mesh(primitives=[prim], weights=[0.0] * rig.n_controls,
                                       extras={"targetNames": list(rig.names), "crossmap": ours}))
     gltf.nodes.append(pygltflib.Node(mesh=0, name="face"))
     gltf.scenes.append(pygltflib.Scene(nodes=[0]))

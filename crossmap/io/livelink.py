@@ -18,7 +18,7 @@ import numpy as np
 
 from ..curves import Curves
 from ..errors import CrossmapError, FormatError
-from ._atomic import atomic_file
+from .atomic import atomic_file
 from .arkit import ARKIT_NAMES, arkit_to_rig
 
 __all__ = ["load_livelink", "save_livelink", "LIVELINK_COLUMNS"]

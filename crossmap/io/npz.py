@@ -19,7 +19,7 @@ from ..errors import CrossmapError, FormatError
 from ..capture import Capture
 from ..curves import Curves
 from ..rig import Rig, Sites
-from ._atomic import atomic_file
+from .atomic import atomic_file
 
 __all__ = ["load_npz", "save_npz", "register_kind"]
 

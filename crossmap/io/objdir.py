@@ -24,7 +24,7 @@ import numpy as np
 
 from ..errors import FormatError, RigError
 from ..rig import Rig, Sites, triangulate
-from ._atomic import atomic_dir
+from .atomic import atomic_dir
 
 __all__ = ["read_obj", "write_obj", "load_obj_folder", "save_obj_folder"]
 

@@ -21,7 +21,7 @@ import numpy as np
 
 from ..capture import UNIT_SCALE, Capture
 from ..errors import CrossmapError, FormatError
-from ._atomic import atomic_file
+from .atomic import atomic_file
 
 __all__ = ["load_trc", "save_trc"]
 

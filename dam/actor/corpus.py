@@ -7,7 +7,7 @@ A take is rendered in four steps:
    CMUdict phones with stress -> durations from a phone-class duration model (class means,
    stress, per-take speaking rate, phrase-final lengthening, log-normal variation) with silences
    at the ends and at commas.
-2. **Articulation** (:mod:`dam.articulation`, not a DAM) at 1 kHz.
+2. **Articulation** (:mod:`dam.actor.articulation`, not a DAM) at 1 kHz.
 3. **Faces**: articulation -> the character's control weights (the ground-truth curves) and, with
    the actor's own gains, -> the actor face's weights -> marker sites on the actor's mesh.
 4. **Capture**: rigid head motion (a few degrees, a few mm), marker noise (0.2 mm), dropouts
@@ -31,13 +31,13 @@ from scipy.spatial.transform import Rotation
 from crossmap.capture import Capture
 from crossmap.curves import Curves
 from crossmap.io import save
-from crossmap.io._atomic import atomic_dir
+from crossmap.io.atomic import atomic_dir
 from crossmap.rig import Rig
 
-from .alignment import Alignment, write_textgrid
+from ..alignment import Alignment, write_textgrid
 from .articulation import ACTOR_PROFILE, CHARACTER_PROFILE, articulate, to_weights
-from .errors import DamError
-from .phones import BILABIALS, PHONE_CLASS, SIL, Lexicon, split_stress
+from ..errors import DamError
+from ..phones import BILABIALS, PHONE_CLASS, SIL, Lexicon, split_stress
 
 __all__ = ["load_sentences", "time_phones", "Take", "render_take", "key_poses", "generate_takes",
            "write_corpus", "phone_occurrences", "GENERATOR_VERSION"]
@@ -181,7 +181,7 @@ def key_poses(character: Rig, actor: Rig, rng: np.random.Generator, *, fps: floa
     missing = [n for n in character.names if n not in actor.names]
     if missing:
         raise DamError(f"the actor has no key pose for character controls: {', '.join(missing)}")
-    poses = [np.zeros(actor.n_shapes)] + [actor.weights(**{n: 1.0}) for n in character.names]
+    poses = [np.zeros(actor.n_controls)] + [actor.weights(**{n: 1.0}) for n in character.names]
     w = np.repeat(np.stack(poses), hold, axis=0)
     capture = _record(actor.site_positions(w), actor.sites.labels, fps, rng, dropouts=False)
     ranges = [[i * hold, (i + 1) * hold - 1] for i in range(len(poses))]
