@@ -11,7 +11,6 @@ Examples::
 from __future__ import annotations
 
 import json
-import sys
 from pathlib import Path
 
 from crossmap.cli import parser_from_doc, run
@@ -20,20 +19,15 @@ __all__ = ["main"]
 
 
 def _cmd_corpus(args) -> None:
-    from tqdm import tqdm
-
     from crossmap.characters import load_character
 
     from .actor.corpus import write_corpus
 
     character, actor = load_character(args.character), load_character(args.actor)
 
-    def progress(it, total):
-        return tqdm(it, total=total, desc="takes", unit="take", disable=args.quiet or None, file=sys.stderr)
-
     manifest = write_corpus(args.out, n_takes=args.takes, seed=args.seed, character=character, actor=actor,
                             character_name=args.character, actor_name=args.actor, fps=args.fps,
-                            label_swaps=args.label_swaps, progress=progress)
+                            label_swaps=args.label_swaps, progress=not args.quiet)
     info = json.loads(Path(manifest).read_text())
     summary = {"manifest": str(manifest), "takes": len(info["takes"]), "train": len(info["train"]),
                "test": len(info["test"]), "train_minutes": round(info["train_duration_s"] / 60, 2)}

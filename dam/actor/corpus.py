@@ -32,6 +32,7 @@ from crossmap.capture import Capture
 from crossmap.curves import Curves
 from crossmap.io import save
 from crossmap.io.atomic import atomic_dir
+from crossmap.progress import track
 from crossmap.rig import Rig
 
 from ..alignment import Alignment, write_textgrid
@@ -231,15 +232,17 @@ def generate_takes(n_takes: int, seed: int, character: Rig, actor: Rig, *, fps: 
 
 def write_corpus(out: str | Path, *, n_takes: int = 100, seed: int = 0, character: Rig, actor: Rig,
                  character_name: str, actor_name: str, fps: float = 60.0, label_swaps: float = 0.0,
-                 progress=None) -> Path:
-    """Generate and write a corpus folder (replaced atomically). Returns the manifest path."""
+                 progress: bool = False) -> Path:
+    """Generate and write a corpus folder (replaced atomically). Returns the manifest path.
+
+    ``progress`` shows a bar over the takes (:func:`crossmap.progress.track`)."""
     out = Path(out)
     it = generate_takes(n_takes, seed, character, actor, fps=fps, label_swaps=label_swaps)  # checks options
     takes = []
     with atomic_dir(out, marker="manifest.json") as tmp:
         folder = tmp / "takes"
         folder.mkdir()
-        for take, split in (progress(it, total=n_takes) if progress else it):
+        for take, split in track(it, total=n_takes, desc="takes", unit="take", enabled=progress):
             base = folder / take.id
             save(take.capture, base.with_suffix(".c3d"))
             write_textgrid(take.alignment, base.with_suffix(".TextGrid"))
