@@ -6,21 +6,22 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from ._sampled import Sampled, check_fps, check_names
+from ._sampled import Sampled
 from .errors import CaptureError
+from .validation import check_fps, check_names, check_units, convert_units
 
-__all__ = ["Capture", "UNIT_SCALE", "convert_units"]
+__all__ = ["Capture", "convert_units", "to_y_up"]
 
-#: metres per unit
-UNIT_SCALE = {"mm": 1e-3, "cm": 1e-2, "m": 1.0}
+#: Rotations taking a capture volume with the given up axis to y-up, z toward the camera.
+_TO_Y_UP = {"y": np.eye(3), "z": np.array([[1.0, 0, 0], [0, 0, 1.0], [0, -1.0, 0]])}
 
 
-def convert_units(X: np.ndarray, src: str, dst: str) -> np.ndarray:
-    """Scale lengths ``X`` from unit ``src`` to unit ``dst`` (``mm``, ``cm`` or ``m``)."""
-    for u in (src, dst):
-        if u not in UNIT_SCALE:
-            raise CaptureError(f"units must be one of mm, cm, m; got {u!r}")
-    return np.asarray(X, dtype=np.float64) * (UNIT_SCALE[src] / UNIT_SCALE[dst])
+def to_y_up(X: np.ndarray, up: str) -> np.ndarray:
+    """Points ``X (..., 3)`` of a capture volume whose vertical axis is ``up`` (``"y"`` or ``"z"``,
+    as Vicon writes C3D) in crossmap's y-up frame; a right-handed rotation, so nothing mirrors."""
+    if up not in _TO_Y_UP:
+        raise CaptureError(f"up must be 'y' or 'z', got {up!r}")
+    return np.asarray(X, dtype=np.float64) @ _TO_Y_UP[up].T
 
 
 class Capture(Sampled):
@@ -47,8 +48,7 @@ class Capture(Sampled):
         # A gap is a whole marker: a half-NaN point is a gap too.
         X[np.isnan(X).any(axis=2)] = np.nan
         fps = check_fps(fps, CaptureError)
-        if units not in UNIT_SCALE:
-            raise CaptureError(f"units must be one of mm, cm, m; got {units!r}")
+        check_units(units, CaptureError)
         self.points, self.labels, self.fps, self.units, self.start = X, labels, float(fps), units, float(start)
 
     @property
@@ -79,7 +79,13 @@ class Capture(Sampled):
         return Capture(self.points[:, idx], labels, self.fps, self.units, self.start)
 
     def to_units(self, units: str) -> "Capture":
+        """The same capture with lengths in ``units``."""
+        check_units(units, CaptureError)
         return Capture(convert_units(self.points, self.units, units), self.labels, self.fps, units, self.start)
+
+    def to_y_up(self, up: str) -> "Capture":
+        """The capture turned from a volume whose vertical axis is ``up`` into y-up."""
+        return Capture(to_y_up(self.points, up), self.labels, self.fps, self.units, self.start)
 
     def __repr__(self) -> str:
         return (f"Capture(n_frames={self.n_frames}, n_markers={self.n_markers}, fps={self.fps:g}, "

@@ -6,8 +6,9 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from ._sampled import Sampled, check_fps, check_names
-from .errors import CrossmapError
+from ._sampled import Sampled
+from .errors import CurvesError
+from .validation import check_fps, check_names
 
 __all__ = ["Curves"]
 
@@ -27,11 +28,12 @@ class Curves(Sampled):
     def __init__(self, values, names: Sequence[str], fps: float, start: float = 0.0):
         W = np.array(values, dtype=np.float64)
         if W.ndim != 2:
-            raise CrossmapError(f"values must be (n_frames, n_controls), got {W.shape}")
-        names = check_names(names, "control names", W.shape[1])
+            raise CurvesError(f"values must be (n_frames, n_controls), got {W.shape}")
+        names = check_names(names, "control names", W.shape[1], CurvesError)
         if not np.isfinite(W).all():
-            raise CrossmapError("curve values contain NaN or infinite values")
-        fps = check_fps(fps)
+            bad = sorted({names[k] for k in np.flatnonzero(~np.isfinite(W).all(axis=0))})
+            raise CurvesError(f"curve values contain NaN or infinite values (controls {', '.join(bad)})")
+        fps = check_fps(fps, CurvesError)
         self.values, self.names, self.fps, self.start = W, names, float(fps), float(start)
 
     @property
@@ -46,7 +48,7 @@ class Curves(Sampled):
         try:
             return self.values[:, self.names.index(name)]
         except ValueError:
-            raise CrossmapError(f"no curve named {name!r}; curves are {', '.join(self.names)}") from None
+            raise CurvesError(f"no curve named {name!r}; curves are {', '.join(self.names)}") from None
 
     def select(self, names: Sequence[str]) -> "Curves":
         """Curves for ``names`` in that order; a name this object lacks is an error."""

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import os
 
-__all__ = ["CrossmapError", "FormatError", "RigError", "CaptureError"]
+__all__ = ["CrossmapError", "FormatError", "FileAccessError", "RigError", "CaptureError", "CurvesError"]
 
 
 class CrossmapError(ValueError):
@@ -16,7 +16,7 @@ class CrossmapError(ValueError):
 
 
 class FormatError(CrossmapError):
-    """A file could not be read or written in the format its suffix promises.
+    """A file or folder could not be read or written as its format promises.
 
     Parameters
     ----------
@@ -31,9 +31,24 @@ class FormatError(CrossmapError):
         super().__init__(f"{self.path}: {message}")
 
 
+class FileAccessError(FormatError):
+    """The operating system refused to read or write a path (missing, permissions, not a folder)."""
+
+    @classmethod
+    def from_os_error(cls, path: str | os.PathLike, error: OSError, doing: str) -> "FileAccessError":
+        """``doing`` is ``"read"`` or ``"write"``; the message says why the OS refused."""
+        reason = error.strerror or type(error).__name__
+        where = error.filename if error.filename not in (None, os.fspath(path)) else None
+        return cls(path, f"cannot {doing}: {reason}" + (f" ({where})" if where else ""))
+
+
 class RigError(CrossmapError):
     """A rig's arrays are inconsistent (shapes, NaN, names, ranges, sites)."""
 
 
 class CaptureError(CrossmapError):
     """A capture's arrays are inconsistent (shapes, labels, fps, units)."""
+
+
+class CurvesError(CrossmapError):
+    """Control curves are inconsistent (shapes, NaN, names, fps)."""

@@ -14,11 +14,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import RigError
+from .validation import check_names, check_units
 
 __all__ = ["Rig", "Sites", "triangulate", "mirror_vertices"]
 
-#: Regions every authored character carries; ``lips_upper[i]`` faces ``lips_lower[i]``.
-STANDARD_REGIONS = ("lips_upper", "lips_lower", "jaw", "head_rigid")
+#: Regions every authored character carries; ``lips_upper[i]`` faces ``lips_lower[i]`` and
+#: ``mouth_corners`` is the (left, right) pair of corner vertices.
+STANDARD_REGIONS = ("lips_upper", "lips_lower", "mouth_corners", "jaw", "head_rigid")
 
 
 @dataclass(frozen=True)
@@ -114,7 +116,6 @@ class Rig:
         V = np.ascontiguousarray(V, dtype=np.float64)
         F = np.ascontiguousarray(F, dtype=np.int64)
         B = np.ascontiguousarray(B, dtype=np.float64)
-        names = tuple(str(n) for n in names)
         if V.ndim != 2 or V.shape[1] != 3 or len(V) == 0:
             raise RigError(f"V must be (n_verts, 3) with n_verts > 0, got {V.shape}")
         if F.ndim != 2 or F.shape[1] not in (3, 4):
@@ -123,11 +124,7 @@ class Rig:
             raise RigError(f"F indexes vertices outside [0, {len(V)}): range [{F.min()}, {F.max()}]")
         if B.ndim != 3 or B.shape[1:] != V.shape:
             raise RigError(f"B must be (n_shapes, {len(V)}, 3) to match V, got {B.shape}")
-        if len(names) != len(B):
-            raise RigError(f"names has {len(names)} entries but B has {len(B)} shapes")
-        dup = sorted({n for n in names if names.count(n) > 1})
-        if dup:
-            raise RigError(f"duplicate control names: {', '.join(dup)}")
+        names = check_names(names, "control names", len(B), RigError)
         for label, arr in (("V", V), ("B", B)):
             if not np.isfinite(arr).all():
                 raise RigError(f"{label} contains NaN or infinite values")
@@ -151,10 +148,8 @@ class Rig:
                 raise RigError(f"site faces index outside [0, {len(F)})")
             if not np.allclose(sites.bary.sum(axis=1), 1.0, atol=1e-6):
                 raise RigError("site barycentric weights must sum to 1")
-            if len(set(sites.labels)) != len(sites):
-                raise RigError("duplicate marker-site labels")
-        if units not in ("mm", "cm", "m"):
-            raise RigError(f"units must be 'mm', 'cm' or 'm', got {units!r}")
+            check_names(sites.labels, "marker-site labels", error=RigError)
+        check_units(units, RigError)
         self.V, self.F, self.B, self.names = V, F, B, names
         self.ranges, self.sites, self.units = ranges, sites, units
 

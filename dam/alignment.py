@@ -2,7 +2,12 @@
 
 Silence is the phone ``SIL``; on reading, the MFA/Praat spellings ``""``, ``sil``, ``sp`` and
 ``spn`` all become ``SIL``, and gaps between phone intervals are filled with ``SIL``. On writing,
-silent phone intervals are ``sil`` and words between words are empty.
+silent phone intervals are ``sil`` and words between words are empty, and boundaries that differ
+only by float rounding (``3.4400000000000004`` and ``3.44``, as sums of durations give) are
+written as one number, so praatio never sees an overlap.
+
+The format is registered in crossmap's file registry: ``crossmap.load("a.TextGrid")`` and
+``crossmap.save(alignment, "a.TextGrid")`` work once :mod:`dam` is imported.
 """
 
 from __future__ import annotations
@@ -12,12 +17,17 @@ from pathlib import Path
 
 import numpy as np
 
-from crossmap.io.atomic import atomic_path
+from crossmap.io import register_format, save
+from crossmap.io.atomic import scratch_file
+from crossmap.validation import reading
 
 from .errors import DamError, FormatError
 from .phones import SIL, normalize_phone
 
-__all__ = ["Interval", "Alignment", "read_textgrid", "write_textgrid"]
+__all__ = ["Interval", "Alignment", "read_textgrid", "write_textgrid", "save_textgrid", "snap_boundaries"]
+
+#: Boundaries closer than this (seconds) are one boundary written twice with rounding error.
+SNAP = 1e-6
 
 _SILENT_WORDS = {"", "sil", "sp", "spn", "<sil>"}
 
@@ -105,8 +115,8 @@ def read_textgrid(path: str | Path) -> Alignment:
     from praatio import textgrid
 
     path = Path(path)
-    if not path.is_file():
-        raise FormatError(path, "file not found")
+    with reading(path):
+        path.open("rb").close()  # an unreadable file is an access error, not a format error
     try:
         tg = textgrid.openTextgrid(str(path), includeEmptyIntervals=True)
     except Exception as e:  # praatio raises assorted errors on malformed files
@@ -126,15 +136,41 @@ def read_textgrid(path: str | Path) -> Alignment:
         raise FormatError(path, str(e)) from None
 
 
-def write_textgrid(alignment: Alignment, path: str | Path) -> None:
-    """Write tiers ``words`` and ``phones`` (long TextGrid format), atomically."""
+def snap_boundaries(times: np.ndarray, tol: float = SNAP) -> np.ndarray:
+    """``times`` with every run of values closer than ``tol`` to its neighbour replaced by the
+    run's first value, so a boundary shared by two intervals (or two tiers) is one number."""
+    times = np.asarray(times, dtype=np.float64)
+    order = np.argsort(times, kind="stable")
+    t = times[order]
+    starts = np.concatenate([[True], np.diff(t) >= tol])
+    first = t[starts][np.cumsum(starts) - 1]
+    out = np.empty_like(times)
+    out[order] = first
+    return out
+
+
+def save_textgrid(alignment: Alignment, stream) -> None:
+    """Write tiers ``words`` and ``phones`` (long TextGrid format) to a text stream."""
     from praatio import textgrid
 
-    t0, t1 = alignment.phones[0].start, alignment.end
+    edges = [(p.start, p.end) for p in alignment.phones] + [(w.start, w.end) for w in alignment.words]
+    snapped = snap_boundaries(np.asarray(edges).reshape(-1)).reshape(-1, 2).tolist()
+    n = len(alignment.phones)
+    phones = [(s, e, "sil" if p.label == SIL else p.label) for (s, e), p in zip(snapped[:n], alignment.phones)]
+    words = [(s, e, w.label) for (s, e), w in zip(snapped[n:], alignment.words)]
+    t0, t1 = phones[0][0], phones[-1][1]
     tg = textgrid.Textgrid()
-    words = [(w.start, w.end, w.label) for w in alignment.words]
-    phones = [(p.start, p.end, "sil" if p.label == SIL else p.label) for p in alignment.phones]
     tg.addTier(textgrid.IntervalTier("words", words, t0, t1))
     tg.addTier(textgrid.IntervalTier("phones", phones, t0, t1))
-    with atomic_path(path) as tmp:
+    with scratch_file(".TextGrid") as tmp:  # praatio writes only to a file name
         tg.save(tmp, format="long_textgrid", includeBlankSpaces=True)
+        with open(tmp, encoding="utf-8", newline="") as f:
+            stream.write(f.read())
+
+
+def write_textgrid(alignment: Alignment, path: str | Path) -> None:
+    """Write ``alignment`` as a TextGrid file, atomically (``crossmap.save`` does the same)."""
+    save(alignment, path, format="textgrid")
+
+
+register_format("textgrid", [".textgrid"], load=read_textgrid, save={Alignment: save_textgrid}, binary=False)

@@ -1,6 +1,7 @@
 import pytest
 
 from dam.alignment import Alignment, read_textgrid, write_textgrid
+from crossmap.errors import FileAccessError
 from dam.errors import DamError, FormatError
 
 
@@ -52,5 +53,5 @@ def test_bad_textgrids(tmp_path):
     tg.save(str(tmp_path / "w.TextGrid"), format="short_textgrid", includeBlankSpaces=True)
     with pytest.raises(FormatError, match="no 'phones' tier"):
         read_textgrid(tmp_path / "w.TextGrid")
-    with pytest.raises(FormatError, match="file not found"):
+    with pytest.raises(FileAccessError, match="none.TextGrid: cannot read: No such file"):
         read_textgrid(tmp_path / "none.TextGrid")

@@ -18,7 +18,7 @@ def test_rejects_bad_shapes_and_values(rig):
         Rig(V, F + len(V), B, rig.names)
     with pytest.raises(RigError, match="B must be"):
         Rig(V, F, B[:, :-1], rig.names)
-    with pytest.raises(RigError, match="names has 2 entries but B has 3"):
+    with pytest.raises(RigError, match="control names has 2 entries but the data has 3"):
         Rig(V, F, B, rig.names[:2])
     with pytest.raises(RigError, match="duplicate control names: shape0"):
         Rig(V, F, B, ["shape0", "shape0", "x"])

@@ -1,59 +1,99 @@
 """File formats: one module per format, merged here into one registry.
 
-``load(path)`` and ``save(obj, path)`` dispatch on the suffix (a folder is an OBJ-folder rig);
-``save(obj, path, format="livelink")`` picks a writer by name where one suffix has several.
-Each format module ends with ``loaders = {suffix: load_fn}`` and ``savers = {(type, suffix): save_fn}``
-(and optionally ``named_savers = {name: save_fn}``).
+``load(path)`` and ``save(obj, path, **options)`` dispatch on the suffix (a folder is an OBJ-folder
+rig), or on ``format=`` where one suffix has several formats (``.csv``: curves or Live Link Face).
+Each format module ends by registering its formats with :func:`register_format`; other packages
+add theirs the same way (``dam`` registers TextGrid).
+
+A saver writes to a stream: ``save(obj, stream, **options)``. :func:`save` checks the options
+against the saver's signature, opens the output once (an atomic file, or stdout for ``"-"``) and
+hands the saver the stream, so no saver writes files itself. A folder format's saver gets the
+temporary folder to fill instead of a stream.
 """
 
 from __future__ import annotations
 
+import contextlib
 import inspect
+import io
 import os
+import sys
+from collections.abc import Callable, Mapping
 from pathlib import Path
 
-from ..errors import CrossmapError, FormatError
+from ..errors import CrossmapError, FileAccessError, FormatError
 from ..rig import Rig
-from . import c3d, curves_csv, gltf, livelink, npz, objdir, trc
+from ..validation import reading
+from .atomic import atomic_dir, atomic_file
+from .registry import FORMATS, Format, register_format
 
-__all__ = ["load", "load_as", "load_rig", "save", "available_formats"]
+__all__ = ["Format", "register_format", "formats", "available_formats", "load", "load_as", "load_rig",
+           "save"]
 
-_MODULES = [objdir, gltf, npz, c3d, trc, curves_csv, livelink]
-LOADERS = {suffix: fn for m in _MODULES for suffix, fn in getattr(m, "loaders", {}).items()}
-SAVERS = {key: fn for m in _MODULES for key, fn in getattr(m, "savers", {}).items()}
-NAMED_SAVERS = {name: fn for m in _MODULES for name, fn in getattr(m, "named_savers", {}).items()}
+
+def formats() -> list[Format]:
+    """Every registered format."""
+    return list(FORMATS.values())
+
+
+def available_formats() -> dict[str, list[str]]:
+    """Suffixes that can be read, and per type those that can be written (``""`` = folder)."""
+    read = sorted({s for f in FORMATS.values() if f.load for s in f.suffixes})
+    written: dict[str, set[str]] = {}
+    for f in FORMATS.values():
+        for cls in f.save:
+            written.setdefault(cls.__name__, set()).update(f.suffixes)
+    return {"load": read, **{f"save {k}": sorted(v) for k, v in written.items()}}
 
 
 def _suffix(path: Path) -> str:
     return "" if path.is_dir() or not path.suffix else path.suffix.lower()
 
 
-def available_formats() -> dict[str, list[str]]:
-    """Suffixes that can be read, and per type those that can be written (``""`` = folder)."""
-    written: dict[str, list[str]] = {}
-    for cls, suffix in SAVERS:
-        written.setdefault(cls.__name__, []).append(suffix)
-    return {"load": sorted(LOADERS), **{f"save {k}": sorted(v) for k, v in written.items()}}
+def _by_name(name: str) -> Format:
+    if name not in FORMATS:
+        raise CrossmapError(f"unknown format {name!r}; formats: {', '.join(FORMATS)}")
+    return FORMATS[name]
 
 
-def load(path: str | os.PathLike, **options):
+def _check_options(fn: Callable, options: Mapping, skip: int, what: str) -> None:
+    """``options`` must be keyword parameters of ``fn`` beyond its first ``skip`` parameters."""
+    params = list(inspect.signature(fn).parameters.values())[skip:]
+    accepted = [p.name for p in params if p.kind in (p.KEYWORD_ONLY, p.POSITIONAL_OR_KEYWORD)]
+    unknown = sorted(set(options) - set(accepted))
+    if unknown:
+        raise CrossmapError(f"{what} takes no option(s) {', '.join(unknown)}; "
+                            f"it takes: {', '.join(accepted) or 'none'}")
+    missing = [p.name for p in params if p.default is p.empty and p.name not in options
+               and p.kind in (p.KEYWORD_ONLY, p.POSITIONAL_OR_KEYWORD)]
+    if missing:
+        raise CrossmapError(f"{what} needs the option(s) {', '.join(missing)}")
+
+
+def load(path: str | os.PathLike, *, format: str | None = None, **options):
     """Read any supported file (or OBJ rig folder) into its crossmap object.
 
-    ``options`` go to the format's reader (e.g. ``fps=`` for Live Link Face CSV).
+    ``options`` go to the format's reader (e.g. ``fps=`` for Live Link Face CSV, ``units=`` to
+    override the units a file says it is in). Every error names the path: a
+    :class:`FileAccessError` when the operating system refuses, a :class:`FormatError` when the
+    content is wrong.
     """
     path = Path(path)
-    if not path.exists():
-        raise FormatError(path, "no such file or folder")
-    suffix = _suffix(path)
-    if suffix not in LOADERS:
-        known = ", ".join(s or "(folder)" for s in sorted(LOADERS))
-        raise FormatError(path, f"unknown format {suffix!r}; readable: {known}")
-    fn = LOADERS[suffix]
-    accepted = set(inspect.signature(fn).parameters) - {"path"}
-    if set(options) - accepted:
-        raise CrossmapError(f"{suffix or 'folder'} reader takes no option(s) "
-                            f"{', '.join(sorted(set(options) - accepted))}; it takes: {', '.join(accepted) or 'none'}")
-    return fn(path, **options)
+    with reading(path):
+        if not path.exists():
+            raise FileAccessError(path, "no such file or folder")
+        if format is not None:
+            fmt = _by_name(format)
+        else:
+            suffix = _suffix(path)
+            fmt = next((f for f in FORMATS.values() if f.load and suffix in f.suffixes), None)
+            if fmt is None:
+                known = ", ".join(s or "(folder)" for s in available_formats()["load"])
+                raise FormatError(path, f"unknown format {suffix!r}; readable: {known}")
+        if fmt.load is None:
+            raise CrossmapError(f"the {fmt.name} format cannot be read")
+        _check_options(fmt.load, options, 1, f"the {fmt.name} reader")
+        return fmt.load(path, **options)
 
 
 def load_as(path: str | os.PathLike, *types: type, **options):
@@ -65,24 +105,82 @@ def load_as(path: str | os.PathLike, *types: type, **options):
     return obj
 
 
-def load_rig(path: str | os.PathLike) -> Rig:
+def load_rig(path: str | os.PathLike, **options) -> Rig:
     """Like :func:`load`, but the file must hold a rig."""
-    return load_as(path, Rig)
+    return load_as(path, Rig, **options)
 
 
-def save(obj, path: str | os.PathLike, *, format: str | None = None) -> None:
-    """Write ``obj`` in the format named by ``path``'s suffix (no suffix: an OBJ folder for rigs),
-    or by ``format`` (one of :data:`NAMED_SAVERS`)."""
-    path = Path(path)
+def _format_for_save(obj, path: Path | None, format: str | None) -> Format:
+    kind = type(obj).__name__
     if format is not None:
-        if format not in NAMED_SAVERS:
-            raise CrossmapError(f"unknown format {format!r}; named formats: {', '.join(NAMED_SAVERS)}")
-        NAMED_SAVERS[format](obj, path)
-        return
+        fmt = _by_name(format)
+        if fmt.saver(obj) is None:
+            holds = ", ".join(c.__name__ for c in fmt.save) or "nothing"
+            raise CrossmapError(f"the {fmt.name} format cannot hold a {kind}; it writes {holds}")
+        return fmt
+    if path is None:
+        raise CrossmapError("writing to a stream needs format=; formats: " + ", ".join(FORMATS))
     suffix = path.suffix.lower()
-    fn = SAVERS.get((type(obj), suffix))
-    if fn is None:
-        ok = ", ".join(s or "(folder)" for c, s in SAVERS if c is type(obj))
-        raise CrossmapError(f"cannot save a {type(obj).__name__} as {suffix or 'a folder'!r}; "
-                            f"writable: {ok or 'none'}")
-    fn(obj, path)
+    for fmt in FORMATS.values():
+        if suffix in fmt.suffixes and fmt.saver(obj) is not None:
+            return fmt
+    ok = sorted({s or "(folder)" for f in FORMATS.values() if f.saver(obj) for s in f.suffixes})
+    raise CrossmapError(f"cannot save a {kind} as {suffix or 'a folder'!r}; writable: {', '.join(ok) or 'none'}")
+
+
+def save(obj, path, *, format: str | None = None, **options) -> None:
+    """Write ``obj`` to ``path`` in the format its suffix names, or the one named ``format``.
+
+    Parameters
+    ----------
+    obj : Rig, Capture, Curves, or any type a registered format can hold
+    path : path-like, ``"-"`` (stdout), or an open stream
+        A path is written atomically; its folder must exist. No suffix means an OBJ folder for a
+        rig. Streams and ``"-"`` need ``format``.
+    format : str, optional
+        A registered format name (``"livelink"``, ``"curves-csv"``, ``"glb"`` ...).
+    **options
+        Passed to the format's saver and checked against its signature
+        (e.g. ``save(curves, "take.glb", rig=rig)``).
+    """
+    if isinstance(path, (str, os.PathLike)) and os.fspath(path) != "-":
+        path = Path(path)
+        fmt = _format_for_save(obj, path, format)
+        fn = fmt.saver(obj)
+        _check_options(fn, options, 2, f"the {fmt.name} writer")
+        if fmt.folder:
+            with atomic_dir(path, marker=fmt.marker) as tmp:
+                fn(obj, tmp, **options)
+            return
+        with atomic_file(path, "wb" if fmt.binary else "w") as stream:
+            fn(obj, stream, **options)
+        return
+    fmt = _format_for_save(obj, None, format)
+    if fmt.folder:
+        raise CrossmapError(f"the {fmt.name} format is a folder and cannot be written to a stream")
+    fn = fmt.saver(obj)
+    _check_options(fn, options, 2, f"the {fmt.name} writer")
+    with _stream_for(sys.stdout if isinstance(path, (str, os.PathLike)) else path, fmt.binary) as out:
+        fn(obj, out, **options)
+
+
+@contextlib.contextmanager
+def _stream_for(stream, binary: bool):
+    """``stream`` as the kind of stream a saver expects, flushed and left open afterwards."""
+    is_text = isinstance(stream, io.TextIOBase)
+    if binary and is_text:
+        stream.flush()
+        yield stream.buffer
+        stream.buffer.flush()
+    elif not binary and not is_text:
+        wrapper = io.TextIOWrapper(stream, encoding="utf-8", newline="")
+        yield wrapper
+        wrapper.flush()
+        wrapper.detach()
+    else:
+        yield stream
+        stream.flush()
+
+
+# The built-in formats register themselves on import; the order is each suffix's default.
+from . import objdir, gltf, npz, c3d, trc, curves_csv, livelink  # noqa: E402,F401

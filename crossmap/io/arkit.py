@@ -6,7 +6,14 @@ ARKit (and Live Link Face) say ``mouthSmileLeft``; rigs such as ICT-FaceKit and 
 
 from __future__ import annotations
 
-__all__ = ["ARKIT_NAMES", "arkit_to_rig", "rig_to_arkit"]
+from collections.abc import Sequence
+
+import numpy as np
+
+from ..curves import Curves
+from ..errors import CurvesError
+
+__all__ = ["ARKIT_NAMES", "arkit_to_rig", "rig_to_arkit", "arkit_columns", "conform"]
 
 #: The 52 ARKit blend shapes, in Apple's (and Live Link Face's) column order.
 ARKIT_NAMES = (
@@ -37,3 +44,52 @@ def rig_to_arkit(name: str) -> str:
         if name.endswith(tag):
             return name[: -len(tag)] + side
     return name
+
+
+def _sideless(name: str) -> str | None:
+    return name[:-2] if name.endswith(("_L", "_R")) else None
+
+
+def arkit_columns(curves: Curves) -> np.ndarray:
+    """(n_frames, 52) values in ARKit order from curves named the ARKit or the rig way.
+
+    A sideless rig control (``mouthUpperUp``) drives both of ARKit's sides.
+    """
+    by_name = {n: curves.values[:, k] for k, n in enumerate(curves.names)}
+    used, out = set(), np.zeros((curves.n_frames, len(ARKIT_NAMES)))
+    for a, name in enumerate(ARKIT_NAMES):
+        rig = arkit_to_rig(name)
+        for candidate in (name, rig, _sideless(rig)):
+            if candidate in by_name:
+                out[:, a] = by_name[candidate]
+                used.add(candidate)
+                break
+    unmapped = [n for n in curves.names if n not in used]
+    if unmapped:
+        raise CurvesError(f"curves with no ARKit counterpart: {', '.join(unmapped)}")
+    return out
+
+
+def conform(curves: Curves, names: Sequence[str]) -> Curves:
+    """ARKit-named ``curves`` (as Live Link Face records them) renamed to a rig's ``names``.
+
+    ``mouthSmile_L`` reads ``mouthSmileLeft``; a sideless ``mouthUpperUp`` reads the mean of
+    both sides (the inverse of :func:`arkit_columns`). A name with no ARKit curve is an error.
+    """
+    have = {n: curves.values[:, k] for k, n in enumerate(curves.names)}
+    cols, missing = [], []
+    for name in names:
+        arkit = rig_to_arkit(name)
+        sides = [name + "Left", name + "Right"]
+        if name in have:
+            cols.append(have[name])
+        elif arkit in have:
+            cols.append(have[arkit])
+        elif all(s in have for s in sides):
+            cols.append(0.5 * (have[sides[0]] + have[sides[1]]))
+        else:
+            missing.append(name)
+    if missing:
+        raise CurvesError(f"no ARKit curve for control(s) {', '.join(missing)}")
+    values = np.column_stack(cols) if cols else np.zeros((curves.n_frames, 0))
+    return Curves(values, names, curves.fps, curves.start)

@@ -16,9 +16,11 @@ from pathlib import Path
 
 import numpy as np
 
-from ..capture import UNIT_SCALE, Capture
-from ..errors import CrossmapError, FormatError
-from .atomic import atomic_path
+from ..capture import Capture
+from ..errors import FormatError
+from ..validation import UNITS, check_units, reading
+from .atomic import scratch_file
+from .registry import register_format
 
 __all__ = ["load_c3d", "save_c3d"]
 
@@ -120,14 +122,16 @@ def check_c3d_layout(path: Path) -> None:
         raise FormatError(path, "POINT:LABELS is not a character parameter")
 
 
-def load_c3d(path: str | Path) -> Capture:
-    """Read a C3D file into a :class:`Capture` (points in the file's units)."""
+def load_c3d(path: str | Path, units: str | None = None) -> Capture:
+    """Read a C3D file into a :class:`Capture` (points in the file's units, or in ``units``
+    when given: an override for files whose ``POINT:UNITS`` is wrong)."""
     import ezc3d
 
     path = Path(path)
-    if not path.is_file():
-        raise FormatError(path, "file not found")
-    check_c3d_layout(path)
+    if units is not None:
+        check_units(units, what="units option")
+    with reading(path):
+        check_c3d_layout(path)
     try:
         c = ezc3d.c3d(str(path), extract_forceplat_data=False)
     except Exception as e:  # ezc3d raises RuntimeError/IOError with its own text
@@ -147,18 +151,17 @@ def load_c3d(path: str | Path) -> Capture:
         raise FormatError(path, f"POINT:LABELS has {len(labels)} labels for {X.shape[1]} points")
     rate = params["RATE"]["value"]
     fps = float(rate[0]) if len(rate) else float(c["header"]["points"]["frame_rate"])
-    units = (list(params["UNITS"]["value"]) or ["mm"])[0].strip().lower() if "UNITS" in params else "mm"
-    if units not in UNIT_SCALE:
-        raise FormatError(path, f"POINT:UNITS is {units!r}; expected mm, cm or m")
+    if units is None:
+        units = (list(params["UNITS"]["value"]) or ["mm"])[0].strip().lower() if "UNITS" in params else "mm"
+        if units not in UNITS:
+            raise FormatError(path, f"POINT:UNITS is {units!r}; expected mm, cm or m (or pass units=)")
     first = int(c["header"]["points"]["first_frame"])
-    try:
+    with reading(path):
         return Capture(X, labels, fps, units, start=first / fps if fps > 0 else 0.0)
-    except CrossmapError as e:
-        raise FormatError(path, str(e)) from None
 
 
-def save_c3d(capture: Capture, path: str | Path) -> None:
-    """Write ``capture`` as a float C3D file, atomically; gaps get residual -1."""
+def save_c3d(capture: Capture, stream) -> None:
+    """Write ``capture`` as a float C3D file to a binary stream; gaps get residual -1."""
     import ezc3d
 
     c = ezc3d.c3d()
@@ -174,9 +177,10 @@ def save_c3d(capture: Capture, path: str | Path) -> None:
     c["data"]["points"] = pts
     c["data"]["meta_points"] = {"residuals": residuals,
                                 "camera_masks": np.zeros((7,) + gap.shape, dtype=bool)}
-    with atomic_path(path) as tmp:
+    with scratch_file(".c3d") as tmp:  # ezc3d writes only to a file name
         c.write(tmp)
+        with open(tmp, "rb") as f:
+            stream.write(f.read())
 
 
-loaders = {".c3d": load_c3d}
-savers = {(Capture, ".c3d"): save_c3d}
+register_format("c3d", [".c3d"], load=load_c3d, save={Capture: save_c3d})

@@ -8,22 +8,26 @@ from __future__ import annotations
 
 import csv
 import io
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
 
 from ..curves import Curves
-from ..errors import CrossmapError, FormatError
-from .atomic import atomic_file
+from ..errors import FormatError
+from ..validation import reading
 from .livelink import load_livelink
+from .registry import register_format
 
 __all__ = ["load_csv", "load_curves_csv", "save_curves_csv"]
 
 
 def load_curves_csv(path: str | Path) -> Curves:
+    """Read a curves CSV (``time,<control>,...``)."""
     path = Path(path)
     try:
-        rows = [r for r in csv.reader(io.StringIO(path.read_text(encoding="utf-8"))) if r]
+        with reading(path):
+            rows = [r for r in csv.reader(io.StringIO(path.read_text(encoding="utf-8"))) if r]
     except (UnicodeDecodeError, csv.Error) as e:
         raise FormatError(path, f"not a CSV text file ({e})") from None
     if not rows or rows[0][0].strip().lower() != "time":
@@ -46,35 +50,37 @@ def load_curves_csv(path: str | Path) -> Curves:
             raise FormatError(path, "time column is not at a constant frame rate")
     else:
         fps = 60.0
-    try:
+    with reading(path):
         return Curves(table[:, 1:], names, round(fps, 6), start=float(t[0]))
-    except CrossmapError as e:
-        raise FormatError(path, str(e)) from None
 
 
-def load_csv(path: str | Path, fps: float | None = None) -> Curves:
-    """Read a curves CSV or a Live Link Face CSV (``fps`` is needed for the latter only)."""
+def load_csv(path: str | Path, fps: float | None = None, names: Sequence[str] | None = None) -> Curves:
+    """Read a curves CSV or a Live Link Face CSV (``fps`` is needed for the latter only).
+
+    ``names`` gives the curves in that order under those names: a rig's control names (Live Link
+    Face's ARKit names are mapped onto them, see :func:`crossmap.io.arkit.conform`).
+    """
     path = Path(path)
     try:
-        with open(path, encoding="utf-8") as f:
+        with reading(path), open(path, encoding="utf-8") as f:
             first = f.readline()
     except UnicodeDecodeError:
         raise FormatError(path, "not a CSV text file") from None
     if first.lower().startswith("timecode"):
-        return load_livelink(path, fps or 60.0)
-    return load_curves_csv(path)
+        return load_livelink(path, fps or 60.0, names)
+    curves = load_curves_csv(path)
+    if names is None:
+        return curves
+    with reading(path):
+        return curves.select(names)
 
 
-def save_curves_csv(curves: Curves, path: str | Path) -> None:
-    out = io.StringIO()
+def save_curves_csv(curves: Curves, out) -> None:
+    """Write ``curves`` as ``time,<control>,...`` rows to a text stream."""
     w = csv.writer(out, lineterminator="\n")
     w.writerow(("time",) + curves.names)
     for t, row in zip(curves.times, curves.values):
         w.writerow([repr(float(t))] + [repr(float(v)) for v in row])
-    with atomic_file(path, "w") as f:
-        f.write(out.getvalue())
 
 
-loaders = {".csv": load_csv}
-savers = {(Curves, ".csv"): save_curves_csv}
-named_savers = {"curves-csv": save_curves_csv}
+register_format("curves-csv", [".csv"], load=load_csv, save={Curves: save_curves_csv}, binary=False)

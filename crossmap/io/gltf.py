@@ -1,8 +1,9 @@
 """glTF 2.0 rigs (``.glb`` binary, ``.gltf`` JSON) with morph targets, through pygltflib.
 
-Writing: one mesh, one triangle primitive, ``POSITION`` plus one ``POSITION`` displacement target
-per control, target names in ``mesh.extras.targetNames`` (the convention three.js and Blender
-read). glTF is in metres, so positions are converted from the rig's units; crossmap's own extras
+Writing: one named mesh, one triangle primitive with ``POSITION`` and ``NORMAL`` (so viewers shade
+it smoothly) plus one target per control holding the ``POSITION`` and ``NORMAL`` displacements,
+target names in ``mesh.extras.targetNames`` (the convention three.js and Blender read). glTF is in
+metres, so positions are converted from the rig's units; crossmap's own extras
 (``mesh.extras.crossmap``: units, ranges, regions, sites, polygon size) make the round trip exact
 up to float32, quads included.
 
@@ -18,14 +19,13 @@ from pathlib import Path
 import numpy as np
 import pygltflib
 
-from ..errors import FormatError, RigError
+from ..errors import CrossmapError, FormatError
 from ..rig import Rig, Sites, triangulate
-from .atomic import atomic_file
+from ..validation import UNITS, check_units, reading
 from .objdir import rig_metadata
+from .registry import register_format
 
-__all__ = ["load_gltf", "save_gltf"]
-
-METRES = {"mm": 1e-3, "cm": 1e-2, "m": 1.0}
+__all__ = ["load_gltf", "save_glb", "save_gltf", "rig_to_gltf", "vertex_normals"]
 _COMPONENTS = {5120: np.int8, 5121: np.uint8, 5122: np.int16, 5123: np.uint16,
                5125: np.uint32, 5126: np.float32}
 _WIDTH = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4}
@@ -42,8 +42,9 @@ def _buffer_bytes(gltf: pygltflib.GLTF2, path: Path, index: int) -> bytes:
         return base64.b64decode(buf.uri.split(",", 1)[1])
     try:
         return (path.parent / buf.uri).read_bytes()
-    except OSError:
-        raise FormatError(path, f"external buffer {buf.uri!r} not found next to the file") from None
+    except OSError as e:
+        raise FormatError(path, f"external buffer {buf.uri!r} next to the file cannot be read "
+                                f"({e.strerror})") from None
 
 
 def _read_accessor(gltf, path: Path, index: int, cache: dict) -> np.ndarray:
@@ -90,28 +91,35 @@ def _check_glb_header(path: Path) -> None:
         raise FormatError(path, f"corrupt GLB: JSON chunk of {json_length} bytes runs past the file")
 
 
-def load_gltf(path: str | Path) -> Rig:
-    """Load a rig from the first morph-target mesh of a ``.glb`` or ``.gltf`` file."""
+def load_gltf(path: str | Path, units: str | None = None) -> Rig:
+    """Load a rig from the first morph-target mesh of a ``.glb`` or ``.gltf`` file.
+
+    ``units`` overrides the units the file's numbers are in (metres by the glTF specification);
+    a file crossmap wrote comes back in the units it was written from.
+    """
     path = Path(path)
-    if path.suffix.lower() == ".glb" and path.is_file():
-        _check_glb_header(path)
+    if units is not None:
+        check_units(units, what="units option")
+    with reading(path):
+        if path.suffix.lower() == ".glb":
+            _check_glb_header(path)
+        path.open("rb").close()  # an unreadable file is an access error, not a format error
     try:
         gltf = pygltflib.GLTF2().load(str(path))
-    except FileNotFoundError:
-        raise FormatError(path, "file not found") from None
     except Exception as e:  # pygltflib raises bare Exceptions and JSON/struct errors alike
         raise FormatError(path, f"not a readable glTF 2.0 file ({type(e).__name__}: {e})") from None
     if gltf is None:
         raise FormatError(path, "not a readable glTF 2.0 file")
     try:
-        return _rig_from_gltf(gltf, path)
+        with reading(path):
+            return _rig_from_gltf(gltf, path, units)
     except FormatError:
         raise
     except (TypeError, IndexError, KeyError, AttributeError, ValueError) as e:  # dangling indices etc.
         raise FormatError(path, f"malformed glTF structure ({type(e).__name__}: {e})") from None
 
 
-def _rig_from_gltf(gltf: pygltflib.GLTF2, path: Path) -> Rig:
+def _rig_from_gltf(gltf: pygltflib.GLTF2, path: Path, units: str | None) -> Rig:
     mesh = next((m for m in gltf.meshes if any(p.targets for p in m.primitives)), None)
     if mesh is None:
         raise FormatError(path, "no mesh with morph targets")
@@ -140,17 +148,19 @@ def _rig_from_gltf(gltf: pygltflib.GLTF2, path: Path) -> Rig:
         dup = sorted({n for n in names if names.count(n) > 1})
         raise FormatError(path, f"duplicate target names: {', '.join(dup)}")
     ours = extras.get("crossmap", {})
-    units = ours.get("units", "m")
-    scale = 1.0 / METRES.get(units, 1.0)
-    V, B = V * scale, B * scale
+    if units is None:  # metres on disk, shown in the units crossmap wrote the rig from
+        units = ours.get("units", "m")
+        if units not in UNITS:
+            raise FormatError(path, f"mesh.extras.crossmap.units is {units!r}; expected one of {', '.join(UNITS)}")
+        V, B = V / UNITS[units], B / UNITS[units]
     if ours.get("polygon_corners") == 4 and len(F) % 2 == 0:
         F = np.column_stack([F[0::2], F[1::2, 2]])  # undo the fan split of save_gltf
     try:
         sites = Sites.from_dict(ours.get("sites", {}), F.shape[1])
         return Rig(V, F, B, names, ranges=ours.get("ranges"), regions=ours.get("regions"),
                    sites=sites, units=units)
-    except RigError as e:
-        raise FormatError(path, str(e)) from None
+    except CrossmapError:
+        raise
     except (KeyError, TypeError, ValueError, AttributeError) as e:
         raise FormatError(path, f"malformed mesh.extras.crossmap ({type(e).__name__}: {e})") from None
 
@@ -181,24 +191,50 @@ class _BlobBuilder:
         return b"".join(self.chunks)
 
 
-def rig_to_gltf(rig: Rig) -> pygltflib.GLTF2:
-    """Build the glTF document (with its binary blob set) for ``rig``."""
-    s = METRES[rig.units]
+def vertex_normals(V: np.ndarray, T: np.ndarray) -> np.ndarray:
+    """Area-weighted unit vertex normals.
+
+    Parameters
+    ----------
+    V : (n_verts, 3) float64
+    T : (n_tris, 3) int64
+
+    Returns
+    -------
+    (n_verts, 3) float64; a vertex on no triangle (or only degenerate ones) gets +z, so every
+    normal is a unit vector as glTF requires.
+    """
+    face = np.cross(V[T[:, 1]] - V[T[:, 0]], V[T[:, 2]] - V[T[:, 0]])  # length = 2 x area
+    N = np.zeros_like(V)
+    for c in range(3):
+        np.add.at(N, T[:, c], face)
+    length = np.linalg.norm(N, axis=1, keepdims=True)
+    return np.where(length > 0, N / np.where(length > 0, length, 1.0), [0.0, 0.0, 1.0])
+
+
+def rig_to_gltf(rig: Rig, name: str = "face") -> pygltflib.GLTF2:
+    """Build the glTF document (with its binary blob set) for ``rig``; ``name`` names the mesh
+    and its node."""
+    s = UNITS[rig.units]
     gltf = pygltflib.GLTF2(asset=pygltflib.Asset(version="2.0", generator="crossmap"))
     blob = _BlobBuilder(gltf)
-    tris = triangulate(rig.F).astype(np.uint32).reshape(-1)
-    i_idx = blob.add(tris, "SCALAR", pygltflib.ELEMENT_ARRAY_BUFFER, minmax=False)
+    T = triangulate(rig.F)
+    i_idx = blob.add(T.astype(np.uint32).reshape(-1), "SCALAR", pygltflib.ELEMENT_ARRAY_BUFFER)
     i_pos = blob.add((rig.V * s).astype(np.float32), "VEC3", pygltflib.ARRAY_BUFFER, minmax=True)
-    targets = [{"POSITION": blob.add((d * s).astype(np.float32), "VEC3", pygltflib.ARRAY_BUFFER,
-                                     minmax=True)} for d in rig.B]
+    N0 = vertex_normals(rig.V, T)
+    i_nrm = blob.add(N0.astype(np.float32), "VEC3", pygltflib.ARRAY_BUFFER)
+    targets = [{"POSITION": blob.add((d * s).astype(np.float32), "VEC3", pygltflib.ARRAY_BUFFER, minmax=True),
+                "NORMAL": blob.add((vertex_normals(rig.V + d, T) - N0).astype(np.float32), "VEC3",
+                                   pygltflib.ARRAY_BUFFER)}
+               for d in rig.B]
     meta = rig_metadata(rig)
     ours = {"units": rig.units, "ranges": rig.ranges.tolist(), "regions": meta["regions"],
             "sites": meta["sites"], "polygon_corners": int(rig.F.shape[1])}
-    prim = pygltflib.Primitive(attributes=pygltflib.Attributes(POSITION=i_pos), indices=i_idx,
+    prim = pygltflib.Primitive(attributes=pygltflib.Attributes(POSITION=i_pos, NORMAL=i_nrm), indices=i_idx,
                                targets=targets, mode=pygltflib.TRIANGLES)
-    gltf.meshes.append(pygltflib.Mesh(primitives=[prim], weights=[0.0] * rig.n_controls,
+    gltf.meshes.append(pygltflib.Mesh(name=name, primitives=[prim], weights=[0.0] * rig.n_controls,
                                       extras={"targetNames": list(rig.names), "crossmap": ours}))
-    gltf.nodes.append(pygltflib.Node(mesh=0, name="face"))
+    gltf.nodes.append(pygltflib.Node(mesh=0, name=name))
     gltf.scenes.append(pygltflib.Scene(nodes=[0]))
     gltf.scene = 0
     data = blob.blob()
@@ -207,18 +243,18 @@ def rig_to_gltf(rig: Rig) -> pygltflib.GLTF2:
     return gltf
 
 
-def save_gltf(rig: Rig, path: str | Path) -> None:
-    """Write ``rig`` as ``.glb`` (binary) or ``.gltf`` (JSON, embedded buffer), atomically."""
-    path = Path(path)
-    gltf = rig_to_gltf(rig)
-    if path.suffix.lower() == ".glb":
-        payload = b"".join(gltf.save_to_bytes())
-    else:
-        gltf.convert_buffers(pygltflib.BufferFormat.DATAURI)
-        payload = gltf.to_json(separators=(",", ":")).encode()
-    with atomic_file(path, "wb") as f:
-        f.write(payload)
+def save_glb(rig: Rig, stream, name: str = "face") -> None:
+    """Write ``rig`` as binary glTF (``.glb``) to a binary stream."""
+    for chunk in rig_to_gltf(rig, name).save_to_bytes():
+        stream.write(chunk)
 
 
-loaders = {".glb": load_gltf, ".gltf": load_gltf}
-savers = {(Rig, ".glb"): save_gltf, (Rig, ".gltf"): save_gltf}
+def save_gltf(rig: Rig, stream, name: str = "face") -> None:
+    """Write ``rig`` as JSON glTF (``.gltf``, buffer embedded as a data URI) to a binary stream."""
+    gltf = rig_to_gltf(rig, name)
+    gltf.convert_buffers(pygltflib.BufferFormat.DATAURI)
+    stream.write(gltf.to_json(separators=(",", ":")).encode())
+
+
+register_format("glb", [".glb"], load=load_gltf, save={Rig: save_glb})
+register_format("gltf", [".gltf"], load=load_gltf, save={Rig: save_gltf})

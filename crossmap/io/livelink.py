@@ -3,8 +3,9 @@ ARKit curves in PascalCase, then 9 head and eye rotations.
 
 The timecode is ``HH:MM:SS:FF.fff`` (frames plus a sub-frame fraction), so the frame rate comes
 from the take, not the file: pass ``fps`` (default 60). Curves are read under their ARKit names
-(``jawOpen``, ``mouthSmileLeft``); head and eye rotations are not control curves and are dropped.
-Column names are matched case-insensitively.
+(``jawOpen``, ``mouthSmileLeft``), or under a rig's names when ``names=`` is given (so a round trip
+through Live Link Face gives the rig back its ``mouthSmile_L``); head and eye rotations are not
+control curves and are dropped. Column names are matched case-insensitively.
 """
 
 from __future__ import annotations
@@ -12,14 +13,16 @@ from __future__ import annotations
 import csv
 import io
 import math
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
 
 from ..curves import Curves
-from ..errors import CrossmapError, FormatError
-from .atomic import atomic_file
-from .arkit import ARKIT_NAMES, arkit_to_rig
+from ..errors import FormatError
+from ..validation import check_fps, reading
+from .arkit import ARKIT_NAMES, arkit_columns, conform
+from .registry import register_format
 
 __all__ = ["load_livelink", "save_livelink", "LIVELINK_COLUMNS"]
 
@@ -46,10 +49,14 @@ def format_timecode(t: float, fps: float) -> str:
     return f"{h:02d}:{m:02d}:{s:02d}:{frames:02d}.{frac:03d}"
 
 
-def load_livelink(path: str | Path, fps: float = 60.0) -> Curves:
+def load_livelink(path: str | Path, fps: float = 60.0, names: Sequence[str] | None = None) -> Curves:
+    """Read a Live Link Face CSV at frame rate ``fps``; ``names`` renames the curves to a rig's
+    controls (see :func:`crossmap.io.arkit.conform`)."""
     path = Path(path)
+    fps = check_fps(fps)
     try:
-        rows = list(csv.reader(io.StringIO(path.read_text(encoding="utf-8"))))
+        with reading(path):
+            rows = list(csv.reader(io.StringIO(path.read_text(encoding="utf-8"))))
     except (UnicodeDecodeError, csv.Error) as e:
         raise FormatError(path, f"not a Live Link Face CSV ({e})") from None
     if not rows:
@@ -81,42 +88,20 @@ def load_livelink(path: str | Path, fps: float = 60.0) -> Curves:
         bad = int(np.argmax(np.abs(steps - 1 / fps) > 0.25 / fps)) + 3
         raise FormatError(path, f"line {bad}: timecode does not advance by one frame at {fps:g} fps "
                                 f"(pass the take's fps)")
-    try:
-        return Curves(np.asarray(values), ARKIT_NAMES, fps, start=float(times[0]))
-    except CrossmapError as e:
-        raise FormatError(path, str(e)) from None
+    with reading(path):
+        curves = Curves(np.asarray(values), ARKIT_NAMES, fps, start=float(times[0]))
+        return curves if names is None else conform(curves, names)
 
 
-def _arkit_columns(curves: Curves) -> np.ndarray:
-    """(n_frames, 52) values in ARKit order from curves named the ARKit or the rig way."""
-    by_name = {n: curves.values[:, k] for k, n in enumerate(curves.names)}
-    used, out = set(), np.zeros((curves.n_frames, len(ARKIT_NAMES)))
-    for a, name in enumerate(ARKIT_NAMES):
-        rig = arkit_to_rig(name)
-        sideless = rig[:-2] if rig.endswith(("_L", "_R")) else None
-        for candidate in (name, rig, sideless):
-            if candidate in by_name:
-                out[:, a] = by_name[candidate]
-                used.add(candidate)
-                break
-    unmapped = [n for n in curves.names if n not in used]
-    if unmapped:
-        raise CrossmapError(f"curves with no ARKit counterpart: {', '.join(unmapped)}")
-    return out
-
-
-def save_livelink(curves: Curves, path: str | Path) -> None:
-    """Write ``curves`` (ARKit or rig-style names) as a Live Link Face CSV, atomically."""
-    values = _arkit_columns(curves)
-    out = io.StringIO()
+def save_livelink(curves: Curves, out) -> None:
+    """Write ``curves`` (ARKit or rig-style names) as a Live Link Face CSV to a text stream."""
+    values = arkit_columns(curves)
     w = csv.writer(out, lineterminator="\n")
     w.writerow(LIVELINK_COLUMNS)
     for t, row in zip(curves.times, values):
         w.writerow([format_timecode(t, curves.fps), len(ARKIT_NAMES) + len(ROTATIONS)]
                    + [repr(float(v)) for v in row] + ["0"] * len(ROTATIONS))
-    with atomic_file(path, "w") as f:
-        f.write(out.getvalue())
 
 
-# .csv files are read by curves_csv, which recognizes Live Link Face headers.
-named_savers = {"livelink": save_livelink}
+# A .csv is read by curves_csv.load_csv, which sniffs the header; this format is written by name.
+register_format("livelink", [], load=load_livelink, save={Curves: save_livelink}, binary=False)

@@ -15,11 +15,12 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import CrossmapError, FormatError
 from ..capture import Capture
 from ..curves import Curves
+from ..errors import CrossmapError, FormatError
 from ..rig import Rig, Sites
-from .atomic import atomic_file
+from ..validation import reading
+from .registry import FORMATS, register_format
 
 __all__ = ["load_npz", "save_npz", "register_kind"]
 
@@ -30,31 +31,35 @@ KINDS: dict[str, tuple[type, Callable, Callable]] = {}
 
 
 def register_kind(kind: str, cls: type, to_arrays: Callable, from_arrays: Callable) -> None:
+    """Let NPZ files hold ``cls``: ``to_arrays(obj) -> (meta, arrays)`` and
+    ``from_arrays(meta, arrays) -> obj``, ``meta`` a JSON-ready dict of scalars."""
     KINDS[kind] = (cls, to_arrays, from_arrays)
+    FORMATS["npz"].save[cls] = save_npz
 
 
-def save_npz(obj, path: str | Path) -> None:
-    """Write ``obj`` (a registered type) to ``path`` atomically."""
+def save_npz(obj, stream) -> None:
+    """Write ``obj`` (a registered type) to a binary stream."""
     kind = next((k for k, (cls, _, _) in KINDS.items() if type(obj) is cls), None)
     if kind is None:
         raise CrossmapError(f"cannot save a {type(obj).__name__} as NPZ")
     meta, arrays = KINDS[kind][1](obj)
     meta = {"kind": kind, "format_version": FORMAT_VERSION, **meta}
-    with atomic_file(path, "wb") as f:
-        np.savez_compressed(f, meta=np.array(json.dumps(meta)), **arrays)
+    np.savez_compressed(stream, meta=np.array(json.dumps(meta)), **arrays)
 
 
 def load_npz(path: str | Path):
     """Read a crossmap NPZ file into the object type recorded in its metadata."""
     path = Path(path)
+    with reading(path):
+        path.open("rb").close()  # an unreadable file is an access error, not a format error
     try:
         with np.load(path, allow_pickle=False) as z:
             if "meta" not in z.files:
                 raise FormatError(path, "not a crossmap NPZ file (no 'meta' entry)")
             meta = json.loads(str(z["meta"]))
             arrays = {k: z[k] for k in z.files if k != "meta"}
-    except FileNotFoundError:
-        raise FormatError(path, "file not found") from None
+    except FormatError:
+        raise
     except (zipfile.BadZipFile, zlib.error, EOFError, OSError, ValueError, NotImplementedError) as e:
         raise FormatError(path, f"not a readable NPZ file ({e})") from None
     kind = meta.get("kind")
@@ -87,6 +92,7 @@ def _rig_from_arrays(meta, a) -> Rig:
                sites=sites, units=meta.get("units", "cm"))
 
 
+register_format("npz", [".npz"], load=load_npz)
 register_kind("rig", Rig, _rig_to_arrays, _rig_from_arrays)
 register_kind(
     "capture", Capture,
@@ -97,6 +103,3 @@ register_kind(
     "curves", Curves,
     lambda c: ({"fps": c.fps, "start": c.start}, {"values": c.values, "names": np.array(c.names, dtype=str)}),
     lambda m, a: Curves(a["values"], a["names"].tolist(), m["fps"], m.get("start", 0.0)))
-
-loaders = {".npz": load_npz}
-savers = {(cls, ".npz"): save_npz for cls in (Rig, Capture, Curves)}

@@ -7,8 +7,10 @@ An optional ``rig.json`` gives control names and files, ranges, units, regions a
      "regions": {"lips_upper": [...], ...},
      "sites": {"ULip_C": {"face": 12, "bary": [0.2, 0.3, 0.5]}, ...}}
 
-Without it every ``*.obj`` but ``neutral.obj`` is a target named after its file, in name order
-(this is how ``../shared/external/ict-facekit`` is laid out).
+Without it every ``*.obj`` but ``neutral.obj`` is a target named after its file, in name order,
+and the units are centimetres unless ``units=`` says otherwise (a warning says when the size is
+implausible for that unit). An ICT-FaceKit folder (``manifest.json`` with ``landmarks_68``) also
+gets its regions and landmarks as marker sites (:mod:`crossmap.io.ict`).
 
 trimesh's OBJ loader is not used here: it triangulates quads and may merge or reorder vertices,
 while a blend-shape target is only meaningful with the neutral's exact vertex order and faces.
@@ -22,9 +24,10 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import FormatError, RigError
+from ..errors import FormatError
 from ..rig import Rig, Sites, triangulate
-from .atomic import atomic_dir
+from ..validation import check_units, reading, warn_implausible_size
+from .registry import register_format
 
 __all__ = ["read_obj", "write_obj", "load_obj_folder", "save_obj_folder"]
 
@@ -65,11 +68,10 @@ def read_obj(path: str | Path, *, faces: bool = True) -> tuple[np.ndarray, np.nd
     """
     path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8", errors="strict")
+        with reading(path):
+            text = path.read_text(encoding="utf-8", errors="strict")
     except UnicodeDecodeError:
         raise FormatError(path, "not a text OBJ file") from None
-    except OSError as e:
-        raise FormatError(path, f"cannot read: {e.strerror}") from None
     v_records, f_records = [], []
     for line in text.splitlines():
         if line.startswith("v "):
@@ -102,7 +104,8 @@ def write_obj(stream, V: np.ndarray, F: np.ndarray | None = None, header: str = 
 
 def _read_rig_json(path: Path) -> dict:
     try:
-        meta = json.loads(path.read_text(encoding="utf-8"))
+        with reading(path):
+            meta = json.loads(path.read_text(encoding="utf-8"))
     except (json.JSONDecodeError, UnicodeDecodeError) as e:
         raise FormatError(path, f"invalid JSON: {e}") from None
     if not isinstance(meta, dict):
@@ -115,12 +118,18 @@ def _read_rig_json(path: Path) -> dict:
     return meta
 
 
-def load_obj_folder(path: str | Path) -> Rig:
-    """Load a rig from an OBJ folder (see the module docstring for the layout)."""
+def load_obj_folder(path: str | Path, units: str | None = None) -> Rig:
+    """Load a rig from an OBJ folder (see the module docstring for the layout).
+
+    ``units`` overrides the units ``rig.json`` gives (or the centimetre default without one).
+    """
     folder = Path(path)
+    if units is not None:
+        check_units(units, what="units option")
     if not folder.is_dir():
         raise FormatError(folder, "not a folder (an OBJ rig is a folder of OBJ files)")
-    objs = sorted(p for p in folder.iterdir() if p.suffix.lower() == ".obj")
+    with reading(folder):
+        objs = sorted(p for p in folder.iterdir() if p.suffix.lower() == ".obj")
     if not objs:
         raise FormatError(folder, "empty rig folder: no .obj files")
     neutral = folder / "neutral.obj"
@@ -163,11 +172,17 @@ def load_obj_folder(path: str | Path) -> Rig:
         sites = Sites.from_dict(meta.get("sites", {}), F.shape[1])
     except (KeyError, TypeError, ValueError, AttributeError):
         raise FormatError(folder / "rig.json", 'sites must map labels to {"face": int, "bary": [...]}') from None
-    try:
-        return Rig(V, F, B, names, ranges=ranges, regions=meta.get("regions"), sites=sites,
-                   units=meta.get("units", "cm"))
-    except RigError as e:
-        raise FormatError(folder, str(e)) from None
+    regions = meta.get("regions")
+    if not meta and (folder / "manifest.json").is_file():
+        from .ict import read_ict_manifest
+
+        regions, sites = read_ict_manifest(folder / "manifest.json", V, F, B, names)
+    with reading(folder):
+        rig = Rig(V, F, B, names, ranges=ranges, regions=regions, sites=sites,
+                  units=units or meta.get("units", "cm"))
+    if units is None and "units" not in meta:
+        warn_implausible_size(rig.diagonal, rig.units, f"{folder} (no units given, read as {rig.units})")
+    return rig
 
 
 def rig_metadata(rig: Rig) -> dict:
@@ -183,16 +198,16 @@ def rig_metadata(rig: Rig) -> dict:
     }
 
 
-def save_obj_folder(rig: Rig, path: str | Path) -> None:
-    """Write ``rig`` as an OBJ folder with ``rig.json``; the folder is replaced atomically."""
-    with atomic_dir(path, marker="rig.json") as tmp:
-        with open(tmp / "neutral.obj", "w", encoding="utf-8") as f:
-            write_obj(f, rig.V, rig.F, header="neutral")
-        for name, delta in zip(rig.names, rig.B):
-            with open(tmp / f"{name}.obj", "w", encoding="utf-8") as f:
-                write_obj(f, rig.V + delta, rig.F, header=name)
-        (tmp / "rig.json").write_text(json.dumps(rig_metadata(rig), indent=1), encoding="utf-8")
+def save_obj_folder(rig: Rig, folder: Path) -> None:
+    """Fill ``folder`` (the temporary folder :func:`crossmap.io.save` replaces the target with)
+    with ``neutral.obj``, one OBJ per control and ``rig.json``."""
+    with open(folder / "neutral.obj", "w", encoding="utf-8") as f:
+        write_obj(f, rig.V, rig.F, header="neutral")
+    for name, delta in zip(rig.names, rig.B):
+        with open(folder / f"{name}.obj", "w", encoding="utf-8") as f:
+            write_obj(f, rig.V + delta, rig.F, header=name)
+    (folder / "rig.json").write_text(json.dumps(rig_metadata(rig), indent=1), encoding="utf-8")
 
 
-loaders = {"": load_obj_folder}
-savers = {(Rig, ""): save_obj_folder}
+register_format("obj-folder", [""], load=load_obj_folder, save={Rig: save_obj_folder},
+                folder=True, marker="rig.json")

@@ -14,26 +14,28 @@ A missing coordinate is an empty field (or ``NaN``); a marker with any missing c
 
 from __future__ import annotations
 
-import io
 from pathlib import Path
 
 import numpy as np
 
-from ..capture import UNIT_SCALE, Capture
-from ..errors import CrossmapError, FormatError
-from .atomic import atomic_file
+from ..capture import Capture
+from ..errors import FormatError
+from ..validation import UNITS, check_units, reading
+from .registry import register_format
 
 __all__ = ["load_trc", "save_trc"]
 
 
-def load_trc(path: str | Path) -> Capture:
+def load_trc(path: str | Path, units: str | None = None) -> Capture:
+    """Read a TRC file (points in its ``Units``, or in ``units`` when given, an override)."""
     path = Path(path)
+    if units is not None:
+        check_units(units, what="units option")
     try:
-        lines = path.read_text(encoding="utf-8").splitlines()
+        with reading(path):
+            lines = path.read_text(encoding="utf-8").splitlines()
     except UnicodeDecodeError:
         raise FormatError(path, "not a text TRC file") from None
-    except OSError as e:
-        raise FormatError(path, f"cannot read: {e.strerror}") from None
     if len(lines) < 5 or not lines[0].startswith("PathFileType"):
         raise FormatError(path, "not a TRC file (expected a 'PathFileType' header line)")
     keys = lines[1].split("\t")
@@ -45,11 +47,13 @@ def load_trc(path: str | Path) -> Capture:
         fps = float(header["DataRate"])
         n_frames = int(header["NumFrames"])
         n_markers = int(header["NumMarkers"])
-        units = header["Units"].lower()
+        file_units = header["Units"].lower()
     except (KeyError, ValueError) as e:
         raise FormatError(path, f"header line 2/3 lacks or garbles {e}") from None
-    if units not in UNIT_SCALE:
-        raise FormatError(path, f"Units is {units!r}; expected mm, cm or m")
+    if units is None:
+        units = file_units
+        if units not in UNITS:
+            raise FormatError(path, f"Units is {units!r}; expected mm, cm or m (or pass units=)")
     cells = lines[3].split("\t")
     labels = [c.strip() for c in cells[2::3] if c.strip()]
     if len(labels) != n_markers:
@@ -71,17 +75,14 @@ def load_trc(path: str | Path) -> Capture:
             X[r] = [float(f) if f.strip() else np.nan for f in fields[2:width]]
         except ValueError:
             raise FormatError(path, f"line {lineno} has a non-numeric value") from None
-    try:
+    with reading(path):
         return Capture(X.reshape(n_frames, n_markers, 3), labels, fps, units, start=start)
-    except CrossmapError as e:
-        raise FormatError(path, str(e)) from None
 
 
-def save_trc(capture: Capture, path: str | Path) -> None:
-    path = Path(path)
+def save_trc(capture: Capture, out) -> None:
+    """Write ``capture`` as TRC to a text stream."""
     n, m = capture.n_frames, capture.n_markers
-    out = io.StringIO()
-    out.write(f"PathFileType\t4\t(X/Y/Z)\t{path.name}\n")
+    out.write("PathFileType\t4\t(X/Y/Z)\tcrossmap\n")
     out.write("DataRate\tCameraRate\tNumFrames\tNumMarkers\tUnits\tOrigDataRate\t"
               "OrigDataStartFrame\tOrigNumFrames\n")
     out.write(f"{capture.fps:g}\t{capture.fps:g}\t{n}\t{m}\t{capture.units}\t{capture.fps:g}\t1\t{n}\n")
@@ -91,9 +92,6 @@ def save_trc(capture: Capture, path: str | Path) -> None:
     for i in range(n):
         coords = "\t".join("" if np.isnan(v) else repr(float(v)) for v in flat[i])
         out.write(f"{i + 1}\t{float(capture.times[i])!r}\t{coords}\n")
-    with atomic_file(path, "w") as f:
-        f.write(out.getvalue())
 
 
-loaders = {".trc": load_trc}
-savers = {(Capture, ".trc"): save_trc}
+register_format("trc", [".trc"], load=load_trc, save={Capture: save_trc}, binary=False)
