@@ -11,25 +11,22 @@ components, coloured by drawn style.
 
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 
+import matplotlib
 import numpy as np
+from sklearn.cluster import KMeans
+from sklearn.metrics import adjusted_rand_score
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-
-import matplotlib  # noqa: E402
+from crossmap.characters import load_character
+from crossmap.io.atomic import atomic_file
+from dam.actor.articulation import STYLES
+from dam.actor.corpus import generate_takes, phone_occurrences
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-from sklearn.cluster import KMeans  # noqa: E402
-from sklearn.metrics import adjusted_rand_score  # noqa: E402
+import matplotlib.pyplot as plt  # noqa: E402  (after choosing the off-screen backend)
 
-from crossmap.characters import load_character  # noqa: E402
-from crossmap.io.atomic import atomic_file  # noqa: E402
-from dam.actor.articulation import STYLES  # noqa: E402
-from dam.actor.corpus import generate_takes, phone_occurrences  # noqa: E402
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def main() -> None:

@@ -15,12 +15,9 @@ import os
 for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ[var] = "1"
 
-import sys  # noqa: E402
-import tempfile  # noqa: E402
+import tempfile  # noqa: E402  (after the thread pinning, which must precede numpy)
 import time  # noqa: E402
 from pathlib import Path  # noqa: E402
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from crossmap.characters import load_character  # noqa: E402
 from dam.actor.corpus import generate_takes, write_corpus  # noqa: E402

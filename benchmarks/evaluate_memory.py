@@ -11,18 +11,12 @@ allocations to it) in this one run.
 
 from __future__ import annotations
 
-import sys
 import time
 import tracemalloc
-from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-
-import crossmap  # noqa: E402
-from crossmap.characters import CHARACTERS  # noqa: E402
+from crossmap.characters import CHARACTERS, load_character
 
 
 def peak_of(fn) -> tuple[float, float]:
@@ -37,7 +31,7 @@ def peak_of(fn) -> tuple[float, float]:
 
 
 def main() -> None:
-    rigs = {n: crossmap.load(ROOT / "meshes" / n) for n in CHARACTERS}
+    rigs = {n: load_character(n) for n in CHARACTERS}
     name, rig = max(rigs.items(), key=lambda kv: (kv[1].n_controls, kv[1].n_verts))
     rng = np.random.default_rng(0)
     w = rng.uniform(0, 1, size=(36_000, rig.n_controls))

@@ -13,23 +13,25 @@ interpolation ``igl.harmonic(V, F, b, bc, 2)`` (smooth, as-rigid-as-possible-loo
 Marker sites use one labelled set for every character (``MARKER_SET``), placed by surface
 parameters relative to the mouth, so capture markers with those labels correspond on any head.
 
-Run ``crossmap characters --out meshes`` (or ``python -m crossmap.characters``) to rebuild
-``meshes/``; the output is deterministic.
+Run ``crossmap characters --out meshes`` to rebuild ``meshes/`` (installed with the package as
+the data package ``crossmap.meshes``); the output is deterministic. Only authoring needs libigl.
 """
 
 from __future__ import annotations
 
-import argparse
+from collections.abc import Callable
 from dataclasses import dataclass, field
+from importlib import resources
 from pathlib import Path
 
-import igl
 import numpy as np
 
+from .errors import CrossmapError
+from .progress import track
 from .rig import Rig, Sites
 
-__all__ = ["CharacterSpec", "CHARACTERS", "build_character", "build_all", "load_character", "MARKER_SET",
-           "HEAD_RIGID_MARKERS"]
+__all__ = ["CharacterSpec", "CHARACTERS", "SHAPES", "build_character", "build_all", "load_character",
+           "committed_meshes", "MARKER_SET", "HEAD_RIGID_MARKERS"]
 
 BASE_SHAPES = ("jawOpen", "mouthClose", "mouthPucker", "mouthFunnel", "mouthSmile_L", "mouthSmile_R",
                "mouthStretch_L", "mouthStretch_R", "mouthUpperUp", "mouthLowerDown", "mouthPress")
@@ -324,16 +326,18 @@ class _Sculptor:
 
     def solve(self, handles: dict[int, np.ndarray], frame: np.ndarray) -> np.ndarray:
         """Biharmonic displacement field with ``handles`` prescribed and ``frame`` fixed."""
+        import igl  # authoring only: reading the committed characters needs no libigl
+
         hid = np.fromiter(handles, dtype=np.int64)
         fixed = np.setdiff1d(frame, hid)
         b = np.concatenate([hid, fixed])
         bc = np.vstack([np.stack([handles[i] for i in hid]), np.zeros((len(fixed), 3))])
         return igl.harmonic(self.V, self.F, b, bc, 2)
 
-    def _lip(self, which: str, disp: np.ndarray) -> dict[int, np.ndarray]:
+    def lip_handles(self, which: str, disp: np.ndarray) -> dict[int, np.ndarray]:
         return dict(zip(self.sets[which].tolist(), disp))
 
-    def _corner_handles(self, side: float, disp) -> dict[int, np.ndarray]:
+    def corner_handles(self, side: float, disp) -> dict[int, np.ndarray]:
         """Handles at one mouth corner (+1 = left) and the nearby lip vertices, with a ramp."""
         disp = np.asarray(disp) * self.scale
         corner = self.sets["corners"][0 if side > 0 else 1]
@@ -356,71 +360,120 @@ class _Sculptor:
         return self.solve(dict(zip(self.jaw.tolist(), disp)), frame)
 
     def build(self, name: str) -> np.ndarray:
-        k = self.scale
-        p = self.profile[:, None]
-        zeros = np.zeros((len(self.profile), 3))
-        up, lo = self.sets["upper"], self.sets["lower"]
-        if name == "jawOpen":
-            return self.jaw_open()
-        if name == "jawForward":
-            return self.jaw_open(angle=0.0, forward=0.6 * k)
-        if name == "mouthClose":  # ARKit's corrective: with jawOpen on, meets the lips halfway
-            jaw = self.jaw_open()
-            gap = jaw[lo] - jaw[up]
-            return self.solve(self._lip("upper", 0.5 * gap) | self._lip("lower", -0.5 * gap),
-                              self.mouth_frame)
-        if name == "mouthPucker":
-            d = zeros.copy()
-            d[:, 0] = -0.4 * self.V[up, 0]
-            d[:, 2] = 0.7 * k * (0.4 + 0.6 * self.profile)
-            corners = {int(c): np.array([-0.45 * self.V[c, 0], 0, 0.25 * k]) for c in self.sets["corners"]}
-            return self.solve(self._lip("upper", d) | self._lip("lower", d) | corners, self.mouth_frame)
-        if name == "mouthFunnel":
-            du, dl = zeros.copy(), zeros.copy()
-            du[:, 1], dl[:, 1] = 0.45 * k * p[:, 0], -0.45 * k * p[:, 0]
-            du[:, 2] = dl[:, 2] = 0.45 * k * (0.5 + 0.5 * p[:, 0])
-            du[:, 0] = dl[:, 0] = -0.15 * self.V[up, 0]
-            return self.solve(self._lip("upper", du) | self._lip("lower", dl), self.mouth_frame)
-        if name.startswith(("mouthSmile", "mouthStretch")):
-            side = 1.0 if name.endswith("_L") else -1.0
-            if side < 0:
-                return self.mirrored(self.build(name[:-1] + "L"))
-            disp = [0.55, 0.65, -0.35] if name.startswith("mouthSmile") else [0.6, -0.35, -0.15]
-            return self.solve(self._corner_handles(side, disp), self.mouth_frame)
-        if name == "mouthUpperUp":
-            d = zeros.copy()
-            d[:, 1], d[:, 2] = 0.4 * k * (0.3 + 0.7 * p[:, 0]), 0.1 * k
-            return self.solve(self._lip("upper", d), np.union1d(self.mouth_frame, lo))
-        if name == "mouthLowerDown":
-            d = zeros.copy()
-            d[:, 1], d[:, 2] = -0.45 * k * (0.3 + 0.7 * p[:, 0]), 0.1 * k
-            return self.solve(self._lip("lower", d), np.union1d(self.mouth_frame, up))
-        if name == "mouthPress":  # lips pressed together: drawn back, thinned, corners tightened
-            d = zeros.copy()
-            d[:, 2] = -0.25 * k * (0.4 + 0.6 * p[:, 0])
-            return self.solve(self._lip("upper", d) | self._lip("lower", d), self.mouth_frame)
-        if name in ("mouthRollUpper", "mouthRollLower"):
-            which = "upper" if name == "mouthRollUpper" else "lower"
-            d = zeros.copy()
-            d[:, 2] = -0.4 * k * p[:, 0]
-            d[:, 1] = (-0.12 if which == "upper" else 0.12) * k * p[:, 0]
-            return self.solve(self._lip(which, d), self.mouth_frame)
-        if name == "mouthShrugLower":
-            d = zeros.copy()
-            d[:, 1], d[:, 2] = 0.25 * k * (0.5 + 0.5 * p[:, 0]), 0.2 * k
-            return self.solve(self._lip("lower", d), np.union1d(self.mouth_frame, up))
-        if name == "cheekPuff":
-            lat, lon = self.sets["lat"], self.sets["lon"]
-            with np.errstate(invalid="ignore"):
-                cheek = np.flatnonzero(_bump(np.abs(lon), lat - self.spec.mouth_lat, 0.62, 0.05, 0.12, 0.1) > 0.5)
-            n = self.V[cheek] * np.array([1, 0, 0.3])
-            n /= np.linalg.norm(n, axis=1, keepdims=True)
-            return self.solve(dict(zip(cheek.tolist(), 0.7 * k * n)), self.mouth_frame)
-        raise KeyError(name)
+        """The displacement field (n_verts, 3) of shape ``name`` (see :data:`SHAPES`)."""
+        if name.endswith("_R"):  # right-side shapes are exact mirrors of their left twins
+            return self.mirrored(SHAPES[name[:-1] + "L"](self))
+        return SHAPES[name](self)
+
+    def zeros(self) -> np.ndarray:
+        """(n_slit, 3) zero displacements, one per lip vertex."""
+        return np.zeros((len(self.profile), 3))
 
     def mirrored(self, D: np.ndarray) -> np.ndarray:
         """Displacement field reflected through x = 0 (the _R twin of an _L shape)."""
         return D[self.mirror] * np.array([-1.0, 1.0, 1.0])
+
+
+# -- the shapes: each authors one displacement field from handles on the lips or jaw -----------
+
+def _jaw_open(sc: _Sculptor) -> np.ndarray:
+    return sc.jaw_open()
+
+
+def _jaw_forward(sc: _Sculptor) -> np.ndarray:
+    return sc.jaw_open(angle=0.0, forward=0.6 * sc.scale)
+
+
+def _mouth_close(sc: _Sculptor) -> np.ndarray:
+    """ARKit's corrective: with jawOpen on, it meets the lips halfway."""
+    jaw = sc.jaw_open()
+    gap = jaw[sc.sets["lower"]] - jaw[sc.sets["upper"]]
+    return sc.solve(sc.lip_handles("upper", 0.5 * gap) | sc.lip_handles("lower", -0.5 * gap), sc.mouth_frame)
+
+
+def _mouth_pucker(sc: _Sculptor) -> np.ndarray:
+    d = sc.zeros()
+    d[:, 0] = -0.4 * sc.V[sc.sets["upper"], 0]
+    d[:, 2] = 0.7 * sc.scale * (0.4 + 0.6 * sc.profile)
+    corners = {int(c): np.array([-0.45 * sc.V[c, 0], 0, 0.25 * sc.scale]) for c in sc.sets["corners"]}
+    return sc.solve(sc.lip_handles("upper", d) | sc.lip_handles("lower", d) | corners, sc.mouth_frame)
+
+
+def _mouth_funnel(sc: _Sculptor) -> np.ndarray:
+    k, p = sc.scale, sc.profile
+    du, dl = sc.zeros(), sc.zeros()
+    du[:, 1], dl[:, 1] = 0.45 * k * p, -0.45 * k * p
+    du[:, 2] = dl[:, 2] = 0.45 * k * (0.5 + 0.5 * p)
+    du[:, 0] = dl[:, 0] = -0.15 * sc.V[sc.sets["upper"], 0]
+    return sc.solve(sc.lip_handles("upper", du) | sc.lip_handles("lower", dl), sc.mouth_frame)
+
+
+def _corner_shape(disp) -> Callable[[_Sculptor], np.ndarray]:
+    """A left-corner shape pulling the corner (and the lips near it) by ``disp`` (cm, scaled)."""
+    def shape(sc: _Sculptor) -> np.ndarray:
+        return sc.solve(sc.corner_handles(1.0, disp), sc.mouth_frame)
+    return shape
+
+
+def _lip_raise(which: str, dy: float) -> Callable[[_Sculptor], np.ndarray]:
+    """The ``which`` lip moved up (dy > 0) or down, most at its centre; the other lip held."""
+    other = "lower" if which == "upper" else "upper"
+
+    def shape(sc: _Sculptor) -> np.ndarray:
+        d = sc.zeros()
+        d[:, 1], d[:, 2] = dy * sc.scale * (0.3 + 0.7 * sc.profile), 0.1 * sc.scale
+        return sc.solve(sc.lip_handles(which, d), np.union1d(sc.mouth_frame, sc.sets[other]))
+    return shape
+
+
+def _mouth_press(sc: _Sculptor) -> np.ndarray:
+    """Lips pressed together: drawn back, thinned, corners tightened."""
+    d = sc.zeros()
+    d[:, 2] = -0.25 * sc.scale * (0.4 + 0.6 * sc.profile)
+    return sc.solve(sc.lip_handles("upper", d) | sc.lip_handles("lower", d), sc.mouth_frame)
+
+
+def _mouth_roll(which: str) -> Callable[[_Sculptor], np.ndarray]:
+    def shape(sc: _Sculptor) -> np.ndarray:
+        d = sc.zeros()
+        d[:, 2] = -0.4 * sc.scale * sc.profile
+        d[:, 1] = (-0.12 if which == "upper" else 0.12) * sc.scale * sc.profile
+        return sc.solve(sc.lip_handles(which, d), sc.mouth_frame)
+    return shape
+
+
+def _mouth_shrug_lower(sc: _Sculptor) -> np.ndarray:
+    d = sc.zeros()
+    d[:, 1], d[:, 2] = 0.25 * sc.scale * (0.5 + 0.5 * sc.profile), 0.2 * sc.scale
+    return sc.solve(sc.lip_handles("lower", d), np.union1d(sc.mouth_frame, sc.sets["upper"]))
+
+
+def _cheek_puff(sc: _Sculptor) -> np.ndarray:
+    lat, lon = sc.sets["lat"], sc.sets["lon"]
+    with np.errstate(invalid="ignore"):
+        cheek = np.flatnonzero(_bump(np.abs(lon), lat - sc.spec.mouth_lat, 0.62, 0.05, 0.12, 0.1) > 0.5)
+    n = sc.V[cheek] * np.array([1, 0, 0.3])
+    n /= np.linalg.norm(n, axis=1, keepdims=True)
+    return sc.solve(dict(zip(cheek.tolist(), 0.7 * sc.scale * n)), sc.mouth_frame)
+
+
+#: Shape name -> function authoring it; ``_R`` shapes mirror their ``_L`` entry.
+SHAPES = {
+    "jawOpen": _jaw_open,
+    "jawForward": _jaw_forward,
+    "mouthClose": _mouth_close,
+    "mouthPucker": _mouth_pucker,
+    "mouthFunnel": _mouth_funnel,
+    "mouthSmile_L": _corner_shape([0.55, 0.65, -0.35]),
+    "mouthStretch_L": _corner_shape([0.6, -0.35, -0.15]),
+    "mouthUpperUp": _lip_raise("upper", 0.4),
+    "mouthLowerDown": _lip_raise("lower", -0.45),
+    "mouthPress": _mouth_press,
+    "mouthRollUpper": _mouth_roll("upper"),
+    "mouthRollLower": _mouth_roll("lower"),
+    "mouthShrugLower": _mouth_shrug_lower,
+    "cheekPuff": _cheek_puff,
+}
 
 
 def build_character(spec: CharacterSpec | str) -> Rig:
@@ -450,48 +503,40 @@ def build_character(spec: CharacterSpec | str) -> Rig:
     return Rig(V, F, B, names, regions=regions, sites=sites, units="cm")
 
 
-def build_all(out: str | Path, names=None, preview: bool = True, progress=print) -> list[Path]:
-    """Build characters into ``out/<name>/`` (OBJ folder + rig.json + preview.png)."""
+def build_all(out: str | Path, names=None, preview: bool = True, progress: bool = False) -> dict[str, Rig]:
+    """Build characters into ``out/<name>/`` (OBJ folder + rig.json + preview.png).
+
+    Returns the rigs built, by name.
+    """
     from .io import save
     from .viz import render_shape_grid
 
     out = Path(out)
-    written = []
-    for name in names or CHARACTERS:
+    built = {}
+    for name in track(names or list(CHARACTERS), desc="characters", enabled=progress):
         rig = build_character(name)
-        folder = out / name
-        save(rig, folder)
+        save(rig, out / name)
         if preview:
-            render_shape_grid(rig, folder / "preview.png", title=name)
-        progress(f"{name}: {rig.n_verts} vertices, {len(rig.F)} faces, {rig.n_controls} controls -> {folder}")
-        written.append(folder)
-    return written
+            render_shape_grid(rig, out / name / "preview.png", title=name)
+        built[name] = rig
+    return built
 
 
-def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m crossmap.characters", description=__doc__.split("\n")[0])
-    parser.add_argument("--out", default="meshes", help="output folder (default: meshes)")
-    parser.add_argument("--only", nargs="*", choices=sorted(CHARACTERS), help="build only these")
-    parser.add_argument("--no-preview", action="store_true", help="skip the preview renders")
-    args = parser.parse_args(argv)
-    build_all(args.out, args.only, preview=not args.no_preview)
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())
+def committed_meshes() -> Path:
+    """The folder of the committed characters: installed with the package as ``crossmap.meshes``
+    (the repository's ``meshes/``)."""
+    return Path(str(resources.files("crossmap.meshes")))
 
 
 def load_character(name_or_path: str | Path) -> Rig:
-    """A character by name (``meshes/<name>`` of this checkout, else built procedurally) or a rig path."""
-    from .errors import CrossmapError
+    """A rig path, or a committed character by name (built procedurally if its folder is absent)."""
     from .io import load_rig
 
     path = Path(name_or_path)
     if path.exists():
         return load_rig(path)
-    committed = Path(__file__).resolve().parents[1] / "meshes" / str(name_or_path)
-    if committed.is_dir():
+    committed = committed_meshes() / str(name_or_path)
+    if (committed / "rig.json").is_file():
         return load_rig(committed)
     if str(name_or_path) in CHARACTERS:
         return build_character(str(name_or_path))

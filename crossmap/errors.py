@@ -37,7 +37,7 @@ class FileAccessError(FormatError):
     @classmethod
     def from_os_error(cls, path: str | os.PathLike, error: OSError, doing: str) -> "FileAccessError":
         """``doing`` is ``"read"`` or ``"write"``; the message says why the OS refused."""
-        reason = error.strerror or type(error).__name__
+        reason = error.strerror or str(error) or type(error).__name__
         where = error.filename if error.filename not in (None, os.fspath(path)) else None
         return cls(path, f"cannot {doing}: {reason}" + (f" ({where})" if where else ""))
 

@@ -20,8 +20,12 @@ def _pyvista():
     # Off-screen before the first plotter: VTK then never looks for an X server.
     os.environ.setdefault("PYVISTA_OFF_SCREEN", "true")
     import pyvista as pv
+    import vtk
 
     pv.OFF_SCREEN = True
+    # Without a display VTK's X window logs "bad X server connection" (with colour codes) before
+    # it falls back to off-screen rendering; that is not a problem worth a warning on success.
+    vtk.vtkLogger.SetStderrVerbosity(vtk.vtkLogger.VERBOSITY_ERROR)
     return pv
 
 
@@ -60,9 +64,9 @@ def render_shape_grid(rig: Rig, path: str | Path, *, title: str = "", cols: int 
         mesh["displacement"] = np.linalg.norm(V - rig.V, axis=1)
         plotter.add_mesh(mesh, scalars="displacement", cmap="YlOrRd", clim=(0, disp_max),
                          smooth_shading=True, show_scalar_bar=False, specular=0.15)
-        plotter.add_text(label, font_size=9, color="black", position=(8, panel[1] - 22))
         if i == 0 and title:
-            plotter.add_text(title, font_size=9, color="black", position=(8, 8))
+            label = f"{title}: {label}"
+        plotter.add_text(label, font_size=9, color="black", position=(8, panel[1] - 22))
         eye = centre + np.array([0.9, 0.25, 2.6]) * extent.max()
         plotter.camera_position = [tuple(eye), tuple(centre), (0, 1, 0)]
         plotter.reset_camera()

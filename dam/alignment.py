@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+from crossmap.describe import describe
 from crossmap.io import register_format, save
 from crossmap.io.atomic import scratch_file
 from crossmap.validation import reading
@@ -171,6 +172,15 @@ def save_textgrid(alignment: Alignment, stream) -> None:
 def write_textgrid(alignment: Alignment, path: str | Path) -> None:
     """Write ``alignment`` as a TextGrid file, atomically (``crossmap.save`` does the same)."""
     save(alignment, path, format="textgrid")
+
+
+@describe.register
+def _(alignment: Alignment) -> dict:
+    speech = [p for p in alignment.phones if p.label != SIL]
+    return {"n_phones": len(alignment), "n_speech_phones": len(speech), "n_words": len(alignment.words),
+            "duration_s": round(alignment.end - alignment.phones[0].start, 6),
+            "speech_s": [round(speech[0].start, 6), round(speech[-1].end, 6)] if speech else [],
+            "words": [w.label for w in alignment.words], "phones": alignment.labels}
 
 
 register_format("textgrid", [".textgrid"], load=read_textgrid, save={Alignment: save_textgrid}, binary=False)

@@ -6,6 +6,8 @@ Examples::
 
     dam corpus --out corpus                      # 100 takes: 80 train, 20 test
     dam corpus --out small --takes 10 --seed 3 --character moss --fps 30
+    dam corpus --out ict --takes 20 --character ../shared/external/ict-facekit
+    dam info corpus/takes/take000.TextGrid       # phones, words, duration of an alignment
 """
 
 from __future__ import annotations
@@ -13,7 +15,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from crossmap.cli import parser_from_doc, run
+from crossmap.cli import parser_from_doc, print_summary, run
 
 __all__ = ["main"]
 
@@ -36,8 +38,23 @@ def _cmd_corpus(args) -> None:
           f"{summary['train_minutes']} min of training speech) -> {manifest}")
 
 
+def _cmd_info(args) -> None:
+    from crossmap.describe import describe
+    from crossmap.io import load
+
+    obj = load(args.path)
+    print_summary(describe(obj), args.json, f"{type(obj).__name__.lower()} {args.path}")
+
+
 def build_parser():
-    parser, sub = parser_from_doc("dam", __doc__)
+    from . import __version__
+
+    parser, sub = parser_from_doc("dam", __doc__, __version__)
+    p = sub.add_parser("info", help="summary of a TextGrid (or any file crossmap reads)")
+    p.add_argument("path", help=".TextGrid, or a rig, capture or curves file")
+    p.add_argument("--json", action="store_true", help="print JSON")
+    p.set_defaults(func=_cmd_info)
+
     p = sub.add_parser("corpus", help="generate the virtual actor's speech-capture corpus")
     p.add_argument("--out", required=True, help="output folder (replaced atomically)")
     p.add_argument("--takes", type=int, default=100, help="number of takes, one sentence each (default 100)")

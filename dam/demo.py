@@ -11,7 +11,8 @@ import argparse
 import sys
 from pathlib import Path
 
-from crossmap.cli import rig_info, run
+from crossmap.cli import run
+from crossmap.describe import describe
 from crossmap.io import load_rig
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -21,7 +22,7 @@ def _demo(args) -> None:
     meshes = ROOT / "meshes"
     print(f"characters in {meshes}:")
     for folder in sorted(p for p in meshes.iterdir() if (p / "rig.json").is_file()):
-        info = rig_info(load_rig(folder))
+        info = describe(load_rig(folder))
         print(f"  {folder.name:8s} {info['n_verts']:5d} vertices {info['n_faces']:6d} faces "
               f"{info['n_controls']:2d} controls {info['n_sites']:2d} marker sites")
     from .cli import main as dam_main

@@ -12,7 +12,9 @@ import re
 from collections.abc import Iterable
 from pathlib import Path
 
-from .errors import DamError, LexiconError
+from crossmap.validation import reading
+
+from .errors import DamError, FormatError, LexiconError
 
 __all__ = ["ARPABET", "SIL", "BILABIALS", "PHONES", "VOWELS", "PHONE_CLASS", "VISEME_CLASS", "normalize_phone",
            "Lexicon"]
@@ -85,15 +87,23 @@ class Lexicon:
         self.user = {}
         if user is not None:
             path = Path(user)
-            for lineno, line in enumerate(path.read_text(encoding="utf-8").splitlines(), start=1):
+            try:
+                with reading(path):
+                    text = path.read_text(encoding="utf-8")
+            except UnicodeDecodeError:
+                raise FormatError(path, "not a UTF-8 text lexicon ('WORD  PH1 PH2 ...' per line)") from None
+            for lineno, line in enumerate(text.splitlines(), start=1):
                 line = line.split("#", 1)[0].strip()
                 if not line:
                     continue
                 word, *phones = line.split()
                 if not phones:
-                    raise DamError(f"{path}:{lineno}: word {word!r} has no phones")
-                for ph in phones:
-                    normalize_phone(ph)  # raises on unknown labels
+                    raise FormatError(path, f"line {lineno}: word {word!r} has no phones")
+                try:
+                    for ph in phones:
+                        normalize_phone(ph)
+                except DamError as e:
+                    raise FormatError(path, f"line {lineno}: {e}") from None
                 self.user[word.lower()] = [ph.upper() for ph in phones]
 
     def pronounce(self, word: str) -> list[str] | None:

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 import crossmap
-from crossmap.errors import CrossmapError, FormatError
+from crossmap.errors import CrossmapError, FileAccessError, FormatError
 from crossmap.io.objdir import read_obj
 
 from conftest import ICT, assert_rigs_equal, grid_rig
@@ -98,7 +98,7 @@ def test_not_a_folder_and_unknown_suffix(tmp_path):
     f.write_text("")
     with pytest.raises(FormatError, match="unknown format '.xyz'"):
         crossmap.load(f)
-    with pytest.raises(FormatError, match="no such file"):
+    with pytest.raises(FileAccessError, match="missing: no such file"):
         crossmap.load(tmp_path / "missing")
 
 
@@ -140,7 +140,7 @@ def test_failed_save_keeps_the_old_folder(tmp_path, rig, monkeypatch):
         raise OSError("disk full")
 
     monkeypatch.setattr(objdir, "write_obj", boom)
-    with pytest.raises(OSError):
+    with pytest.raises(FileAccessError, match="r: cannot write: disk full"):
         crossmap.save(grid_rig(n_shapes=2), tmp_path / "r")
     assert crossmap.load(tmp_path / "r").n_controls == 3
     assert sorted(p.name for p in tmp_path.iterdir()) == ["r"]

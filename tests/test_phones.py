@@ -1,5 +1,6 @@
 import pytest
 
+from crossmap.errors import FileAccessError, FormatError
 from dam.errors import DamError, LexiconError
 from dam.phones import ARPABET, PHONE_CLASS, PHONES, SIL, VISEME_CLASS, Lexicon, normalize_phone, split_stress
 
@@ -28,5 +29,13 @@ def test_lexicon_reports_every_missing_word(tmp_path):
     user.write_text("# my words\nzorblax Z AO1 R B L AE2 K S\n")
     assert Lexicon(user).pronounce("Zorblax") == ["Z", "AO1", "R", "B", "L", "AE2", "K", "S"]
     user.write_text("zorblax Z QQ\n")
-    with pytest.raises(DamError, match="QQ"):
+    with pytest.raises(FormatError, match="user.dict: line 1: unknown phone label 'QQ'"):
         Lexicon(user)
+
+
+def test_missing_or_binary_lexicon_file_is_a_clear_error(tmp_path):
+    with pytest.raises(FileAccessError, match="nope.dict: cannot read: No such file"):
+        Lexicon(tmp_path / "nope.dict")
+    (tmp_path / "bin.dict").write_bytes(b"\xff\xfe\x00junk")
+    with pytest.raises(FormatError, match="bin.dict: not a UTF-8 text lexicon"):
+        Lexicon(tmp_path / "bin.dict")

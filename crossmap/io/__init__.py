@@ -23,7 +23,7 @@ from pathlib import Path
 
 from ..errors import CrossmapError, FileAccessError, FormatError
 from ..rig import Rig
-from ..validation import reading
+from ..validation import reading, writing
 from .atomic import atomic_dir, atomic_file
 from .registry import FORMATS, Format, register_format
 
@@ -148,12 +148,13 @@ def save(obj, path, *, format: str | None = None, **options) -> None:
         fmt = _format_for_save(obj, path, format)
         fn = fmt.saver(obj)
         _check_options(fn, options, 2, f"the {fmt.name} writer")
-        if fmt.folder:
-            with atomic_dir(path, marker=fmt.marker) as tmp:
-                fn(obj, tmp, **options)
-            return
-        with atomic_file(path, "wb" if fmt.binary else "w") as stream:
-            fn(obj, stream, **options)
+        with writing(path):
+            if fmt.folder:
+                with atomic_dir(path, marker=fmt.marker) as tmp:
+                    fn(obj, tmp, **options)
+            else:
+                with atomic_file(path, "wb" if fmt.binary else "w") as stream:
+                    fn(obj, stream, **options)
         return
     fmt = _format_for_save(obj, None, format)
     if fmt.folder:
@@ -183,4 +184,4 @@ def _stream_for(stream, binary: bool):
 
 
 # The built-in formats register themselves on import; the order is each suffix's default.
-from . import objdir, gltf, npz, c3d, trc, curves_csv, livelink  # noqa: E402,F401
+from . import objdir, gltf, npz, c3d, trc, curves_csv, livelink, keys  # noqa: E402,F401

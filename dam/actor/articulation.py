@@ -247,7 +247,8 @@ def to_weights(X: np.ndarray, pressure: np.ndarray, names, profile: Profile = CH
     Parameters
     ----------
     X : (n, n_art) articulation, pressure : (n,) lip pressure beyond contact
-    names : control names of the rig (ARKit-style); those the model does not drive stay 0
+    names : control names of the rig (ARKit-style); those the model does not drive stay 0, and a
+        one-sided control (``mouthUpperUp_L``, as ICT-FaceKit splits them) takes its sideless drive
     profile : gains of this face
 
     Returns
@@ -280,6 +281,7 @@ def to_weights(X: np.ndarray, pressure: np.ndarray, names, profile: Profile = CH
         drive["mouthPress"] = np.maximum(drive["mouthPress"], 0.6 * g.tuck * tuck)
     w = np.zeros((len(X), len(names)))
     for k, name in enumerate(names):
-        if name in drive:
-            w[:, k] = drive[name]
+        source = name if name in drive else name[:-2] if name.endswith(("_L", "_R")) else None
+        if source in drive:
+            w[:, k] = drive[source]
     return np.clip(w, 0, 1)

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import json
 import re
+import warnings
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
@@ -32,10 +33,12 @@ from crossmap.capture import Capture
 from crossmap.curves import Curves
 from crossmap.io import save
 from crossmap.io.atomic import atomic_dir
+from crossmap.io.keys import KeyFaces
 from crossmap.progress import track
 from crossmap.rig import Rig
 
 from ..alignment import Alignment, write_textgrid
+from ..corpus import CORPUS_FORMAT, CORPUS_VERSION
 from .articulation import ACTOR_PROFILE, CHARACTER_PROFILE, articulate, to_weights
 from ..errors import DamError
 from ..phones import BILABIALS, PHONE_CLASS, SIL, Lexicon, split_stress
@@ -120,6 +123,7 @@ class Take:
     actor: Curves        # the actor face's control curves
     capture: Capture     # labelled markers on the actor, mm
     styles: list         # style drawn per phone: the ground truth of its mode ("" = none)
+    label_swaps: list    # label-swap faults in the capture (see _record), the fault's ground truth
 
 
 def _smooth_motion(n: int, fps: float, amplitude: float, rng, dims: int = 3) -> np.ndarray:
@@ -135,8 +139,12 @@ def _smooth_motion(n: int, fps: float, amplitude: float, rng, dims: int = 3) -> 
 
 
 def _record(sites_cm: np.ndarray, labels, fps: float, rng, label_swap: bool = False,
-            dropouts: bool = True) -> Capture:
-    """Markers as an optical system would deliver them: moving head, noise, gaps (mm, float32)."""
+            dropouts: bool = True) -> tuple[Capture, list[dict]]:
+    """Markers as an optical system would deliver them: moving head, noise, gaps (mm, float32).
+
+    Returns the capture and its label-swap faults, the ground truth of the fault:
+    ``[{"markers": [label_a, label_b], "frames": [first, last]}]`` (inclusive), empty without one.
+    """
     n, m, _ = sites_cm.shape
     R = Rotation.from_euler("YXZ", _smooth_motion(n, fps, HEAD_DEG, rng), degrees=True).as_matrix()
     T = HEAD_CENTRE_MM + _smooth_motion(n, fps, HEAD_MM, rng)
@@ -147,12 +155,14 @@ def _record(sites_cm: np.ndarray, labels, fps: float, rng, label_swap: bool = Fa
             length = rng.integers(*DROPOUT_LEN, endpoint=True)
             start = rng.integers(0, max(1, n - length))
             X[start:start + length, rng.integers(m)] = np.nan
+    swaps = []
     if label_swap:
-        a = rng.integers(m - 1)
-        start = rng.integers(0, max(1, n // 2))
-        seg = slice(start, start + rng.integers(10, max(11, n // 3)))
-        X[seg, [a, a + 1]] = X[seg, [a + 1, a]]
-    return Capture(X.astype(np.float32).astype(np.float64), labels, fps, "mm")
+        a = int(rng.integers(m - 1))
+        start = int(rng.integers(0, max(1, n // 2)))
+        stop = min(n, start + int(rng.integers(10, max(11, n // 3))))
+        X[start:stop, [a, a + 1]] = X[start:stop, [a + 1, a]]
+        swaps.append({"markers": [labels[a], labels[a + 1]], "frames": [start, stop - 1]})
+    return Capture(X.astype(np.float32).astype(np.float64), labels, fps, "mm"), swaps
 
 
 def render_take(take_id: str, sentence: str, character: Rig, actor: Rig, rng: np.random.Generator, *,
@@ -166,29 +176,42 @@ def render_take(take_id: str, sentence: str, character: Rig, actor: Rig, rng: np
     Pf = np.interp(frames, t, pressure)
     w_char = to_weights(Xf, Pf, character.names, CHARACTER_PROFILE)
     w_actor = to_weights(Xf, Pf, actor.names, ACTOR_PROFILE)
-    capture = _record(actor.site_positions(w_actor), actor.sites.labels, fps, rng, label_swap=label_swap)
+    capture, swaps = _record(actor.site_positions(w_actor), actor.sites.labels, fps, rng, label_swap=label_swap)
     return Take(take_id, sentence, alignment, Curves(w_char, character.names, fps),
-                Curves(w_actor, actor.names, fps), capture, styles)
+                Curves(w_actor, actor.names, fps), capture, styles, swaps)
+
+
+def performed_pose(name: str, actor: Rig) -> str | None:
+    """The actor control that performs the character control ``name``: the same name, or for a
+    one-sided control (``mouthUpperUp_L``) the actor's sideless one (``mouthUpperUp``); None when
+    the actor has neither (an eye or brow shape the virtual actor does not perform)."""
+    if name in actor.names:
+        return name
+    if name.endswith(("_L", "_R")) and name[:-2] in actor.names:
+        return name[:-2]
+    return None
 
 
 def key_poses(character: Rig, actor: Rig, rng: np.random.Generator, *, fps: float = 60.0,
-              hold: int = 20) -> tuple[Capture, dict]:
+              hold: int = 20) -> tuple[Capture, KeyFaces]:
     """The actor performing the neutral and each character control at weight 1, ``hold`` frames each.
 
-    Returns the capture and ``{"fps", "neutral": [first, last], "controls": {name: [first, last]},
-    "frames": {name: frame}}``: inclusive frame ranges of each hold, and one representative
-    frame per control (the middle of its hold; ``"neutral"`` included).
+    Controls the actor cannot perform (see :func:`performed_pose`) get no key face; a warning
+    names them. Returns the capture and the :class:`~crossmap.io.keys.KeyFaces` of its holds.
     """
-    missing = [n for n in character.names if n not in actor.names]
-    if missing:
-        raise DamError(f"the actor has no key pose for character controls: {', '.join(missing)}")
-    poses = [np.zeros(actor.n_controls)] + [actor.weights(**{n: 1.0}) for n in character.names]
+    performed = {n: performed_pose(n, actor) for n in character.names}
+    skipped = [n for n, pose in performed.items() if pose is None]
+    if len(skipped) == len(performed):
+        raise DamError(f"the actor performs none of the character's controls ({', '.join(character.names)})")
+    if skipped:
+        warnings.warn(f"the actor has no key pose for character controls: {', '.join(skipped)}",
+                      stacklevel=2)
+    names = [n for n in character.names if performed[n] is not None]
+    poses = [np.zeros(actor.n_controls)] + [actor.weights(**{performed[n]: 1.0}) for n in names]
     w = np.repeat(np.stack(poses), hold, axis=0)
-    capture = _record(actor.site_positions(w), actor.sites.labels, fps, rng, dropouts=False)
-    ranges = [[i * hold, (i + 1) * hold - 1] for i in range(len(poses))]
-    middle = {name: (a + b) // 2 for name, (a, b) in zip(("neutral",) + character.names, ranges)}
-    return capture, {"fps": fps, "neutral": ranges[0], "controls": dict(zip(character.names, ranges[1:])),
-                     "frames": middle}
+    capture, _ = _record(actor.site_positions(w), actor.sites.labels, fps, rng, dropouts=False)
+    ranges = [(i * hold, (i + 1) * hold - 1) for i in range(len(poses))]
+    return capture, KeyFaces(ranges[0], dict(zip(names, ranges[1:])), capture="keys.c3d", fps=fps)
 
 
 def _split(n_takes: int) -> int:
@@ -230,34 +253,48 @@ def generate_takes(n_takes: int, seed: int, character: Rig, actor: Rig, *, fps: 
     return takes()
 
 
+def _write_take(folder: Path, take: Take, split: str) -> dict:
+    """The take's files in ``folder``; returns its manifest entry."""
+    base = folder / take.id
+    save(take.capture, base.with_suffix(".c3d"))
+    write_textgrid(take.alignment, base.with_suffix(".TextGrid"))
+    save(take.truth, folder / f"{take.id}.truth.csv")
+    save(take.actor, folder / f"{take.id}.actor.csv")
+    base.with_suffix(".txt").write_text(take.sentence + "\n", encoding="utf-8")
+    return {"id": take.id, "split": split, "duration_s": round(take.alignment.end, 4),
+            "n_phones": len(take.alignment), "sentence": take.sentence, "styles": take.styles,
+            "label_swaps": take.label_swaps}
+
+
+def _write_key_poses(folder: Path, character: Rig, actor: Rig, seed: int, fps: float) -> None:
+    """``keys.c3d`` (the actor performing each key face) and ``keys.json`` (where) in ``folder``."""
+    capture, keys = key_poses(character, actor, np.random.default_rng([seed, 1]), fps=fps)
+    save(capture, folder / keys.capture)
+    save(keys, folder / "keys.json")
+
+
 def write_corpus(out: str | Path, *, n_takes: int = 100, seed: int = 0, character: Rig, actor: Rig,
                  character_name: str, actor_name: str, fps: float = 60.0, label_swaps: float = 0.0,
                  progress: bool = False) -> Path:
     """Generate and write a corpus folder (replaced atomically). Returns the manifest path.
 
-    ``progress`` shows a bar over the takes (:func:`crossmap.progress.track`)."""
+    The manifest records everything the corpus was made from (seed, rigs, fps, the label-swap
+    probability and, per take, the swaps drawn), so it can be regenerated from its manifest.
+    ``progress`` shows a bar over the takes (:func:`crossmap.progress.track`).
+    """
     out = Path(out)
     it = generate_takes(n_takes, seed, character, actor, fps=fps, label_swaps=label_swaps)  # checks options
-    takes = []
     with atomic_dir(out, marker="manifest.json") as tmp:
         folder = tmp / "takes"
         folder.mkdir()
-        for take, split in track(it, total=n_takes, desc="takes", unit="take", enabled=progress):
-            base = folder / take.id
-            save(take.capture, base.with_suffix(".c3d"))
-            write_textgrid(take.alignment, base.with_suffix(".TextGrid"))
-            save(take.truth, folder / f"{take.id}.truth.csv")
-            save(take.actor, folder / f"{take.id}.actor.csv")
-            base.with_suffix(".txt").write_text(take.sentence + "\n", encoding="utf-8")
-            takes.append({"id": take.id, "split": split, "duration_s": round(take.alignment.end, 4),
-                          "n_phones": len(take.alignment), "sentence": take.sentence,
-                          "styles": take.styles})
-        keys, key_map = key_poses(character, actor, np.random.default_rng([seed, 1]), fps=fps)
-        save(keys, tmp / "keys.c3d")
-        (tmp / "keys.json").write_text(json.dumps(key_map, indent=1), encoding="utf-8")
+        takes = [_write_take(folder, take, split)
+                 for take, split in track(it, total=n_takes, desc="takes", unit="take", enabled=progress)]
+        _write_key_poses(tmp, character, actor, seed, fps)
         manifest = {
-            "generator": "dam.corpus", "generator_version": GENERATOR_VERSION, "seed": seed,
+            "format": CORPUS_FORMAT, "format_version": CORPUS_VERSION,
+            "generator": "dam.actor", "generator_version": GENERATOR_VERSION, "seed": seed,
             "character": character_name, "actor": actor_name, "fps": fps, "units": "mm",
+            "label_swaps": label_swaps,
             "marker_set": list(actor.sites.labels), "controls": list(character.names),
             "train": [t["id"] for t in takes if t["split"] == "train"],
             "test": [t["id"] for t in takes if t["split"] == "test"],

@@ -1,0 +1,54 @@
+"""Summaries of crossmap objects as JSON-ready dicts (what ``crossmap ... info`` prints).
+
+:func:`describe` dispatches on the type; other packages register their types
+(``@describe.register``), as ``dam`` does for alignments.
+"""
+
+from __future__ import annotations
+
+from functools import singledispatch
+
+import numpy as np
+
+from .capture import Capture
+from .curves import Curves
+from .errors import CrossmapError
+from .rig import Rig
+
+__all__ = ["describe"]
+
+
+@singledispatch
+def describe(obj) -> dict:
+    """A JSON-ready summary of ``obj`` (a Rig, Capture, Curves, or a registered type)."""
+    raise CrossmapError(f"no summary for a {type(obj).__name__}")
+
+
+@describe.register
+def _(rig: Rig) -> dict:
+    lo, hi = rig.bounds
+    return {
+        "n_verts": rig.n_verts, "n_faces": len(rig.F), "corners_per_face": int(rig.F.shape[1]),
+        "n_controls": rig.n_controls, "units": rig.units, "diagonal": round(rig.diagonal, 6),
+        "controls": [{"name": n, "range": [float(a), float(b)]} for n, (a, b) in zip(rig.names, rig.ranges)],
+        "bounds": {"min": lo.tolist(), "max": hi.tolist()},
+        "n_sites": len(rig.sites), "regions": {k: len(v) for k, v in rig.regions.items()},
+    }
+
+
+@describe.register
+def _(capture: Capture) -> dict:
+    gaps = np.isnan(capture.points).any(axis=2)
+    return {
+        "n_frames": capture.n_frames, "n_markers": capture.n_markers, "fps": capture.fps,
+        "duration_s": capture.duration, "units": capture.units, "labels": list(capture.labels),
+        "gap_fraction": float(gaps.mean()) if gaps.size else 0.0,
+    }
+
+
+@describe.register
+def _(curves: Curves) -> dict:
+    return {"n_frames": curves.n_frames, "n_controls": curves.n_controls, "fps": curves.fps,
+            "duration_s": curves.duration, "controls": list(curves.names),
+            "min": curves.values.min(axis=0).round(6).tolist() if curves.n_frames else [],
+            "max": curves.values.max(axis=0).round(6).tolist() if curves.n_frames else []}

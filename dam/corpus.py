@@ -1,0 +1,180 @@
+"""Reading a corpus folder back: its manifest, its key faces and, per take, capture, curves and phones.
+
+A corpus folder (``dam corpus`` writes one; a studio can assemble one from retargeted captures)::
+
+    manifest.json          {"train": [ids], "test": [ids], ...}   (only train and test required)
+    keys.json, keys.c3d    optional key faces (crossmap.io.keys)
+    takes/<id>.c3d         capture (.c3d, .trc or .npz)
+    takes/<id>.TextGrid    phones (and words)
+    takes/<id><suffix>     control curves, e.g. .truth.csv (ground truth) or .retarget.csv
+
+``fps`` and ``controls`` are checked against the files when the manifest has them; a
+``format_version`` newer than this reader is refused. Files are read when asked for, so opening
+a large corpus is cheap; every error names the file at fault.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from crossmap.capture import Capture
+from crossmap.curves import Curves
+from crossmap.errors import FormatError
+from crossmap.io import load_as
+from crossmap.io.keys import KeyFaces, read_keys
+from crossmap.validation import reading
+
+from .alignment import Alignment, read_textgrid
+from .errors import DamError
+
+__all__ = ["Corpus", "CorpusTake", "read_corpus", "CORPUS_FORMAT", "CORPUS_VERSION", "CAPTURE_SUFFIXES"]
+
+CORPUS_FORMAT = "dam-corpus"
+CORPUS_VERSION = 1
+CAPTURE_SUFFIXES = (".c3d", ".trc", ".npz")
+#: What a take may be asked to have: its capture, its curves (for the chosen suffix), its phones.
+PARTS = ("capture", "curves", "alignment")
+
+
+@dataclass(frozen=True)
+class CorpusTake:
+    """One take of a corpus; its files are read when its properties are asked for."""
+
+    id: str
+    split: str
+    folder: Path
+    curves_suffix: str = ".truth.csv"
+    fps: float | None = None
+    controls: tuple[str, ...] | None = None
+
+    def path(self, suffix: str) -> Path:
+        return self.folder / f"{self.id}{suffix}"
+
+    @property
+    def capture_path(self) -> Path | None:
+        return next((p for p in map(self.path, CAPTURE_SUFFIXES) if p.exists()), None)
+
+    @property
+    def capture(self) -> Capture:
+        path = self.capture_path
+        if path is None:
+            raise FormatError(self.path(".c3d"), f"take {self.id} has no capture "
+                                                 f"({' / '.join(CAPTURE_SUFFIXES)})")
+        capture = load_as(path, Capture)
+        self._check_fps(path, capture.fps)
+        return capture
+
+    @property
+    def curves(self) -> Curves:
+        path = self.path(self.curves_suffix)
+        curves = load_as(path, Curves)
+        self._check_fps(path, curves.fps)
+        if self.controls is not None and curves.names != self.controls:
+            raise FormatError(path, f"controls {', '.join(curves.names)} differ from the manifest's "
+                                    f"{', '.join(self.controls)}")
+        return curves
+
+    @property
+    def alignment(self) -> Alignment:
+        return read_textgrid(self.path(".TextGrid"))
+
+    def _check_fps(self, path: Path, fps: float) -> None:
+        if self.fps is not None and abs(fps - self.fps) > 1e-6 * self.fps:
+            raise FormatError(path, f"{fps:g} fps, but the manifest says {self.fps:g}")
+
+
+@dataclass(frozen=True)
+class Corpus:
+    """A corpus folder: its split, its takes, and its key faces when it has them."""
+
+    path: Path
+    manifest: dict
+    train: tuple[str, ...]
+    test: tuple[str, ...]
+    takes: dict[str, CorpusTake] = field(repr=False)
+    fps: float | None = None
+    controls: tuple[str, ...] | None = None
+
+    def split(self, name: str) -> list[CorpusTake]:
+        """The takes of split ``"train"`` or ``"test"``, in manifest order."""
+        if name not in ("train", "test"):
+            raise FormatError(self.path / "manifest.json", f"no split {name!r}; splits are train, test")
+        return [self.takes[i] for i in getattr(self, name)]
+
+    @property
+    def keys_path(self) -> Path:
+        return self.path / "keys.json"
+
+    @property
+    def keys(self) -> KeyFaces:
+        """The key faces (``keys.json``); a corpus without one is an error naming the file."""
+        return read_keys(self.keys_path)
+
+
+def _ids(path: Path, manifest: dict, name: str) -> tuple[str, ...]:
+    ids = manifest.get(name)
+    if not isinstance(ids, list) or not all(isinstance(i, str) and i for i in ids):
+        raise FormatError(path, f"'{name}' must be a list of take ids (strings)")
+    dup = sorted({i for i in ids if ids.count(i) > 1})
+    if dup:
+        raise FormatError(path, f"'{name}' lists takes twice: {', '.join(dup)}")
+    return tuple(ids)
+
+
+def read_corpus(path: str | Path, *, curves: str = ".truth.csv",
+                require: tuple[str, ...] = ("curves", "alignment")) -> Corpus:
+    """Open a corpus folder, validating its manifest and that every take has the ``require``-d files.
+
+    Parameters
+    ----------
+    path : corpus folder (or its ``manifest.json``)
+    curves : suffix of the curve files to use (``.truth.csv``, ``.retarget.csv`` ...)
+    require : parts each train and test take must have: ``"capture"``, ``"curves"``, ``"alignment"``
+    """
+    path = Path(path)
+    if path.name == "manifest.json":
+        path = path.parent
+    mpath = path / "manifest.json"
+    unknown = sorted(set(require) - set(PARTS))
+    if unknown:
+        raise DamError(f"require names unknown parts {unknown}; parts are {', '.join(PARTS)}")
+    with reading(path):
+        if not path.is_dir():
+            raise FormatError(path, "not a corpus folder")
+        if not mpath.is_file():
+            raise FormatError(path, "not a corpus folder: no manifest.json")
+    try:
+        with reading(mpath):
+            manifest = json.loads(mpath.read_text(encoding="utf-8"))
+    except (json.JSONDecodeError, UnicodeDecodeError) as e:
+        raise FormatError(mpath, f"invalid JSON: {e}") from None
+    if not isinstance(manifest, dict):
+        raise FormatError(mpath, "expected a JSON object")
+    version = manifest.get("format_version", 1)
+    if not isinstance(version, int) or version > CORPUS_VERSION:
+        raise FormatError(mpath, f"format_version {version!r} is newer than this dam reads ({CORPUS_VERSION})")
+    train, test = _ids(mpath, manifest, "train"), _ids(mpath, manifest, "test")
+    both = sorted(set(train) & set(test))
+    if both:
+        raise FormatError(mpath, f"takes in both train and test: {', '.join(both)}")
+    fps = manifest.get("fps")
+    if fps is not None and not (isinstance(fps, (int, float)) and fps > 0):
+        raise FormatError(mpath, f"fps must be a positive number, got {fps!r}")
+    controls = manifest.get("controls")
+    if controls is not None and not (isinstance(controls, list) and all(isinstance(c, str) for c in controls)):
+        raise FormatError(mpath, "controls must be a list of control names")
+    controls = None if controls is None else tuple(controls)
+    fps = None if fps is None else float(fps)
+    folder = path / "takes"
+    takes = {i: CorpusTake(i, split, folder, curves, fps, controls)
+             for split, ids in (("train", train), ("test", test)) for i in ids}
+    needed = {"curves": lambda t: [t.path(curves)], "alignment": lambda t: [t.path(".TextGrid")],
+              "capture": lambda t: [] if t.capture_path else [t.path(".c3d")]}
+    missing = [str(p.relative_to(path)) for t in takes.values() for part in require for p in needed[part](t)
+               if not p.is_file()]
+    if missing:
+        more = f" (and {len(missing) - 5} more)" if len(missing) > 5 else ""
+        raise FormatError(mpath, f"takes listed without their files: {', '.join(missing[:5])}{more}")
+    return Corpus(path, manifest, train, test, takes, fps, controls)
