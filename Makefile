@@ -6,7 +6,7 @@ STAMP := $(VENV)/.installed
 
 GLTF_VALIDATOR := .tools/node_modules/gltf-validator
 
-.PHONY: demo test characters bench clean
+.PHONY: demo test characters notebooks bench clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -29,6 +29,10 @@ test: $(STAMP) $(GLTF_VALIDATOR)
 
 characters: $(STAMP)
 	$(BIN)/crossmap characters --out meshes
+
+# Notebooks are committed executed (outputs kept) so a viewer shows their figures.
+notebooks: $(STAMP)
+	$(BIN)/python notebooks/execute.py
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/evaluate_memory.py

@@ -21,7 +21,7 @@ from pathlib import Path
 
 from crossmap.capture import Capture
 from crossmap.curves import Curves
-from crossmap.errors import FormatError
+from crossmap.errors import FileAccessError, FormatError
 from crossmap.io import load_as
 from crossmap.io.keys import KeyFaces, read_keys
 from crossmap.validation import reading
@@ -140,11 +140,10 @@ def read_corpus(path: str | Path, *, curves: str = ".truth.csv",
     unknown = sorted(set(require) - set(PARTS))
     if unknown:
         raise DamError(f"require names unknown parts {unknown}; parts are {', '.join(PARTS)}")
-    with reading(path):
-        if not path.is_dir():
-            raise FormatError(path, "not a corpus folder")
-        if not mpath.is_file():
-            raise FormatError(path, "not a corpus folder: no manifest.json")
+    if not path.exists():
+        raise FileAccessError(path, "no such file or folder")
+    if not path.is_dir() or not mpath.is_file():
+        raise FormatError(path, "not a corpus folder: no manifest.json")
     try:
         with reading(mpath):
             manifest = json.loads(mpath.read_text(encoding="utf-8"))

@@ -1,8 +1,13 @@
+import json
+
+import numpy as np
 import pytest
 
-from dam.alignment import Alignment, read_textgrid, write_textgrid
 from crossmap.errors import FileAccessError
+from dam.alignment import Alignment, read_textgrid, snap_boundaries, write_textgrid
 from dam.errors import DamError, FormatError
+
+from conftest import SHARED
 
 
 def _alignment():
@@ -55,3 +60,33 @@ def test_bad_textgrids(tmp_path):
         read_textgrid(tmp_path / "w.TextGrid")
     with pytest.raises(FileAccessError, match="none.TextGrid: cannot read: No such file"):
         read_textgrid(tmp_path / "none.TextGrid")
+
+
+POCKETSPHINX = SHARED / "external" / "speech" / "pocketsphinx"
+REFERENCES = sorted(POCKETSPHINX.glob("*.phone.json")) if POCKETSPHINX.is_dir() else []
+
+
+def _reference_alignment(path):
+    """Phones and words of a pocketsphinx reference alignment, boundaries as start + duration."""
+    ref = json.loads(path.read_text())
+    words = [w for w in ref["w"] if not w["t"].startswith("<")]
+    phones = [(p["b"], p["b"] + p["d"], p["t"]) for w in ref["w"] for p in w["w"]]
+    return Alignment(phones, [(w["b"], w["b"] + w["d"], w["t"]) for w in words])
+
+
+def test_snap_boundaries_makes_shared_boundaries_one_number():
+    t = np.array([3.4400000000000004, 3.44, 0.1, 3.45, 3.4399999999999995])
+    snapped = snap_boundaries(t)
+    assert snapped[0] == snapped[1] == snapped[4] and snapped[3] == 3.45 and snapped[2] == 0.1
+
+
+@pytest.mark.skipif(not REFERENCES, reason="../shared/external/speech/pocketsphinx not present")
+@pytest.mark.parametrize("path", REFERENCES, ids=lambda p: p.name.split("-")[-1].split(".")[0])
+def test_real_alignments_with_rounded_boundaries_write_and_read_back(tmp_path, path):
+    a = _reference_alignment(path)
+    ends, starts = np.array([p.end for p in a.phones[:-1]]), np.array([p.start for p in a.phones[1:]])
+    assert (ends != starts).any() or path.name.endswith("0930.phone.json")  # float rounding is real here
+    write_textgrid(a, tmp_path / "a.TextGrid")
+    b = read_textgrid(tmp_path / "a.TextGrid")
+    assert b.labels == a.labels and [w.label for w in b.words] == [w.label for w in a.words]
+    assert np.abs(b.starts - a.starts).max() < 1e-6 and abs(b.end - a.end) < 1e-6

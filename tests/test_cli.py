@@ -45,3 +45,91 @@ def test_capture_info_on_a_rig_says_so(capsys):
     assert main(["capture", "info", str(MESHES / "moss")]) == 2
     err = capsys.readouterr().err
     assert "holds a Rig, expected a Capture or Curves" in err and err.count("\n") == 1
+
+
+def _run(*args, **kw):
+    return subprocess.run([sys.executable, "-m", *args], capture_output=True, text=True, **kw)
+
+
+def test_version_and_a_docstring_without_examples(capsys):
+    from crossmap import __version__
+    from crossmap.cli import parser_from_doc
+
+    with pytest.raises(SystemExit):
+        main(["--version"])
+    assert capsys.readouterr().out.strip() == f"crossmap {__version__}"
+    parser, sub = parser_from_doc("tool", "A tool.\n\nNo examples here.", "1.0")
+    assert parser.epilog is None and parser.description == "A tool."
+
+
+def test_rig_convert_to_a_file_and_to_stdout(tmp_path):
+    import crossmap
+
+    assert main(["rig", "convert", str(MESHES / "moss"), str(tmp_path / "moss.glb")]) == 0
+    glb = crossmap.load(tmp_path / "moss.glb")
+    assert glb.n_controls == 11 and len(glb.sites) == 40
+    r = subprocess.run([sys.executable, "-m", "crossmap.cli", "rig", "convert", str(MESHES / "moss"), "-",
+                        "--format", "npz"], capture_output=True)
+    assert r.returncode == 0 and r.stdout[:2] == b"PK"  # an NPZ (zip) on stdout
+    (tmp_path / "moss.npz").write_bytes(r.stdout)
+    assert crossmap.load(tmp_path / "moss.npz").names == glb.names
+
+
+def test_os_errors_are_one_line(tmp_path):
+    (tmp_path / "file").write_text("x")
+    r = _run("crossmap.cli", "rig", "convert", str(MESHES / "moss"), str(tmp_path / "file" / "moss.glb"))
+    assert r.returncode == 2 and r.stderr.count("\n") == 1 and "Traceback" not in r.stderr
+    assert "file/moss.glb: cannot write: the folder" in r.stderr
+    r = _run("crossmap.cli", "rig", "convert", str(MESHES / "moss"), "/proc/moss.glb")
+    assert r.returncode == 2 and "/proc/moss.glb: cannot write" in r.stderr and r.stderr.count("\n") == 1
+    r = _run("crossmap.cli", "capture", "info", "/proc/self/nothing.c3d")
+    assert r.returncode == 2 and "no such file" in r.stderr and r.stderr.count("\n") == 1
+
+
+def test_units_option_and_the_implausible_size_warning(tmp_path):
+    import crossmap
+    from crossmap.io.objdir import write_obj
+
+    rig = crossmap.load(MESHES / "moss")
+    folder = tmp_path / "blender"  # an export in metres, no rig.json: read as cm it is 100x too small
+    folder.mkdir()
+    for name, V in [("neutral", rig.V), ("jawOpen", rig.V + rig.B[0])]:
+        with open(folder / f"{name}.obj", "w") as f:
+            write_obj(f, V / 100.0, rig.F)
+    r = _run("crossmap.cli", "rig", "info", str(folder), "--json")
+    assert r.returncode == 0 and r.stderr.count("\n") == 1
+    assert "crossmap: warning:" in r.stderr and "implausible for a face; are the units m?" in r.stderr
+    r = _run("crossmap.cli", "rig", "info", str(folder), "--json", "--units", "m")
+    assert r.returncode == 0 and r.stderr == ""
+    assert json.loads(r.stdout)["units"] == "m"
+
+
+def test_capture_info_up_axis(tmp_path, capsys):
+    import numpy as np
+
+    import crossmap
+
+    X = np.zeros((3, 2, 3))
+    X[:, 1, 2] = 100.0  # marker 1 sits 100 mm above marker 0 in a z-up volume
+    crossmap.save(crossmap.Capture(X, ["chin", "brow"], 60), tmp_path / "z.c3d")
+    up = crossmap.load(tmp_path / "z.c3d").to_y_up("z")
+    np.testing.assert_allclose(up.points[0, 1], [0, 100, 0], atol=1e-9)
+    assert main(["capture", "info", str(tmp_path / "z.c3d"), "--up", "z", "--units", "cm", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["units"] == "cm"
+
+
+def test_sigterm_leaves_no_temporary_folder(tmp_path):
+    """SIGTERM during dam corpus unwinds like Ctrl-C: no hidden .tmp folder, exit 143."""
+    import signal
+    import time
+
+    proc = subprocess.Popen([sys.executable, "-m", "dam.cli", "corpus", "--out", str(tmp_path / "c"),
+                             "--takes", "100", "--quiet"], stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 60
+    while time.time() < deadline and not any(p.name.endswith(".tmp") for p in tmp_path.iterdir()):
+        time.sleep(0.05)
+    assert any(p.name.endswith(".tmp") for p in tmp_path.iterdir()), "the corpus never started writing"
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 143 and "dam: terminated" in err
+    assert list(tmp_path.iterdir()) == []

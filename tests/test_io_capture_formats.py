@@ -148,6 +148,20 @@ def test_livelink_round_trip_and_rig_names(tmp_path):
     assert r["mouthSmileLeft"][0] == 0.25 and r["mouthUpperUpRight"][0] == 0.25 and r["jawOpen"][0] == 0
     with pytest.raises(CrossmapError, match="no ARKit counterpart: wobble"):
         crossmap.save(Curves(np.zeros((2, 1)), ["wobble"], 60), tmp_path / "w.csv", format="livelink")
+    assert not (tmp_path / "w.csv").exists()
+
+
+def test_livelink_reads_back_under_the_rigs_names(tmp_path):
+    names = ("jawOpen", "mouthSmile_L", "mouthSmile_R", "mouthUpperUp")
+    values = np.random.default_rng(0).uniform(size=(5, 4))
+    crossmap.save(Curves(values, names, 60), tmp_path / "r.csv", format="livelink")
+    back = crossmap.load(tmp_path / "r.csv", names=names)
+    assert back.names == names
+    np.testing.assert_array_equal(back.values, values)
+    with pytest.raises(CrossmapError, match="r.csv: no ARKit curve for control.s. wobble"):
+        crossmap.load(tmp_path / "r.csv", names=["jawOpen", "wobble"])
+    crossmap.save(Curves(values, names, 60), tmp_path / "c.csv")  # a curves CSV: names select
+    assert crossmap.load(tmp_path / "c.csv", names=["mouthUpperUp", "jawOpen"]).names == ("mouthUpperUp", "jawOpen")
 
 
 def test_curves_csv_errors(tmp_path):

@@ -96,6 +96,22 @@ def test_written_glb_follows_the_morph_target_conventions(tmp_path, rig):
         assert acc.min is not None and acc.max is not None and acc.type == "VEC3"
     pos = g.accessors[mesh.primitives[0].attributes.POSITION]
     np.testing.assert_allclose(pos.max, rig.V.max(axis=0) * 0.01, rtol=1e-6)  # metres
+    # smooth shading needs normals: unit vertex normals, and their change per morph target
+    assert mesh.name == g.nodes[0].name == "face"
+    assert mesh.primitives[0].attributes.NORMAL is not None
+    assert all("NORMAL" in t for t in mesh.primitives[0].targets)
+
+
+def test_vertex_normals_point_out_of_a_closed_surface():
+    from crossmap.io.gltf import vertex_normals
+
+    # a tetrahedron around the origin: each vertex normal points away from the centre
+    V = np.array([[1.0, 1, 1], [1, -1, -1], [-1, 1, -1], [-1, -1, 1]])
+    T = np.array([[0, 1, 2], [0, 3, 1], [0, 2, 3], [1, 3, 2]])
+    N = vertex_normals(V, T)
+    np.testing.assert_allclose(np.linalg.norm(N, axis=1), 1.0)
+    np.testing.assert_allclose(N, V / np.sqrt(3), atol=1e-12)
+    np.testing.assert_array_equal(vertex_normals(np.zeros((1, 3)), np.zeros((0, 3), np.int64)), [[0, 0, 1]])
 
 
 @pytest.mark.parametrize("name", CHARACTER_NAMES[:1])

@@ -156,3 +156,42 @@ def test_ict_facekit_loads_as_shipped():
     assert sorted(manifest["targets"]) == sorted(rig.names)
     k = rig.index("jawOpen")
     assert np.linalg.norm(rig.B[k], axis=1).max() == pytest.approx(manifest["max_displacement"]["jawOpen"], rel=1e-6)
+
+
+@pytest.mark.skipif(not ICT.is_dir(), reason="../shared/external/ict-facekit not present")
+def test_ict_facekit_gets_sites_and_standard_regions():
+    rig = crossmap.load(ICT)
+    manifest = json.loads((ICT / "manifest.json").read_text())
+    assert len(rig.sites) == 68 + 6 and rig.sites.labels[48] == "lm48" and rig.sites.labels[-1] == "rigid5"
+    np.testing.assert_allclose(rig.site_neutral()[:68], rig.V[manifest["landmarks_68"]], atol=1e-12)
+    assert {"lips_upper", "lips_lower", "mouth_corners", "jaw", "head_rigid", "face", "mouth_socket"} <= set(rig.regions)
+    # the rigid sites sit where no expression moves anything, on the skull
+    assert np.abs(rig.site_basis()[:, 68:]).max() == 0
+    assert (rig.site_neutral()[68:, 1] > rig.V[manifest["landmarks_68"][27], 1]).all()
+    # the lip rows measure the mouth: closed at rest, open with the jaw
+    rest = rig.lip_aperture(np.zeros(rig.n_controls))
+    assert rest < 0.1 and rig.lip_aperture(rig.weights(jawOpen=1)) > 20 * rest
+    assert 4.0 < rig.mouth_width() < 5.0
+    left, right = rig.V[rig.region("mouth_corners")]
+    assert left[0] > 0 > right[0]  # the character's left (+x) first, as our characters have it
+
+
+@pytest.mark.skipif(not ICT.is_dir(), reason="../shared/external/ict-facekit not present")
+def test_dam_corpus_on_the_ict_rig(tmp_path, capsys):
+    from dam.cli import main as dam_main
+    from dam.corpus import read_corpus
+
+    assert dam_main(["corpus", "--out", str(tmp_path / "c"), "--takes", "2",
+                     "--character", str(ICT), "--quiet"]) == 0
+    err = capsys.readouterr().err
+    assert err.startswith("dam: warning: the actor has no key pose for character controls: browDown_L")
+    corpus = read_corpus(tmp_path / "c", require=("capture", "curves", "alignment"))
+    rig = crossmap.load(ICT)
+    assert corpus.controls == rig.names
+    truth = corpus.takes["take000"].curves
+    # one-sided ICT controls take the virtual actor's sideless drives
+    np.testing.assert_array_equal(truth["mouthUpperUp_L"], truth["mouthUpperUp_R"])
+    assert truth["mouthUpperUp_L"].max() > 0.05 and truth["eyeBlink_L"].max() == 0
+    keys = corpus.keys
+    assert "mouthUpperUp_L" in keys.controls and "eyeBlink_L" not in keys.controls
+    keys.check(crossmap.load(tmp_path / "c" / "keys.c3d").n_frames, rig.names)
