@@ -4,7 +4,12 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
+# Node tools (node and npm ship with this machine kind), pinned: the Khronos glTF validator and
+# playwright-core for the tests, model-viewer for the demo page's WebGL viewer.
 GLTF_VALIDATOR := .tools/node_modules/gltf-validator
+PLAYWRIGHT := .tools/node_modules/playwright-core
+MODEL_VIEWER := .tools/node_modules/@google/model-viewer
+NPM_INSTALL := npm install --silent --no-save --no-fund --no-audit --prefix .tools
 
 .PHONY: demo test characters notebooks bench clean
 
@@ -14,16 +19,16 @@ $(STAMP): pyproject.toml
 	$(BIN)/python -m pip install --quiet -e '.[test]'
 	touch $(STAMP)
 
-demo: $(STAMP)
+demo: $(STAMP) $(MODEL_VIEWER)
 	$(BIN)/python -m dam.demo
 
-# The Khronos glTF validator (npm) checks the GLB writer; node ships with this machine kind.
-$(GLTF_VALIDATOR):
-	command -v npm >/dev/null && npm install --silent --no-save --no-fund --no-audit --prefix .tools gltf-validator@2.0.0-dev.3.10 \
-	  || echo "make: could not install gltf-validator (no npm, or the registry is unreachable): its tests will be skipped" >&2
+# --no-save installs forget earlier packages in the same prefix, so all three go in one command.
+$(GLTF_VALIDATOR) $(PLAYWRIGHT) $(MODEL_VIEWER) &:
+	command -v npm >/dev/null && $(NPM_INSTALL) gltf-validator@2.0.0-dev.3.10 playwright-core@1.66.0 @google/model-viewer@4.4.0 \
+	  || echo "make: could not install the node tools (no npm, or the registry is unreachable): their tests will be skipped" >&2
 
 # pytest exits 5 when it collects nothing: say so, a run that tests nothing is a failure.
-test: $(STAMP) $(GLTF_VALIDATOR)
+test: $(STAMP) $(GLTF_VALIDATOR) $(PLAYWRIGHT) $(MODEL_VIEWER)
 	$(BIN)/python -m pytest -q; rc=$$?; \
 	if [ $$rc -eq 5 ]; then echo "make test: pytest collected no tests" >&2; fi; exit $$rc
 

@@ -26,6 +26,7 @@ from .objdir import rig_metadata
 from .registry import register_format
 
 __all__ = ["load_gltf", "save_glb", "save_gltf", "rig_to_gltf", "vertex_normals"]
+SKIN = [0.80, 0.60, 0.50, 1.0]  # linear RGBA
 _COMPONENTS = {5120: np.int8, 5121: np.uint8, 5122: np.int16, 5123: np.uint16,
                5125: np.uint32, 5126: np.float32}
 _WIDTH = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4}
@@ -230,8 +231,11 @@ def rig_to_gltf(rig: Rig, name: str = "face") -> pygltflib.GLTF2:
     meta = rig_metadata(rig)
     ours = {"units": rig.units, "ranges": rig.ranges.tolist(), "regions": meta["regions"],
             "sites": meta["sites"], "polygon_corners": int(rig.F.shape[1])}
+    # A matte skin tone: without a material viewers show flat white, which hides the shape.
+    gltf.materials.append(pygltflib.Material(name="skin", pbrMetallicRoughness=pygltflib.PbrMetallicRoughness(
+        baseColorFactor=SKIN, metallicFactor=0.0, roughnessFactor=0.65)))
     prim = pygltflib.Primitive(attributes=pygltflib.Attributes(POSITION=i_pos, NORMAL=i_nrm), indices=i_idx,
-                               targets=targets, mode=pygltflib.TRIANGLES)
+                               targets=targets, mode=pygltflib.TRIANGLES, material=0)
     gltf.meshes.append(pygltflib.Mesh(name=name, primitives=[prim], weights=[0.0] * rig.n_controls,
                                       extras={"targetNames": list(rig.names), "crossmap": ours}))
     gltf.nodes.append(pygltflib.Node(mesh=0, name=name))

@@ -1,0 +1,75 @@
+"""The demo page: written offline-ready, and opened in a real headless Chromium whose WebGL viewer
+draws the character."""
+
+import json
+import os
+import shutil
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PIL import Image
+
+import crossmap
+from dam.errors import DamError
+from dam.page import MODEL_VIEWER_JS, Section, find_model_viewer, write_page
+
+from conftest import MESHES
+
+ROOT = Path(__file__).resolve().parents[1]
+TOOLS = ROOT / ".tools" / "node_modules"
+CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
+VIEWER_JS = ROOT / MODEL_VIEWER_JS
+
+
+def open_in_chromium(page: Path, shots: Path) -> dict:
+    """Load ``page`` in headless Chromium; returns the report of tests/js/page_check.js, with
+    the screenshots written into ``shots``."""
+    if CHROMIUM is None:
+        pytest.skip("Debian's chromium package is not installed (apt-get install chromium); .ci/run installs it")
+    if shutil.which("node") is None or not (TOOLS / "playwright-core").is_dir():
+        pytest.skip("node or playwright-core (installed into .tools by make test) missing")
+    script = Path(__file__).parent / "js" / "page_check.js"
+    r = subprocess.run(["node", str(script), str(page.resolve()), str(shots / "page.png"), str(shots / "viewer.png"),
+                        CHROMIUM], capture_output=True, text=True, timeout=180,
+                       env={**os.environ, "NODE_PATH": str(TOOLS)})
+    assert r.returncode == 0, r.stderr
+    return json.loads(r.stdout.strip().splitlines()[-1])
+
+
+def assert_drawn(png: Path) -> None:
+    """The viewer drew something: not one flat colour, and a real share of pixels off the background."""
+    img = np.asarray(Image.open(png).convert("RGB")).astype(float)
+    background = np.median(img.reshape(-1, 3), axis=0)
+    off = np.abs(img - background).max(axis=2) > 12
+    assert img.std() > 5 and off.mean() > 0.05, (img.std(), off.mean())
+
+
+def test_no_viewer_script_is_a_clear_error(tmp_path, monkeypatch):
+    monkeypatch.delenv("CROSSMAP_MODEL_VIEWER", raising=False)
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(DamError, match="model-viewer not found .*npm install --prefix .tools @google/model-viewer"):
+        find_model_viewer()
+    with pytest.raises(DamError, match="no section places the viewer"):
+        write_page(tmp_path, title="t", intro="", sections=[Section("s")], model=tmp_path / "x.glb")
+
+
+def test_page_text_is_escaped_and_links_are_relative(tmp_path):
+    page = write_page(tmp_path, title="A <b>demo</b>", intro="one\n\ntwo", sections=[
+        Section("Numbers", "x < y", table=(["method", "NRMSE"], [["DAM", 0.123456]]), links=[("curves", "a.csv")])])
+    text = page.read_text()
+    assert "A &lt;b&gt;demo&lt;/b&gt;" in text and "<p>one</p>" in text and "x &lt; y" in text
+    assert "<td>0.1235</td>" in text and 'href="a.csv"' in text and "model-viewer.min.js" not in text
+
+
+@pytest.mark.skipif(not VIEWER_JS.is_file(), reason="model-viewer (installed into .tools by make test) missing")
+def test_the_viewer_draws_the_character_offline_from_file_urls(tmp_path):
+    rig = crossmap.load(MESHES / "moss")
+    crossmap.save(rig, tmp_path / "moss.glb")
+    Image.new("RGB", (64, 32), (200, 30, 30)).save(tmp_path / "pic.png")
+    page = write_page(tmp_path, title="moss", intro="A rig in the page.", model=tmp_path / "moss.glb",
+                      viewer_js=VIEWER_JS, sections=[Section("Character", "It turns.", model="viewer", images=["pic.png"])])
+    report = open_in_chromium(page, tmp_path)
+    assert report["loaded"] is True and report["errors"] == [], report
+    assert_drawn(tmp_path / "viewer.png")
