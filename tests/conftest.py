@@ -18,7 +18,9 @@ if os.environ.get("CI"):
 
 ROOT = Path(__file__).resolve().parents[1]
 MESHES = ROOT / "meshes"
-SHARED = ROOT.parent / "shared"
+# The shared data folder: $CROSSMAP_SHARED, else ../shared beside the repository, else /work/shared.
+SHARED = Path(os.environ.get("CROSSMAP_SHARED") or next(
+    (p for p in (ROOT.parent / "shared", Path("/work/shared")) if p.is_dir()), ROOT.parent / "shared"))
 ICT = SHARED / "external" / "ict-facekit"
 CHARACTER_NAMES = sorted(p.name for p in MESHES.iterdir() if (p / "rig.json").is_file())
 
