@@ -6,6 +6,8 @@ Examples::
 
     dam corpus --out corpus                      # 100 takes: 80 train, 20 test
     dam corpus --out small --takes 10 --seed 3 --character moss --fps 30
+    dam align take1.wav --transcript take1.txt --out take1.TextGrid
+    dam align take2.flac --out take2.TextGrid --json   # no transcript: recognized, then aligned
 """
 
 from __future__ import annotations
@@ -50,7 +52,50 @@ def build_parser():
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--json", action="store_true", help="print a JSON summary")
     p.set_defaults(func=_cmd_corpus)
+
+    p = sub.add_parser("align", help="align recorded speech to its transcript (or to what is recognized)")
+    p.add_argument("audio", help="WAV, FLAC, OGG, or raw 16-bit PCM (.raw/.pcm) at --rate Hz")
+    given = p.add_mutually_exclusive_group()
+    given.add_argument("--text", help="the transcript as a string")
+    given.add_argument("--transcript", metavar="FILE", help="the transcript as a UTF-8 text file")
+    p.add_argument("--out", required=True, help="TextGrid to write (tiers words, phones), atomically")
+    p.add_argument("--lexicon", metavar="FILE", help="user pronunciations, CMUdict format (WORD  PH1 PH2 ...)")
+    p.add_argument("--rate", type=int, help="sample rate of a raw PCM file (default 16000)")
+    p.add_argument("--json", action="store_true", help="print how it was aligned as JSON")
+    p.set_defaults(func=_cmd_align)
     return parser
+
+
+def _cmd_align(args) -> None:
+    import sys
+    import warnings
+
+    from crossmap.errors import FormatError
+
+    from .aligner import align
+    from .alignment import write_textgrid
+
+    text = args.text
+    if args.transcript is not None:
+        try:
+            text = Path(args.transcript).read_text(encoding="utf-8")
+        except (OSError, UnicodeDecodeError) as e:
+            raise FormatError(args.transcript, f"cannot read the transcript ({e.__class__.__name__}: {e})") from None
+    with warnings.catch_warnings(record=True) as caught:  # one line each, not Python's two
+        warnings.simplefilter("always")
+        result = align(args.audio, text, lexicon=args.lexicon, sample_rate=args.rate)
+    for w in caught:
+        print(f"dam: warning: {w.message}", file=sys.stderr)
+    write_textgrid(result, args.out)
+    info = result.info
+    if args.json:
+        print(json.dumps({"out": str(args.out), "n_phones": len(result), "n_words": len(result.words),
+                          **info.to_dict()}))
+    else:
+        how = "recognized" if info.recognized else "transcript"
+        retry = f", retried with beam {info.beams[0]:g}" if info.retried else ""
+        print(f"aligned {len(result.words)} words, {len(result)} phones over {info.duration:.2f} s "
+              f"({how}{retry}) -> {args.out}")
 
 
 def main(argv=None) -> int:
