@@ -310,6 +310,15 @@ def _decode(decoder, pcm: bytes) -> None:
     decoder.end_utt()
 
 
+def _fresh(decoder, cmn: str) -> None:
+    """Forget what earlier utterances left behind (noise statistics, cepstral means), so that each
+    file aligns as in a newly made decoder: results do not depend on what was aligned before."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DeprecationWarning)  # "unnecessary" only for live audio
+        decoder.start_stream()
+    decoder.set_cmn(cmn)
+
+
 def _set_beams(decoder, beams) -> None:
     for key, value in zip(("beam", "wbeam", "pbeam"), beams):
         decoder.config[key] = value
@@ -347,6 +356,8 @@ class Aligner:
             raise DamError("beams must be (beam, wbeam, pbeam) triples")
         self._user = _read_user_lexicon(lexicon) if lexicon is not None else {}
         self._decoders: dict[str, object] = {}
+        self._initial_cmn: dict[str, str] = {}
+        self._guessed: dict[str, tuple[str, ...]] = {}
 
     # The decoders are built lazily: the aligner's (no language model) and the recognizer's.
     @contextlib.contextmanager
@@ -368,7 +379,9 @@ class Aligner:
             options = {"lm": None, "bestpath": False} if kind == "align" else \
                 {"lm": get_model_path("en-us/en-us.lm.bin")}
             with self._dict_path() as dict_path:
-                self._decoders[kind] = Decoder(dict=dict_path, loglevel="FATAL", **options)
+                decoder = Decoder(dict=dict_path, loglevel="FATAL", **options)
+            self._decoders[kind] = decoder
+            self._initial_cmn[kind] = decoder.get_cmn()
         return self._decoders[kind]
 
     def pronunciations(self, words: Sequence[str]) -> dict[str, list[str]]:
@@ -385,6 +398,8 @@ class Aligner:
         decoder = self._decoder("align")
         guessed, missing = {}, []
         for word in dict.fromkeys(words):
+            if word in self._guessed:  # added to the decoder by an earlier call
+                guessed[word] = self._guessed[word]
             if decoder.lookup_word(word) is not None:
                 continue
             phones, guess = None, False
@@ -398,7 +413,7 @@ class Aligner:
                 continue
             decoder.add_word(word, " ".join(phones), True)
             if guess:
-                guessed[word] = tuple(phones)
+                guessed[word] = self._guessed[word] = tuple(phones)
         if missing:
             hint = ("CMUdict; no grapheme-to-phoneme fallback: pip install 'crossmap-dam[g2p]'"
                     if self.g2p and not g2p_available() else "CMUdict")
@@ -412,16 +427,15 @@ class Aligner:
         return guessed
 
     def _word_pass(self, pcm: bytes, words: list[str], optional: list[bool]) -> list[str] | None:
-        """Decode the transcript's grammar; the words heard in order, or None if it was lost."""
+        """Decode the transcript's grammar with optional words; the words heard in order, or None."""
         decoder = self._decoder("align")
-        if any(optional):
-            # Epsilon arcs make the bracketed hesitations optional; their segments have no word.
-            arcs = [(i, i + 1, 0.5 if opt else 1.0, w) for i, (w, opt) in enumerate(zip(words, optional))]
-            arcs += [(i, i + 1, 0.5) for i, opt in enumerate(optional) if opt]
-            decoder.add_fsg("_optional", decoder.create_fsg("_optional", 0, len(words), arcs))
-            decoder.activate_search("_optional")
-        else:
-            decoder.set_align_text(" ".join(words))
+        _fresh(decoder, self._initial_cmn["align"])
+        # Epsilon arcs make the bracketed hesitations optional; their segments have no word, so the
+        # state-level pass cannot start from this one: _phone_pass realigns the words heard.
+        arcs = [(i, i + 1, 0.5 if opt else 1.0, w) for i, (w, opt) in enumerate(zip(words, optional))]
+        arcs += [(i, i + 1, 0.5) for i, opt in enumerate(optional) if opt]
+        decoder.add_fsg("_optional", decoder.create_fsg("_optional", 0, len(words), arcs))
+        decoder.activate_search("_optional")
         _decode(decoder, pcm)
         if decoder.hyp() is None:
             return None
@@ -433,6 +447,7 @@ class Aligner:
     def _phone_pass(self, pcm: bytes, words: list[str]) -> _Pass | None:
         """Word pass over exactly ``words``, then the state-level pass; None if the path was lost."""
         decoder = self._decoder("align")
+        _fresh(decoder, self._initial_cmn["align"])
         decoder.set_align_text(" ".join(words))
         _decode(decoder, pcm)
         if decoder.hyp() is None or [_ALT.sub("", s.word) for s in decoder.seg() if not _is_filler(s.word)] != words:
@@ -458,6 +473,7 @@ class Aligner:
 
     def _recognize(self, pcm: bytes) -> list[str]:
         decoder = self._decoder("recognize")
+        _fresh(decoder, self._initial_cmn["recognize"])
         _decode(decoder, pcm)
         return [_ALT.sub("", s.word) for s in decoder.seg() if not _is_filler(s.word)]
 

@@ -250,10 +250,13 @@ def test_user_lexicon_adds_and_overrides(tmp_path):
 
 @pytest.mark.skipif(not g2p_available(), reason="gruut (the G2P extra) not installed")
 def test_g2p_fallback_guesses_and_says_so():
+    aligner, text = Aligner(), "Mr. Dashwood paid $10 in 1999, and then he went hoam."
     with pytest.warns(GuessedPronunciationWarning, match="hoam"):
-        a = Aligner().align(WAV, "Mr. Dashwood paid $10 in 1999, and then he went hoam.")
+        a = aligner.align(WAV, text)
     assert set(a.info.guessed) == {"hoam"} and a.info.guessed["hoam"][0] == "HH"
     assert a.words[-1].label == "hoam"
+    with pytest.warns(GuessedPronunciationWarning, match="hoam"):  # still said on the next call
+        assert aligner.align(WAV, text).info.guessed == a.info.guessed
 
 
 def test_textgrid_round_trip(fixture_alignment, tmp_path):
@@ -349,10 +352,10 @@ def test_reference_recording_with_noise_added(aligner, utt):
     the default beams lose the path and the wider ones find it."""
     text = (REF / f"{utt}.txt").read_text()
     words = [w.label for w in aligner.align(REF / f"{utt}.wav", text).words]
-    starts, labels = reference(utt)
     noisy = aligner.align(*_noisy(utt, 10, 0)[:1], text, sample_rate=16000)
-    assert [w.label for w in noisy.words] == words and len(noisy.labels) == len(labels)
-    assert np.median(np.abs(noisy.starts - starts)) <= 0.020
+    assert [w.label for w in noisy.words] == words  # pauses may come and go: compare word starts
+    ref_starts = [w["b"] for w in json.loads((REF / f"{utt}.phone.json").read_text())["w"] if w["t"] != "<sil>"]
+    assert np.median(np.abs(np.array([w.start for w in noisy.words]) - ref_starts)) <= 0.020
     very = aligner.align(*_noisy(utt, 5, 0)[:1], text, sample_rate=16000)
     assert very.info.retried and [w.label for w in very.words] == words
 
