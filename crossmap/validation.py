@@ -5,16 +5,18 @@ rule that an error found while reading a file names that file.
 from __future__ import annotations
 
 import contextlib
+import json
 import os
 import warnings
 from collections.abc import Iterator, Sequence
+from pathlib import Path
 
 import numpy as np
 
 from .errors import CrossmapError, FileAccessError, FormatError
 
 __all__ = ["UNITS", "check_units", "convert_units", "check_names", "check_fps", "reading",
-           "writing", "warn_implausible_size", "ImplausibleSizeWarning"]
+           "writing", "read_json_object", "warn_implausible_size", "ImplausibleSizeWarning"]
 
 #: metres per unit of length
 UNITS = {"mm": 1e-3, "cm": 1e-2, "m": 1.0}
@@ -101,3 +103,25 @@ def writing(path: str | os.PathLike) -> Iterator[None]:
         yield
     except OSError as e:
         raise FileAccessError.from_os_error(path, e, "write") from None
+
+
+def read_json_object(path, *, format: str | None = None, version: int | None = None,
+                     version_key: str = "format_version") -> dict:
+    """The JSON object in ``path``, every error naming the file.
+
+    With ``format``, a ``"format"`` field (when present) must name it; with ``version``, the
+    ``version_key`` field (1 when absent) must not be newer.
+    """
+    try:
+        with reading(path):
+            data = json.loads(Path(path).read_text(encoding="utf-8"))
+    except (json.JSONDecodeError, UnicodeDecodeError) as e:
+        raise FormatError(path, f"invalid JSON: {e}") from None
+    if not isinstance(data, dict):
+        raise FormatError(path, "expected a JSON object")
+    if format is not None and data.get("format", format) != format:
+        raise FormatError(path, f"format is {data.get('format')!r}, expected {format!r}")
+    found = data.get(version_key, 1)
+    if version is not None and (not isinstance(found, int) or isinstance(found, bool) or found > version):
+        raise FormatError(path, f"{version_key} {found!r} is newer than this reader knows ({version})")
+    return data

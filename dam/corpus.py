@@ -15,7 +15,6 @@ a large corpus is cheap; every error names the file at fault.
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -24,7 +23,7 @@ from crossmap.curves import Curves
 from crossmap.errors import FileAccessError, FormatError
 from crossmap.io import load_as
 from crossmap.io.keys import KeyFaces, read_keys
-from crossmap.validation import reading
+from crossmap.validation import read_json_object
 
 from .alignment import Alignment, read_textgrid
 from .errors import DamError
@@ -144,16 +143,7 @@ def read_corpus(path: str | Path, *, curves: str = ".truth.csv",
         raise FileAccessError(path, "no such file or folder")
     if not path.is_dir() or not mpath.is_file():
         raise FormatError(path, "not a corpus folder: no manifest.json")
-    try:
-        with reading(mpath):
-            manifest = json.loads(mpath.read_text(encoding="utf-8"))
-    except (json.JSONDecodeError, UnicodeDecodeError) as e:
-        raise FormatError(mpath, f"invalid JSON: {e}") from None
-    if not isinstance(manifest, dict):
-        raise FormatError(mpath, "expected a JSON object")
-    version = manifest.get("format_version", 1)
-    if not isinstance(version, int) or version > CORPUS_VERSION:
-        raise FormatError(mpath, f"format_version {version!r} is newer than this dam reads ({CORPUS_VERSION})")
+    manifest = read_json_object(mpath, format=CORPUS_FORMAT, version=CORPUS_VERSION)
     train, test = _ids(mpath, manifest, "train"), _ids(mpath, manifest, "test")
     both = sorted(set(train) & set(test))
     if both:

@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..errors import CrossmapError, FormatError
-from ..validation import reading
+from ..validation import read_json_object
 from .registry import register_format
 
 __all__ = ["KeyFaces", "read_keys", "save_keys", "KEYS_FORMAT", "KEYS_VERSION"]
@@ -94,18 +94,7 @@ def _hold(path: Path, what: str, value) -> tuple[int, int]:
 def read_keys(path: str | Path) -> KeyFaces:
     """Read and validate a ``keys.json`` file; every error names it."""
     path = Path(path)
-    try:
-        with reading(path):
-            data = json.loads(path.read_text(encoding="utf-8"))
-    except (json.JSONDecodeError, UnicodeDecodeError) as e:
-        raise FormatError(path, f"invalid JSON: {e}") from None
-    if not isinstance(data, dict):
-        raise FormatError(path, "expected a JSON object")
-    if data.get("format", KEYS_FORMAT) != KEYS_FORMAT:
-        raise FormatError(path, f"format is {data.get('format')!r}, expected {KEYS_FORMAT!r}")
-    version = data.get("format_version", 1)
-    if not isinstance(version, int) or version > KEYS_VERSION:
-        raise FormatError(path, f"format_version {version!r} is newer than this crossmap reads ({KEYS_VERSION})")
+    data = read_json_object(path, format=KEYS_FORMAT, version=KEYS_VERSION)
     if "neutral" not in data or not isinstance(data.get("controls"), dict):
         raise FormatError(path, "a key-face file needs 'neutral' and a 'controls' object")
     controls = {str(n): _hold(path, f"controls.{n}", v) for n, v in data["controls"].items()}

@@ -26,7 +26,7 @@ import numpy as np
 
 from ..errors import FormatError
 from ..rig import Rig, Sites, triangulate
-from ..validation import check_units, reading, warn_implausible_size
+from ..validation import check_units, read_json_object, reading, warn_implausible_size
 from .registry import register_format
 
 __all__ = ["read_obj", "write_obj", "load_obj_folder", "save_obj_folder"]
@@ -102,22 +102,6 @@ def write_obj(stream, V: np.ndarray, F: np.ndarray | None = None, header: str = 
         np.savetxt(stream, np.asarray(F) + 1, fmt="f" + " %d" * F.shape[1])
 
 
-def _read_rig_json(path: Path) -> dict:
-    try:
-        with reading(path):
-            meta = json.loads(path.read_text(encoding="utf-8"))
-    except (json.JSONDecodeError, UnicodeDecodeError) as e:
-        raise FormatError(path, f"invalid JSON: {e}") from None
-    if not isinstance(meta, dict):
-        raise FormatError(path, "expected a JSON object")
-    if meta.get("format", RIG_JSON_FORMAT) != RIG_JSON_FORMAT:
-        raise FormatError(path, f"format is {meta.get('format')!r}, expected {RIG_JSON_FORMAT!r}")
-    if int(meta.get("version", 1)) > RIG_JSON_VERSION:
-        raise FormatError(path, f"version {meta['version']} is newer than this crossmap reads "
-                                f"({RIG_JSON_VERSION})")
-    return meta
-
-
 def load_obj_folder(path: str | Path, units: str | None = None) -> Rig:
     """Load a rig from an OBJ folder (see the module docstring for the layout).
 
@@ -135,7 +119,8 @@ def load_obj_folder(path: str | Path, units: str | None = None) -> Rig:
     neutral = folder / "neutral.obj"
     if not neutral.is_file():
         raise FormatError(folder, "missing neutral.obj (the rest pose every target is measured from)")
-    meta = _read_rig_json(folder / "rig.json") if (folder / "rig.json").is_file() else {}
+    meta = (read_json_object(folder / "rig.json", format=RIG_JSON_FORMAT, version=RIG_JSON_VERSION,
+                             version_key="version") if (folder / "rig.json").is_file() else {})
     if "controls" in meta:
         try:
             controls = [(str(c["name"]), folder / c.get("file", f"{c['name']}.obj")) for c in meta["controls"]]
