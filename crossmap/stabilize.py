@@ -34,7 +34,7 @@ from .errors import CaptureError, CrossmapError
 
 __all__ = ["rigid_transform", "robust_weights", "robust_loss", "robust_rigid_transform", "RobustFit", "LOSSES",
            "HeadPoses", "StabilizeDiagnostics", "StabilizeWarning", "stabilize", "choose_reference",
-           "interpolate_poses", "unmoved_vertices", "head_rigid_vertices", "head_rigid_sites",
+           "interpolate_poses", "NEAR_COLLINEAR", "unmoved_vertices", "head_rigid_vertices", "head_rigid_sites",
            "head_rigid_markers"]
 
 #: Tuning constant of each loss in units of the residual scale σ, for 95% asymptotic efficiency
@@ -50,6 +50,10 @@ _CHI3_MEDIAN = 1.5381722
 
 #: Below this ratio of the second to the first principal extent the points are collinear.
 COLLINEAR_TOL = 1e-6
+
+#: :func:`stabilize` treats a frame's rigid markers as collinear when their second principal
+#: extent is below this many residual scales: the head's roll about their line would be noise.
+NEAR_COLLINEAR = 10.0
 
 
 class StabilizeWarning(UserWarning):
@@ -263,27 +267,34 @@ def _median_scale(P, Q, w0, scale, n_subsets, seed, chunk_size=1 << 21):
     return sigma
 
 
+def _inertia_inverse(P, w):
+    """Centred points ``(B, n, 3)``, ``W (B,)`` and the inverse inertia tensor ``(B, 3, 3)``."""
+    W = w.sum(axis=-1)
+    Wsafe = np.where(W > 0, W, 1.0)
+    pc = P - ((w[:, None, :] @ P) / Wsafe[:, None, None])
+    sq = (pc ** 2).sum(axis=-1)
+    M = (w * sq).sum(axis=-1)[:, None, None] * np.eye(3) - (pc * w[..., None]).swapaxes(1, 2) @ pc
+    return pc, sq, Wsafe, np.linalg.pinv(M)
+
+
 def _leverage(P, w, scale):
-    """(..., n) leverage of each point in the weighted rigid (or similarity) fit of ``P``.
+    """(B, n) leverage of each point in the weighted rigid (or similarity) fit of ``P (B, n, 3)``.
 
     Linearized, a point's residual has covariance ``σ² (I − H_ii)`` with ``H`` the hat matrix
     of the pose parameters; the per-coordinate share is ``h_i = tr(H_ii) / 3``. About the
     weighted centroid the rotation, translation and scale columns are orthogonal, so
-    ``tr(H_ii) = w_i (|p_i|² tr(M⁻¹) − p_iᵀ M⁻¹ p_i + 3/W [+ |p_i|² / Σ w|p|²])`` with
-    ``M = Σ w (|p|² I − p pᵀ)`` the inertia tensor. A marker far from the others' centroid
-    steers the rotation and so shows a smaller residual for the same noise.
+    ``H_ii = w_i ([p_i]× M⁻¹ [p_i]×ᵀ + I/W [+ p_i p_iᵀ / Σ w|p|²])`` with
+    ``M = Σ w (|p|² I − p pᵀ)`` the inertia tensor, and
+    ``tr(H_ii) = w_i (|p_i|² tr(M⁻¹) − p_iᵀ M⁻¹ p_i + 3/W [+ |p_i|² / Σ w|p|²])``. A marker far
+    from the others' centroid steers the rotation and so shows a smaller residual for the same
+    noise.
     """
-    W = w.sum(axis=-1)
-    Wsafe = np.where(W > 0, W, 1.0)
-    pc = P - (np.einsum("...n,...nd->...d", w, P) / Wsafe[..., None])[..., None, :]
-    sq = (pc ** 2).sum(axis=-1)
-    M = np.einsum("...n,...n->...", w, sq)[..., None, None] * np.eye(3) - np.einsum("...n,...ni,...nj->...ij", w, pc, pc)
-    Minv = np.linalg.pinv(M)
-    tr = sq * np.trace(Minv, axis1=-2, axis2=-1)[..., None] - np.einsum("...ni,...ij,...nj->...n", pc, Minv, pc)
-    tr = tr + 3.0 / Wsafe[..., None]
+    pc, sq, W, Minv = _inertia_inverse(P, w)
+    tr = sq * np.trace(Minv, axis1=-2, axis2=-1)[:, None] - np.einsum("bni,bij,bnj->bn", pc, Minv, pc)
+    tr = tr + 3.0 / W[:, None]
     if scale:
-        tot = np.einsum("...n,...n->...", w, sq)
-        tr = tr + sq / np.where(tot > 0, tot, 1.0)[..., None]
+        tot = (w * sq).sum(axis=-1)
+        tr = tr + sq / np.where(tot > 0, tot, 1.0)[:, None]
     return np.clip(w * tr / 3.0, 0.0, 1.0)
 
 
@@ -323,7 +334,7 @@ def _irls(P, Q, w0, h, start, sigma, scale, loss, c, max_iter, tol):
 
 def robust_rigid_transform(P, Q, weights=None, *, scale: bool = False, loss: str = "huber",
                            c: float | None = None, reject: float | None = 7.0, pooled: bool = False,
-                           max_iter: int = 50, tol: float = 1e-4, min_sigma: float | None = None,
+                           max_iter: int = 50, tol: float = 1e-3, min_sigma: float | None = None,
                            n_subsets: int = 64, seed: int = 0) -> RobustFit:
     """:func:`rigid_transform` made robust to markers that slide, swap or glitch.
 
@@ -332,15 +343,15 @@ def robust_rigid_transform(P, Q, weights=None, *, scale: bool = False, loss: str
        ``n`` visible points, ``h = floor((n + 3) / 2)``, is smallest (least median of squares,
        Rousseeuw 1984: it survives one bad marker among 4 or 5, two among 6). ``σ`` is the
        median residual of the other points over 1.538 (the median length of a 3-D Gaussian
-       residual in units of its per-coordinate deviation); ``pooled`` takes the median of the
-       entries' scales over the batch (over at most 1024 evenly spaced entries).
+       residual in units of its per-coordinate deviation).
     2. **Huber IRLS** at that fixed ``σ``, from the plain fit: weights
        ``w_i · robust_weights(u_i)`` with ``u_i = r_i / (σ sqrt(1 − h_i))`` the studentized
        residual (``h_i`` the point's leverage: a marker far from the others steers the rotation
        and shows a smaller residual for the same noise), refit, until no weight changes by more
        than ``tol``. Huber's loss is convex, so this has one minimum whatever the start.
     3. ``σ`` is re-estimated from the Huber fit's median studentized residual (the 3-point fit
-       of step 1 is noisier than a full one) and step 2 repeated.
+       of step 1 is noisier than a full one) and step 2 repeated. With ``pooled``, steps 1–3
+       make one scale for the whole batch, the median over at most 1024 evenly spaced entries.
     4. For ``loss="tukey"`` or ``"geman-mcclure"``, IRLS with that loss from the Huber fit at
        the same ``σ``. (Started anywhere else, a redescending loss on a few head markers can
        settle on rejecting good markers of a poorly conditioned frame.)
@@ -402,23 +413,26 @@ def robust_rigid_transform(P, Q, weights=None, *, scale: bool = False, loss: str
         extent = float(np.sqrt(((seen - seen.mean(axis=0)) ** 2).sum(axis=1).mean())) if len(seen) else 1.0
         min_sigma = 1e-9 * max(extent, np.finfo(float).tiny)
     h = _leverage(P, w0, scale)
-    if pooled:  # a median over frames: 1024 of them are plenty, and the 3-point fits are costly
-        sel = np.unique(np.linspace(0, len(P) - 1, min(len(P), 1024)).round().astype(np.int64))
-        sigma = _median_scale(P[sel], Q[sel], w0[sel], scale, n_subsets, seed)
-    else:
-        sigma = _median_scale(P, Q, w0, scale, n_subsets, seed)
+    # The scale: least-median fits, then the median residual of a Huber fit from it. Pooled,
+    # it is one median over the batch, and 1024 entries estimate it as well as all of them.
+    sel = (np.unique(np.linspace(0, len(P) - 1, min(len(P), 1024)).round().astype(np.int64)) if pooled
+           else np.arange(len(P)))
     plain = _fit(P, Q, w0, scale)
-    fit = plain
     c_huber = c if loss == "huber" else None
-    for rescale in (False, True):
-        if rescale:
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore", RuntimeWarning)  # entries with no visible point
-                sigma = np.nanmedian(_studentized(P, Q, fit, w0, h), axis=-1) / _CHI3_MEDIAN
+
+    def settle(sigma):
         if pooled:
-            sigma = np.full(len(P), np.nanmedian(sigma) if np.isfinite(sigma).any() else np.nan)
-        sigma = np.where(np.isnan(sigma), np.nan, np.maximum(sigma, min_sigma))
-        *fit, w, n_iter = _irls(P, Q, w0, h, fit, sigma, scale, "huber", c_huber, max_iter, tol)
+            sigma = np.full(len(sel), np.nanmedian(sigma) if np.isfinite(sigma).any() else np.nan)
+        return np.where(np.isnan(sigma), np.nan, np.maximum(sigma, min_sigma))
+
+    sigma = settle(_median_scale(P[sel], Q[sel], w0[sel], scale, n_subsets, seed))
+    sub = _irls(P[sel], Q[sel], w0[sel], h[sel], [a[sel] for a in plain], sigma, scale, "huber", c_huber,
+                max_iter, tol)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # entries with no visible point
+        sigma = settle(np.nanmedian(_studentized(P[sel], Q[sel], sub[:3], w0[sel], h[sel]), axis=-1) / _CHI3_MEDIAN)
+    sigma = np.full(len(P), sigma[0]) if pooled else sigma
+    *fit, w, n_iter = _irls(P, Q, w0, h, plain, sigma, scale, "huber", c_huber, max_iter, tol)
     if loss != "huber":
         *fit, w, n_iter = _irls(P, Q, w0, h, fit, sigma, scale, loss, c, max_iter, tol)
     if reject is not None:
@@ -595,8 +609,18 @@ def _check_capture(X, rigid_idx):
 
 
 def _fit_poses(X_rigid, ref_rigid, weights, options):
+    """Robust poses, and which frames have them: ``ok`` False where the markers the fit used
+    are fewer than three or nearly collinear (their second principal extent, RMS about the
+    centroid, below ``NEAR_COLLINEAR`` residual scales: the roll about their line is then
+    noise)."""
     fit = robust_rigid_transform(ref_rigid, X_rigid, weights, pooled=True, **options)
-    ok = ~np.isnan(fit.R[:, 0, 0])
+    used = np.where(fit.weights > 0, 1.0, 0.0)
+    n = np.maximum(used.sum(axis=1), 1.0)[:, None, None]
+    P = np.where(np.isnan(ref_rigid), 0.0, ref_rigid)
+    centre = (used @ P)[:, None] / n
+    Pc = (P[None] - centre) * used[..., None]
+    extent = np.sqrt(np.clip(np.linalg.eigvalsh(Pc.swapaxes(1, 2) @ Pc / n)[:, 1], 0.0, None))
+    ok = ~np.isnan(fit.R[:, 0, 0]) & (extent >= NEAR_COLLINEAR * np.nan_to_num(fit.sigma))
     if not ok.any():
         raise CaptureError("no frame has 3 non-collinear visible head-rigid markers")
     return fit, ok
@@ -635,7 +659,8 @@ def stabilize(X, reference, rigid_idx, *, weights=None, loss: str = "huber", c: 
     Warns
     -----
     StabilizeWarning
-        When frames lack three non-collinear visible rigid markers; their pose is interpolated
+        When frames lack three non-collinear visible rigid markers (collinear: second
+        principal extent below ``NEAR_COLLINEAR`` residual scales); their pose is interpolated
         (SLERP / linear) from the neighbouring fitted frames and flagged in the diagnostics.
     """
     X, rigid_idx = _check_capture(X, rigid_idx)

@@ -284,6 +284,22 @@ def test_stabilize_interpolates_frames_without_three_rigid_markers():
     assert diag.n_visible[52] == 1 and np.isnan(diag.sigma[52])
 
 
+def test_stabilize_treats_nearly_collinear_markers_as_too_few():
+    rng = np.random.default_rng(16)
+    ref = head_markers(rng, 6)
+    ref[2] = 0.5 * (ref[0] + ref[1]) + [0.0, 0.0, 0.8]  # 0.8 mm off the line through 0 and 1
+    n = 60
+    R_true, t_true = moving_head(rng, n, ref)
+    X = np.einsum("fij,nj->fni", R_true, ref) + t_true[:, None] + rng.normal(scale=NOISE_MM, size=(n, 6, 3))
+    X[20:25, 3:] = np.nan  # left with markers 0, 1, 2: a roll about their line is not observable
+    with pytest.warns(StabilizeWarning, match="5 of 60 frames"):
+        _, poses, diag = stabilize(X, 0, np.arange(6))
+    np.testing.assert_array_equal(np.flatnonzero(diag.interpolated), np.arange(20, 25))
+    error = np.degrees(rotation_angle(poses.R, R_true @ R_true[0].T))
+    fitted = rigid_transform(X[0], X[20:25])[0]  # a plain fit is finite, and worse
+    assert error.max() < 1.0 and np.degrees(rotation_angle(fitted, R_true[20:25] @ R_true[0].T)).max() > 2 * error.max()
+
+
 def test_stabilize_fills_reference_markers_missing_in_the_reference_frame():
     rng = np.random.default_rng(13)
     ref = head_markers(rng, 6)
