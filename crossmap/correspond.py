@@ -317,8 +317,9 @@ def match_vertices(labels: Sequence[str], rig, *, strict: bool = False) -> Embed
     first[head[0]] = order[head[1]]
     pos = first[verts]
     if (pos < 0).any():
-        v = verts[np.argmax(pos < 0)]
-        raise CaptureError(f"vertex {v} (label 'v{v}') is on no face of the rig, so it cannot be embedded")
+        k = int(np.argmax(pos < 0))
+        raise CaptureError(f"label {labels[markers[k]]!r}: vertex {verts[k]} is on no face of the rig, so it "
+                           f"cannot be embedded")
     bary = np.zeros((len(verts), corners))
     bary[np.arange(len(verts)), pos % corners] = 1.0
     return Embedding(markers, tuple(labels[m] for m in markers), pos // corners, bary, "vertices")
@@ -496,7 +497,7 @@ def _icp(P, surface: _Surface, sim: Similarity, anchors, *, trim: float, max_ite
             w = keep.sum() / len(a_idx)
             ac = X[a_idx] - centre
             Ja = np.zeros((len(a_idx), 3, 7))
-            Ja[:, :, :3] = -np.einsum("ijk,nk->nij", _LEVI_CIVITA, ac)  # ω × a = -[a]× ω
+            Ja[:, :, :3] = np.einsum("ijk,nk->nij", _LEVI_CIVITA, ac)  # (ε a) ω = ω × a
             Ja[:, :, 3:6] = np.eye(3)
             Ja[:, :, 6] = ac
             Ja = Ja.reshape(-1, 7)

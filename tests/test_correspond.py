@@ -79,6 +79,9 @@ def test_match_vertices_errors_and_warnings():
         assert len(match_vertices(["v1", "Hat", "v2"], rig)) == 2
     with pytest.raises(CaptureError, match="strict"):
         match_vertices(["v1", "Hat"], rig, strict=True)
+    loose = Rig(np.vstack([rig.V, [[5.0, 5.0, 5.0]]]), rig.F, np.pad(rig.B, ((0, 0), (0, 1), (0, 0))), rig.names)
+    with pytest.raises(CaptureError, match="label 'v030': vertex 30 is on no face"):
+        match_vertices(["v1", "v030"], loose)
 
 
 def test_correspond_rejects_bad_arguments(characters):
@@ -281,6 +284,10 @@ def test_closest_point_recovers_a_character_resampled_and_moved(characters):
     assert emb.residual.max() < 1e-9
     np.testing.assert_allclose(emb.neutral(tilly), X, atol=1e-9)  # points land where they were sampled
     np.testing.assert_allclose(emb.basis(tilly).reshape(600, 3, -1).transpose(2, 0, 1), deltas, atol=1e-9)
+    noisy = moved(X + np.random.default_rng(14).normal(scale=0.02, size=X.shape), R, 1.3, [5, -2, 7])
+    emb = closest_point(noisy, tilly)
+    error = np.linalg.norm(emb.neutral(tilly) - X, axis=1)
+    assert np.sqrt((error ** 2).mean()) < 0.02 * np.sqrt(3) and emb.similarity.s == pytest.approx(1 / 1.3, rel=2e-3)
 
 
 def test_closest_point_on_the_ict_lower_face(ict):
@@ -299,6 +306,12 @@ def test_closest_point_on_the_ict_lower_face(ict):
     # without landmarks, told which region the points cover
     emb = closest_point(points[:1500], rig, region=lower)
     np.testing.assert_allclose(emb.neutral(rig), X, atol=1e-8)
+    # with 0.2 mm of marker noise the sites are off by about the noise along the surface
+    noisy = points + np.random.default_rng(13).normal(scale=0.02 * 1.2, size=points.shape)
+    emb = closest_point(noisy, rig, anchors=(np.arange(1500, 1500 + len(anchors)), rig.V[anchors]))
+    error = np.linalg.norm(emb.neutral(rig)[:1500] - X, axis=1)
+    assert np.sqrt((error ** 2).mean()) < 0.02 * np.sqrt(3) and emb.similarity.s == pytest.approx(1 / 1.2, rel=2e-3)
+    assert np.median(emb.residual) < 0.02
     # the same through correspond: a capture in mm, landmarks named by label
     labels = [f"p{i}" for i in range(1500)] + [f"lm{v}" for v in anchors]
     cap = capture_of(points * 10, labels)
