@@ -39,7 +39,7 @@ import igl
 import numpy as np
 from scipy.spatial import cKDTree
 
-from .capture import UNIT_SCALE, convert_units
+from .validation import UNITS as UNIT_SCALE, convert_units
 from .errors import CaptureError, RigError
 from .rig import Sites, triangulate
 from .stabilize import rigid_transform

@@ -1,6 +1,5 @@
 import json
 import warnings
-from pathlib import Path
 
 import igl
 import numpy as np
@@ -27,13 +26,10 @@ def characters():
 
 @pytest.fixture(scope="module")
 def ict():
-    # conftest's path is relative to the checkout (right for /work/main); worktrees elsewhere
-    # find the shared copy at its fixed place
-    found = [p for p in (ICT, Path("/work/shared/external/ict-facekit")) if (p / "manifest.json").is_file()]
-    if not found:
+    if not (ICT / "manifest.json").is_file():
         pytest.skip(f"ICT-FaceKit rig not found at {ICT}")
-    rig = crossmap.load(found[0])
-    manifest = json.loads((found[0] / "manifest.json").read_text())
+    rig = crossmap.load(ICT)
+    manifest = json.loads((ICT / "manifest.json").read_text())
     face = np.arange(manifest["regions"]["face"][0], manifest["regions"]["face"][1] + 1)
     lower = face[rig.V[face, 1] < np.percentile(rig.V[face, 1], 45)]  # chin, jaw, mouth, lower cheeks
     return rig, lower, np.asarray(manifest["landmarks_68"])
