@@ -15,8 +15,8 @@ import numpy as np
 
 from .errors import CrossmapError, FileAccessError, FormatError
 
-__all__ = ["UNITS", "check_units", "convert_units", "check_names", "check_fps", "reading",
-           "writing", "read_json_object", "warn_implausible_size", "ImplausibleSizeWarning"]
+__all__ = ["UNITS", "check_units", "convert_units", "check_names", "check_fps", "check_curves_not_empty",
+           "reading", "writing", "read_json_object", "warn_implausible_size", "ImplausibleSizeWarning"]
 
 #: metres per unit of length
 UNITS = {"mm": 1e-3, "cm": 1e-2, "m": 1.0}
@@ -62,6 +62,13 @@ def check_fps(fps, error=CrossmapError) -> float:
     if not ok:
         raise error(f"fps must be a positive number, got {fps!r}")
     return float(fps)
+
+
+def check_curves_not_empty(curves, what: str) -> None:
+    """Curves about to be written by ``what`` (a format's name) need a frame and a control."""
+    if curves.n_frames == 0 or curves.n_controls == 0:
+        raise CrossmapError(f"{what}: the curves are empty ({curves.n_frames} frames, "
+                            f"{curves.n_controls} controls); nothing to write")
 
 
 def warn_implausible_size(diagonal: float, units: str, what: str) -> None:

@@ -184,4 +184,4 @@ def _stream_for(stream, binary: bool):
 
 
 # The built-in formats register themselves on import; the order is each suffix's default.
-from . import objdir, gltf, npz, c3d, trc, curves_csv, livelink, keys  # noqa: E402,F401
+from . import objdir, gltf, npz, c3d, trc, curves_csv, livelink, curves_json, keys, anim  # noqa: E402,F401

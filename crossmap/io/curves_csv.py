@@ -15,7 +15,7 @@ import numpy as np
 
 from ..curves import Curves
 from ..errors import FormatError
-from ..validation import reading
+from ..validation import check_curves_not_empty, reading
 from .livelink import load_livelink
 from .registry import register_format
 
@@ -77,6 +77,7 @@ def load_csv(path: str | Path, fps: float | None = None, names: Sequence[str] | 
 
 def save_curves_csv(curves: Curves, out) -> None:
     """Write ``curves`` as ``time,<control>,...`` rows to a text stream."""
+    check_curves_not_empty(curves, "curves-csv")
     w = csv.writer(out, lineterminator="\n")
     w.writerow(("time",) + curves.names)
     for t, row in zip(curves.times, curves.values):

@@ -7,6 +7,13 @@ metres, so positions are converted from the rig's units; crossmap's own extras
 (``mesh.extras.crossmap``: units, ranges, regions, sites, polygon size) make the round trip exact
 up to float32, quads included.
 
+Animation: ``save(curves, "take.glb", rig=rig)`` writes the rig as above plus one animation with
+one ``weights`` channel on the mesh's node: a LINEAR sampler whose input is the key times
+(float32 seconds, strictly increasing, with min/max) and whose output holds, per key, the weight
+of every morph target in target order (keys x targets floats). One channel animates all of a
+mesh's weights, so controls without a curve are written as zeros. ``reduce=TOL`` keeps only the
+keys a linear interpolation needs (one key set for all targets, as the single sampler requires).
+
 Reading: the first mesh that has morph targets; its triangle primitives are concatenated.
 """
 
@@ -19,13 +26,16 @@ from pathlib import Path
 import numpy as np
 import pygltflib
 
+from ..curves import Curves
 from ..errors import CrossmapError, FormatError
+from ..keyreduce import check_tolerance, reduce_keys
 from ..rig import Rig, Sites, triangulate
-from ..validation import UNITS, check_units, reading
+from ..validation import UNITS, check_curves_not_empty, check_units, reading
 from .objdir import rig_metadata
 from .registry import register_format
 
-__all__ = ["load_gltf", "save_glb", "save_gltf", "rig_to_gltf", "vertex_normals"]
+__all__ = ["load_gltf", "save_glb", "save_gltf", "rig_to_gltf", "curves_to_gltf", "rig_weights",
+           "save_glb_animation", "save_gltf_animation", "vertex_normals"]
 SKIN = [0.80, 0.60, 0.50, 1.0]  # linear RGBA
 _COMPONENTS = {5120: np.int8, 5121: np.uint8, 5122: np.int16, 5123: np.uint16,
                5125: np.uint32, 5126: np.float32}
@@ -169,8 +179,9 @@ def _rig_from_gltf(gltf: pygltflib.GLTF2, path: Path, units: str | None) -> Rig:
 class _BlobBuilder:
     """Packs arrays into one binary buffer with 4-byte alignment, one bufferView each."""
 
-    def __init__(self, gltf: pygltflib.GLTF2):
-        self.gltf, self.chunks, self.size = gltf, [], 0
+    def __init__(self, gltf: pygltflib.GLTF2, initial: bytes = b""):
+        assert len(initial) % 4 == 0
+        self.gltf, self.chunks, self.size = gltf, [initial], len(initial)
 
     def add(self, arr: np.ndarray, gltf_type: str, target: int | None, minmax: bool = False) -> int:
         data = np.ascontiguousarray(arr).tobytes()
@@ -183,13 +194,19 @@ class _BlobBuilder:
         acc = pygltflib.Accessor(bufferView=len(self.gltf.bufferViews) - 1, componentType=ctype,
                                  count=len(arr), type=gltf_type)
         if minmax:
-            acc.min = arr.min(axis=0).astype(float).tolist()
-            acc.max = arr.max(axis=0).astype(float).tolist()
+            acc.min = np.atleast_1d(arr.min(axis=0)).astype(float).tolist()
+            acc.max = np.atleast_1d(arr.max(axis=0)).astype(float).tolist()
         self.gltf.accessors.append(acc)
         return len(self.gltf.accessors) - 1
 
-    def blob(self) -> bytes:
-        return b"".join(self.chunks)
+    def finish(self) -> None:
+        """Make the packed arrays the document's one buffer (the GLB binary chunk)."""
+        data = b"".join(self.chunks)
+        if self.gltf.buffers:
+            self.gltf.buffers[0].byteLength = len(data)
+        else:
+            self.gltf.buffers.append(pygltflib.Buffer(byteLength=len(data)))
+        self.gltf.set_binary_blob(data)
 
 
 def vertex_normals(V: np.ndarray, T: np.ndarray) -> np.ndarray:
@@ -241,24 +258,94 @@ def rig_to_gltf(rig: Rig, name: str = "face") -> pygltflib.GLTF2:
     gltf.nodes.append(pygltflib.Node(mesh=0, name=name))
     gltf.scenes.append(pygltflib.Scene(nodes=[0]))
     gltf.scene = 0
-    data = blob.blob()
-    gltf.buffers.append(pygltflib.Buffer(byteLength=len(data)))
-    gltf.set_binary_blob(data)
+    blob.finish()
     return gltf
 
 
-def save_glb(rig: Rig, stream, name: str = "face") -> None:
-    """Write ``rig`` as binary glTF (``.glb``) to a binary stream."""
-    for chunk in rig_to_gltf(rig, name).save_to_bytes():
+def rig_weights(curves: Curves, rig: Rig) -> np.ndarray:
+    """The curves as the rig's weights ``w (n_frames, n_controls)``, zero for controls without a curve.
+
+    A curve whose name is not one of the rig's controls is an error that names them all (a
+    mismatched rig and take is a mistake worth stopping for, not silently dropping).
+    """
+    if not isinstance(rig, Rig):
+        raise CrossmapError(f"rig= must be a crossmap.Rig, got {type(rig).__name__}")
+    unknown = [n for n in curves.names if n not in rig.names]
+    if unknown:
+        raise CrossmapError(f"curves name controls the rig lacks: {', '.join(unknown)}; "
+                            f"the rig's controls: {', '.join(rig.names)}")
+    w = np.zeros((curves.n_frames, rig.n_controls))
+    w[:, [rig.index(n) for n in curves.names]] = curves.values
+    return w
+
+
+def curves_to_gltf(curves: Curves, rig: Rig, name: str = "face", reduce: float | None = None) -> pygltflib.GLTF2:
+    """The glTF document of :func:`rig_to_gltf` plus the curves as a morph-weights animation.
+
+    Parameters
+    ----------
+    curves : Curves
+        Names must be controls of ``rig``; the rig's other controls are animated at 0.
+    rig : Rig
+    name : str
+        Names the mesh, its node and the animation.
+    reduce : float, optional
+        Keep only the keys a linear interpolation needs to reproduce every target's weight
+        within this tolerance (:func:`crossmap.keyreduce.reduce_keys`, one key set).
+    """
+    w = rig_weights(curves, rig)
+    check_curves_not_empty(curves, "glb")
+    if curves.start < 0:
+        raise CrossmapError(f"glb: the curves start at {curves.start:g} s; glTF key times must be >= 0")
+    keep = np.arange(curves.n_frames) if reduce is None else \
+        reduce_keys(curves.times, curves.values, check_tolerance(reduce))
+    times = curves.times[keep].astype(np.float32)
+    if (np.diff(times) <= 0).any():
+        raise CrossmapError(f"glb: {curves.fps:g} fps key times from {curves.start:g} s are not strictly "
+                            "increasing in float32 seconds; start the curves nearer 0")
+    gltf = rig_to_gltf(rig, name)
+    blob = _BlobBuilder(gltf, gltf.binary_blob())
+    i_time = blob.add(times, "SCALAR", None, minmax=True)
+    i_weight = blob.add(w[keep].astype(np.float32).reshape(-1), "SCALAR", None)
+    blob.finish()
+    gltf.animations.append(pygltflib.Animation(
+        name=name,
+        samplers=[pygltflib.AnimationSampler(input=i_time, output=i_weight, interpolation="LINEAR")],
+        channels=[pygltflib.AnimationChannel(sampler=0, target=pygltflib.AnimationChannelTarget(
+            node=0, path="weights"))]))
+    return gltf
+
+
+def _write_glb(gltf: pygltflib.GLTF2, stream) -> None:
+    for chunk in gltf.save_to_bytes():
         stream.write(chunk)
 
 
-def save_gltf(rig: Rig, stream, name: str = "face") -> None:
-    """Write ``rig`` as JSON glTF (``.gltf``, buffer embedded as a data URI) to a binary stream."""
-    gltf = rig_to_gltf(rig, name)
+def _write_gltf(gltf: pygltflib.GLTF2, stream) -> None:
     gltf.convert_buffers(pygltflib.BufferFormat.DATAURI)
     stream.write(gltf.to_json(separators=(",", ":")).encode())
 
 
-register_format("glb", [".glb"], load=load_gltf, save={Rig: save_glb})
-register_format("gltf", [".gltf"], load=load_gltf, save={Rig: save_gltf})
+def save_glb(rig: Rig, stream, name: str = "face") -> None:
+    """Write ``rig`` as binary glTF (``.glb``) to a binary stream."""
+    _write_glb(rig_to_gltf(rig, name), stream)
+
+
+def save_gltf(rig: Rig, stream, name: str = "face") -> None:
+    """Write ``rig`` as JSON glTF (``.gltf``, buffer embedded as a data URI) to a binary stream."""
+    _write_gltf(rig_to_gltf(rig, name), stream)
+
+
+def save_glb_animation(curves: Curves, stream, *, rig: Rig, name: str = "face", reduce: float | None = None) -> None:
+    """Write ``rig`` animated by ``curves`` as binary glTF (``.glb``); see :func:`curves_to_gltf`."""
+    _write_glb(curves_to_gltf(curves, rig, name, reduce), stream)
+
+
+def save_gltf_animation(curves: Curves, stream, *, rig: Rig, name: str = "face",
+                        reduce: float | None = None) -> None:
+    """Write ``rig`` animated by ``curves`` as JSON glTF (``.gltf``); see :func:`curves_to_gltf`."""
+    _write_gltf(curves_to_gltf(curves, rig, name, reduce), stream)
+
+
+register_format("glb", [".glb"], load=load_gltf, save={Rig: save_glb, Curves: save_glb_animation})
+register_format("gltf", [".gltf"], load=load_gltf, save={Rig: save_gltf, Curves: save_gltf_animation})

@@ -20,7 +20,7 @@ import numpy as np
 
 from ..curves import Curves
 from ..errors import FormatError
-from ..validation import check_fps, reading
+from ..validation import check_curves_not_empty, check_fps, reading
 from .arkit import ARKIT_NAMES, arkit_columns, conform
 from .registry import register_format
 
@@ -95,6 +95,7 @@ def load_livelink(path: str | Path, fps: float = 60.0, names: Sequence[str] | No
 
 def save_livelink(curves: Curves, out) -> None:
     """Write ``curves`` (ARKit or rig-style names) as a Live Link Face CSV to a text stream."""
+    check_curves_not_empty(curves, "livelink")
     values = arkit_columns(curves)
     w = csv.writer(out, lineterminator="\n")
     w.writerow(LIVELINK_COLUMNS)

@@ -1,0 +1,166 @@
+"""Maya .anim (animImportExport v1.1): a strict reader of the grammar checks what the writer emits."""
+
+import io
+import re
+
+import numpy as np
+import pytest
+
+import crossmap
+from crossmap import Curves
+from crossmap.errors import CrossmapError
+from crossmap.io.anim import TANGENTS, TIME_UNITS
+
+HEADER = ("animVersion", "mayaVersion", "timeUnit", "linearUnit", "angularUnit", "startTime", "endTime")
+NUMBER = r"-?\d+(\.\d+)?"  # positional decimals only: no exponents, no nan/inf
+
+
+def read_anim(text: str) -> dict:
+    """Parse ``text`` by the v1.1 grammar, failing on anything the grammar does not allow.
+
+    Returns ``{"header": {key: value}, "curves": {leaf: {"node", "attr", "keys": (n, 2),
+    "tangents": [(in, out)], "data": {key: value}}}}``.
+    """
+    lines = [ln.strip() for ln in text.splitlines() if ln.strip()]
+    for ln in lines:
+        if "{" not in ln and "}" not in ln:
+            assert ln.endswith(";"), f"line without a brace does not end with ';': {ln!r}"
+    pos = 0
+    header = {}
+    for key in HEADER:  # the devkit writer's order
+        m = re.fullmatch(rf"{key} (\S+);", lines[pos])
+        assert m, f"header line {pos + 1}: expected {key}, got {lines[pos]!r}"
+        header[key] = m.group(1)
+        pos += 1
+    assert header["animVersion"] == "1.1"
+    assert header["timeUnit"] in TIME_UNITS and header["linearUnit"] == "cm" and header["angularUnit"] == "deg"
+    curves = {}
+    while pos < len(lines):
+        m = re.fullmatch(r"anim (\S+)\.(\S+) (\S+) (\S+) (\d+) (\d+) (\d+);", lines[pos])
+        assert m, f"expected an anim line, got {lines[pos]!r}"
+        attr, leaf, leaf2, node, row, child, index = m.groups()
+        assert attr == "weight" and leaf == leaf2 and leaf not in curves
+        assert lines[pos + 1] == "animData {"
+        pos += 2
+        data = {}
+        for key, allowed in (("input", {"time"}), ("output", {"unitless"}), ("weighted", {"0"}),
+                             ("preInfinity", {"constant"}), ("postInfinity", {"constant"})):
+            m = re.fullmatch(rf"{key} (\S+);", lines[pos])
+            assert m and m.group(1) in allowed, f"expected {key} {allowed}, got {lines[pos]!r}"
+            data[key] = m.group(1)
+            pos += 1
+        assert lines[pos] == "keys {"
+        pos += 1
+        keys, tangents = [], []
+        while lines[pos] != "}":
+            fields = lines[pos].rstrip(";").split()
+            assert len(fields) == 7, f"a key is time value inTan outTan tanLock weightLock breakdown: {lines[pos]!r}"
+            assert re.fullmatch(NUMBER, fields[0]) and re.fullmatch(NUMBER, fields[1]), lines[pos]
+            assert fields[2] in TANGENTS and fields[3] in TANGENTS, lines[pos]
+            assert fields[4] in "01" and fields[5] in "01" and fields[6] in "01", lines[pos]
+            keys.append((float(fields[0]), float(fields[1])))
+            tangents.append((fields[2], fields[3]))
+            pos += 1
+        assert lines[pos + 1] == "}", f"animData not closed after keys: {lines[pos + 1]!r}"
+        pos += 2
+        keys = np.array(keys)
+        assert len(keys) and (np.diff(keys[:, 0]) > 0).all(), f"{leaf}: key times must increase"
+        curves[leaf] = {"node": node, "attr": int(index), "keys": keys, "tangents": tangents, "data": data,
+                        "row_child": (int(row), int(child))}
+    return {"header": header, "curves": curves}
+
+
+def _curves(fps=60.0, start=0.0, n=90):
+    t = np.arange(n) / fps
+    W = np.column_stack([np.clip(np.sin(3 * t), 0, None), 0.5 - 0.5 * np.cos(2 * t), np.full(n, 1e-7)])
+    return Curves(W, ["jawOpen", "mouthSmile_L", "mouthPucker"], fps, start)
+
+
+# -- bad input ------------------------------------------------------------------------------
+def test_bad_options_and_names_write_nothing(tmp_path):
+    c = _curves()
+    out = tmp_path / "t.anim"
+    with pytest.raises(CrossmapError, match="time_unit must be one of game, film"):
+        crossmap.save(c, out, time_unit="24fps")
+    with pytest.raises(CrossmapError, match="in_tangent must be one of"):
+        crossmap.save(c, out, in_tangent="fixed")
+    with pytest.raises(CrossmapError, match="node must be a Maya node name"):
+        crossmap.save(c, out, node="blend shape")
+    with pytest.raises(CrossmapError, match="not Maya attribute names .*'jaw open'"):
+        crossmap.save(Curves(c.values, ["jaw open", "b", "c"], 60), out)
+    with pytest.raises(CrossmapError, match="reduce= .* requires linear tangents"):
+        crossmap.save(c, out, reduce=0.01, out_tangent="step")
+    with pytest.raises(CrossmapError, match="reduce must be a tolerance >= 0"):
+        crossmap.save(c, out, reduce=-1)
+    with pytest.raises(CrossmapError, match="anim: the curves are empty .0 frames"):
+        crossmap.save(Curves(np.zeros((0, 2)), ["a", "b"], 60), out)
+    with pytest.raises(CrossmapError, match="the anim writer takes no option.s. fps"):
+        crossmap.save(c, out, fps=24)
+    assert not any(tmp_path.iterdir())
+
+
+def test_the_anim_format_is_write_only(tmp_path):
+    crossmap.save(_curves(), tmp_path / "t.anim")
+    with pytest.raises(CrossmapError, match="unknown format '.anim'"):
+        crossmap.load(tmp_path / "t.anim")
+
+
+# -- grammar and values ---------------------------------------------------------------------
+@pytest.mark.parametrize("fps,unit", [(60.0, "film"), (30.0, "ntsc"), (25.0, "film"), (59.94, "ntscf"),
+                                      (24.0, "pal"), (60.0, "sec"), (60.0, "millisec")])
+def test_keys_land_on_the_unit_frames_and_values_match(tmp_path, fps, unit):
+    c = _curves(fps, start=0.5)
+    crossmap.save(c, tmp_path / "t.anim", time_unit=unit)
+    doc = read_anim((tmp_path / "t.anim").read_text())
+    rate = TIME_UNITS[unit]
+    assert doc["header"]["timeUnit"] == unit
+    assert list(doc["curves"]) == list(c.names)
+    for k, name in enumerate(c.names):
+        curve = doc["curves"][name]
+        assert curve["node"] == "blendShape1" and curve["attr"] == k
+        assert curve["tangents"] == [("linear", "linear")] * c.n_frames
+        np.testing.assert_allclose(curve["keys"][:, 0] / rate, c.times, rtol=0, atol=1e-9)
+        np.testing.assert_allclose(curve["keys"][:, 1], c.values[:, k], rtol=0, atol=1e-12)
+    assert float(doc["header"]["startTime"]) == pytest.approx(0.5 * rate)
+    assert float(doc["header"]["endTime"]) == pytest.approx(c.times[-1] * rate)
+
+
+def test_film_keys_of_a_60fps_take_are_exact_decimals(tmp_path):
+    crossmap.save(_curves(60.0), tmp_path / "t.anim")
+    lines = [ln.split()[0] for ln in (tmp_path / "t.anim").read_text().splitlines() if ln.endswith("1 1 0;")]
+    assert lines[:6] == ["0", "0.4", "0.8", "1.2", "1.6", "2"]
+
+
+def test_options_start_frame_node_and_tangents(tmp_path):
+    c = _curves(30.0)
+    stream = io.StringIO()
+    crossmap.save(c, stream, format="anim", node="face:blendShape2", start_frame=1, time_unit="ntsc",
+                  in_tangent="flat", out_tangent="step", maya_version="2025")
+    doc = read_anim(stream.getvalue())
+    assert doc["header"]["mayaVersion"] == "2025" and doc["header"]["startTime"] == "1"
+    curve = doc["curves"]["jawOpen"]
+    assert curve["node"] == "face:blendShape2"
+    np.testing.assert_array_equal(curve["keys"][:, 0], 1 + np.arange(c.n_frames))
+    assert set(curve["tangents"]) == {("flat", "step")}
+
+
+def test_reduce_keeps_per_control_keys_within_tolerance(tmp_path):
+    c = _curves(60.0, n=240)
+    crossmap.save(c, tmp_path / "t.anim", reduce=1e-3)
+    doc = read_anim((tmp_path / "t.anim").read_text())
+    frames = c.times * 24
+    counts = []
+    for k, name in enumerate(c.names):
+        keys = doc["curves"][name]["keys"]
+        assert keys[0, 0] == frames[0] and keys[-1, 0] == frames[-1]
+        assert np.abs(np.interp(frames, keys[:, 0], keys[:, 1]) - c.values[:, k]).max() <= 1e-3
+        counts.append(len(keys))
+    assert counts[2] == 2            # a constant control is its two end keys
+    assert max(counts) < c.n_frames / 2
+
+
+def test_single_frame_take_still_says_its_time_unit(tmp_path):
+    crossmap.save(Curves([[0.25]], ["jawOpen"], 60), tmp_path / "t.anim", time_unit="pal")
+    doc = read_anim((tmp_path / "t.anim").read_text())
+    assert doc["header"]["timeUnit"] == "pal" and doc["header"]["startTime"] == doc["header"]["endTime"] == "0"
+    np.testing.assert_array_equal(doc["curves"]["jawOpen"]["keys"], [[0, 0.25]])
