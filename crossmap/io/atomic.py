@@ -10,6 +10,7 @@ exist: a mistyped output path is an error, not a new folder tree.
 from __future__ import annotations
 
 import contextlib
+import glob
 import os
 import shutil
 import stat
@@ -20,7 +21,7 @@ from pathlib import Path
 from ..errors import CrossmapError, FileAccessError
 from ..validation import writing
 
-__all__ = ["atomic_file", "atomic_dir", "scratch_file"]
+__all__ = ["atomic_file", "atomic_dir", "scratch_file", "remove_leftovers"]
 
 
 def _umask() -> int:
@@ -114,3 +115,19 @@ def scratch_file(suffix: str) -> Iterator[str]:
     (ezc3d, praatio); the saver then copies its bytes into the output stream."""
     with tempfile.TemporaryDirectory(prefix="crossmap-") as folder:
         yield os.path.join(folder, "scratch" + suffix)
+
+
+def remove_leftovers(path: str | os.PathLike) -> int:
+    """Delete the temporaries a killed process left next to ``path`` (its ``.<name>.*.tmp``
+    siblings, and a ``.old`` folder once ``path`` is back in place); returns how many.
+
+    Only for a path no other process is writing: a batch calls it before it rewrites an output.
+    """
+    path = Path(path)
+    pattern = os.path.join(glob.escape(str(path.parent)), f".{glob.escape(path.name)}.*")
+    removed = 0
+    for p in map(Path, glob.glob(pattern)):
+        if p.suffix == ".tmp" or (p.suffix == ".old" and path.exists()):
+            shutil.rmtree(p) if p.is_dir() else p.unlink(missing_ok=True)
+            removed += 1
+    return removed
