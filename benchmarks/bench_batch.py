@@ -127,7 +127,7 @@ def main() -> None:
     print(f"task: {name}; best of {args.repeat}; load average before: {load:.2f} on {os.cpu_count()} cores")
     print(f"jobs=1 (in-process): {times[1]:6.2f} s   ({times[1] / N_TAKES:.2f} s per take)")
     print(f"jobs={args.jobs} (LocalCluster): {times[args.jobs]:6.2f} s   of which cluster start/stop ~{startup:.2f} s")
-    print(f"speed-up jobs={args.jobs} vs jobs=1: {ratio:.2f}x  "
+    print(f"ratio jobs=1 time / jobs={args.jobs} time: {ratio:.2f}  "
           f"(without cluster start-up: {times[1] / max(times[args.jobs] - startup, 1e-9):.2f}x)")
     if args.append:
         with open(RESULTS, "a", encoding="utf-8") as f:
@@ -141,7 +141,8 @@ def main() -> None:
                     f"| jobs=1, in-process | {times[1]:.2f} s |\n"
                     f"| jobs={args.jobs}, LocalCluster ({args.jobs} processes x 1 thread) | {times[args.jobs]:.2f} s "
                     f"(cluster start/stop ~{startup:.2f} s) |\n\n"
-                    f"Ratio: jobs={args.jobs} is **{ratio:.2f}x** faster than jobs=1, start-up included "
+                    f"Ratio (jobs=1 time / jobs={args.jobs} time, start-up included): **{ratio:.2f}**; "
+                    f"without the cluster's start-up: {times[1] / max(times[args.jobs] - startup, 1e-9):.2f} "
                     f"(`.venv/bin/python benchmarks/bench_batch.py --append`).\n")
 
 
