@@ -1,7 +1,8 @@
 """File formats: one module per format, merged here into one registry.
 
 ``load(path)`` and ``save(obj, path, **options)`` dispatch on the suffix (a folder is an OBJ-folder
-rig), or on ``format=`` where one suffix has several formats (``.csv``: curves or Live Link Face).
+rig), or on ``format=`` where one suffix has several formats (``.csv``: curves or Live Link Face;
+``.json``: curves or key faces, told apart by the document's ``format`` field when reading).
 Each format module ends by registering its formats with :func:`register_format`; other packages
 add theirs the same way (``dam`` registers TextGrid).
 
