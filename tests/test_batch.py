@@ -1,7 +1,6 @@
 """The batch runner: failures reported and the rest written, kills leave no half files, resume,
 and the same on a local dask cluster."""
 
-import os
 import signal
 import subprocess
 import sys
