@@ -1,0 +1,205 @@
+"""The whole-take system as a banded matrix, and a box-constrained QP solver on it.
+
+Variables are ordered frame-major (``w[t, k]`` at ``t·K + k``). The data blocks ``C_t (K, K)``
+couple a frame's controls; the temporal terms ``μ1 D1ᵀD1 + μ2 D2ᵀD2`` couple one control across
+up to two frames, at offsets ``K`` and ``2K``. So the Hessian is a symmetric band of half-width
+``2K`` with only ``K + 2`` nonzero diagonals, factored by LAPACK's banded Cholesky (``dpbtrf``).
+Held (bound) variables keep the band: their rows and columns become identity rows.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.linalg import lapack
+
+from ._boxqp import hmatvec
+
+__all__ = ["temporal_diagonals", "TakeSystem", "pdas_take"]
+
+# Frames per chunk when a data block is gathered per frame: bounds memory at ~32 MB.
+_CHUNK_ENTRIES = 1 << 22
+
+
+def temporal_diagonals(T: int, mu1: float, mu2: float) -> np.ndarray:
+    """(3, T) diagonals 0, 1, 2 of ``μ1 D1ᵀD1 + μ2 D2ᵀD2`` (the tails of diagonals 1, 2 are 0)."""
+    out = np.zeros((3, T))
+    L = sp.csr_matrix((T, T))
+    if T >= 2:
+        D1 = sp.diags([-np.ones(T - 1), np.ones(T - 1)], [0, 1], shape=(T - 1, T))
+        L = L + mu1 * (D1.T @ D1)
+    if T >= 3:
+        D2 = sp.diags([np.ones(T - 2), -2 * np.ones(T - 2), np.ones(T - 2)], [0, 1, 2], shape=(T - 2, T))
+        L = L + mu2 * (D2.T @ D2)
+    L = sp.csr_matrix(L)
+    for s in range(min(3, T)):
+        out[s, :T - s] = L.diagonal(-s)
+    return out
+
+
+class TakeSystem:
+    """``Q = blockdiag(H[inv[t]]) + L ⊗ I`` and ``c`` of ``min ½wᵀQw − cᵀw`` over a take.
+
+    Parameters
+    ----------
+    H : (n_patterns, K, K) float64
+        Per-visibility-pattern data blocks (with the L2 term).
+    inv : (T,) int64
+        Pattern of each frame.
+    c : (T, K) float64
+        Linear term per frame.
+    Ldiag : (3, T) float64
+        From :func:`temporal_diagonals`.
+    """
+
+    def __init__(self, H, inv, c, Ldiag):
+        self.H, self.inv, self.c, self.L = H, inv, c, Ldiag
+        self.T, self.K = c.shape
+        self.reach = 2 if Ldiag[2].any() else (1 if Ldiag[1].any() else 0)
+        self._base = None
+
+    def matvec(self, W):
+        """(T, K): ``Q`` applied to ``W (T, K)``."""
+        out = np.empty_like(W)
+        step = max(1, _CHUNK_ENTRIES // (self.K * self.K))
+        for a in range(0, self.T, step):
+            out[a:a + step] = hmatvec(self.H[self.inv[a:a + step]], W[a:a + step])
+        return out + self.temporal(W)
+
+    def temporal(self, W):
+        """(T, K): ``(L ⊗ I) W``."""
+        out = self.L[0][:, None] * W
+        for s in (1, 2):
+            if self.T > s:
+                ls = self.L[s][:self.T - s, None]
+                out[s:] += ls * W[:-s]
+                out[:-s] += ls * W[s:]
+        return out
+
+    def objective(self, W):
+        """``½ wᵀQw − cᵀw`` (half the objective of :func:`crossmap.solve.solve`, less a constant)."""
+        return float(0.5 * np.vdot(W, self.matvec(W)) - np.vdot(self.c, W))
+
+    def _nonzero_diagonals(self):
+        """(K + reach, T·K): the diagonals 0..K−1, K, 2K of ``Q`` that are not all zero, formed once."""
+        if self._base is None:
+            T, K = self.T, self.K
+            base = np.zeros((K + self.reach, T * K))
+            ar = np.arange(K)
+            for d in range(K):
+                base[d].reshape(T, K)[:, :K - d] = self.H[self.inv[:, None], ar[None, d:], ar[None, :K - d]]
+            base[0] += np.repeat(self.L[0], K)
+            for s in range(1, self.reach + 1):
+                base[K - 1 + s].reshape(T, K)[:T - s] = self.L[s][:T - s, None]
+            self._base = base
+        return self._base
+
+    def reduced_band(self, free, ridge: float = 0.0):
+        """Lower band storage ``(u + 1, T·K)`` of ``Q`` with held rows/columns set to identity."""
+        T, K = self.T, self.K
+        n = T * K
+        u = self.reach * K if self.reach else K - 1
+        base = self._nonzero_diagonals()
+        f = free.astype(np.float64).ravel()
+        ab = np.empty((u + 1, n))
+        offsets = list(range(K)) + [s * K for s in range(1, self.reach + 1)]
+        mask = np.zeros(u + 1, bool)
+        mask[offsets] = True
+        ab[~mask] = 0.0
+        for row, d in enumerate(offsets):
+            np.multiply(base[row, :n - d], f[:n - d], out=ab[d, :n - d])
+            ab[d, :n - d] *= f[d:]
+            ab[d, n - d:] = 0.0
+        ab[0] += ridge * f
+        ab[0][~free.ravel()] = 1.0
+        return ab
+
+    def reduced_solve(self, free, rhs, ridge: float = 0.0):
+        """Solve the system of :meth:`reduced_band` for ``rhs (T, K)``; None if not positive definite."""
+        factor, info = lapack.dpbtrf(self.reduced_band(free, ridge), lower=1, overwrite_ab=1)
+        if info:
+            return None
+        x, info = lapack.dpbtrs(factor, np.ascontiguousarray(rhs).ravel(), lower=1, overwrite_b=1)
+        return x.reshape(self.T, self.K)
+
+    def diagonal(self):
+        """(T, K) diagonal of ``Q``."""
+        ar = np.arange(self.K)
+        return self.H[self.inv[:, None], ar[None, :], ar[None, :]] + self.L[0][:, None]
+
+
+def held_values(code, lo, hi):
+    return np.where(code < 0, lo, 0.0) + np.where(code > 0, hi, 0.0)
+
+
+def _update(code, w, g, lo, hi):
+    free_next = np.where(w < lo, -1, np.where(w > hi, 1, 0))
+    return np.where(code == 0, free_next,
+                    np.where(code < 0, np.where(g < 0, 0, -1), np.where(g > 0, 0, 1))).astype(np.int8)
+
+
+def _reduced_solve(system, free, rhs, ridge):
+    x = system.reduced_solve(free, rhs, ridge)
+    if x is None:
+        # Numerically singular (a control that no frame determines, and no L2): a tiny ridge
+        # picks the smallest solution.
+        ridge = 1e-10 * max(float(np.abs(system.H).max()), 1.0)
+        x = system.reduced_solve(free, rhs, ridge)
+    return x, ridge
+
+
+def scaled_residual(system, w, g, lo, hi):
+    """(T, K) ``d·|w − P(w − g/d)|`` with ``d`` the diagonal of ``Q``: ``|g|`` on free variables,
+    the wrong-signed part of ``g`` on bound ones, continuous near the bounds."""
+    d = np.maximum(system.diagonal(), np.finfo(float).tiny)
+    return d * np.abs(w - np.clip(w - g / d, lo, hi))
+
+
+def pdas_take(system: TakeSystem, lo, hi, code, *, tol: float = 1e-10, max_iter: int = 60,
+              pdas_iter: int = 25, progress=None):
+    """Box-constrained minimizer over the whole take.
+
+    Primal-dual active-set steps (one banded factorization each) from the working set ``code``;
+    if the rule has not settled after ``pdas_iter`` steps (it can cycle), projected-Newton steps
+    with an Armijo search on the objective (Bertsekas 1982) take over from the clipped iterate,
+    decreasing the objective monotonically until the relative KKT residual is below ``tol``.
+    Returns ``(w, iterations, ridge)``.
+    """
+    code = code.astype(np.int8, copy=True)
+    ridge, it, w = 0.0, 0, None
+    for it in range(1, min(pdas_iter, max_iter) + 1):
+        held = held_values(code, lo, hi)
+        free = code == 0
+        w, ridge = _reduced_solve(system, free, np.where(free, system.c - system.matvec(held), held), ridge)
+        nxt = _update(code, w, system.matvec(w) - system.c, lo, hi)
+        if progress is not None:
+            progress()
+        if np.array_equal(nxt, code):
+            return np.clip(w, lo, hi), it, ridge
+        code = nxt
+    w = np.clip(w, lo, hi)
+    f = system.objective(w)
+    while it < max_iter:
+        it += 1
+        Qw = system.matvec(w)
+        g = Qw - system.c
+        res = scaled_residual(system, w, g, lo, hi)
+        scale = max(float(np.abs(system.c).max()), float(np.abs(Qw).max()), np.finfo(float).tiny)
+        if res.max() <= tol * scale:
+            break
+        d = np.maximum(system.diagonal(), np.finfo(float).tiny)
+        eps = min(1e-3, float(np.abs(w - np.clip(w - g / d, lo, hi)).max()))
+        held = ((w <= lo + eps) & (g > 0)) | ((w >= hi - eps) & (g < 0))
+        step, ridge = _reduced_solve(system, ~held, np.where(held, 0.0, -g), ridge)
+        step = np.where(held, -g / d, step)
+        alpha = 1.0
+        while True:
+            trial = np.clip(w + alpha * step, lo, hi)
+            ft = system.objective(trial)
+            if ft <= f + 1e-4 * float(np.vdot(g, trial - w)) or alpha < 1e-12:
+                break
+            alpha *= 0.5
+        w, f = trial, ft
+        if progress is not None:
+            progress()
+    return w, it, ridge
