@@ -11,14 +11,18 @@ from __future__ import annotations
 
 import numpy as np
 import scipy.sparse as sp
+from numba import njit
 from scipy.linalg import lapack
 
-from ._boxqp import hmatvec
-
-__all__ = ["temporal_diagonals", "TakeSystem", "pdas_take"]
+__all__ = ["hmatvec", "temporal_diagonals", "TakeSystem", "pdas_take", "scaled_residual"]
 
 # Frames per chunk when a data block is gathered per frame: bounds memory at ~32 MB.
 _CHUNK_ENTRIES = 1 << 22
+
+
+def hmatvec(H, x):
+    """(n, K): ``H[i] @ x[i]`` for every frame."""
+    return np.matmul(H, x[:, :, None])[:, :, 0]
 
 
 def temporal_diagonals(T: int, mu1: float, mu2: float) -> np.ndarray:
@@ -102,7 +106,7 @@ class TakeSystem:
         base = self._nonzero_diagonals()
         f = free.astype(np.float64).ravel()
         ab = np.empty((u + 1, n))
-        offsets = list(range(K)) + [s * K for s in range(1, self.reach + 1)]
+        offsets = self._offsets()
         mask = np.zeros(u + 1, bool)
         mask[offsets] = True
         ab[~mask] = 0.0
@@ -114,18 +118,96 @@ class TakeSystem:
         ab[0][~free.ravel()] = 1.0
         return ab
 
+    def _offsets(self):
+        return list(range(self.K)) + [s * self.K for s in range(1, self.reach + 1)]
+
+    COMPRESS = 0.7     # compress when that factorization costs less than this share of the full one
+
+    def _compressed_width(self, free):
+        """Half-bandwidth of :meth:`compressed_band`: the widest coupling between free variables."""
+        f = free.ravel()
+        pos = np.cumsum(f)
+        d = self.reach * self.K if self.reach else self.K - 1
+        pair = f[:len(f) - d] & f[d:]
+        return int((pos[d:] - pos[:len(f) - d])[pair].max()) if pair.any() else self.K - 1
+
+    def compressed_band(self, free, ridge: float = 0.0):
+        """Lower band storage of ``Q`` restricted to the free variables (frame-major): the band
+        narrows to about twice the free controls per frame, so a take where many controls sit
+        on a bound factors much faster."""
+        f = free.ravel()
+        ab = np.zeros((self._compressed_width(free) + 1, int(f.sum())))
+        _fill_compressed(self._nonzero_diagonals(), np.array(self._offsets()), f, ab)
+        ab[0] += ridge
+        return ab
+
+    def held_gradient(self, W, held):
+        """(T, K) ``Q W − c`` on the ``held`` variables, 0 elsewhere (cheap when few are held)."""
+        w, base = W.ravel(), self._nonzero_diagonals()
+        n = len(w)
+        i = np.flatnonzero(held.ravel())
+        g = -self.c.ravel()[i]
+        for row, d in enumerate(self._offsets()):
+            up = i + d < n
+            g[up] += base[row, i[up]] * w[i[up] + d]
+            if d:
+                down = i >= d
+                g[down] += base[row, i[down] - d] * w[i[down] - d]
+        out = np.zeros(n)
+        out[i] = g
+        return out.reshape(W.shape)
+
     def reduced_solve(self, free, rhs, ridge: float = 0.0):
-        """Solve the system of :meth:`reduced_band` for ``rhs (T, K)``; None if not positive definite."""
+        """Solve the system of :meth:`reduced_band` for ``rhs (T, K)``; None if not positive definite.
+
+        When the free variables are few enough that :meth:`compressed_band` is cheaper (its
+        factorization costs ``n_free·u²`` against ``T·K·(2K)²``), it is used instead; the held
+        rows are identity either way, so the solution on them is ``rhs``."""
+        T, K = self.T, self.K
+        rhs = np.ascontiguousarray(rhs, dtype=np.float64).ravel()
+        u_full = self.reach * K if self.reach else K - 1
+        # Flops of each factorization, plus ~10 per candidate entry for building the compressed band.
+        full = T * K * float(u_full + 1) ** 2
+        compressed = free.sum() * float(self._compressed_width(free) + 1) ** 2 + 10.0 * (K + self.reach) * T * K
+        if compressed < self.COMPRESS * full:
+            f = free.ravel()
+            if not f.any():
+                return rhs.reshape(T, K)
+            factor, info = lapack.dpbtrf(self.compressed_band(free, ridge), lower=1, overwrite_ab=1)
+            if info:
+                return None
+            x = rhs.copy()
+            x[f], info = lapack.dpbtrs(factor, rhs[f], lower=1, overwrite_b=1)
+            return x.reshape(T, K)
         factor, info = lapack.dpbtrf(self.reduced_band(free, ridge), lower=1, overwrite_ab=1)
         if info:
             return None
-        x, info = lapack.dpbtrs(factor, np.ascontiguousarray(rhs).ravel(), lower=1, overwrite_b=1)
-        return x.reshape(self.T, self.K)
+        x, info = lapack.dpbtrs(factor, rhs, lower=1, overwrite_b=1)
+        return x.reshape(T, K)
 
     def diagonal(self):
         """(T, K) diagonal of ``Q``."""
         ar = np.arange(self.K)
         return self.H[self.inv[:, None], ar[None, :], ar[None, :]] + self.L[0][:, None]
+
+
+@njit(cache=True)
+def _fill_compressed(base, offsets, f, ab):
+    """Copy the entries of ``base`` between free variables into the compressed band ``ab``."""
+    n = len(f)
+    col = -1
+    pos = np.empty(n, np.int64)
+    for j in range(n):
+        if f[j]:
+            col += 1
+        pos[j] = col
+    for j in range(n):
+        if not f[j]:
+            continue
+        for row in range(len(offsets)):
+            d = offsets[row]
+            if j + d < n and f[j + d]:
+                ab[pos[j + d] - pos[j], pos[j]] = base[row, j]
 
 
 def held_values(code, lo, hi):
@@ -170,8 +252,10 @@ def pdas_take(system: TakeSystem, lo, hi, code, *, tol: float = 1e-10, max_iter:
     for it in range(1, min(pdas_iter, max_iter) + 1):
         held = held_values(code, lo, hi)
         free = code == 0
-        w, ridge = _reduced_solve(system, free, np.where(free, system.c - system.matvec(held), held), ridge)
-        nxt = _update(code, w, system.matvec(w) - system.c, lo, hi)
+        rhs = np.where(free, system.c - system.matvec(held), held) if held.any() else np.where(free, system.c, 0.0)
+        w, ridge = _reduced_solve(system, free, rhs, ridge)
+        # The free rows of the gradient vanish by construction: only the held ones are formed.
+        nxt = _update(code, w, system.held_gradient(w, ~free), lo, hi)
         if progress is not None:
             progress()
         if np.array_equal(nxt, code):

@@ -1,187 +1,210 @@
-"""Batched box-constrained QP kernels for many small independent problems (one per frame).
+"""Compiled kernel for many small box-constrained QPs, one per frame.
 
-Each frame ``t`` solves ``min ½ wᵀ H_t w − b_tᵀ w  s.t.  lo ≤ w ≤ hi`` with its own SPD ``H_t
-(K, K)``. A working set is coded per variable as ``-1`` (held at ``lo``), ``+1`` (held at ``hi``)
-or ``0`` (free). Every step is vectorized over frames: frames are grouped by the size of the
-system they need, never looped over one by one.
+Each frame ``t`` solves ``min ½ wᵀ H w − bᵀ w  s.t.  lo ≤ w ≤ hi`` with ``H = H[p[t]]`` (SPD, one
+per visibility pattern). A working set is coded per variable as ``-1`` (held at ``lo``), ``+1``
+(held at ``hi``) or ``0`` (free).
+
+Why compiled: the per-frame problems are tiny (``K ≤ ~60``) and need a few active-set steps each,
+so numpy's per-call overhead dominates any batched formulation (measured in
+``benchmarks/bench_crossmap.py``: the batched numpy version of this method ran at 5-6x the
+unconstrained ridge floor and 130x a loop of ``lsq_linear``; this kernel is several times faster).
+Frames are visited in time order, so each starts from the previous frame's final working set.
 """
 
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
-__all__ = ["equality_solve", "pdas", "primal_active_set", "hmatvec"]
-
-
-def hmatvec(H, x):
-    """(n, K): ``H[i] @ x[i]`` for every frame."""
-    return np.matmul(H, x[:, :, None])[:, :, 0]
+__all__ = ["solve_frames_kernel"]
 
 
-def _held(code, lo, hi):
-    """(n, K) bound value of held variables, 0 on free ones."""
-    return np.where(code < 0, lo, 0.0) + np.where(code > 0, hi, 0.0)
+@njit(cache=True)
+def _equality_solve(H, ridge, b, code, lo, hi, w, M, r, F):
+    """Minimizer with the held variables at their bounds (Cholesky of the free block)."""
+    K = len(b)
+    nf = 0
+    for i in range(K):
+        if code[i] == 0:
+            F[nf] = i
+            nf += 1
+            w[i] = 0.0
+        else:
+            w[i] = lo[i] if code[i] < 0 else hi[i]
+    for a in range(nf):
+        i = F[a]
+        s = b[i]
+        for j in range(K):
+            if code[j] != 0:
+                s -= H[i, j] * w[j]
+        r[a] = s
+        for c in range(a + 1):
+            M[a, c] = H[i, F[c]]
+        M[a, a] += ridge
+    for j in range(nf):
+        d = M[j, j]
+        for k in range(j):
+            d -= M[j, k] * M[j, k]
+        if not d > 0.0:
+            return False
+        d = np.sqrt(d)
+        M[j, j] = d
+        for i in range(j + 1, nf):
+            s = M[i, j]
+            for k in range(j):
+                s -= M[i, k] * M[j, k]
+            M[i, j] = s / d
+    for i in range(nf):
+        s = r[i]
+        for k in range(i):
+            s -= M[i, k] * r[k]
+        r[i] = s / M[i, i]
+    for i in range(nf - 1, -1, -1):
+        s = r[i]
+        for k in range(i + 1, nf):
+            s -= M[k, i] * r[k]
+        r[i] = s / M[i, i]
+    for a in range(nf):
+        w[F[a]] = r[a]
+    return True
 
 
-def _buckets(sizes, K):
-    """Group frames by system size, padded up to a multiple of ``K // 4`` (at least 8): few
-    LAPACK batches, little padding work."""
-    width = max(8, K // 4)
-    top = np.minimum(-(-sizes // width) * width, K)
-    for S in np.unique(top):
-        yield int(S), np.flatnonzero(top == S)
+@njit(cache=True)
+def _gradient(H, ridge, b, w, g):
+    K = len(b)
+    for i in range(K):
+        s = ridge * w[i] - b[i]
+        for j in range(K):
+            s += H[i, j] * w[j]
+        g[i] = s
 
 
-def _padded(sizes, first, S):
-    """Indices ``(n, S)`` listing each frame's ``sizes`` chosen variables (``first`` marks them)
-    before others, and the (n, S) mask of the chosen ones; the others become identity rows."""
-    order = np.argsort(~first, axis=1, kind="stable")[:, :S]
-    return order, np.arange(S)[None, :] < sizes[:, None]
+@njit(cache=True)
+def _pdas(H, ridge, b, lo, hi, code, max_iter, w, g, M, r, F, new):
+    """Primal-dual active-set steps from ``code``; True when a step reproduces its working set
+    (then ``w`` is a KKT point). Returns ``(converged, steps)``."""
+    K = len(b)
+    for it in range(max_iter):
+        if not _equality_solve(H, ridge, b, code, lo, hi, w, M, r, F):
+            return False, it + 1
+        _gradient(H, ridge, b, w, g)
+        same = True
+        for i in range(K):
+            if code[i] == 0:
+                n = -1 if w[i] < lo[i] else (1 if w[i] > hi[i] else 0)
+            elif code[i] < 0:
+                n = 0 if g[i] < 0 else -1
+            else:
+                n = 0 if g[i] > 0 else 1
+            new[i] = n
+            same = same and n == code[i]
+        code[:] = new
+        if same:
+            return True, it + 1
+    return False, max_iter
 
 
-def equality_solve(H, b, code, lo, hi, *, G=None, wu=None):
-    """Minimizer with the held variables fixed at their bounds, for every frame.
+@njit(cache=True)
+def _primal(H, ridge, b, lo, hi, code, max_iter, w, g, M, r, F, target):
+    """Feasible active-set method from the clipped ``w``: monotone, so it terminates where the
+    primal-dual rule cycles. Returns ``(converged, steps)``."""
+    K = len(b)
+    for i in range(K):
+        w[i] = min(max(w[i], lo[i]), hi[i])
+        code[i] = -1 if w[i] <= lo[i] else (1 if w[i] >= hi[i] else 0)
+    for it in range(max_iter):
+        if not _equality_solve(H, ridge, b, code, lo, hi, target, M, r, F):
+            return False, it + 1
+        alpha, block = 1.0, -1
+        for i in range(K):
+            if code[i] == 0:
+                d = target[i] - w[i]
+                if d < 0 and w[i] + d < lo[i]:
+                    a = (lo[i] - w[i]) / d
+                elif d > 0 and w[i] + d > hi[i]:
+                    a = (hi[i] - w[i]) / d
+                else:
+                    continue
+                if a < alpha:
+                    alpha, block = max(a, 0.0), i
+        if block >= 0:
+            for i in range(K):
+                if code[i] == 0:
+                    w[i] = min(max(w[i] + alpha * (target[i] - w[i]), lo[i]), hi[i])
+            up = target[block] > w[block]
+            code[block] = 1 if up else -1
+            w[block] = hi[block] if up else lo[block]
+            continue
+        for i in range(K):
+            w[i] = target[i] if code[i] == 0 else w[i]
+        _gradient(H, ridge, b, w, g)
+        scale = 0.0
+        for i in range(K):
+            scale = max(scale, abs(b[i]), abs(g[i] + b[i]))
+        worst, pick = 1e-13 * scale, -1
+        for i in range(K):
+            wrong = -g[i] if code[i] < 0 else (g[i] if code[i] > 0 else 0.0)
+            if wrong > worst:
+                worst, pick = wrong, i
+        if pick < 0:
+            return True, it + 1
+        code[pick] = 0
+    return False, max_iter
 
-    The free block ``H_FF`` is solved directly; when the inverses ``G`` (n, K, K) and
-    unconstrained minimizers ``wu`` (n, K) are given and fewer variables are held than free, the
-    held block of the inverse (a Schur complement: ``w = wu − G_:B G_BB⁻¹ (wu_B − c_B)``) is
-    solved instead, which is smaller. Frames are batched by system size (padded with identity
-    rows), never looped over.
+
+@njit(cache=True)
+def solve_frames_kernel(H, ridge, p, b, lo, hi, code_in, use_code_in, max_pdas, max_primal):
+    """Solve every frame; each starts from ``code_in[t]`` or else the previous frame's result.
+
+    Parameters
+    ----------
+    H : (n_patterns, K, K) float64
+        Hessian of each pattern (the KKT residual and objective use it as is).
+    ridge : (n_patterns,) float64
+        Extra diagonal used only in the solves (rank-deficient patterns).
+    p : (T,) int64
+    b : (T, K) float64
+    lo, hi : (K,) float64
+    code_in : (T, K) int8
+    use_code_in : bool
+    max_pdas, max_primal : int
 
     Returns
     -------
-    w : (n, K) float64
+    W : (T, K) weights; steps : (T,) active-set steps; done : (T,) converged;
+    res : (T,) largest ``d·|w − clip(w − g/d)|``; mag : (T,) ``max(‖b‖∞, ‖Hw‖∞)``;
+    quad : (T,) ``wᵀHw − 2bᵀw``.
     """
-    n, K = b.shape
-    c = _held(code, lo, hi)
-    w = c.copy()
-    free = code == 0
-    n_free = free.sum(axis=1)
-    schur = np.zeros(n, bool) if G is None else (K - n_free) < n_free
-    direct = np.flatnonzero(~schur & (n_free > 0))
-    if len(direct):
-        r0 = b[direct] - hmatvec(H[direct], c[direct])
-        for S, sub in _buckets(n_free[direct], K):
-            rows = direct[sub]
-            if S == K:      # no gather needed: held rows/columns become identity in place
-                f = free[rows]
-                M = H[rows] * (f[:, :, None] & f[:, None, :])
-                M[:, np.arange(K), np.arange(K)] += ~f
-                x = np.linalg.solve(M, np.where(f, r0[sub], 0.0)[:, :, None])[:, :, 0]
-                w[rows] = np.where(f, x, c[rows])
-                continue
-            idx, f = _padded(n_free[rows], free[rows], S)
-            r = rows[:, None]
-            M = H[r[:, :, None], idx[:, :, None], idx[:, None, :]] * (f[:, :, None] & f[:, None, :])
-            M[:, np.arange(S), np.arange(S)] += ~f
-            x = np.linalg.solve(M, np.where(f, r0[sub[:, None], idx], 0.0)[:, :, None])[:, :, 0]
-            w[r, idx] = np.where(f, x, c[r, idx])
-    held = np.flatnonzero(schur)
-    if len(held):
-        w[held] = wu[held]
-        m = K - n_free[held]
-        for S, sub in _buckets(m, K):
-            rows = held[sub[m[sub] > 0]]
-            if not len(rows):
-                continue
-            idx, h = _padded(K - n_free[rows], ~free[rows], S)
-            r = rows[:, None]
-            M = G[r[:, :, None], idx[:, :, None], idx[:, None, :]] * (h[:, :, None] & h[:, None, :])
-            M[:, np.arange(S), np.arange(S)] += ~h
-            nu = np.linalg.solve(M, np.where(h, wu[r, idx] - c[r, idx], 0.0)[:, :, None])
-            GB = G[r[:, :, None], np.arange(K)[None, :, None], idx[:, None, :]]
-            w[rows] = wu[rows] - np.matmul(GB, nu * h[:, :, None])[:, :, 0]
-            w[rows] = np.where(free[rows], w[rows], c[rows])
-    return w
-
-
-def _pdas_update(code, w, g, lo, hi):
-    """The primal-dual active-set rule: hold a free variable that left its box, free a held one
-    whose multiplier has the wrong sign."""
-    free_next = np.where(w < lo, -1, np.where(w > hi, 1, 0))
-    low_next = np.where(g < 0, 0, -1)
-    high_next = np.where(g > 0, 0, 1)
-    return np.where(code == 0, free_next, np.where(code < 0, low_next, high_next)).astype(np.int8)
-
-
-def pdas(H, b, lo, hi, code, *, G=None, wu=None, max_iter=8):
-    """Primal-dual active-set (semismooth Newton) iterations from the working set ``code``.
-
-    Returns ``(w, code, iterations, done)``: ``done (n,)`` marks frames whose working set was
-    reproduced by a step, so that ``w`` satisfies the KKT conditions; the others (the rule can
-    cycle when ``H`` is not an M-matrix) are handed to :func:`primal_active_set`.
-    """
-    n, K = b.shape
-    code = code.astype(np.int8, copy=True)
-    w = np.empty_like(b)
-    iters = np.zeros(n, np.int64)
-    todo = np.arange(n)
-    for _ in range(max_iter):
-        if not len(todo):
-            break
-        Ht, ct = H[todo], code[todo]
-        wt = equality_solve(Ht, b[todo], ct, lo, hi, G=None if G is None else G[todo],
-                            wu=None if wu is None else wu[todo])
-        nxt = _pdas_update(ct, wt, hmatvec(Ht, wt) - b[todo], lo, hi)
-        w[todo] = wt
-        iters[todo] += 1
-        changed = (nxt != ct).any(axis=1)
-        code[todo] = nxt
-        todo = todo[changed]
-    done = np.ones(n, bool)
-    done[todo] = False
-    return np.clip(w, lo, hi), code, iters, done
-
-
-def primal_active_set(H, b, lo, hi, w, *, max_iter=None):
-    """Feasible (primal) active-set method from the feasible points ``w`` (n, K), batched.
-
-    Each step solves the equality problem of the working set; if that point leaves the box, the
-    frame moves to the first bound on the way and holds it, otherwise it frees the held variable
-    whose multiplier is most wrong. The objective decreases monotonically, so it terminates
-    where the primal-dual rule can cycle. Returns ``(w, iterations, done)``.
-    """
-    n, K = b.shape
-    max_iter = 4 * K + 10 if max_iter is None else max_iter
-    w = np.clip(w, lo, hi)
-    code = np.where(w <= lo, -1, np.where(w >= hi, 1, 0)).astype(np.int8)
-    iters = np.zeros(n, np.int64)
-    todo = np.arange(n)
-    diag = np.sqrt(np.maximum(np.einsum("nii->ni", H), np.finfo(float).tiny))
-    for _ in range(max_iter):
-        if not len(todo):
-            break
-        Ht, bt, ct, wt = H[todo], b[todo], code[todo], w[todo]
-        target = equality_solve(Ht, bt, ct, lo, hi)
-        d = np.where(ct == 0, target - wt, 0.0)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            room = np.where(d > 0, (hi - wt) / d, np.where(d < 0, (lo - wt) / d, np.inf))
-        room = np.where(np.isnan(room), np.inf, np.maximum(room, 0.0))
-        block = room.argmin(axis=1)
-        alpha = room[np.arange(len(todo)), block]
-        iters[todo] += 1
-        moving = alpha < 1.0
-        # Blocked: step to the first bound and hold it (exactly, so the box is never left).
-        mv = np.flatnonzero(moving)
-        wt[mv] += alpha[mv, None] * d[mv]
-        side = np.sign(d[mv, block[mv]]).astype(np.int8)
-        ct[mv, block[mv]] = side
-        wt[mv, block[mv]] = np.where(side > 0, hi[block[mv]], lo[block[mv]])
-        wt[mv] = np.clip(wt[mv], lo, hi)
-        # Reached: check the multipliers of the held variables, free the worst one.
-        st = np.flatnonzero(~moving)
-        wt[st] = np.clip(target[st], lo, hi)
-        g = hmatvec(Ht[st], wt[st]) - bt[st]
-        scale = np.abs(bt[st]).max(axis=1, keepdims=True) + np.abs(hmatvec(Ht[st], wt[st])).max(axis=1, keepdims=True)
-        wrong = np.where(ct[st] < 0, -g, np.where(ct[st] > 0, g, 0.0)) / diag[todo[st]]
-        wrong = np.where(wrong * diag[todo[st]] > 1e-13 * scale, wrong, 0.0)
-        worst = wrong.argmax(axis=1)
-        release = wrong[np.arange(len(st)), worst] > 0
-        ct[st[release], worst[release]] = 0
-        w[todo], code[todo] = wt, ct
-        finished = np.zeros(len(todo), bool)
-        finished[st[~release]] = True
-        todo = todo[~finished]
-    done = np.ones(n, bool)
-    done[todo] = False
-    return w, iters, done
+    T, K = b.shape
+    W = np.empty((T, K))
+    steps = np.zeros(T, np.int64)
+    done = np.zeros(T, np.bool_)
+    res = np.empty(T)
+    mag = np.empty(T)
+    quad = np.empty(T)
+    code = np.zeros(K, np.int8)
+    new = np.empty(K, np.int8)
+    w, g, r, target = np.empty(K), np.empty(K), np.empty(K), np.empty(K)
+    M = np.empty((K, K))
+    F = np.empty(K, np.int64)
+    for t in range(T):
+        Ht, bt, rt = H[p[t]], b[t], ridge[p[t]]
+        if use_code_in:
+            code[:] = code_in[t]
+        ok, n = _pdas(Ht, rt, bt, lo, hi, code, max_pdas, w, g, M, r, F, new)
+        if not ok:
+            ok, n2 = _primal(Ht, rt, bt, lo, hi, code, max_primal, w, g, M, r, F, target)
+            n += n2
+        done[t], steps[t] = ok, n
+        for i in range(K):
+            w[i] = min(max(w[i], lo[i]), hi[i])
+            W[t, i] = w[i]
+        _gradient(Ht, 0.0, bt, w, g)
+        worst, big, q = 0.0, 0.0, 0.0
+        for i in range(K):
+            big = max(big, abs(bt[i]), abs(g[i] + bt[i]))
+            q += w[i] * (g[i] - bt[i])
+            d = max(Ht[i, i], 1e-300)
+            worst = max(worst, d * abs(w[i] - min(max(w[i] - g[i] / d, lo[i]), hi[i])))
+        res[t], mag[t], quad[t] = worst, big, q
+    return W, steps, done, res, mag, quad

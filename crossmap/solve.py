@@ -13,14 +13,16 @@ linear: with ``lo ≥ 0`` it is ``λ1‖w‖₁``; where a control's ``lo < 0`` 
 
 Two modes, a libigl-style precompute/solve pair:
 
-- :func:`solve_frames` (``μ1 = μ2 = 0``): frames are independent. Frames are grouped by visibility
-  pattern (``AᵀM_tA + λ2 I`` is formed once per pattern from per-marker Gram blocks, so a frame
-  costs ``Aᵀy`` plus a ``K×K`` solve whatever the vertex count), then a primal-dual active-set
-  iteration runs on all frames at once, batching the reduced systems by size; a frame whose rule
-  cycles finishes with a monotone primal active-set method.
+- :func:`solve_frames` (``μ1 = μ2 = 0``): frames are independent. ``AᵀM_tA + λ2 I`` is formed
+  once per visibility pattern from per-marker Gram blocks (so a frame costs ``Aᵀy`` plus a ``K×K``
+  solve whatever the vertex count); a compiled kernel (:mod:`crossmap._boxqp`) then runs a
+  primal-dual active-set iteration per frame, in time order, each frame starting from the
+  previous frame's final working set, and finishes any frame where that rule cycles with a
+  monotone primal active-set method.
 - :func:`solve_take`: one banded QP over the whole take, solved by primal-dual active-set steps on
-  the banded Hessian (LAPACK banded Cholesky, held variables as identity rows) warm-started from the
-  per-frame solution, with a projected-Newton safeguard against cycling.
+  the banded Hessian (LAPACK banded Cholesky; held variables become identity rows, or are
+  removed when that narrows the band enough), warm-started from the per-frame solution, with a
+  projected-Newton safeguard against cycling.
 
 :func:`choose_smoothing` picks ``μ2`` (and ``μ1 = ratio·μ2``) by generalized cross-validation of the
 unconstrained whole-take smoother.
@@ -40,15 +42,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._banded import TakeSystem, pdas_take, scaled_residual, temporal_diagonals
-from ._boxqp import hmatvec, pdas, primal_active_set
+from ._banded import TakeSystem, hmatvec, pdas_take, scaled_residual, temporal_diagonals
+from ._boxqp import solve_frames_kernel
 from .errors import CrossmapError
 from .progress import track
 
 __all__ = ["SolveError", "UnderdeterminedWarning", "SolverData", "Solution", "precompute",
            "solve_frames", "solve_take", "solve", "choose_smoothing", "kkt_residual"]
-
-_CHUNK_ENTRIES = 1 << 22        # frames per chunk x K² entries of the gathered per-frame systems
 
 
 class SolveError(CrossmapError):
@@ -106,8 +106,8 @@ class Solution:
     w : (n_frames, n_controls) float64
         The weights, inside ``[lo, hi]`` exactly.
     iterations : int
-        Active-set steps: per-frame mode, the most any frame took (each is one batched reduced
-        solve); whole-take mode, the number of banded factorizations.
+        Active-set steps: per-frame mode, the most any frame took (each is one solve of its
+        free block); whole-take mode, the number of banded factorizations.
     kkt : float
         Largest relative KKT residual over the frames (see the module docstring).
     kkt_frames : (n_frames,) float64
@@ -215,13 +215,12 @@ def _targets(data: SolverData, Y):
                          f"for {m} markers, got shape {Y.shape}")
     if np.isinf(Y).any():
         raise SolveError("Y contains infinite values (use NaN for unseen markers)")
-    nan = np.isnan(Y).reshape(len(Y), m, 3)
-    partial = nan.any(axis=2) & ~nan.all(axis=2)
-    if partial.any():
-        t, k = np.argwhere(partial)[0]
+    nan = np.isnan(Y)
+    count = nan.reshape(len(Y), m, 3).sum(axis=2, dtype=np.int8)
+    if ((count == 1) | (count == 2)).any():
+        t, k = np.argwhere((count == 1) | (count == 2))[0]
         raise SolveError(f"Y frame {t} marker {k} is partly NaN: a marker is seen or not as a whole")
-    vis = ~nan[:, :, 0]
-    return vis, np.where(np.repeat(vis, 3, axis=1), Y, 0.0)
+    return count == 0, np.where(nan, 0.0, Y)
 
 
 def _check_w0(w0, shape):
@@ -258,7 +257,6 @@ def _frames(data: SolverData, Y) -> _Frames:
 
 def _rank_deficient(Cd, tol):
     """(P,) bool: the Gram does not determine every control (see ``rank_tol``)."""
-    K = Cd.shape[1]
     dg = np.einsum("pii->pi", Cd)
     scale = np.max(dg, axis=1, keepdims=True)
     seen = dg > 1e-14 * np.maximum(scale, np.finfo(float).tiny)
@@ -272,9 +270,13 @@ def _rank_deficient(Cd, tol):
     return ~seen.all(axis=1) | (piv.min(axis=1) < tol)
 
 
-def _chunks(T, K):
-    step = max(64, _CHUNK_ENTRIES // (K * K))
-    return range(0, T, step), step
+def _code(w, lo, hi):
+    """(n, K) int8 working set of the bounds ``w`` sits on."""
+    return np.where(w <= lo, -1, np.where(w >= hi, 1, 0)).astype(np.int8)
+
+
+def _yy(data, fr):
+    return float(np.einsum("tj,tj,j->", fr.Y0, fr.Y0, np.repeat(data.marker_weights, 3)))
 
 
 # -- per-frame mode ------------------------------------------------------------------------------
@@ -302,39 +304,37 @@ def solve_frames(data: SolverData, Y, *, w0=None, progress: bool = False) -> Sol
     lo, hi = data.lo, data.hi
     # Rank-deficient patterns without enough L2 get a tiny ridge: the smallest-norm minimizer.
     eps = 1e-10 * max(float(np.einsum("mii->", data.gram)) / K, np.finfo(float).tiny)
-    Hs = fr.H + (fr.flagged_p * max(eps - data.l2, 0.0))[:, None, None] * np.eye(K)
-    # Few patterns shared by many frames: their inverses make the held-set corrections small.
-    G = np.linalg.inv(Hs) if len(Hs) * 4 <= T else None
+    ridge = fr.flagged_p * max(eps - data.l2, 0.0)
+    code = np.zeros((1, K), np.int8) if w0 is None else _code(w0, lo, hi)
     w = np.empty((T, K))
+    res, mag, quad = np.empty(T), np.empty(T), np.empty(T)
     iterations = 0
-    starts, step = _chunks(T, K)
-    for a in track(starts, desc="frames", unit="chunk", enabled=progress):
+    # Chunks only to show progress; each chunk starts from the last working set of the one before.
+    step = T if not progress else max(1000, T // 50)
+    for a in track(range(0, T, step), desc="frames", unit="chunk", enabled=progress):
         sl = slice(a, a + step)
-        p, b = fr.inv[sl], fr.c[sl]
-        H = Hs[p]
-        Gc = None if G is None else G[p]
-        wu = np.linalg.solve(H, b[:, :, None])[:, :, 0] if Gc is None else hmatvec(Gc, b)
-        guess = wu if w0 is None else w0[sl]
-        code = np.where(guess <= lo, -1, np.where(guess >= hi, 1, 0)).astype(np.int8)
-        wc = np.clip(wu, lo, hi)
-        todo = np.flatnonzero((code != 0).any(axis=1)) if w0 is None else np.arange(len(b))
-        if len(todo):
-            wt, _, it, done = pdas(H[todo], b[todo], lo, hi, code[todo],
-                                   G=None if Gc is None else Gc[todo], wu=wu[todo])
-            iterations = max(iterations, int(it.max()))
-            if not done.all():
-                stuck = todo[~done]
-                wt[~done], it2, _ = primal_active_set(H[stuck], b[stuck], lo, hi, wt[~done])
-                iterations = max(iterations, int(it.max() + it2.max()))
-            wc[todo] = wt
-        w[sl] = wc
+        if w0 is None:
+            start = np.repeat(code[-1:], min(step, T - a), axis=0)
+            use = False
+        else:
+            start, use = code[sl], True
+        out = solve_frames_kernel(fr.H, ridge, fr.inv[sl], fr.c[sl], lo, hi, start, use, 12, 4 * K + 10)
+        w[sl], steps, done, res[sl], mag[sl], quad[sl] = out
+        if w0 is None:
+            code = _code(w[sl][-1:], lo, hi)
+        iterations = max(iterations, int(steps.max()))
+        if not done.all():
+            warnings.warn(f"the active-set method did not converge in {int((~done).sum())} frames (first: "
+                          f"frame {a + int(np.flatnonzero(~done)[0])}); see Solution.kkt_frames", RuntimeWarning, stacklevel=2)
     flagged = fr.flagged_p[fr.inv]
     if flagged.any():
         first = int(np.flatnonzero(flagged)[0])
         warnings.warn(f"{int(flagged.sum())} of {T} frames (first: frame {first}) see too few markers "
                       "to determine every control; they are flagged and get the regularized, bounded "
                       "solution", UnderdeterminedWarning, stacklevel=2)
-    return _solution(data, fr, w, iterations, 0.0, 0.0)
+    kkt = np.where(mag > 0, res / np.where(mag > 0, mag, 1.0), res)
+    objective = float(quad.sum() + _yy(data, fr))
+    return Solution(w, iterations, float(kkt.max()), kkt, flagged, fr.vis.sum(axis=1), 0.0, 0.0, objective)
 
 
 # -- whole-take mode -----------------------------------------------------------------------------
@@ -374,7 +374,7 @@ def solve_take(data: SolverData, Y, *, mu1: float, mu2: float, w0=None, tol: flo
             warnings.simplefilter("ignore", UnderdeterminedWarning)
             w0 = solve_frames(data, Y).w
     lo, hi = data.lo, data.hi
-    code = np.where(w0 <= lo, -1, np.where(w0 >= hi, 1, 0)).astype(np.int8)
+    code = _code(w0, lo, hi)
     bar = iter(track(range(max_iter), desc="active-set steps", unit="step", enabled=progress))
     w, iterations, _ = pdas_take(system, lo, hi, code, tol=tol, max_iter=max_iter,
                                  progress=(lambda: next(bar, None)) if progress else None)
@@ -402,8 +402,7 @@ def _solution(data, fr, w, iterations, mu1, mu2, system=None):
     system = system or TakeSystem(fr.H, fr.inv, fr.c, temporal_diagonals(T, mu1, mu2))
     w = np.clip(w, data.lo, data.hi)
     kkt, Qw = _kkt(system, w, data.lo, data.hi, per_frame=(mu1 == 0 and mu2 == 0))
-    yy = np.einsum("tj,tj,j->", fr.Y0, fr.Y0, np.repeat(data.marker_weights, 3))
-    objective = float(np.vdot(w, Qw) - 2 * np.vdot(fr.c, w) + yy)
+    objective = float(np.vdot(w, Qw) - 2 * np.vdot(fr.c, w) + _yy(data, fr))
     return Solution(w, int(iterations), float(kkt.max()), kkt, fr.flagged_p[fr.inv],
                     fr.vis.sum(axis=1), mu1, mu2, objective)
 

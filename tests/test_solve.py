@@ -13,7 +13,7 @@ from scipy.optimize import lsq_linear
 from crossmap import CrossmapError
 from crossmap import solve as S
 from crossmap._banded import TakeSystem, pdas_take, temporal_diagonals
-from crossmap._boxqp import pdas, primal_active_set
+from crossmap._boxqp import solve_frames_kernel
 
 
 def _basis(rng, m, K, cond=10.0):
@@ -135,7 +135,7 @@ def test_all_bounds_active_and_unbounded():
     # With no bounds the solver is ridge regression in closed form.
     free = S.solve(A, Y, -np.inf, np.inf, l2=0.1)
     ridge = np.linalg.solve(A.T @ A + 0.1 * np.eye(4), A.T @ Y.T).T
-    assert np.abs(free.w - ridge).max() < 1e-10 and free.iterations == 0
+    assert np.abs(free.w - ridge).max() < 1e-10 and free.iterations == 1
 
 
 def test_marker_weights_and_marker_layout():
@@ -197,7 +197,7 @@ def test_a_control_no_marker_sees_is_flagged():
     assert sol.flagged.tolist() == [True, False, False, False]
 
 
-def test_batched_kernels_fallback():
+def test_kernel_primal_fallback():
     """The primal-dual rule can cycle; the primal active set finishes those frames exactly."""
     rng = np.random.default_rng(8)
     n, K = 200, 7
@@ -205,15 +205,17 @@ def test_batched_kernels_fallback():
     H = X @ X.transpose(0, 2, 1) + 1e-3 * np.eye(K)
     b = rng.standard_normal((n, K)) * 2
     lo, hi = np.zeros(K), np.ones(K)
-    w, code, it, done = pdas(H, b, lo, hi, np.zeros((n, K), np.int8), max_iter=1)
-    assert not done.all()
-    w2, it2, done2 = primal_active_set(H, b, lo, hi, w)
-    assert done2.all()
+    args = (H, np.zeros(n), np.arange(n), b, lo, hi, np.zeros((n, K), np.int8), True)
+    w1, steps1, done1, *_ = solve_frames_kernel(*args, 1, 0)
+    assert not done1.all()                       # one primal-dual step is not enough...
+    w, steps, done, res, mag, quad = solve_frames_kernel(*args, 1, 100)
+    assert done.all() and (steps > 1).any()      # ...the primal active set finishes
     L = np.linalg.cholesky(H)
     for i in range(0, n, 17):
         ref = lsq_linear(L[i].T, np.linalg.solve(L[i], b[i]), bounds=(lo, hi), method="bvls", tol=1e-15,
                          max_iter=1000).x
-        assert np.abs(w2[i] - ref).max() < 1e-7
+        assert np.abs(w[i] - ref).max() < 1e-7
+    assert (res / mag).max() < 1e-10
 
 
 # -- whole-take mode against OSQP ----------------------------------------------------------------
@@ -278,6 +280,33 @@ def test_projected_newton_safeguard():
     w, it, _ = pdas_take(system, data.lo, data.hi, np.zeros((30, 5), np.int8), pdas_iter=1, tol=1e-12)
     assert it > 1
     assert np.abs(w - _osqp(data, Y, 0.1, 1.0)).max() < 1e-5
+
+
+def test_compressed_band_is_the_restriction(monkeypatch):
+    rng = np.random.default_rng(14)
+    A = _basis(rng, 6, 5, 30.0)
+    Y = _targets(rng, A, 40, missing=0.2, noise=0.3)
+    data = S.precompute(A, 0, 1, l1=0.5)
+    fr = S._frames(data, Y)
+    system = TakeSystem(fr.H, fr.inv, fr.c, temporal_diagonals(40, 0.1, 1.0))
+    free = rng.uniform(size=(40, 5)) < 0.6
+
+    def dense(ab):
+        n = ab.shape[1]
+        M = np.zeros((n, n))
+        for d in range(ab.shape[0]):
+            i = np.arange(n - d)
+            M[i + d, i] = M[i, i + d] = ab[d, :n - d]
+        return M
+
+    f = free.ravel()
+    assert np.array_equal(dense(system.compressed_band(free)), dense(system.reduced_band(free))[np.ix_(f, f)])
+    # Both factorization paths give the same whole-take solution.
+    solutions = []
+    for share in (0.0, 1e9):
+        monkeypatch.setattr(TakeSystem, "COMPRESS", share)
+        solutions.append(S.solve_take(data, Y, mu1=0.1, mu2=1.0).w)
+    assert np.abs(solutions[0] - solutions[1]).max() < 1e-10
 
 
 # -- choosing the temporal weight ----------------------------------------------------------------
