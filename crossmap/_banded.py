@@ -105,7 +105,7 @@ class TakeSystem:
         u = self.reach * K if self.reach else K - 1
         base = self._nonzero_diagonals()
         f = free.astype(np.float64).ravel()
-        ab = np.empty((u + 1, n))
+        ab = _fortran((u + 1, n), np.empty)
         offsets = self._offsets()
         mask = np.zeros(u + 1, bool)
         mask[offsets] = True
@@ -136,7 +136,7 @@ class TakeSystem:
         narrows to about twice the free controls per frame, so a take where many controls sit
         on a bound factors much faster."""
         f = free.ravel()
-        ab = np.zeros((self._compressed_width(free) + 1, int(f.sum())))
+        ab = _fortran((self._compressed_width(free) + 1, int(f.sum())), np.zeros)
         _fill_compressed(self._nonzero_diagonals(), np.array(self._offsets()), f, ab)
         ab[0] += ridge
         return ab
@@ -189,6 +189,11 @@ class TakeSystem:
         """(T, K) diagonal of ``Q``."""
         ar = np.arange(self.K)
         return self.H[self.inv[:, None], ar[None, :], ar[None, :]] + self.L[0][:, None]
+
+
+def _fortran(shape, alloc):
+    """A column-major array, so LAPACK factors it in place instead of copying it."""
+    return alloc(shape[::-1]).T
 
 
 @njit(cache=True)

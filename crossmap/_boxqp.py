@@ -80,22 +80,25 @@ def _gradient(H, ridge, b, w, g):
 
 
 @njit(cache=True)
-def _pdas(H, ridge, b, lo, hi, code, max_iter, w, g, M, r, F, new):
+def _pdas(H, ridge, b, lo, hi, code, max_iter, w, M, r, F, new):
     """Primal-dual active-set steps from ``code``; True when a step reproduces its working set
     (then ``w`` is a KKT point). Returns ``(converged, steps)``."""
     K = len(b)
     for it in range(max_iter):
         if not _equality_solve(H, ridge, b, code, lo, hi, w, M, r, F):
             return False, it + 1
-        _gradient(H, ridge, b, w, g)
         same = True
         for i in range(K):
             if code[i] == 0:
                 n = -1 if w[i] < lo[i] else (1 if w[i] > hi[i] else 0)
-            elif code[i] < 0:
-                n = 0 if g[i] < 0 else -1
-            else:
-                n = 0 if g[i] > 0 else 1
+            else:   # the multiplier of a held variable: its gradient row
+                gi = ridge * w[i] - b[i]
+                for j in range(K):
+                    gi += H[i, j] * w[j]
+                if code[i] < 0:
+                    n = 0 if gi < 0 else -1
+                else:
+                    n = 0 if gi > 0 else 1
             new[i] = n
             same = same and n == code[i]
         code[:] = new
@@ -191,7 +194,7 @@ def solve_frames_kernel(H, ridge, p, b, lo, hi, code_in, use_code_in, max_pdas, 
         Ht, bt, rt = H[p[t]], b[t], ridge[p[t]]
         if use_code_in:
             code[:] = code_in[t]
-        ok, n = _pdas(Ht, rt, bt, lo, hi, code, max_pdas, w, g, M, r, F, new)
+        ok, n = _pdas(Ht, rt, bt, lo, hi, code, max_pdas, w, M, r, F, new)
         if not ok:
             ok, n2 = _primal(Ht, rt, bt, lo, hi, code, max_primal, w, g, M, r, F, target)
             n += n2

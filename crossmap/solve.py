@@ -281,7 +281,7 @@ def _yy(data, fr):
 
 # -- per-frame mode ------------------------------------------------------------------------------
 def solve_frames(data: SolverData, Y, *, w0=None, progress: bool = False) -> Solution:
-    """Per-frame solve (no temporal terms), vectorized over frames.
+    """Per-frame solve (no temporal terms): all frames in one compiled pass, no Python loop per frame.
 
     Parameters
     ----------
@@ -299,8 +299,17 @@ def solve_frames(data: SolverData, Y, *, w0=None, progress: bool = False) -> Sol
         Frames that are ``flagged`` raise one :class:`UnderdeterminedWarning`.
     """
     fr = _frames(data, Y)
+    sol = _solve_frames(data, fr, _check_w0(w0, fr.c.shape), progress)
+    if sol.flagged.any():
+        warnings.warn(f"{int(sol.flagged.sum())} of {len(sol.w)} frames (first: frame "
+                      f"{int(np.flatnonzero(sol.flagged)[0])}) see too few markers to determine every "
+                      "control; they are flagged and get the regularized, bounded solution",
+                      UnderdeterminedWarning, stacklevel=2)
+    return sol
+
+
+def _solve_frames(data, fr, w0, progress):
     T, K = fr.c.shape
-    w0 = _check_w0(w0, (T, K))
     lo, hi = data.lo, data.hi
     # Rank-deficient patterns without enough L2 get a tiny ridge: the smallest-norm minimizer.
     eps = 1e-10 * max(float(np.einsum("mii->", data.gram)) / K, np.finfo(float).tiny)
@@ -314,8 +323,7 @@ def solve_frames(data: SolverData, Y, *, w0=None, progress: bool = False) -> Sol
     for a in track(range(0, T, step), desc="frames", unit="chunk", enabled=progress):
         sl = slice(a, a + step)
         if w0 is None:
-            start = np.repeat(code[-1:], min(step, T - a), axis=0)
-            use = False
+            start, use = np.repeat(code[-1:], min(step, T - a), axis=0), False
         else:
             start, use = code[sl], True
         out = solve_frames_kernel(fr.H, ridge, fr.inv[sl], fr.c[sl], lo, hi, start, use, 12, 4 * K + 10)
@@ -325,16 +333,11 @@ def solve_frames(data: SolverData, Y, *, w0=None, progress: bool = False) -> Sol
         iterations = max(iterations, int(steps.max()))
         if not done.all():
             warnings.warn(f"the active-set method did not converge in {int((~done).sum())} frames (first: "
-                          f"frame {a + int(np.flatnonzero(~done)[0])}); see Solution.kkt_frames", RuntimeWarning, stacklevel=2)
-    flagged = fr.flagged_p[fr.inv]
-    if flagged.any():
-        first = int(np.flatnonzero(flagged)[0])
-        warnings.warn(f"{int(flagged.sum())} of {T} frames (first: frame {first}) see too few markers "
-                      "to determine every control; they are flagged and get the regularized, bounded "
-                      "solution", UnderdeterminedWarning, stacklevel=2)
+                          f"frame {a + int(np.flatnonzero(~done)[0])}); see Solution.kkt_frames",
+                          RuntimeWarning, stacklevel=3)
     kkt = np.where(mag > 0, res / np.where(mag > 0, mag, 1.0), res)
-    objective = float(quad.sum() + _yy(data, fr))
-    return Solution(w, iterations, float(kkt.max()), kkt, flagged, fr.vis.sum(axis=1), 0.0, 0.0, objective)
+    return Solution(w, iterations, float(kkt.max()), kkt, fr.flagged_p[fr.inv], fr.vis.sum(axis=1),
+                    0.0, 0.0, float(quad.sum() + _yy(data, fr)))
 
 
 # -- whole-take mode -----------------------------------------------------------------------------
@@ -370,9 +373,7 @@ def solve_take(data: SolverData, Y, *, mu1: float, mu2: float, w0=None, tol: flo
     w0 = _check_w0(w0, (T, K))
     system = TakeSystem(fr.H, fr.inv, fr.c, temporal_diagonals(T, mu1, mu2))
     if w0 is None:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", UnderdeterminedWarning)
-            w0 = solve_frames(data, Y).w
+        w0 = _solve_frames(data, fr, None, False).w
     lo, hi = data.lo, data.hi
     code = _code(w0, lo, hi)
     bar = iter(track(range(max_iter), desc="active-set steps", unit="step", enabled=progress))
@@ -383,7 +384,10 @@ def solve_take(data: SolverData, Y, *, mu1: float, mu2: float, w0=None, tol: flo
         warnings.warn(f"{int(flagged.sum())} of {T} frames (first: frame {int(np.flatnonzero(flagged)[0])}) "
                       "see too few markers to determine every control; they are flagged and filled "
                       "from the temporal terms", UnderdeterminedWarning, stacklevel=2)
-    return _solution(data, fr, w, iterations, mu1, mu2, system)
+    w = np.clip(w, lo, hi)
+    kkt, Qw = _kkt(system, w, lo, hi, per_frame=(mu1 == 0 and mu2 == 0))
+    objective = float(np.vdot(w, Qw) - 2 * np.vdot(fr.c, w) + _yy(data, fr))
+    return Solution(w, int(iterations), float(kkt.max()), kkt, flagged, fr.vis.sum(axis=1), mu1, mu2, objective)
 
 
 def solve(A, Y, lo=None, hi=None, *, l2: float = 0.0, l1: float = 0.0, mu1: float = 0.0,
@@ -397,16 +401,6 @@ def solve(A, Y, lo=None, hi=None, *, l2: float = 0.0, l1: float = 0.0, mu1: floa
 
 
 # -- residuals -----------------------------------------------------------------------------------
-def _solution(data, fr, w, iterations, mu1, mu2, system=None):
-    T = len(w)
-    system = system or TakeSystem(fr.H, fr.inv, fr.c, temporal_diagonals(T, mu1, mu2))
-    w = np.clip(w, data.lo, data.hi)
-    kkt, Qw = _kkt(system, w, data.lo, data.hi, per_frame=(mu1 == 0 and mu2 == 0))
-    objective = float(np.vdot(w, Qw) - 2 * np.vdot(fr.c, w) + _yy(data, fr))
-    return Solution(w, int(iterations), float(kkt.max()), kkt, fr.flagged_p[fr.inv],
-                    fr.vis.sum(axis=1), mu1, mu2, objective)
-
-
 def _kkt(system, w, lo, hi, per_frame):
     Qw = system.matvec(w)
     res = scaled_residual(system, w, Qw - system.c, lo, hi).max(axis=1)
