@@ -99,23 +99,11 @@ class TakeSystem:
         return self._base
 
     def reduced_band(self, free, ridge: float = 0.0):
-        """Lower band storage ``(u + 1, T·K)`` of ``Q`` with held rows/columns set to identity."""
-        T, K = self.T, self.K
-        n = T * K
-        u = self.reach * K if self.reach else K - 1
-        base = self._nonzero_diagonals()
-        f = free.astype(np.float64).ravel()
-        ab = _fortran((u + 1, n), np.empty)
-        offsets = self._offsets()
-        mask = np.zeros(u + 1, bool)
-        mask[offsets] = True
-        ab[~mask] = 0.0
-        for row, d in enumerate(offsets):
-            np.multiply(base[row, :n - d], f[:n - d], out=ab[d, :n - d])
-            ab[d, :n - d] *= f[d:]
-            ab[d, n - d:] = 0.0
-        ab[0] += ridge * f
-        ab[0][~free.ravel()] = 1.0
+        """Lower band storage ``(u + 1, T·K)`` of ``Q`` with held rows/columns set to identity
+        (column-major, so LAPACK factors it in place)."""
+        u = self.reach * self.K if self.reach else self.K - 1
+        ab = _fortran((u + 1, self.T * self.K), np.zeros)
+        _fill_identity_rows(self._nonzero_diagonals(), np.array(self._offsets()), free.ravel(), ridge, ab)
         return ab
 
     def _offsets(self):
@@ -185,6 +173,18 @@ class TakeSystem:
         x, info = lapack.dpbtrs(factor, rhs, lower=1, overwrite_b=1)
         return x.reshape(T, K)
 
+    def solve_columns(self, rhs):
+        """``Q⁻¹`` (no variable held) applied to ``rhs (T, K·r)``, laid out per frame as r blocks
+        of K; None if ``Q`` is not positive definite."""
+        T, K = self.T, self.K
+        r = rhs.shape[1] // K
+        factor, info = lapack.dpbtrf(self.reduced_band(np.ones((T, K), bool)), lower=1, overwrite_ab=1)
+        if info:
+            return None
+        B = rhs.reshape(T, r, K).transpose(0, 2, 1).reshape(T * K, r)
+        X, info = lapack.dpbtrs(factor, np.asfortranarray(B), lower=1, overwrite_b=1)
+        return X.reshape(T, K, r).transpose(0, 2, 1).reshape(T, K * r)
+
     def diagonal(self):
         """(T, K) diagonal of ``Q``."""
         ar = np.arange(self.K)
@@ -194,6 +194,21 @@ class TakeSystem:
 def _fortran(shape, alloc):
     """A column-major array, so LAPACK factors it in place instead of copying it."""
     return alloc(shape[::-1]).T
+
+
+@njit(cache=True)
+def _fill_identity_rows(base, offsets, f, ridge, ab):
+    """Copy ``base`` into the band ``ab``, with identity rows and columns for the held variables."""
+    n = len(f)
+    for j in range(n):
+        if not f[j]:
+            ab[0, j] = 1.0
+            continue
+        for row in range(len(offsets)):
+            d = offsets[row]
+            if j + d < n and f[j + d]:
+                ab[d, j] = base[row, j]
+        ab[0, j] += ridge
 
 
 @njit(cache=True)

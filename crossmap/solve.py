@@ -456,13 +456,12 @@ def choose_smoothing(data: SolverData, Y, *, ratio: float = 0.0, max_frames: int
     probes = np.random.default_rng(seed).choice([-1.0, 1.0], size=(len(idx), K, n_probes))
     CdZ = np.matmul(Cd[fr.inv], probes)
     rhs = np.concatenate([fr.c, CdZ.transpose(0, 2, 1).reshape(len(idx), -1)], axis=1)
-    free = np.ones((len(idx), K), bool)
 
     def gcv(log_mu):
         mu2 = 10.0 ** log_mu
         L = np.concatenate([temporal_diagonals(b - a, ratio * mu2, mu2)
                             for a, b in zip(bounds_[:-1], bounds_[1:])], axis=1)
-        x = _banded_multi_solve(TakeSystem(fr.H, fr.inv, fr.c, L), free, rhs)
+        x = TakeSystem(fr.H, fr.inv, fr.c, L).solve_columns(rhs)
         if x is None:
             return np.inf
         wv, X = x[:, :K], x[:, K:].reshape(len(idx), n_probes, K).transpose(0, 2, 1)
@@ -490,17 +489,3 @@ def choose_smoothing(data: SolverData, Y, *, ratio: float = 0.0, max_frames: int
     best = min([(vals[i], grid[i]), (f1, x1), (f2, x2)])[1]
     mu2 = float(10.0 ** best)
     return ratio * mu2, mu2
-
-
-def _banded_multi_solve(system, free, rhs):
-    """Solve the (unreduced when all free) banded system for ``rhs (T, K·r)`` laid out per frame."""
-    from scipy.linalg import lapack
-
-    T, K = system.T, system.K
-    r = rhs.shape[1] // K
-    factor, info = lapack.dpbtrf(system.reduced_band(free), lower=1, overwrite_ab=1)
-    if info:
-        return None
-    B = rhs.reshape(T, r, K).transpose(0, 2, 1).reshape(T * K, r)
-    X, info = lapack.dpbtrs(factor, B, lower=1)
-    return X.reshape(T, K, r).transpose(0, 2, 1).reshape(T, K * r)
