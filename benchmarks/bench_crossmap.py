@@ -131,7 +131,7 @@ def ridge_floor(data, Y):
                               return_index=True, return_inverse=True)
     H = (vis[first].astype(float) @ data.gram.reshape(m, K * K)).reshape(-1, K, K) + data.l2 * np.eye(K)
     w = np.empty((T, K))
-    step = max(64, (1 << 22) // (K * K))
+    step = max(64, (1 << 19) // (K * K))     # ~4 MB chunks stay in cache
     for a in range(0, T, step):
         w[a:a + step] = np.linalg.solve(H[inv.ravel()[a:a + step]], b[a:a + step, :, None])[:, :, 0]
     return w

@@ -252,22 +252,32 @@ def _frames(data: SolverData, Y) -> _Frames:
     Cd = (patterns.astype(np.float64) @ data.gram.reshape(data.n_markers, K * K)).reshape(-1, K, K)
     WA = data.A * np.repeat(data.marker_weights, 3)[:, None]
     c = Y0 @ WA - 0.5 * data.l1
-    return _Frames(vis, Y0, c, inv.ravel(), Cd + data.l2 * np.eye(K), _rank_deficient(Cd, data.rank_tol))
+    flagged = _rank_deficient(Cd, data.rank_tol)
+    np.einsum("pii->pi", Cd)[...] += data.l2
+    return _Frames(vis, Y0, c, inv.ravel(), Cd, flagged)
 
 
 def _rank_deficient(Cd, tol):
-    """(P,) bool: the Gram does not determine every control (see ``rank_tol``)."""
+    """(P,) bool: the Gram does not determine every control (see ``rank_tol``).
+
+    A Cholesky pivot² over its diagonal entry is the squared sine between that control's column
+    and the span of the ones before it, whatever the columns' scales."""
+    P, K, _ = Cd.shape
     dg = np.einsum("pii->pi", Cd)
     scale = np.max(dg, axis=1, keepdims=True)
     seen = dg > 1e-14 * np.maximum(scale, np.finfo(float).tiny)
-    s = np.where(seen, 1.0 / np.sqrt(np.where(seen, dg, 1.0)), 0.0)
-    N = Cd * (s[:, :, None] * s[:, None, :])
-    np.einsum("pii->pi", N)[...] += np.where(seen, 0.0, 1.0) + 0.01 * tol
-    try:
-        piv = np.einsum("pii->pi", np.linalg.cholesky(N)) ** 2
-    except np.linalg.LinAlgError:
-        piv = np.linalg.eigvalsh(N)
-    return ~seen.all(axis=1) | (piv.min(axis=1) < tol)
+    shift = np.where(seen, 0.01 * tol * dg, np.maximum(scale, 1.0))
+    worst = np.zeros(P)
+    step = max(1, (1 << 19) // (K * K))     # chunks of ~4 MB stay in cache
+    for a in range(0, P, step):
+        N = Cd[a:a + step].copy()
+        np.einsum("pii->pi", N)[...] += shift[a:a + step]
+        try:
+            piv = np.einsum("pii->pi", np.linalg.cholesky(N)) ** 2 / np.where(seen[a:a + step], dg[a:a + step], 1.0)
+            worst[a:a + step] = piv.min(axis=1)
+        except np.linalg.LinAlgError:   # not positive definite even so: certainly deficient
+            worst[a:a + step] = 0.0
+    return ~seen.all(axis=1) | (worst < tol)
 
 
 def _code(w, lo, hi):
