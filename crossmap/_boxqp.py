@@ -5,9 +5,9 @@ per visibility pattern). A working set is coded per variable as ``-1`` (held at 
 (held at ``hi``) or ``0`` (free).
 
 Why compiled: the per-frame problems are tiny (``K ≤ ~60``) and need a few active-set steps each,
-so numpy's per-call overhead dominates any batched formulation (measured in
-``benchmarks/bench_crossmap.py``: the batched numpy version of this method ran at 5-6x the
-unconstrained ridge floor and 130x a loop of ``lsq_linear``; this kernel is several times faster).
+so numpy's per-call overhead dominates any batched formulation (measured with
+``benchmarks/bench_crossmap.py``: a batched numpy version of this method ran at 5-7x the
+unconstrained ridge floor on the same frames; this kernel runs at 1-2.5x).
 Frames are visited in time order, so each starts from the previous frame's final working set.
 """
 
