@@ -11,6 +11,11 @@ Examples::
     crossmap rig convert meshes/actor actor.glb
     crossmap rig info blender_export/ --units m
     crossmap capture info take.c3d --up z
+    crossmap retarget take.c3d --rig meshes/tilly --out take.csv --report take-report
+    crossmap retarget take.c3d --rig meshes/tilly --keys corpus/keys.json --out take.anim --json
+    crossmap retarget corpus/takes --rig meshes/tilly --mapper tilly.npz --out curves/ --jobs 2
+    crossmap train a.c3d b.c3d --curves a.truth.csv b.truth.csv --rig meshes/tilly --out tilly.npz
+    crossmap keys rom.c3d --rig meshes/actor --count 12 --out keys.json
 """
 
 from __future__ import annotations
@@ -82,6 +87,108 @@ def _cmd_capture_info(args) -> None:
     print_summary(describe(obj), args.json, f"{type(obj).__name__.lower()} {args.path}")
 
 
+def _overrides(args) -> tuple:
+    return tuple((k, getattr(args, k)) for k in ("l1", "l2", "smooth", "neutral_frame") if getattr(args, k) is not None)
+
+
+def _cmd_retarget(args) -> int:
+    from pathlib import Path
+
+    from .retarget import RetargetJob, retarget_file
+
+    job = RetargetJob(rig=args.rig, keys=args.keys, mapper=args.mapper, overrides=_overrides(args),
+                      units=args.units, up=args.up, rig_units=args.rig_units, reduce=args.reduce,
+                      max_residual=args.max_residual, progress=not args.quiet)
+    if len(args.captures) > 1 or Path(args.captures[0]).is_dir():
+        return _retarget_batch(args, job)
+    info, over = retarget_file(job, args.captures[0], args.out, report=args.report)
+    if args.json:
+        print(json.dumps(info, indent=1))
+    else:
+        res = info["residual_mm"]
+        print(f"wrote {args.out}: {info['n_frames']} frames, {len(info['controls'])} controls ({info['route']} route); "
+              f"residual RMS {res['rms']} mm, worst frame {res['worst_frame']} at {res['frame_rms_max']} mm; "
+              f"{len(info['flagged_frames'])} flagged frames" + (f"; report {args.report}" if args.report else ""),
+              file=sys.stderr)
+    if over:
+        print(f"crossmap: {over}", file=sys.stderr)
+        return 1
+    return 0
+
+
+def _retarget_batch(args, job) -> int:
+    import functools
+    from pathlib import Path
+
+    from .batch import plan, run_batch
+    from .retarget import batch_task
+
+    job.save_options(Path(args.out) / f"x{args.suffix}")
+    items = plan(args.captures, args.out, suffix=args.suffix, pattern=args.pattern)
+    Path(args.out).mkdir(exist_ok=True)
+    if args.report:
+        Path(args.report).mkdir(exist_ok=True)
+    report = run_batch(functools.partial(batch_task, job=job, report_root=args.report), items, jobs=args.jobs,
+                       scheduler=args.scheduler, resume=args.resume, progress=not args.quiet, desc="takes")
+    if args.json:
+        print(json.dumps(report.to_dict(), indent=1))
+    print(report.summary(), file=sys.stderr)
+    return 0 if report.ok else 1
+
+
+def _cmd_train(args) -> int:
+    from pathlib import Path
+
+    from .curves import Curves
+    from .io import load_as, load_rig, save
+    from .mapper import CrossMapper
+    from .retarget import load_capture
+    from .validation import convert_units
+
+    if Path(args.out).suffix.lower() != ".npz":
+        raise CrossmapError(f"{args.out}: a mapper is written as .npz")
+    if len(args.captures) != len(args.curves):
+        raise CrossmapError(f"{len(args.captures)} captures but {len(args.curves)} curve files; give one curve "
+                            "file per capture, in the same order")
+    rig = load_rig(args.rig, **({"units": args.rig_units} if args.rig_units else {}))
+    captures = [load_capture(p, args.units, args.up) for p in args.captures]
+    curves = [load_as(p, Curves) for p in args.curves]
+    mapper = CrossMapper(rig=rig, route="trained", cv=args.cv, prior=not args.no_prior,
+                         head_markers=args.head_markers.split(",") if args.head_markers else None,
+                         **dict(_overrides(args))).fit(captures, curves)
+    save(mapper, args.out)
+    error_mm = float(convert_units(mapper.cv_mse_ ** 0.5, rig.units, "mm"))
+    print(f"wrote {args.out}: trained on {len(captures)} takes ({sum(c.n_frames for c in captures)} frames), "
+          f"{len(mapper.labels_)} markers, {len(mapper.solved_)} of {rig.n_controls} controls; ridge weight "
+          f"{mapper.alpha_:.3g}, cross-validated error {error_mm:.3g} mm per coordinate", file=sys.stderr)
+    return 0
+
+
+def _cmd_keys(args) -> int:
+    import os
+    from pathlib import Path
+
+    from .displacements import head_rigid_columns
+    from .io import load_rig, save
+    from .proposals import propose_keys
+    from .retarget import load_capture
+
+    if Path(args.out).suffix.lower() != ".json":
+        raise CrossmapError(f"{args.out}: a key-face file is written as .json")
+    capture = load_capture(args.capture, args.units, args.up)
+    rig = load_rig(args.rig) if args.rig else None
+    rigid = head_rigid_columns(capture, capture.labels, rig=rig,
+                               head_markers=args.head_markers.split(",") if args.head_markers else None)
+    name = os.path.relpath(Path(args.capture).resolve(), Path(args.out).resolve().parent)
+    keys = propose_keys(capture, rigid, args.count, neutral_frame=args.neutral_frame, seed=args.seed,
+                        capture_name=name)
+    save(keys, args.out)
+    frames = ", ".join(f"{k}={v[0]}" for k, v in keys.controls.items())
+    print(f"wrote {args.out}: neutral frame {keys.neutral[0]}; proposals {frames}. Sculpt a shape for each and "
+          "rename key0, key1, ... to the character's control names.", file=sys.stderr)
+    return 0
+
+
 def _units(args) -> dict:
     """The ``units=`` option for the readers, when ``--units`` was given."""
     return {"units": args.units} if getattr(args, "units", None) else {}
@@ -138,7 +245,87 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--up", choices=("y", "z"), default="y",
                    help="the capture volume's vertical axis (Vicon C3D files are z-up; default y)")
     p.set_defaults(func=_cmd_capture_info)
+    _add_retarget(sub)
+    _add_train(sub)
+    _add_keys(sub)
     return parser
+
+
+def _add_capture_options(p) -> None:
+    add_units_option(p, "capture")
+    p.add_argument("--up", choices=("y", "z"), default="y",
+                   help="the capture volume's vertical axis (Vicon C3D files are z-up; default y)")
+    p.add_argument("--rig-units", choices=UNIT_CHOICES, help="the rig's units, overriding what its files say")
+
+
+def _add_solve_options(p) -> None:
+    p.add_argument("--neutral-frame", type=int, metavar="N",
+                   help="the frame showing the neutral (zero-weight) face; displacements are measured from it")
+    p.add_argument("--l1", type=float, metavar="X", help="linear (L1) weight, relative to the basis' scale (default 0)")
+    p.add_argument("--l2", type=float, metavar="X", help="ridge weight, relative to the basis' scale (default 0)")
+    p.add_argument("--smooth", type=float, metavar="X",
+                   help="second-difference weight of the whole-take solve, relative; 0 solves frame by frame "
+                        "(default: chosen from the data by generalized cross-validation)")
+
+
+def _add_retarget(sub) -> None:
+    p = sub.add_parser("retarget", help="captured markers or vertex tracks -> the rig's control curves",
+                       description="Retarget captures onto a rig: geometric by default (markers on the rig's "
+                                   "sites or vertices), the key-face route with --keys, a trained mapper with "
+                                   "--mapper. Several captures or a folder run as a batch into the --out folder.")
+    p.add_argument("captures", nargs="+", metavar="CAPTURE", help="capture file(s) (.c3d .trc .csv .npz) or a folder")
+    p.add_argument("--rig", required=True, help="the character rig (OBJ folder, .glb/.gltf, .npz)")
+    route = p.add_mutually_exclusive_group()
+    route.add_argument("--keys", metavar="KEYS.json", help="key-face file: the key-face (cross-mapping) route")
+    route.add_argument("--mapper", metavar="M.npz", help="mapper file from `crossmap train`")
+    p.add_argument("--out", required=True,
+                   help="output curves (.csv .npz .json .anim .glb .gltf); a folder for several captures")
+    p.add_argument("--report", metavar="DIR", help="write a report folder (for several captures: one per take)")
+    p.add_argument("--max-residual", type=float, metavar="MM",
+                   help="exit 1 (after writing) when any frame's RMS marker residual exceeds MM")
+    p.add_argument("--json", action="store_true", help="print a JSON summary")
+    p.add_argument("--reduce", type=float, metavar="TOL", help="key reduction tolerance (.anim .json .glb .gltf)")
+    _add_solve_options(p)
+    _add_capture_options(p)
+    p.add_argument("--jobs", type=int, default=1, metavar="N", help="batch: worker processes (default 1)")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="batch: a running Dask scheduler to use")
+    p.add_argument("--resume", action="store_true", help="batch: skip takes whose output exists")
+    p.add_argument("--suffix", default=".csv", help="batch: the outputs' suffix, which picks their format (.csv)")
+    p.add_argument("--pattern", default="*.c3d", help="batch: the captures of a folder (default *.c3d)")
+    p.add_argument("--quiet", action="store_true", help="no progress bars")
+    p.set_defaults(func=_cmd_retarget)
+
+
+def _add_train(sub) -> None:
+    p = sub.add_parser("train", help="learn a mapper from captures whose control curves are known")
+    p.add_argument("captures", nargs="+", metavar="CAPTURE", help="training captures")
+    p.add_argument("--curves", nargs="+", required=True, metavar="CSV", help="their known curves, in the same order")
+    p.add_argument("--rig", required=True, help="the character rig")
+    p.add_argument("--out", required=True, metavar="M.npz", help="the mapper file to write")
+    p.add_argument("--cv", type=int, default=5, help="cross-validation folds of whole takes (default 5)")
+    p.add_argument("--no-prior", action="store_true", help="no Gaussian prior from the training curves")
+    p.add_argument("--head-markers", metavar="LABELS", help="comma-separated head-rigid markers (default: the rig's)")
+    _add_solve_options(p)
+    _add_capture_options(p)
+    p.set_defaults(func=_cmd_train)
+
+
+def _add_keys(sub) -> None:
+    p = sub.add_parser("keys", help="propose key faces (representative lip shapes) of a capture to sculpt",
+                       description="Cluster a capture's stabilized frames and write a key-face file proposing "
+                                   "COUNT frames, named key0, key1, ... in time order: sculpt a shape for each, "
+                                   "then rename the entries to the character's control names.")
+    p.add_argument("capture", help="capture file")
+    p.add_argument("--count", type=int, required=True, metavar="K", help="key faces to propose")
+    p.add_argument("--out", required=True, metavar="KEYS.json", help="the key-face file to write")
+    p.add_argument("--rig", help="rig whose head-rigid sites name the head-rigid markers")
+    p.add_argument("--head-markers", metavar="LABELS", help="comma-separated head-rigid markers (instead of --rig)")
+    p.add_argument("--neutral-frame", type=int, metavar="N", help="the neutral frame (default: the first with "
+                                                                   "the most visible markers)")
+    p.add_argument("--seed", type=int, default=0, help="k-means seed (default 0)")
+    add_units_option(p, "capture")
+    p.add_argument("--up", choices=("y", "z"), default="y", help="the capture volume's vertical axis")
+    p.set_defaults(func=_cmd_keys)
 
 
 class Terminated(BaseException):
@@ -150,7 +337,8 @@ def _terminate(signum, frame):
 
 
 def run(func, args, prog: str) -> int:
-    """Call ``func(args)``; bad input becomes one line on stderr and exit code 2.
+    """Call ``func(args)``; bad input becomes one line on stderr and exit code 2; a function that
+    returns an int chooses the exit code (``retarget --max-residual``: 1).
 
     Warnings print as one line; SIGTERM and Ctrl-C unwind like an error, so no temporary file or
     folder is left behind, and exit with the shell's codes (143, 130).
@@ -162,7 +350,7 @@ def run(func, args, prog: str) -> int:
     with warnings.catch_warnings():
         warnings.showwarning = one_line
         try:
-            func(args)
+            code = func(args)
         except CrossmapError as e:
             print(f"{prog}: error: {e}", file=sys.stderr)
             return 2
@@ -182,7 +370,7 @@ def run(func, args, prog: str) -> int:
         finally:
             if previous is not None:
                 signal.signal(signal.SIGTERM, previous)
-    return 0
+    return code if isinstance(code, int) else 0
 
 
 def _main_thread() -> bool:

@@ -22,7 +22,7 @@ from .progress import track
 from .rig import Rig
 from .validation import check_curves_not_empty, check_fps, convert_units
 
-__all__ = ["polydata", "render_shape_grid", "animate", "MOVIE_SUFFIXES"]
+__all__ = ["polydata", "render_shape_grid", "animate", "render_fit", "MOVIE_SUFFIXES"]
 
 #: what :func:`animate` writes
 MOVIE_SUFFIXES = (".mp4", ".gif")
@@ -241,3 +241,128 @@ def animate(rig: Rig, curves: Curves, out: str | Path, *, captured=None, beside:
     finally:
         plotter.close()
     return out
+
+
+def _save_png(image: np.ndarray, path: Path) -> Path:
+    from PIL import Image
+
+    with atomic_file(path, "wb") as f:
+        Image.fromarray(image).save(f, format="PNG")
+    return path
+
+
+def _tracked_surface(F: np.ndarray, vertex_of: np.ndarray, seen: np.ndarray) -> np.ndarray:
+    """Faces of ``F`` whose corners are all tracked and seen, re-indexed onto the tracks.
+
+    ``vertex_of (n_tracks,)`` is each track's rig vertex (-1: not a vertex track)."""
+    track_of = np.full(int(max(F.max(initial=0), vertex_of.max(initial=0))) + 1, -1, dtype=np.int64)
+    ok = vertex_of >= 0
+    track_of[vertex_of[ok]] = np.flatnonzero(ok)
+    T = track_of[F]
+    keep = (T >= 0).all(axis=1)
+    T = T[keep]
+    return T[seen[T].all(axis=1)]
+
+
+def render_fit(rig: Rig, result, frames: dict, path: str | Path, *, panel: tuple[int, int] = (560, 440),
+               vertex_tracks=None, title: str = "") -> Path:
+    """Fitted versus captured at a few frames, with a per-point error heatmap in mm.
+
+    One row per frame, two panels: the character posed with the fitted weights, and the captured
+    points (markers as spheres; dense vertex tracks also as the captured surface) coloured by
+    their distance from the fit, with the fitted positions as small dark points. Markers in the
+    character's space (the geometric route) are also drawn on the character, coloured the same
+    way. One colour scale (0 to the largest error shown) and one colour bar per row, in mm.
+
+    Parameters
+    ----------
+    rig : Rig
+    result : crossmap.mapper.Retarget
+    frames : dict label -> frame index
+        E.g. ``{"worst": 812, "median": 40, "most open": 230}``, drawn top to bottom.
+    path : path
+        The PNG to write (atomically).
+    panel : (width, height)
+        Pixels of one panel.
+    vertex_tracks : (n_markers,) int, optional
+        For dense tracks, each marker's rig vertex (-1 for others): the captured surface is
+        drawn from the rig's faces whose corners are all tracked and seen.
+    title : str
+
+    Returns
+    -------
+    Path
+    """
+    if not frames:
+        raise CrossmapError("render_fit needs at least one frame to draw")
+    n_frames = result.curves.n_frames
+    bad = [f"{k}={f!r}" for k, f in frames.items() if not (isinstance(f, (int, np.integer)) and 0 <= f < n_frames)]
+    if bad:
+        raise CrossmapError(f"frames must be in [0, {n_frames}): {', '.join(bad)}")
+    pv = _pyvista()
+    to_mm = float(convert_units(1.0, result.units, "mm"))
+    captured = result.base + result.targets
+    fitted = result.base + result.fitted
+    errors = result.residuals * to_mm
+    shown = np.concatenate([errors[f][np.isfinite(errors[f])] for f in frames.values()])
+    top = float(np.max(shown)) if len(shown) else 1.0
+    top = top if top > 0 else 1.0
+    rows = len(frames)
+    plotter = pv.Plotter(off_screen=True, shape=(rows, 2), window_size=(2 * panel[0], rows * panel[1]), border=False)
+    point = max(6.0, panel[1] / 45)
+    try:
+        for row, (label, f) in enumerate(frames.items()):
+            seen = np.isfinite(errors[f])
+            pts = captured[f][seen]
+            bar = dict(title="error (mm)", n_labels=5, fmt="%.2f", color="black", vertical=True,
+                       position_x=0.86, position_y=0.1, height=0.8, width=0.07, title_font_size=12,
+                       label_font_size=11)
+            # left: the character with the fitted weights
+            plotter.subplot(row, 0)
+            plotter.set_background("white")
+            V = rig.evaluate(result.curves.select(rig.names).values[f])
+            plotter.add_mesh(polydata(V, rig.F), color="#d9b8a0", smooth_shading=True, specular=0.2)
+            if result.space == "character" and len(pts):
+                cloud = pv.PolyData(pts)
+                cloud["error (mm)"] = errors[f][seen]
+                plotter.add_mesh(cloud, scalars="error (mm)", cmap="inferno_r", clim=(0, top), point_size=point,
+                                 render_points_as_spheres=True, show_scalar_bar=False)
+            rms = np.sqrt(np.mean(errors[f][seen] ** 2)) if seen.any() else float("nan")
+            head = f"{title}: " if title and row == 0 else ""
+            plotter.add_text(f"{head}{label}: frame {f} ({result.curves.times[f]:.2f} s), fitted", font_size=9,
+                             color="black", position=(8, panel[1] - 24))
+            _front_camera(plotter, V[np.isfinite(V).all(axis=1)], zoom=1.25)
+            # right: what was captured, coloured by its error
+            plotter.subplot(row, 1)
+            plotter.set_background("white")
+            if vertex_tracks is not None:
+                T = _tracked_surface(rig.F, np.asarray(vertex_tracks, dtype=np.int64), seen)
+                if len(T):
+                    surf = pv.PolyData.from_regular_faces(np.nan_to_num(captured[f]), T)
+                    surf["error (mm)"] = np.nan_to_num(errors[f])
+                    plotter.add_mesh(surf, scalars="error (mm)", cmap="inferno_r", clim=(0, top),
+                                     smooth_shading=True, show_scalar_bar=False)
+            if len(pts):
+                cloud = pv.PolyData(pts)
+                cloud["error (mm)"] = errors[f][seen]
+                plotter.add_mesh(cloud, scalars="error (mm)", cmap="inferno_r", clim=(0, top), point_size=point,
+                                 render_points_as_spheres=True, scalar_bar_args=bar)
+                plotter.add_mesh(pv.PolyData(fitted[f][seen]), color="#1f6fb4", point_size=point / 2.5,
+                                 render_points_as_spheres=True)
+            space = "character" if result.space == "character" else "actor"
+            plotter.add_text(f"captured, {space} space: {int(seen.sum())} points, RMS {rms:.2f} mm, "
+                             "blue = fit", font_size=9, color="black", position=(8, panel[1] - 24))
+            _front_camera(plotter, pts if len(pts) else V, zoom=1.1)
+        image = plotter.screenshot(return_img=True)
+    finally:
+        plotter.close()
+    return _save_png(image, Path(path))
+
+
+def _front_camera(plotter, points: np.ndarray, zoom: float) -> None:
+    """A front view (y up, looking down -z) slightly from the character's right, framing ``points``."""
+    lo, hi = points.min(axis=0), points.max(axis=0)
+    centre, extent = (lo + hi) / 2, float(np.max(hi - lo)) or 1.0
+    plotter.camera_position = [tuple(centre + np.array([0.35, 0.15, 2.8]) * extent), tuple(centre), (0, 1, 0)]
+    plotter.reset_camera(bounds=np.column_stack([lo, hi]).ravel())
+    plotter.camera.zoom(zoom)

@@ -7,6 +7,7 @@ fields) beside its arrays; loading uses ``allow_pickle=False``. Kinds are regist
 
 from __future__ import annotations
 
+import importlib
 import json
 import zipfile
 import zlib
@@ -28,6 +29,8 @@ FORMAT_VERSION = 1
 
 #: kind -> (type, to_arrays(obj) -> (meta, arrays), from_arrays(meta, arrays) -> obj)
 KINDS: dict[str, tuple[type, Callable, Callable]] = {}
+#: kinds whose owning module registers them on import, imported when such a file is read
+_LAZY_KINDS = {"mapper": "crossmap.mapper"}
 
 
 def register_kind(kind: str, cls: type, to_arrays: Callable, from_arrays: Callable) -> None:
@@ -63,6 +66,8 @@ def load_npz(path: str | Path):
     except (zipfile.BadZipFile, zlib.error, EOFError, OSError, ValueError, NotImplementedError) as e:
         raise FormatError(path, f"not a readable NPZ file ({e})") from None
     kind = meta.get("kind")
+    if kind in _LAZY_KINDS and kind not in KINDS:  # registered by a module not imported yet
+        importlib.import_module(_LAZY_KINDS[kind])
     if kind not in KINDS:
         raise FormatError(path, f"unknown kind {kind!r}; expected one of {', '.join(KINDS)}")
     if int(meta.get("format_version", 0)) > FORMAT_VERSION:

@@ -1,0 +1,136 @@
+"""Vertex-to-control training: the linear map between known controls and stabilized displacements.
+
+:func:`fit_forward_model` learns ``d = A w + c`` per marker from paired frames (``w`` known
+controls, ``d`` a marker's stabilized displacement, 3 coordinates) by ridge regression. The ridge
+weight is chosen by scikit-learn's ``RidgeCV`` with folds of whole takes (``GroupKFold``: frames of
+one take are strongly correlated, so leaving single frames out would choose too little
+regularization) and mean squared error, on the frames where every marker is seen; each marker is
+then refitted at that weight on every frame where it is seen (ridge with an intercept, in closed
+form, vectorized over markers), so dropouts cost no data. :class:`crossmap.mapper.CrossMapper`
+inverts the model with the bounded solver.
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass
+
+import numpy as np
+from sklearn.linear_model import RidgeCV
+from sklearn.model_selection import GroupKFold, KFold
+
+from .errors import CrossmapError
+
+__all__ = ["ForwardModel", "fit_forward_model", "DEFAULT_ALPHAS"]
+
+#: Candidate ridge weights, relative to the centred controls' mean sum of squares per control.
+DEFAULT_ALPHAS = np.logspace(-7, 0, 15)
+
+
+@dataclass(frozen=True, eq=False)
+class ForwardModel:
+    """``d ≈ coef @ w[solved] + intercept`` per marker.
+
+    Attributes
+    ----------
+    coef : (n_markers, 3, n_solved) float64
+    intercept : (n_markers, 3) float64
+    solved : (n_solved,) int64
+        Controls that vary in the training curves (the others cannot be learned).
+    fitted_markers : (n_markers,) bool
+        Markers seen in enough frames to fit (others have zero rows).
+    alpha : float
+        The chosen ridge weight, relative (see :data:`DEFAULT_ALPHAS`).
+    cv_mse : float
+        Its cross-validated mean squared error per coordinate (squared rig units).
+    """
+
+    coef: np.ndarray
+    intercept: np.ndarray
+    solved: np.ndarray
+    fitted_markers: np.ndarray
+    alpha: float
+    cv_mse: float
+
+
+def _splits(groups: np.ndarray, cv: int):
+    n_groups = len(np.unique(groups))
+    if n_groups >= 2:
+        return GroupKFold(n_splits=min(cv, n_groups)), groups
+    return KFold(n_splits=cv, shuffle=False), None
+
+
+def fit_forward_model(W, D, groups, *, alphas=None, cv: int = 5) -> ForwardModel:
+    """Ridge regression of displacements on controls, the weight chosen by grouped cross-validation.
+
+    Parameters
+    ----------
+    W : (n_frames, n_controls) float
+        Known controls of every training frame (all takes stacked).
+    D : (n_frames, n_markers, 3) float
+        Stabilized displacements, NaN where a marker is unseen.
+    groups : (n_frames,) int
+        Take of each frame (the folds).
+    alphas : sequence of float, optional
+        Relative candidates (default :data:`DEFAULT_ALPHAS`).
+    cv : int >= 2
+        Folds (at most one per take).
+
+    Returns
+    -------
+    ForwardModel
+    """
+    W = np.asarray(W, dtype=np.float64)
+    D = np.asarray(D, dtype=np.float64)
+    groups = np.asarray(groups)
+    N, K = W.shape
+    if D.shape[:1] != (N,) or D.ndim != 3 or D.shape[2] != 3 or groups.shape != (N,):
+        raise CrossmapError(f"W (n_frames, n_controls), D (n_frames, n_markers, 3) and groups (n_frames,) must "
+                            f"agree; got {W.shape}, {D.shape}, {groups.shape}")
+    solved = np.flatnonzero(W.std(axis=0) > 1e-9)
+    if not len(solved):
+        raise CrossmapError("no control varies in the training curves; nothing can be learned")
+    Ws = W[:, solved]
+    Ks, n = len(solved), D.shape[1]
+    seen = np.isfinite(D[..., 0])
+    complete = seen.all(axis=1)
+    need = 5 * (Ks + 1)
+    if complete.sum() < need:
+        raise CrossmapError(f"the training captures have {int(complete.sum())} frames in which every marker is "
+                            f"seen; choosing the ridge weight needs at least {need}")
+    Wc = Ws[complete] - Ws[complete].mean(axis=0)
+    unit = float(np.einsum("ij,ij->", Wc, Wc)) / Ks
+    rel = DEFAULT_ALPHAS if alphas is None else np.asarray(alphas, dtype=np.float64)
+    splitter, g = _splits(groups[complete], cv)
+    splits = list(splitter.split(Ws[complete], groups=g))
+    search = RidgeCV(alphas=rel * unit, cv=splits, scoring="neg_mean_squared_error", fit_intercept=True)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)  # sklearn: a fold's ill-conditioned solve
+        search.fit(Ws[complete], D[complete].reshape(int(complete.sum()), 3 * n))
+    alpha = float(search.alpha_)
+    coef, intercept, fitted = _ridge_per_marker(Ws, D, seen, alpha, min_rows=2 * (Ks + 1))
+    return ForwardModel(coef, intercept, solved.astype(np.int64), fitted, alpha / unit, float(-search.best_score_))
+
+
+def _ridge_per_marker(W, D, seen, alpha, min_rows):
+    """Ridge with an intercept for every marker on the frames where it is seen, in closed form.
+
+    For marker ``m`` with rows ``S_m``: centre ``W`` and ``D_m`` on ``S_m``, then
+    ``β_m = (W̃ᵀW̃ + αI)⁻¹ W̃ᵀD̃_m`` and ``c_m = mean(D_m) − β_mᵀ mean(W)``, as
+    :class:`sklearn.linear_model.Ridge` computes it. Sums over frames for every marker at once.
+    """
+    K, n = W.shape[1], D.shape[1]
+    S = seen.astype(np.float64)                                  # (N, n)
+    count = S.sum(axis=0)
+    fitted = count >= min_rows
+    Dz = np.where(seen[..., None], D, 0.0)
+    safe = np.maximum(count, 1.0)
+    w_mean = (S.T @ W) / safe[:, None]                          # (n, K)
+    d_mean = Dz.sum(axis=0) / safe[:, None]                     # (n, 3)
+    WW = np.einsum("tm,tk,tl->mkl", S, W, W) - count[:, None, None] * np.einsum("mk,ml->mkl", w_mean, w_mean)
+    WD = np.einsum("tk,tmd->mkd", W, Dz) - count[:, None, None] * np.einsum("mk,md->mkd", w_mean, d_mean)
+    WW[:, np.arange(K), np.arange(K)] += alpha
+    beta = np.linalg.solve(WW, WD)                               # (n, K, 3)
+    coef = np.where(fitted[:, None, None], beta.transpose(0, 2, 1), 0.0)
+    intercept = np.where(fitted[:, None], d_mean - np.einsum("mkd,mk->md", beta, w_mean), 0.0)
+    return coef, intercept, fitted
