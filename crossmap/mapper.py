@@ -74,6 +74,10 @@ MAPPER_VERSION = 1
 #: below it, while two different heads differ by 0.5-7 mm there (the authored characters).
 SAME_FACE_TOLERANCE = 0.0025
 
+#: A control whose deltas at the mapper's markers are below this fraction of the largest
+#: control's (Frobenius norms over the markers) is not solved.
+UNSEEN_CONTROL = 0.01
+
 
 def _same_face(P, Q, rig) -> bool:
     """The head-rigid markers ``P`` (one frame, rig units) fit the rig's head-rigid sites ``Q``."""
@@ -341,9 +345,21 @@ class CrossMapper(BaseEstimator):
         self.offset_ = np.zeros((len(keep), 3))
         self.basis_ = emb.basis(rig).reshape(len(labels), 3, -1)[keep].reshape(3 * len(keep), -1)
         self.solved_ = np.arange(rig.n_controls)
-        self.prior_root_, self.prior_target_ = np.zeros((0, rig.n_controls)), np.zeros(0)
         self.base_ = sites[keep]
         self.space_, self.face_, self.method_ = "character", face, emb.method
+        self._drop_unseen()
+        self.prior_root_, self.prior_target_ = np.zeros((0, len(self.solved_))), np.zeros(0)
+
+    def _drop_unseen(self) -> None:
+        """Controls that (almost) do not move the mapper's markers cannot be solved from them (a
+        mouth capture says nothing about the brows): they stay at their lower bound."""
+        norms = np.linalg.norm(self.basis_, axis=0)
+        seen = norms >= UNSEEN_CONTROL * norms.max(initial=0.0)
+        if not seen.all():
+            warnings.warn("controls that move the captured markers by less than "
+                          f"{UNSEEN_CONTROL:.0%} of the most moving one stay at their lower bound: "
+                          + ", ".join(self.rig.names[k] for k in self.solved_[~seen]), stacklevel=4)
+            self.solved_, self.basis_ = self.solved_[seen], self.basis_[:, seen]
 
     def _mouth_markers(self, sites) -> np.ndarray:
         corners = self.rig.V[self.rig.region("mouth_corners")[:2]]
@@ -388,10 +404,11 @@ class CrossMapper(BaseEstimator):
             raise CaptureError("fewer than 3 head-rigid markers are left; stabilization needs 3")
         self.reference_, self.neutral_ = reference[keep], neutral[keep]
         self.rotation_, self.scales_ = np.eye(3), np.ones(len(keep))
-        self.offset_, self.basis_, self.solved_ = offset, basis, solved
-        self.prior_root_, self.prior_target_ = np.zeros((0, len(solved))), np.zeros(0)
+        self.offset_, self.basis_, self.solved_ = offset, basis, np.asarray(solved, dtype=np.int64)
         self.base_ = self.neutral_ + offset
         self.space_, self.face_, self.method_ = "actor", "other", method
+        self._drop_unseen()
+        self.prior_root_, self.prior_target_ = np.zeros((0, len(self.solved_))), np.zeros(0)
 
     def _fit_trained(self, captures, curves) -> None:
         from .training import fit_forward_model
@@ -445,7 +462,7 @@ class CrossMapper(BaseEstimator):
         self._set_actor_space(labels, keep, rigid, reference, centre, model.coef[keep].reshape(3 * n, -1), model.intercept[keep], model.solved, "training")
         self.alpha_, self.cv_mse_ = model.alpha, model.cv_mse
         if self.prior:
-            self.prior_root_, self.prior_target_ = _gaussian_prior(W[:, model.solved], model.cv_mse)
+            self.prior_root_, self.prior_target_ = _gaussian_prior(W[:, self.solved_], model.cv_mse)
 
     # -- applying -----------------------------------------------------------------------------
     def _check_rig(self) -> None:

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 from sklearn.linear_model import RidgeCV
 from sklearn.model_selection import GroupKFold, KFold
+from threadpoolctl import threadpool_limits
 
 from .errors import CrossmapError
 
@@ -25,6 +26,9 @@ __all__ = ["ForwardModel", "fit_forward_model", "DEFAULT_ALPHAS"]
 
 #: Candidate ridge weights, relative to the centred controls' mean sum of squares per control.
 DEFAULT_ALPHAS = np.logspace(-7, 0, 15)
+
+#: Most frames the ridge weight is cross-validated on.
+CV_FRAMES = 3000
 
 
 @dataclass(frozen=True, eq=False)
@@ -98,18 +102,24 @@ def fit_forward_model(W, D, groups, *, alphas=None, cv: int = 5) -> ForwardModel
     if complete.sum() < need:
         raise CrossmapError(f"the training captures have {int(complete.sum())} frames in which every marker is "
                             f"seen; choosing the ridge weight needs at least {need}")
-    Wc = Ws[complete] - Ws[complete].mean(axis=0)
+    # Neighbouring frames at 60 fps are near duplicates: choosing the weight on every k-th of them
+    # (at most CV_FRAMES) costs a fraction and loses nothing; the final fit uses every frame.
+    rows = np.flatnonzero(complete)[::max(1, -(-int(complete.sum()) // CV_FRAMES))]
+    Wc = Ws[rows] - Ws[rows].mean(axis=0)
     unit = float(np.einsum("ij,ij->", Wc, Wc)) / Ks
     rel = DEFAULT_ALPHAS if alphas is None else np.asarray(alphas, dtype=np.float64)
-    splitter, g = _splits(groups[complete], cv)
-    splits = list(splitter.split(Ws[complete], groups=g))
+    splitter, g = _splits(groups[rows], cv)
+    splits = list(splitter.split(Ws[rows], groups=g))
     search = RidgeCV(alphas=rel * unit, cv=splits, scoring="neg_mean_squared_error", fit_intercept=True)
-    with warnings.catch_warnings():
+    # Dozens of small products (K columns): one BLAS thread is faster than several, and on a busy
+    # machine several spin against other work (measured 20x slower on two shared cores).
+    with warnings.catch_warnings(), threadpool_limits(limits=1, user_api="blas"):
         warnings.simplefilter("ignore", UserWarning)  # sklearn: a fold's ill-conditioned solve
-        search.fit(Ws[complete], D[complete].reshape(int(complete.sum()), 3 * n))
-    alpha = float(search.alpha_)
+        search.fit(Ws[rows], D[rows].reshape(len(rows), 3 * n))
+    alpha = float(search.alpha_) * (len(seen) / len(rows))  # the same weight per frame on all frames
     coef, intercept, fitted = _ridge_per_marker(Ws, D, seen, alpha, min_rows=2 * (Ks + 1))
-    return ForwardModel(coef, intercept, solved.astype(np.int64), fitted, alpha / unit, float(-search.best_score_))
+    return ForwardModel(coef, intercept, solved.astype(np.int64), fitted, float(search.alpha_) / unit,
+                        float(-search.best_score_))
 
 
 def _ridge_per_marker(W, D, seen, alpha, min_rows):

@@ -53,3 +53,18 @@ def record(points, labels, fps: float, rng, *, units: str = "cm", noise_mm: floa
     X += noise_mm * rng.standard_normal(X.shape)
     X[~dropout_mask(rng, n, X.shape[1], missing)] = np.nan
     return Capture(X, labels, fps, "mm"), (R, t)
+
+
+def drive_curves(names, n_frames: int, fps: float, rng, *, prefixes=("jaw", "mouth"), peak=(0.3, 0.8)):
+    """(n_frames, len(names)) weights: smooth random bursts on the controls whose names start with
+    ``prefixes`` (each active about a third of the time, peaks in ``peak``), 0 elsewhere."""
+    t = np.arange(n_frames) / fps
+    W = np.zeros((n_frames, len(names)))
+    for k, name in enumerate(names):
+        if not name.startswith(tuple(prefixes)):
+            continue
+        f = rng.uniform(0.3, 1.2, size=2)
+        phase = rng.uniform(0, 2 * np.pi, size=2)
+        wave = 0.5 * (np.sin(2 * np.pi * f[0] * t + phase[0]) + np.sin(2 * np.pi * f[1] * t + phase[1]))
+        W[:, k] = rng.uniform(*peak) * np.clip((wave - 0.3) / 0.7, 0.0, 1.0) ** 2
+    return W
