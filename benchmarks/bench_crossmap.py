@@ -14,8 +14,11 @@ default ``trf`` and the exact ``bvls``) on the same frames, and against the floo
 unconstrained ridge solve of the same frames (one Gram per visibility pattern, one batched
 solve). Whole take: ``solve_take`` with the temporal weight from ``choose_smoothing`` against
 OSQP on the same QP; peak memory by tracemalloc. BLAS is pinned to one thread for every method.
+End to end: ``crossmap retarget`` in a fresh process on the take as a C3D file (the actor rig's own
+sites at those weights, with head motion, noise and dropouts), then its stages timed in process.
 
     .venv/bin/python benchmarks/bench_crossmap.py [--frames 36000] [--lsq-frames 1000] [--osqp-frames-53 3600]
+    .venv/bin/python benchmarks/bench_crossmap.py --only-end-to-end
 """
 
 from __future__ import annotations
@@ -250,6 +253,71 @@ def bench(label, A, ranges, W, reg, args, rng):
               f"| {kkt_o:.1e} | {t_o / t_take:.1f} |")
 
 
+def end_to_end(W, rig, args):
+    """``crossmap retarget take.c3d --rig meshes/actor --out take.csv`` on the whole take, as a user
+    runs it (a fresh process), then the same stages timed in this process."""
+    import subprocess
+    import sys
+    import tempfile
+
+    sys.path.insert(0, str(ROOT / "tests"))
+    from capture_sim import record
+
+    from crossmap.displacements import gather, stabilize_take
+    from crossmap.mapper import CrossMapper
+
+    print(f"\n## crossmap retarget end to end (read C3D, solve, write CSV): {len(W)} frames")
+    capture, _ = record(rig.site_positions(W), rig.sites.labels, 60.0, np.random.default_rng(7),
+                        noise_mm=NOISE_CM * 10, missing=0.1)
+    print(f"capture: the actor rig's own {capture.n_markers} sites at the actor weights, head motion, "
+          f"{NOISE_CM * 10:g} mm noise, {np.isnan(capture.points[..., 0]).mean():.1%} of marker-frames missing")
+    with tempfile.TemporaryDirectory() as tmp:
+        c3d, csv = Path(tmp) / "take.c3d", Path(tmp) / "take.csv"
+        crossmap.save(capture, c3d)
+        print(f"take.c3d: {c3d.stat().st_size / 2 ** 20:.1f} MiB; load average before: {os.getloadavg()[0]:.2f}")
+        command = [str(Path(sys.executable).with_name("crossmap")), "retarget", str(c3d), "--rig",
+                   str(ROOT / "meshes" / "actor"), "--out", str(csv), "--quiet"]
+        runs = []
+        for _ in range(args.e2e_repeat):
+            t0 = time.perf_counter()
+            done = subprocess.run(command, capture_output=True, text=True)
+            runs.append(time.perf_counter() - t0)
+            if done.returncode:
+                raise SystemExit(f"crossmap retarget failed: {done.stderr}")
+        print(f"`crossmap retarget take.c3d --rig meshes/actor --out take.csv` (fresh process): "
+              f"{', '.join(f'{t:.2f}' for t in runs)} s (best {min(runs):.2f} s; {done.stderr.strip()})")
+        stages = {}
+        t0 = time.perf_counter()
+        cap = crossmap.load(c3d)
+        stages["read C3D"] = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            mapper = CrossMapper(rig=rig).fit(cap)
+            stages["fit (correspondence, head frame)"] = time.perf_counter() - t0
+            t0 = time.perf_counter()
+            X = gather(cap, mapper.labels_, rig.units)
+            stab = stabilize_take(X, mapper.rigid_, reference=mapper.reference_)
+            stages["stabilize + smooth head poses"] = time.perf_counter() - t0
+            Y = (stab.X - mapper.neutral_).reshape(len(X), -1)
+            data = S.precompute(mapper.basis_, rig.ranges[:, 0], rig.ranges[:, 1])
+            t0 = time.perf_counter()
+            mu1, mu2 = S.choose_smoothing(data, Y)
+            stages["choose_smoothing"] = time.perf_counter() - t0
+            t0 = time.perf_counter()
+            sol = S.solve_take(data, Y, mu1=mu1, mu2=mu2)
+            stages["solve_take"] = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        crossmap.save(crossmap.Curves(sol.w, rig.names, cap.fps), csv)
+        stages["write CSV"] = time.perf_counter() - t0
+        print("| stage (in process) | time |\n|---|---|")
+        for name, t in stages.items():
+            print(f"| {name} | {t:.2f} s |")
+        print(f"| total | {sum(stages.values()):.2f} s |")
+        rmse = float(np.sqrt(((crossmap.load(csv).values - W) ** 2).mean()))
+        print(f"weight RMSE of the written curves against the truth: {rmse:.4f}; KKT {sol.kkt:.1e}")
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--frames", type=int, default=36000)
@@ -257,16 +325,18 @@ def main():
     ap.add_argument("--osqp-frames-53", type=int, default=3600)
     ap.add_argument("--osqp-eps", type=float, nargs="*", default=[1e-5, 1e-3])
     ap.add_argument("--skip-osqp", action="store_true")
+    ap.add_argument("--only-end-to-end", action="store_true", help="skip the solver comparisons")
+    ap.add_argument("--e2e-repeat", type=int, default=3, help="end-to-end runs (fresh processes)")
     args = ap.parse_args()
     W, names = actor_curves(args.frames)
     rng = np.random.default_rng(0)
-    bench(*problem_actor(W), args, rng)
-    if ICT.is_dir():
-        bench(*problem_ict(W, names), args, rng)
-    else:
-        print(f"\n## K=53 ICT-FaceKit: skipped, {ICT} is absent")
-    print("\n## crossmap retarget end to end (read C3D, solve, write CSV)")
-    print("Not measured yet: the mapper/CLI engineer adds it here.")
+    if not args.only_end_to_end:
+        bench(*problem_actor(W), args, rng)
+        if ICT.is_dir():
+            bench(*problem_ict(W, names), args, rng)
+        else:
+            print(f"\n## K=53 ICT-FaceKit: skipped, {ICT} is absent")
+    end_to_end(W, load_character("actor"), args)
 
 
 if __name__ == "__main__":

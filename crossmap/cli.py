@@ -143,7 +143,6 @@ def _cmd_train(args) -> int:
     from .io import load_as, load_rig, save
     from .mapper import CrossMapper
     from .retarget import load_capture
-    from .validation import convert_units
 
     if Path(args.out).suffix.lower() != ".npz":
         raise CrossmapError(f"{args.out}: a mapper is written as .npz")
@@ -153,14 +152,13 @@ def _cmd_train(args) -> int:
     rig = load_rig(args.rig, **({"units": args.rig_units} if args.rig_units else {}))
     captures = [load_capture(p, args.units, args.up) for p in args.captures]
     curves = [load_as(p, Curves) for p in args.curves]
-    mapper = CrossMapper(rig=rig, route="trained", cv=args.cv, prior=not args.no_prior,
+    mapper = CrossMapper(rig=rig, route="trained", cv=args.cv,
                          head_markers=args.head_markers.split(",") if args.head_markers else None,
                          **dict(_overrides(args))).fit(captures, curves)
     save(mapper, args.out)
-    error_mm = float(convert_units(mapper.cv_mse_ ** 0.5, rig.units, "mm"))
     print(f"wrote {args.out}: trained on {len(captures)} takes ({sum(c.n_frames for c in captures)} frames), "
           f"{len(mapper.labels_)} markers, {len(mapper.solved_)} of {rig.n_controls} controls; ridge weight "
-          f"{mapper.alpha_:.3g}, cross-validated error {error_mm:.3g} mm per coordinate", file=sys.stderr)
+          f"{mapper.alpha_:.3g}, cross-validated error {mapper.cv_mse_ ** 0.5:.3g} per control", file=sys.stderr)
     return 0
 
 
@@ -303,7 +301,6 @@ def _add_train(sub) -> None:
     p.add_argument("--rig", required=True, help="the character rig")
     p.add_argument("--out", required=True, metavar="M.npz", help="the mapper file to write")
     p.add_argument("--cv", type=int, default=5, help="cross-validation folds of whole takes (default 5)")
-    p.add_argument("--no-prior", action="store_true", help="no Gaussian prior from the training curves")
     p.add_argument("--head-markers", metavar="LABELS", help="comma-separated head-rigid markers (default: the rig's)")
     _add_solve_options(p)
     _add_capture_options(p)

@@ -18,23 +18,29 @@ One scikit-learn-style estimator wires the stages (:mod:`crossmap.displacements`
     actor's stabilized key-pose displacement, and the solve happens in the actor's space.
     Controls without a key face stay at their lower bound (a warning names them).
 ``"trained"`` (``fit(captures, curves)``)
-    Vertex-to-control training from paired data (captures whose control values are known). The
-    map learned is the forward one, from controls to the actor's stabilized displacements,
-    ``y = A w + c``, by scikit-learn ridge regression with the ridge weight chosen by
-    cross-validation over whole takes (``RidgeCV``); ``transform`` inverts it with the same
-    bounded, regularized, temporal solve as the other routes. Why the forward direction: the
-    noise is in the markers, not in the known curves, so this is the regression whose errors are
-    where the model says; a forward model handles missing markers by masking their rows (a
-    regression from displacements to controls needs every marker in every frame, or imputation);
-    and it yields residuals in mm for the report. The solve's unconstrained, unsmoothed minimizer
-    is the classical calibration estimate ``(AᵀA)⁻¹Aᵀ(y − c)``; the bounds and the temporal terms
-    then act exactly as in the other routes.
+    Vertex-to-control training from paired data (captures whose control values are known). A
+    ridge regression from the stabilized displacements to the controls, its weight chosen by
+    cross-validation over whole takes (scikit-learn ``RidgeCV``), predicts each frame's controls
+    ``ŵ_t``; a frame that misses markers is predicted from those it has (the same regression on
+    that subset, from the stored moments). The bounds and temporal terms then apply through the
+    same solver with an identity basis whitened by the predictions' cross-validated error
+    covariance ``Σ``: ``min Σ_t (w_t − ŵ_t)ᵀΣ⁻¹(w_t − ŵ_t) + temporal terms, lo ≤ w ≤ hi``, the
+    maximum a posteriori estimate when the regression's errors are Gaussian with that covariance
+    and the curves smooth. Why this and not a learned basis for the marker solve: the regression
+    is the best linear predictor of the controls under the training data's distribution, which
+    resolves directions the actor's markers barely see (``actor``'s 40 sites move by 0.25 mm per
+    unit weight along one) and controls the training data always drives together; measured on
+    the virtual actor (``benchmarks/crossmap_routes.py``), the forward model ``y = A w + c``
+    inverted by the marker solve errs 3.9x more, and 1.1x more even with the training curves as
+    a Gaussian prior. The forward model is still learned (``basis_``, ``offset_``), for the marker
+    residuals of the report.
 
 In every route the capture is first brought into one fixed head frame by its head-rigid markers
 (:func:`crossmap.displacements.stabilize_take`, with head poses smoothed over time), and the
-regularization weights are relative: ``l2``, ``l1`` and ``smooth`` multiply the basis' mean squared
-column norm ``tr(AᵀA)/n_controls``, so they do not depend on the units or the number of markers
-(``l1 = 0.01`` pulls each control towards its lower bound by about 0.005 of weight).
+regularization weights are relative: ``l2``, ``l1`` and ``smooth`` multiply the median over the
+controls of the basis' squared column norm (trained route: one over the mean variance of the
+regression's errors), so they do not depend on the units or the number of markers (``l1 = 0.01``
+pulls a control towards its lower bound by about 0.005 of weight).
 ``smooth=None`` chooses the second-difference weight from the data (generalized cross-validation,
 :func:`crossmap.solve.choose_smoothing`) and solves the whole take at once; ``smooth=0`` solves each
 frame on its own.
@@ -170,7 +176,7 @@ class CrossMapper(BaseEstimator):
         The character: its controls, ranges and (geometric route) deltas and sites.
     route : {"geometric", "key-face", "trained"}
     l1, l2 : float >= 0
-        Linear (L1) and ridge weights, relative to the basis' mean squared column norm.
+        Linear (L1) and ridge weights, relative to the basis' median squared column norm.
     smooth : float >= 0 or None
         Relative second-difference weight of the whole-take solve; None chooses it by generalized
         cross-validation; 0 solves frame by frame.
@@ -194,24 +200,17 @@ class CrossMapper(BaseEstimator):
     smooth_head : bool
         Smooth the head poses over time before stabilizing (:func:`crossmap.smoothing.smooth_poses`).
     alphas : sequence of float, optional
-        Trained route: candidate ridge weights relative to the centred controls' mean sum of
-        squares per control; default ``logspace(-7, 0, 15)``.
+        Trained route: candidate ridge weights relative to the centred displacements' mean sum of
+        squares per coordinate; default ``logspace(-7, 0, 15)``.
     cv : int >= 2
         Trained route: folds of whole takes (contiguous blocks of frames with one take).
-    prior : bool
-        Trained route: add the training curves' distribution as a Gaussian prior, so each frame's
-        solve is the maximum a posteriori estimate under the learned model
-        (``‖A w − y‖²/σ² + (w − m)ᵀΣ⁻¹(w − m)``, ``m, Σ`` the training controls' mean and
-        covariance, ``σ²`` the model's cross-validated error per coordinate). The basis of the
-        actor's markers is poorly conditioned (on ``actor``'s 40 sites one direction moves them
-        by 0.25 mm per unit weight), and the prior holds that direction where training saw it.
     progress : bool
         Progress bars while solving long takes.
     """
 
     def __init__(self, *, rig=None, route="geometric", l1=0.0, l2=0.0, smooth=None, neutral_frame=None,
                  correspondence="auto", face="auto", region_scale=False, head_markers=None, smooth_head=True,
-                 alphas=None, cv=5, prior=True, progress=False):
+                 alphas=None, cv=5, progress=False):
         self.rig = rig
         self.route = route
         self.l1 = l1
@@ -225,7 +224,6 @@ class CrossMapper(BaseEstimator):
         self.smooth_head = smooth_head
         self.alphas = alphas
         self.cv = cv
-        self.prior = prior
         self.progress = progress
 
     # -- parameters ---------------------------------------------------------------------------
@@ -292,7 +290,8 @@ class CrossMapper(BaseEstimator):
         self.names_ = tuple(rig.names)
         self.lo_, self.hi_ = rig.ranges[:, 0].copy(), rig.ranges[:, 1].copy()
         self.rig_fingerprint_ = rig_fingerprint(rig)
-        self.scale_ = float(np.einsum("ij,ij->", self.basis_, self.basis_)) / max(self.basis_.shape[1], 1)
+        if not hasattr(self, "scale_"):
+            self.scale_ = float(np.median(np.einsum("ij,ij->j", self.basis_, self.basis_))) if self.solved_.size else 0.0
         if not self.scale_ > 0:
             raise CrossmapError("the basis is zero: no solved control moves any marker")
         return self
@@ -348,7 +347,6 @@ class CrossMapper(BaseEstimator):
         self.base_ = sites[keep]
         self.space_, self.face_, self.method_ = "character", face, emb.method
         self._drop_unseen()
-        self.prior_root_, self.prior_target_ = np.zeros((0, len(self.solved_))), np.zeros(0)
 
     def _drop_unseen(self) -> None:
         """Controls that (almost) do not move the mapper's markers cannot be solved from them (a
@@ -408,10 +406,9 @@ class CrossMapper(BaseEstimator):
         self.base_ = self.neutral_ + offset
         self.space_, self.face_, self.method_ = "actor", "other", method
         self._drop_unseen()
-        self.prior_root_, self.prior_target_ = np.zeros((0, len(self.solved_))), np.zeros(0)
 
     def _fit_trained(self, captures, curves) -> None:
-        from .training import fit_forward_model
+        from .training import fit_forward_model, fit_inverse_model
 
         rig = self.rig
         if isinstance(captures, Capture) or isinstance(curves, Curves):
@@ -459,10 +456,20 @@ class CrossMapper(BaseEstimator):
                           + ", ".join(rig.names[k] for k in np.setdiff1d(np.arange(rig.n_controls), model.solved)),
                           stacklevel=3)
         n = len(keep)
-        self._set_actor_space(labels, keep, rigid, reference, centre, model.coef[keep].reshape(3 * n, -1), model.intercept[keep], model.solved, "training")
-        self.alpha_, self.cv_mse_ = model.alpha, model.cv_mse
-        if self.prior:
-            self.prior_root_, self.prior_target_ = _gaussian_prior(W[:, self.solved_], model.cv_mse)
+        self._set_actor_space(labels, keep, rigid, reference, centre, model.coef[keep].reshape(3 * n, -1),
+                              model.intercept[keep], model.solved, "training")
+        self.forward_mse_ = model.cv_mse
+        inverse = fit_inverse_model(np.concatenate(base)[:, keep], W[:, self.solved_], np.concatenate(groups),
+                                    alphas=self.alphas, cv=self.cv)
+        self.inv_mean_d_, self.inv_mean_w_ = inverse.mean_d, inverse.mean_w
+        self.inv_sdd_, self.inv_sdw_, self.inv_alpha_ = inverse.sdd, inverse.sdw, inverse.alpha
+        self.alpha_, self.cv_mse_ = inverse.alpha_rel, inverse.cv_mse
+        # the solve weighs prediction errors by their cross-validated covariance: ‖L(w − ŵ)‖², LᵀL = Σ⁻¹
+        self.whiten_ = np.linalg.inv(np.linalg.cholesky(inverse.residual_cov))
+        # the identity basis' "column norm" is one over the prediction variance (the whitened
+        # columns' norms also carry the correlations between controls, huge for controls the
+        # training data always drives together)
+        self.scale_ = float(1.0 / np.mean(np.diag(inverse.residual_cov)))
 
     # -- applying -----------------------------------------------------------------------------
     def _check_rig(self) -> None:
@@ -494,7 +501,7 @@ class CrossMapper(BaseEstimator):
         stab = stabilize_take(X, self.rigid_, reference=self.reference_, smooth_head=self.smooth_head)
         D = stab.X - (self.neutral_ if neutral is None else stab.X[neutral])
         Y = self.scales_[:, None] * (D @ self.rotation_.T) - self.offset_
-        sol, smooth = self._solve(Y.reshape(len(Y), -1))
+        sol, smooth = self._solve(*self._system(Y, D))
         w = np.tile(self.lo_, (len(Y), 1))
         w[:, self.solved_] = sol.w
         fitted = (sol.w @ self.basis_.T).reshape(Y.shape)
@@ -502,13 +509,24 @@ class CrossMapper(BaseEstimator):
         return Retarget(Curves(w, self.names_, capture.fps, capture.start), Y, fitted, self.base_, self.labels_,
                         self.space_, rig.units, sol, smooth, stab, unsolved, self.method_)
 
-    def _solve(self, Y) -> tuple[S.Solution, float]:
+    def _system(self, Y, D):
+        """The basis and targets of the solve: the marker basis and ``Y``, or for the trained route
+        the whitened identity and the whitened regression predictions from ``D`` (padded to whole
+        3-row "markers"; a frame without markers has none, so the temporal terms fill it)."""
+        if not hasattr(self, "whiten_"):
+            return self.basis_, Y.reshape(len(Y), -1)
+        from .training import InverseModel, predict_inverse
+
+        model = InverseModel(self.inv_mean_d_, self.inv_mean_w_, self.inv_sdd_, self.inv_sdw_, self.inv_alpha_,
+                             self.alpha_, np.empty(0), self.cv_mse_)
+        K = self.whiten_.shape[0]
+        pad = (-K) % 3
+        targets = np.hstack([predict_inverse(model, D) @ self.whiten_.T, np.zeros((len(D), pad))])
+        targets[np.isnan(targets[:, 0])] = np.nan
+        return np.vstack([self.whiten_, np.zeros((pad, K))]), targets
+
+    def _solve(self, A, Y) -> tuple[S.Solution, float]:
         lo, hi = self.lo_[self.solved_], self.hi_[self.solved_]
-        A, m = self.basis_, len(self.prior_target_)
-        if m:  # the prior as always-seen rows (padded to whole 3-row "markers")
-            pad = (-m) % 3
-            A = np.vstack([A, self.prior_root_, np.zeros((pad, A.shape[1]))])
-            Y = np.hstack([Y, np.broadcast_to(np.concatenate([self.prior_target_, np.zeros(pad)]), (len(Y), m + pad))])
         data = S.precompute(A, lo, hi, l2=self.l2 * self.scale_, l1=self.l1 * self.scale_)
         if self.smooth == 0 or len(Y) < 3:
             return S.solve_frames(data, Y, progress=self.progress), 0.0
@@ -517,17 +535,6 @@ class CrossMapper(BaseEstimator):
         else:
             mu1, mu2 = 0.0, float(self.smooth) * self.scale_
         return S.solve_take(data, Y, mu1=mu1, mu2=mu2, progress=self.progress), mu2 / self.scale_
-
-
-def _gaussian_prior(W, sigma2: float) -> tuple[np.ndarray, np.ndarray]:
-    """Rows ``P`` and targets ``P m`` with ``PᵀP = σ² Σ⁻¹`` for controls ``W (n_frames, n)``.
-
-    ``Σ = C Cᵀ`` (Cholesky, with a ridge of 1e-6 of its mean variance), ``P = σ C⁻¹``."""
-    mean = W.mean(axis=0)
-    cov = np.atleast_2d(np.cov(W, rowvar=False))
-    cov[np.diag_indices_from(cov)] += 1e-6 * max(float(np.trace(cov)) / len(cov), 1e-12)
-    root = np.sqrt(sigma2) * np.linalg.inv(np.linalg.cholesky(cov))
-    return root, root @ mean
 
 
 def _nonneg(name, value) -> float:
@@ -548,8 +555,11 @@ def _unit(capture: Capture, rig: Rig) -> float:
 
 # -- persistence -----------------------------------------------------------------------------
 _ARRAYS = ("rigid_", "reference_", "neutral_", "rotation_", "scales_", "offset_", "basis_", "solved_", "base_",
-           "lo_", "hi_", "prior_root_", "prior_target_")
-_SCALARS = ("names_", "labels_", "rig_fingerprint_", "scale_", "space_", "face_", "method_", "alpha_", "cv_mse_")
+           "lo_", "hi_")
+#: learned by the trained route only
+_OPTIONAL = ("inv_mean_d_", "inv_mean_w_", "inv_sdd_", "inv_sdw_", "whiten_")
+_SCALARS = ("names_", "labels_", "rig_fingerprint_", "scale_", "space_", "face_", "method_", "alpha_", "cv_mse_",
+            "forward_mse_", "inv_alpha_")
 
 
 def _mapper_to_arrays(m: CrossMapper):
@@ -561,7 +571,7 @@ def _mapper_to_arrays(m: CrossMapper):
         params["head_markers"] = [str(h) for h in params["head_markers"]]
     meta = {"mapper_version": MAPPER_VERSION, "route": m.route, "params": params,
             **{k: _jsonable(getattr(m, k)) for k in _SCALARS if hasattr(m, k)}}
-    return meta, {k: np.asarray(getattr(m, k)) for k in _ARRAYS}
+    return meta, {k: np.asarray(getattr(m, k)) for k in _ARRAYS + _OPTIONAL if hasattr(m, k)}
 
 
 def _jsonable(v):
@@ -584,6 +594,11 @@ def _mapper_from_arrays(meta, arrays) -> CrossMapper:
             setattr(m, k, tuple(meta[k]) if k in ("names_", "labels_") else meta[k])
     for k in _ARRAYS:
         setattr(m, k, np.array(arrays[k]))
+    for k in _OPTIONAL:
+        if k in arrays:
+            setattr(m, k, np.array(arrays[k]))
+    if m.route == "trained" and not hasattr(m, "whiten_"):
+        raise CrossmapError("a trained mapper without its regression arrays")
     n, K = len(m.labels_), len(m.names_)
     if m.basis_.shape != (3 * n, len(m.solved_)) or m.reference_.shape != (n, 3) or m.lo_.shape != (K,):
         raise CrossmapError(f"arrays do not fit {n} markers and {K} controls")

@@ -144,3 +144,123 @@ def _ridge_per_marker(W, D, seen, alpha, min_rows):
     coef = np.where(fitted[:, None, None], beta.transpose(0, 2, 1), 0.0)
     intercept = np.where(fitted[:, None], d_mean - np.einsum("mkd,mk->md", beta, w_mean), 0.0)
     return coef, intercept, fitted
+
+
+@dataclass(frozen=True, eq=False)
+class InverseModel:
+    """Ridge regression ``w ≈ m_w + (d − m_d) β`` from displacements to controls, in moment form so
+    that any subset of markers can predict (:func:`predict_inverse`).
+
+    Attributes
+    ----------
+    mean_d : (3·n_markers,) float64
+    mean_w : (n_solved,) float64
+    sdd : (3·n_markers, 3·n_markers) float64
+        Centred sum of squares of the displacements (frames where every marker is seen).
+    sdw : (3·n_markers, n_solved) float64
+        Centred cross products with the controls.
+    alpha : float
+        Ridge weight for ``sdd`` (absolute; relative to its mean diagonal: ``alpha_rel``).
+    alpha_rel : float
+    residual_cov : (n_solved, n_solved) float64
+        Covariance of the cross-validated prediction errors.
+    cv_mse : float
+        Their mean square (weight² per control).
+    """
+
+    mean_d: np.ndarray
+    mean_w: np.ndarray
+    sdd: np.ndarray
+    sdw: np.ndarray
+    alpha: float
+    alpha_rel: float
+    residual_cov: np.ndarray
+    cv_mse: float
+
+
+#: Most displacement coordinates the inverse model keeps moments of (a (3n)² matrix).
+MAX_COORDINATES = 3000
+
+
+def fit_inverse_model(D, W, groups, *, alphas=None, cv: int = 5) -> InverseModel:
+    """Ridge regression of controls on displacements, the weight chosen by grouped cross-validation.
+
+    Parameters
+    ----------
+    D : (n_frames, n_markers, 3) float
+        Stabilized displacements, NaN where unseen (only frames where every marker is seen are used).
+    W : (n_frames, n_solved) float
+        The controls to predict.
+    groups : (n_frames,) int
+        Take of each frame.
+    alphas : sequence of float, optional
+        Candidates relative to the centred displacements' mean sum of squares per coordinate
+        (default :data:`DEFAULT_ALPHAS`).
+    cv : int >= 2
+
+    Returns
+    -------
+    InverseModel
+    """
+    from sklearn.linear_model import Ridge
+    from sklearn.model_selection import cross_val_predict
+
+    D = np.asarray(D, dtype=np.float64)
+    W = np.asarray(W, dtype=np.float64)
+    N, n = D.shape[:2]
+    if 3 * n > MAX_COORDINATES:
+        raise CrossmapError(f"the trained route keeps a ({3 * n})² matrix for {n} markers; it is meant for "
+                            f"marker sets (at most {MAX_COORDINATES // 3} markers); retarget dense tracks by "
+                            "the geometric route")
+    complete = np.isfinite(D[..., 0]).all(axis=1)
+    K = W.shape[1]
+    need = 5 * (K + 1)
+    if complete.sum() < need:
+        raise CrossmapError(f"the training captures have {int(complete.sum())} frames in which every marker is "
+                            f"seen; the regression needs at least {need}")
+    X, Y = D[complete].reshape(int(complete.sum()), 3 * n), W[complete]
+    mean_d, mean_w = X.mean(axis=0), Y.mean(axis=0)
+    Xc = X - mean_d
+    sdd, sdw = Xc.T @ Xc, Xc.T @ (Y - mean_w)
+    rows = np.arange(0, len(X), max(1, -(-len(X) // CV_FRAMES)))
+    unit = float(np.trace(np.cov(X[rows], rowvar=False))) * (len(rows) - 1) / (3 * n)
+    rel = DEFAULT_ALPHAS if alphas is None else np.asarray(alphas, dtype=np.float64)
+    splitter, g = _splits(groups[complete][rows], cv)
+    splits = list(splitter.split(X[rows], groups=g))
+    search = RidgeCV(alphas=rel * unit, cv=splits, scoring="neg_mean_squared_error", fit_intercept=True)
+    with warnings.catch_warnings(), threadpool_limits(limits=1, user_api="blas"):
+        warnings.simplefilter("ignore", UserWarning)
+        search.fit(X[rows], Y[rows])
+        errors = cross_val_predict(Ridge(alpha=search.alpha_), X[rows], Y[rows], cv=splits) - Y[rows]
+    cov = np.atleast_2d(np.cov(errors, rowvar=False))
+    cov[np.diag_indices_from(cov)] += 1e-6 * max(float(np.trace(cov)) / K, 1e-12)
+    alpha_rel = float(search.alpha_) / unit
+    # the same weight per frame on every complete frame as on the cross-validated subsample
+    alpha = float(search.alpha_) * len(X) / len(rows)
+    return InverseModel(mean_d, mean_w, sdd, sdw, alpha, alpha_rel, cov, float(np.mean(errors ** 2)))
+
+
+def predict_inverse(model: InverseModel, D) -> np.ndarray:
+    """(n_frames, n_solved) predictions from displacements ``D (n_frames, n_markers, 3)`` (NaN unseen).
+
+    A frame that misses markers is predicted from the ones it has: the ridge regression on that
+    subset, from the same moments (for jointly Gaussian data, the conditional mean given what is
+    seen), one solve per visibility pattern. Frames with no marker are NaN.
+    """
+    D = np.asarray(D, dtype=np.float64)
+    T = len(D)
+    X = D.reshape(T, -1)
+    seen = np.isfinite(X)
+    out = np.full((T, len(model.mean_w)), np.nan)
+    patterns, inverse = np.unique(seen, axis=0, return_inverse=True)
+    inverse = inverse.ravel()
+    for p, pattern in enumerate(patterns):
+        o = np.flatnonzero(pattern)
+        if not len(o):
+            continue
+        frames = np.flatnonzero(inverse == p)
+        S = model.sdd[np.ix_(o, o)]
+        S[np.diag_indices_from(S)] += model.alpha
+        beta = np.linalg.solve(S, model.sdw[o])
+        out[frames] = model.mean_w + (X[frames][:, o] - model.mean_d[o]) @ beta
+    return out

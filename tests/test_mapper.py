@@ -250,7 +250,7 @@ def test_trained_route_learns_the_rig_when_actor_equals_character(rigs, takes):
     tilly, _ = rigs
     pairs = [(same_face(tilly, t.truth.values, 10 + i, noise=0.0, missing=0.02)[0], t.truth) for i, t in
              enumerate(takes[:4])]
-    mapper = quiet(CrossMapper(rig=tilly, route="trained", prior=False).fit, *zip(*pairs))
+    mapper = quiet(CrossMapper(rig=tilly, route="trained").fit, *zip(*pairs))
     A = tilly.site_basis().transpose(1, 2, 0).reshape(-1, tilly.n_controls)[:, mapper.solved_]
     order = [tilly.sites.labels.index(label) for label in mapper.labels_]
     A = A.reshape(40, 3, -1)[order]
@@ -271,8 +271,9 @@ def test_trained_route_on_the_virtual_actor_beats_the_key_faces(rigs, takes, key
     tilly, _ = rigs
     train, test = takes[:4], takes[4]
     trained = quiet(CrossMapper(rig=tilly, route="trained").fit, [t.capture for t in train], [t.truth for t in train])
-    assert trained.prior_root_.shape == (len(trained.solved_), len(trained.solved_))
-    assert trained.cv_mse_ > 0 and trained.alpha_ > 0
+    K = len(trained.solved_)
+    assert trained.whiten_.shape == (K, K) and trained.inv_sdw_.shape == (120, K)
+    assert 0 < trained.cv_mse_ < 0.01 and trained.alpha_ > 0
     keyed = quiet(CrossMapper(rig=tilly, route="key-face").fit, *keys)
     e_trained = rmse(quiet(trained.transform, test.capture).values, test.truth.values)
     e_keys = rmse(quiet(keyed.transform, test.capture).values, test.truth.values)
