@@ -30,9 +30,9 @@ One scikit-learn-style estimator wires the stages (:mod:`crossmap.displacements`
     is the best linear predictor of the controls under the training data's distribution, which
     resolves directions the actor's markers barely see (``actor``'s 40 sites move by 0.25 mm per
     unit weight along one) and controls the training data always drives together; measured on
-    the virtual actor (``benchmarks/crossmap_routes.py``), the forward model ``y = A w + c``
-    inverted by the marker solve errs 3.9x more, and 1.1x more even with the training curves as
-    a Gaussian prior. The forward model is still learned (``basis_``, ``offset_``), for the marker
+    the virtual actor (``benchmarks/crossmap_routes.py``: 80 training, 20 test takes), the
+    forward model ``y = A w + c`` inverted by the marker solve errs 3.3x more (0.094 against
+    0.028 weight RMSE), and 1.13x more even with the training curves as a Gaussian prior. The forward model is still learned (``basis_``, ``offset_``), for the marker
     residuals of the report.
 
 In every route the capture is first brought into one fixed head frame by its head-rigid markers
@@ -59,7 +59,7 @@ from sklearn.utils.validation import check_is_fitted
 
 from . import solve as S
 from .capture import Capture
-from .correspond import (CorrespondenceWarning, Similarity, correspond, region_scales, similarity_transform)
+from .correspond import CorrespondenceWarning, correspond, region_scales, similarity_transform
 from .curves import Curves
 from .displacements import Stabilized, check_capture_units, fullest_frame, gather, head_rigid_columns, stabilize_take
 from .errors import CaptureError, CrossmapError
@@ -72,7 +72,6 @@ __all__ = ["CrossMapper", "Retarget", "ROUTES", "rig_fingerprint", "load_mapper"
 ROUTES = ("geometric", "key-face", "trained")
 FACES = ("auto", "same", "other")
 CORRESPONDENCE = ("auto", "labels", "vertices", "closest")
-MAPPER_VERSION = 1
 
 #: ``face="auto"`` takes the capture for the character's own face when, after the best similarity
 #: of its head-rigid markers onto the rig's head-rigid sites (which no expression moves), their RMS
@@ -408,25 +407,10 @@ class CrossMapper(BaseEstimator):
         self._drop_unseen()
 
     def _fit_trained(self, captures, curves) -> None:
-        from .training import fit_forward_model, fit_inverse_model
+        from .training import check_pairs, fit_forward_model, fit_inverse_model
 
         rig = self.rig
-        if isinstance(captures, Capture) or isinstance(curves, Curves):
-            captures, curves = [captures], [curves]
-        captures, curves = list(captures or []), list(curves or [])
-        if not captures or len(captures) != len(curves):
-            raise CrossmapError(f"the trained route fits paired captures and curves; got {len(captures)} "
-                                f"captures and {len(curves)} curves")
-        for i, (cap, cur) in enumerate(zip(captures, curves)):
-            if not isinstance(cap, Capture) or not isinstance(cur, Curves):
-                raise CrossmapError(f"pair {i}: expected (Capture, Curves), got ({type(cap).__name__}, "
-                                    f"{type(cur).__name__})")
-            if cap.n_frames != cur.n_frames or abs(cap.fps - cur.fps) > 1e-6 * cap.fps:
-                raise CrossmapError(f"pair {i}: the capture has {cap.n_frames} frames at {cap.fps:g} fps but the "
-                                    f"curves {cur.n_frames} at {cur.fps:g} fps; they must match frame for frame")
-            missing = [n for n in rig.names if n not in cur.names]
-            if missing:
-                raise CrossmapError(f"pair {i}: the curves lack the rig's controls {', '.join(missing)}")
+        captures, curves = check_pairs(captures, curves, rig.names)
         labels = list(captures[0].labels)
         rigid = self._rigid_columns(captures[0], labels)
         X0 = captures[0].points * _unit(captures[0], rig)
@@ -553,76 +537,5 @@ def _unit(capture: Capture, rig: Rig) -> float:
     return float(convert_units(1.0, capture.units, rig.units))
 
 
-# -- persistence -----------------------------------------------------------------------------
-_ARRAYS = ("rigid_", "reference_", "neutral_", "rotation_", "scales_", "offset_", "basis_", "solved_", "base_",
-           "lo_", "hi_")
-#: learned by the trained route only
-_OPTIONAL = ("inv_mean_d_", "inv_mean_w_", "inv_sdd_", "inv_sdw_", "whiten_")
-_SCALARS = ("names_", "labels_", "rig_fingerprint_", "scale_", "space_", "face_", "method_", "alpha_", "cv_mse_",
-            "forward_mse_", "inv_alpha_")
-
-
-def _mapper_to_arrays(m: CrossMapper):
-    check_is_fitted(m, "basis_")
-    params = {k: v for k, v in m.get_params().items() if k != "rig"}
-    if params["alphas"] is not None:
-        params["alphas"] = [float(a) for a in params["alphas"]]
-    if params["head_markers"] is not None:
-        params["head_markers"] = [str(h) for h in params["head_markers"]]
-    meta = {"mapper_version": MAPPER_VERSION, "route": m.route, "params": params,
-            **{k: _jsonable(getattr(m, k)) for k in _SCALARS if hasattr(m, k)}}
-    return meta, {k: np.asarray(getattr(m, k)) for k in _ARRAYS + _OPTIONAL if hasattr(m, k)}
-
-
-def _jsonable(v):
-    if isinstance(v, tuple):
-        return list(v)
-    if isinstance(v, np.generic):
-        return v.item()
-    return v
-
-
-def _mapper_from_arrays(meta, arrays) -> CrossMapper:
-    if int(meta.get("mapper_version", 0)) > MAPPER_VERSION:
-        raise CrossmapError(f"mapper_version {meta['mapper_version']} is newer than this reader ({MAPPER_VERSION})")
-    try:
-        m = CrossMapper(**meta["params"])
-    except TypeError as e:
-        raise CrossmapError(f"unknown mapper parameters ({e})") from None
-    for k in _SCALARS:
-        if k in meta:
-            setattr(m, k, tuple(meta[k]) if k in ("names_", "labels_") else meta[k])
-    for k in _ARRAYS:
-        setattr(m, k, np.array(arrays[k]))
-    for k in _OPTIONAL:
-        if k in arrays:
-            setattr(m, k, np.array(arrays[k]))
-    if m.route == "trained" and not hasattr(m, "whiten_"):
-        raise CrossmapError("a trained mapper without its regression arrays")
-    n, K = len(m.labels_), len(m.names_)
-    if m.basis_.shape != (3 * n, len(m.solved_)) or m.reference_.shape != (n, 3) or m.lo_.shape != (K,):
-        raise CrossmapError(f"arrays do not fit {n} markers and {K} controls")
-    return m
-
-
-def load_mapper(path, rig: Rig) -> CrossMapper:
-    """Read a mapper file (``.npz``) and attach ``rig``; a mapper fitted for another rig is refused."""
-    from .io import load_as
-    from .errors import FormatError
-
-    m = load_as(path, CrossMapper)
-    m.set_params(rig=rig)
-    try:
-        m._check_rig()
-    except CrossmapError as e:
-        raise FormatError(path, str(e)) from None
-    return m
-
-
-def _register() -> None:
-    from .io.npz import register_kind
-
-    register_kind("mapper", CrossMapper, _mapper_to_arrays, _mapper_from_arrays)
-
-
-_register()
+# the mapper file: registers the "mapper" NPZ kind
+from .mapperfile import MAPPER_VERSION, load_mapper  # noqa: E402

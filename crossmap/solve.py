@@ -364,7 +364,8 @@ def solve_take(data: SolverData, Y, *, mu1: float, mu2: float, w0=None, tol: flo
     mu1, mu2 : float
         First- and second-difference weights, ``>= 0`` (see :func:`choose_smoothing`).
     w0 : (n_frames, n_controls) array_like, optional
-        Warm start (default: the per-frame solution).
+        Warm start (default: the unconstrained whole-take solution clipped to the bounds, or
+        the per-frame solution when that does not exist).
     tol : float
         Relative KKT target of the projected-Newton safeguard (the active-set steps stop at an
         exact KKT point).
@@ -383,7 +384,13 @@ def solve_take(data: SolverData, Y, *, mu1: float, mu2: float, w0=None, tol: flo
     w0 = _check_w0(w0, (T, K))
     system = TakeSystem(fr.H, fr.inv, fr.c, temporal_diagonals(T, mu1, mu2))
     if w0 is None:
-        w0 = _solve_frames(data, fr, None, False).w
+        # Warm start: the unconstrained smoother's solution, clipped; its held bounds are closer
+        # to the optimum's than the per-frame solution's (16 against 21 banded factorizations on
+        # a 36,000-frame take). The per-frame solution where Q is singular. (A copy of c: with one
+        # right-hand side, solve_columns' LAPACK call overwrites it in place.)
+        free = system.solve_columns(fr.c.copy())
+        ok = free is not None and np.isfinite(free).all()
+        w0 = np.clip(free, data.lo, data.hi) if ok else _solve_frames(data, fr, None, False).w
     lo, hi = data.lo, data.hi
     code = _code(w0, lo, hi)
     bar = iter(track(range(max_iter), desc="active-set steps", unit="step", enabled=progress))

@@ -22,7 +22,8 @@ from threadpoolctl import threadpool_limits
 
 from .errors import CrossmapError
 
-__all__ = ["ForwardModel", "fit_forward_model", "DEFAULT_ALPHAS"]
+__all__ = ["ForwardModel", "InverseModel", "check_pairs", "fit_forward_model", "fit_inverse_model", "predict_inverse",
+           "DEFAULT_ALPHAS"]
 
 #: Candidate ridge weights, relative to the centred controls' mean sum of squares per control.
 DEFAULT_ALPHAS = np.logspace(-7, 0, 15)
@@ -55,6 +56,31 @@ class ForwardModel:
     fitted_markers: np.ndarray
     alpha: float
     cv_mse: float
+
+
+def check_pairs(captures, curves, names) -> tuple[list, list]:
+    """Training pairs as two lists, each capture matched frame for frame by curves that hold the
+    controls ``names``; :class:`CrossmapError` naming the pair otherwise."""
+    from .capture import Capture
+    from .curves import Curves
+
+    if isinstance(captures, Capture) or isinstance(curves, Curves):
+        captures, curves = [captures], [curves]
+    captures, curves = list(captures or []), list(curves or [])
+    if not captures or len(captures) != len(curves):
+        raise CrossmapError(f"the trained route fits paired captures and curves; got {len(captures)} "
+                            f"captures and {len(curves)} curves")
+    for i, (cap, cur) in enumerate(zip(captures, curves)):
+        if not isinstance(cap, Capture) or not isinstance(cur, Curves):
+            raise CrossmapError(f"pair {i}: expected (Capture, Curves), got ({type(cap).__name__}, "
+                                f"{type(cur).__name__})")
+        if cap.n_frames != cur.n_frames or abs(cap.fps - cur.fps) > 1e-6 * cap.fps:
+            raise CrossmapError(f"pair {i}: the capture has {cap.n_frames} frames at {cap.fps:g} fps but the "
+                                f"curves {cur.n_frames} at {cur.fps:g} fps; they must match frame for frame")
+        missing = [n for n in names if n not in cur.names]
+        if missing:
+            raise CrossmapError(f"pair {i}: the curves lack the rig's controls {', '.join(missing)}")
+    return captures, curves
 
 
 def _splits(groups: np.ndarray, cv: int):
