@@ -309,50 +309,65 @@ def render_fit(rig: Rig, result, frames: dict, path: str | Path, *, panel: tuple
     top = top if top > 0 else 1.0
     rows = len(frames)
     plotter = pv.Plotter(off_screen=True, shape=(rows, 2), window_size=(2 * panel[0], rows * panel[1]), border=False)
+    tracks = None if vertex_tracks is None else np.asarray(vertex_tracks, dtype=np.int64)
     point = max(6.0, panel[1] / 45)
+    heat = dict(cmap="inferno_r", clim=(0, top), show_scalar_bar=False)
     try:
         for row, (label, f) in enumerate(frames.items()):
             seen = np.isfinite(errors[f])
-            pts = captured[f][seen]
-            bar = dict(title="error (mm)", n_labels=5, fmt="%.2f", color="black", vertical=True,
+            rms = np.sqrt(np.mean(errors[f][seen] ** 2)) if seen.any() else float("nan")
+            # one colour bar per row: pyvista shares a bar between meshes whose titles are equal
+            bar = dict(title="error (mm)" + " " * row, n_labels=5, fmt="%.2f", color="black", vertical=True,
                        position_x=0.86, position_y=0.1, height=0.8, width=0.07, title_font_size=12,
                        label_font_size=11)
-            # left: the character with the fitted weights
+            # left: the character with the fitted weights (and the captured points' errors on it)
             plotter.subplot(row, 0)
             plotter.set_background("white")
             V = rig.evaluate(result.curves.select(rig.names).values[f])
-            plotter.add_mesh(polydata(V, rig.F), color="#d9b8a0", smooth_shading=True, specular=0.2)
-            if result.space == "character" and len(pts):
-                cloud = pv.PolyData(pts)
-                cloud["error (mm)"] = errors[f][seen]
-                plotter.add_mesh(cloud, scalars="error (mm)", cmap="inferno_r", clim=(0, top), point_size=point,
-                                 render_points_as_spheres=True, show_scalar_bar=False)
-            rms = np.sqrt(np.mean(errors[f][seen] ** 2)) if seen.any() else float("nan")
+            mesh = polydata(V, rig.F)
+            if result.space == "character" and tracks is not None:
+                per_vertex = np.full(rig.n_verts, np.nan)
+                ok = seen & (tracks >= 0)
+                per_vertex[tracks[ok]] = errors[f][ok]
+                mesh["error (mm)"] = per_vertex
+                plotter.add_mesh(mesh, scalars="error (mm)", nan_color="#d9b8a0", smooth_shading=True, **heat)
+            else:
+                plotter.add_mesh(mesh, color="#d9b8a0", smooth_shading=True, specular=0.2)
+                if result.space == "character" and seen.any():
+                    cloud = pv.PolyData(captured[f][seen])
+                    cloud["error (mm)"] = errors[f][seen]
+                    plotter.add_mesh(cloud, scalars="error (mm)", point_size=point, render_points_as_spheres=True,
+                                     **heat)
             head = f"{title}: " if title and row == 0 else ""
             plotter.add_text(f"{head}{label}: frame {f} ({result.curves.times[f]:.2f} s), fitted", font_size=9,
                              color="black", position=(8, panel[1] - 24))
-            _front_camera(plotter, V[np.isfinite(V).all(axis=1)], zoom=1.25)
+            _front_camera(plotter, V, zoom=1.25)
             # right: what was captured, coloured by its error
             plotter.subplot(row, 1)
             plotter.set_background("white")
-            if vertex_tracks is not None:
-                T = _tracked_surface(rig.F, np.asarray(vertex_tracks, dtype=np.int64), seen)
+            loose = seen.copy()
+            if tracks is not None:
+                T = _tracked_surface(rig.F, tracks, seen)
                 if len(T):
                     surf = pv.PolyData.from_regular_faces(np.nan_to_num(captured[f]), T)
                     surf["error (mm)"] = np.nan_to_num(errors[f])
-                    plotter.add_mesh(surf, scalars="error (mm)", cmap="inferno_r", clim=(0, top),
-                                     smooth_shading=True, show_scalar_bar=False)
-            if len(pts):
-                cloud = pv.PolyData(pts)
-                cloud["error (mm)"] = errors[f][seen]
-                plotter.add_mesh(cloud, scalars="error (mm)", cmap="inferno_r", clim=(0, top), point_size=point,
-                                 render_points_as_spheres=True, scalar_bar_args=bar)
-                plotter.add_mesh(pv.PolyData(fitted[f][seen]), color="#1f6fb4", point_size=point / 2.5,
-                                 render_points_as_spheres=True)
-            space = "character" if result.space == "character" else "actor"
-            plotter.add_text(f"captured, {space} space: {int(seen.sum())} points, RMS {rms:.2f} mm, "
-                             "blue = fit", font_size=9, color="black", position=(8, panel[1] - 24))
-            _front_camera(plotter, pts if len(pts) else V, zoom=1.1)
+                    plotter.add_mesh(surf, scalars="error (mm)", smooth_shading=True, scalar_bar_args=bar,
+                                     **{**heat, "show_scalar_bar": True})
+                    loose[np.unique(T)] = False   # tracks on no drawn face still show as points
+            if loose.any():
+                cloud = pv.PolyData(captured[f][loose])
+                cloud["error (mm)"] = errors[f][loose]
+                small = tracks is not None
+                plotter.add_mesh(cloud, scalars="error (mm)", point_size=point / 2 if small else point,
+                                 render_points_as_spheres=True, scalar_bar_args=bar,
+                                 **{**heat, "show_scalar_bar": not (small and len(T))})
+                if not small:
+                    plotter.add_mesh(pv.PolyData(fitted[f][seen]), color="#1f6fb4", point_size=point / 2.5,
+                                     render_points_as_spheres=True)
+            plotter.add_text(f"captured ({result.space}): {int(seen.sum())} points, RMS {rms:.2f} mm"
+                             + ("" if tracks is not None else "; blue: fit"), font_size=9, color="black",
+                             position=(8, panel[1] - 24))
+            _front_camera(plotter, captured[f][seen] if seen.any() else V, zoom=1.1)
         image = plotter.screenshot(return_img=True)
     finally:
         plotter.close()

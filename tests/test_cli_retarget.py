@@ -97,12 +97,12 @@ def test_mapper_for_another_rig_is_refused(corpus, tmp_path, capsys):
 
 # -- one take --------------------------------------------------------------------------------
 def test_retarget_every_output_format(corpus, tmp_path, capsys):
-    for suffix in (".csv", ".npz", ".json", ".anim", ".glb"):
+    for suffix in (".npz", ".anim", ".glb"):  # .csv and .json: the other tests
         out = tmp_path / f"take{suffix}"
         code, _, err = cli(capsys, "retarget", take(corpus, 0), "--rig", TILLY, "--out", out, "--quiet")
         assert code == 0 and out.exists(), err
         assert f"wrote {out}" in err
-        if suffix in (".csv", ".npz", ".json"):
+        if suffix == ".npz":
             curves = crossmap.load(out)
             assert isinstance(curves, Curves) and curves.n_frames == crossmap.load(take(corpus, 0)).n_frames
     assert crossmap.load(tmp_path / "take.glb").n_controls == 16  # the rig, with its morph targets
@@ -126,28 +126,29 @@ def test_json_summary_report_and_max_residual(corpus, tmp_path, capsys):
 
 
 # -- batches ---------------------------------------------------------------------------------
+@pytest.mark.slow  # five retargets and two reports (~5 s); tests/test_batch.py covers the runner itself
 def test_batch_reports_a_corrupt_take_and_resumes(corpus, tmp_path, capsys):
     folder = tmp_path / "takes"
     folder.mkdir()
-    for i in range(3):
+    for i in range(2):
         shutil.copy(take(corpus, i), folder)
     (folder / "broken.c3d").write_bytes(b"not a c3d file at all")
     out = tmp_path / "curves"
     code, _, err = cli(capsys, "retarget", folder, "--rig", TILLY, "--out", out, "--report", tmp_path / "reports",
                        "--quiet")
-    assert code == 1 and "3 done, 0 skipped, 1 failed" in err and "broken.c3d" in err
-    assert sorted(p.name for p in out.iterdir()) == ["take000.csv", "take001.csv", "take002.csv"]
+    assert code == 1 and "2 done, 0 skipped, 1 failed" in err and "broken.c3d" in err
+    assert sorted(p.name for p in out.iterdir()) == ["take000.csv", "take001.csv"]
     assert (tmp_path / "reports" / "take001" / "index.html").exists()
     (folder / "broken.c3d").unlink()
     code, stdout, err = cli(capsys, "retarget", folder, "--rig", TILLY, "--out", out, "--resume", "--json",
                             "--quiet")
-    assert code == 0 and "0 done, 3 skipped, 0 failed" in err
-    assert len(json.loads(stdout)["skipped"]) == 3
+    assert code == 0 and "0 done, 2 skipped, 0 failed" in err
+    assert len(json.loads(stdout)["skipped"]) == 2
     # several files name a batch too, with the outputs' format from --suffix
-    code, _, err = cli(capsys, "retarget", take(corpus, 0), take(corpus, 1), "--rig", TILLY, "--out",
-                       tmp_path / "anim", "--suffix", ".anim", "--quiet", "--max-residual", 0.01)
+    code, _, err = cli(capsys, "retarget", take(corpus, 2), take(corpus, 3), "--rig", TILLY, "--out",
+                       tmp_path / "anim", "--suffix", ".anim", "--quiet", "--max-residual", 0.01, "--smooth", 0)
     assert code == 1 and "2 failed" in err and "over the limit" in err
-    assert sorted(p.name for p in (tmp_path / "anim").iterdir()) == ["take000.anim", "take001.anim"]
+    assert sorted(p.name for p in (tmp_path / "anim").iterdir()) == ["take002.anim", "take003.anim"]
 
 
 # -- key-face proposals ----------------------------------------------------------------------

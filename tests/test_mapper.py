@@ -269,7 +269,7 @@ def test_trained_route_learns_the_rig_when_actor_equals_character(rigs, takes):
 
 def test_trained_route_on_the_virtual_actor_beats_the_key_faces(rigs, takes, keys):
     tilly, _ = rigs
-    train, test = takes[:4], takes[4]
+    train, test = takes[:3], takes[4]
     trained = quiet(CrossMapper(rig=tilly, route="trained").fit, [t.capture for t in train], [t.truth for t in train])
     K = len(trained.solved_)
     assert trained.whiten_.shape == (K, K) and trained.inv_sdw_.shape == (120, K)

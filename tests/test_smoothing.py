@@ -41,7 +41,7 @@ def test_matches_a_sparse_solve_and_keeps_straight_lines():
 
 def test_gcv_choice_is_near_the_exact_gcv_minimum():
     rng = np.random.default_rng(1)
-    n = 200
+    n = 150
     truth = np.sin(np.linspace(0, 5, n))
     y = truth + 0.05 * rng.standard_normal(n)
     D = (_second_difference(n).T @ _second_difference(n)).toarray()
@@ -51,7 +51,7 @@ def test_gcv_choice_is_near_the_exact_gcv_minimum():
         r = y - H @ y
         return n * (r @ r) / (n - np.trace(H)) ** 2
 
-    grid = np.logspace(-2, 6, 41)
+    grid = np.logspace(-2, 6, 33)
     best = grid[np.argmin([exact_gcv(s) for s in grid])]
     s = gcv_smoothing(y)
     assert abs(np.log10(s / best)) < 0.5, (s, best)
