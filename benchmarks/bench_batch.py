@@ -13,6 +13,7 @@ dask workers are pinned by distributed), so jobs=1 is one core against two.
 
     .venv/bin/python benchmarks/bench_batch.py            # prints the ratio
     .venv/bin/python benchmarks/bench_batch.py --append   # and appends it to benchmarks/RESULTS.md
+    .venv/bin/python benchmarks/bench_batch.py --join 8   # 20 items of ~55 s of capture each
 """
 
 from __future__ import annotations
@@ -31,6 +32,8 @@ import tempfile  # noqa: E402
 import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 
+import numpy as np  # noqa: E402
+
 import crossmap  # noqa: E402
 from crossmap.batch import Item, run_batch  # noqa: E402
 
@@ -41,6 +44,19 @@ RESULTS = Path(__file__).with_name("RESULTS.md")
 def _load_task(spec: str):
     module, _, name = spec.partition(":")
     return getattr(importlib.import_module(module), name)
+
+
+def _joined(takes, join: int, folder: Path) -> list[Path]:
+    """Item ``i`` is takes ``i, i+1, ... i+join-1`` (cyclically) end to end, as one capture."""
+    folder.mkdir()
+    captures = [crossmap.load(p) for p in takes]
+    out = []
+    for i in range(len(takes)):
+        parts = [captures[(i + j) % len(takes)] for j in range(join)]
+        joined = crossmap.Capture(np.concatenate([c.points for c in parts]), parts[0].labels, parts[0].fps, "mm")
+        crossmap.save(joined, folder / f"item{i:02d}.c3d")
+        out.append(folder / f"item{i:02d}.c3d")
+    return out
 
 
 def _cluster_startup(jobs: int) -> float:
@@ -59,6 +75,9 @@ def main() -> None:
     parser.add_argument("--jobs", type=int, default=2)
     parser.add_argument("--repeat", type=int, default=3, help="runs of each; the fastest counts")
     parser.add_argument("--append", action="store_true", help="append the result to benchmarks/RESULTS.md")
+    parser.add_argument("--join", type=int, default=1,
+                        help="each of the 20 batch items joins this many corpus takes into one capture "
+                             "(longer takes: the workers' fixed start-up weighs less)")
     args = parser.parse_args()
     # by module name, not from __main__: workers then import it (and keep its rig cache) instead
     # of receiving a pickled copy of the function, and with it an empty cache, with every task
@@ -74,6 +93,8 @@ def main() -> None:
                      actor=load_character("actor"), character_name="tilly", actor_name="actor")
         t_corpus = time.perf_counter() - t0
         takes = sorted((tmp / "corpus" / "takes").glob("*.c3d"))
+        if args.join > 1:
+            takes = _joined(takes, args.join, tmp / "joined")
         from crossmap.retarget import RetargetJob, batch_task
 
         task = custom or functools.partial(batch_task, job=RetargetJob(
@@ -93,7 +114,8 @@ def main() -> None:
         times = {jobs: min(t) for jobs, t in times.items()}
     ratio = times[1] / times[args.jobs]
     name = args.task or "crossmap.retarget.batch_task (C3D -> key-face route on tilly -> curves CSV)"
-    print(f"corpus of {N_TAKES} takes ({seconds:.0f} s of capture) written in {t_corpus:.1f} s")
+    print(f"corpus of {N_TAKES} takes written in {t_corpus:.1f} s; {N_TAKES} items of {args.join} take(s) each, "
+          f"{seconds:.0f} s of capture")
     print(f"task: {name}; best of {args.repeat}; load average before: {load:.2f} on {os.cpu_count()} cores")
     print(f"jobs=1 (in-process): {times[1]:6.2f} s   ({times[1] / N_TAKES:.2f} s per take)")
     print(f"jobs={args.jobs} (LocalCluster): {times[args.jobs]:6.2f} s   of which cluster start/stop ~{startup:.2f} s")
@@ -103,7 +125,8 @@ def main() -> None:
         with open(RESULTS, "a", encoding="utf-8") as f:
             f.write(f"\n## Batch runner, jobs={args.jobs} vs jobs=1 — `benchmarks/bench_batch.py` "
                     f"({datetime.date.today().isoformat()})\n\n"
-                    f"{N_TAKES} virtual-actor takes ({seconds:.0f} s of capture, seed 0). Task: {name}. "
+                    f"{N_TAKES} items of {args.join} virtual-actor take(s) each ({seconds:.0f} s of capture, seed 0). "
+                    f"Task: {name}. "
                     f"Best of {args.repeat} alternating runs; load average {load:.2f} on {os.cpu_count()} "
                     "cores before the runs (the machine is shared).\n\n"
                     "| run | wall time |\n|---|---|\n"
@@ -112,7 +135,7 @@ def main() -> None:
                     f"(cluster start/stop ~{startup:.2f} s) |\n\n"
                     f"Ratio (jobs=1 time / jobs={args.jobs} time, start-up included): **{ratio:.2f}**; "
                     f"without the cluster's start-up: {times[1] / max(times[args.jobs] - startup, 1e-9):.2f} "
-                    f"(`.venv/bin/python benchmarks/bench_batch.py --append`).\n")
+                    f"(`.venv/bin/python benchmarks/bench_batch.py --join {args.join} --append`).\n")
 
 
 if __name__ == "__main__":
