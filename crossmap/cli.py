@@ -150,7 +150,8 @@ def _terminate(signum, frame):
 
 
 def run(func, args, prog: str) -> int:
-    """Call ``func(args)``; bad input becomes one line on stderr and exit code 2.
+    """Call ``func(args)`` and return its exit code (None: 0); bad input becomes one line on stderr
+    and exit code 2.
 
     Warnings print as one line; SIGTERM and Ctrl-C unwind like an error, so no temporary file or
     folder is left behind, and exit with the shell's codes (143, 130).
@@ -162,7 +163,7 @@ def run(func, args, prog: str) -> int:
     with warnings.catch_warnings():
         warnings.showwarning = one_line
         try:
-            func(args)
+            code = func(args)
         except CrossmapError as e:
             print(f"{prog}: error: {e}", file=sys.stderr)
             return 2
@@ -182,7 +183,7 @@ def run(func, args, prog: str) -> int:
         finally:
             if previous is not None:
                 signal.signal(signal.SIGTERM, previous)
-    return 0
+    return code or 0
 
 
 def _main_thread() -> bool:

@@ -33,6 +33,8 @@ from pathlib import Path
 
 import numpy as np
 
+from crossmap.validation import reading
+
 from .alignment import Alignment
 from .errors import DamError, FormatError, LexiconError
 from .phones import SIL, Lexicon, normalize_phone
@@ -598,3 +600,56 @@ def align(audio, text: str | None = None, *, lexicon=None, sample_rate: int | No
     For many files, make one :class:`Aligner` and call its ``align``: the model loads once.
     """
     return Aligner(lexicon=lexicon, **options).align(audio, text, sample_rate=sample_rate)
+
+
+# -- many files --------------------------------------------------------------------------------
+
+#: Audio files a folder may hold, and the transcripts that may sit beside them (same stem).
+AUDIO_SUFFIXES = (".wav", ".flac", ".ogg", ".raw", ".pcm")
+TRANSCRIPT_SUFFIXES = (".txt", ".lab")
+
+
+def read_transcript(path: str | os.PathLike) -> str:
+    """The text of a transcript file (UTF-8); errors name the file."""
+    path = Path(path)
+    try:
+        with reading(path):
+            return path.read_text(encoding="utf-8")
+    except UnicodeDecodeError:
+        raise FormatError(path, "not a UTF-8 text transcript") from None
+
+
+def batch_items(folder: str | os.PathLike, out: str | os.PathLike) -> list:
+    """One :class:`crossmap.batch.Item` per audio file of ``folder``: input ``(audio, transcript)``
+    (the transcript is the same stem's ``.txt`` or ``.lab``; without one, ``(audio,)`` and the words
+    are recognized), output ``out/<stem>.TextGrid``."""
+    from crossmap.batch import Item
+
+    folder = Path(folder)
+    if not folder.is_dir():
+        raise FormatError(folder, "not a folder of recordings")
+    audio = sorted(p for p in folder.iterdir() if p.suffix.lower() in AUDIO_SUFFIXES and p.is_file())
+    if not audio:
+        raise FormatError(folder, f"no audio files ({' '.join(AUDIO_SUFFIXES)})")
+    items = []
+    for a in audio:
+        text = next((t for t in map(a.with_suffix, TRANSCRIPT_SUFFIXES) if t.is_file()), None)
+        items.append(Item((a,) if text is None else (a, text), Path(out) / f"{a.stem}.TextGrid"))
+    return items
+
+
+@functools.lru_cache(maxsize=4)
+def _worker_aligner(lexicon: str | None) -> "Aligner":
+    """One aligner per process and lexicon: a batch worker loads the models once."""
+    return Aligner(lexicon=lexicon)
+
+
+def align_item(item, lexicon: str | None = None) -> Path:
+    """Batch task: align ``item.input`` (audio[, transcript]) and write ``item.output`` (TextGrid)."""
+    from crossmap.io import save
+
+    audio, *text = item.input
+    result = _worker_aligner(None if lexicon is None else str(lexicon)).align(
+        audio, read_transcript(text[0]) if text else None)
+    save(result, item.output, format="textgrid")
+    return item.output

@@ -10,6 +10,7 @@ Examples::
     dam info corpus/takes/take000.TextGrid       # phones, words, duration of an alignment
     dam align take1.wav --transcript take1.txt --out take1.TextGrid
     dam align take2.flac --out take2.TextGrid --json   # no transcript: recognized, then aligned
+    dam align-batch recordings/ --out alignments/ --jobs 2 --resume
 """
 
 from __future__ import annotations
@@ -80,29 +81,27 @@ def build_parser():
     p.add_argument("--rate", type=int, help="sample rate of a raw PCM file (default 16000)")
     p.add_argument("--json", action="store_true", help="print how it was aligned as JSON")
     p.set_defaults(func=_cmd_align)
+
+    p = sub.add_parser("align-batch", help="align every recording of a folder (with its .txt/.lab transcript)")
+    p.add_argument("folder", help="recordings (.wav .flac .ogg .raw) with same-stem transcripts (.txt or .lab); "
+                                  "a recording without one is recognized")
+    p.add_argument("--out", required=True, help="folder for the TextGrids (created if its parent exists)")
+    p.add_argument("--jobs", type=int, default=1, help="worker processes of a local Dask cluster (default 1: in process)")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="run on an existing Dask cluster (tcp://host:8786)")
+    p.add_argument("--resume", action="store_true", help="skip recordings whose TextGrid exists")
+    p.add_argument("--lexicon", metavar="FILE", help="user pronunciations, CMUdict format")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--json", action="store_true", help="print the batch report as JSON")
+    p.set_defaults(func=_cmd_align_batch)
     return parser
 
 
 def _cmd_align(args) -> None:
-    import sys
-    import warnings
-
-    from crossmap.errors import FormatError
-
-    from .aligner import align
+    from .aligner import align, read_transcript
     from .alignment import write_textgrid
 
-    text = args.text
-    if args.transcript is not None:
-        try:
-            text = Path(args.transcript).read_text(encoding="utf-8")
-        except (OSError, UnicodeDecodeError) as e:
-            raise FormatError(args.transcript, f"cannot read the transcript ({e.__class__.__name__}: {e})") from None
-    with warnings.catch_warnings(record=True) as caught:  # one line each, not Python's two
-        warnings.simplefilter("always")
-        result = align(args.audio, text, lexicon=args.lexicon, sample_rate=args.rate)
-    for w in caught:
-        print(f"dam: warning: {w.message}", file=sys.stderr)
+    text = read_transcript(args.transcript) if args.transcript is not None else args.text
+    result = align(args.audio, text, lexicon=args.lexicon, sample_rate=args.rate)
     write_textgrid(result, args.out)
     info = result.info
     if args.json:
@@ -113,6 +112,25 @@ def _cmd_align(args) -> None:
         retry = f", retried with beam {info.beams[0]:g}" if info.retried else ""
         print(f"aligned {len(result.words)} words, {len(result)} phones over {info.duration:.2f} s "
               f"({how}{retry}) -> {args.out}")
+
+
+def _cmd_align_batch(args) -> None:
+    import functools
+
+    from crossmap.batch import run_batch
+
+    from .aligner import align_item, batch_items
+
+    from crossmap.validation import writing
+
+    items = batch_items(args.folder, args.out)
+    with writing(args.out):
+        Path(args.out).mkdir(exist_ok=True)
+    task = functools.partial(align_item, lexicon=None if args.lexicon is None else str(Path(args.lexicon).resolve()))
+    report = run_batch(task, items, jobs=args.jobs, scheduler=args.scheduler, resume=args.resume,
+                       progress=not args.quiet, desc="recordings")
+    print(json.dumps(report.to_dict()) if args.json else report.summary())
+    return 1 if report.failed else 0
 
 
 def main(argv=None) -> int:

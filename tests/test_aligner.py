@@ -369,3 +369,42 @@ def test_reference_recordings_with_noise_added(aligner, utt):
     for snr in (20, 10, 5):
         x, rate = _noisy(utt, snr, 1)
         assert [w.label for w in aligner.align(x, text, sample_rate=rate).words] == words
+
+
+def _recordings(folder):
+    import shutil
+
+    folder.mkdir()
+    for stem in ("one", "two"):
+        shutil.copy(DATA / "dashwood.wav", folder / f"{stem}.wav")
+        shutil.copy(DATA / "dashwood.txt", folder / f"{stem}.txt")
+    (folder / "bad.wav").write_bytes(b"RIFF not really")
+    (folder / "bad.txt").write_text("mister dashwood")
+    return folder
+
+
+def test_align_batch_reports_a_corrupt_file_and_writes_the_others(tmp_path, capsys):
+    folder = _recordings(tmp_path / "rec")
+    assert main(["align-batch", str(folder), "--out", str(tmp_path / "tg"), "--quiet", "--json"]) == 1
+    report = json.loads(capsys.readouterr().out)
+    assert len(report["done"]) == 2 and [f["input"] for f in report["failed"]] == [
+        f"{folder / 'bad.wav'} + {folder / 'bad.txt'}"]
+    assert "bad.wav: not a readable audio file" in report["failed"][0]["error"]
+    assert sorted(p.name for p in (tmp_path / "tg").iterdir()) == ["one.TextGrid", "two.TextGrid"]
+    assert read_textgrid(tmp_path / "tg" / "one.TextGrid").labels == read_textgrid(tmp_path / "tg" / "two.TextGrid").labels
+    (folder / "bad.wav").unlink()
+    (tmp_path / "tg" / "two.TextGrid").unlink()
+    before = (tmp_path / "tg" / "one.TextGrid").stat().st_mtime_ns
+    assert main(["align-batch", str(folder), "--out", str(tmp_path / "tg"), "--quiet", "--resume", "--json"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert len(report["skipped"]) == 1 and len(report["done"]) == 1
+    assert (tmp_path / "tg" / "one.TextGrid").stat().st_mtime_ns == before
+
+
+def test_align_batch_on_two_dask_workers(tmp_path):
+    folder = _recordings(tmp_path / "rec")
+    (folder / "bad.wav").unlink()
+    r = subprocess.run([sys.executable, "-m", "dam.cli", "align-batch", str(folder), "--out", str(tmp_path / "tg"),
+                        "--jobs", "2", "--quiet", "--json"], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert len(json.loads(r.stdout)["done"]) == 2
