@@ -1,6 +1,6 @@
 """``dam align-batch`` scaling: the same recordings with ``--jobs 2`` against ``--jobs 1``.
 
-Twelve recordings: the five LibriVox recordings of ../shared/external/speech/pocketsphinx with
+Sixty recordings: the five LibriVox recordings of ../shared/external/speech/pocketsphinx with
 their transcripts (when present) and copies of the committed fixture, aligned end to end through
 the command line (start-up, dask cluster and all), alternately, best of ``--repeat``.
 
@@ -22,7 +22,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 SHARED = Path(os.environ.get("CROSSMAP_SHARED") or ROOT.parent / "shared") / "external" / "speech" / "pocketsphinx"
 FIXTURE = ROOT / "tests" / "data" / "speech"
-N = 12
+N = 60
 
 
 def recordings(folder: Path) -> None:
