@@ -334,8 +334,8 @@ def _terminate(signum, frame):
 
 
 def run(func, args, prog: str) -> int:
-    """Call ``func(args)``; bad input becomes one line on stderr and exit code 2; a function that
-    returns an int chooses the exit code (``retarget --max-residual``: 1).
+    """Call ``func(args)`` and return its exit code (None: 0); bad input becomes one line on stderr
+    and exit code 2.
 
     Warnings print as one line; SIGTERM and Ctrl-C unwind like an error, so no temporary file or
     folder is left behind, and exit with the shell's codes (143, 130).
@@ -367,7 +367,7 @@ def run(func, args, prog: str) -> int:
         finally:
             if previous is not None:
                 signal.signal(signal.SIGTERM, previous)
-    return code if isinstance(code, int) else 0
+    return code or 0
 
 
 def _main_thread() -> bool:
