@@ -287,7 +287,7 @@ def test_cli_align(tmp_path, capsys):
 
 @pytest.mark.parametrize("argv, message", [
     (["tests/data/speech/dashwood.txt", "--text", "hello"], "not a readable audio file"),
-    (["tests/data/speech/dashwood.wav", "--transcript", "nope.txt"], "cannot read the transcript"),
+    (["tests/data/speech/dashwood.wav", "--transcript", "nope.txt"], "nope.txt: cannot read: No such file"),
     (["tests/data/speech/dashwood.wav", "--text", "the quick brown fox jumps over the lazy dog"],
      "does not match the speech"),
 ])
