@@ -1,0 +1,195 @@
+"""Dominance, animemes, the sparse frame-phone pattern, the E-step design matrix and the σ Jacobian."""
+
+import numpy as np
+import pytest
+from numpy.polynomial import polynomial as npoly
+
+from dam import dominance as dm
+from dam.train import estep
+
+
+def _sequence(rng, n_phones=25, fps=60.0, lo=0.03, hi=0.3):
+    d = rng.uniform(lo, hi, n_phones)
+    s = np.r_[0.0, np.cumsum(d)[:-1]]
+    t = np.arange(int((s[-1] + d[-1]) * fps) + 1) / fps
+    return t, s, d
+
+
+def _sparse_fit(t, s, d, sigma, coef, **kw):
+    dom = dm.dominance(t, s, d, sigma, **kw)
+    return dm.concatenate(dom, dm.animeme_values(dom, coef))
+
+
+# --- bad input -------------------------------------------------------------------------------
+
+def test_pattern_rejects_extents_that_leave_a_frame_unseen():
+    with pytest.raises(ValueError, match="sees no phone"):
+        dm.frame_pattern(np.array([0.0, 1.0, 2.0]), np.array([0.0]), np.array([1.0]))
+
+
+def test_animeme_derivative_beyond_degree_is_zero():
+    assert np.all(dm.animeme(np.linspace(0, 1, 5), np.ones(3), order=3) == 0)
+
+
+# --- pure functions --------------------------------------------------------------------------
+
+def test_animeme_is_the_clamped_polynomial_and_its_derivatives():
+    rng = np.random.default_rng(0)
+    a = rng.normal(size=4)
+    u = np.linspace(-3, 4, 71)
+    uc = np.clip(u, -1, 2)
+    np.testing.assert_allclose(dm.animeme(u, a), npoly.polyval(uc, a), atol=1e-12)
+    inside = (u >= -1) & (u <= 2)
+    for r in (1, 2):
+        got = dm.animeme(u, a, order=r)
+        np.testing.assert_allclose(got[inside], npoly.polyval(u[inside], npoly.polyder(a, r)), atol=1e-10)
+        assert np.all(got[~inside] == 0)
+    np.testing.assert_allclose(dm.animeme_powers(u, 3) @ a, dm.animeme(u, a), atol=1e-12)
+
+
+def test_reach_radius_is_where_the_dominance_meets_the_cutoff():
+    sigma = np.array([0.05, 0.3, 1.0, 2.5])
+    for e in (1.0, 2.0, 3.0):
+        r = dm.reach_radius(sigma, exponent=e)
+        np.testing.assert_allclose(np.exp(-r ** e / (sigma ** 2 + dm.EPS)), dm.CUTOFF, rtol=1e-9)
+
+
+def test_sparse_concatenation_equals_the_dense_pinned_formula():
+    rng = np.random.default_rng(1)
+    t, s, d = _sequence(rng)
+    sigma = rng.uniform(0.25, 1.2, (len(s), 3))
+    coef = rng.normal(size=(len(s), 3, 4))
+    dense = dm.concatenate_dense(t, s, d, sigma, coef)
+    sparse = _sparse_fit(t, s, d, sigma, coef)
+    # the dropped phones all have dominance < 1e-6 where the kept ones sum to O(1)
+    np.testing.assert_allclose(sparse, dense, atol=1e-4 * np.abs(coef).sum(-1).max())
+    dom = dm.dominance(t, s, d, sigma)
+    assert dom.pattern.nnz < 0.5 * len(t) * len(s)
+
+
+@pytest.mark.parametrize("exponent", [1.0, 2.0, 3.0])
+def test_other_exponents_and_centres(exponent):
+    rng = np.random.default_rng(2)
+    t, s, d = _sequence(rng, 15)
+    sigma = rng.uniform(0.4, 1.0, (len(s), 2))
+    coef = rng.normal(size=(len(s), 2, 3))
+    kw = dict(exponent=exponent, centre=0.3)
+    np.testing.assert_allclose(_sparse_fit(t, s, d, sigma, coef, **kw),
+                               dm.concatenate_dense(t, s, d, sigma, coef, **kw), atol=1e-4)
+
+
+def test_far_from_every_centre_a_frame_keeps_its_own_phone():
+    """σ at its floor: every literal dominance underflows near phone edges; no frame may get 0/δ."""
+    rng = np.random.default_rng(3)
+    t, s, d = _sequence(rng, 12, lo=0.2, hi=0.8)
+    sigma = np.full((len(s), 1), 1e-3)
+    coef = rng.normal(size=(len(s), 1, 4))
+    dom = dm.dominance(t, s, d, sigma)
+    np.testing.assert_allclose(np.add.reduceat(dom.weights, dom.pattern.indptr[:-1], axis=1).T, 1.0, atol=1e-9)
+    C = dm.concatenate(dom, dm.animeme_values(dom, coef))[:, 0]
+    assert np.isfinite(C).all()
+    own = np.searchsorted(s, t, side="right") - 1
+    u = (t - s[own]) / d[own]
+    mid = np.abs(u - 0.5) < 0.4   # well inside a phone: the own phone's animeme alone
+    np.testing.assert_allclose(C[mid], dm.animeme(u[mid], coef[own[mid], 0]), atol=1e-9)
+    # the literal formula gives 0/δ there
+    dense = dm.concatenate_dense(t, s, d, sigma, coef)[:, 0]
+    assert np.any((dense == 0) & (np.abs(u - 0.5) > 0.45))
+
+
+def test_a_frame_always_sees_the_strongest_of_its_phone_and_neighbours():
+    rng = np.random.default_rng(4)
+    t, s, d = _sequence(rng, 20)
+    sigma = np.full((len(s), 1), 0.05)
+    dom = dm.dominance(t, s, d, sigma)
+    own = np.clip(np.searchsorted(s, t, side="right") - 1, 0, len(s) - 1)
+    seen = {(int(i), int(j)) for i, j in zip(dom.pattern.rows, dom.pattern.cols)}
+    for i, j in enumerate(own):
+        near = [jj for jj in (j - 1, j, j + 1) if 0 <= jj < len(s)]
+        logD = [-((t[i] - s[jj]) / d[jj] - 0.5) ** 2 / (0.05 ** 2 + dm.EPS) for jj in near]
+        assert (i, near[int(np.argmax(logD))]) in seen
+
+
+def test_phones_far_below_the_strongest_are_dropped():
+    rng = np.random.default_rng(9)
+    t, s, d = _sequence(rng, 30)
+    sigma = rng.uniform(0.3, 2.0, (len(s), 1))
+    dom = dm.dominance(t, s, d, sigma)
+    top = np.maximum.reduceat(dom.weights[0], dom.pattern.indptr[:-1])
+    assert np.all(dom.weights[0] >= dm.CUTOFF * top[dom.pattern.rows] * (1 - 1e-12))
+
+
+def test_stacked_sequences_do_not_mix():
+    rng = np.random.default_rng(5)
+    parts = [_sequence(rng, n) for n in (8, 11)]
+    sig = [rng.uniform(0.3, 2.0, (len(p[1]), 2)) for p in parts]
+    coef = [rng.normal(size=(len(p[1]), 2, 4)) for p in parts]
+    alone = [_sparse_fit(t, s, d, g, c) for (t, s, d), g, c in zip(parts, sig, coef)]
+    shift = parts[0][0][-1] + 0.5            # takes 0.5 s apart: well inside each other's reach
+    t = np.r_[parts[0][0], parts[1][0] + shift]
+    s = np.r_[parts[0][1], parts[1][1] + shift]
+    d = np.r_[parts[0][2], parts[1][2]]
+    first = np.zeros(len(s), bool)
+    first[[0, len(parts[0][1])]] = True
+    ends = [parts[0][0][-1], parts[1][0][-1] + shift]
+    dom = dm.dominance(t, s, d, np.vstack(sig), first=first, lo_edge=[0.0, shift], hi_edge=ends)
+    C = dm.concatenate(dom, dm.animeme_values(dom, np.concatenate(coef)))
+    np.testing.assert_allclose(C, np.vstack(alone), atol=1e-12)
+
+
+def test_normalize_ignores_unseen_entries():
+    pattern = dm.frame_pattern(np.array([0.0, 1.0]), np.array([-1.0, -1.0]), np.array([2.0, 2.0]))
+    logD = np.array([[0.0, -np.inf, -800.0, -801.0]])
+    w = dm.normalize(logD, pattern)
+    np.testing.assert_allclose(w[0], [1.0, 0.0, 1 / (1 + np.exp(-1)), np.exp(-1) / (1 + np.exp(-1))])
+
+
+# --- E-step and M-step pieces ----------------------------------------------------------------
+
+def _design(rng, n_phones=30, n_labels=5, modes=2):
+    t, s, d = _sequence(rng, n_phones)
+    labels = rng.integers(n_labels, size=n_phones)
+    units = labels * modes + rng.integers(modes, size=n_phones)
+    sig_label = rng.uniform(0.2, 1.5, n_labels)
+    dom = dm.dominance(t, s, d, sig_label[labels][:, None])
+    return t, s, d, labels, units, sig_label, dom
+
+
+def test_design_matrix_reproduces_the_concatenation():
+    rng = np.random.default_rng(6)
+    t, s, d, labels, units, _, dom = _design(rng)
+    a = rng.normal(size=(10, 4))
+    X = dm.design_matrix(dom, units, 10, 3)
+    fit = dm.concatenate(dom, dm.animeme_values(dom, a[units][:, None, :]))[:, 0]
+    np.testing.assert_allclose(X @ a.ravel(), fit, atol=1e-12)
+
+
+@pytest.mark.parametrize("rho", [0.0, 1e-3])
+def test_estep_equals_lstsq_on_the_dense_design_matrix(rho):
+    rng = np.random.default_rng(7)
+    *_, units, _, dom = _design(rng, n_phones=60)
+    X = dm.design_matrix(dom, units, 10, 3)
+    c = rng.normal(size=X.shape[0])
+    Xd = X.toarray()
+    ridge = rho * np.mean(np.sum(Xd ** 2, axis=0))
+    A = np.vstack([Xd, np.sqrt(ridge) * np.eye(Xd.shape[1])])
+    ref = np.linalg.lstsq(A, np.r_[c, np.zeros(Xd.shape[1])], rcond=None)[0]
+    np.testing.assert_allclose(estep(X, c, rho), ref, rtol=1e-7, atol=1e-9)
+
+
+def test_sigma_jacobian_matches_finite_differences():
+    rng = np.random.default_rng(8)
+    t, s, d, labels, units, sig_label, dom = _design(rng)
+    a = rng.normal(size=(10, 4))
+
+    def fit(log_sig):
+        dd = dm.dominance(t, s, d, np.exp(log_sig)[labels][:, None])
+        return dm.concatenate(dd, dm.animeme_values(dd, a[units][:, None, :]))[:, 0]
+
+    ls = np.log(sig_label)
+    C = fit(ls)
+    A = dm.animeme_values(dom, a[units][:, None, :])[0]
+    J = dm.sigma_jacobian(dom, A, C, sig_label[labels], labels, 5)
+    h = 1e-6
+    fd = np.column_stack([(fit(ls + h * e) - fit(ls - h * e)) / (2 * h) for e in np.eye(5)])
+    np.testing.assert_allclose(J, fd, atol=1e-6 * np.abs(fd).max())
