@@ -1,0 +1,142 @@
+"""Model files: round trips through crossmap.load/save for every method, and their bad-file errors."""
+
+import json
+import zipfile
+
+import numpy as np
+import pytest
+from sklearn.base import clone
+
+import crossmap
+from crossmap.errors import FormatError
+from dam.baselines import MMM, CohenMassaro
+from dam.errors import DamError
+from dam.model import DAM, MODEL_FORMAT_VERSION, check_controls, load_model, save_model
+
+from test_train import _known_dam
+
+from conftest import grid_rig
+
+
+@pytest.fixture(scope="module")
+def takes():
+    curves, aligns, *_ = _known_dam(np.random.default_rng(0), n_takes=6)
+    return curves, aligns
+
+
+@pytest.fixture(scope="module")
+def fitted(takes):
+    curves, aligns = takes
+    return {"dam": DAM(max_modes=1, max_iter=5).fit(curves, aligns),
+            "cohen_massaro": CohenMassaro(max_nfev=3).fit(curves, aligns),
+            "mmm": MMM(lambdas=(1e-4, 1e-2)).fit(curves, aligns)}
+
+
+def _rewrite(src, dst, meta_change=None, drop=None, arrays=None):
+    """Copy an NPZ file, editing its JSON header and arrays."""
+    with np.load(src, allow_pickle=False) as z:
+        data = {k: z[k] for k in z.files}
+    meta = json.loads(str(data.pop("meta")))
+    if meta_change:
+        meta_change(meta)
+    for k in drop or ():
+        data.pop(k)
+    data.update(arrays or {})
+    np.savez(dst, meta=np.array(json.dumps(meta)), **data)
+
+
+# --- bad files -------------------------------------------------------------------------------
+
+def test_unfitted_models_are_not_saved(tmp_path):
+    with pytest.raises(DamError, match="not fitted yet"):
+        save_model(DAM(), tmp_path / "m.npz")
+    with pytest.raises(DamError, match="not fitted yet"):
+        crossmap.save(MMM(), tmp_path / "m.npz")
+    with pytest.raises(DamError, match="not fitted yet"):
+        DAM().predict([(0, 1, "AA")])
+    assert not (tmp_path / "m.npz").exists()
+
+
+def test_corrupt_truncated_and_foreign_files(tmp_path, fitted):
+    good = tmp_path / "good.npz"
+    save_model(fitted["dam"], good)
+    (tmp_path / "junk.npz").write_bytes(b"not a zip file")
+    with pytest.raises(FormatError, match="junk.npz: not a readable NPZ"):
+        load_model(tmp_path / "junk.npz")
+    (tmp_path / "cut.npz").write_bytes(good.read_bytes()[: good.stat().st_size // 2])
+    with pytest.raises(FormatError, match="cut.npz"):
+        load_model(tmp_path / "cut.npz")
+    crossmap.save(crossmap.Curves(np.zeros((3, 1)), ["a"], 30.0), tmp_path / "curves.npz")
+    with pytest.raises(FormatError, match="holds a Curves, not a lip-sync model"):
+        load_model(tmp_path / "curves.npz")
+
+
+def test_newer_versions_missing_and_malformed_arrays(tmp_path, fitted):
+    good = tmp_path / "good.npz"
+    save_model(fitted["dam"], good)
+
+    def newer(meta):
+        meta["model_format_version"] = MODEL_FORMAT_VERSION + 1
+
+    _rewrite(good, tmp_path / "new.npz", newer)
+    with pytest.raises(FormatError, match="model_format_version 2 is newer than this dam supports"):
+        load_model(tmp_path / "new.npz")
+    _rewrite(good, tmp_path / "nosigma.npz", drop=["sigma"])
+    with pytest.raises(FormatError, match="lacks the array 'sigma'"):
+        load_model(tmp_path / "nosigma.npz")
+    _rewrite(good, tmp_path / "shape.npz", arrays={"sigma": np.ones((2, 2))})
+    with pytest.raises(FormatError, match="sigma must have shape"):
+        load_model(tmp_path / "shape.npz")
+    _rewrite(good, tmp_path / "neg.npz", arrays={"sigma": -np.ones((5, 2))})
+    with pytest.raises(FormatError, match="sigma > 0"):
+        load_model(tmp_path / "neg.npz")
+    _rewrite(good, tmp_path / "nofps.npz", lambda m: m.pop("fps"))
+    with pytest.raises(FormatError, match="model header lacks 'fps'"):
+        load_model(tmp_path / "nofps.npz")
+    _rewrite(good, tmp_path / "phones.npz", lambda m: m.update(phones=["AA", "XX", "B", "IY", "S"]))
+    with pytest.raises(FormatError, match="phones must be unique ARPAbet"):
+        load_model(tmp_path / "phones.npz")
+    cm = tmp_path / "cm.npz"
+    save_model(fitted["cohen_massaro"], cm)
+    _rewrite(cm, tmp_path / "cm_bad.npz", arrays={"target": np.full((5, 2), np.nan)})
+    with pytest.raises(FormatError, match="target must be finite"):
+        load_model(tmp_path / "cm_bad.npz")
+
+
+def test_controls_must_match_the_target(fitted):
+    check_controls(fitted["dam"], ["y", "x"])
+    with pytest.raises(DamError, match="the model lacks z, the target lacks y"):
+        check_controls(fitted["dam"], ["x", "z"])
+    with pytest.raises(DamError, match="not in the rig"):
+        fitted["mmm"].predict([(0.0, 0.5, "AA"), (0.5, 1.0, "B")], rig=grid_rig(2))
+
+
+# --- round trips -----------------------------------------------------------------------------
+
+@pytest.mark.parametrize("method", ["dam", "cohen_massaro", "mmm"])
+def test_round_trip_predicts_the_same(tmp_path, fitted, takes, method):
+    est = fitted[method]
+    path = tmp_path / f"{method}.npz"
+    crossmap.save(est, path)
+    with zipfile.ZipFile(path) as z:                 # numeric arrays and one JSON string: no pickles
+        assert all(n.endswith(".npy") for n in z.namelist())
+    with np.load(path, allow_pickle=False) as z:
+        meta = json.loads(str(z["meta"]))
+        assert all(z[k].dtype != object for k in z.files)
+    assert meta["kind"] == method and meta["model_format_version"] == MODEL_FORMAT_VERSION
+    assert meta["controls"] == ["x", "y"] and meta["fps"] == 60.0 and "params" in meta
+    back = crossmap.load(path)
+    assert type(back) is type(est) and back.get_params() == est.get_params()
+    a = takes[1][0]
+    np.testing.assert_array_equal(back.predict(a).values, est.predict(a).values)
+    clone(back)                                       # still a well-formed scikit-learn estimator
+
+
+def test_dam_header_records_training(tmp_path, fitted):
+    path = tmp_path / "m.npz"
+    save_model(fitted["dam"], path)
+    with np.load(path, allow_pickle=False) as z:
+        meta = json.loads(str(z["meta"]))
+    assert meta["phones"] == ["AA", "B", "IY", "S", "SIL"]
+    assert meta["settings"]["degree"] == 3 and meta["settings"]["w_c"] == 1000.0
+    assert set(meta["training"]["rmse"]) == {"x", "y"} and meta["training"]["n_takes"] == 6

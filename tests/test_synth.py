@@ -1,0 +1,119 @@
+"""Synthesis: bad input, unseen phones, frame rates, clipping, and the dense reference."""
+
+import warnings
+
+import numpy as np
+import pytest
+
+from crossmap.curves import Curves
+from dam import dominance as dm
+from dam.alignment import Alignment
+from dam.checks import UnseenPhoneWarning
+from dam.errors import DamError
+from dam.model import DamModel
+from dam.synth import phone_indices, synthesize
+from dam.modes import CLASSES
+
+from conftest import grid_rig
+
+
+def random_model(rng, phones=("SIL", "AA", "B", "IY", "S", "T"), n_modes=None, K=3, degree=3, **settings):
+    n_modes = np.ones(len(phones), dtype=np.int64) if n_modes is None else np.asarray(n_modes)
+    G = int(n_modes.max())
+    cost = rng.exponential(1.0, (len(phones), len(CLASSES), len(CLASSES), G))
+    cost = np.where((np.arange(G) >= n_modes[:, None])[:, None, None, :], np.inf, cost)
+    return DamModel(controls=[f"c{k}" for k in range(K)], phones=phones, n_modes=n_modes,
+                    coef=rng.normal(scale=0.4, size=(int(n_modes.sum()), K, degree + 1)),
+                    sigma=rng.uniform(0.3, 0.9, (len(phones), K)), context_cost=cost,
+                    counts=rng.integers(10, 100, len(phones)), fps=60.0, settings=settings)
+
+
+def _alignment(labels, rng, start=0.0):
+    d = rng.uniform(0.05, 0.2, len(labels))
+    s = start + np.r_[0.0, np.cumsum(d)[:-1]]
+    return Alignment([(a, a + b, p) for a, b, p in zip(s, d, labels)])
+
+
+# --- bad input -------------------------------------------------------------------------------
+
+def test_bad_alignment_fps_modes_and_rig():
+    rng = np.random.default_rng(0)
+    m = random_model(rng)
+    a = _alignment(["SIL", "AA", "B", "SIL"], rng)
+    with pytest.raises(DamError, match="overlap"):
+        synthesize(m, [(0.0, 0.5, "AA"), (0.4, 1.0, "B")])
+    with pytest.raises(DamError, match="fps must be a positive number"):
+        synthesize(m, a, fps=0)
+    with pytest.raises(DamError, match="modes must give each of the 4 phones"):
+        synthesize(m, a, modes=[0, 0, 0])
+    with pytest.raises(DamError, match="not in the rig: c0, c1, c2"):
+        synthesize(m, a, rig=grid_rig(3))
+    with pytest.raises(DamError, match="ranges lacks controls: c2"):
+        synthesize(m, a, ranges={"c0": (0, 1), "c1": (0, 1)})
+
+
+def test_unseen_phones_back_off_to_their_viseme_class_then_sil():
+    rng = np.random.default_rng(1)
+    m = random_model(rng)
+    a = _alignment(["SIL", "P", "AA", "OW", "SIL"], rng)    # P is bilabial like B; OW has no class-mate
+    with pytest.warns(UnseenPhoneWarning, match="OW -> SIL, P -> B"):
+        out = synthesize(m, a)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        ref = synthesize(m, Alignment([(p.start, p.end, {"P": "B", "OW": "SIL"}.get(p.label, p.label))
+                                       for p in a.phones]))
+    np.testing.assert_array_equal(out.values, ref.values)
+    no_sil = random_model(rng, phones=("AA", "B"))
+    with pytest.raises(DamError, match="phone OW was never seen in training"):
+        synthesize(no_sil, _alignment(["AA", "OW"], rng))
+    idx, unseen = phone_indices(m.phones, m.counts, ["T", "D"])
+    assert unseen == {"D": "S" if m.counts[4] > m.counts[5] else "T"}   # the most frequent alveolar
+
+
+# --- synthesis -------------------------------------------------------------------------------
+
+def test_synthesis_equals_the_dense_reference_and_spans_the_alignment():
+    rng = np.random.default_rng(2)
+    m = random_model(rng)
+    labels = ["SIL"] + list(rng.choice(m.phones[1:], 40)) + ["SIL"]
+    a = _alignment(labels, rng)
+    out = synthesize(m, a, fps=50)
+    assert isinstance(out, Curves) and out.names == m.controls and out.fps == 50 and out.start == 0
+    assert out.n_frames == int(np.floor(a.end * 50)) + 1
+    idx = np.array([m.phones.index(p) for p in labels])
+    dense = dm.concatenate_dense(out.times, a.starts, a.durations, m.sigma[idx], m.coef[m.unit_offset[idx]])
+    np.testing.assert_allclose(out.values, dense, atol=1e-4)
+
+
+def test_any_frame_rate_samples_the_same_function():
+    rng = np.random.default_rng(3)
+    m = random_model(rng)
+    a = _alignment(["SIL", "AA", "B", "IY", "S", "SIL"], rng)
+    c30, c120 = synthesize(m, a, fps=30), synthesize(m, a, fps=120)
+    np.testing.assert_allclose(c30.values, c120.values[::4][:c30.n_frames], atol=1e-12)
+
+
+def test_clipping_to_rig_or_ranges():
+    rng = np.random.default_rng(4)
+    m = random_model(rng, K=3)
+    rig = grid_rig(4)
+    m = DamModel(controls=rig.names[:3], phones=m.phones, n_modes=m.n_modes, coef=m.coef * 5, sigma=m.sigma,
+                 context_cost=m.context_cost, counts=m.counts, fps=60.0, settings={})
+    a = _alignment(["SIL", "AA", "B", "IY", "SIL"], rng)
+    free = synthesize(m, a)
+    assert free.values.min() < 0 and free.values.max() > 1          # no clipping unless asked
+    clipped = synthesize(m, a, rig=rig)
+    np.testing.assert_allclose(clipped.values, np.clip(free.values, 0, 1))
+    narrow = synthesize(m, a, ranges={n: (-0.5, 0.25) for n in m.controls})
+    assert narrow.values.min() >= -0.5 and narrow.values.max() <= 0.25
+
+
+def test_modes_come_from_the_search_unless_given():
+    rng = np.random.default_rng(5)
+    m = random_model(rng, n_modes=[1, 3, 2, 1, 2, 1])
+    a = _alignment(["SIL", "AA", "B", "AA", "S", "T", "SIL"], rng)
+    searched = synthesize(m, a)
+    assert any(not np.allclose(searched.values, synthesize(m, a, modes=g).values)
+               for g in ([0] * 7, [0, 2, 1, 1, 1, 0, 0]))
+    with pytest.raises(DamError, match="one of its modes"):
+        synthesize(m, a, modes=[0, 3, 0, 0, 0, 0, 0])

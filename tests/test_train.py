@@ -1,0 +1,160 @@
+"""DAM training: bad input, then recovery of a known DAM (single and multi-mode), modes and contexts."""
+
+import numpy as np
+import pytest
+
+from crossmap.curves import Curves
+from dam import dominance as dm
+from dam.alignment import Alignment
+from dam.errors import DamError
+from dam.modes import CLASSES, context_costs, initial_modes
+from dam.train import fit_dam
+
+PHONES = ["SIL", "AA", "B", "IY", "S"]
+
+
+def _known_dam(rng, n_takes=12, n_phones=28, modes=None, fps=60.0, noise=0.0):
+    """Curves rendered by a DAM with known coefficients (per phone and mode) and widths, plus noise."""
+    L, K = len(PHONES), 2
+    modes = modes or {}
+    n_units = sum(modes.get(p, 1) for p in PHONES)
+    offset = np.cumsum([0] + [modes.get(p, 1) for p in PHONES])[:-1]
+    coef = rng.normal(scale=0.5, size=(n_units, K, 4))
+    for p, g in modes.items():                       # modes far apart, so clustering can find them
+        u = offset[PHONES.index(p)]
+        for m in range(1, g):
+            coef[u + m, :, 0] = coef[u, :, 0] + 1.5 * m
+    sigma = rng.uniform(0.3, 0.8, (L, K))
+    curves, aligns, truth_modes = [], [], []
+    for _ in range(n_takes):
+        labs = ["SIL"] + list(rng.choice(PHONES[1:], n_phones - 2)) + ["SIL"]
+        d = rng.uniform(0.06, 0.2, n_phones)
+        s = np.r_[0.0, np.cumsum(d)[:-1]]
+        a = Alignment([(s[j], s[j] + d[j], labs[j]) for j in range(n_phones)])
+        idx = np.array([PHONES.index(p) for p in labs])
+        g = np.array([rng.integers(modes.get(p, 1)) for p in labs])
+        t = np.arange(int(np.floor(a.end * fps)) + 1) / fps
+        dom = dm.dominance(t, s, d, sigma[idx])
+        C = dm.concatenate(dom, dm.animeme_values(dom, coef[offset[idx] + g]))
+        curves.append(Curves(C + noise * rng.standard_normal(C.shape), ["x", "y"], fps))
+        aligns.append(a)
+        truth_modes.append(g)
+    return curves, aligns, coef, sigma, offset, truth_modes
+
+
+# --- bad input -------------------------------------------------------------------------------
+
+def test_empty_and_mismatched_inputs():
+    rng = np.random.default_rng(0)
+    curves, aligns, *_ = _known_dam(rng, n_takes=2)
+    with pytest.raises(DamError, match="empty"):
+        fit_dam([], [])
+    with pytest.raises(DamError, match="2 takes but alignments has 1"):
+        fit_dam(curves, aligns[:1])
+    with pytest.raises(DamError, match="expected crossmap.Curves"):
+        fit_dam([np.zeros((10, 2))] * 2, aligns)
+
+
+def test_curves_and_alignment_of_different_lengths():
+    rng = np.random.default_rng(1)
+    curves, aligns, *_ = _known_dam(rng, n_takes=2)
+    short = Curves(curves[0].values[:-10], curves[0].names, curves[0].fps)
+    with pytest.raises(DamError, match=r"take 0: curves span .*\(more than 2 frames apart"):
+        fit_dam([short, curves[1]], aligns)
+    # one frame off is within tolerance
+    fit_dam([Curves(curves[0].values[:-1], curves[0].names, 60.0), curves[1]], aligns, max_modes=1, max_iter=2)
+
+
+def test_nan_curves_and_bad_alignments():
+    rng = np.random.default_rng(2)
+    curves, aligns, *_ = _known_dam(rng, n_takes=2)
+    bad = Curves(curves[0].values.copy(), curves[0].names, 60.0)
+    bad.values[5, 1] = np.nan      # mutated after construction, which Curves itself checks
+    with pytest.raises(DamError, match=r"curves_list\[0\]: NaN or infinite values in y"):
+        fit_dam([bad, curves[1]], aligns)
+    with pytest.raises(DamError, match=r"alignments\[1\].*overlap"):
+        fit_dam(curves, [aligns[0], [(0.0, 0.5, "AA"), (0.4, 1.0, "B")]])
+    with pytest.raises(DamError, match=r"alignments\[1\].*no duration"):
+        fit_dam(curves, [aligns[0], [(0.0, 0.5, "AA"), (0.5, 0.5, "B")]])
+    with pytest.raises(DamError, match=r"alignments\[1\].*contiguous"):
+        fit_dam(curves, [aligns[0], [(0.0, 0.5, "AA"), (0.6, 1.0, "B")]])
+    with pytest.raises(DamError, match=r"alignments\[1\].*at least one phone"):
+        fit_dam(curves, [aligns[0], []])
+
+
+def test_different_controls_fps_and_settings():
+    rng = np.random.default_rng(3)
+    curves, aligns, *_ = _known_dam(rng, n_takes=2)
+    other = Curves(curves[1].values, ["x", "z"], 60.0)
+    with pytest.raises(DamError, match="missing: y; extra: z"):
+        fit_dam([curves[0], other], aligns)
+    with pytest.raises(DamError, match="unknown training settings: degre"):
+        fit_dam(curves, aligns, degre=2)
+    with pytest.raises(DamError, match="degree must be an integer >= 0"):
+        fit_dam(curves, aligns, degree=-1)
+    with pytest.raises(DamError, match="sigma_init must lie in"):
+        fit_dam(curves, aligns, sigma_init=10.0)
+
+
+# --- recovery of a known DAM -----------------------------------------------------------------
+
+def test_training_recovers_a_single_mode_dam():
+    rng = np.random.default_rng(10)
+    curves, aligns, coef, sigma, offset, _ = _known_dam(rng)
+    m = fit_dam(curves, aligns, max_modes=1, tol=1e-12, max_iter=400, sigma_init=0.5)
+    order = [PHONES.index(p) for p in m.phones]
+    assert m.training["relative_residual"] < 1e-8
+    np.testing.assert_allclose(m.sigma, sigma[order], rtol=1e-3)
+    np.testing.assert_allclose(m.coef, coef[order], atol=2e-2)
+    # controls are ordered and named as given
+    assert m.controls == ("x", "y") and list(m.n_modes) == [1] * len(PHONES)
+
+
+def test_training_recovers_a_multi_mode_dam():
+    rng = np.random.default_rng(11)
+    curves, aligns, coef, sigma, offset, truth_modes = _known_dam(rng, n_takes=16, modes={"AA": 2, "IY": 2},
+                                                                  noise=0.01)
+    m = fit_dam(curves, aligns, max_modes=3, min_occurrences=10, tol=1e-9, max_iter=300)
+    assert dict(zip(m.phones, m.n_modes.tolist())) == {"AA": 2, "B": 1, "IY": 2, "S": 1, "SIL": 1}
+    for p in PHONES:
+        u_true = offset[PHONES.index(p)]
+        u_fit = m.unit_offset[m.phones.index(p)]
+        G = m.n_modes[m.phones.index(p)]
+        # modes are numbered by size: match them to the truth by their constant terms
+        fitted = m.coef[u_fit:u_fit + G]
+        true = coef[u_true:u_true + G]
+        perm = [int(np.argmin(np.abs(true[:, 0, 0] - f[0, 0]))) for f in fitted]
+        assert sorted(perm) == list(range(G))
+        # with noise the high-order coefficients trade off; the animemes themselves must match
+        u = np.linspace(0, 1, 21)
+        np.testing.assert_allclose(dm.animeme(u[None, None, :], fitted[..., None, :].repeat(21, -2)),
+                                   dm.animeme(u[None, None, :], true[perm][..., None, :].repeat(21, -2)), atol=0.02)
+        np.testing.assert_allclose(fitted, true[perm], atol=0.1)
+    order = [PHONES.index(p) for p in m.phones]
+    np.testing.assert_allclose(m.sigma, sigma[order], rtol=0.02)
+
+
+# --- modes and contexts ----------------------------------------------------------------------
+
+def test_initial_modes_finds_separated_clusters_and_respects_the_minimum():
+    rng = np.random.default_rng(4)
+    X = np.vstack([rng.normal(0, 0.1, (40, 6)), rng.normal(3, 0.1, (25, 6))])
+    lab = initial_modes(X, 3, 10)
+    assert sorted(np.bincount(lab).tolist()) == [25, 40] and lab[0] == 0   # mode 0 is the biggest
+    assert set(initial_modes(X, 3, 40).tolist()) == {0}                     # too few for two modes
+    assert set(initial_modes(X, 1, 1).tolist()) == {0}
+
+
+def test_context_costs_back_off_to_the_phone_prior():
+    labels = np.array([0, 0, 0, 0, 1])
+    modes = np.array([0, 0, 1, 0, 0])
+    prev = np.array([2, 2, 2, 3, 0])
+    nxt = np.array([1, 1, 1, 1, 1])
+    cost = context_costs(labels, modes, prev, nxt, np.array([2, 1]), smoothing=1.0, backoff=2.0)
+    assert cost.shape == (2, len(CLASSES), len(CLASSES), 2)
+    prior = np.array([3 + 1, 1 + 1]) / 6.0
+    # a context never seen: exactly the prior
+    np.testing.assert_allclose(np.exp(-cost[0, 5, 5]), prior)
+    # a seen one: counts pulled towards the prior
+    np.testing.assert_allclose(np.exp(-cost[0, 2, 1]), (np.array([2, 1]) + 2 * prior) / (3 + 2))
+    assert np.isinf(cost[1, :, :, 1]).all() and np.allclose(cost[1, :, :, 0], 0)
