@@ -1,0 +1,64 @@
+"""The comparison of methods, cross-validation, and the Figure-4 plot, on a small synthetic corpus."""
+
+import numpy as np
+import pytest
+
+from dam.baselines import MMM, CohenMassaro
+from dam.errors import DamError
+from dam.evaluate import compare, cross_validate
+from dam.model import DAM
+
+from test_train import _known_dam
+
+
+@pytest.fixture(scope="module")
+def corpus():
+    curves, aligns, *_ = _known_dam(np.random.default_rng(0), n_takes=8, noise=0.01)
+    pairs = list(zip(curves, aligns))
+    return pairs[:6], pairs[6:]
+
+
+FAST = {"dam": DAM(max_modes=1, max_iter=10), "cohen_massaro": CohenMassaro(max_nfev=5),
+        "mmm": MMM(lambdas=(1e-5, 1e-3))}
+
+
+def test_bad_input(corpus):
+    train, test = corpus
+    with pytest.raises(DamError, match="train is empty"):
+        compare([], test)
+    with pytest.raises(DamError, match="test must hold"):
+        compare(train, [1, 2])
+    with pytest.raises(DamError, match="unknown methods rhubarb"):
+        compare(train, test, methods=["dam", "rhubarb"])
+    with pytest.raises(DamError, match="n_splits must be between 2 and the number of takes"):
+        cross_validate(FAST["dam"], train, n_splits=1)
+
+
+def test_compare_trains_every_method_on_the_same_takes(corpus, tmp_path):
+    train, test = corpus
+    c = compare(train, test, methods=FAST)
+    assert list(c.scores) == ["dam", "cohen_massaro", "mmm"]
+    # the data is a DAM: the DAM wins by far
+    nrmse = {m: s.mean()["nrmse"] for m, s in c.scores.items()}
+    assert nrmse["dam"] < 0.1 < min(nrmse["cohen_massaro"], nrmse["mmm"])
+    for m, preds in c.predictions.items():
+        assert [p.n_frames for p in preds] == [t.n_frames for t, _ in test]
+    table = c.table()
+    assert table.splitlines()[0].split() == ["method", "NRMSE", "corr", "peak", "err", "closure", "fit", "s"]
+    assert "DAM" in table and "Cohen-Massaro" in table and "MMM" in table
+    d = c.as_dict()
+    assert set(d["methods"]) == {"dam", "cohen_massaro", "mmm"} and d["n_test_takes"] == 2
+    assert d["methods"]["dam"]["per_control"]["x"]["nrmse"] < 0.1
+    out = tmp_path / "fig4.png"
+    c.plot(out, take=1, control="x")
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    with pytest.raises(DamError, match="control 'jawOpen' is not in the curves"):
+        c.plot(tmp_path / "no.png")
+    assert not (tmp_path / "no.png").exists()
+
+
+def test_cross_validation_scores_every_fold(corpus):
+    train, _ = corpus
+    cv = cross_validate(FAST["dam"], train, n_splits=3)
+    assert len(cv["folds"]) == 3 and cv["nrmse"] == pytest.approx(np.mean([f["nrmse"] for f in cv["folds"]]))
+    assert cv["closure_rate"] is None

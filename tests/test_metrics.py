@@ -1,0 +1,90 @@
+"""Metrics: bad input, then each metric on curves with known answers."""
+
+import numpy as np
+import pytest
+
+from crossmap.curves import Curves
+from dam.alignment import Alignment
+from dam.errors import DamError
+from dam.metrics import closure_hits, score, speech_frames
+
+from conftest import grid_rig
+
+FPS = 100.0
+
+
+def _take(n_frames=300, names=("a", "b")):
+    t = np.arange(n_frames) / FPS
+    values = np.column_stack([np.sin(2 * np.pi * 2 * t), 0.5 * np.cos(2 * np.pi * 3 * t)][:len(names)])
+    end = t[-1]
+    a = Alignment([(0.0, 0.5, "SIL"), (0.5, 1.0, "AA"), (1.0, 1.5, "B"), (1.5, 2.0, "IY"), (2.0, end, "SIL")])
+    return Curves(values, names, FPS), a
+
+
+def test_bad_input():
+    truth, a = _take()
+    with pytest.raises(DamError, match="as many truths, predictions and alignments"):
+        score([truth], [], [a])
+    other = Curves(truth.values, ["a", "c"], FPS)
+    with pytest.raises(DamError, match="take 0: prediction controls"):
+        score([truth], [other], [a])
+    short = Curves(truth.values[:-5], truth.names, FPS)
+    with pytest.raises(DamError, match="take 0: prediction has 295 frames, the truth 300"):
+        score([truth], [short], [a])
+
+
+def test_speech_frames_span_the_non_silent_phones_with_a_margin():
+    truth, a = _take()
+    m = speech_frames(truth.times, a)
+    assert truth.times[m][0] == pytest.approx(0.4) and truth.times[m][-1] == pytest.approx(2.1)
+    assert not speech_frames(truth.times, Alignment([(0.0, 3.0, "SIL")])).any()
+
+
+def test_nrmse_and_correlation():
+    truth, a = _take()
+    s = score([truth], [truth], [a])
+    np.testing.assert_allclose(s.nrmse, 0, atol=1e-12)
+    np.testing.assert_allclose(s.correlation, 1)
+    shifted = Curves(truth.values + 0.1, truth.names, FPS)
+    s = score([truth], [shifted], [a])
+    m = speech_frames(truth.times, a)
+    np.testing.assert_allclose(s.nrmse, 0.1 / truth.values[m].std(axis=0))
+    np.testing.assert_allclose(s.correlation, 1)
+    assert s.mean()["nrmse"] == pytest.approx(s.nrmse.mean())
+
+
+def test_constant_controls_are_left_out_of_the_means():
+    truth, a = _take()
+    flat = Curves(np.c_[truth.values[:, 0], np.zeros(300)], truth.names, FPS)
+    s = score([flat], [Curves(flat.values + 0.01, flat.names, FPS)], [a])
+    assert np.isnan(s.nrmse[1]) and np.isnan(s.correlation[1]) and np.isnan(s.peak_error[1])
+    assert s.mean()["nrmse"] == pytest.approx(s.nrmse[0])
+    s = score([truth], [Curves(np.zeros((300, 2)), truth.names, FPS)], [a])   # a flat guess: r = 0
+    np.testing.assert_allclose(s.correlation, 0)
+
+
+def test_peak_error_is_measured_at_the_truths_extrema():
+    truth, a = _take()
+    pred = Curves(truth.values * 0.8, truth.names, FPS)
+    s = score([truth], [pred], [a])
+    # 2 Hz sine over 0.4-2.1 s: extrema at 0.375 + k*0.25 s inside -> 0.625 ... 2.125 -> 6 (0.625..1.875)
+    assert s.n_peaks[0] == 6
+    np.testing.assert_allclose(s.peak_error[0], 0.2, atol=2e-3)        # |0.8·(±1) − (±1)|
+    assert s.n_peaks[1] > 0
+
+
+def test_bilabial_closure_rate():
+    rig = grid_rig(3, seed=3)
+    rng = np.random.default_rng(0)
+    w_shut = min((rng.uniform(0, 1, 3) for _ in range(200)), key=lambda w: rig.lip_aperture(w))
+    assert rig.lip_aperture(w_shut) < rig.lip_aperture(np.zeros(3))
+    t = np.arange(300) / FPS
+    a = Alignment([(0.0, 0.5, "SIL"), (0.5, 1.0, "AA"), (1.0, 1.2, "B"), (1.2, 1.6, "IY"), (1.6, 1.8, "M"),
+                   (1.8, 2.99, "SIL")])
+    shut = ((t >= 1.05) & (t < 1.15)) | ((t >= 1.65) & (t < 1.75))
+    truth = Curves(np.where(shut[:, None], w_shut, 0.0), rig.names, FPS)
+    assert closure_hits(rig, truth, a) == (2, 2)
+    late = Curves(np.where(((t >= 1.05) & (t < 1.15))[:, None], w_shut, 0.0), rig.names, FPS)   # misses M
+    s = score([truth], [late], [a], rig=rig)
+    assert s.closure_rate == 0.5 and s.n_bilabials == 2
+    assert score([truth], [truth], [a]).closure_rate is None            # no rig, no closure rate
