@@ -93,7 +93,22 @@ def build_parser():
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--json", action="store_true", help="print the batch report as JSON")
     p.set_defaults(func=_cmd_align_batch)
+
+    p = sub.add_parser("demo", help="the whole pipeline on the bundled data, ending in OUT/index.html")
+    p.add_argument("--out", default="out", help="output folder (default out/)")
+    p.add_argument("--corpus", metavar="DIR", help="virtual-actor corpus to use (default OUT/corpus, made if missing)")
+    p.add_argument("--takes", type=int, default=100, help="takes of a corpus it makes (default 100)")
+    p.add_argument("--quiet", action="store_true", help="no progress display")
+    p.add_argument("--json", action="store_true", help="print a JSON summary")
+    p.set_defaults(func=_cmd_demo)
     return parser
+
+
+def _cmd_demo(args) -> None:
+    from .demo import run_demo
+
+    summary = run_demo(args.out, corpus=args.corpus, takes=args.takes, progress=not args.quiet)
+    print(json.dumps(summary) if args.json else f"open {summary['page']}")
 
 
 def _cmd_align(args) -> None:

@@ -33,6 +33,15 @@ def _demo(args) -> None:
         raise SystemExit(code)
 
 
+def run_demo(out, *, corpus=None, takes=100, progress=True) -> dict:
+    """What ``dam demo`` runs (for now the characters and the corpus; the pipeline is arriving)."""
+    from types import SimpleNamespace
+
+    corpus = Path(out) / "corpus" if corpus is None else Path(corpus)
+    _demo(SimpleNamespace(out=corpus, quiet=not progress))
+    return {"page": str(corpus / "manifest.json")}
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python -m dam.demo", description=__doc__.split("\n")[0])
     parser.add_argument("--out", type=Path, default=ROOT / "demo-out" / "corpus")
