@@ -123,7 +123,7 @@ def _retarget_batch(args, job) -> int:
     from .batch import plan, run_batch
     from .retarget import batch_task
 
-    job.save_options(Path(args.out) / f"x{args.suffix}")
+    job.check_output(Path(args.out) / f"x{args.suffix}")
     items = plan(args.captures, args.out, suffix=args.suffix, pattern=args.pattern)
     Path(args.out).mkdir(exist_ok=True)
     if args.report:

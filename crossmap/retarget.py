@@ -20,7 +20,7 @@ from pathlib import Path
 
 from .capture import Capture
 from .errors import CrossmapError, FormatError
-from .io import available_formats, load_as, load_rig, save
+from .io import curves_options, load_as, load_rig, save
 from .io.keys import read_keys
 from .mapper import CrossMapper, Retarget, load_mapper
 from .report import summary, write_report
@@ -30,9 +30,6 @@ __all__ = ["RetargetJob", "ResidualLimitError", "OVERRIDES", "retarget_file", "b
 #: Mapper parameters the command line can set (or override in a mapper file).
 OVERRIDES = ("l1", "l2", "smooth", "neutral_frame")
 
-#: Writers that take the rig (mesh and morph targets) and those that reduce keys.
-_NEEDS_RIG = (".glb", ".gltf")
-_REDUCES = (".anim", ".json", ".glb", ".gltf")
 
 
 class ResidualLimitError(Exception):
@@ -93,19 +90,9 @@ class RetargetJob:
     def route(self) -> str:
         return "key-face" if self.keys else "mapper" if self.mapper else "geometric"
 
-    def save_options(self, out: str | Path) -> dict:
-        """The writer options for ``out``; raises before any work when the suffix cannot hold curves."""
-        suffix = Path(out).suffix.lower()
-        writable = available_formats().get("save Curves", [])
-        if suffix not in writable:
-            raise CrossmapError(f"{out}: cannot write curves as {suffix or 'no suffix'!r}; "
-                                f"writable: {', '.join(s for s in writable if s)}")
-        options = {}
-        if self.reduce is not None:
-            if suffix not in _REDUCES:
-                raise CrossmapError(f"{out}: key reduction applies to {', '.join(_REDUCES)}, not {suffix}")
-            options["reduce"] = self.reduce
-        return options
+    def check_output(self, out: str | Path) -> None:
+        """Raises before any work when ``out``'s suffix cannot hold curves or cannot reduce keys."""
+        curves_options(out, reduce=self.reduce, rig=self.rig)
 
 
 def load_capture(path, units: str | None = None, up: str = "y") -> Capture:
@@ -151,13 +138,11 @@ def retarget_file(job: RetargetJob, capture_path, out, *, report=None) -> tuple[
     folder. Returns the :func:`crossmap.report.summary` and, when ``job.max_residual`` is
     exceeded, the message saying by how much (the files are written all the same).
     """
-    options = job.save_options(out)
+    job.check_output(out)
     capture = load_capture(capture_path, job.units, job.up)
     mapper, result = retarget_capture(job, capture)
     rig = _rig(job.rig, job.rig_units)
-    if Path(out).suffix.lower() in _NEEDS_RIG:
-        options["rig"] = rig
-    save(result.curves, out, **options)
+    save(result.curves, out, **curves_options(out, reduce=job.reduce, rig=rig))
     info = summary(result, route=mapper.route, capture=Path(capture_path).name)
     if report is not None:
         write_report(result, rig, report, route=mapper.route, capture=Path(capture_path).name)

@@ -155,7 +155,7 @@ def _ridge_per_marker(W, D, seen, alpha, min_rows):
     ``β_m = (W̃ᵀW̃ + αI)⁻¹ W̃ᵀD̃_m`` and ``c_m = mean(D_m) − β_mᵀ mean(W)``, as
     :class:`sklearn.linear_model.Ridge` computes it. Sums over frames for every marker at once.
     """
-    K, n = W.shape[1], D.shape[1]
+    K = W.shape[1]
     S = seen.astype(np.float64)                                  # (N, n)
     count = S.sum(axis=0)
     fitted = count >= min_rows

@@ -23,13 +23,14 @@ from collections.abc import Callable, Mapping
 from pathlib import Path
 
 from ..errors import CrossmapError, FileAccessError, FormatError
+from ..curves import Curves
 from ..rig import Rig
 from ..validation import reading, writing
 from .atomic import atomic_dir, atomic_file
 from .registry import FORMATS, Format, register_format
 
 __all__ = ["Format", "register_format", "formats", "available_formats", "load", "load_as", "load_rig",
-           "save"]
+           "save", "writer_options", "curves_options"]
 
 
 def formats() -> list[Format]:
@@ -112,7 +113,7 @@ def load_rig(path: str | os.PathLike, **options) -> Rig:
 
 
 def _format_for_save(obj, path: Path | None, format: str | None) -> Format:
-    kind = type(obj).__name__
+    kind = (obj if isinstance(obj, type) else type(obj)).__name__
     if format is not None:
         fmt = _by_name(format)
         if fmt.saver(obj) is None:
@@ -127,6 +128,57 @@ def _format_for_save(obj, path: Path | None, format: str | None) -> Format:
             return fmt
     ok = sorted({s or "(folder)" for f in FORMATS.values() if f.saver(obj) for s in f.suffixes})
     raise CrossmapError(f"cannot save a {kind} as {suffix or 'a folder'!r}; writable: {', '.join(ok) or 'none'}")
+
+
+def writer_options(obj, path, *, format: str | None = None) -> tuple[set[str], set[str]]:
+    """The options the writer :func:`save` would pick for ``obj`` (an object or a type) at ``path``
+    takes, and those it needs.
+
+    For checking a command's flags before any work: ``.glb`` needs ``rig``, ``.anim`` takes
+    ``reduce`` and ``.csv`` does not. Raises :class:`CrossmapError` when nothing writes ``obj`` there.
+
+    Returns
+    -------
+    accepted, required : sets of option names
+    """
+    path = None if path is None or os.fspath(path) == "-" else Path(path)
+    params = _saver_params(_format_for_save(obj, path, format), obj)
+    return set(params), {name for name, p in params.items() if p.default is p.empty}
+
+
+def _saver_params(fmt: Format, obj) -> dict:
+    """The keyword options of ``fmt``'s writer for ``obj`` (none when it cannot write it)."""
+    fn = fmt.saver(obj)
+    if fn is None:
+        return {}
+    return {p.name: p for p in list(inspect.signature(fn).parameters.values())[2:]
+            if p.kind in (p.KEYWORD_ONLY, p.POSITIONAL_OR_KEYWORD)}
+
+
+def curves_options(out, *, reduce: float | None = None, rig=None) -> dict:
+    """Writer options for curves at ``out`` from a command's flags, checked before any work.
+
+    ``reduce`` (key-reduction tolerance) is an error where the format keeps every frame (CSV);
+    ``rig`` is passed where the format embeds the mesh (glTF) and is an error to lack there.
+    """
+    try:
+        accepted, required = writer_options(Curves, out)
+    except CrossmapError:
+        writable = [s for s in available_formats().get("save Curves", []) if s]
+        raise CrossmapError(f"{out}: cannot write curves as {Path(out).suffix or 'no suffix'!r}; "
+                            f"writable: {', '.join(writable)}") from None
+    options = {}
+    if reduce is not None:
+        if "reduce" not in accepted:
+            reducing = [s for f in FORMATS.values() if "reduce" in _saver_params(f, Curves) for s in f.suffixes]
+            raise CrossmapError(f"{out}: key reduction applies to {', '.join(reducing)}, not {Path(out).suffix}")
+        options["reduce"] = reduce
+    if "rig" in accepted:
+        if rig is None and "rig" in required:
+            raise CrossmapError(f"{out}: writing {Path(out).suffix} needs the rig (its mesh and morph targets)")
+        if rig is not None:
+            options["rig"] = rig
+    return options
 
 
 def save(obj, path, *, format: str | None = None, **options) -> None:

@@ -39,8 +39,9 @@ class Format:
     marker: str = ""
 
     def saver(self, obj) -> Callable | None:
-        """The saver for ``obj``'s type (or its nearest base class), or None."""
-        for cls in type(obj).__mro__:
+        """The saver for ``obj``'s type, or for ``obj`` itself when it is a type (or its nearest base
+        class), or None."""
+        for cls in (obj if isinstance(obj, type) else type(obj)).__mro__:
             if cls in self.save:
                 return self.save[cls]
         return None
