@@ -30,7 +30,7 @@ from sklearn.base import BaseEstimator
 from crossmap.curves import Curves
 
 from . import dominance as dm
-from .checks import as_alignment, check_pairs, frame_times, target_ranges, warn_unseen
+from .checks import as_alignment, check_pairs, frame_times, one_blas_thread, target_ranges, warn_unseen
 from .errors import DamError
 from .synth import phone_indices
 
@@ -200,6 +200,7 @@ class CohenMassaro(BaseEstimator):
         self.exponent, self.exponent_bounds, self.scale_bounds = exponent, exponent_bounds, scale_bounds
         self.cutoff, self.max_nfev = cutoff, max_nfev
 
+    @one_blas_thread
     def fit(self, curves_list, alignments, *, progress: bool = False) -> "CohenMassaro":
         from crossmap.progress import track
 
@@ -394,6 +395,7 @@ class MMM(BaseEstimator):
         return np.column_stack([mmm_curves(ph, dur, mean[:, k], var[:, k], lam[k], order=self.order, fps=fps,
                                            mean_duration=mean_dur) for k in range(mean.shape[1])])
 
+    @one_blas_thread
     def fit(self, curves_list, alignments, *, progress: bool = False) -> "MMM":
         from crossmap.progress import track
 

@@ -6,6 +6,7 @@ found and what was expected.
 
 from __future__ import annotations
 
+import functools
 import warnings
 from collections.abc import Sequence
 
@@ -16,7 +17,7 @@ from crossmap.curves import Curves
 from .alignment import Alignment
 from .errors import DamError
 
-__all__ = ["LENGTH_TOLERANCE_FRAMES", "as_alignment", "check_pairs", "frame_times", "target_ranges",
+__all__ = ["LENGTH_TOLERANCE_FRAMES", "as_alignment", "check_pairs", "frame_times", "one_blas_thread", "target_ranges",
            "UnseenPhoneWarning", "warn_unseen"]
 
 #: Curves and alignment may end this many frames apart (rounding of the last frame, a trailing
@@ -132,3 +133,17 @@ def warn_unseen(unseen: dict[str, str]) -> None:
         listing = ", ".join(f"{p} -> {q}" for p, q in sorted(unseen.items()))
         warnings.warn(f"phones never seen in training, synthesized as a stand-in of the same viseme "
                       f"class (else SIL): {listing}", UnseenPhoneWarning, stacklevel=3)
+
+
+def one_blas_thread(fit):
+    """Run ``fit`` on one BLAS thread: training's matrices are a few hundred wide, where threaded
+    BLAS only adds contention (a DAM fit measured 25x slower with two threads on a busy 2-core
+    machine: 102 s against 4 s)."""
+    @functools.wraps(fit)
+    def wrapper(*args, **kwargs):
+        from threadpoolctl import threadpool_limits
+
+        with threadpool_limits(limits=1, user_api="blas"):
+            return fit(*args, **kwargs)
+
+    return wrapper

@@ -31,6 +31,7 @@ from sklearn.base import BaseEstimator
 from crossmap.errors import FormatError
 from crossmap.io import npz
 
+from .checks import one_blas_thread
 from .errors import DamError
 from .phones import PHONES
 from .modes import CLASSES
@@ -147,6 +148,7 @@ class DAM(BaseEstimator):
         self.round_iter, self.reassign_tol = round_iter, reassign_tol
         self.smoothing, self.backoff, self.n_samples, self.random_state = smoothing, backoff, n_samples, random_state
 
+    @one_blas_thread
     def fit(self, curves_list, alignments, *, progress: bool = False) -> "DAM":
         """Train on takes: ``curves_list`` (crossmap.Curves) and their phone ``alignments``."""
         self.model_ = fit_dam(curves_list, alignments, progress=progress, **self.get_params())

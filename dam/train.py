@@ -20,6 +20,7 @@ after ``max_rounds``). The context statistics of the final assignment give the s
 from __future__ import annotations
 
 import time
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -195,11 +196,19 @@ def _mstep(stack: _Stack, c, coef, units, log_sigma, dom, fit, s: dict):
     scale = np.trace(JtJ) / n_labels
     if not scale > 0:               # σ does not matter (a constant control): nothing to do
         return log_sigma, dom, fit, False
-    JtJ[np.diag_indices_from(JtJ)] += 1e-9 * scale
-    try:
-        step = -linalg.solve(JtJ, J.T @ r, assume_a="pos", check_finite=False)
-    except (linalg.LinAlgError, ValueError):
-        step = -linalg.lstsq(JtJ, J.T @ r, check_finite=False)[0]
+    # A width that no frame's fit depends on (its phone fully dominated by its neighbours) has a
+    # zero column: it stays put, and the step is solved for the others.
+    live = np.diag(JtJ) > 1e-12 * scale
+    H = JtJ[np.ix_(live, live)]
+    H[np.diag_indices_from(H)] += 1e-9 * scale
+    g = (J.T @ r)[live]
+    step = np.zeros(n_labels)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", linalg.LinAlgWarning)
+        try:
+            step[live] = -linalg.solve(H, g, assume_a="pos", check_finite=False)
+        except (linalg.LinAlgError, linalg.LinAlgWarning, ValueError):
+            step[live] = -linalg.lstsq(H, g, check_finite=False)[0]
     t = 1.0
     for _ in range(12):
         trial = np.clip(log_sigma + t * step, np.log(s["sigma_min"]), np.log(s["sigma_max"]))
