@@ -11,6 +11,12 @@ Examples::
     dam align take1.wav --transcript take1.txt --out take1.TextGrid
     dam align take2.flac --out take2.TextGrid --json   # no transcript: recognized, then aligned
     dam align-batch recordings/ --out alignments/ --jobs 2 --resume
+    dam train corpus --out tilly.dam.npz                     # DAM on the train takes' .truth.csv curves
+    dam train studio/ --curves .retarget.csv --method mmm --out mmm.npz
+    dam synth tilly.dam.npz --textgrid line.TextGrid --out line.anim --reduce 0.002
+    dam synth tilly.dam.npz --audio line.wav --transcript line.txt --rig meshes/tilly --out line.glb
+    dam eval tilly.dam.npz corpus --json                     # scores on the test takes
+    dam compare corpus --plot figure4.png                    # DAM vs Cohen-Massaro vs MMM
 """
 
 from __future__ import annotations
@@ -94,6 +100,8 @@ def build_parser():
     p.add_argument("--json", action="store_true", help="print the batch report as JSON")
     p.set_defaults(func=_cmd_align_batch)
 
+    _add_lipsync(sub)
+
     p = sub.add_parser("demo", help="the whole pipeline on the bundled data, ending in OUT/index.html")
     p.add_argument("--out", default="out", help="output folder (default out/)")
     p.add_argument("--corpus", metavar="DIR", help="virtual-actor corpus to use (default OUT/corpus, made if missing)")
@@ -102,6 +110,214 @@ def build_parser():
     p.add_argument("--json", action="store_true", help="print a JSON summary")
     p.set_defaults(func=_cmd_demo)
     return parser
+
+
+#: --method spellings -> dam.evaluate.METHODS keys
+_METHODS = {"dam": "dam", "cohen-massaro": "cohen_massaro", "mmm": "mmm"}
+
+
+def _add_lipsync(sub) -> None:
+    def corpus_options(p):
+        p.add_argument("corpus", help="corpus folder: manifest.json (train/test ids), takes/<id>.TextGrid, "
+                                      "takes/<id><SUFFIX> curves")
+        p.add_argument("--curves", default=".truth.csv", metavar="SUFFIX",
+                       help="suffix of the curve files (default .truth.csv; e.g. .retarget.csv)")
+
+    def rig_option(p, what):
+        p.add_argument("--rig", help=f"character rig (path or name) {what}; default: the manifest's character")
+
+    p = sub.add_parser("train", help="train a lip-sync model on a corpus's train takes")
+    corpus_options(p)
+    p.add_argument("--out", required=True, help="model file to write (.npz), atomically")
+    p.add_argument("--method", choices=list(_METHODS), default="dam", help="dam (default), cohen-massaro or mmm")
+    p.add_argument("--degree", type=int, help="DAM: animeme polynomial degree (default 3)")
+    p.add_argument("--max-modes", type=int, help="DAM: most modes per phone (default 3)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--json", action="store_true", help="print a JSON summary")
+    p.set_defaults(func=_cmd_train)
+
+    p = sub.add_parser("synth", help="lip-sync curves for a TextGrid, or for recorded speech")
+    p.add_argument("model", help="model file (dam train)")
+    speech = p.add_mutually_exclusive_group(required=True)
+    speech.add_argument("--textgrid", metavar="FILE", help="phones to animate (TextGrid, a phones tier)")
+    speech.add_argument("--audio", metavar="FILE", help="recorded speech, aligned first (WAV, FLAC, OGG)")
+    given = p.add_mutually_exclusive_group()
+    given.add_argument("--text", help="with --audio: the transcript as a string (default: recognized)")
+    given.add_argument("--transcript", metavar="FILE", help="with --audio: the transcript as a UTF-8 text file")
+    p.add_argument("--lexicon", metavar="FILE", help="with --audio: user pronunciations, CMUdict format")
+    p.add_argument("--fps", type=float, help="frame rate of the curves (default: the model's training rate)")
+    p.add_argument("--rig", help="character rig (path or name): clips to its ranges; needed for .glb")
+    p.add_argument("--reduce", type=float, metavar="TOL", help="key reduction tolerance (.anim .json .glb .gltf)")
+    p.add_argument("--out", required=True,
+                   help="curves to write; the suffix picks the format (.csv .npz .anim .glb .json); - is CSV on stdout")
+    p.add_argument("--json", action="store_true", help="print a JSON summary (not with --out -)")
+    p.set_defaults(func=_cmd_synth)
+
+    p = sub.add_parser("eval", help="score a model on a corpus split (NRMSE, correlation, peaks, closures)")
+    p.add_argument("model", help="model file (dam train)")
+    corpus_options(p)
+    p.add_argument("--split", choices=("train", "test"), default="test", help="takes to score (default test)")
+    rig_option(p, "for the bilabial closure rate")
+    p.add_argument("--json", action="store_true", help="print JSON (per control too)")
+    p.set_defaults(func=_cmd_eval)
+
+    p = sub.add_parser("compare", help="train DAM, Cohen-Massaro and MMM on the train takes, score on the test takes")
+    corpus_options(p)
+    p.add_argument("--methods", nargs="+", choices=list(_METHODS), default=list(_METHODS),
+                   help="methods to compare (default all three)")
+    rig_option(p, "for the closure rate and clipping")
+    p.add_argument("--plot", metavar="OUT.png", help="write the paper's Figure 4 for the first test take")
+    p.add_argument("--control", default="jawOpen", help="control of the plot (default jawOpen)")
+    p.add_argument("--quiet", action="store_true", help="no progress bars")
+    p.add_argument("--json", action="store_true", help="print JSON")
+    p.set_defaults(func=_cmd_compare)
+
+
+def _corpus_rig(corpus, rig: str | None):
+    """The rig of ``--rig``, or the character the manifest names when this install has it (else None)."""
+    from crossmap.characters import load_character
+    from crossmap.errors import CrossmapError
+
+    if rig is not None:
+        return load_character(rig)
+    name = corpus.manifest.get("character")
+    if isinstance(name, str):
+        try:
+            return load_character(name)
+        except CrossmapError:
+            pass
+    return None
+
+
+def _check_out_folder(out: str) -> None:
+    """Long work writes at the end: refuse an output whose folder is missing before doing it."""
+    from crossmap.errors import FileAccessError
+
+    if out != "-" and not Path(out).resolve().parent.is_dir():
+        raise FileAccessError(out, "its folder does not exist")
+
+
+def _cmd_train(args) -> None:
+    from .corpus import read_corpus
+    from .errors import DamError
+    from .evaluate import METHODS
+    from .model import save_model
+
+    method = _METHODS[args.method]
+    params = {k: v for k, v in (("degree", args.degree), ("max_modes", args.max_modes)) if v is not None}
+    if params and method != "dam":
+        raise DamError("--degree and --max-modes apply to --method dam")
+    if Path(args.out).suffix.lower() != ".npz":
+        raise DamError(f"--out {args.out}: a model file is .npz")
+    _check_out_folder(args.out)
+    estimator = METHODS[method](**params)
+    corpus = read_corpus(args.corpus, curves=args.curves)
+    pairs = corpus.pairs("train", progress=not args.quiet)
+    if not pairs:
+        raise DamError(f"{corpus.path / 'manifest.json'}: the train split is empty")
+    curves, alignments = zip(*pairs)
+    estimator.fit(list(curves), list(alignments), progress=not args.quiet)
+    save_model(estimator, args.out)
+    summary = {"out": str(args.out), "method": args.method, "n_takes": len(pairs),
+               "n_frames": int(sum(c.n_frames for c in curves)), "controls": list(estimator.controls_)}
+    if method == "dam":
+        m = estimator.model_
+        summary.update(n_phones=len(m.phones), n_modes=m.n_units,
+                       relative_residual=round(m.training["relative_residual"], 6),
+                       seconds=m.training["seconds"])
+    if args.json:
+        print(json.dumps(summary))
+    else:
+        extra = (f", {summary['n_phones']} phones, {summary['n_modes']} modes, relative residual "
+                 f"{summary['relative_residual']:.4f}, {summary['seconds']:.1f} s" if method == "dam" else "")
+        print(f"trained {args.method} on {summary['n_takes']} takes ({summary['n_frames']} frames, "
+              f"{len(summary['controls'])} controls{extra}) -> {args.out}")
+
+
+def _cmd_synth(args) -> None:
+    import sys
+
+    from crossmap.characters import load_character
+    from crossmap.io import curves_options, save
+
+    from .errors import DamError
+    from .model import load_model
+
+    if args.audio is None and (args.text is not None or args.transcript is not None or args.lexicon is not None):
+        raise DamError("--text, --transcript and --lexicon go with --audio")
+    if args.out == "-" and args.json:
+        raise DamError("--json prints to stdout, where --out - writes the curves")
+    rig = None if args.rig is None else load_character(args.rig)
+    options = {} if args.out == "-" else curves_options(args.out, reduce=args.reduce, rig=rig)
+    if args.out == "-" and args.reduce is not None:
+        raise DamError("--reduce applies to .anim .json .glb .gltf, not CSV on stdout")
+    _check_out_folder(args.out)
+    model = load_model(args.model)
+    lacking = [] if rig is None else [c for c in model.controls_ if c not in rig.names]
+    if lacking:
+        raise DamError(f"--rig {args.rig} lacks the model's controls {', '.join(lacking)}")
+    if args.textgrid is not None:
+        from .alignment import read_textgrid
+
+        alignment = read_textgrid(args.textgrid)
+    else:
+        from .aligner import align, read_transcript
+
+        text = read_transcript(args.transcript) if args.transcript is not None else args.text
+        alignment = align(args.audio, text, lexicon=args.lexicon)
+    curves = model.predict(alignment, args.fps, rig=rig)
+    if args.out == "-":
+        save(curves, sys.stdout, format="curves-csv")
+        return
+    save(curves, args.out, **options)
+    summary = {"out": str(args.out), "n_frames": curves.n_frames, "fps": curves.fps, "n_phones": len(alignment),
+               "duration_s": round(alignment.end, 3), "controls": list(curves.names)}
+    print(json.dumps(summary) if args.json else
+          f"synthesized {len(alignment)} phones, {curves.n_frames} frames at {curves.fps:g} fps -> {args.out}")
+
+
+def _cmd_eval(args) -> None:
+    from .corpus import read_corpus
+    from .evaluate import METHODS, format_table
+    from .metrics import score
+    from .model import check_controls, load_model
+
+    model = load_model(args.model)
+    corpus = read_corpus(args.corpus, curves=args.curves)
+    rig = _corpus_rig(corpus, args.rig)
+    pairs = corpus.pairs(args.split)
+    check_controls(model, pairs[0][0].names)
+    truths, alignments = [c for c, _ in pairs], [a for _, a in pairs]
+    predictions = [model.predict(a, c.fps, rig=rig) for c, a in pairs]
+    scores, truth = score(truths, predictions, alignments, rig=rig), score(truths, truths, alignments, rig=rig)
+    name = next(m for m, cls in METHODS.items() if isinstance(model, cls))
+    if args.json:
+        print(json.dumps({"model": str(args.model), "split": args.split, "n_takes": len(pairs),
+                          "method": name, **scores.as_dict(), "truth_closure_rate": truth.closure_rate}))
+    else:
+        print(f"{args.model} on the {len(pairs)} {args.split} takes of {args.corpus}:")
+        print(format_table({name: scores}, truth))
+
+
+def _cmd_compare(args) -> None:
+    from .corpus import read_corpus
+    from .evaluate import compare
+
+    if args.plot is not None:
+        _check_out_folder(args.plot)
+    corpus = read_corpus(args.corpus, curves=args.curves)
+    rig = _corpus_rig(corpus, args.rig)
+    train, test = corpus.pairs("train", progress=not args.quiet), corpus.pairs("test")
+    result = compare(train, test, methods=[_METHODS[m] for m in args.methods], rig=rig, progress=not args.quiet)
+    if args.plot is not None:
+        result.plot(args.plot, control=args.control)
+    if args.json:
+        print(json.dumps({"corpus": str(args.corpus), "n_train_takes": len(train), **result.as_dict()}))
+    else:
+        print(f"trained on {len(train)} takes, scored on {len(test)} held-out takes of {args.corpus}:")
+        print(result.table())
+        if args.plot is not None:
+            print(f"Figure 4 ({args.control}) -> {args.plot}")
 
 
 def _cmd_demo(args) -> None:

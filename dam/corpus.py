@@ -23,6 +23,7 @@ from crossmap.curves import Curves
 from crossmap.errors import FileAccessError, FormatError
 from crossmap.io import load_as
 from crossmap.io.keys import KeyFaces, read_keys
+from crossmap.progress import track
 from crossmap.validation import read_json_object
 
 from .alignment import Alignment, read_textgrid
@@ -101,6 +102,25 @@ class Corpus:
         if name not in ("train", "test"):
             raise FormatError(self.path / "manifest.json", f"no split {name!r}; splits are train, test")
         return [self.takes[i] for i in getattr(self, name)]
+
+    def pairs(self, name: str, *, progress: bool = False) -> list[tuple[Curves, Alignment]]:
+        """(curves, phones) of every take of split ``name``: what the lip-sync estimators train on.
+
+        Each pair is checked here (same controls as the first take, finite values, curves and phones
+        spanning the same time), so an error names the take's files rather than a list index.
+        """
+        from .checks import check_pairs
+
+        out = []
+        for take in track(self.split(name), desc=f"reading {name} takes", enabled=progress):
+            curves, alignment = take.curves, take.alignment
+            try:
+                check_pairs([curves], [alignment], out[0][0].names if out else None)
+            except DamError as e:
+                message = str(e).replace("curves_list[0]: ", "").replace("take 0: ", "")
+                raise FormatError(take.path(take.curves_suffix), f"with {take.id}.TextGrid: {message}") from None
+            out.append((curves, alignment))
+        return out
 
     @property
     def keys_path(self) -> Path:

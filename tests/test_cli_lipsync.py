@@ -1,0 +1,229 @@
+"""`dam train`, `dam synth`, `dam eval`, `dam compare`: bad input (exit 2, one line, nothing
+written) first, then train -> synth round trips through every curves format, and the scores."""
+
+import json
+
+import numpy as np
+import pytest
+
+import crossmap
+from crossmap.curves import Curves
+from dam.alignment import read_textgrid
+from dam.cli import main
+from dam.model import load_model
+
+from conftest import ROOT
+
+SPEECH = ROOT / "tests" / "data" / "speech"
+
+
+def _run(capsys, *argv):
+    code = main([str(a) for a in argv])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+@pytest.fixture(scope="module")
+def corpus(tmp_path_factory):
+    """Eight takes of the virtual actor at 30 fps: six train, two test."""
+    folder = tmp_path_factory.mktemp("lipsync") / "corpus"
+    assert main(["corpus", "--out", str(folder), "--takes", "8", "--fps", "30", "--seed", "4", "--quiet"]) == 0
+    return folder
+
+
+@pytest.fixture(scope="module")
+def model(corpus):
+    """A one-mode DAM trained by the command line (fast enough for the default suite)."""
+    path = corpus.parent / "tilly.dam.npz"
+    assert main(["train", str(corpus), "--out", str(path), "--max-modes", "1", "--quiet"]) == 0
+    return path
+
+
+def _one_error_line(code, err, *words):
+    assert code == 2
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("dam: "), err
+    assert "Traceback" not in err
+    for w in words:
+        assert w in lines[0], (w, lines[0])
+
+
+# --- bad input ------------------------------------------------------------------------------------
+
+def test_train_refuses_a_missing_corpus(capsys, tmp_path):
+    code, _, err = _run(capsys, "train", tmp_path / "nothing", "--out", tmp_path / "m.npz")
+    _one_error_line(code, err, "nothing")
+    assert not (tmp_path / "m.npz").exists()
+
+
+def test_train_refuses_a_model_path_that_is_not_npz(capsys, corpus, tmp_path):
+    code, _, err = _run(capsys, "train", corpus, "--out", tmp_path / "m.csv")
+    _one_error_line(code, err, "m.csv", ".npz")
+
+
+def test_train_refuses_dam_options_for_a_baseline(capsys, corpus, tmp_path):
+    code, _, err = _run(capsys, "train", corpus, "--out", tmp_path / "m.npz", "--method", "mmm", "--degree", "2")
+    _one_error_line(code, err, "--degree")
+
+
+def test_train_checks_the_output_folder_before_training(capsys, corpus, tmp_path):
+    code, _, err = _run(capsys, "train", corpus, "--out", tmp_path / "missing" / "m.npz", "--quiet")
+    _one_error_line(code, err, "missing")
+
+
+def test_train_names_the_take_whose_curves_and_phones_disagree(capsys, corpus, tmp_path):
+    bad = tmp_path / "corpus"
+    (bad / "takes").mkdir(parents=True)
+    manifest = json.loads((corpus / "manifest.json").read_text())
+    (bad / "manifest.json").write_text(json.dumps(manifest))
+    for f in (corpus / "takes").iterdir():
+        (bad / "takes" / f.name).write_bytes(f.read_bytes())
+    first = manifest["train"][0]
+    c = crossmap.load(bad / "takes" / f"{first}.truth.csv")
+    crossmap.save(Curves(c.values[: c.n_frames // 2], c.names, c.fps), bad / "takes" / f"{first}.truth.csv")
+    code, _, err = _run(capsys, "train", bad, "--out", tmp_path / "m.npz", "--quiet")
+    _one_error_line(code, err, f"{first}.truth.csv", "TextGrid")
+
+
+def test_train_refuses_a_curve_suffix_the_takes_lack(capsys, corpus, tmp_path):
+    code, _, err = _run(capsys, "train", corpus, "--curves", ".retarget.csv", "--out", tmp_path / "m.npz")
+    _one_error_line(code, err, ".retarget.csv")
+
+
+def test_synth_refuses_a_corrupt_model(capsys, corpus, tmp_path):
+    bad = tmp_path / "bad.npz"
+    bad.write_bytes(b"PK\x03\x04 not really a zip")
+    tg = next((corpus / "takes").glob("*.TextGrid"))
+    code, _, err = _run(capsys, "synth", bad, "--textgrid", tg, "--out", tmp_path / "x.csv")
+    _one_error_line(code, err, "bad.npz")
+    assert not (tmp_path / "x.csv").exists()
+
+
+def test_synth_refuses_a_file_that_is_no_model(capsys, corpus, tmp_path):
+    other = tmp_path / "curves.npz"
+    crossmap.save(Curves(np.zeros((3, 1)), ["a"], 30.0), other)
+    tg = next((corpus / "takes").glob("*.TextGrid"))
+    code, _, err = _run(capsys, "synth", other, "--textgrid", tg, "--out", tmp_path / "x.csv")
+    _one_error_line(code, err, "curves.npz", "lip-sync model")
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["--text", "hello"], ["--audio"]),
+    (["--out-suffix", ".glb"], [".glb", "rig"]),
+    (["--reduce", "0.01"], ["reduction", ".csv"]),
+    (["--rig", "moss"], ["moss", "lacks"]),
+    (["--out-suffix", ".obj"], ["cannot write curves"]),
+])
+def test_synth_refuses_options_that_do_not_fit(capsys, corpus, model, tmp_path, argv, words):
+    suffix = ".csv"
+    if argv[0] == "--out-suffix":
+        suffix, argv = argv[1], []
+    out = tmp_path / f"x{suffix}"
+    tg = next((corpus / "takes").glob("*.TextGrid"))
+    code, _, err = _run(capsys, "synth", model, "--textgrid", tg, "--out", out, *argv)
+    _one_error_line(code, err, *words)
+    assert not out.exists()
+
+
+def test_eval_refuses_a_model_of_other_controls(capsys, corpus, tmp_path):
+    curves = [Curves(np.zeros((40, 1)), ["other"], 30.0)]
+    from dam.model import DAM, save_model
+
+    tg = read_textgrid(next((corpus / "takes").glob("*.TextGrid")))
+    n = int(np.floor(tg.end * 30)) + 1
+    est = DAM(max_modes=1).fit([Curves(np.random.default_rng(0).random((n, 1)), ["other"], 30.0)], [tg])
+    save_model(est, tmp_path / "other.npz")
+    del curves
+    code, _, err = _run(capsys, "eval", tmp_path / "other.npz", corpus)
+    _one_error_line(code, err, "controls")
+
+
+# --- train -> synth -------------------------------------------------------------------------------
+
+def test_train_writes_a_model_of_the_corpus_controls(corpus, model):
+    est = load_model(model)
+    manifest = json.loads((corpus / "manifest.json").read_text())
+    assert list(est.controls_) == manifest["controls"]
+    assert est.model_.fps == 30.0 and est.model_.training["n_takes"] == len(manifest["train"])
+
+
+def test_synth_writes_one_row_per_frame_from_zero_to_the_textgrid_end(capsys, corpus, model, tmp_path):
+    test_id = json.loads((corpus / "manifest.json").read_text())["test"][0]
+    tg = corpus / "takes" / f"{test_id}.TextGrid"
+    out = tmp_path / "line.csv"
+    code, stdout, err = _run(capsys, "synth", model, "--textgrid", tg, "--fps", "24", "--out", out, "--json")
+    assert code == 0, err
+    curves = crossmap.load(out)
+    alignment = read_textgrid(tg)
+    assert curves.fps == 24.0 and curves.start == 0.0
+    assert curves.n_frames == int(np.floor(alignment.end * 24 + 1e-9)) + 1
+    expected = load_model(model).predict(alignment, 24.0)
+    np.testing.assert_allclose(curves.values, expected.values, atol=1e-6)
+    summary = json.loads(stdout)
+    assert summary["n_frames"] == curves.n_frames and summary["n_phones"] == len(alignment)
+
+
+def test_synth_clips_to_the_rig_and_writes_every_format(capsys, corpus, model, tmp_path):
+    tg = corpus / "takes" / (json.loads((corpus / "manifest.json").read_text())["test"][1] + ".TextGrid")
+    rig = crossmap.load(ROOT / "meshes" / "tilly")
+    reference = load_model(model).predict(read_textgrid(tg), rig=rig)
+    lo, hi = rig.ranges[[rig.names.index(n) for n in reference.names]].T
+    assert (reference.values >= lo - 1e-12).all() and (reference.values <= hi + 1e-12).all()
+    for suffix, extra in ((".npz", []), (".anim", []), (".glb", ["--reduce", "0"]), (".json", [])):
+        out = tmp_path / f"line{suffix}"
+        code, _, err = _run(capsys, "synth", model, "--textgrid", tg, "--rig", "tilly", "--out", out, *extra)
+        assert code == 0 and out.is_file(), (suffix, err)
+    back = crossmap.load(tmp_path / "line.npz")
+    np.testing.assert_allclose(back.values, reference.values, atol=1e-9)
+
+
+def test_synth_writes_csv_to_stdout(capsys, corpus, model):
+    tg = next((corpus / "takes").glob("*.TextGrid"))
+    code, out, err = _run(capsys, "synth", model, "--textgrid", tg, "--out", "-")
+    assert code == 0, err
+    header, *rows = out.strip().splitlines()
+    assert header.split(",")[0].lower().startswith(("time", "frame")) and len(rows) > 10
+
+
+def test_synth_from_audio_aligns_first(capsys, model, tmp_path):
+    out = tmp_path / "dashwood.csv"
+    code, stdout, err = _run(capsys, "synth", model, "--audio", SPEECH / "dashwood.wav",
+                             "--transcript", SPEECH / "dashwood.txt", "--out", out, "--json")
+    assert code == 0, err
+    import soundfile
+
+    seconds = soundfile.info(str(SPEECH / "dashwood.wav")).duration
+    curves = crossmap.load(out)
+    assert abs(curves.n_frames / curves.fps - seconds) < 0.1
+    assert json.loads(stdout)["n_phones"] > 20
+
+
+# --- eval and compare -----------------------------------------------------------------------------
+
+def test_eval_scores_the_test_takes(capsys, corpus, model):
+    code, out, err = _run(capsys, "eval", model, corpus, "--json")
+    assert code == 0, err
+    result = json.loads(out)
+    assert result["split"] == "test" and result["n_takes"] == 2 and result["method"] == "dam"
+    mean = result["mean"]
+    assert 0 < mean["nrmse"] < 1.5 and 0 < mean["correlation"] <= 1
+    assert set(result["per_control"]) == set(load_model(model).controls_)
+
+
+def test_eval_on_the_train_split_fits_better_than_on_test(capsys, corpus, model):
+    scores = {}
+    for split in ("train", "test"):
+        code, out, err = _run(capsys, "eval", model, corpus, "--split", split, "--json")
+        assert code == 0, err
+        scores[split] = json.loads(out)["mean"]["nrmse"]
+    assert scores["train"] < scores["test"]
+
+
+def test_compare_prints_the_table_and_plots_figure_4(capsys, corpus, tmp_path):
+    plot = tmp_path / "figure4.png"
+    code, out, err = _run(capsys, "compare", corpus, "--methods", "dam", "mmm", "--plot", plot, "--quiet")
+    assert code == 0, err
+    assert "DAM" in out and "MMM" in out and "Cohen" not in out
+    assert plot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    code, out, err = _run(capsys, "compare", corpus, "--methods", "mmm", "--json", "--quiet")
+    assert code == 0 and set(json.loads(out)["methods"]) == {"mmm"}
