@@ -180,6 +180,38 @@ def main():
         subprocess.run([sys.executable, "-c", stmt], check=True)
         starts[stmt] = time.perf_counter() - t0
     print("\nstart-up (fresh interpreter, wall): " + "; ".join(f"{k}: {v:.2f} s" for k, v in starts.items()))
+    cli_overhead(est, test, n_long)
+
+
+def cli_overhead(est, test, n_long: int, repeat: int = 3) -> None:
+    """``dam synth`` on an n_long-phone TextGrid against the same command on a one-sentence TextGrid
+    (its start-up: interpreter, imports, model file): the extra time per phoneme."""
+    import tempfile
+    from pathlib import Path
+
+    from dam.alignment import write_textgrid
+    from dam.model import save_model
+
+    dam_cli = Path(sys.executable).with_name("dam")
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        save_model(est, tmp / "m.npz")
+        write_textgrid(test[0].alignment, tmp / "short.TextGrid")
+        write_textgrid(long_alignment(test, n_long), tmp / "long.TextGrid")
+        walls = {}
+        for name in ("short", "long"):
+            best = np.inf
+            for _ in range(repeat):
+                t0 = time.perf_counter()
+                subprocess.run([str(dam_cli), "synth", str(tmp / "m.npz"), "--textgrid", str(tmp / f"{name}.TextGrid"),
+                                "--out", str(tmp / f"{name}.csv")], check=True, stderr=subprocess.DEVNULL)
+                best = min(best, time.perf_counter() - t0)
+            walls[name] = best
+        n_short = len(test[0].alignment)
+        per = (walls["long"] - walls["short"]) / (n_long - n_short)
+        print(f"dam synth command (wall, best of {repeat}): {n_short} phones {walls['short']:.2f} s (start-up), "
+              f"{n_long} phones {walls['long']:.2f} s -> {per * 1e6:.1f} us per phoneme over start-up "
+              f"(vs the 50 us target: {per / 50e-6:.2f}); TextGrid in, CSV out")
 
 
 if __name__ == "__main__":

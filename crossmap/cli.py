@@ -333,6 +333,11 @@ def _terminate(signum, frame):
     raise Terminated()
 
 
+def _line(message) -> str:
+    """A message on one line (a library's own text, wrapped inside ours, may span several)."""
+    return " ".join(str(message).split())
+
+
 def run(func, args, prog: str) -> int:
     """Call ``func(args)`` and return its exit code (None: 0); bad input becomes one line on stderr
     and exit code 2.
@@ -341,7 +346,7 @@ def run(func, args, prog: str) -> int:
     folder is left behind, and exit with the shell's codes (143, 130).
     """
     def one_line(message, category, filename, lineno, file=None, line=None):
-        print(f"{prog}: warning: {message}", file=file or sys.stderr)
+        print(f"{prog}: warning: {_line(message)}", file=file or sys.stderr)
 
     previous = signal.signal(signal.SIGTERM, _terminate) if _main_thread() else None
     with warnings.catch_warnings():
@@ -349,7 +354,7 @@ def run(func, args, prog: str) -> int:
         try:
             code = func(args)
         except CrossmapError as e:
-            print(f"{prog}: error: {e}", file=sys.stderr)
+            print(f"{prog}: error: {_line(e)}", file=sys.stderr)
             return 2
         except OSError as e:  # the library names paths itself; this is the safety net
             if isinstance(e, BrokenPipeError):  # output piped into e.g. `head`, which stopped reading

@@ -227,3 +227,51 @@ def test_compare_prints_the_table_and_plots_figure_4(capsys, corpus, tmp_path):
     assert plot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     code, out, err = _run(capsys, "compare", corpus, "--methods", "mmm", "--json", "--quiet")
     assert code == 0 and set(json.loads(out)["methods"]) == {"mmm"}
+
+
+def test_train_refuses_a_folder_without_manifest(capsys, tmp_path):
+    (tmp_path / "takes").mkdir()
+    code, _, err = _run(capsys, "train", tmp_path, "--out", tmp_path / "m.npz")
+    _one_error_line(code, err, "manifest.json")
+
+
+def test_train_names_takes_listed_without_their_files(capsys, corpus, tmp_path):
+    manifest = json.loads((corpus / "manifest.json").read_text())
+    manifest["train"].append("ghost")
+    bad = tmp_path / "corpus"
+    bad.mkdir()
+    (bad / "manifest.json").write_text(json.dumps(manifest))
+    (bad / "takes").symlink_to(corpus / "takes")
+    code, _, err = _run(capsys, "train", bad, "--out", tmp_path / "m.npz")
+    _one_error_line(code, err, "ghost.truth.csv")
+
+
+def test_synth_refuses_overlapping_phones(capsys, model, tmp_path):
+    tg = tmp_path / "overlap.TextGrid"
+    tg.write_text('File type = "ooTextFile"\nObject class = "TextGrid"\n\nxmin = 0\nxmax = 1\ntiers? <exists>\n'
+                  'size = 1\nitem []:\n    item [1]:\n        class = "IntervalTier"\n        name = "phones"\n'
+                  '        xmin = 0\n        xmax = 1\n        intervals: size = 2\n        intervals [1]:\n'
+                  '            xmin = 0\n            xmax = 0.6\n            text = "AA"\n        intervals [2]:\n'
+                  '            xmin = 0.4\n            xmax = 1\n            text = "B"\n')
+    code, _, err = _run(capsys, "synth", model, "--textgrid", tg, "--out", tmp_path / "x.csv")
+    _one_error_line(code, err, "overlap.TextGrid")
+    assert not (tmp_path / "x.csv").exists()
+
+
+def test_synth_warns_in_one_line_about_phones_never_seen_in_training(capsys, tmp_path):
+    from dam.alignment import Alignment, write_textgrid
+    from dam.model import DAM, save_model
+
+    rng = np.random.default_rng(0)
+    labels = ["SIL"] + ["AA", "B", "M"] * 8 + ["SIL"]
+    train = Alignment([(0.15 * j, 0.15 * (j + 1), p) for j, p in enumerate(labels)])
+    curves = Curves(rng.random((int(train.end * 30) + 1, 2)), ["jawOpen", "mouthClose"], 30.0)
+    save_model(DAM(max_modes=1).fit([curves], [train]), tmp_path / "m.npz")
+    write_textgrid(Alignment([(0.0, 0.2, "SIL"), (0.2, 0.35, "P"), (0.35, 0.5, "IY"), (0.5, 0.7, "SIL")]),
+                   tmp_path / "u.TextGrid")
+    code, _, err = _run(capsys, "synth", tmp_path / "m.npz", "--textgrid", tmp_path / "u.TextGrid",
+                        "--out", tmp_path / "u.csv")
+    assert code == 0 and (tmp_path / "u.csv").is_file()
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("dam: warning:"), err
+    assert "P -> " in lines[0] and "IY -> " in lines[0]
