@@ -63,15 +63,6 @@ class _Stack:
     frame_bounds: np.ndarray  # (n_takes + 1,) take b holds frames frame_bounds[b]:frame_bounds[b + 1]
     phone_bounds: np.ndarray  # (n_takes + 1,) and phones phone_bounds[b]:phone_bounds[b + 1]
 
-    def blocks(self, size: int = 400) -> list:
-        """Row blocks for :func:`normal_equations`: each take's frames, about ``size`` at a time
-        (fewer rows use fewer columns; too few rows cost Python calls)."""
-        out = []
-        for f0, f1 in zip(self.frame_bounds[:-1], self.frame_bounds[1:]):
-            edges = np.linspace(f0, f1, max(1, round((f1 - f0) / size)) + 1).astype(np.int64)
-            out += list(zip(edges[:-1], edges[1:]))
-        return out
-
     def dominance(self, sigma, s: dict) -> dm.Dominance:
         """Dominance of every occurrence with per-label widths ``sigma (n_labels, n)``."""
         return dm.dominance(self.times, self.starts, self.durations, sigma[self.labels], eps=s["eps"],
@@ -108,7 +99,7 @@ def stack_takes(curves, alignments, gap: float = 1.0) -> _Stack:
                   np.r_[0, np.cumsum([len(a) for a in alignments])])
 
 
-def normal_equations(X, c, rho: float = 0.0, blocks=None):
+def normal_equations(X, c, rho: float = 0.0):
     """``(XᵀX + ρ'I, Xᵀc)`` with ``ρ' = rho · mean diag(XᵀX)``: the E-step's system.
 
     Parameters
@@ -117,34 +108,29 @@ def normal_equations(X, c, rho: float = 0.0, blocks=None):
     c : (n_frames,) observed control values
     rho : float
         Relative ridge; it keeps rare modes and unseen coefficient directions determined.
-    blocks : sequence of (row_start, row_stop), optional
-        Row ranges (a take, or part of one): ``XᵀX`` is then a sum of small dense products (BLAS
-        ``syrk``) over the columns each range uses, whose cost does not grow with how many phones a
-        frame sees; default: one sparse product.
 
     Returns
     -------
     G : (n_coef, n_coef) dense, b : (n_coef,)
     """
-    if blocks is None:
-        G = (X.T @ X).toarray()
-    else:
-        from scipy.linalg import blas
-
-        G = np.zeros((X.shape[1], X.shape[1]))
-        lut = np.zeros(X.shape[1], dtype=np.int64)
-        ind, ptr, data = X.indices, X.indptr, X.data
-        for r0, r1 in blocks:
-            p0, p1 = ptr[r0], ptr[r1]
-            cols = np.unique(ind[p0:p1])
-            lut[cols] = np.arange(len(cols))
-            local = np.repeat(np.arange(r1 - r0), np.diff(ptr[r0:r1 + 1])) * len(cols) + lut[ind[p0:p1]]
-            dense = np.bincount(local, data[p0:p1], minlength=(r1 - r0) * len(cols)).reshape(r1 - r0, len(cols))
-            G[np.ix_(cols, cols)] += blas.dsyrk(1.0, dense, trans=1)    # upper triangle only
-        G = np.triu(G) + np.triu(G, 1).T
+    X = X.tocsr()
+    G = _gram_upper(X.indptr, X.indices, X.data, X.shape[1])
+    G += np.triu(G, 1).T
     if rho > 0:
         G[np.diag_indices_from(G)] += rho * max(np.mean(np.diag(G)), 1e-300)
     return G, X.T @ c
+
+
+def _gram_upper(indptr, indices, data, n: int) -> np.ndarray:
+    """Upper triangle of ``XᵀX`` for CSR ``X``.
+
+    ``G`` is small and dense (a few hundred coefficients) while ``X`` has a few dozen non-zeros
+    per row, so summing each row's products straight into ``G`` beats scipy's sparse product,
+    which builds a sparse result first (default corpus: 5 ms against 27 ms; blocked dense
+    ``syrk`` products took 49 ms)."""
+    from ._gram import gram_upper
+
+    return gram_upper(indptr, indices, data, n)
 
 
 def solve_normal(G, b) -> np.ndarray:
@@ -225,13 +211,12 @@ def _em_control(stack: _Stack, c, units, n_units: int, log_sigma, s: dict, max_i
     Returns coef (n_units, M+1), log σ (n_labels,), fit (n_frames,), the last E-step's Gram matrix
     and the residual after each E-step."""
     deg = s["degree"]
-    blocks = stack.blocks()
     dom = stack.dominance(np.exp(log_sigma)[:, None], s)
     history = []
     stale = False  # coefficients fitted for an older σ
     for _ in range(max_iter):
         X = dm.design_matrix(dom, units, n_units, deg, clamp=s["clamp"])
-        G, b = normal_equations(X, c, s["rho"], blocks)
+        G, b = normal_equations(X, c, s["rho"])
         coef = solve_normal(G, b).reshape(n_units, deg + 1)
         fit = X @ coef.ravel()
         history.append(float(((fit - c) ** 2).sum()))
@@ -243,7 +228,7 @@ def _em_control(stack: _Stack, c, units, n_units: int, log_sigma, s: dict, max_i
             break  # σ cannot improve for these coefficients: converged
     if stale:
         X = dm.design_matrix(dom, units, n_units, deg, clamp=s["clamp"])
-        G, b = normal_equations(X, c, s["rho"], blocks)
+        G, b = normal_equations(X, c, s["rho"])
         coef = solve_normal(G, b).reshape(n_units, deg + 1)
         fit = X @ coef.ravel()
         history.append(float(((fit - c) ** 2).sum()))
