@@ -17,8 +17,8 @@ this equals the pinned formula to a relative ``δ/ΣD`` wherever the dominances 
 and where every dominance underflows (a long phone with a small σ, far from its centre) the frame
 keeps the animeme of its most dominant phone instead of the ``0/δ`` of the literal formula.
 
-Everything here is numpy only (scipy.sparse is imported lazily by the design-matrix builder), so
-synthesis stays light to import.
+Everything here is numpy, with scipy.sparse imported lazily by the design-matrix builder and the
+compiled synthesis loop (numba) by :func:`concatenation`, so importing it stays light.
 """
 
 from __future__ import annotations
@@ -334,9 +334,10 @@ def dominance(times, starts, durations, sigma, *, eps: float = EPS, delta: float
 
 def concatenation(times, starts, durations, sigma, coef, *, labels=None, units=None, eps: float = EPS,
                   delta: float = DELTA, centre: float = CENTRE, exponent: float = EXPONENT, cutoff: float = CUTOFF,
-                  clamp: float = CLAMP, dtype=np.float32) -> np.ndarray:
+                  clamp: float = CLAMP) -> np.ndarray:
     """``C*(t)`` of one sequence in one fused pass (synthesis): the sparse evaluation of
-    :func:`concatenate_dense`, in blocks of frames whose work arrays stay in cache.
+    :func:`concatenate_dense`, compiled (:func:`dam._kernels.concatenate_frames`), so no work
+    array larger than a frame's phones is ever made.
 
     Parameters
     ----------
@@ -346,8 +347,6 @@ def concatenation(times, starts, durations, sigma, coef, *, labels=None, units=N
     coef : (n_units, n_controls, M+1) animemes, row ``units[j]`` for occurrence ``j``
     labels, units : (n_phones,) int, optional
         Default: one row of ``sigma`` and ``coef`` per occurrence. Small tables keep the gathers in cache.
-    dtype : float type of the work arrays; float32 (default) keeps ~1e-7 relative accuracy at
-        half the memory traffic of float64
 
     Returns
     -------
@@ -360,26 +359,12 @@ def concatenation(times, starts, durations, sigma, coef, *, labels=None, units=N
     units = np.arange(n_phones) if units is None else np.asarray(units)
     pattern, u, dist, near = _seen(times, starts, durations, sigma[labels], eps=eps, centre=centre,
                                    exponent=exponent, cutoff=cutoff, first=None, lo_edge=None, hi_edge=None)
-    inv_t = np.ascontiguousarray((1.0 / (sigma * sigma + eps)).T, dtype=dtype)
-    per_degree = np.ascontiguousarray(coef.transpose(2, 1, 0), dtype=dtype)       # (M+1, K, n_units)
-    label_of, unit_of = labels[pattern.cols], units[pattern.cols]
-    K, n = len(inv_t), pattern.n_frames
-    out = np.empty((n, K))
-    ip = pattern.indptr
-    step = max(1, int(2 ** 18 // max(1, K * pattern.nnz / max(n, 1))))     # ~256k values per work array
-    for f0 in range(0, n, step):
-        f1 = min(n, f0 + step)
-        e0, e1 = ip[f0], ip[f1]
-        local_ip = ip[f0:f1 + 1] - e0
-        E, _ = _log_values(inv_t, label_of[e0:e1], pattern.rows[e0:e1] - f0, local_ip, dist[e0:e1], near[e0:e1],
-                           cutoff, dtype, relative=False)
-        np.exp(E, out=E)
-        A = _horner_per_degree(u[e0:e1], per_degree, unit_of[e0:e1], clamp, dtype)
-        A *= E
-        den = np.add.reduceat(E, local_ip[:-1], axis=1)
-        den += delta
-        out[f0:f1] = (np.add.reduceat(A, local_ip[:-1], axis=1) / den).T
-    return out
+    from ._kernels import concatenate_frames
+
+    inv_t = 1.0 / (sigma * sigma + eps)                               # (n_labels, K)
+    per_degree = np.ascontiguousarray(coef.transpose(0, 2, 1))       # (n_units, M+1, K)
+    return concatenate_frames(pattern.indptr, labels[pattern.cols], units[pattern.cols], u, dist, near, inv_t,
+                              per_degree, float(clamp), log(cutoff), float(delta))
 
 
 def _horner(u, coef, cols, clamp: float, dtype) -> np.ndarray:

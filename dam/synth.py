@@ -1,8 +1,9 @@
 """Synthesis with a trained DAM: modes by A*, then the normalized concatenation at any frame rate.
 
-Vectorized over frames, phones and controls, in blocks of frames that stay in cache; the only
-sequential part is the A* over the mode graph, which runs only where phones have several modes.
-Neither scipy nor scikit-learn is imported, so a command line that synthesizes starts fast.
+The index work (which phones each frame sees) is vectorized numpy; the sum itself is one compiled
+loop over frames (:mod:`dam._kernels`); the A* over the mode graph runs only where phones have
+several modes. Neither scipy nor scikit-learn is imported, so a command line that synthesizes
+starts fast.
 """
 
 from __future__ import annotations

@@ -128,7 +128,7 @@ def _gram_upper(indptr, indices, data, n: int) -> np.ndarray:
     per row, so summing each row's products straight into ``G`` beats scipy's sparse product,
     which builds a sparse result first (default corpus: 5 ms against 27 ms; blocked dense
     ``syrk`` products took 49 ms)."""
-    from ._gram import gram_upper
+    from ._kernels import gram_upper
 
     return gram_upper(indptr, indices, data, n)
 

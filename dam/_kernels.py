@@ -1,0 +1,72 @@
+"""Compiled kernels of the two hot loops, training's Gram matrix and synthesis's concatenation
+(numba, cached on disk after the first run)."""
+
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True)
+def gram_upper(indptr, indices, data, n):
+    """Upper triangle (diagonal included) of ``XᵀX`` for CSR ``X (·, n)``, columns in any order,
+    repeated columns allowed (they add up, as in the matrix they stand for)."""
+    G = np.zeros((n, n))
+    for i in range(len(indptr) - 1):
+        for p in range(indptr[i], indptr[i + 1]):
+            a, va = indices[p], data[p]
+            G[a, a] += va * va
+            for q in range(p + 1, indptr[i + 1]):
+                b = indices[q]
+                if a < b:
+                    G[a, b] += va * data[q]
+                elif b < a:
+                    G[b, a] += va * data[q]
+                else:
+                    G[a, a] += 2.0 * va * data[q]
+    return G
+
+
+@njit(cache=True)
+def concatenate_frames(indptr, label_of, unit_of, u, dist, near, inv_t, per_degree, clamp, log_cutoff, delta):
+    """``C*`` of every frame and control: the fused loop of :func:`dam.dominance.concatenation`.
+
+    A frame's entries ``indptr[i]:indptr[i+1]`` are the phones it sees; an entry whose dominance is
+    below the cut-off and that is not nearby counts as unseen, and so does one below the cut-off
+    relative to the frame's strongest phone (it would change the weights by less than the
+    cut-off). Weights are relative to the strongest phone, so δ is too (as the module docstring of
+    :mod:`dam.dominance` says).
+
+    inv_t : (n_labels, n_controls) ``1 / (σ² + ε)``; per_degree : (n_units, M+1, n_controls)
+    """
+    n, K, M1 = len(indptr) - 1, inv_t.shape[1], per_degree.shape[1]
+    out = np.empty((n, K))
+    logd = np.empty((np.max(indptr[1:] - indptr[:-1]), K))
+    top, num, den = np.empty(K), np.empty(K), np.empty(K)
+    for i in range(n):
+        e0, e1 = indptr[i], indptr[i + 1]
+        top[:] = -1e300
+        for e in range(e0, e1):
+            l, de, ne = label_of[e], dist[e], near[e]
+            for k in range(K):
+                v = -inv_t[l, k] * de
+                if v < log_cutoff and not ne:
+                    v -= 1e30
+                logd[e - e0, k] = v
+                top[k] = max(top[k], v)
+        num[:] = 0.0
+        den[:] = 0.0
+        for e in range(e0, e1):
+            x = min(max(u[e], -clamp), 1.0 + clamp)
+            c = per_degree[unit_of[e]]
+            for k in range(K):
+                rel = logd[e - e0, k] - top[k]
+                if rel < log_cutoff:      # below the cut-off of the strongest: out of the sum, as in training
+                    continue
+                w = np.exp(rel)
+                a = c[M1 - 1, k]
+                for m in range(M1 - 2, -1, -1):
+                    a = a * x + c[m, k]
+                num[k] += w * a
+                den[k] += w
+        for k in range(K):
+            out[i, k] = num[k] / (den[k] + delta)
+    return out
