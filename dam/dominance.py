@@ -265,12 +265,11 @@ def _seen(times, starts, durations, sigma, *, eps, centre, exponent, cutoff, fir
     return pattern, u, dist, nearby(pattern, t, s)
 
 
-def _log_values(inv_t, cols, rows, indptr, dist, near, cutoff: float, dtype, relative: bool = True):
+def _log_values(inv_t, cols, rows, indptr, dist, near, cutoff: float, dtype):
     """(n_controls, nnz) log-dominances relative to each frame's strongest phone, and that strongest
-    (n_controls, n_frames), for one block of frames. Entries not seen get about -1e30 (``exp`` -> 0).
-
-    ``relative`` also drops the entries below the cut-off relative to the strongest (they change
-    the normalized weights by less than the cut-off, so synthesis keeps them and skips the pass).
+    (n_controls, n_frames). Entries not seen are ``-inf``: those below the cut-off and not nearby,
+    and those below the cut-off relative to the strongest (they change the normalized weights by
+    less than the cut-off; the synthesis kernel drops them alike).
     """
     lc = dtype(log(cutoff))
     logD = np.take(inv_t, cols, axis=1)
@@ -280,8 +279,7 @@ def _log_values(inv_t, cols, rows, indptr, dist, near, cutoff: float, dtype, rel
     logD -= unseen * dtype(1e30)          # arithmetic, not a masked assignment: one fast pass
     top = np.maximum.reduceat(logD, indptr[:-1], axis=1)
     logD -= top[:, rows]
-    if relative:
-        logD[logD < lc] = -np.inf
+    logD[logD < lc] = -np.inf
     return logD, top
 
 
