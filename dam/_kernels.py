@@ -1,8 +1,29 @@
-"""Compiled kernels of the two hot loops, training's Gram matrix and synthesis's concatenation
-(numba, cached on disk after the first run)."""
+"""Compiled kernels of the hot loops: which phones each frame sees, training's Gram matrix and
+synthesis's concatenation (numba, cached on disk after the first run)."""
 
 import numpy as np
 from numba import njit
+
+
+@njit(cache=True)
+def frame_major(f0, f1, n_frames):
+    """CSR pattern (rows, cols, indptr) of phone ``j`` seen by frames ``f0[j]:f1[j]``: a counting
+    sort into frame-major order, phones increasing within a frame (no comparison sort)."""
+    indptr = np.zeros(n_frames + 1, dtype=np.int64)
+    for j in range(len(f0)):
+        for i in range(f0[j], f1[j]):
+            indptr[i + 1] += 1
+    for i in range(n_frames):
+        indptr[i + 1] += indptr[i]
+    fill = indptr[:-1].copy()
+    rows = np.empty(indptr[-1], dtype=np.int64)
+    cols = np.empty(indptr[-1], dtype=np.int64)
+    for j in range(len(f0)):
+        for i in range(f0[j], f1[j]):
+            rows[fill[i]] = i
+            cols[fill[i]] = j
+            fill[i] += 1
+    return rows, cols, indptr
 
 
 @njit(cache=True)

@@ -190,22 +190,16 @@ def frame_pattern(times, lo, hi) -> Pattern:
     -------
     Pattern
     """
+    from ._kernels import frame_major
+
     t = np.asarray(times, dtype=np.float64)
     f0 = np.searchsorted(t, lo, side="left")
-    n_in = np.maximum(np.searchsorted(t, hi, side="right") - f0, 0)
-    offsets = np.cumsum(n_in) - n_in
-    cols = np.repeat(np.arange(len(lo), dtype=np.int64), n_in)
-    rows = f0[cols] + (np.arange(len(cols), dtype=np.int64) - offsets[cols])
-    # phone-major runs of frames -> frame-major with phones increasing: sort one (frame, phone) key
-    shift = max(1, int(len(lo)).bit_length())
-    key = np.sort((rows << shift) | cols)
-    rows, cols = key >> shift, key & ((1 << shift) - 1)
-    counts = np.bincount(rows, minlength=len(t))
+    f1 = np.maximum(np.searchsorted(t, hi, side="right"), f0)
+    rows, cols, indptr = frame_major(f0, f1, len(t))
+    counts = np.diff(indptr)
     if len(t) and counts.min() < 1:
         i = int(np.argmin(counts))
         raise ValueError(f"frame at {t[i]:.4f}s sees no phone (extents do not cover it)")
-    indptr = np.zeros(len(t) + 1, dtype=np.int64)
-    np.cumsum(counts, out=indptr[1:])
     return Pattern(rows, cols, indptr)
 
 
