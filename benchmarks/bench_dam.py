@@ -183,13 +183,14 @@ def main():
     cli_overhead(est, test, n_long)
 
 
-def cli_overhead(est, test, n_long: int, repeat: int = 3) -> None:
+def cli_overhead(est, test, n_long: int, repeat: int = 5) -> None:
     """``dam synth`` on an n_long-phone TextGrid against the same command on a one-sentence TextGrid
-    (its start-up: interpreter, imports, model file): the extra time per phoneme."""
+    (its start-up: interpreter, imports, model file): the extra time per phoneme. The two commands
+    alternate and the fastest of each counts, so a busy moment hits neither alone."""
     import tempfile
     from pathlib import Path
 
-    from dam.alignment import write_textgrid
+    from dam.alignment import read_textgrid, write_textgrid
     from dam.model import save_model
 
     dam_cli = Path(sys.executable).with_name("dam")
@@ -198,20 +199,20 @@ def cli_overhead(est, test, n_long: int, repeat: int = 3) -> None:
         save_model(est, tmp / "m.npz")
         write_textgrid(test[0].alignment, tmp / "short.TextGrid")
         write_textgrid(long_alignment(test, n_long), tmp / "long.TextGrid")
-        walls = {}
-        for name in ("short", "long"):
-            best = np.inf
+        counts = {name: len(read_textgrid(tmp / f"{name}.TextGrid")) for name in ("short", "long")}
+        for suffix in (".npz", ".csv"):
+            walls = {"short": np.inf, "long": np.inf}
             for _ in range(repeat):
-                t0 = time.perf_counter()
-                subprocess.run([str(dam_cli), "synth", str(tmp / "m.npz"), "--textgrid", str(tmp / f"{name}.TextGrid"),
-                                "--out", str(tmp / f"{name}.csv")], check=True, stderr=subprocess.DEVNULL)
-                best = min(best, time.perf_counter() - t0)
-            walls[name] = best
-        n_short = len(test[0].alignment)
-        per = (walls["long"] - walls["short"]) / (n_long - n_short)
-        print(f"dam synth command (wall, best of {repeat}): {n_short} phones {walls['short']:.2f} s (start-up), "
-              f"{n_long} phones {walls['long']:.2f} s -> {per * 1e6:.1f} us per phoneme over start-up "
-              f"(vs the 50 us target: {per / 50e-6:.2f}); TextGrid in, CSV out")
+                for name in walls:
+                    t0 = time.perf_counter()
+                    subprocess.run([str(dam_cli), "synth", str(tmp / "m.npz"), "--textgrid",
+                                    str(tmp / f"{name}.TextGrid"), "--out", str(tmp / f"{name}{suffix}")],
+                                   check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+                    walls[name] = min(walls[name], time.perf_counter() - t0)
+            per = (walls["long"] - walls["short"]) / (counts["long"] - counts["short"])
+            print(f"dam synth command, TextGrid in, {suffix} out (wall, best of {repeat}): {counts['short']} phones "
+                  f"{walls['short']:.2f} s (start-up), {counts['long']} phones {walls['long']:.2f} s -> "
+                  f"{per * 1e6:.1f} us per phoneme over start-up (vs the 50 us target: {per / 50e-6:.2f})")
 
 
 if __name__ == "__main__":
