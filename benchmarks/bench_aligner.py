@@ -38,6 +38,7 @@ sys.path.insert(0, str(ROOT / "tests"))
 
 from conftest import SHARED  # noqa: E402
 from dam.aligner import Aligner, g2p_available  # noqa: E402
+from dam.metrics import phone_errors  # noqa: E402
 
 REF = SHARED / "external" / "speech" / "pocketsphinx"
 FIXTURE = ROOT / "tests" / "data" / "speech" / "dashwood"
@@ -60,16 +61,6 @@ for _ in range(2):
 assert sum(1 for _ in d.get_alignment().phones()) > 0
 print(time.perf_counter() - t0)
 """
-
-
-def edit_distance(a, b) -> int:
-    prev = list(range(len(b) + 1))
-    for i, x in enumerate(a, 1):
-        cur = [i]
-        for j, y in enumerate(b, 1):
-            cur.append(min(prev[j] + 1, cur[j - 1] + 1, prev[j - 1] + (x != y)))
-        prev = cur
-    return prev[-1]
 
 
 def reference(utt: str):
@@ -166,7 +157,7 @@ def main() -> None:
             a = aligner.align(REF / f"{u}.wav")
             audio += a.end
             ref = [p for p in reference(u)[1] if p != "SIL"]
-            e = edit_distance([p for p in a.labels if p != "SIL"], ref)
+            e = phone_errors([p for p in a.labels if p != "SIL"], ref)
             errors, total = errors + e, total + len(ref)
             print(f"| {u[-4:]} | {e / len(ref):.3f} | {' '.join(a.info.words)} |")
         rtf = (time.perf_counter() - t0) / audio
@@ -191,8 +182,8 @@ def main() -> None:
     ms = 1000 * (time.perf_counter() - t0) / len(words)
     errs = tot = exact = 0
     for w, g in guesses.items():
-        best = min(prons[w], key=lambda r: edit_distance(g or [], r))
-        e = edit_distance(g or [], best)
+        best = min(prons[w], key=lambda r: phone_errors(g or [], r))
+        e = phone_errors(g or [], best)
         errs, tot, exact = errs + e, tot + len(best), exact + (e == 0)
     print(f"phone error rate {errs / tot:.3f}, words exactly right {exact / len(words):.3f}, "
           f"{ms:.2f} ms/word (the model may have seen these words in training: an optimistic bound)")

@@ -41,7 +41,6 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests"))
 
 import crossmap  # noqa: E402
-from crossmap import Capture  # noqa: E402
 from crossmap import solve as S  # noqa: E402
 from crossmap.characters import load_character  # noqa: E402
 from crossmap.mapper import CrossMapper  # noqa: E402

@@ -198,6 +198,15 @@ def add_units_option(parser: argparse.ArgumentParser, what: str) -> None:
                              "(an OBJ folder without rig.json is read as cm otherwise)")
 
 
+def add_batch_options(parser: argparse.ArgumentParser, items: str, prefix: str = "") -> None:
+    """``--jobs``, ``--scheduler``, ``--resume``: how a batch of ``items`` runs (:func:`crossmap.batch.run_batch`)."""
+    parser.add_argument("--jobs", type=int, default=1, metavar="N",
+                        help=f"{prefix}worker processes of a local Dask cluster (default 1: in process)")
+    parser.add_argument("--scheduler", metavar="ADDRESS",
+                        help=f"{prefix}run on an existing Dask cluster (tcp://host:8786)")
+    parser.add_argument("--resume", action="store_true", help=f"{prefix}skip {items} whose output exists")
+
+
 def parser_from_doc(prog: str, doc: str, version: str) -> tuple[argparse.ArgumentParser, argparse._SubParsersAction]:
     """A parser whose description is the module docstring's first line and whose epilog is its
     ``Examples::`` block (when it has one), with ``--version``, and its sub-command group."""
@@ -285,9 +294,7 @@ def _add_retarget(sub) -> None:
     p.add_argument("--reduce", type=float, metavar="TOL", help="key reduction tolerance (.anim .json .glb .gltf)")
     _add_solve_options(p)
     _add_capture_options(p)
-    p.add_argument("--jobs", type=int, default=1, metavar="N", help="batch: worker processes (default 1)")
-    p.add_argument("--scheduler", metavar="ADDRESS", help="batch: a running Dask scheduler to use")
-    p.add_argument("--resume", action="store_true", help="batch: skip takes whose output exists")
+    add_batch_options(p, "takes", prefix="batch: ")
     p.add_argument("--suffix", default=".csv", help="batch: the outputs' suffix, which picks their format (.csv)")
     p.add_argument("--pattern", default="*.c3d", help="batch: the captures of a folder (default *.c3d)")
     p.add_argument("--quiet", action="store_true", help="no progress bars")

@@ -24,7 +24,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from crossmap.cli import parser_from_doc, print_summary, run
+from crossmap.cli import add_batch_options, parser_from_doc, print_summary, run
 
 __all__ = ["main"]
 
@@ -92,9 +92,7 @@ def build_parser():
     p.add_argument("folder", help="recordings (.wav .flac .ogg .raw) with same-stem transcripts (.txt or .lab); "
                                   "a recording without one is recognized")
     p.add_argument("--out", required=True, help="folder for the TextGrids (created if its parent exists)")
-    p.add_argument("--jobs", type=int, default=1, help="worker processes of a local Dask cluster (default 1: in process)")
-    p.add_argument("--scheduler", metavar="ADDRESS", help="run on an existing Dask cluster (tcp://host:8786)")
-    p.add_argument("--resume", action="store_true", help="skip recordings whose TextGrid exists")
+    add_batch_options(p, "recordings")
     p.add_argument("--lexicon", metavar="FILE", help="user pronunciations, CMUdict format")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--json", action="store_true", help="print the batch report as JSON")

@@ -9,6 +9,9 @@ last), pooled over all takes, per control:
 - **peak error**: mean absolute error at the truth's prominent extrema (``scipy.signal.find_peaks``
   on the curve and its negation, prominence at least ``prominence`` × the control's range).
 
+For recognized phones, :func:`phone_errors`: the edit distance of two phone sequences (the phone
+error rate's numerator).
+
 And, given a rig, the **bilabial closure rate**: the fraction of p/b/m intervals inside which the
 lip aperture (``rig.lip_aperture``) of the curves falls below 10 % of its range over the take
 (the range of the reference take's aperture, when one is given, so every method faces the same bar).
@@ -23,7 +26,7 @@ import numpy as np
 from .errors import DamError
 from .phones import BILABIALS, SIL
 
-__all__ = ["Scores", "speech_frames", "closure_hits", "score"]
+__all__ = ["Scores", "speech_frames", "closure_hits", "score", "phone_errors"]
 
 
 @dataclass
@@ -191,3 +194,15 @@ def score(truths, predictions, alignments, *, rig=None, margin: float = 0.1, pro
             hits, n_bil = hits + h, n_bil + n
         rate = hits / n_bil if n_bil else None
     return Scores(tuple(names), nrmse, corr, peak, n_peaks, rate, n_bil)
+
+
+def phone_errors(heard, reference) -> int:
+    """Substitutions, insertions and deletions that turn ``reference`` into ``heard`` (Levenshtein);
+    divided by ``len(reference)`` it is the phone error rate."""
+    prev = list(range(len(reference) + 1))
+    for i, x in enumerate(heard, 1):
+        cur = [i]
+        for j, y in enumerate(reference, 1):
+            cur.append(min(prev[j] + 1, cur[j - 1] + 1, prev[j - 1] + (x != y)))
+        prev = cur
+    return prev[-1]

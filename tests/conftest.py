@@ -66,3 +66,20 @@ def assert_rigs_equal(a: Rig, b: Rig, atol: float = 1e-9) -> None:
     assert a.sites.labels == b.sites.labels
     np.testing.assert_array_equal(a.sites.faces, b.sites.faces)
     np.testing.assert_allclose(a.sites.bary, b.sites.bary, atol=1e-12)
+
+
+@pytest.fixture(scope="session")
+def ict():
+    """The ICT-FaceKit rig, its lower-face vertices (chin, jaw, mouth, lower cheeks) and its 68
+    landmark vertices; skips when ../shared is absent."""
+    import json
+
+    import crossmap
+
+    if not (ICT / "manifest.json").is_file():
+        pytest.skip(f"ICT-FaceKit rig not found at {ICT}")
+    rig = crossmap.load(ICT)
+    manifest = json.loads((ICT / "manifest.json").read_text())
+    face = np.arange(manifest["regions"]["face"][0], manifest["regions"]["face"][1] + 1)
+    lower = face[rig.V[face, 1] < np.percentile(rig.V[face, 1], 45)]
+    return rig, lower, np.asarray(manifest["landmarks_68"])

@@ -16,6 +16,7 @@ from dam.aligner import (DEFAULT_BEAMS, AlignedSpeech, Aligner, AlignmentError, 
 from dam.alignment import Alignment, read_textgrid, write_textgrid
 from dam.cli import main
 from dam.errors import DamError, FormatError, LexiconError
+from dam.metrics import phone_errors
 
 from conftest import ROOT, SHARED
 
@@ -41,16 +42,6 @@ def truth():
     """Festival's own segments of the fixture: (starts, labels)."""
     rows = [line.split("\t") for line in (DATA / "dashwood.phones.tsv").read_text().splitlines()]
     return np.array([float(r[0]) for r in rows]), [r[2] for r in rows]
-
-
-def edit_distance(a, b) -> int:
-    prev = list(range(len(b) + 1))
-    for i, x in enumerate(a, 1):
-        cur = [i]
-        for j, y in enumerate(b, 1):
-            cur.append(min(prev[j] + 1, cur[j - 1] + 1, prev[j - 1] + (x != y)))
-        prev = cur
-    return prev[-1]
 
 
 def reference(utt):
@@ -231,7 +222,7 @@ def test_no_transcript_recognizes_then_aligns(aligner):
     assert [w.label for w in a.words] == list(a.info.words)
     ref = [p for p in truth()[1] if p != "SIL"]
     heard = [p for p in a.labels if p != "SIL"]
-    assert edit_distance(heard, ref) / len(ref) <= 0.25
+    assert phone_errors(heard, ref) / len(ref) <= 0.25
 
 
 def test_user_lexicon_adds_and_overrides(tmp_path):
@@ -335,7 +326,7 @@ def test_reference_no_transcript_phone_error_rate(aligner):
         a = aligner.align(REF / f"{utt}.wav")
         assert a.info.recognized
         ref = [p for p in reference(utt)[1] if p != "SIL"]
-        errors += edit_distance([p for p in a.labels if p != "SIL"], ref)
+        errors += phone_errors([p for p in a.labels if p != "SIL"], ref)
         total += len(ref)
     assert errors / total <= 0.25  # measured 0.155 (benchmarks/RESULTS.md)
 

@@ -1,4 +1,3 @@
-import json
 import warnings
 
 import igl
@@ -6,7 +5,6 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-import crossmap
 from crossmap import Capture
 from crossmap.characters import HEAD_RIGID_MARKERS, MARKER_SET, load_character
 from crossmap.correspond import (CorrespondenceWarning, Embedding, Similarity, check_units, closest_point,
@@ -16,23 +14,12 @@ from crossmap.errors import CaptureError, RigError
 from crossmap.rig import Rig, triangulate
 from crossmap.stabilize import head_rigid_markers, stabilize
 
-from conftest import ICT, grid_rig
+from conftest import grid_rig
 
 
 @pytest.fixture(scope="module")
 def characters():
     return {name: load_character(name) for name in ("tilly", "actor")}
-
-
-@pytest.fixture(scope="module")
-def ict():
-    if not (ICT / "manifest.json").is_file():
-        pytest.skip(f"ICT-FaceKit rig not found at {ICT}")
-    rig = crossmap.load(ICT)
-    manifest = json.loads((ICT / "manifest.json").read_text())
-    face = np.arange(manifest["regions"]["face"][0], manifest["regions"]["face"][1] + 1)
-    lower = face[rig.V[face, 1] < np.percentile(rig.V[face, 1], 45)]  # chin, jaw, mouth, lower cheeks
-    return rig, lower, np.asarray(manifest["landmarks_68"])
 
 
 def moved(X, R, s=1.0, t=(0.0, 0.0, 0.0)):

@@ -22,7 +22,7 @@ from crossmap.mapper import CrossMapper, load_mapper, rig_fingerprint
 from crossmap.stabilize import head_rigid_vertices
 
 from capture_sim import drive_curves, record
-from conftest import ICT
+from conftest import grid_rig
 
 NOISE_MM = 0.2
 
@@ -281,18 +281,8 @@ def test_trained_route_on_the_virtual_actor_beats_the_key_faces(rigs, takes, key
 
 
 # -- dense tracks ----------------------------------------------------------------------------
-@pytest.fixture(scope="module")
-def ict():
-    if not (ICT / "manifest.json").is_file():
-        pytest.skip(f"ICT-FaceKit rig not found at {ICT}")
-    rig = crossmap.load(ICT)
-    manifest = json.loads((ICT / "manifest.json").read_text())
-    face = np.arange(manifest["regions"]["face"][0], manifest["regions"]["face"][1] + 1)
-    return rig, face[rig.V[face, 1] < np.percentile(rig.V[face, 1], 45)]  # chin, jaw, mouth, lower cheeks
-
-
 def test_dense_vertex_tracks_on_the_ict_rig(ict):
-    rig, lower = ict
+    rig, lower, _ = ict
     rng = np.random.default_rng(3)
     head = rng.choice(head_rigid_vertices(rig), 60, replace=False)  # the tracked head, for stabilizing
     tracks = np.concatenate([lower, head])
@@ -326,7 +316,7 @@ def test_mapper_file_round_trip_and_refusal(tmp_path, rigs, takes, keys):
     a, b = quiet(mapper.transform, takes[0].capture), quiet(back.transform, takes[0].capture)
     np.testing.assert_array_equal(a.values, b.values)
     with pytest.raises(FormatError, match="m.npz: this mapper was fitted for a rig with controls"):
-        load_mapper(path, grid := __import__("conftest").grid_rig())
+        load_mapper(path, grid_rig())
     with pytest.raises(FormatError, match="fitted for another rig .* same control names but other shapes"):
         load_mapper(path, actor)
     bare = crossmap.load(path)                                      # without a rig: refuses to transform

@@ -88,3 +88,14 @@ def test_bilabial_closure_rate():
     s = score([truth], [late], [a], rig=rig)
     assert s.closure_rate == 0.5 and s.n_bilabials == 2
     assert score([truth], [truth], [a]).closure_rate is None            # no rig, no closure rate
+
+
+def test_phone_errors_counts_substitutions_insertions_and_deletions():
+    from dam.metrics import phone_errors
+
+    assert phone_errors([], []) == 0
+    assert phone_errors(["AA", "B"], ["AA", "B"]) == 0
+    assert phone_errors(["AA", "P"], ["AA", "B"]) == 1            # substitution
+    assert phone_errors(["AA", "B", "IY"], ["AA", "B"]) == 1      # insertion
+    assert phone_errors(["B"], ["AA", "B"]) == 1                  # deletion
+    assert phone_errors(["K", "AE", "T"], []) == 3
