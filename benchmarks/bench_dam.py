@@ -115,7 +115,7 @@ def main():
         def ours():
             dom = stack.dominance(sigma[:, None], s)
             X = dm.design_matrix(dom, units, len(stack.phones), s["degree"], clamp=s["clamp"])
-            return solve_normal(*normal_equations(X, stack.values[:, 0], 0.0))
+            return solve_normal(*normal_equations(X, stack.values[:, 0], 0.0, s["degree"] + 1))
 
         a_ours, cpu_o, _ = timed(ours, repeat=3)
         a_dense, cpu_d, _ = timed(dense_em_iteration, stack, 0, units, len(stack.phones), sigma,

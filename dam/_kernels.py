@@ -27,22 +27,29 @@ def frame_major(f0, f1, n_frames):
 
 
 @njit(cache=True)
-def gram_upper(indptr, indices, data, n):
-    """Upper triangle (diagonal included) of ``XᵀX`` for CSR ``X (·, n)``, columns in any order,
-    repeated columns allowed (they add up, as in the matrix they stand for)."""
+def gram_blocks(indptr, indices, data, n, g):
+    """``XᵀX`` for CSR ``X (·, n)`` whose rows hold runs of ``g`` entries with consecutive columns
+    (one phone's ``u^0 .. u^M``), in block-upper form: block ``(a, b)`` of each pair of runs goes
+    where ``a <= b`` (the caller mirrors the strictly upper blocks). One branch per pair of runs,
+    not per pair of entries, and the ``g x g`` products in between are straight-line code."""
     G = np.zeros((n, n))
     for i in range(len(indptr) - 1):
-        for p in range(indptr[i], indptr[i + 1]):
-            a, va = indices[p], data[p]
-            G[a, a] += va * va
-            for q in range(p + 1, indptr[i + 1]):
+        for p in range(indptr[i], indptr[i + 1], g):
+            a = indices[p]
+            for q in range(p, indptr[i + 1], g):
                 b = indices[q]
-                if a < b:
-                    G[a, b] += va * data[q]
-                elif b < a:
-                    G[b, a] += va * data[q]
+                if a <= b:
+                    for m in range(g):
+                        for k in range(g):
+                            G[a + m, b + k] += data[p + m] * data[q + k]
+                    if a == b and q != p:         # the same unit twice in a frame: both orders
+                        for m in range(g):
+                            for k in range(g):
+                                G[a + m, b + k] += data[q + m] * data[p + k]
                 else:
-                    G[a, a] += 2.0 * va * data[q]
+                    for m in range(g):
+                        for k in range(g):
+                            G[b + k, a + m] += data[p + m] * data[q + k]
     return G
 
 

@@ -99,7 +99,7 @@ def stack_takes(curves, alignments, gap: float = 1.0) -> _Stack:
                   np.r_[0, np.cumsum([len(a) for a in alignments])])
 
 
-def normal_equations(X, c, rho: float = 0.0):
+def normal_equations(X, c, rho: float = 0.0, group: int = 1):
     """``(XᵀX + ρ'I, Xᵀc)`` with ``ρ' = rho · mean diag(XᵀX)``: the E-step's system.
 
     Parameters
@@ -108,29 +108,28 @@ def normal_equations(X, c, rho: float = 0.0):
     c : (n_frames,) observed control values
     rho : float
         Relative ridge; it keeps rare modes and unseen coefficient directions determined.
+    group : int
+        Entries come in runs of ``group`` consecutive columns (``degree + 1`` for the design
+        matrix: one phone's powers of ``u``), aligned to multiples of ``group``.
 
     Returns
     -------
     G : (n_coef, n_coef) dense, b : (n_coef,)
     """
+    from ._kernels import gram_blocks
+
+    # G is small and dense (a few hundred coefficients) while X has a few dozen non-zeros per
+    # row: summing each row's products straight into G beats scipy's sparse product, which
+    # builds a sparse result first (default corpus, narrow dominances: 5 ms against 27 ms;
+    # blocked dense syrk products took 49 ms), and runs of columns cut the branches.
     X = X.tocsr()
-    G = _gram_upper(X.indptr, X.indices, X.data, X.shape[1])
-    G += np.triu(G, 1).T
+    G = gram_blocks(X.indptr, X.indices, X.data, X.shape[1], group)
+    block = np.arange(X.shape[1]) // group
+    upper = block[:, None] < block[None, :]
+    G += np.where(upper, G, 0.0).T
     if rho > 0:
         G[np.diag_indices_from(G)] += rho * max(np.mean(np.diag(G)), 1e-300)
     return G, X.T @ c
-
-
-def _gram_upper(indptr, indices, data, n: int) -> np.ndarray:
-    """Upper triangle of ``XᵀX`` for CSR ``X``.
-
-    ``G`` is small and dense (a few hundred coefficients) while ``X`` has a few dozen non-zeros
-    per row, so summing each row's products straight into ``G`` beats scipy's sparse product,
-    which builds a sparse result first (default corpus: 5 ms against 27 ms; blocked dense
-    ``syrk`` products took 49 ms)."""
-    from ._kernels import gram_upper
-
-    return gram_upper(indptr, indices, data, n)
 
 
 def solve_normal(G, b) -> np.ndarray:
@@ -216,7 +215,7 @@ def _em_control(stack: _Stack, c, units, n_units: int, log_sigma, s: dict, max_i
     stale = False  # coefficients fitted for an older σ
     for _ in range(max_iter):
         X = dm.design_matrix(dom, units, n_units, deg, clamp=s["clamp"])
-        G, b = normal_equations(X, c, s["rho"])
+        G, b = normal_equations(X, c, s["rho"], deg + 1)
         coef = solve_normal(G, b).reshape(n_units, deg + 1)
         fit = X @ coef.ravel()
         history.append(float(((fit - c) ** 2).sum()))
@@ -228,7 +227,7 @@ def _em_control(stack: _Stack, c, units, n_units: int, log_sigma, s: dict, max_i
             break  # σ cannot improve for these coefficients: converged
     if stale:
         X = dm.design_matrix(dom, units, n_units, deg, clamp=s["clamp"])
-        G, b = normal_equations(X, c, s["rho"])
+        G, b = normal_equations(X, c, s["rho"], deg + 1)
         coef = solve_normal(G, b).reshape(n_units, deg + 1)
         fit = X @ coef.ravel()
         history.append(float(((fit - c) ** 2).sum()))

@@ -193,3 +193,20 @@ def test_sigma_jacobian_matches_finite_differences():
     h = 1e-6
     fd = np.column_stack([(fit(ls + h * e) - fit(ls - h * e)) / (2 * h) for e in np.eye(5)])
     np.testing.assert_allclose(J, fd, atol=1e-6 * np.abs(fd).max())
+
+
+def test_normal_equations_by_runs_of_powers_equal_the_dense_gram_matrix():
+    """Ten units over sixty phones: frames see the same unit twice, the case the kernel doubles."""
+    from dam.train import normal_equations
+
+    rng = np.random.default_rng(8)
+    *_, units, _, dom = _design(rng, n_phones=60)
+    X = dm.design_matrix(dom, units, 10, 3)
+    c = rng.normal(size=X.shape[0])
+    Xd = X.toarray()
+    assert any(len(set(units[dom.pattern.cols[a:b]])) < b - a for a, b in zip(dom.pattern.indptr[:-1],
+                                                                            dom.pattern.indptr[1:]))
+    for group in (1, 4):
+        G, b = normal_equations(X, c, 0.0, group)
+        np.testing.assert_allclose(G, Xd.T @ Xd, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(b, Xd.T @ c, rtol=1e-12, atol=1e-12)
