@@ -130,6 +130,7 @@ def _add_lipsync(sub) -> None:
     p.add_argument("--method", choices=list(_METHODS), default="dam", help="dam (default), cohen-massaro or mmm")
     p.add_argument("--degree", type=int, help="DAM: animeme polynomial degree (default 3)")
     p.add_argument("--max-modes", type=int, help="DAM: most modes per phone (default 3)")
+    _params_option(p)
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--json", action="store_true", help="print a JSON summary")
     p.set_defaults(func=_cmd_train)
@@ -164,11 +165,41 @@ def _add_lipsync(sub) -> None:
     p.add_argument("--methods", nargs="+", choices=list(_METHODS), default=list(_METHODS),
                    help="methods to compare (default all three)")
     rig_option(p, "for the closure rate and clipping")
+    _params_option(p)
     p.add_argument("--plot", metavar="OUT.png", help="write the paper's Figure 4 for the first test take")
     p.add_argument("--control", default="jawOpen", help="control of the plot (default jawOpen)")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.add_argument("--json", action="store_true", help="print JSON")
     p.set_defaults(func=_cmd_compare)
+
+
+def _params_option(p) -> None:
+    p.add_argument("--params", metavar="JSON",
+                   help="DAM: any training parameters as a JSON object, e.g. "
+                        "'{\"exponent\": 0.6, \"clamp\": 0, \"max_modes\": 1}' (the cross-validated choice "
+                        "on the virtual actor, benchmarks/dam_select.py)")
+
+
+def _dam_params(args) -> dict:
+    """The DAM parameters of --params, --degree and --max-modes, checked against the estimator's."""
+    from .errors import DamError
+    from .model import DAM
+
+    params = {}
+    if getattr(args, "params", None) is not None:
+        try:
+            params = json.loads(args.params)
+        except json.JSONDecodeError as e:
+            raise DamError(f"--params is not JSON ({e.msg} at character {e.pos})") from None
+        if not isinstance(params, dict):
+            raise DamError('--params must be a JSON object {"name": value, ...}')
+    params.update({k: v for k, v in (("degree", getattr(args, "degree", None)),
+                                     ("max_modes", getattr(args, "max_modes", None))) if v is not None})
+    unknown = sorted(set(params) - set(DAM().get_params()))
+    if unknown:
+        raise DamError(f"--params: DAM has no parameter(s) {', '.join(unknown)}; "
+                       f"it has {', '.join(sorted(DAM().get_params()))}")
+    return params
 
 
 def _corpus_rig(corpus, rig: str | None):
@@ -202,9 +233,9 @@ def _cmd_train(args) -> None:
     from .model import save_model
 
     method = _METHODS[args.method]
-    params = {k: v for k, v in (("degree", args.degree), ("max_modes", args.max_modes)) if v is not None}
+    params = _dam_params(args)
     if params and method != "dam":
-        raise DamError("--degree and --max-modes apply to --method dam")
+        raise DamError("--degree, --max-modes and --params apply to --method dam")
     if Path(args.out).suffix.lower() != ".npz":
         raise DamError(f"--out {args.out}: a model file is .npz")
     _check_out_folder(args.out)
@@ -299,14 +330,16 @@ def _cmd_eval(args) -> None:
 
 def _cmd_compare(args) -> None:
     from .corpus import read_corpus
-    from .evaluate import compare
+    from .evaluate import METHODS, compare
 
+    params = _dam_params(args)
     if args.plot is not None:
         _check_out_folder(args.plot)
     corpus = read_corpus(args.corpus, curves=args.curves)
     rig = _corpus_rig(corpus, args.rig)
     train, test = corpus.pairs("train", progress=not args.quiet), corpus.pairs("test")
-    result = compare(train, test, methods=[_METHODS[m] for m in args.methods], rig=rig, progress=not args.quiet)
+    methods = {_METHODS[m]: METHODS[_METHODS[m]](**(params if m == "dam" else {})) for m in args.methods}
+    result = compare(train, test, methods=methods, rig=rig, progress=not args.quiet)
     if args.plot is not None:
         result.plot(args.plot, control=args.control)
     if args.json:

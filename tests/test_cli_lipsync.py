@@ -275,3 +275,19 @@ def test_synth_warns_in_one_line_about_phones_never_seen_in_training(capsys, tmp
     lines = err.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("dam: warning:"), err
     assert "P -> " in lines[0] and "IY -> " in lines[0]
+
+
+@pytest.mark.parametrize("params, words", [('{"bogus": 1}', ["bogus"]), ("[1]", ["JSON object"]),
+                                           ("{nope", ["not JSON"])])
+def test_train_refuses_bad_params(capsys, corpus, tmp_path, params, words):
+    code, _, err = _run(capsys, "train", corpus, "--out", tmp_path / "m.npz", "--params", params)
+    _one_error_line(code, err, "--params", *words)
+
+
+def test_train_takes_any_dam_parameter(capsys, corpus, tmp_path):
+    out = tmp_path / "m.npz"
+    code, _, err = _run(capsys, "train", corpus, "--out", out, "--quiet",
+                        "--params", '{"exponent": 0.6, "clamp": 0.0, "max_modes": 1}')
+    assert code == 0, err
+    settings = load_model(out).model_.settings
+    assert settings["exponent"] == 0.6 and settings["clamp"] == 0.0 and settings["max_modes"] == 1
