@@ -287,7 +287,7 @@ def test_train_refuses_bad_params(capsys, corpus, tmp_path, params, words):
 def test_train_takes_any_dam_parameter(capsys, corpus, tmp_path):
     out = tmp_path / "m.npz"
     code, _, err = _run(capsys, "train", corpus, "--out", out, "--quiet",
-                        "--params", '{"exponent": 0.6, "clamp": 0.0, "max_modes": 1}')
+                        "--params", '{"exponent": 0.6, "clamp": 0.0, "max_modes": 1, "max_iter": 2}')
     assert code == 0, err
     settings = load_model(out).model_.settings
-    assert settings["exponent"] == 0.6 and settings["clamp"] == 0.0 and settings["max_modes"] == 1
+    assert (settings["exponent"], settings["clamp"], settings["max_modes"], settings["max_iter"]) == (0.6, 0.0, 1, 2)
