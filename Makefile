@@ -19,8 +19,9 @@ $(STAMP): pyproject.toml
 	$(BIN)/python -m pip install --quiet -e '.[test]'
 	touch $(STAMP)
 
+# The whole pipeline on the virtual actor's corpus (reused from out/corpus when it matches): out/index.html.
 demo: $(STAMP) $(MODEL_VIEWER)
-	$(BIN)/python -m dam.demo
+	$(BIN)/dam demo --out out
 
 # --no-save installs forget earlier packages in the same prefix, so all three go in one command.
 $(GLTF_VALIDATOR) $(PLAYWRIGHT) $(MODEL_VIEWER) &:

@@ -1,0 +1,113 @@
+"""``dam demo``: the whole pipeline on a tiny corpus, its page opened in headless Chromium, and its
+exports read back against what the saved model synthesizes."""
+
+import json
+import os
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import crossmap
+from dam.alignment import read_textgrid
+from dam.demo import _corpus_matches, run_demo
+from dam.errors import DamError
+from dam.model import load_model
+
+from test_io_anim import read_anim
+from test_io_gltf import VALIDATOR, shutil
+from test_io_gltf_animation import read_animation
+from test_page import VIEWER_JS, assert_drawn, open_in_chromium
+
+# the smallest run that still has every stage: 6 takes (5 train, 1 test), one mode per phone and
+# few EM iterations, Cohen-Massaro on 2 takes, a one-second movie
+TINY = dict(takes=6, progress=False, cm_takes=2, cm_max_nfev=5, dam_params={"max_modes": 1, "max_iter": 8},
+            movie_seconds=1.0, movie_size=(240, 180), panel=(240, 190))
+
+
+@pytest.fixture(scope="module")
+def demo(tmp_path_factory):
+    if not VIEWER_JS.is_file():
+        pytest.skip("model-viewer (installed into .tools by make test) missing")
+    out = tmp_path_factory.mktemp("demo") / "out"
+    return out, run_demo(out, viewer_js=VIEWER_JS, **TINY)
+
+
+# -- bad input ------------------------------------------------------------------------------
+def test_bad_options_fail_before_any_work(tmp_path, monkeypatch):
+    with pytest.raises(DamError, match="takes must be an integer >= 5"):
+        run_demo(tmp_path / "out", takes=3, progress=False)
+    with pytest.raises(DamError, match="cm_takes must be a positive integer"):
+        run_demo(tmp_path / "out", cm_takes=0, progress=False)
+    monkeypatch.delenv("CROSSMAP_MODEL_VIEWER", raising=False)
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(DamError, match="model-viewer not found"):
+        run_demo(tmp_path / "out", progress=False)
+    assert not (tmp_path / "out").exists()
+
+
+# -- the run --------------------------------------------------------------------------------
+def test_everything_the_page_links_to_is_there(demo):
+    out, summary = demo
+    page = Path(summary["page"])
+    assert page == out / "index.html"
+    html = page.read_text()
+    for rel in ["pictures/figure4.png", "pictures/modes.png", "pictures/dominance.png", "pictures/retarget_fit.png",
+                "movie.mp4", "synth/heldout.anim", "synth/heldout.glb", "synth/heldout.csv", "synth/recorded.anim",
+                "synth/recorded.glb", "synth/recorded.csv", "models/dam.npz", "models/cohen_massaro.npz",
+                "models/mmm.npz", "retarget/mapper.npz", "summary.json"]:
+        assert (out / rel).is_file() and (out / rel).stat().st_size > 0, rel
+        assert f'"{rel}"' in html, rel
+    assert json.loads((out / "summary.json").read_text())["page"] == summary["page"]
+    assert set(summary["comparison"]["methods"]) == {"dam", "cohen_massaro", "mmm"}
+    assert 0 < summary["retarget_rmse"]["test"] < 0.2
+    assert not list(out.rglob("*.tmp"))
+
+
+def test_a_matching_corpus_is_reused_and_another_is_not(demo):
+    out, _ = demo
+    assert _corpus_matches(out / "corpus", 6)
+    assert not _corpus_matches(out / "corpus", 7)
+    assert not _corpus_matches(out / "nowhere", 6)
+
+
+def test_the_page_loads_in_chromium_and_the_viewer_draws(demo, tmp_path):
+    out, summary = demo
+    report = open_in_chromium(Path(summary["page"]), tmp_path)
+    assert report["loaded"] is True and report["errors"] == [], report
+    assert_drawn(tmp_path / "viewer.png")
+    shutil.copy(tmp_path / "page.png", out / "page_screenshot.png")   # kept beside the page, to look at
+
+
+@pytest.mark.parametrize("name", ["heldout", "recorded"])
+def test_exports_play_the_curves_the_saved_model_synthesizes(demo, name):
+    out, _ = demo
+    rig = crossmap.load(Path(__file__).resolve().parents[1] / "meshes" / "tilly")
+    dam = load_model(out / "models" / "dam.npz")
+    curves = dam.predict(read_textgrid(out / "synth" / f"{name}.TextGrid"), 60.0, rig=rig)
+    csv = crossmap.load(out / "synth" / f"{name}.csv")
+    assert csv.names == curves.names and np.abs(csv.values - curves.values).max() <= 1e-6
+    # .glb: keys strictly increasing (read_animation checks, and weights count = keys x targets)
+    times, W, g = read_animation(out / "synth" / f"{name}.glb")
+    targets = list(g.meshes[0].extras["targetNames"])
+    np.testing.assert_allclose(times, curves.times, atol=1e-6)
+    np.testing.assert_allclose(W[:, [targets.index(n) for n in curves.names]], curves.values, atol=1e-6)
+    # .anim: the v1.1 grammar, one curve per control, every key the curve's value
+    anim = read_anim((out / "synth" / f"{name}.anim").read_text())
+    assert set(anim["curves"]) == set(curves.names)
+    for n in curves.names:
+        keys = anim["curves"][n]["keys"]
+        assert len(keys) == curves.n_frames and np.abs(keys[:, 1] - curves[n]).max() <= 1e-6, n
+
+
+@pytest.mark.skipif(shutil.which("node") is None or not VALIDATOR.is_dir(),
+                    reason="node or the Khronos gltf-validator (installed by make test) missing")
+def test_the_khronos_validator_accepts_the_demo_glb(demo):
+    out, _ = demo
+    script = Path(__file__).parent / "js" / "gltf_validate.js"
+    r = subprocess.run(["node", str(script), str(out / "synth" / "recorded.glb")], capture_output=True, text=True,
+                       timeout=120, env={**os.environ, "NODE_PATH": str(VALIDATOR.parent)})
+    assert r.returncode == 0, r.stderr
+    report = json.loads(r.stdout)
+    assert report["errors"] == 0, report["messages"]
