@@ -36,10 +36,12 @@ __all__ = ["run_demo", "DEMO_DAM", "CORPUS_SETTINGS"]
 
 ROOT = Path(__file__).resolve().parents[1]
 SPEECH = ROOT / "tests" / "data" / "speech" / "dashwood.wav"
-#: DAM parameters for the demo: those ``benchmarks/dam_select.py`` chose by cross-validation on
-#: the training split, but with modes (the DAM's point; the selection found one mode per phone
-#: as good on this corpus, see benchmarks/RESULTS.md).
-DEMO_DAM = {"exponent": 0.6, "clamp": 0.0}
+#: DAM parameters for the demo: DESIGN.md's defaults (three modes at most, Gaussian dominance).
+#: ``benchmarks/dam_select.py`` found a flatter dominance (exponent 0.6, no clamp) more accurate
+#: by cross-validation, but it trains about four times slower (231 s against 61 s of CPU on the 80
+#: retargeted takes, measured), which the demo's ten-minute budget cannot afford; notebook 03
+#: compares the two.
+DEMO_DAM: dict = {}
 #: What a corpus must have been made with to be reused (besides its number of takes).
 CORPUS_SETTINGS = {"seed": 0, "character": "tilly", "actor": "actor", "fps": 60.0, "label_swaps": 0.0}
 _LIPS = ("jawOpen", "mouthClose", "mouthPucker", "mouthFunnel")
@@ -113,25 +115,30 @@ def _export(curves, rig, stem: Path) -> dict:
     return files
 
 
-def _single_threaded_blas(func):
-    """Run ``func`` with BLAS on one thread: the pipeline's linear algebra is many small products,
-    which BLAS threads only slow down when the cores are shared (training 5 takes took 53 s instead
-    of 1.1 s with the default threads on this project's two busy cores)."""
+def _single_threaded(func):
+    """Run ``func`` with BLAS and OpenMP on one thread: the pipeline's linear algebra is many small
+    products, which threads only slow down when the cores are shared (training DAM on 5 takes took
+    53 s instead of 1.1 s with the default threads on this project's two busy cores)."""
     import functools
 
     @functools.wraps(func)
     def wrapper(*args, **kwargs):
+        # threadpoolctl limits the libraries loaded when it starts: load scipy's and scikit-learn's first
+        import scipy.linalg  # noqa: F401
+        import scipy.optimize  # noqa: F401
+        import scipy.sparse.linalg  # noqa: F401
+        import sklearn.linear_model  # noqa: F401
         from threadpoolctl import threadpool_limits
 
-        with threadpool_limits(limits=1, user_api="blas"):
+        with threadpool_limits(limits=1):
             return func(*args, **kwargs)
     return wrapper
 
 
-@_single_threaded_blas
+@_single_threaded
 def run_demo(out, *, corpus=None, takes: int = 100, progress: bool = True, cm_takes: int = 20,
-             cm_max_nfev: int = 40, dam_params: dict | None = None, audio=None, transcript: str | None = None,
-             movie_seconds: float = 5.0, movie_size: tuple[int, int] = (480, 360), panel: tuple[int, int] = (420, 330),
+             cm_max_nfev: int = 30, dam_params: dict | None = None, audio=None, transcript: str | None = None,
+             movie_seconds: float = 5.0, movie_size: tuple[int, int] = (640, 480), panel: tuple[int, int] = (560, 440),
              viewer_js=None) -> dict:
     """Run the whole pipeline and write ``out/index.html`` (see the module docstring).
 
@@ -180,6 +187,7 @@ def run_demo(out, *, corpus=None, takes: int = 100, progress: bool = True, cm_ta
     audio = SPEECH if audio is None else Path(audio)
     if transcript is None:
         transcript = read_transcript(audio.with_suffix(".txt"))
+    transcript = " ".join(transcript.split())
     viewer_js = find_model_viewer(viewer_js)          # fail before the long work, not after it
     out.mkdir(parents=True, exist_ok=True)
     for sub in ("retarget", "models", "synth", "pictures"):
@@ -200,6 +208,9 @@ def run_demo(out, *, corpus=None, takes: int = 100, progress: bool = True, cm_ta
     else:
         how = "reused"
     c = read_corpus(corpus_dir, require=("capture", "curves", "alignment"))
+    if c.manifest.get("character", character) != character:     # a given corpus of another character
+        character = c.manifest["character"]
+        rig = load_character(character)
     train, test = c.split("train"), c.split("test")
     stage.done("corpus", f"{how}: {len(train)} train, {len(test)} test takes")
 
@@ -272,21 +283,23 @@ def run_demo(out, *, corpus=None, takes: int = 100, progress: bool = True, cm_ta
                    title=f"dominance on jawOpen, the first 2.5 s of held-out take {held.id}")
     fit = results[held.id]
     render_fit(rig, fit, chosen_frames(fit, rig), pics / "retarget_fit.png", panel=tuple(panel),
-               title=f"{held.id}: tilly fitted to the actor's markers (trained route)")
+               title=f"{held.id}, trained route")
     stage.done("pictures", f"modes of {phone}")
 
     # 6. movie
     stage(f"movie: the first {movie_seconds:g} s of the recorded sentence")
     rec = synth["recorded"][0]
     clip = rec.slice(rec.start, rec.start + movie_seconds)
-    animate(rig, clip, out / "movie.mp4", fps=30.0, size=tuple(movie_size), title=transcript, progress=progress)
+    animate(rig, clip, out / "movie.mp4", fps=30.0, size=tuple(movie_size), title=f"DAM, from {audio.name}",
+            progress=progress)
     stage.done("movie", f"{clip.duration:.1f} s at 30 fps")
 
     # 7. page
     stage("page")
-    facts = dict(retarget=retarget, unsolved=unsolved, held=held.id, phone=phone, transcript=transcript,
-                 audio=audio.name, spoken=spoken, n_train=len(train), n_test=len(test),
-                 cm_takes=min(cm_takes, len(train)), cm_max_nfev=cm_max_nfev, params=params)
+    facts = dict(corpus=_rel(out, corpus_dir / "manifest.json"), n_markers=len(results[held.id].labels),
+                 character=character, n_controls=rig.n_controls, retarget=retarget, unsolved=unsolved,
+                 held=held.id, phone=phone, transcript=transcript, audio=audio.name, n_train=len(train),
+                 n_test=len(test), cm_takes=min(cm_takes, len(train)), cm_max_nfev=cm_max_nfev, params=params)
     page = _write_page(out, comparison, files, facts, viewer_js)
     summary = {"page": str(page), "corpus": str(corpus_dir), "corpus_reused": how == "reused",
                "retarget_rmse": retarget, "comparison": comparison.as_dict(),
@@ -320,7 +333,11 @@ def _write_page(out: Path, comparison, files: dict, f: dict, viewer_js) -> Path:
     others = ", ".join(f"{_TITLES[m]} {scores[m]['nrmse']:.3f}" for m in scores if m != "dam")
     verdict = (f"DAM's mean NRMSE is {scores['dam']['nrmse']:.3f} against {others}: "
                + ("DAM is the most accurate here." if best == "dam" else
-                  f"{_TITLES[best]} is more accurate than DAM on this split."))
+                  f"{_TITLES[best]} is more accurate than DAM on this split, by that measure."))
+    closures = {m: s["closure_rate"] for m, s in scores.items() if s["closure_rate"] is not None}
+    if "dam" in closures:
+        verdict += (f" DAM closes the lips on {100 * closures['dam']:.1f}% of the bilabials, "
+                    + ", ".join(f"{_TITLES[m]} on {100 * r:.1f}%" for m, r in closures.items() if m != "dam") + ".")
     links = [(f"{label}: {kind}", _rel(out, p)) for label, key in (("held-out sentence", "heldout"),
                                                                    ("recorded sentence", "recorded"))
              for kind, p in files[key].items()]
@@ -328,18 +345,19 @@ def _write_page(out: Path, comparison, files: dict, f: dict, viewer_js) -> Path:
               ("trained mapper (crossmap.load)", "retarget/mapper.npz"),
               ("retargeted curves of every take", "retarget/"),
               *[(f"{_TITLES.get(m, m)} model (dam.model.load_model)", f"models/{m}.npz") for m in scores],
-              ("summary.json", "summary.json"), ("the corpus", "corpus/manifest.json")]
-    unsolved = (" " + " ".join(f["unsolved"])) if f["unsolved"] else ""
+              ("summary.json", "summary.json"), ("the corpus", f["corpus"])]
+    unsolved = "".join(f" The route notes: {u}." for u in f["unsolved"])
     sections = [
         Section("The character speaking", f"The recorded sentence “{f['transcript']}” ({f['audio']}), "
-                "aligned to its transcript by pocketsphinx and synthesized by DAM, playing on tilly in "
-                "model-viewer (drag to turn it). The file is synth/recorded.glb: the mesh, its morph "
-                "targets and one weights animation.", model="viewer"),
-        Section("The movie", f"The first seconds of the same synthesis, rendered off-screen by "
+                f"aligned to its transcript by pocketsphinx and synthesized by DAM, playing on "
+                f"{f['character']} in model-viewer (drag to turn it). The file is synth/recorded.glb: the "
+                "mesh, its morph targets and one weights animation.", model="viewer"),
+        Section("The movie", "The first seconds of the same synthesis, rendered off-screen by "
                 "crossmap.viz.animate (pyvista).", video="movie.mp4"),
         Section("1. Retargeting the captures",
-                f"Every take's capture (the actor's 40 markers, head motion, noise and gaps) is retargeted "
-                f"onto tilly's 16 controls by the trained route: a regression from stabilized marker motion "
+                f"Every take's capture (the actor's {f['n_markers']} markers, head motion, noise and gaps) is "
+                f"retargeted onto {f['character']}'s {f['n_controls']} controls by the trained route: a "
+                f"regression from stabilized marker motion "
                 f"to controls, learned from the {f['n_train']} training takes' captures and true curves, "
                 f"then the bounded temporal solve. Weight RMSE against the virtual actor's truth: "
                 f"{f['retarget']['train']:.4f} on the training takes, {f['retarget']['test']:.4f} on the "
@@ -351,7 +369,10 @@ def _write_page(out: Path, comparison, files: dict, f: dict, viewer_js) -> Path:
                 f"DAM ({', '.join(f'{k}={v}' for k, v in f['params'].items()) or 'default parameters'}) is "
                 f"trained on the retargeted curves of the training takes, not on the truth: what a studio "
                 f"would have. Each phone has one or more modes, each mode an animeme (a cubic in the "
-                f"phone's local time u) per control. The phone {f['phone']} has the most modes:",
+                f"phone's local time u) per control. The phone {f['phone']} has the most modes (below)."
+                + ("" if f["params"] else " The demo trains with the design's default parameters; notebook 03 "
+                   "shows the parameters chosen by cross-validation (a flatter dominance) more accurate, but "
+                   "they train about four times slower."),
                 images=["pictures/modes.png"]),
         Section("Dominance: how neighbouring phones share the mouth",
                 "Each phone's dominance reaches past its own interval (its width σ is learned per phone "
