@@ -68,12 +68,14 @@ class _Stages:
 
 def _corpus_matches(folder: Path, takes: int) -> bool:
     """A corpus in ``folder`` made by this generator with the demo's settings and ``takes`` takes."""
+    from crossmap.errors import CrossmapError
+
     from .actor.corpus import GENERATOR_VERSION
     from .corpus import read_corpus
 
     try:
         corpus = read_corpus(folder, require=("capture", "curves", "alignment"))
-    except Exception:   # missing, half-made or foreign: make a new one
+    except (CrossmapError, DamError, OSError):   # missing, incomplete or foreign: make a new one
         return False
     m = corpus.manifest
     return (m.get("generator") == "dam.actor" and m.get("generator_version") == GENERATOR_VERSION

@@ -3,6 +3,7 @@ exports read back against what the saved model synthesizes."""
 
 import json
 import os
+import shutil
 import subprocess
 from pathlib import Path
 
@@ -16,7 +17,7 @@ from dam.errors import DamError
 from dam.model import load_model
 
 from test_io_anim import read_anim
-from test_io_gltf import VALIDATOR, shutil
+from test_io_gltf import VALIDATOR
 from test_io_gltf_animation import read_animation
 from test_page import VIEWER_JS, assert_drawn, open_in_chromium
 
@@ -45,6 +46,20 @@ def test_bad_options_fail_before_any_work(tmp_path, monkeypatch):
     with pytest.raises(DamError, match="model-viewer not found"):
         run_demo(tmp_path / "out", progress=False)
     assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.skipif(not VIEWER_JS.is_file(), reason="model-viewer (installed into .tools by make test) missing")
+def test_a_failure_midway_keeps_the_corpus_for_the_next_run(tmp_path, monkeypatch):
+    from crossmap.mapper import CrossMapper
+
+    def broken(self, X, y=None):
+        raise RuntimeError("the mapper broke")
+
+    monkeypatch.setattr(CrossMapper, "fit", broken)
+    with pytest.raises(RuntimeError, match="the mapper broke"):
+        run_demo(tmp_path / "out", viewer_js=VIEWER_JS, **TINY)
+    assert _corpus_matches(tmp_path / "out" / "corpus", TINY["takes"])
+    assert not list((tmp_path / "out").rglob("*.tmp")) and not (tmp_path / "out" / "index.html").exists()
 
 
 # -- the run --------------------------------------------------------------------------------
