@@ -115,7 +115,7 @@ def main():
         def ours():
             dom = stack.dominance(sigma[:, None], s)
             X = dm.design_matrix(dom, units, len(stack.phones), s["degree"], clamp=s["clamp"])
-            return solve_normal(*normal_equations(X, stack.values[:, 0], 0.0, stack.blocks()))
+            return solve_normal(*normal_equations(X, stack.values[:, 0], 0.0, s["degree"] + 1))
 
         a_ours, cpu_o, _ = timed(ours, repeat=3)
         a_dense, cpu_d, _ = timed(dense_em_iteration, stack, 0, units, len(stack.phones), sigma,
@@ -180,6 +180,39 @@ def main():
         subprocess.run([sys.executable, "-c", stmt], check=True)
         starts[stmt] = time.perf_counter() - t0
     print("\nstart-up (fresh interpreter, wall): " + "; ".join(f"{k}: {v:.2f} s" for k, v in starts.items()))
+    cli_overhead(est, test, n_long)
+
+
+def cli_overhead(est, test, n_long: int, repeat: int = 5) -> None:
+    """``dam synth`` on an n_long-phone TextGrid against the same command on a one-sentence TextGrid
+    (its start-up: interpreter, imports, model file): the extra time per phoneme. The two commands
+    alternate and the fastest of each counts, so a busy moment hits neither alone."""
+    import tempfile
+    from pathlib import Path
+
+    from dam.alignment import read_textgrid, write_textgrid
+    from dam.model import save_model
+
+    dam_cli = Path(sys.executable).with_name("dam")
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        save_model(est, tmp / "m.npz")
+        write_textgrid(test[0].alignment, tmp / "short.TextGrid")
+        write_textgrid(long_alignment(test, n_long), tmp / "long.TextGrid")
+        counts = {name: len(read_textgrid(tmp / f"{name}.TextGrid")) for name in ("short", "long")}
+        for suffix in (".npz", ".csv"):
+            walls = {"short": np.inf, "long": np.inf}
+            for _ in range(repeat):
+                for name in walls:
+                    t0 = time.perf_counter()
+                    subprocess.run([str(dam_cli), "synth", str(tmp / "m.npz"), "--textgrid",
+                                    str(tmp / f"{name}.TextGrid"), "--out", str(tmp / f"{name}{suffix}")],
+                                   check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+                    walls[name] = min(walls[name], time.perf_counter() - t0)
+            per = (walls["long"] - walls["short"]) / (counts["long"] - counts["short"])
+            print(f"dam synth command, TextGrid in, {suffix} out (wall, best of {repeat}): {counts['short']} phones "
+                  f"{walls['short']:.2f} s (start-up), {counts['long']} phones {walls['long']:.2f} s -> "
+                  f"{per * 1e6:.1f} us per phoneme over start-up (vs the 50 us target: {per / 50e-6:.2f})")
 
 
 if __name__ == "__main__":

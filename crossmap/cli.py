@@ -123,7 +123,7 @@ def _retarget_batch(args, job) -> int:
     from .batch import plan, run_batch
     from .retarget import batch_task
 
-    job.save_options(Path(args.out) / f"x{args.suffix}")
+    job.check_output(Path(args.out) / f"x{args.suffix}")
     items = plan(args.captures, args.out, suffix=args.suffix, pattern=args.pattern)
     Path(args.out).mkdir(exist_ok=True)
     if args.report:
@@ -196,6 +196,15 @@ def add_units_option(parser: argparse.ArgumentParser, what: str) -> None:
     parser.add_argument("--units", choices=UNIT_CHOICES,
                         help=f"the units the {what}'s numbers are in, overriding what the file says "
                              "(an OBJ folder without rig.json is read as cm otherwise)")
+
+
+def add_batch_options(parser: argparse.ArgumentParser, items: str, prefix: str = "") -> None:
+    """``--jobs``, ``--scheduler``, ``--resume``: how a batch of ``items`` runs (:func:`crossmap.batch.run_batch`)."""
+    parser.add_argument("--jobs", type=int, default=1, metavar="N",
+                        help=f"{prefix}worker processes of a local Dask cluster (default 1: in process)")
+    parser.add_argument("--scheduler", metavar="ADDRESS",
+                        help=f"{prefix}run on an existing Dask cluster (tcp://host:8786)")
+    parser.add_argument("--resume", action="store_true", help=f"{prefix}skip {items} whose output exists")
 
 
 def parser_from_doc(prog: str, doc: str, version: str) -> tuple[argparse.ArgumentParser, argparse._SubParsersAction]:
@@ -285,9 +294,7 @@ def _add_retarget(sub) -> None:
     p.add_argument("--reduce", type=float, metavar="TOL", help="key reduction tolerance (.anim .json .glb .gltf)")
     _add_solve_options(p)
     _add_capture_options(p)
-    p.add_argument("--jobs", type=int, default=1, metavar="N", help="batch: worker processes (default 1)")
-    p.add_argument("--scheduler", metavar="ADDRESS", help="batch: a running Dask scheduler to use")
-    p.add_argument("--resume", action="store_true", help="batch: skip takes whose output exists")
+    add_batch_options(p, "takes", prefix="batch: ")
     p.add_argument("--suffix", default=".csv", help="batch: the outputs' suffix, which picks their format (.csv)")
     p.add_argument("--pattern", default="*.c3d", help="batch: the captures of a folder (default *.c3d)")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
@@ -333,6 +340,11 @@ def _terminate(signum, frame):
     raise Terminated()
 
 
+def _line(message) -> str:
+    """A message on one line (a library's own text, wrapped inside ours, may span several)."""
+    return " ".join(str(message).split())
+
+
 def run(func, args, prog: str) -> int:
     """Call ``func(args)`` and return its exit code (None: 0); bad input becomes one line on stderr
     and exit code 2.
@@ -341,7 +353,7 @@ def run(func, args, prog: str) -> int:
     folder is left behind, and exit with the shell's codes (143, 130).
     """
     def one_line(message, category, filename, lineno, file=None, line=None):
-        print(f"{prog}: warning: {message}", file=file or sys.stderr)
+        print(f"{prog}: warning: {_line(message)}", file=file or sys.stderr)
 
     previous = signal.signal(signal.SIGTERM, _terminate) if _main_thread() else None
     with warnings.catch_warnings():
@@ -349,7 +361,7 @@ def run(func, args, prog: str) -> int:
         try:
             code = func(args)
         except CrossmapError as e:
-            print(f"{prog}: error: {e}", file=sys.stderr)
+            print(f"{prog}: error: {_line(e)}", file=sys.stderr)
             return 2
         except OSError as e:  # the library names paths itself; this is the safety net
             if isinstance(e, BrokenPipeError):  # output piped into e.g. `head`, which stopped reading

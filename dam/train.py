@@ -20,6 +20,7 @@ after ``max_rounds``). The context statistics of the final assignment give the s
 from __future__ import annotations
 
 import time
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -62,15 +63,6 @@ class _Stack:
     frame_bounds: np.ndarray  # (n_takes + 1,) take b holds frames frame_bounds[b]:frame_bounds[b + 1]
     phone_bounds: np.ndarray  # (n_takes + 1,) and phones phone_bounds[b]:phone_bounds[b + 1]
 
-    def blocks(self, size: int = 400) -> list:
-        """Row blocks for :func:`normal_equations`: each take's frames, about ``size`` at a time
-        (fewer rows use fewer columns; too few rows cost Python calls)."""
-        out = []
-        for f0, f1 in zip(self.frame_bounds[:-1], self.frame_bounds[1:]):
-            edges = np.linspace(f0, f1, max(1, round((f1 - f0) / size)) + 1).astype(np.int64)
-            out += list(zip(edges[:-1], edges[1:]))
-        return out
-
     def dominance(self, sigma, s: dict) -> dm.Dominance:
         """Dominance of every occurrence with per-label widths ``sigma (n_labels, n)``."""
         return dm.dominance(self.times, self.starts, self.durations, sigma[self.labels], eps=s["eps"],
@@ -107,7 +99,7 @@ def stack_takes(curves, alignments, gap: float = 1.0) -> _Stack:
                   np.r_[0, np.cumsum([len(a) for a in alignments])])
 
 
-def normal_equations(X, c, rho: float = 0.0, blocks=None):
+def normal_equations(X, c, rho: float = 0.0, group: int = 1):
     """``(XᵀX + ρ'I, Xᵀc)`` with ``ρ' = rho · mean diag(XᵀX)``: the E-step's system.
 
     Parameters
@@ -116,31 +108,25 @@ def normal_equations(X, c, rho: float = 0.0, blocks=None):
     c : (n_frames,) observed control values
     rho : float
         Relative ridge; it keeps rare modes and unseen coefficient directions determined.
-    blocks : sequence of (row_start, row_stop), optional
-        Row ranges (a take, or part of one): ``XᵀX`` is then a sum of small dense products (BLAS
-        ``syrk``) over the columns each range uses, whose cost does not grow with how many phones a
-        frame sees; default: one sparse product.
+    group : int
+        Entries come in runs of ``group`` consecutive columns (``degree + 1`` for the design
+        matrix: one phone's powers of ``u``), aligned to multiples of ``group``.
 
     Returns
     -------
     G : (n_coef, n_coef) dense, b : (n_coef,)
     """
-    if blocks is None:
-        G = (X.T @ X).toarray()
-    else:
-        from scipy.linalg import blas
+    from ._kernels import gram_blocks
 
-        G = np.zeros((X.shape[1], X.shape[1]))
-        lut = np.zeros(X.shape[1], dtype=np.int64)
-        ind, ptr, data = X.indices, X.indptr, X.data
-        for r0, r1 in blocks:
-            p0, p1 = ptr[r0], ptr[r1]
-            cols = np.unique(ind[p0:p1])
-            lut[cols] = np.arange(len(cols))
-            local = np.repeat(np.arange(r1 - r0), np.diff(ptr[r0:r1 + 1])) * len(cols) + lut[ind[p0:p1]]
-            dense = np.bincount(local, data[p0:p1], minlength=(r1 - r0) * len(cols)).reshape(r1 - r0, len(cols))
-            G[np.ix_(cols, cols)] += blas.dsyrk(1.0, dense, trans=1)    # upper triangle only
-        G = np.triu(G) + np.triu(G, 1).T
+    # G is small and dense (a few hundred coefficients) while X has a few dozen non-zeros per
+    # row: summing each row's products straight into G beats scipy's sparse product, which
+    # builds a sparse result first (default corpus, narrow dominances: 5 ms against 27 ms;
+    # blocked dense syrk products took 49 ms), and runs of columns cut the branches.
+    X = X.tocsr()
+    G = gram_blocks(X.indptr, X.indices, X.data, X.shape[1], group)
+    block = np.arange(X.shape[1]) // group
+    upper = block[:, None] < block[None, :]
+    G += np.where(upper, G, 0.0).T
     if rho > 0:
         G[np.diag_indices_from(G)] += rho * max(np.mean(np.diag(G)), 1e-300)
     return G, X.T @ c
@@ -195,11 +181,19 @@ def _mstep(stack: _Stack, c, coef, units, log_sigma, dom, fit, s: dict):
     scale = np.trace(JtJ) / n_labels
     if not scale > 0:               # σ does not matter (a constant control): nothing to do
         return log_sigma, dom, fit, False
-    JtJ[np.diag_indices_from(JtJ)] += 1e-9 * scale
-    try:
-        step = -linalg.solve(JtJ, J.T @ r, assume_a="pos", check_finite=False)
-    except (linalg.LinAlgError, ValueError):
-        step = -linalg.lstsq(JtJ, J.T @ r, check_finite=False)[0]
+    # A width that no frame's fit depends on (its phone fully dominated by its neighbours) has a
+    # zero column: it stays put, and the step is solved for the others.
+    live = np.diag(JtJ) > 1e-12 * scale
+    H = JtJ[np.ix_(live, live)]
+    H[np.diag_indices_from(H)] += 1e-9 * scale
+    g = (J.T @ r)[live]
+    step = np.zeros(n_labels)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", linalg.LinAlgWarning)
+        try:
+            step[live] = -linalg.solve(H, g, assume_a="pos", check_finite=False)
+        except (linalg.LinAlgError, linalg.LinAlgWarning, ValueError):
+            step[live] = -linalg.lstsq(H, g, check_finite=False)[0]
     t = 1.0
     for _ in range(12):
         trial = np.clip(log_sigma + t * step, np.log(s["sigma_min"]), np.log(s["sigma_max"]))
@@ -216,13 +210,12 @@ def _em_control(stack: _Stack, c, units, n_units: int, log_sigma, s: dict, max_i
     Returns coef (n_units, M+1), log σ (n_labels,), fit (n_frames,), the last E-step's Gram matrix
     and the residual after each E-step."""
     deg = s["degree"]
-    blocks = stack.blocks()
     dom = stack.dominance(np.exp(log_sigma)[:, None], s)
     history = []
     stale = False  # coefficients fitted for an older σ
     for _ in range(max_iter):
         X = dm.design_matrix(dom, units, n_units, deg, clamp=s["clamp"])
-        G, b = normal_equations(X, c, s["rho"], blocks)
+        G, b = normal_equations(X, c, s["rho"], deg + 1)
         coef = solve_normal(G, b).reshape(n_units, deg + 1)
         fit = X @ coef.ravel()
         history.append(float(((fit - c) ** 2).sum()))
@@ -234,7 +227,7 @@ def _em_control(stack: _Stack, c, units, n_units: int, log_sigma, s: dict, max_i
             break  # σ cannot improve for these coefficients: converged
     if stale:
         X = dm.design_matrix(dom, units, n_units, deg, clamp=s["clamp"])
-        G, b = normal_equations(X, c, s["rho"], blocks)
+        G, b = normal_equations(X, c, s["rho"], deg + 1)
         coef = solve_normal(G, b).reshape(n_units, deg + 1)
         fit = X @ coef.ravel()
         history.append(float(((fit - c) ** 2).sum()))
