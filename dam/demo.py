@@ -5,7 +5,8 @@
 2. **Retarget** every take's capture onto the character by the trained route (the most accurate
    of the three): fitted on the training takes' captures and true curves, applied to every take;
    its error against the truth is reported per split.
-3. **Train** DAM, Cohen–Massaro and MMM on the *retargeted* curves of the training takes
+3. **Train** DAM (the cross-validated parameters; and DESIGN.md's defaults, whose modes are
+   pictured), Cohen–Massaro and MMM on the *retargeted* curves of the training takes
    (Cohen–Massaro on fewer takes and evaluations: its nonlinear fit is the slow one), and score
    them against the true curves of the test takes.
 4. **Synthesize** two held-out sentences with DAM: a test take from its TextGrid, and the
@@ -32,16 +33,16 @@ from crossmap.io.atomic import atomic_file
 
 from .errors import DamError
 
-__all__ = ["run_demo", "DEMO_DAM", "CORPUS_SETTINGS"]
+__all__ = ["run_demo", "DEMO_DAM", "MODES_DAM", "CORPUS_SETTINGS"]
 
 ROOT = Path(__file__).resolve().parents[1]
 SPEECH = ROOT / "tests" / "data" / "speech" / "dashwood.wav"
-#: DAM parameters for the demo: DESIGN.md's defaults (three modes at most, Gaussian dominance).
-#: ``benchmarks/dam_select.py`` found a flatter dominance (exponent 0.6, no clamp) more accurate
-#: by cross-validation, but it trains about four times slower (231 s against 61 s of CPU on the 80
-#: retargeted takes, measured), which the demo's ten-minute budget cannot afford; notebook 03
-#: compares the two.
-DEMO_DAM: dict = {}
+#: DAM parameters for the demo's synthesis and comparison: those ``benchmarks/dam_select.py``
+#: chose by validation inside the training split (``SELECTED`` of ``benchmarks/dam_compare.py``:
+#: a heavier-tailed dominance and one mode per phone, see benchmarks/RESULTS.md).
+DEMO_DAM = {"exponent": 0.6, "clamp": 0.0, "max_modes": 1}
+#: The DAM whose modes the demo pictures (and scores beside the selected one): DESIGN.md's defaults.
+MODES_DAM: dict = {}
 #: What a corpus must have been made with to be reused (besides its number of takes).
 CORPUS_SETTINGS = {"seed": 0, "character": "tilly", "actor": "actor", "fps": 60.0, "label_swaps": 0.0}
 _LIPS = ("jawOpen", "mouthClose", "mouthPucker", "mouthFunnel")
@@ -94,7 +95,7 @@ def _merge(*comparisons):
     parts = {}
     for attr in ("estimators", "scores", "predictions", "fit_seconds"):
         parts[attr] = {m: v for c in comparisons for m, v in getattr(c, attr).items()}
-    order = [m for m in ("dam", "cohen_massaro", "mmm") if m in parts["scores"]]
+    order = [m for m in ("dam", "dam_modes", "cohen_massaro", "mmm") if m in parts["scores"]]
     parts = {a: {m: d[m] for m in order} for a, d in parts.items()}
     return Comparison(**parts, truth=comparisons[0].truth, test=comparisons[0].test)
 
@@ -139,8 +140,9 @@ def _single_threaded(func):
 
 @_single_threaded
 def run_demo(out, *, corpus=None, takes: int = 100, progress: bool = True, cm_takes: int = 20,
-             cm_max_nfev: int = 30, dam_params: dict | None = None, audio=None, transcript: str | None = None,
-             movie_seconds: float = 5.0, movie_size: tuple[int, int] = (640, 480), panel: tuple[int, int] = (560, 440),
+             cm_max_nfev: int = 30, dam_params: dict | None = None, modes_params: dict | None = None,
+             audio=None, transcript: str | None = None, movie_seconds: float = 5.0,
+             movie_size: tuple[int, int] = (640, 480), panel: tuple[int, int] = (560, 440),
              viewer_js=None) -> dict:
     """Run the whole pipeline and write ``out/index.html`` (see the module docstring).
 
@@ -153,7 +155,8 @@ def run_demo(out, *, corpus=None, takes: int = 100, progress: bool = True, cm_ta
     progress : a line per stage and progress bars on stderr
     cm_takes : training takes for Cohen–Massaro (its fit is the slow one), the first of the split
     cm_max_nfev : function evaluations per control for Cohen–Massaro's least squares
-    dam_params : DAM parameters (default :data:`DEMO_DAM`)
+    dam_params : parameters of the DAM that synthesizes (default :data:`DEMO_DAM`)
+    modes_params : parameters of the DAM whose modes are pictured (default :data:`MODES_DAM`)
     audio, transcript : the recorded sentence (default the dashwood fixture and its ``.txt``)
     movie_seconds : length of the movie (the start of the recorded sentence)
     movie_size, panel : pixels of the movie and of one panel of the retarget picture
@@ -238,15 +241,16 @@ def run_demo(out, *, corpus=None, takes: int = 100, progress: bool = True, cm_ta
                            f"test {retarget['test']:.4f}")
 
     # 3. train and compare
-    stage(f"training DAM and MMM on {len(train)} retargeted takes, Cohen-Massaro on "
+    stage(f"training two DAMs and MMM on {len(train)} retargeted takes, Cohen-Massaro on "
           f"{min(cm_takes, len(train))}; scoring on {len(test)} held-out takes")
     train_pairs = [(results[t.id].curves.select(rig.names), alignment[t.id]) for t in train]
     test_pairs = [(truth[t.id], alignment[t.id]) for t in test]
     params = DEMO_DAM if dam_params is None else dict(dam_params)
+    modes_params = MODES_DAM if modes_params is None else dict(modes_params)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")       # unseen-phone and convergence notes: the table says how it went
-        main = compare(train_pairs, test_pairs, methods={"dam": DAM(**params), "mmm": MMM()}, rig=rig,
-                       progress=progress)
+        main = compare(train_pairs, test_pairs, methods={"dam": DAM(**params), "dam_modes": DAM(**modes_params),
+                                                         "mmm": MMM()}, rig=rig, progress=progress)
         cm = compare(train_pairs[:cm_takes], test_pairs, methods={"cohen_massaro": CohenMassaro(
             max_nfev=cm_max_nfev)}, rig=rig, progress=progress)
     comparison = _merge(main, cm)
@@ -275,10 +279,12 @@ def run_demo(out, *, corpus=None, takes: int = 100, progress: bool = True, cm_ta
     # 5. pictures
     stage("pictures: Figure 4, modes, dominance, retarget fit")
     pics = out / "pictures"
-    comparison.plot(pics / "figure4.png", take=0, control="jawOpen")
-    comparison.plot(pics / "figure4_mouthClose.png", take=0, control="mouthClose")
-    phone = _modes_phone(dam.model_)
-    plot_modes(dam, phone, pics / "modes.png", controls=[n for n in _LIPS if n in dam.controls_] or None)
+    shown = ["dam", "cohen_massaro", "mmm"]
+    comparison.plot(pics / "figure4.png", take=0, control="jawOpen", methods=shown)
+    comparison.plot(pics / "figure4_mouthClose.png", take=0, control="mouthClose", methods=shown)
+    with_modes = comparison.estimators["dam_modes"]
+    phone = _modes_phone(with_modes.model_)
+    plot_modes(with_modes, phone, pics / "modes.png", controls=[n for n in _LIPS if n in dam.controls_] or None)
     heldout_al = alignment[held.id]
     plot_dominance(dam, heldout_al, pics / "dominance.png", control="jawOpen",
                    span=(0.0, min(heldout_al.end, 2.5)),
@@ -301,12 +307,13 @@ def run_demo(out, *, corpus=None, takes: int = 100, progress: bool = True, cm_ta
     facts = dict(corpus=_rel(out, corpus_dir / "manifest.json"), n_markers=len(results[held.id].labels),
                  character=character, n_controls=rig.n_controls, retarget=retarget, unsolved=unsolved,
                  held=held.id, phone=phone, transcript=transcript, audio=audio.name, n_train=len(train),
-                 n_test=len(test), cm_takes=min(cm_takes, len(train)), cm_max_nfev=cm_max_nfev, params=params)
+                 n_test=len(test), cm_takes=min(cm_takes, len(train)), cm_max_nfev=cm_max_nfev, params=params,
+                 modes_params=modes_params)
     page = _write_page(out, comparison, files, facts, viewer_js)
     summary = {"page": str(page), "corpus": str(corpus_dir), "corpus_reused": how == "reused",
                "retarget_rmse": retarget, "comparison": comparison.as_dict(),
                "cohen_massaro": {"train_takes": min(cm_takes, len(train)), "max_nfev": cm_max_nfev},
-               "dam_params": params, "modes_phone": phone,
+               "dam_params": params, "modes_dam_params": modes_params, "modes_phone": phone,
                "files": {k: {s: str(p) for s, p in v.items()} for k, v in files.items()},
                "seconds": stage.seconds}
     with atomic_file(out / "summary.json", "w") as f:
@@ -319,34 +326,40 @@ def _rel(out: Path, path: Path) -> str:
     return Path(os.path.relpath(path, out)).as_posix()
 
 
+def _params(params: dict) -> str:
+    return ", ".join(f"{k}={v}" for k, v in params.items()) or "the design's default parameters"
+
+
 def _write_page(out: Path, comparison, files: dict, f: dict, viewer_js) -> Path:
     """index.html: what each stage did, with its pictures, numbers and files."""
     from .evaluate import _TITLES
     from .page import Section, write_page
 
+    titles = {**_TITLES, "dam_modes": "DAM (defaults, modes)"}
+
     scores = {m: s.mean() for m, s in comparison.scores.items()}
-    rows = [[_TITLES.get(m, m), s["nrmse"], s["correlation"], s["peak_error"],
+    rows = [[titles.get(m, m), s["nrmse"], s["correlation"], s["peak_error"],
              "-" if s["closure_rate"] is None else f"{100 * s['closure_rate']:.1f}%",
              round(comparison.fit_seconds[m], 1), f["cm_takes"] if m == "cohen_massaro" else f["n_train"]]
             for m, s in scores.items()]
     if comparison.truth.closure_rate is not None:
         rows.append(["(truth)", "", "", "", f"{100 * comparison.truth.closure_rate:.1f}%", "", ""])
     best = min(scores, key=lambda m: scores[m]["nrmse"])
-    others = ", ".join(f"{_TITLES[m]} {scores[m]['nrmse']:.3f}" for m in scores if m != "dam")
+    others = ", ".join(f"{titles[m]} {scores[m]['nrmse']:.3f}" for m in scores if m != "dam")
     verdict = (f"DAM's mean NRMSE is {scores['dam']['nrmse']:.3f} against {others}: "
                + ("DAM is the most accurate here." if best == "dam" else
-                  f"{_TITLES[best]} is more accurate than DAM on this split, by that measure."))
+                  f"{titles[best]} is more accurate than DAM on this split, by that measure."))
     closures = {m: s["closure_rate"] for m, s in scores.items() if s["closure_rate"] is not None}
     if "dam" in closures:
         verdict += (f" DAM closes the lips on {100 * closures['dam']:.1f}% of the bilabials, "
-                    + ", ".join(f"{_TITLES[m]} on {100 * r:.1f}%" for m, r in closures.items() if m != "dam") + ".")
+                    + ", ".join(f"{titles[m]} on {100 * r:.1f}%" for m, r in closures.items() if m != "dam") + ".")
     links = [(f"{label}: {kind}", _rel(out, p)) for label, key in (("held-out sentence", "heldout"),
                                                                    ("recorded sentence", "recorded"))
              for kind, p in files[key].items()]
     links += [("the recording", f"synth/recorded{Path(f['audio']).suffix}"),
               ("trained mapper (crossmap.load)", "retarget/mapper.npz"),
               ("retargeted curves of every take", "retarget/"),
-              *[(f"{_TITLES.get(m, m)} model (dam.model.load_model)", f"models/{m}.npz") for m in scores],
+              *[(f"{titles.get(m, m)} model (dam.model.load_model)", f"models/{m}.npz") for m in scores],
               ("summary.json", "summary.json"), ("the corpus", f["corpus"])]
     unsolved = "".join(f" The route notes: {u}." for u in f["unsolved"])
     sections = [
@@ -368,19 +381,20 @@ def _write_page(out: Path, comparison, files: dict, f: dict, viewer_js) -> Path:
                 f"by how far the fit missed them (mm).",
                 images=["pictures/retarget_fit.png"]),
         Section("2. What DAM learned",
-                f"DAM ({', '.join(f'{k}={v}' for k, v in f['params'].items()) or 'default parameters'}) is "
-                f"trained on the retargeted curves of the training takes, not on the truth: what a studio "
-                f"would have. Each phone has one or more modes, each mode an animeme (a cubic in the "
-                f"phone's local time u) per control. The phone {f['phone']} has the most modes (below)."
-                + ("" if f["params"] else " The demo trains with the design's default parameters; notebook 03 "
-                   "shows the parameters chosen by cross-validation (a flatter dominance) more accurate, but "
-                   "they train about four times slower."),
+                f"DAM is trained on the retargeted curves of the training takes, not on the truth: what a "
+                f"studio would have. Each phone has one or more modes, each mode an animeme (a cubic in the "
+                f"phone's local time u) per control. The DAM that synthesizes here uses the parameters "
+                f"benchmarks/dam_select.py chose by validation inside the training split "
+                f"({_params(f['params'])}); they keep one mode per phone, which the validation found best "
+                f"on this corpus (benchmarks/RESULTS.md says why). To show modes, a second DAM with "
+                f"{_params(f['modes_params'])} is trained on the same curves and scored in the table below; "
+                f"the phone {f['phone']} has the most modes in it:",
                 images=["pictures/modes.png"]),
         Section("Dominance: how neighbouring phones share the mouth",
-                "Each phone's dominance reaches past its own interval (its width σ is learned per phone "
-                "and control). Normalized, the dominances say at every instant how much each phone decides "
-                "the control; the curve is the blend of the phones' animemes with those weights, which is "
-                "coarticulation.", images=["pictures/dominance.png"]),
+                "The synthesizing DAM on a held-out sentence. Each phone's dominance reaches past its own "
+                "interval (its width σ is learned per phone and control). Normalized, the dominances say "
+                "at every instant how much each phone decides the control; the curve is the blend of the "
+                "phones' animemes with those weights, which is coarticulation.", images=["pictures/dominance.png"]),
         Section("3. DAM against Cohen-Massaro and MMM",
                 f"All three methods learn from the same retargeted training curves (Cohen-Massaro from the "
                 f"first {f['cm_takes']} training takes only, with at most {f['cm_max_nfev']} function "

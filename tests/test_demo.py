@@ -24,6 +24,7 @@ from test_page import VIEWER_JS, assert_drawn, open_in_chromium
 # the smallest run that still has every stage: 6 takes (5 train, 1 test), one mode per phone and
 # few EM iterations, Cohen-Massaro on 2 takes, a one-second movie
 TINY = dict(takes=6, progress=False, cm_takes=2, cm_max_nfev=5, dam_params={"max_modes": 1, "max_iter": 8},
+            modes_params={"max_modes": 2, "min_occurrences": 5, "max_iter": 8, "max_rounds": 2},
             movie_seconds=1.0, movie_size=(240, 180), panel=(240, 190))
 
 
@@ -71,11 +72,11 @@ def test_everything_the_page_links_to_is_there(demo):
     for rel in ["pictures/figure4.png", "pictures/modes.png", "pictures/dominance.png", "pictures/retarget_fit.png",
                 "movie.mp4", "synth/heldout.anim", "synth/heldout.glb", "synth/heldout.csv", "synth/recorded.anim",
                 "synth/recorded.glb", "synth/recorded.csv", "models/dam.npz", "models/cohen_massaro.npz",
-                "models/mmm.npz", "retarget/mapper.npz", "summary.json"]:
+                "models/mmm.npz", "models/dam_modes.npz", "retarget/mapper.npz", "summary.json"]:
         assert (out / rel).is_file() and (out / rel).stat().st_size > 0, rel
         assert f'"{rel}"' in html, rel
     assert json.loads((out / "summary.json").read_text())["page"] == summary["page"]
-    assert set(summary["comparison"]["methods"]) == {"dam", "cohen_massaro", "mmm"}
+    assert set(summary["comparison"]["methods"]) == {"dam", "dam_modes", "cohen_massaro", "mmm"}
     assert 0 < summary["retarget_rmse"]["test"] < 0.2
     assert not list(out.rglob("*.tmp"))
 
