@@ -396,7 +396,7 @@ def _write_page(out: Path, comparison, files: dict, f: dict, viewer_js) -> Path:
                 "at every instant how much each phone decides the control; the curve is the blend of the "
                 "phones' animemes with those weights, which is coarticulation.", images=["pictures/dominance.png"]),
         Section("3. DAM against Cohen-Massaro and MMM",
-                f"All three methods learn from the same retargeted training curves (Cohen-Massaro from the "
+                f"All the methods learn from the same retargeted training curves (Cohen-Massaro from the "
                 f"first {f['cm_takes']} training takes only, with at most {f['cm_max_nfev']} function "
                 f"evaluations per control: its nonlinear fit is the slow one, and the demo keeps it "
                 f"affordable), and are scored against the true curves of the {f['n_test']} held-out takes: "
