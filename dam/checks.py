@@ -141,7 +141,8 @@ def one_blas_thread(fit):
     machine: 102 s against 4 s)."""
     @functools.wraps(fit)
     def wrapper(*args, **kwargs):
-        from threadpoolctl import threadpool_limits
+        import scipy.linalg  # noqa: F401  (threadpoolctl limits only the BLAS copies already loaded,
+        from threadpoolctl import threadpool_limits  # and scipy ships its own besides numpy's)
 
         with threadpool_limits(limits=1, user_api="blas"):
             return fit(*args, **kwargs)
