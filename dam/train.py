@@ -123,7 +123,7 @@ def normal_equations(X, c, rho: float = 0.0, group: int = 1):
     # builds a sparse result first (default corpus, narrow dominances: 5 ms against 27 ms;
     # blocked dense syrk products took 49 ms), and runs of columns cut the branches.
     X = X.tocsr()
-    G = gram_blocks(X.indptr, X.indices, X.data, X.shape[1], group)
+    G = gram_blocks(group)(X.indptr, X.indices, X.data, X.shape[1])
     block = np.arange(X.shape[1]) // group
     upper = block[:, None] < block[None, :]
     G += np.where(upper, G, 0.0).T
