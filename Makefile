@@ -40,10 +40,19 @@ characters: $(STAMP)
 notebooks: $(STAMP)
 	$(BIN)/python notebooks/execute.py
 
+# Every benchmark that prints the ratios of benchmarks/RESULTS.md (about half an hour on 2 cores);
+# benchmarks/dam_select.py, the hyper-parameter search, is run by hand.
 bench: $(STAMP)
 	$(BIN)/python benchmarks/evaluate_memory.py
 	$(BIN)/python benchmarks/corpus_speed.py
 	$(BIN)/python benchmarks/corpus_modes.py
+	$(BIN)/python benchmarks/bench_crossmap.py
+	$(BIN)/python benchmarks/crossmap_routes.py
+	$(BIN)/python benchmarks/bench_batch.py --join 8
+	$(BIN)/python benchmarks/bench_aligner.py
+	$(BIN)/python benchmarks/bench_align_batch.py
+	OMP_NUM_THREADS=1 $(BIN)/python benchmarks/bench_dam.py
+	$(BIN)/python benchmarks/dam_compare.py
 
 clean:
 	rm -rf $(VENV) .tools build *.egg-info
