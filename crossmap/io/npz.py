@@ -29,6 +29,9 @@ FORMAT_VERSION = 1
 
 #: kind -> (type, to_arrays(obj) -> (meta, arrays), from_arrays(meta, arrays) -> obj)
 KINDS: dict[str, tuple[type, Callable, Callable]] = {}
+#: kinds stored without compression: dense float time series, which zlib shrinks by ~9% at ~20x
+#: the write time (68,190 frames x 16 controls: 7.9 against 8.7 MB, 0.27 against 0.012 s)
+_STORED = {"curves"}
 #: kinds whose owning module registers them on import, imported when such a file is read
 _LAZY_KINDS = {"mapper": "crossmap.mapper"}
 
@@ -47,7 +50,8 @@ def save_npz(obj, stream) -> None:
         raise CrossmapError(f"cannot save a {type(obj).__name__} as NPZ")
     meta, arrays = KINDS[kind][1](obj)
     meta = {"kind": kind, "format_version": FORMAT_VERSION, **meta}
-    np.savez_compressed(stream, meta=np.array(json.dumps(meta)), **arrays)
+    write = np.savez if kind in _STORED else np.savez_compressed
+    write(stream, meta=np.array(json.dumps(meta)), **arrays)
 
 
 def load_npz(path: str | Path):
