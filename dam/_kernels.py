@@ -31,21 +31,23 @@ def frame_major(f0, f1, n_frames):
 
 @functools.lru_cache(maxsize=None)
 def gram_blocks(g: int):
-    """The kernel ``(indptr, indices, data, n) -> G``: ``XᵀX`` for CSR ``X (·, n)`` whose rows hold
-    runs of ``g`` entries with consecutive columns (one phone's ``u^0 .. u^M``), in block-upper
-    form: block ``(a, b)`` of each pair of runs goes where ``a <= b`` (the caller mirrors the
-    strictly upper blocks).
+    """The kernel ``(indptr, indices, data, n, c) -> (G, b)``: ``XᵀX`` and ``Xᵀc`` for CSR
+    ``X (·, n)`` whose rows hold runs of ``g`` entries with consecutive columns (one phone's
+    ``u^0 .. u^M``), ``G`` in block-upper form: block ``(a, b)`` of each pair of runs goes where
+    ``a <= b`` (the caller mirrors the strictly upper blocks).
 
     Compiled once per run length (``g`` is a constant of the closure, so the ``g x g`` products
     unroll; measured 1.6x faster than ``g`` as an argument), in memory only: numba caches no closures.
     """
     @njit
-    def kernel(indptr, indices, data, n):
-        G = np.zeros((n, n))
+    def kernel(indptr, indices, data, n, c):
+        G, b_ = np.zeros((n, n)), np.zeros(n)
         for i in range(len(indptr) - 1):
-            e1 = indptr[i + 1]
+            e1, ci = indptr[i + 1], c[i]
             for p in range(indptr[i], e1, g):
                 a, x = indices[p], data[p:p + g]
+                for m in range(g):
+                    b_[a + m] += x[m] * ci
                 for q in range(p, e1, g):
                     b, y = indices[q], data[q:q + g]
                     if a < b:
@@ -61,7 +63,7 @@ def gram_blocks(g: int):
                         for m in range(g):
                             for k in range(g):
                                 G[a + m, a + k] += x[m] * y[k] + both * y[m] * x[k]
-        return G
+        return G, b_
 
     return kernel
 

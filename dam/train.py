@@ -121,15 +121,16 @@ def normal_equations(X, c, rho: float = 0.0, group: int = 1):
     # G is small and dense (a few hundred coefficients) while X has a few dozen non-zeros per
     # row: summing each row's products straight into G beats scipy's sparse product, which
     # builds a sparse result first (default corpus, narrow dominances: 5 ms against 27 ms;
-    # blocked dense syrk products took 49 ms), and runs of columns cut the branches.
+    # blocked dense syrk products took 49 ms), runs of columns cut the branches, and Xᵀc comes
+    # from the same pass.
     X = X.tocsr()
-    G = gram_blocks(group)(X.indptr, X.indices, X.data, X.shape[1])
+    G, b = gram_blocks(group)(X.indptr, X.indices, X.data, X.shape[1], np.asarray(c, dtype=np.float64))
     block = np.arange(X.shape[1]) // group
     upper = block[:, None] < block[None, :]
     G += np.where(upper, G, 0.0).T
     if rho > 0:
         G[np.diag_indices_from(G)] += rho * max(np.mean(np.diag(G)), 1e-300)
-    return G, X.T @ c
+    return G, b
 
 
 def solve_normal(G, b) -> np.ndarray:
