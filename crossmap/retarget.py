@@ -91,8 +91,9 @@ class RetargetJob:
         return "key-face" if self.keys else "mapper" if self.mapper else "geometric"
 
     def check_output(self, out: str | Path) -> None:
-        """Raises before any work when ``out``'s suffix cannot hold curves or cannot reduce keys."""
-        curves_options(out, reduce=self.reduce, rig=self.rig)
+        """Raises before any retargeting when ``out``'s suffix cannot hold curves or cannot reduce
+        keys (the rig it loads is cached for the work)."""
+        curves_options(out, reduce=self.reduce, rig=_rig(self.rig, self.rig_units))
 
 
 def load_capture(path, units: str | None = None, up: str = "y") -> Capture:

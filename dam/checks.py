@@ -17,7 +17,7 @@ from crossmap.curves import Curves
 from .alignment import Alignment
 from .errors import DamError
 
-__all__ = ["LENGTH_TOLERANCE_FRAMES", "as_alignment", "check_pairs", "frame_times", "one_blas_thread", "target_ranges",
+__all__ = ["LENGTH_TOLERANCE_FRAMES", "as_alignment", "check_pair", "check_pairs", "frame_times", "one_blas_thread", "target_ranges",
            "UnseenPhoneWarning", "warn_unseen"]
 
 #: Curves and alignment may end this many frames apart (rounding of the last frame, a trailing
@@ -51,7 +51,7 @@ def as_alignment(alignment, what: str = "alignment") -> Alignment:
 
 
 def check_pairs(curves_list, alignments, names: Sequence[str] | None = None) -> tuple[list[Curves], list[Alignment]]:
-    """Validate training pairs: same count, Curves with one control set, finite values, matching lengths.
+    """Validate training pairs: same count, and each pair as :func:`check_pair` says.
 
     Parameters
     ----------
@@ -70,30 +70,39 @@ def check_pairs(curves_list, alignments, names: Sequence[str] | None = None) -> 
         raise DamError(f"curves_list has {len(curves_list)} takes but alignments has {len(alignments)}")
     out_c, out_a = [], []
     for i, (c, a) in enumerate(zip(curves_list, alignments)):
-        if not isinstance(c, Curves):
-            raise DamError(f"curves_list[{i}]: expected crossmap.Curves, got {type(c).__name__}")
-        if names is None:
-            names = c.names
-        if set(c.names) != set(names):
-            missing, extra = sorted(set(names) - set(c.names)), sorted(set(c.names) - set(names))
-            raise DamError(f"curves_list[{i}]: controls differ from the first take's "
-                           f"(missing: {', '.join(missing) or 'none'}; extra: {', '.join(extra) or 'none'})")
-        c = c if tuple(c.names) == tuple(names) else c.select(names)
-        if not np.isfinite(c.values).all():
-            bad = sorted({c.names[k] for k in np.flatnonzero(~np.isfinite(c.values).all(axis=0))})
-            raise DamError(f"curves_list[{i}]: NaN or infinite values in {', '.join(bad)}")
-        if c.n_frames < 2:
-            raise DamError(f"curves_list[{i}]: {c.n_frames} frame(s); a take needs at least 2")
-        a = as_alignment(a, f"alignments[{i}]")
-        tol = LENGTH_TOLERANCE_FRAMES / c.fps + 1e-9
-        last = c.start + (c.n_frames - 1) / c.fps
-        if abs(last - a.end) > tol or abs(c.start - a.phones[0].start) > tol:
-            raise DamError(f"take {i}: curves span {c.start:.3f}-{last:.3f}s but the alignment spans "
-                           f"{a.phones[0].start:.3f}-{a.end:.3f}s (more than {LENGTH_TOLERANCE_FRAMES:g} "
-                           f"frames apart at {c.fps:g} fps); are they the same take?")
+        c, a = check_pair(c, a, names if names is not None or not out_c else out_c[0].names, f"take {i}")
         out_c.append(c)
         out_a.append(a)
     return out_c, out_a
+
+
+def check_pair(curves, alignment, names: Sequence[str] | None, what: str) -> tuple[Curves, Alignment]:
+    """One take: Curves with the controls ``names`` (any order; default its own), finite values, at
+    least two frames, and phones spanning the same time. Errors start with ``what`` (``"take 3"``).
+
+    Returns the curves reordered to ``names`` and the alignment.
+    """
+    if not isinstance(curves, Curves):
+        raise DamError(f"{what}: expected crossmap.Curves, got {type(curves).__name__}")
+    names = curves.names if names is None else names
+    if set(curves.names) != set(names):
+        missing, extra = sorted(set(names) - set(curves.names)), sorted(set(curves.names) - set(names))
+        raise DamError(f"{what}: controls differ from the first take's "
+                       f"(missing: {', '.join(missing) or 'none'}; extra: {', '.join(extra) or 'none'})")
+    c = curves if tuple(curves.names) == tuple(names) else curves.select(names)
+    if not np.isfinite(c.values).all():
+        bad = sorted({c.names[k] for k in np.flatnonzero(~np.isfinite(c.values).all(axis=0))})
+        raise DamError(f"{what}: NaN or infinite values in {', '.join(bad)}")
+    if c.n_frames < 2:
+        raise DamError(f"{what}: {c.n_frames} frame(s); a take needs at least 2")
+    a = as_alignment(alignment, f"{what}'s alignment")
+    tol = LENGTH_TOLERANCE_FRAMES / c.fps + 1e-9
+    last = c.start + (c.n_frames - 1) / c.fps
+    if abs(last - a.end) > tol or abs(c.start - a.phones[0].start) > tol:
+        raise DamError(f"{what}: curves span {c.start:.3f}-{last:.3f}s but the alignment spans "
+                       f"{a.phones[0].start:.3f}-{a.end:.3f}s (more than {LENGTH_TOLERANCE_FRAMES:g} "
+                       f"frames apart at {c.fps:g} fps); are they the same take?")
+    return c, a
 
 
 def frame_times(alignment: Alignment, fps: float) -> np.ndarray:

@@ -109,17 +109,16 @@ class Corpus:
         Each pair is checked here (same controls as the first take, finite values, curves and phones
         spanning the same time), so an error names the take's files rather than a list index.
         """
-        from .checks import check_pairs
+        from .checks import check_pair
 
         out = []
         for take in track(self.split(name), desc=f"reading {name} takes", enabled=progress):
-            curves, alignment = take.curves, take.alignment
             try:
-                check_pairs([curves], [alignment], out[0][0].names if out else None)
+                pair = check_pair(take.curves, take.alignment, out[0][0].names if out else None,
+                                  f"with {take.id}.TextGrid")
             except DamError as e:
-                message = str(e).replace("curves_list[0]: ", "").replace("take 0: ", "")
-                raise FormatError(take.path(take.curves_suffix), f"with {take.id}.TextGrid: {message}") from None
-            out.append((curves, alignment))
+                raise FormatError(take.path(take.curves_suffix), str(e)) from None
+            out.append(pair)
         return out
 
     @property

@@ -70,15 +70,15 @@ def test_nan_curves_and_bad_alignments():
     curves, aligns, *_ = _known_dam(rng, n_takes=2)
     bad = Curves(curves[0].values.copy(), curves[0].names, 60.0)
     bad.values[5, 1] = np.nan      # mutated after construction, which Curves itself checks
-    with pytest.raises(DamError, match=r"curves_list\[0\]: NaN or infinite values in y"):
+    with pytest.raises(DamError, match=r"take 0: NaN or infinite values in y"):
         fit_dam([bad, curves[1]], aligns)
-    with pytest.raises(DamError, match=r"alignments\[1\].*overlap"):
+    with pytest.raises(DamError, match=r"take 1.s alignment.*overlap"):
         fit_dam(curves, [aligns[0], [(0.0, 0.5, "AA"), (0.4, 1.0, "B")]])
-    with pytest.raises(DamError, match=r"alignments\[1\].*no duration"):
+    with pytest.raises(DamError, match=r"take 1.s alignment.*no duration"):
         fit_dam(curves, [aligns[0], [(0.0, 0.5, "AA"), (0.5, 0.5, "B")]])
-    with pytest.raises(DamError, match=r"alignments\[1\].*contiguous"):
+    with pytest.raises(DamError, match=r"take 1.s alignment.*contiguous"):
         fit_dam(curves, [aligns[0], [(0.0, 0.5, "AA"), (0.6, 1.0, "B")]])
-    with pytest.raises(DamError, match=r"alignments\[1\].*at least one phone"):
+    with pytest.raises(DamError, match=r"take 1.s alignment.*at least one phone"):
         fit_dam(curves, [aligns[0], []])
 
 
