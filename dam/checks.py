@@ -146,8 +146,8 @@ def warn_unseen(unseen: dict[str, str]) -> None:
 
 def one_blas_thread(fit):
     """Run ``fit`` on one BLAS thread: training's matrices are a few hundred wide, where threaded
-    BLAS only adds contention (a DAM fit measured 25x slower with two threads on a busy 2-core
-    machine: 102 s against 4 s)."""
+    BLAS only adds contention (a DAM fit measured 30x slower with two threads on a busy 2-core
+    machine: 102 s against 3.4 s)."""
     @functools.wraps(fit)
     def wrapper(*args, **kwargs):
         import scipy.linalg  # noqa: F401  (threadpoolctl limits only the BLAS copies already loaded,

@@ -80,7 +80,7 @@ def save_curves_csv(curves: Curves, out) -> None:
     check_curves_not_empty(curves, "curves-csv")
     csv.writer(out, lineterminator="\n").writerow(("time",) + curves.names)
     # Shortest round-trip text of each value (repr), joined without the csv module's per-field
-    # quoting checks, which numbers never need: 3x faster on long takes.
+    # quoting checks, which numbers never need: 1.5x faster (68,190 frames x 16: 0.92 -> 0.60 s).
     table = np.column_stack([curves.times, curves.values]).tolist()
     out.write("".join(",".join(map(repr, row)) + "\n" for row in table))
 
