@@ -316,6 +316,7 @@ def fit_dam(curves_list, alignments, *, progress: bool = False, **settings):
     em_all(modes, n_modes, s["max_iter"] if s["max_modes"] == 1 else 3 * s["round_iter"], "EM", from_twins=True)
     # 2. Modes where that DAM fails alike on many occurrences: cluster what it leaves unexplained.
     rounds, changed = 0, []
+    final = s["max_modes"] == 1        # whether the last EM ran to convergence
     if s["max_modes"] > 1:
         features = occurrence_features(stack, fits - stack.values, s["n_samples"], weights)
         for p in range(n_labels):
@@ -338,7 +339,7 @@ def fit_dam(curves_list, alignments, *, progress: bool = False, **settings):
         new, new_n = renumber(stack.labels, np.argmin(score, axis=1), n_labels, s["min_occurrences"], score)
         changed.append(float(np.mean(new != modes)) if np.array_equal(new_n, n_modes) else 1.0)
         modes, n_modes = new, new_n
-    if rounds and not final:   # the last reassignment left a single mode everywhere
+    if not final:   # no phone kept a second mode (at once, or after a reassignment)
         em_all(modes, n_modes, s["max_iter"], "EM")
 
     resid = fits - stack.values

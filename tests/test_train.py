@@ -110,6 +110,18 @@ def test_training_recovers_a_single_mode_dam():
     assert m.controls == ("x", "y") and list(m.n_modes) == [1] * len(PHONES)
 
 
+def test_modes_allowed_but_none_found_still_train_to_convergence():
+    """Single-mode data with max_modes=3: no phone keeps a second mode, and the EM still runs to
+    convergence (it once stopped after the short first stage)."""
+    rng = np.random.default_rng(10)
+    curves, aligns, *_ = _known_dam(rng)
+    one = fit_dam(curves, aligns, max_modes=1, tol=1e-12, max_iter=400)
+    many = fit_dam(curves, aligns, max_modes=3, tol=1e-12, max_iter=400)
+    assert list(many.n_modes) == [1] * len(PHONES)
+    assert many.training["relative_residual"] < 1e-8
+    np.testing.assert_allclose(many.sigma, one.sigma, rtol=1e-6)
+
+
 def test_training_recovers_a_multi_mode_dam():
     rng = np.random.default_rng(11)
     curves, aligns, coef, sigma, offset, truth_modes = _known_dam(rng, n_takes=16, modes={"AA": 2, "IY": 2},
