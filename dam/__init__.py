@@ -20,8 +20,5 @@ def __getattr__(name):
     if name in _LAZY:
         import importlib
 
-        module = importlib.import_module(f".{_LAZY[name]}", __name__)
-        if _LAZY[name] == "baselines":
-            importlib.import_module(".model", __name__)   # registers the baselines' model files too
-        return getattr(module, name)
+        return getattr(importlib.import_module(f".{_LAZY[name]}", __name__), name)
     raise AttributeError(f"module 'dam' has no attribute {name!r}")

@@ -477,3 +477,8 @@ class MMM(BaseEstimator):
         est.lambda_, est.counts_ = np.asarray(a["lambda"], np.float64), np.asarray(a["counts"], np.int64)
         est.validation_error_ = np.asarray(a["validation_error"], np.float64)
         return est
+
+
+# dam.model registers every lip-sync estimator's model file; importing it here makes
+# `from dam.baselines import MMM` enough to save one.
+from . import model as _model  # noqa: E402,F401

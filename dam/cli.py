@@ -242,8 +242,6 @@ def _cmd_train(args) -> None:
     estimator = METHODS[method](**params)
     corpus = read_corpus(args.corpus, curves=args.curves)
     pairs = corpus.pairs("train", progress=not args.quiet)
-    if not pairs:
-        raise DamError(f"{corpus.path / 'manifest.json'}: the train split is empty")
     curves, alignments = zip(*pairs)
     estimator.fit(list(curves), list(alignments), progress=not args.quiet)
     save_model(estimator, args.out)

@@ -111,8 +111,11 @@ class Corpus:
         """
         from .checks import check_pair
 
+        takes = self.split(name)
+        if not takes:
+            raise FormatError(self.path / "manifest.json", f"the {name} split is empty")
         out = []
-        for take in track(self.split(name), desc=f"reading {name} takes", enabled=progress):
+        for take in track(takes, desc=f"reading {name} takes", enabled=progress):
             try:
                 pair = check_pair(take.curves, take.alignment, out[0][0].names if out else None,
                                   f"with {take.id}.TextGrid")

@@ -19,7 +19,7 @@ lip aperture (``rig.lip_aperture``) of the curves falls below 10 % of its range 
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -49,7 +49,6 @@ class Scores:
     n_peaks: np.ndarray
     closure_rate: float | None = None
     n_bilabials: int = 0
-    extra: dict = field(default_factory=dict)
 
     def mean(self) -> dict:
         """Averages over the controls where the metric is defined."""
@@ -158,7 +157,7 @@ def score(truths, predictions, alignments, *, rig=None, margin: float = 0.1, pro
         raise DamError(f"score needs as many truths, predictions and alignments (got {len(truths)}, "
                        f"{len(predictions)}, {len(alignments)}), at least one")
     names = truths[0].names
-    T, P, masks = [], [], []
+    T, P = [], []
     for i, (t, p, a) in enumerate(zip(truths, predictions, alignments)):
         if set(p.names) != set(names) or set(t.names) != set(names):
             raise DamError(f"take {i}: prediction controls {list(p.names)} differ from the truth's {list(names)}")
@@ -168,7 +167,6 @@ def score(truths, predictions, alignments, *, rig=None, margin: float = 0.1, pro
         m = speech_frames(t.times, a, margin)
         T.append(tv[m])
         P.append(pv[m])
-        masks.append(m)
     Tc, Pc = np.vstack(T), np.vstack(P)
     K = len(names)
     with np.errstate(invalid="ignore", divide="ignore"):

@@ -225,7 +225,7 @@ def _register_baselines() -> None:
     from . import baselines
 
     for kind, cls in (("cohen_massaro", baselines.CohenMassaro), ("mmm", baselines.MMM)):
-        def to_arrays(est, _cls=cls):
+        def to_arrays(est):
             check_fitted(est, "controls_")
             meta, arrays = est._to_arrays()
             return _header(est, meta), arrays

@@ -3,7 +3,7 @@
 Nodes are ``(j, g)``: occurrence ``j`` of the sequence played in mode ``g``. Choosing ``g_j``
 after ``g_{j-1}`` costs ``E = w_c·E_c(j, g_j) + w_s·E_s(j, g_{j-1}, g_j)``:
 
-- ``E_c = −log P(g | p_j, context)`` from the training statistics (:func:`dam.train.context_costs`);
+- ``E_c = −log P(g | p_j, context)`` from the training statistics (:func:`dam.modes.context_costs`);
 - ``E_s = Σ_k Σ_{r=0..2} (d^r/dt^r A_{j−1}(1) − d^r/dt^r A_j(0))²``, the C2 mismatch where the
   two animemes meet, with derivatives in absolute time (``d/dt = (1/d_j) d/du``), time counted
   in the model's training frames.

@@ -162,10 +162,10 @@ def estep(X, c, rho: float = 0.0) -> np.ndarray:
 
 
 def _forward(stack: _Stack, log_sigma, coef, units, s: dict):
-    """Dominance, per-entry animeme values and fit of one control. ``coef (n_units, M+1)``."""
+    """Dominance and fit of one control. ``coef (n_units, M+1)``."""
     dom = stack.dominance(np.exp(log_sigma)[:, None], s)
     A = dm.animeme_values(dom, coef[units][:, None, :], clamp=s["clamp"])
-    return dom, A[0], dm.concatenate(dom, A)[:, 0]
+    return dom, dm.concatenate(dom, A)[:, 0]
 
 
 def _mstep(stack: _Stack, c, coef, units, log_sigma, dom, fit, s: dict):
@@ -198,7 +198,7 @@ def _mstep(stack: _Stack, c, coef, units, log_sigma, dom, fit, s: dict):
     t = 1.0
     for _ in range(12):
         trial = np.clip(log_sigma + t * step, np.log(s["sigma_min"]), np.log(s["sigma_max"]))
-        dom_t, _, fit_t = _forward(stack, trial, coef, units, s)
+        dom_t, fit_t = _forward(stack, trial, coef, units, s)
         if float(((fit_t - c) ** 2).sum()) < R:
             return trial, dom_t, fit_t, True
         t *= 0.5

@@ -126,14 +126,12 @@ def test_synth_refuses_options_that_do_not_fit(capsys, corpus, model, tmp_path, 
 
 
 def test_eval_refuses_a_model_of_other_controls(capsys, corpus, tmp_path):
-    curves = [Curves(np.zeros((40, 1)), ["other"], 30.0)]
     from dam.model import DAM, save_model
 
     tg = read_textgrid(next((corpus / "takes").glob("*.TextGrid")))
     n = int(np.floor(tg.end * 30)) + 1
     est = DAM(max_modes=1).fit([Curves(np.random.default_rng(0).random((n, 1)), ["other"], 30.0)], [tg])
     save_model(est, tmp_path / "other.npz")
-    del curves
     code, _, err = _run(capsys, "eval", tmp_path / "other.npz", corpus)
     _one_error_line(code, err, "controls")
 
@@ -291,3 +289,16 @@ def test_train_takes_any_dam_parameter(capsys, corpus, tmp_path):
     assert code == 0, err
     settings = load_model(out).model_.settings
     assert (settings["exponent"], settings["clamp"], settings["max_modes"], settings["max_iter"]) == (0.6, 0.0, 1, 2)
+
+
+@pytest.mark.parametrize("command", ["eval", "train"])
+def test_an_empty_split_is_named(capsys, corpus, model, tmp_path, command):
+    manifest = json.loads((corpus / "manifest.json").read_text())
+    manifest["test" if command == "eval" else "train"] = []
+    bad = tmp_path / "corpus"
+    bad.mkdir()
+    (bad / "manifest.json").write_text(json.dumps(manifest))
+    (bad / "takes").symlink_to(corpus / "takes")
+    argv = ["eval", model, bad] if command == "eval" else ["train", bad, "--out", tmp_path / "m.npz"]
+    code, _, err = _run(capsys, *argv)
+    _one_error_line(code, err, "manifest.json", "split is empty")

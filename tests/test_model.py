@@ -140,3 +140,19 @@ def test_dam_header_records_training(tmp_path, fitted):
     assert meta["phones"] == ["AA", "B", "IY", "S", "SIL"]
     assert meta["settings"]["degree"] == 3 and meta["settings"]["w_c"] == 1000.0
     assert set(meta["training"]["rmse"]) == {"x", "y"} and meta["training"]["n_takes"] == 6
+
+
+def test_a_baseline_saves_with_only_its_own_module_imported(tmp_path):
+    """`from dam.baselines import MMM` is enough to write its model file (a fresh interpreter)."""
+    import subprocess
+    import sys
+
+    code = ("import numpy as np, crossmap\n"
+            "from crossmap.curves import Curves\n"
+            "from dam.alignment import Alignment\n"
+            "from dam.baselines import MMM\n"
+            "a = Alignment([(0, 0.3, 'SIL'), (0.3, 0.6, 'AA'), (0.6, 1.0, 'SIL')])\n"
+            "m = MMM().fit([Curves(np.random.default_rng(0).random((31, 2)), ['a', 'b'], 30.0)], [a])\n"
+            f"crossmap.save(m, {str(tmp_path / 'mmm.npz')!r})\n")
+    subprocess.run([sys.executable, "-c", code], check=True)
+    assert type(crossmap.load(tmp_path / "mmm.npz")).__name__ == "MMM"

@@ -11,7 +11,7 @@ from dam.alignment import Alignment
 from dam.checks import UnseenPhoneWarning
 from dam.errors import DamError
 from dam.model import DamModel
-from dam.synth import phone_indices, synthesize
+from dam.synth import choose_modes, phone_indices, synthesize
 from dam.modes import CLASSES
 
 from conftest import grid_rig
@@ -113,7 +113,10 @@ def test_modes_come_from_the_search_unless_given():
     m = random_model(rng, n_modes=[1, 3, 2, 1, 2, 1])
     a = _alignment(["SIL", "AA", "B", "AA", "S", "T", "SIL"], rng)
     searched = synthesize(m, a)
-    assert any(not np.allclose(searched.values, synthesize(m, a, modes=g).values)
-               for g in ([0] * 7, [0, 2, 1, 1, 1, 0, 0]))
+    idx, _ = phone_indices(m.phones, m.counts, a.labels)
+    chosen = choose_modes(m, idx, a.labels, a.durations)
+    assert chosen.any()                     # the search picks other modes than the first ...
+    np.testing.assert_allclose(searched.values, synthesize(m, a, modes=chosen).values)
+    assert not np.allclose(searched.values, synthesize(m, a, modes=[0] * 7).values)   # ... and they matter
     with pytest.raises(DamError, match="one of its modes"):
         synthesize(m, a, modes=[0, 3, 0, 0, 0, 0, 0])
