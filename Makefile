@@ -51,7 +51,7 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_batch.py --join 8
 	$(BIN)/python benchmarks/bench_aligner.py
 	$(BIN)/python benchmarks/bench_align_batch.py
-	OMP_NUM_THREADS=1 $(BIN)/python benchmarks/bench_dam.py
+	$(BIN)/python benchmarks/bench_dam.py
 	$(BIN)/python benchmarks/dam_compare.py
 
 clean:

@@ -88,7 +88,9 @@ def _cmd_capture_info(args) -> None:
 
 
 def _overrides(args) -> tuple:
-    return tuple((k, getattr(args, k)) for k in ("l1", "l2", "smooth", "neutral_frame") if getattr(args, k) is not None)
+    from .retarget import OVERRIDES
+
+    return tuple((k, getattr(args, k)) for k in OVERRIDES if getattr(args, k) is not None)
 
 
 def _cmd_retarget(args) -> int:
@@ -123,7 +125,7 @@ def _retarget_batch(args, job) -> int:
     from .batch import plan, run_batch
     from .retarget import batch_task
 
-    job.check_output(Path(args.out) / f"x{args.suffix}")
+    job.save_options(Path(args.out) / f"x{args.suffix}")   # fails before any work
     items = plan(args.captures, args.out, suffix=args.suffix, pattern=args.pattern)
     Path(args.out).mkdir(exist_ok=True)
     if args.report:

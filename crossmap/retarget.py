@@ -90,10 +90,10 @@ class RetargetJob:
     def route(self) -> str:
         return "key-face" if self.keys else "mapper" if self.mapper else "geometric"
 
-    def check_output(self, out: str | Path) -> None:
-        """Raises before any retargeting when ``out``'s suffix cannot hold curves or cannot reduce
-        keys (the rig it loads is cached for the work)."""
-        curves_options(out, reduce=self.reduce, rig=_rig(self.rig, self.rig_units))
+    def save_options(self, out: str | Path) -> dict:
+        """The writer options for ``out`` (the rig where the format embeds it, ``reduce``); raises
+        before any retargeting when ``out``'s suffix cannot hold curves or cannot reduce keys."""
+        return curves_options(out, reduce=self.reduce, rig=_rig(self.rig, self.rig_units))
 
 
 def load_capture(path, units: str | None = None, up: str = "y") -> Capture:
@@ -139,11 +139,11 @@ def retarget_file(job: RetargetJob, capture_path, out, *, report=None) -> tuple[
     folder. Returns the :func:`crossmap.report.summary` and, when ``job.max_residual`` is
     exceeded, the message saying by how much (the files are written all the same).
     """
-    job.check_output(out)
+    options = job.save_options(out)
     capture = load_capture(capture_path, job.units, job.up)
     mapper, result = retarget_capture(job, capture)
     rig = _rig(job.rig, job.rig_units)
-    save(result.curves, out, **curves_options(out, reduce=job.reduce, rig=rig))
+    save(result.curves, out, **options)
     info = summary(result, route=mapper.route, capture=Path(capture_path).name)
     if report is not None:
         write_report(result, rig, report, route=mapper.route, capture=Path(capture_path).name)

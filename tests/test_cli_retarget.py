@@ -97,15 +97,17 @@ def test_mapper_for_another_rig_is_refused(corpus, tmp_path, capsys):
 
 # -- one take --------------------------------------------------------------------------------
 def test_retarget_every_output_format(corpus, tmp_path, capsys):
-    for suffix in (".npz", ".anim", ".glb"):  # .csv and .json: the other tests
+    for suffix, extra in ((".npz", []), (".anim", []), (".glb", []), (".json", ["--reduce", "0.001"])):  # .csv: the others
         out = tmp_path / f"take{suffix}"
-        code, _, err = cli(capsys, "retarget", take(corpus, 0), "--rig", TILLY, "--out", out, "--quiet")
+        code, _, err = cli(capsys, "retarget", take(corpus, 0), "--rig", TILLY, "--out", out, "--quiet", *extra)
         assert code == 0 and out.exists(), err
         assert f"wrote {out}" in err
         if suffix == ".npz":
             curves = crossmap.load(out)
             assert isinstance(curves, Curves) and curves.n_frames == crossmap.load(take(corpus, 0)).n_frames
     assert crossmap.load(tmp_path / "take.glb").n_controls == 16  # the rig, with its morph targets
+    reduced = crossmap.load(tmp_path / "take.json")
+    assert isinstance(reduced, Curves) and set(reduced.names) == set(crossmap.load(tmp_path / "take.npz").names)
 
 
 def test_json_summary_report_and_max_residual(corpus, tmp_path, capsys):

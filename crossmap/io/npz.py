@@ -29,8 +29,9 @@ FORMAT_VERSION = 1
 
 #: kind -> (type, to_arrays(obj) -> (meta, arrays), from_arrays(meta, arrays) -> obj)
 KINDS: dict[str, tuple[type, Callable, Callable]] = {}
-#: kinds stored without compression: dense float time series, which zlib shrinks by ~9% at ~20x
-#: the write time (68,190 frames x 16 controls: 7.9 against 8.7 MB, 0.27 against 0.012 s)
+#: kinds stored without compression: dense float time series, which zlib shrinks little at ~20x
+#: the write time (synthesized, 68,190 frames x 16 controls: 9%, 0.27 against 0.012 s; a
+#: retargeted take with many values on a bound: 23%)
 _STORED = {"curves"}
 #: kinds whose owning module registers them on import, imported when such a file is read
 _LAZY_KINDS = {"mapper": "crossmap.mapper"}
