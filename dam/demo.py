@@ -288,7 +288,7 @@ def run_demo(out, *, corpus=None, takes: int = 100, progress: bool = True, cm_ta
     heldout_al = alignment[held.id]
     plot_dominance(dam, heldout_al, pics / "dominance.png", control="jawOpen",
                    span=(0.0, min(heldout_al.end, 2.5)),
-                   title=f"dominance on jawOpen, the first 2.5 s of held-out take {held.id}")
+                   title=f"dominance on jawOpen, the first 2.5 s of the held-out {held.id}")
     fit = results[held.id]
     render_fit(rig, fit, chosen_frames(fit, rig), pics / "retarget_fit.png", panel=tuple(panel),
                title=f"{held.id}, trained route")

@@ -173,7 +173,7 @@ def plot_modes(model_or_estimator, phone: str, path: str | os.PathLike, *, contr
     ax.set_title("dominance D(u) (grey: the phone)", fontsize=10)
     ax.set_xlabel("u", fontsize=8)
     ax.set_ylim(0, 1.05)
-    ax.legend(fontsize=7, loc="lower center", ncol=2, framealpha=0.8)
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0)   # beside: keeps the tails visible
     for ax in axes[len(ks) + 1:]:
         ax.set_visible(False)
     labels = [f"mode {g}" + ("" if counts is None else f" ({counts[first + g]} occurrences)") for g in range(G)]
@@ -260,7 +260,10 @@ def plot_dominance(model_or_estimator, alignment, path: str | os.PathLike, *, co
                            f"(0 to {times[-1]:.3g} s), got {span!r}")
     else:
         lo, hi = times[0], times[-1]
-    D, W = sentence_dominance(model, alignment, times, control)
+    # the dominance peaks in a cusp at each phone's centre when its exponent is below 1: sample there too
+    at = np.union1d(times, alignment.starts + model.settings["centre"] * alignment.durations)
+    at = at[at <= times[-1]]
+    D, W = sentence_dominance(model, alignment, at, control)
     idx, _ = phone_indices(model.phones, model.counts, alignment.labels)
     modes = choose_modes(model, idx, alignment.labels, alignment.durations)
     units = model.unit_offset[idx] + modes
@@ -269,8 +272,8 @@ def plot_dominance(model_or_estimator, alignment, path: str | os.PathLike, *, co
     ax_d, ax_w, ax_c = (fig.add_subplot(3, 1, i + 1) for i in range(3))
     colours = [_PHONE_COLOURS[i % len(_PHONE_COLOURS)] for i in range(len(idx))]
     for j, c in enumerate(colours):
-        ax_d.plot(times, D[:, j], color=c, lw=1.2)
-    ax_w.stackplot(times, W.T, colors=colours, lw=0)
+        ax_d.plot(at, D[:, j], color=c, lw=1.2)
+    ax_w.stackplot(at, W.T, colors=colours, lw=0)
     ax_c.plot(times, curve, color="black", lw=2.0, label=f"{control}: the blend (DAM synthesis)")
     for j, (p, c) in enumerate(zip(alignment.phones, colours)):
         inside = (times >= p.start) & (times <= p.end)
@@ -286,7 +289,7 @@ def plot_dominance(model_or_estimator, alignment, path: str | os.PathLike, *, co
     for p, c in zip(alignment.phones, colours):
         if p.end <= lo or p.start >= hi:
             continue
-        ax_d.text(0.5 * (p.start + p.end), 1.08, p.label, ha="center", va="bottom", fontsize=7, color=c,
+        ax_d.text(0.5 * (max(p.start, lo) + min(p.end, hi)), 1.08, p.label, ha="center", va="bottom", fontsize=7, color=c,
                   rotation=90 if p.end - p.start < 0.025 * (hi - lo) else 0)
     ax_d.set_ylabel("dominance D")
     ax_w.set_ylabel("normalized D")
