@@ -32,6 +32,7 @@ from crossmap.characters import load_character  # noqa: E402
 from dam import dominance as dm  # noqa: E402
 from dam.actor.corpus import generate_takes  # noqa: E402
 from dam.alignment import Alignment  # noqa: E402
+from dam.demo import DEMO_DAM as SELECTED  # noqa: E402  (benchmarks/dam_select.py's choice)
 from dam.model import DAM  # noqa: E402
 from dam.synth import choose_modes, phone_indices, synthesize  # noqa: E402
 from dam.train import normal_equations, solve_normal, stack_takes  # noqa: E402
@@ -40,7 +41,6 @@ PAPER_TRAIN_S_PER_CONTROL = 55 * 60.0     # "about 50~60 minutes per control"
 PAPER_SYNTH_S_PER_PHONE = 0.8e-3
 TARGET_TRAIN_S = 30.0
 TARGET_SYNTH_S_PER_PHONE = 20e-6
-SELECTED = {"exponent": 0.6, "clamp": 0.0, "max_modes": 1}   # benchmarks/dam_select.py
 
 
 def timed(fn, *args, repeat=1, **kw):

@@ -23,9 +23,9 @@ from crossmap.characters import load_character  # noqa: E402
 from dam.actor.corpus import generate_takes  # noqa: E402
 from dam.baselines import MMM, CohenMassaro  # noqa: E402
 from dam.evaluate import compare  # noqa: E402
+from dam.demo import DEMO_DAM as SELECTED  # noqa: E402  (benchmarks/dam_select.py's choice)
 from dam.model import DAM  # noqa: E402
 
-SELECTED = {"exponent": 0.6, "clamp": 0.0, "max_modes": 1}   # benchmarks/dam_select.py, 2026-12-14
 
 
 def main():
