@@ -110,11 +110,13 @@ def _modes_phone(model) -> str:
 
 def _export(curves, rig, stem: Path) -> dict:
     import crossmap
+    from crossmap.io import curves_options
 
     files = {}
-    for suffix, options in ((".anim", {"time_unit": "film"}), (".glb", {"rig": rig}), (".csv", {})):
-        crossmap.save(curves, stem.with_suffix(suffix), **options)
-        files[suffix[1:]] = stem.with_suffix(suffix)
+    for suffix in (".anim", ".glb", ".csv"):
+        path = stem.with_suffix(suffix)
+        crossmap.save(curves, path, **curves_options(path, rig=rig))
+        files[suffix[1:]] = path
     return files
 
 

@@ -81,7 +81,7 @@ def test_everything_the_page_links_to_is_there(demo):
     assert not list(out.rglob("*.tmp"))
 
 
-def test_a_matching_corpus_is_reused_and_another_is_not(demo):
+def test_only_a_corpus_made_with_the_same_settings_matches(demo):
     out, _ = demo
     assert _corpus_matches(out / "corpus", 6)
     assert not _corpus_matches(out / "corpus", 7)

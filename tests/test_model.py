@@ -156,3 +156,11 @@ def test_a_baseline_saves_with_only_its_own_module_imported(tmp_path):
             f"crossmap.save(m, {str(tmp_path / 'mmm.npz')!r})\n")
     subprocess.run([sys.executable, "-c", code], check=True)
     assert type(crossmap.load(tmp_path / "mmm.npz")).__name__ == "MMM"
+
+
+def test_the_estimator_defaults_are_the_training_defaults():
+    """DAM's signature repeats dam.train.DEFAULTS (scikit-learn needs explicit parameters): keep them equal."""
+    from dam.model import DAM
+    from dam.train import DEFAULTS
+
+    assert DAM().get_params() == DEFAULTS
