@@ -1,4 +1,4 @@
-"""Speed and accuracy of ``dam.aligner`` on one core, against pocketsphinx's own two-pass alignment.
+"""Speed and accuracy of ``dam.speech.aligner`` on one core, against pocketsphinx's own two-pass alignment.
 
 Measured in one run:
 
@@ -37,15 +37,15 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "tests"))
 
 from conftest import SHARED  # noqa: E402
-from dam.aligner import Aligner, g2p_available  # noqa: E402
-from dam.metrics import phone_errors  # noqa: E402
+from dam.speech.aligner import Aligner, g2p_available  # noqa: E402
+from dam.evaluate.metrics import phone_errors  # noqa: E402
 
 REF = SHARED / "external" / "speech" / "pocketsphinx"
 FIXTURE = ROOT / "tests" / "data" / "speech" / "dashwood"
 
 TIMED_OURS = """
 import sys, time; t0 = time.perf_counter()
-from dam.aligner import align
+from dam.speech.aligner import align
 a = align(sys.argv[1], open(sys.argv[2]).read())
 print(time.perf_counter() - t0)
 """
@@ -105,14 +105,14 @@ def long_speech(tmp: Path) -> tuple[Path, Path, float, str]:
 
 def main() -> None:
     os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
-    print(f"# dam.aligner benchmark ({time.strftime('%Y-%m-%d')}), one core\n")
+    print(f"# dam.speech.aligner benchmark ({time.strftime('%Y-%m-%d')}), one core\n")
 
     with tempfile.TemporaryDirectory() as tmp:
         wav, txt, duration, source = long_speech(Path(tmp))
         print(f"## 1. Real-time factor including start-up ({duration:.1f} s of speech: {source})\n")
         print("| aligner | in-process time | wall time incl. interpreter start | RTF (wall) |")
         print("|---|---|---|---|")
-        programs = {"dam.aligner.align": TIMED_OURS, "bare pocketsphinx Decoder": TIMED_BASELINE}
+        programs = {"dam.speech.aligner.align": TIMED_OURS, "bare pocketsphinx Decoder": TIMED_BASELINE}
         runs = {name: [] for name in programs}
         for _ in range(5):  # interleaved, so that load from other processes hits both alike
             for name, code in programs.items():
@@ -123,7 +123,7 @@ def main() -> None:
             rows[name] = wall
             print(f"| {name} | {inner:.2f} s | {wall:.2f} s | {wall / duration:.3f} |")
         print(f"\nRatio ours / baseline (wall, best of 5 interleaved): "
-              f"{rows['dam.aligner.align'] / rows['bare pocketsphinx Decoder']:.2f}\n")
+              f"{rows['dam.speech.aligner.align'] / rows['bare pocketsphinx Decoder']:.2f}\n")
 
     aligner = Aligner()
     if REF.is_dir():
@@ -170,7 +170,7 @@ def main() -> None:
         return
     from pocketsphinx import get_model_path
 
-    from dam.aligner import _g2p
+    from dam.speech.aligner import _g2p
 
     prons: dict[str, list[list[str]]] = {}
     for line in Path(get_model_path("en-us/cmudict-en-us.dict")).read_text().splitlines():

@@ -1,7 +1,7 @@
 """Batch speed: 20 virtual-actor takes with ``jobs=2`` (a local dask cluster) against ``jobs=1``.
 
 The task is the real one, what ``crossmap retarget takes/ --rig meshes/tilly --keys keys.json
---out curves/ --jobs N`` runs per take (:func:`crossmap.retarget.batch_task`): read the take's
+--out curves/ --jobs N`` runs per take (:func:`crossmap.retarget.job.batch_task`): read the take's
 C3D, stabilize, solve the key-face route (the mapper is fitted once per process on the corpus'
 ``keys.c3d``), write the curves CSV. ``--task module:function`` runs another
 ``fn(item) -> output path`` (``item.input`` the capture).
@@ -83,8 +83,8 @@ def main() -> None:
     # of receiving a pickled copy of the function, and with it an empty cache, with every task
     custom = _load_task(args.task) if args.task else None
 
-    from dam.actor.corpus import write_corpus
-    from crossmap.characters import load_character
+    from dam.actor.takes import write_corpus
+    from crossmap.characters.library import load_character
 
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
@@ -95,7 +95,7 @@ def main() -> None:
         takes = sorted((tmp / "corpus" / "takes").glob("*.c3d"))
         if args.join > 1:
             takes = _joined(takes, args.join, tmp / "joined")
-        from crossmap.retarget import RetargetJob, batch_task
+        from crossmap.retarget.job import RetargetJob, batch_task
 
         task = custom or functools.partial(batch_task, job=RetargetJob(
             rig=str(Path(__file__).resolve().parents[1] / "meshes" / "tilly"), keys=str(tmp / "corpus" / "keys.json")))
@@ -113,7 +113,7 @@ def main() -> None:
         startup = min(_cluster_startup(args.jobs) for _ in range(args.repeat))
         times = {jobs: min(t) for jobs, t in times.items()}
     ratio = times[1] / times[args.jobs]
-    name = args.task or "crossmap.retarget.batch_task (C3D -> key-face route on tilly -> curves CSV)"
+    name = args.task or "crossmap.retarget.job.batch_task (C3D -> key-face route on tilly -> curves CSV)"
     print(f"corpus of {N_TAKES} takes written in {t_corpus:.1f} s; {N_TAKES} items of {args.join} take(s) each, "
           f"{seconds:.0f} s of capture")
     print(f"task: {name}; best of {args.repeat}; load average before: {load:.2f} on {os.cpu_count()} cores")

@@ -6,7 +6,7 @@
   phone of its take).
 - Synthesis: seconds per phoneme, A* included, at 60 fps for all 16 controls, on a 10,000-phone
   sequence, against the paper's 0.8 ms, the issue's 20 µs, and the dense numpy evaluation of the
-  same sum (``dam.dominance.concatenate_dense``) on a shorter sequence (dense cost per phoneme
+  same sum (``dam.model.dominance.concatenate_dense``) on a shorter sequence (dense cost per phoneme
   grows with the sequence's length).
 
 One core: BLAS is pinned to one thread before numpy loads. Times are CPU seconds of this process
@@ -28,14 +28,14 @@ import warnings  # noqa: E402
 import numpy as np  # noqa: E402
 from threadpoolctl import threadpool_limits  # noqa: E402
 
-from crossmap.characters import load_character  # noqa: E402
-from dam import dominance as dm  # noqa: E402
-from dam.actor.corpus import generate_takes  # noqa: E402
-from dam.alignment import Alignment  # noqa: E402
-from dam.demo import DEMO_DAM as SELECTED  # noqa: E402  (benchmarks/dam_select.py's choice)
-from dam.model import DAM  # noqa: E402
-from dam.synth import choose_modes, phone_indices, synthesize  # noqa: E402
-from dam.train import normal_equations, solve_normal, stack_takes  # noqa: E402
+from crossmap.characters.library import load_character  # noqa: E402
+from dam.model import dominance as dm  # noqa: E402
+from dam.actor.takes import generate_takes  # noqa: E402
+from dam.phones.alignment import Alignment  # noqa: E402
+from dam.show.demo import DEMO_DAM as SELECTED  # noqa: E402  (benchmarks/dam_select.py's choice)
+from dam.model.dam import DAM  # noqa: E402
+from dam.synthesis.synth import choose_modes, phone_indices, synthesize  # noqa: E402
+from dam.model.train import normal_equations, solve_normal, stack_takes  # noqa: E402
 
 PAPER_TRAIN_S_PER_CONTROL = 55 * 60.0     # "about 50~60 minutes per control"
 PAPER_SYNTH_S_PER_PHONE = 0.8e-3
@@ -175,7 +175,7 @@ def main():
               f"(vs 20 us: {per_sel / TARGET_SYNTH_S_PER_PHONE:.2f}, vs paper: {per_sel / PAPER_SYNTH_S_PER_PHONE:.4f})")
 
     starts = {}
-    for stmt in ("import dam.synth", "import dam.synth, dam.model"):
+    for stmt in ("import dam.synthesis.synth", "import dam.synthesis.synth, dam.model.dam"):
         t0 = time.perf_counter()
         subprocess.run([sys.executable, "-c", stmt], check=True)
         starts[stmt] = time.perf_counter() - t0
@@ -190,8 +190,8 @@ def cli_overhead(est, test, n_long: int, repeat: int = 5) -> None:
     import tempfile
     from pathlib import Path
 
-    from dam.alignment import read_textgrid, write_textgrid
-    from dam.model import save_model
+    from dam.phones.alignment import read_textgrid, write_textgrid
+    from dam.model.dam import save_model
 
     dam_cli = Path(sys.executable).with_name("dam")
     with tempfile.TemporaryDirectory() as tmp:

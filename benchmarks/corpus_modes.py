@@ -18,10 +18,10 @@ import numpy as np
 from sklearn.cluster import KMeans
 from sklearn.metrics import adjusted_rand_score
 
-from crossmap.characters import load_character
+from crossmap.characters.library import load_character
 from crossmap.io.atomic import atomic_file
 from dam.actor.articulation import STYLES
-from dam.actor.corpus import generate_takes, phone_occurrences
+from dam.actor.takes import generate_takes, phone_occurrences
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402  (after choosing the off-screen backend)

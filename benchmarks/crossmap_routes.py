@@ -42,8 +42,8 @@ sys.path.insert(0, str(ROOT / "tests"))
 
 import crossmap  # noqa: E402
 from crossmap import solve as S  # noqa: E402
-from crossmap.characters import load_character  # noqa: E402
-from crossmap.mapper import CrossMapper  # noqa: E402
+from crossmap.characters.library import load_character  # noqa: E402
+from crossmap.mapper.estimator import CrossMapper  # noqa: E402
 
 from capture_sim import drive_curves, record  # noqa: E402
 
@@ -170,7 +170,7 @@ def forward_solve(mapper, Y, W_prior=None):
 
 
 def actor_is_not_character(tilly, actor, takes, oracle, args):
-    from dam.actor.corpus import key_poses
+    from dam.actor.takes import key_poses
 
     train = [t for t, split in takes if split == "train"]
     test = [t for t, split in takes if split == "test"]
@@ -236,8 +236,8 @@ def actor_is_not_character(tilly, actor, takes, oracle, args):
 
 # -- 3. dense tracks -----------------------------------------------------------------------------
 def dense(args):
-    from crossmap.rig import triangulate
-    from crossmap.stabilize import head_rigid_vertices
+    from crossmap.core.rig import triangulate
+    from crossmap.headframe.stabilize import head_rigid_vertices
 
     if not (ICT / "manifest.json").is_file():
         say(f"\n### 3. Dense tracks: skipped, {ICT} is absent")
@@ -289,7 +289,7 @@ def main():
     ap.add_argument("--dense-default", action="store_true", help="also the whole-take mode at K = 53 (slow)")
     ap.add_argument("--append", action="store_true", help="append the tables to benchmarks/RESULTS.md")
     args = ap.parse_args()
-    from dam.actor.corpus import generate_takes
+    from dam.actor.takes import generate_takes
 
     tilly, actor = load_character("tilly"), load_character("actor")
     t0 = time.perf_counter()

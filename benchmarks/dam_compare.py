@@ -1,7 +1,7 @@
 """The paper's comparison on the default virtual-actor corpus: DAM vs Cohen–Massaro vs MMM.
 
 All methods train on the 80 "train" takes (``take.truth`` curves, ``take.alignment``) and are
-scored on the 20 "test" takes with :func:`dam.evaluate.compare` (curves clipped to tilly's
+scored on the 20 "test" takes with :func:`dam.evaluate.compare.compare` (curves clipped to tilly's
 ranges, closure rate on tilly's lips). Two DAMs: DESIGN.md's defaults, and the parameters
 ``benchmarks/dam_select.py`` chose on the training split (pass others as JSON). Writes the
 Figure-4 plot of the first held-out sentence (jawOpen) next to this script.
@@ -19,12 +19,12 @@ import sys  # noqa: E402
 import warnings  # noqa: E402
 from pathlib import Path  # noqa: E402
 
-from crossmap.characters import load_character  # noqa: E402
-from dam.actor.corpus import generate_takes  # noqa: E402
-from dam.baselines import MMM, CohenMassaro  # noqa: E402
-from dam.evaluate import compare  # noqa: E402
-from dam.demo import DEMO_DAM as SELECTED  # noqa: E402  (benchmarks/dam_select.py's choice)
-from dam.model import DAM  # noqa: E402
+from crossmap.characters.library import load_character  # noqa: E402
+from dam.actor.takes import generate_takes  # noqa: E402
+from dam.baselines.common import MMM, CohenMassaro  # noqa: E402
+from dam.evaluate.compare import compare  # noqa: E402
+from dam.show.demo import DEMO_DAM as SELECTED  # noqa: E402  (benchmarks/dam_select.py's choice)
+from dam.model.dam import DAM  # noqa: E402
 
 
 

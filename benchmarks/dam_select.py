@@ -1,7 +1,7 @@
 """Choose the DAM's hyper-parameters on the training split only (hold-out validation).
 
 The default corpus's 80 training takes are split 60 / 20 (a fixed permutation, seed 0); every
-configuration is fitted on the 60 and scored on the 20 with :func:`dam.metrics.score`; the test
+configuration is fitted on the 60 and scored on the 20 with :func:`dam.evaluate.metrics.score`; the test
 takes are never touched. The baselines are scored on the same split for reference. Prints one
 line per configuration and the chosen one (lowest NRMSE, then peak error).
 
@@ -18,11 +18,11 @@ import warnings  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-from crossmap.characters import load_character  # noqa: E402
-from dam.actor.corpus import generate_takes  # noqa: E402
-from dam.baselines import MMM, CohenMassaro  # noqa: E402
-from dam.metrics import score  # noqa: E402
-from dam.model import DAM  # noqa: E402
+from crossmap.characters.library import load_character  # noqa: E402
+from dam.actor.takes import generate_takes  # noqa: E402
+from dam.baselines.common import MMM, CohenMassaro  # noqa: E402
+from dam.evaluate.metrics import score  # noqa: E402
+from dam.model.dam import DAM  # noqa: E402
 
 GRID = [
     {},                                                   # DESIGN.md's defaults

@@ -37,9 +37,9 @@ from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .errors import CrossmapError
-from .io.atomic import remove_leftovers
-from .progress import track
+from crossmap.errors import CrossmapError
+from crossmap.io.atomic import remove_leftovers
+from crossmap.progress import track
 
 __all__ = ["Item", "Failure", "BatchReport", "plan", "run_batch", "failure_message"]
 

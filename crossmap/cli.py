@@ -27,7 +27,7 @@ import signal
 import sys
 import warnings
 
-from .errors import CrossmapError, FileAccessError
+from crossmap.errors import CrossmapError, FileAccessError
 
 __all__ = ["main", "run", "parser_from_doc", "print_summary", "add_units_option"]
 
@@ -51,7 +51,7 @@ def print_summary(info: dict, as_json: bool, title: str) -> None:
 
 
 def _cmd_characters(args) -> None:
-    from .characters import build_all
+    from crossmap.characters.library import build_all
 
     for name, rig in build_all(args.out, args.only, preview=not args.no_preview).items():
         print(f"{name}: {rig.n_verts} vertices, {len(rig.F)} faces, {rig.n_controls} controls "
@@ -59,14 +59,14 @@ def _cmd_characters(args) -> None:
 
 
 def _cmd_rig_info(args) -> None:
-    from .describe import describe
-    from .io import load_rig
+    from crossmap.describe import describe
+    from crossmap.io import load_rig
 
     print_summary(describe(load_rig(args.path, **_units(args))), args.json, f"rig {args.path}")
 
 
 def _cmd_rig_convert(args) -> None:
-    from .io import load_rig, save
+    from crossmap.io import load_rig, save
 
     save(load_rig(args.input, **_units(args)), args.output, **({"format": args.format} if args.format else {}))
     if args.output != "-":
@@ -74,10 +74,10 @@ def _cmd_rig_convert(args) -> None:
 
 
 def _cmd_capture_info(args) -> None:
-    from .capture import Capture
-    from .curves import Curves
-    from .describe import describe
-    from .io import load_as
+    from crossmap.core.capture import Capture
+    from crossmap.core.curves import Curves
+    from crossmap.describe import describe
+    from crossmap.io import load_as
 
     obj = load_as(args.path, Capture, Curves, **_units(args))
     if args.up != "y":
@@ -88,7 +88,7 @@ def _cmd_capture_info(args) -> None:
 
 
 def _overrides(args) -> tuple:
-    from .retarget import OVERRIDES
+    from crossmap.retarget.job import OVERRIDES
 
     return tuple((k, getattr(args, k)) for k in OVERRIDES if getattr(args, k) is not None)
 
@@ -96,7 +96,7 @@ def _overrides(args) -> tuple:
 def _cmd_retarget(args) -> int:
     from pathlib import Path
 
-    from .retarget import RetargetJob, retarget_file
+    from crossmap.retarget.job import RetargetJob, retarget_file
 
     job = RetargetJob(rig=args.rig, keys=args.keys, mapper=args.mapper, overrides=_overrides(args),
                       units=args.units, up=args.up, rig_units=args.rig_units, reduce=args.reduce,
@@ -122,8 +122,8 @@ def _retarget_batch(args, job) -> int:
     import functools
     from pathlib import Path
 
-    from .batch import plan, run_batch
-    from .retarget import batch_task
+    from crossmap.batch import plan, run_batch
+    from crossmap.retarget.job import batch_task
 
     job.save_options(Path(args.out) / f"x{args.suffix}")   # fails before any work
     items = plan(args.captures, args.out, suffix=args.suffix, pattern=args.pattern)
@@ -141,10 +141,10 @@ def _retarget_batch(args, job) -> int:
 def _cmd_train(args) -> int:
     from pathlib import Path
 
-    from .curves import Curves
-    from .io import load_as, load_rig, save
-    from .mapper import CrossMapper
-    from .retarget import load_capture
+    from crossmap.core.curves import Curves
+    from crossmap.io import load_as, load_rig, save
+    from crossmap.mapper.estimator import CrossMapper
+    from crossmap.retarget.job import load_capture
 
     if Path(args.out).suffix.lower() != ".npz":
         raise CrossmapError(f"{args.out}: a mapper is written as .npz")
@@ -168,10 +168,10 @@ def _cmd_keys(args) -> int:
     import os
     from pathlib import Path
 
-    from .displacements import head_rigid_columns
-    from .io import load_rig, save
-    from .proposals import propose_keys
-    from .retarget import load_capture
+    from crossmap.headframe.take import head_rigid_columns
+    from crossmap.io import load_rig, save
+    from crossmap.mapper.proposals import propose_keys
+    from crossmap.retarget.job import load_capture
 
     if Path(args.out).suffix.lower() != ".json":
         raise CrossmapError(f"{args.out}: a key-face file is written as .json")
@@ -221,8 +221,8 @@ def parser_from_doc(prog: str, doc: str, version: str) -> tuple[argparse.Argumen
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from . import __version__
-    from .characters import CHARACTERS
+    from crossmap import __version__
+    from crossmap.characters.library import CHARACTERS
 
     parser, sub = parser_from_doc("crossmap", __doc__, __version__)
 

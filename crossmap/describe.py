@@ -10,10 +10,10 @@ from functools import singledispatch
 
 import numpy as np
 
-from .capture import Capture
-from .curves import Curves
-from .errors import CrossmapError
-from .rig import Rig
+from crossmap.core.capture import Capture
+from crossmap.core.curves import Curves
+from crossmap.errors import CrossmapError
+from crossmap.core.rig import Rig
 
 __all__ = ["describe"]
 

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import CrossmapError, FileAccessError, FormatError
+from crossmap.errors import CrossmapError, FileAccessError, FormatError
 
 __all__ = ["UNITS", "check_units", "convert_units", "check_names", "check_fps", "check_curves_not_empty",
            "reading", "writing", "read_json_object", "warn_implausible_size", "ImplausibleSizeWarning"]

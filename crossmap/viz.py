@@ -13,14 +13,14 @@ from pathlib import Path
 
 import numpy as np
 
-from .capture import Capture
-from .curves import Curves
-from .errors import CrossmapError
-from .io.atomic import atomic_file, scratch_file
-from .io.gltf import rig_weights
-from .progress import track
-from .rig import Rig
-from .validation import check_curves_not_empty, check_fps, convert_units
+from crossmap.core.capture import Capture
+from crossmap.core.curves import Curves
+from crossmap.errors import CrossmapError
+from crossmap.io.atomic import atomic_file, scratch_file
+from crossmap.io.gltf import rig_weights
+from crossmap.progress import track
+from crossmap.core.rig import Rig
+from crossmap.validation import check_curves_not_empty, check_fps, convert_units
 
 __all__ = ["polydata", "render_shape_grid", "animate", "render_fit", "MOVIE_SUFFIXES"]
 
@@ -277,7 +277,7 @@ def render_fit(rig: Rig, result, frames: dict, path: str | Path, *, panel: tuple
     Parameters
     ----------
     rig : Rig
-    result : crossmap.mapper.Retarget
+    result : crossmap.mapper.estimator.Retarget
     frames : dict label -> frame index
         E.g. ``{"worst": 812, "median": 40, "most open": 230}``, drawn top to bottom.
     path : path

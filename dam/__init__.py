@@ -5,14 +5,15 @@ its file formats (TextGrid) in crossmap's registry; the lip-sync estimators load
 (``dam.DAM``...), which registers their model files, so ``import dam`` stays light.
 """
 
-from . import alignment  # noqa: F401  (registers the TextGrid format)
+from dam.phones import alignment  # noqa: F401  (registers the TextGrid format)
 
 __version__ = "0.1.0"
 
 #: name -> module of the lazily imported public API
-_LAZY = {"DAM": "model", "DamModel": "model", "load_model": "model", "save_model": "model",
-         "CohenMassaro": "baselines", "MMM": "baselines", "compare": "evaluate", "cross_validate": "evaluate",
-         "score": "metrics", "synthesize": "synth", "fit_dam": "train"}
+_LAZY = {"DAM": "model.dam", "DamModel": "model.dam", "load_model": "model.dam", "save_model": "model.dam",
+         "CohenMassaro": "baselines.common", "MMM": "baselines.common", "compare": "evaluate.compare",
+         "cross_validate": "evaluate.compare", "score": "evaluate.metrics", "synthesize": "synthesis.synth",
+         "fit_dam": "model.train"}
 __all__ = sorted(_LAZY)
 
 

@@ -12,10 +12,10 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from crossmap.curves import Curves
+from crossmap.core.curves import Curves
 
-from .alignment import Alignment
-from .errors import DamError
+from dam.phones.alignment import Alignment
+from dam.errors import DamError
 
 __all__ = ["LENGTH_TOLERANCE_FRAMES", "as_alignment", "check_pair", "check_pairs", "frame_times", "one_blas_thread", "target_ranges",
            "UnseenPhoneWarning", "warn_unseen"]

@@ -30,9 +30,9 @@ __all__ = ["main"]
 
 
 def _cmd_corpus(args) -> None:
-    from crossmap.characters import load_character
+    from crossmap.characters.library import load_character
 
-    from .actor.corpus import write_corpus
+    from dam.actor.takes import write_corpus
 
     character, actor = load_character(args.character), load_character(args.actor)
 
@@ -56,7 +56,7 @@ def _cmd_info(args) -> None:
 
 
 def build_parser():
-    from . import __version__
+    from dam import __version__
 
     parser, sub = parser_from_doc("dam", __doc__, __version__)
     p = sub.add_parser("info", help="summary of a TextGrid (or any file crossmap reads)")
@@ -110,7 +110,7 @@ def build_parser():
     return parser
 
 
-#: --method spellings -> dam.evaluate.METHODS keys
+#: --method spellings -> dam.evaluate.compare.METHODS keys
 _METHODS = {"dam": "dam", "cohen-massaro": "cohen_massaro", "mmm": "mmm"}
 
 
@@ -182,8 +182,8 @@ def _params_option(p) -> None:
 
 def _dam_params(args) -> dict:
     """The DAM parameters of --params, --degree and --max-modes, checked against the estimator's."""
-    from .errors import DamError
-    from .model import DAM
+    from dam.errors import DamError
+    from dam.model.dam import DAM
 
     params = {}
     if getattr(args, "params", None) is not None:
@@ -204,7 +204,7 @@ def _dam_params(args) -> dict:
 
 def _corpus_rig(corpus, rig: str | None):
     """The rig of ``--rig``, or the character the manifest names when this install has it (else None)."""
-    from crossmap.characters import load_character
+    from crossmap.characters.library import load_character
     from crossmap.errors import CrossmapError
 
     if rig is not None:
@@ -227,10 +227,10 @@ def _check_out_folder(out: str) -> None:
 
 
 def _cmd_train(args) -> None:
-    from .corpus import read_corpus
-    from .errors import DamError
-    from .evaluate import METHODS
-    from .model import save_model
+    from dam.corpus import read_corpus
+    from dam.errors import DamError
+    from dam.evaluate.compare import METHODS
+    from dam.model.dam import save_model
 
     method = _METHODS[args.method]
     params = _dam_params(args)
@@ -264,11 +264,11 @@ def _cmd_train(args) -> None:
 def _cmd_synth(args) -> None:
     import sys
 
-    from crossmap.characters import load_character
+    from crossmap.characters.library import load_character
     from crossmap.io import curves_options, save
 
-    from .errors import DamError
-    from .model import load_model
+    from dam.errors import DamError
+    from dam.model.dam import load_model
 
     if args.audio is None and (args.text is not None or args.transcript is not None or args.lexicon is not None):
         raise DamError("--text, --transcript and --lexicon go with --audio")
@@ -284,11 +284,11 @@ def _cmd_synth(args) -> None:
     if lacking:
         raise DamError(f"--rig {args.rig} lacks the model's controls {', '.join(lacking)}")
     if args.textgrid is not None:
-        from .alignment import read_textgrid
+        from dam.phones.alignment import read_textgrid
 
         alignment = read_textgrid(args.textgrid)
     else:
-        from .aligner import align, read_transcript
+        from dam.speech.aligner import align, read_transcript
 
         text = read_transcript(args.transcript) if args.transcript is not None else args.text
         alignment = align(args.audio, text, lexicon=args.lexicon)
@@ -304,10 +304,10 @@ def _cmd_synth(args) -> None:
 
 
 def _cmd_eval(args) -> None:
-    from .corpus import read_corpus
-    from .evaluate import METHODS, format_table
-    from .metrics import score
-    from .model import check_controls, load_model
+    from dam.corpus import read_corpus
+    from dam.evaluate.compare import METHODS, format_table
+    from dam.evaluate.metrics import score
+    from dam.model.dam import check_controls, load_model
 
     model = load_model(args.model)
     corpus = read_corpus(args.corpus, curves=args.curves)
@@ -327,8 +327,8 @@ def _cmd_eval(args) -> None:
 
 
 def _cmd_compare(args) -> None:
-    from .corpus import read_corpus
-    from .evaluate import METHODS, compare
+    from dam.corpus import read_corpus
+    from dam.evaluate.compare import METHODS, compare
 
     params = _dam_params(args)
     if args.plot is not None:
@@ -350,15 +350,15 @@ def _cmd_compare(args) -> None:
 
 
 def _cmd_demo(args) -> None:
-    from .demo import run_demo
+    from dam.show.demo import run_demo
 
     summary = run_demo(args.out, corpus=args.corpus, takes=args.takes, progress=not args.quiet)
     print(json.dumps(summary) if args.json else f"open {summary['page']}")
 
 
 def _cmd_align(args) -> None:
-    from .aligner import align, read_transcript
-    from .alignment import write_textgrid
+    from dam.speech.aligner import align, read_transcript
+    from dam.phones.alignment import write_textgrid
 
     text = read_transcript(args.transcript) if args.transcript is not None else args.text
     result = align(args.audio, text, lexicon=args.lexicon, sample_rate=args.rate)
@@ -379,7 +379,7 @@ def _cmd_align_batch(args) -> None:
 
     from crossmap.batch import run_batch
 
-    from .aligner import align_item, batch_items
+    from dam.speech.aligner import align_item, batch_items
 
     from crossmap.validation import writing
 

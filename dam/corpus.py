@@ -18,16 +18,16 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from crossmap.capture import Capture
-from crossmap.curves import Curves
+from crossmap.core.capture import Capture
+from crossmap.core.curves import Curves
 from crossmap.errors import FileAccessError, FormatError
 from crossmap.io import load_as
 from crossmap.io.keys import KeyFaces, read_keys
 from crossmap.progress import track
 from crossmap.validation import read_json_object
 
-from .alignment import Alignment, read_textgrid
-from .errors import DamError
+from dam.phones.alignment import Alignment, read_textgrid
+from dam.errors import DamError
 
 __all__ = ["Corpus", "CorpusTake", "read_corpus", "CORPUS_FORMAT", "CORPUS_VERSION", "CAPTURE_SUFFIXES"]
 
@@ -109,7 +109,7 @@ class Corpus:
         Each pair is checked here (same controls as the first take, finite values, curves and phones
         spanning the same time), so an error names the take's files rather than a list index.
         """
-        from .checks import check_pair
+        from dam.checks import check_pair
 
         takes = self.split(name)
         if not takes:

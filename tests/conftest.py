@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from hypothesis import settings
 
-from crossmap.rig import Rig, Sites
+from crossmap.core.rig import Rig, Sites
 
 # CI runs the same hypothesis examples every time (a red build is reproducible); local runs explore.
 settings.register_profile("ci", derandomize=True, print_blob=True)

@@ -11,12 +11,12 @@ import pytest
 import soundfile as sf
 
 from crossmap.errors import CrossmapError
-from dam.aligner import (DEFAULT_BEAMS, AlignedSpeech, Aligner, AlignmentError, AudioQualityWarning,
+from dam.speech.aligner import (DEFAULT_BEAMS, AlignedSpeech, Aligner, AlignmentError, AudioQualityWarning,
                          GuessedPronunciationWarning, NoSpeechWarning, align, g2p_available, read_audio)
-from dam.alignment import Alignment, read_textgrid, write_textgrid
+from dam.phones.alignment import Alignment, read_textgrid, write_textgrid
 from dam.cli import main
 from dam.errors import DamError, FormatError, LexiconError
-from dam.metrics import phone_errors
+from dam.evaluate.metrics import phone_errors
 
 from conftest import ROOT, SHARED
 

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from crossmap.errors import FileAccessError
-from dam.alignment import Alignment, read_textgrid, snap_boundaries, write_textgrid
+from dam.phones.alignment import Alignment, read_textgrid, snap_boundaries, write_textgrid
 from dam.errors import DamError, FormatError
 
 from conftest import SHARED

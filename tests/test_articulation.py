@@ -5,7 +5,7 @@ import pytest
 
 from dam.actor.articulation import (ARTICULATORS, OMEGA, PHONE_TARGETS, RATE, REST, STYLES, _second_order,
                               _window_targets, articulate, to_weights)
-from dam.phones import PHONES
+from dam.phones.arpabet import PHONES
 
 
 def test_every_phone_has_targets_and_valid_styles():

@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 from scipy.linalg import solve
 
-from crossmap.curves import Curves
-from dam.alignment import Alignment
-from dam.baselines import MMM, CohenMassaro, cohen_massaro_curves, mmm_curves
+from crossmap.core.curves import Curves
+from dam.phones.alignment import Alignment
+from dam.baselines.common import MMM, CohenMassaro, cohen_massaro_curves, mmm_curves
 from dam.errors import DamError
 
 PHONES = ["SIL", "AA", "B", "IY"]

@@ -1,8 +1,8 @@
 import numpy as np
 import pytest
 
-from crossmap.capture import Capture, convert_units
-from crossmap.curves import Curves
+from crossmap.core.capture import Capture, convert_units
+from crossmap.core.curves import Curves
 from crossmap.errors import CaptureError, CrossmapError
 
 

@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 
 import crossmap
-from crossmap.curves import Curves
-from dam.alignment import read_textgrid
+from crossmap.core.curves import Curves
+from dam.phones.alignment import read_textgrid
 from dam.cli import main
-from dam.model import load_model
+from dam.model.dam import load_model
 
 from conftest import ROOT
 
@@ -126,7 +126,7 @@ def test_synth_refuses_options_that_do_not_fit(capsys, corpus, model, tmp_path, 
 
 
 def test_eval_refuses_a_model_of_other_controls(capsys, corpus, tmp_path):
-    from dam.model import DAM, save_model
+    from dam.model.dam import DAM, save_model
 
     tg = read_textgrid(next((corpus / "takes").glob("*.TextGrid")))
     n = int(np.floor(tg.end * 30)) + 1
@@ -257,8 +257,8 @@ def test_synth_refuses_overlapping_phones(capsys, model, tmp_path):
 
 
 def test_synth_warns_in_one_line_about_phones_never_seen_in_training(capsys, tmp_path):
-    from dam.alignment import Alignment, write_textgrid
-    from dam.model import DAM, save_model
+    from dam.phones.alignment import Alignment, write_textgrid
+    from dam.model.dam import DAM, save_model
 
     rng = np.random.default_rng(0)
     labels = ["SIL"] + ["AA", "B", "M"] * 8 + ["SIL"]

@@ -23,8 +23,8 @@ TILLY, ACTOR = str(MESHES / "tilly"), str(MESHES / "actor")
 
 @pytest.fixture(scope="module")
 def corpus(tmp_path_factory):
-    from crossmap.characters import load_character
-    from dam.actor.corpus import write_corpus
+    from crossmap.characters.library import load_character
+    from dam.actor.takes import write_corpus
 
     out = tmp_path_factory.mktemp("corpus") / "corpus"
     write_corpus(out, n_takes=4, seed=0, character=load_character("tilly"), actor=load_character("actor"),

@@ -9,13 +9,13 @@ from sklearn.cluster import KMeans
 from sklearn.metrics import adjusted_rand_score
 
 import crossmap
-from crossmap.characters import load_character
-from dam.alignment import read_textgrid
+from crossmap.characters.library import load_character
+from dam.phones.alignment import read_textgrid
 from dam.actor.articulation import STYLES
 from dam.cli import main as dam_main
-from dam.actor.corpus import generate_takes, load_sentences, phone_occurrences, time_phones
+from dam.actor.takes import generate_takes, load_sentences, phone_occurrences, time_phones
 from dam.errors import LexiconError
-from dam.phones import ARPABET, BILABIALS, Lexicon
+from dam.phones.arpabet import ARPABET, BILABIALS, Lexicon
 
 
 @pytest.fixture(scope="module")

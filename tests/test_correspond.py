@@ -6,13 +6,13 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from crossmap import Capture
-from crossmap.characters import HEAD_RIGID_MARKERS, MARKER_SET, load_character
-from crossmap.correspond import (CorrespondenceWarning, Embedding, Similarity, check_units, closest_point,
+from crossmap.characters.library import HEAD_RIGID_MARKERS, MARKER_SET, load_character
+from crossmap.markers.correspond import (CorrespondenceWarning, Embedding, Similarity, check_units, closest_point,
                                  correspond, embedding_basis, match_labels, match_vertices, region_scales,
                                  similarity_transform, transfer_displacements)
 from crossmap.errors import CaptureError, RigError
-from crossmap.rig import Rig, triangulate
-from crossmap.stabilize import head_rigid_markers, stabilize
+from crossmap.core.rig import Rig, triangulate
+from crossmap.headframe.stabilize import head_rigid_markers, stabilize
 
 from conftest import grid_rig
 
@@ -167,7 +167,7 @@ def test_region_scales_recover_a_wider_mouth():
 
 # -- (a) labels -----------------------------------------------------------------------------
 def test_labels_on_the_actor_capture(characters):
-    from dam.actor.corpus import generate_takes
+    from dam.actor.takes import generate_takes
 
     tilly, actor = characters["tilly"], characters["actor"]
     take, _ = next(generate_takes(1, 0, tilly, actor))

@@ -11,10 +11,10 @@ import numpy as np
 import pytest
 
 import crossmap
-from dam.alignment import read_textgrid
-from dam.demo import _corpus_matches, run_demo
+from dam.phones.alignment import read_textgrid
+from dam.show.demo import _corpus_matches, run_demo
 from dam.errors import DamError
-from dam.model import load_model
+from dam.model.dam import load_model
 
 from test_io_anim import read_anim
 from test_io_gltf import VALIDATOR
@@ -51,7 +51,7 @@ def test_bad_options_fail_before_any_work(tmp_path, monkeypatch):
 
 @pytest.mark.skipif(not VIEWER_JS.is_file(), reason="model-viewer (installed into .tools by make test) missing")
 def test_a_failure_midway_keeps_the_corpus_for_the_next_run(tmp_path, monkeypatch):
-    from crossmap.mapper import CrossMapper
+    from crossmap.mapper.estimator import CrossMapper
 
     def broken(self, X, y=None):
         raise RuntimeError("the mapper broke")

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 from numpy.polynomial import polynomial as npoly
 
-from dam import dominance as dm
-from dam.train import estep
+from dam.model import dominance as dm
+from dam.model.train import estep
 
 
 def _sequence(rng, n_phones=25, fps=60.0, lo=0.03, hi=0.3):
@@ -197,7 +197,7 @@ def test_sigma_jacobian_matches_finite_differences():
 
 def test_normal_equations_by_runs_of_powers_equal_the_dense_gram_matrix():
     """Ten units over sixty phones: frames see the same unit twice, the case the kernel doubles."""
-    from dam.train import normal_equations
+    from dam.model.train import normal_equations
 
     rng = np.random.default_rng(8)
     *_, units, _, dom = _design(rng, n_phones=60)

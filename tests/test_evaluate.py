@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 
-from dam.baselines import MMM, CohenMassaro
+from dam.baselines.common import MMM, CohenMassaro
 from dam.errors import DamError
-from dam.evaluate import compare, cross_validate
-from dam.model import DAM
+from dam.evaluate.compare import compare, cross_validate
+from dam.model.dam import DAM
 
 from test_train import _known_dam
 

@@ -11,8 +11,8 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
 import crossmap
-from crossmap.capture import Capture
-from crossmap.curves import Curves
+from crossmap.core.capture import Capture
+from crossmap.core.curves import Curves
 from crossmap.errors import CrossmapError, FormatError
 from crossmap.io.arkit import ARKIT_NAMES
 from crossmap.io.livelink import LIVELINK_COLUMNS

@@ -8,11 +8,11 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import crossmap
-from crossmap.capture import Capture
-from crossmap.curves import Curves
+from crossmap.core.capture import Capture
+from crossmap.core.curves import Curves
 from crossmap.errors import CrossmapError
 from crossmap.io.arkit import ARKIT_NAMES
-from dam.alignment import Alignment, read_textgrid, write_textgrid
+from dam.phones.alignment import Alignment, read_textgrid, write_textgrid
 
 from conftest import grid_rig
 

@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 
 import crossmap
 from crossmap.errors import FormatError
-from crossmap.rig import Rig
+from crossmap.core.rig import Rig
 
 from conftest import CHARACTER_NAMES, ICT, MESHES, assert_rigs_equal, grid_rig
 

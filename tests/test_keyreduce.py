@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from crossmap.errors import CrossmapError
-from crossmap.keyreduce import reduce_keys
+from crossmap.io.keyframes import reduce_keys
 
 
 def _max_error(t, Y, keep):

@@ -1,4 +1,4 @@
-"""crossmap.mapper: bad input first, then the estimator contract, ground-truth recovery by each route
+"""crossmap.mapper.estimator: bad input first, then the estimator contract, ground-truth recovery by each route
 (actor = character against the noise oracle, the virtual actor's key faces and training takes,
 dense ICT-FaceKit vertex tracks), and the mapper file."""
 
@@ -14,12 +14,12 @@ from sklearn.base import clone
 
 import crossmap
 from crossmap import Capture, CaptureError, CrossmapError, Curves, FormatError
-from crossmap import solve as S
-from crossmap.characters import HEAD_RIGID_MARKERS, load_character
-from crossmap.correspond import CorrespondenceWarning
+from crossmap.solve import core as S
+from crossmap.characters.library import HEAD_RIGID_MARKERS, load_character
+from crossmap.markers.correspond import CorrespondenceWarning
 from crossmap.io.keys import KeyFaces
 from crossmap.mapper import CrossMapper, load_mapper, rig_fingerprint
-from crossmap.stabilize import head_rigid_vertices
+from crossmap.headframe.stabilize import head_rigid_vertices
 
 from capture_sim import drive_curves, record
 from conftest import grid_rig
@@ -34,14 +34,14 @@ def rigs():
 
 @pytest.fixture(scope="module")
 def takes(rigs):
-    from dam.actor.corpus import generate_takes
+    from dam.actor.takes import generate_takes
 
     return [take for take, _ in generate_takes(5, 0, *rigs)]
 
 
 @pytest.fixture(scope="module")
 def keys(rigs):
-    from dam.actor.corpus import key_poses
+    from dam.actor.takes import key_poses
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
@@ -146,7 +146,7 @@ def test_all_nan_frames_and_too_few_markers_are_flagged_and_filled(rigs, takes):
     assert np.isfinite(result.curves.values).all()
     # filled from the temporal terms: close to the truth even where nothing was seen
     assert rmse(result.curves.values[100:104], W[100:104]) < 0.1
-    from crossmap.report import summary
+    from crossmap.retarget.report import summary
     info = summary(result, route="geometric")
     assert info["frames_without_markers"] == [100, 101, 102, 103] and 200 in info["flagged_frames"]
 

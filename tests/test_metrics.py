@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 
-from crossmap.curves import Curves
-from dam.alignment import Alignment
+from crossmap.core.curves import Curves
+from dam.phones.alignment import Alignment
 from dam.errors import DamError
-from dam.metrics import closure_hits, score, speech_frames
+from dam.evaluate.metrics import closure_hits, score, speech_frames
 
 from conftest import grid_rig
 
@@ -91,7 +91,7 @@ def test_bilabial_closure_rate():
 
 
 def test_phone_errors_counts_substitutions_insertions_and_deletions():
-    from dam.metrics import phone_errors
+    from dam.evaluate.metrics import phone_errors
 
     assert phone_errors([], []) == 0
     assert phone_errors(["AA", "B"], ["AA", "B"]) == 0

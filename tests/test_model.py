@@ -9,9 +9,9 @@ from sklearn.base import clone
 
 import crossmap
 from crossmap.errors import FormatError
-from dam.baselines import MMM, CohenMassaro
+from dam.baselines.common import MMM, CohenMassaro
 from dam.errors import DamError
-from dam.model import DAM, MODEL_FORMAT_VERSION, check_controls, load_model, save_model
+from dam.model.dam import DAM, MODEL_FORMAT_VERSION, check_controls, load_model, save_model
 
 from test_train import _known_dam
 
@@ -143,14 +143,14 @@ def test_dam_header_records_training(tmp_path, fitted):
 
 
 def test_a_baseline_saves_with_only_its_own_module_imported(tmp_path):
-    """`from dam.baselines import MMM` is enough to write its model file (a fresh interpreter)."""
+    """`from dam.baselines.common import MMM` is enough to write its model file (a fresh interpreter)."""
     import subprocess
     import sys
 
     code = ("import numpy as np, crossmap\n"
-            "from crossmap.curves import Curves\n"
-            "from dam.alignment import Alignment\n"
-            "from dam.baselines import MMM\n"
+            "from crossmap.core.curves import Curves\n"
+            "from dam.phones.alignment import Alignment\n"
+            "from dam.baselines.common import MMM\n"
             "a = Alignment([(0, 0.3, 'SIL'), (0.3, 0.6, 'AA'), (0.6, 1.0, 'SIL')])\n"
             "m = MMM().fit([Curves(np.random.default_rng(0).random((31, 2)), ['a', 'b'], 30.0)], [a])\n"
             f"crossmap.save(m, {str(tmp_path / 'mmm.npz')!r})\n")
@@ -159,8 +159,8 @@ def test_a_baseline_saves_with_only_its_own_module_imported(tmp_path):
 
 
 def test_the_estimator_defaults_are_the_training_defaults():
-    """DAM's signature repeats dam.train.DEFAULTS (scikit-learn needs explicit parameters): keep them equal."""
-    from dam.model import DAM
-    from dam.train import DEFAULTS
+    """DAM's signature repeats dam.model.train.DEFAULTS (scikit-learn needs explicit parameters): keep them equal."""
+    from dam.model.dam import DAM
+    from dam.model.train import DEFAULTS
 
     assert DAM().get_params() == DEFAULTS

@@ -13,7 +13,7 @@ from PIL import Image
 
 import crossmap
 from dam.errors import DamError
-from dam.page import MODEL_VIEWER_JS, Section, find_model_viewer, write_page
+from dam.show.page import MODEL_VIEWER_JS, Section, find_model_viewer, write_page
 
 from conftest import MESHES
 

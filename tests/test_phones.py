@@ -2,7 +2,7 @@ import pytest
 
 from crossmap.errors import FileAccessError, FormatError
 from dam.errors import DamError, LexiconError
-from dam.phones import ARPABET, PHONE_CLASS, PHONES, SIL, VISEME_CLASS, Lexicon, normalize_phone, split_stress
+from dam.phones.arpabet import ARPABET, PHONE_CLASS, PHONES, SIL, VISEME_CLASS, Lexicon, normalize_phone, split_stress
 
 
 def test_phone_set():

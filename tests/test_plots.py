@@ -5,12 +5,12 @@ import pytest
 from PIL import Image
 
 from dam import DAM
-from dam.alignment import Alignment
+from dam.phones.alignment import Alignment
 from dam.errors import DamError
-from dam.model import DamModel
-from dam.modes import CLASSES, context_costs
-from dam.phones import VISEME_CLASS
-from dam.plots import mode_counts, plot_dominance, plot_modes, sentence_dominance
+from dam.model.dam import DamModel
+from dam.model.modes import CLASSES, context_costs
+from dam.phones.arpabet import VISEME_CLASS
+from dam.show.plots import mode_counts, plot_dominance, plot_modes, sentence_dominance
 
 PHONES = ("AA", "M", "SIL")
 CONTROLS = ("jawOpen", "mouthClose", "mouthPucker")

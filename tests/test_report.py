@@ -1,4 +1,4 @@
-"""crossmap.report and viz.render_fit: bad input, the summary's numbers against the residuals, the
+"""crossmap.retarget.report and viz.render_fit: bad input, the summary's numbers against the residuals, the
 report folder's files, and the pictures (non-blank panels, colour bar)."""
 
 from __future__ import annotations
@@ -12,9 +12,9 @@ import pytest
 from PIL import Image
 
 from crossmap import Capture, CrossmapError
-from crossmap.characters import load_character
-from crossmap.mapper import CrossMapper
-from crossmap.report import SUMMARY_FORMAT, chosen_frames, summary, write_report
+from crossmap.characters.library import load_character
+from crossmap.mapper.estimator import CrossMapper
+from crossmap.retarget.report import SUMMARY_FORMAT, chosen_frames, summary, write_report
 from crossmap.viz import render_fit
 
 from capture_sim import record
@@ -27,7 +27,7 @@ def tilly():
 
 @pytest.fixture(scope="module")
 def result(tilly):
-    from dam.actor.corpus import generate_takes
+    from dam.actor.takes import generate_takes
 
     take, _ = next(generate_takes(1, 0, tilly, load_character("actor")))
     W = take.truth.values[:200]

@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 from crossmap.errors import RigError
-from crossmap.rig import Rig, Sites, mirror_vertices, triangulate
+from crossmap.core.rig import Rig, Sites, mirror_vertices, triangulate
 
 from conftest import grid_rig
 

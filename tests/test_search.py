@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from numpy.polynomial import polynomial as npoly
 
-from dam.search import astar, joint_derivatives, node_costs, select_modes, viterbi
+from dam.synthesis.search import astar, joint_derivatives, node_costs, select_modes, viterbi
 
 
 def _random_graph(rng):

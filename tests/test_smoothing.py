@@ -1,4 +1,4 @@
-"""crossmap.smoothing: bad input, the banded smoother against a sparse solve, GCV against the exact
+"""crossmap.maths.smoothing: bad input, the banded smoother against a sparse solve, GCV against the exact
 hat-matrix trace, and head-pose smoothing."""
 
 import numpy as np
@@ -8,8 +8,8 @@ import scipy.sparse.linalg as sl
 from scipy.spatial.transform import Rotation
 
 from crossmap.errors import CrossmapError
-from crossmap.smoothing import gcv_smoothing, smooth_poses, whittaker_smooth
-from crossmap.stabilize import HeadPoses
+from crossmap.maths.smoothing import gcv_smoothing, smooth_poses, whittaker_smooth
+from crossmap.headframe.stabilize import HeadPoses
 
 
 def _second_difference(n):
@@ -77,7 +77,7 @@ def test_smooth_poses_removes_pose_noise():
 
 
 def test_hat_trace_is_the_exact_trace():
-    from crossmap.smoothing import _whittaker
+    from crossmap.maths.smoothing import _whittaker
 
     for n, s in [(5, 0.3), (40, 7.0), (200, 1e4)]:
         D = (_second_difference(n).T @ _second_difference(n)).toarray()

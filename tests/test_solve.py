@@ -1,4 +1,4 @@
-"""crossmap.solve: bad input, then agreement with scipy's lsq_linear and OSQP, KKT residuals, the
+"""crossmap.solve.core: bad input, then agreement with scipy's lsq_linear and OSQP, KKT residuals, the
 fallbacks, choosing the temporal weight, and the noise oracle on the actor rig."""
 
 from __future__ import annotations
@@ -11,9 +11,9 @@ import scipy.sparse as sp
 from scipy.optimize import lsq_linear
 
 from crossmap import CrossmapError
-from crossmap import solve as S
-from crossmap._banded import TakeSystem, pdas_take, temporal_diagonals
-from crossmap._boxqp import solve_frames_kernel
+from crossmap.solve import core as S
+from crossmap.solve._banded import TakeSystem, pdas_take, temporal_diagonals
+from crossmap.solve._boxqp import solve_frames_kernel
 
 
 def _basis(rng, m, K, cond=10.0):
@@ -337,8 +337,8 @@ def test_choose_smoothing_beats_per_frame():
 # -- the noise oracle on the actor rig -----------------------------------------------------------
 @pytest.fixture(scope="module")
 def actor_takes():
-    from crossmap.characters import load_character
-    from dam.actor.corpus import generate_takes
+    from crossmap.characters.library import load_character
+    from dam.actor.takes import generate_takes
 
     actor = load_character("actor")
     basis = actor.site_basis()

@@ -5,10 +5,10 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from crossmap.characters import HEAD_RIGID_MARKERS, load_character
+from crossmap.characters.library import HEAD_RIGID_MARKERS, load_character
 from crossmap.errors import CaptureError, CrossmapError
-from crossmap.rig import Rig
-from crossmap.stabilize import (LOSSES, HeadPoses, StabilizeWarning, _leverage, choose_reference,
+from crossmap.core.rig import Rig
+from crossmap.headframe.stabilize import (LOSSES, HeadPoses, StabilizeWarning, _leverage, choose_reference,
                                 head_rigid_markers, head_rigid_sites, head_rigid_vertices, interpolate_poses,
                                 rigid_transform, robust_loss, robust_rigid_transform, robust_weights, stabilize,
                                 unmoved_vertices)
@@ -334,7 +334,7 @@ def characters():
 
 @pytest.fixture(scope="module")
 def actor_take(characters):
-    from dam.actor.corpus import generate_takes
+    from dam.actor.takes import generate_takes
 
     actor = characters["actor"]
     take, _ = next(generate_takes(1, 0, characters["tilly"], actor))

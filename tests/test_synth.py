@@ -5,14 +5,14 @@ import warnings
 import numpy as np
 import pytest
 
-from crossmap.curves import Curves
-from dam import dominance as dm
-from dam.alignment import Alignment
+from crossmap.core.curves import Curves
+from dam.model import dominance as dm
+from dam.phones.alignment import Alignment
 from dam.checks import UnseenPhoneWarning
 from dam.errors import DamError
-from dam.model import DamModel
-from dam.synth import choose_modes, phone_indices, synthesize
-from dam.modes import CLASSES
+from dam.model.dam import DamModel
+from dam.synthesis.synth import choose_modes, phone_indices, synthesize
+from dam.model.modes import CLASSES
 
 from conftest import grid_rig
 

@@ -3,12 +3,12 @@
 import numpy as np
 import pytest
 
-from crossmap.curves import Curves
-from dam import dominance as dm
-from dam.alignment import Alignment
+from crossmap.core.curves import Curves
+from dam.model import dominance as dm
+from dam.phones.alignment import Alignment
 from dam.errors import DamError
-from dam.modes import CLASSES, context_costs, initial_modes
-from dam.train import fit_dam
+from dam.model.modes import CLASSES, context_costs, initial_modes
+from dam.model.train import fit_dam
 
 PHONES = ["SIL", "AA", "B", "IY", "S"]
 

@@ -1,4 +1,4 @@
-"""crossmap.training: bad input, the closed-form per-marker ridge against scikit-learn's Ridge, and
+"""crossmap.mapper.regression: bad input, the closed-form per-marker ridge against scikit-learn's Ridge, and
 the cross-validated ridge weight."""
 
 import numpy as np
@@ -6,7 +6,7 @@ import pytest
 from sklearn.linear_model import Ridge
 
 from crossmap.errors import CrossmapError
-from crossmap.training import _ridge_per_marker, fit_forward_model
+from crossmap.mapper.regression import _ridge_per_marker, fit_forward_model
 
 
 def _data(rng, N=600, K=4, n=5, noise=0.01, missing=0.05):

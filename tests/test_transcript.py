@@ -1,6 +1,6 @@
 import pytest
 
-from dam.transcript import Token, normalize_transcript, number_words
+from dam.speech.transcript import Token, normalize_transcript, number_words
 
 
 def words(text, known=None):

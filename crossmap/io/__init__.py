@@ -22,12 +22,12 @@ import sys
 from collections.abc import Callable, Mapping
 from pathlib import Path
 
-from ..errors import CrossmapError, FileAccessError, FormatError
-from ..curves import Curves
-from ..rig import Rig
-from ..validation import reading, writing
-from .atomic import atomic_dir, atomic_file
-from .registry import FORMATS, Format, register_format
+from crossmap.errors import CrossmapError, FileAccessError, FormatError
+from crossmap.core.curves import Curves
+from crossmap.core.rig import Rig
+from crossmap.validation import reading, writing
+from crossmap.io.atomic import atomic_dir, atomic_file
+from crossmap.io.registry import FORMATS, Format, register_format
 
 __all__ = ["Format", "register_format", "formats", "available_formats", "load", "load_as", "load_rig",
            "save", "writer_options", "curves_options"]
@@ -237,4 +237,4 @@ def _stream_for(stream, binary: bool):
 
 
 # The built-in formats register themselves on import; the order is each suffix's default.
-from . import objdir, gltf, npz, c3d, trc, curves_csv, livelink, curves_json, keys, anim  # noqa: E402,F401
+from crossmap.io import objdir, gltf, npz, c3d, trc, curves_csv, livelink, curves_json, keys, anim  # noqa: E402,F401

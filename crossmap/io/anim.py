@@ -39,11 +39,11 @@ import re
 
 import numpy as np
 
-from ..curves import Curves
-from ..errors import CrossmapError
-from ..keyreduce import check_tolerance, reduce_keys
-from ..validation import check_curves_not_empty
-from .registry import register_format
+from crossmap.core.curves import Curves
+from crossmap.errors import CrossmapError
+from crossmap.io.keyframes import check_tolerance, reduce_keys
+from crossmap.validation import check_curves_not_empty
+from crossmap.io.registry import register_format
 
 __all__ = ["save_anim", "TIME_UNITS", "TANGENTS", "format_number"]
 
@@ -106,7 +106,7 @@ def save_anim(curves: Curves, stream, *, node: str = "blendShape1", time_unit: s
         The header's ``mayaVersion`` (informational).
     reduce : float, optional
         Keep, per control, only the keys a linear interpolation needs to stay within this
-        tolerance (weight units) of every frame (:func:`crossmap.keyreduce.reduce_keys`).
+        tolerance (weight units) of every frame (:func:`crossmap.io.keyframes.reduce_keys`).
     """
     _check_options(curves, node, time_unit, in_tangent, out_tangent, reduce)
     rate = TIME_UNITS[time_unit]

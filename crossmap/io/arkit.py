@@ -10,8 +10,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from ..curves import Curves
-from ..errors import CurvesError
+from crossmap.core.curves import Curves
+from crossmap.errors import CurvesError
 
 __all__ = ["ARKIT_NAMES", "arkit_to_rig", "rig_to_arkit", "arkit_columns", "conform"]
 

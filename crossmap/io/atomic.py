@@ -18,8 +18,8 @@ import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 
-from ..errors import CrossmapError, FileAccessError
-from ..validation import writing
+from crossmap.errors import CrossmapError, FileAccessError
+from crossmap.validation import writing
 
 __all__ = ["atomic_file", "atomic_dir", "scratch_file", "remove_leftovers"]
 

@@ -16,11 +16,11 @@ from pathlib import Path
 
 import numpy as np
 
-from ..capture import Capture
-from ..errors import FormatError
-from ..validation import UNITS, check_units, reading
-from .atomic import scratch_file
-from .registry import register_format
+from crossmap.core.capture import Capture
+from crossmap.errors import FormatError
+from crossmap.validation import UNITS, check_units, reading
+from crossmap.io.atomic import scratch_file
+from crossmap.io.registry import register_format
 
 __all__ = ["load_c3d", "save_c3d"]
 

@@ -13,11 +13,11 @@ from pathlib import Path
 
 import numpy as np
 
-from ..curves import Curves
-from ..errors import FormatError
-from ..validation import check_curves_not_empty, reading
-from .livelink import load_livelink
-from .registry import register_format
+from crossmap.core.curves import Curves
+from crossmap.errors import FormatError
+from crossmap.validation import check_curves_not_empty, reading
+from crossmap.io.livelink import load_livelink
+from crossmap.io.registry import register_format
 
 __all__ = ["load_csv", "load_curves_csv", "save_curves_csv"]
 

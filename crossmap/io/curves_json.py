@@ -30,11 +30,11 @@ from pathlib import Path
 
 import numpy as np
 
-from ..curves import Curves
-from ..errors import FormatError
-from ..keyreduce import check_tolerance, reduce_keys
-from ..validation import check_curves_not_empty, read_json_object, reading
-from .registry import register_format
+from crossmap.core.curves import Curves
+from crossmap.errors import FormatError
+from crossmap.io.keyframes import check_tolerance, reduce_keys
+from crossmap.validation import check_curves_not_empty, read_json_object, reading
+from crossmap.io.registry import register_format
 
 __all__ = ["load_json", "load_curves_json", "save_curves_json", "CURVES_FORMAT", "CURVES_VERSION"]
 
@@ -50,7 +50,7 @@ def save_curves_json(curves: Curves, stream, *, reduce: float | None = None, ind
     curves : Curves
     reduce : float, optional
         Write per-control ``keys``: only the frames a linear interpolation needs to stay within
-        this tolerance of every frame (:func:`crossmap.keyreduce.reduce_keys`).
+        this tolerance of every frame (:func:`crossmap.io.keyframes.reduce_keys`).
     indent : int, optional
         Pretty-print with this indent (default: compact, one line).
     """
@@ -145,14 +145,14 @@ def load_curves_json(path: str | Path) -> Curves:
 def load_json(path: str | Path):
     """Read a crossmap ``.json`` file by its ``format`` field: curves JSON -> :class:`Curves`,
     a key-face file (or an older one without ``format``) -> :class:`~crossmap.io.keys.KeyFaces`."""
-    from .keys import KEYS_FORMAT
+    from crossmap.io.keys import KEYS_FORMAT
 
     return _load_document(Path(path), {CURVES_FORMAT, KEYS_FORMAT})
 
 
 def _load_document(path: Path, accepted: set[str]):
     # imported here: keys.py registers its format on import, and curves JSON must come first
-    from .keys import KEYS_FORMAT, read_keys
+    from crossmap.io.keys import KEYS_FORMAT, read_keys
 
     doc = read_json_object(path)
     kind = doc.get("format", KEYS_FORMAT if "neutral" in doc else None)

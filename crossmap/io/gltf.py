@@ -26,13 +26,13 @@ from pathlib import Path
 import numpy as np
 import pygltflib
 
-from ..curves import Curves
-from ..errors import CrossmapError, FormatError
-from ..keyreduce import check_tolerance, reduce_keys
-from ..rig import Rig, Sites, triangulate
-from ..validation import UNITS, check_curves_not_empty, check_units, reading
-from .objdir import rig_metadata
-from .registry import register_format
+from crossmap.core.curves import Curves
+from crossmap.errors import CrossmapError, FormatError
+from crossmap.io.keyframes import check_tolerance, reduce_keys
+from crossmap.core.rig import Rig, Sites, triangulate
+from crossmap.validation import UNITS, check_curves_not_empty, check_units, reading
+from crossmap.io.objdir import rig_metadata
+from crossmap.io.registry import register_format
 
 __all__ = ["load_gltf", "save_glb", "save_gltf", "rig_to_gltf", "curves_to_gltf", "rig_weights",
            "save_glb_animation", "save_gltf_animation", "vertex_normals"]
@@ -291,7 +291,7 @@ def curves_to_gltf(curves: Curves, rig: Rig, name: str = "face", reduce: float |
         Names the mesh, its node and the animation.
     reduce : float, optional
         Keep only the keys a linear interpolation needs to reproduce every target's weight
-        within this tolerance (:func:`crossmap.keyreduce.reduce_keys`, one key set).
+        within this tolerance (:func:`crossmap.io.keyframes.reduce_keys`, one key set).
     """
     w = rig_weights(curves, rig)
     check_curves_not_empty(curves, "glb")

@@ -22,9 +22,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import FormatError
-from ..rig import Sites
-from ..validation import reading
+from crossmap.errors import FormatError
+from crossmap.core.rig import Sites
+from crossmap.validation import reading
 
 __all__ = ["read_ict_manifest", "lip_contour"]
 

@@ -19,9 +19,9 @@ import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ..errors import CrossmapError, FormatError
-from ..validation import read_json_object
-from .registry import register_format
+from crossmap.errors import CrossmapError, FormatError
+from crossmap.validation import read_json_object
+from crossmap.io.registry import register_format
 
 __all__ = ["KeyFaces", "read_keys", "save_keys", "KEYS_FORMAT", "KEYS_VERSION"]
 

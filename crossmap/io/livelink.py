@@ -18,11 +18,11 @@ from pathlib import Path
 
 import numpy as np
 
-from ..curves import Curves
-from ..errors import FormatError
-from ..validation import check_curves_not_empty, check_fps, reading
-from .arkit import ARKIT_NAMES, arkit_columns, conform
-from .registry import register_format
+from crossmap.core.curves import Curves
+from crossmap.errors import FormatError
+from crossmap.validation import check_curves_not_empty, check_fps, reading
+from crossmap.io.arkit import ARKIT_NAMES, arkit_columns, conform
+from crossmap.io.registry import register_format
 
 __all__ = ["load_livelink", "save_livelink", "LIVELINK_COLUMNS"]
 

@@ -16,12 +16,12 @@ from pathlib import Path
 
 import numpy as np
 
-from ..capture import Capture
-from ..curves import Curves
-from ..errors import CrossmapError, FormatError
-from ..rig import Rig, Sites
-from ..validation import reading
-from .registry import FORMATS, register_format
+from crossmap.core.capture import Capture
+from crossmap.core.curves import Curves
+from crossmap.errors import CrossmapError, FormatError
+from crossmap.core.rig import Rig, Sites
+from crossmap.validation import reading
+from crossmap.io.registry import FORMATS, register_format
 
 __all__ = ["load_npz", "save_npz", "register_kind"]
 

@@ -24,10 +24,10 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import FormatError
-from ..rig import Rig, Sites, triangulate
-from ..validation import check_units, read_json_object, reading, warn_implausible_size
-from .registry import register_format
+from crossmap.errors import FormatError
+from crossmap.core.rig import Rig, Sites, triangulate
+from crossmap.validation import check_units, read_json_object, reading, warn_implausible_size
+from crossmap.io.registry import register_format
 
 __all__ = ["read_obj", "write_obj", "load_obj_folder", "save_obj_folder"]
 
@@ -159,7 +159,7 @@ def load_obj_folder(path: str | Path, units: str | None = None) -> Rig:
         raise FormatError(folder / "rig.json", 'sites must map labels to {"face": int, "bary": [...]}') from None
     regions = meta.get("regions")
     if not meta and (folder / "manifest.json").is_file():
-        from .ict import read_ict_manifest
+        from crossmap.io.ict import read_ict_manifest
 
         regions, sites = read_ict_manifest(folder / "manifest.json", V, F, B, names)
     with reading(folder):

@@ -18,10 +18,10 @@ from pathlib import Path
 
 import numpy as np
 
-from ..capture import Capture
-from ..errors import FormatError
-from ..validation import UNITS, check_units, reading
-from .registry import register_format
+from crossmap.core.capture import Capture
+from crossmap.errors import FormatError
+from crossmap.validation import UNITS, check_units, reading
+from crossmap.io.registry import register_format
 
 __all__ = ["load_trc", "save_trc"]
 

@@ -31,7 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import signal
 
-from ..phones import BILABIALS, SIL
+from dam.phones.arpabet import BILABIALS, SIL
 
 __all__ = ["ARTICULATORS", "PHONE_TARGETS", "STYLES", "Profile", "CHARACTER_PROFILE", "ACTOR_PROFILE",
            "articulate", "to_weights", "RATE"]

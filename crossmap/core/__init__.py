@@ -1,0 +1,1 @@
+"""(package notes: written in phase 2)"""

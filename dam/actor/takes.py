@@ -1,0 +1,330 @@
+"""The virtual actor: a synthetic speech-capture corpus with known ground truth.
+
+No redistributable speech-capture set exists, so tests, benchmarks and the demo use this one.
+A take is rendered in four steps:
+
+1. **Text to timed phones**: an original sentence (``dam/data/sentences.txt``) -> words ->
+   CMUdict phones with stress -> durations from a phone-class duration model (class means,
+   stress, per-take speaking rate, phrase-final lengthening, log-normal variation) with silences
+   at the ends and at commas.
+2. **Articulation** (:mod:`dam.actor.articulation`, not a DAM) at 1 kHz.
+3. **Faces**: articulation -> the character's control weights (the ground-truth curves) and, with
+   the actor's own gains, -> the actor face's weights -> marker sites on the actor's mesh.
+4. **Capture**: rigid head motion (a few degrees, a few mm), marker noise (0.2 mm), dropouts
+   (NaN runs) and, optionally, a swapped-label fault; millimetres, like optical systems.
+
+All randomness of take ``i`` comes from ``SeedSequence(seed).spawn(n)[i]``, so a corpus is
+reproducible and every take is independent of the others.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+import warnings
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from crossmap.core.capture import Capture
+from crossmap.core.curves import Curves
+from crossmap.io import save
+from crossmap.io.atomic import atomic_dir
+from crossmap.io.keys import KeyFaces
+from crossmap.progress import track
+from crossmap.core.rig import Rig
+
+from dam.phones.alignment import Alignment, write_textgrid
+from dam.corpus import CORPUS_FORMAT, CORPUS_VERSION
+from dam.actor.articulation import ACTOR_PROFILE, CHARACTER_PROFILE, articulate, to_weights
+from dam.errors import DamError
+from dam.phones.arpabet import BILABIALS, PHONE_CLASS, SIL, Lexicon, split_stress
+
+__all__ = ["load_sentences", "time_phones", "Take", "render_take", "key_poses", "generate_takes",
+           "write_corpus", "phone_occurrences", "GENERATOR_VERSION"]
+
+GENERATOR_VERSION = 1
+
+# Duration model (seconds). Class means are typical of careful read English (~11 phones/s).
+CLASS_MEAN = {"vowel": 0.095, "diphthong": 0.155, "stop": 0.085, "affricate": 0.110, "fricative": 0.100,
+              "nasal": 0.072, "approximant": 0.068}
+PHONE_MEAN = {"DH": 0.050, "HH": 0.060, "ZH": 0.095, "NG": 0.082}
+STRESS_FACTOR = {0: 0.7, 1: 1.25, 2: 1.0}
+RATE_SIGMA, PHONE_SIGMA = 0.08, 0.20
+PHRASE_FINAL = 1.5          # lengthening of the last syllable before a pause
+MIN_DURATION, MIN_BILABIAL = 0.035, 0.050
+LEAD_SIL, TAIL_SIL, COMMA_SIL = (0.35, 0.60), (0.40, 0.70), (0.15, 0.35)
+
+# Capture model
+HEAD_DEG, HEAD_MM = 2.5, 3.0      # amplitude of rigid head motion
+MARKER_NOISE_MM = 0.2
+DROPOUT_RUNS, DROPOUT_LEN = 0.15, (3, 40)  # runs per marker per take, run length in frames
+HEAD_CENTRE_MM = np.array([0.0, 1650.0, 0.0])  # where the actor's head sits in the capture volume
+
+
+def load_sentences() -> list[str]:
+    """The project's original sentence set, in file order."""
+    text = resources.files("dam").joinpath("data/sentences.txt").read_text(encoding="utf-8")
+    return [line.strip() for line in text.splitlines() if line.strip() and not line.startswith("#")]
+
+
+def _phrases(sentence: str) -> list[list[str]]:
+    """Words grouped into phrases (split at , ; : . ? !)."""
+    out = []
+    for chunk in re.split(r"[,;:.?!]+", sentence):
+        words = re.findall(r"[A-Za-z']+", chunk)
+        if words:
+            out.append(words)
+    return out
+
+
+def time_phones(sentence: str, lexicon: Lexicon, rng: np.random.Generator) -> Alignment:
+    """Words and phones of ``sentence`` with durations drawn from the duration model."""
+    phrases = _phrases(sentence)
+    prons = lexicon.words_to_phones([w for ph in phrases for w in ph])
+    rate = np.exp(RATE_SIGMA * rng.standard_normal())
+    phones, words = [], []
+    t = rng.uniform(*LEAD_SIL)
+    phones.append((0.0, t, SIL))
+    k = 0
+    for n_phrase, phrase in enumerate(phrases):
+        for n_word, word in enumerate(phrase):
+            pron = prons[k]
+            k += 1
+            last_vowel = max((i for i, p in enumerate(pron) if split_stress(p)[1] is not None), default=0)
+            w0 = t
+            for i, p in enumerate(pron):
+                base, stress = split_stress(p)
+                d = PHONE_MEAN.get(base, CLASS_MEAN[PHONE_CLASS[base]])
+                d *= STRESS_FACTOR.get(stress, 1.0) * rate * np.exp(PHONE_SIGMA * rng.standard_normal())
+                if n_word == len(phrase) - 1 and i >= last_vowel:
+                    d *= PHRASE_FINAL
+                d = max(d, MIN_BILABIAL if base in BILABIALS else MIN_DURATION)
+                phones.append((t, t + d, base))
+                t += d
+            words.append((w0, t, word.lower()))
+        pause = rng.uniform(*(TAIL_SIL if n_phrase == len(phrases) - 1 else COMMA_SIL))
+        phones.append((t, t + pause, SIL))
+        t += pause
+    return Alignment(phones, words)
+
+
+@dataclass
+class Take:
+    """One rendered utterance: text, timing, ground truth and capture."""
+
+    id: str
+    sentence: str
+    alignment: Alignment
+    truth: Curves        # the character's control curves
+    actor: Curves        # the actor face's control curves
+    capture: Capture     # labelled markers on the actor, mm
+    styles: list         # style drawn per phone: the ground truth of its mode ("" = none)
+    label_swaps: list    # label-swap faults in the capture (see _record), the fault's ground truth
+
+
+def _smooth_motion(n: int, fps: float, amplitude: float, rng, dims: int = 3) -> np.ndarray:
+    """(n, dims) sum of three random low-frequency sinusoids per dimension, peak about ``amplitude``."""
+    t = np.arange(n) / fps
+    out = np.zeros((n, dims))
+    for d in range(dims):
+        f = rng.uniform(0.08, 0.6, size=3)
+        ph = rng.uniform(0, 2 * np.pi, size=3)
+        a = rng.uniform(0.3, 1.0, size=3)
+        out[:, d] = (a[:, None] * np.sin(2 * np.pi * f[:, None] * t + ph[:, None])).sum(axis=0)
+    return amplitude * out / 2.0
+
+
+def _record(sites_cm: np.ndarray, labels, fps: float, rng, label_swap: bool = False,
+            dropouts: bool = True) -> tuple[Capture, list[dict]]:
+    """Markers as an optical system would deliver them: moving head, noise, gaps (mm, float32).
+
+    Returns the capture and its label-swap faults, the ground truth of the fault:
+    ``[{"markers": [label_a, label_b], "frames": [first, last]}]`` (inclusive), empty without one.
+    """
+    n, m, _ = sites_cm.shape
+    R = Rotation.from_euler("YXZ", _smooth_motion(n, fps, HEAD_DEG, rng), degrees=True).as_matrix()
+    T = HEAD_CENTRE_MM + _smooth_motion(n, fps, HEAD_MM, rng)
+    X = np.einsum("nij,nmj->nmi", R, sites_cm * 10.0) + T[:, None]
+    X += MARKER_NOISE_MM * rng.standard_normal(X.shape)
+    if dropouts:
+        for _ in range(rng.poisson(DROPOUT_RUNS * m)):
+            length = rng.integers(*DROPOUT_LEN, endpoint=True)
+            start = rng.integers(0, max(1, n - length))
+            X[start:start + length, rng.integers(m)] = np.nan
+    swaps = []
+    if label_swap:
+        a = int(rng.integers(m - 1))
+        start = int(rng.integers(0, max(1, n // 2)))
+        stop = min(n, start + int(rng.integers(10, max(11, n // 3))))
+        X[start:stop, [a, a + 1]] = X[start:stop, [a + 1, a]]
+        swaps.append({"markers": [labels[a], labels[a + 1]], "frames": [start, stop - 1]})
+    return Capture(X.astype(np.float32).astype(np.float64), labels, fps, "mm"), swaps
+
+
+def render_take(take_id: str, sentence: str, character: Rig, actor: Rig, rng: np.random.Generator, *,
+                fps: float = 60.0, lexicon: Lexicon | None = None, label_swap: bool = False) -> Take:
+    """Render one sentence: timed phones, ground-truth curves, actor curves and markers."""
+    alignment = time_phones(sentence, lexicon or Lexicon(), rng)
+    t, X, pressure, styles = articulate(alignment.labels, alignment.starts,
+                                alignment.starts + alignment.durations, rng)
+    frames = np.arange(int(np.floor(alignment.end * fps)) + 1) / fps
+    Xf = np.column_stack([np.interp(frames, t, X[:, a]) for a in range(X.shape[1])])
+    Pf = np.interp(frames, t, pressure)
+    w_char = to_weights(Xf, Pf, character.names, CHARACTER_PROFILE)
+    w_actor = to_weights(Xf, Pf, actor.names, ACTOR_PROFILE)
+    capture, swaps = _record(actor.site_positions(w_actor), actor.sites.labels, fps, rng, label_swap=label_swap)
+    return Take(take_id, sentence, alignment, Curves(w_char, character.names, fps),
+                Curves(w_actor, actor.names, fps), capture, styles, swaps)
+
+
+def performed_pose(name: str, actor: Rig) -> str | None:
+    """The actor control that performs the character control ``name``: the same name, or for a
+    one-sided control (``mouthUpperUp_L``) the actor's sideless one (``mouthUpperUp``); None when
+    the actor has neither (an eye or brow shape the virtual actor does not perform)."""
+    if name in actor.names:
+        return name
+    if name.endswith(("_L", "_R")) and name[:-2] in actor.names:
+        return name[:-2]
+    return None
+
+
+def key_poses(character: Rig, actor: Rig, rng: np.random.Generator, *, fps: float = 60.0,
+              hold: int = 20) -> tuple[Capture, KeyFaces]:
+    """The actor performing the neutral and each character control at weight 1, ``hold`` frames each.
+
+    Controls the actor cannot perform (see :func:`performed_pose`) get no key face; a warning
+    names them. Returns the capture and the :class:`~crossmap.io.keys.KeyFaces` of its holds.
+    """
+    performed = {n: performed_pose(n, actor) for n in character.names}
+    skipped = [n for n, pose in performed.items() if pose is None]
+    if len(skipped) == len(performed):
+        raise DamError(f"the actor performs none of the character's controls ({', '.join(character.names)})")
+    if skipped:
+        warnings.warn(f"the actor has no key pose for character controls: {', '.join(skipped)}",
+                      stacklevel=2)
+    names = [n for n in character.names if performed[n] is not None]
+    poses = [np.zeros(actor.n_controls)] + [actor.weights(**{performed[n]: 1.0}) for n in names]
+    w = np.repeat(np.stack(poses), hold, axis=0)
+    capture, _ = _record(actor.site_positions(w), actor.sites.labels, fps, rng, dropouts=False)
+    ranges = [(i * hold, (i + 1) * hold - 1) for i in range(len(poses))]
+    return capture, KeyFaces(ranges[0], dict(zip(names, ranges[1:])), capture="keys.c3d", fps=fps)
+
+
+def _split(n_takes: int) -> int:
+    """Number of training takes: 80 of the default 100, the paper's proportion."""
+    return int(round(0.8 * n_takes))
+
+
+def _check_options(n_takes: int, n_sentences: int, seed: int, fps: float, label_swaps: float) -> None:
+    if not 1 <= n_takes <= n_sentences:
+        raise DamError(f"takes must be between 1 and {n_sentences} (one sentence each), got {n_takes}")
+    if seed < 0:
+        raise DamError(f"seed must be >= 0, got {seed}")
+    if not (np.isfinite(fps) and fps > 0):
+        raise DamError(f"fps must be a positive number, got {fps}")
+    if not 0 <= label_swaps <= 1:
+        raise DamError(f"label_swaps is a probability in [0, 1], got {label_swaps}")
+
+
+def generate_takes(n_takes: int, seed: int, character: Rig, actor: Rig, *, fps: float = 60.0,
+                   label_swaps: float = 0.0, lexicon: Lexicon | None = None):
+    """``(take, split)`` pairs for ``n_takes`` sentences chosen and rendered deterministically.
+
+    The options are checked at once; the takes are rendered lazily, one per iteration.
+    """
+    sentences = load_sentences()
+    _check_options(n_takes, len(sentences), seed, fps, label_swaps)
+    order = np.random.default_rng(seed).permutation(len(sentences))[:n_takes]
+    children = np.random.SeedSequence(seed).spawn(n_takes)
+    n_train = _split(n_takes)
+    lexicon = lexicon or Lexicon()
+
+    def takes():
+        for i, (s_idx, ss) in enumerate(zip(order, children)):
+            rng = np.random.default_rng(ss)
+            take = render_take(f"take{i:03d}", sentences[s_idx], character, actor, rng, fps=fps,
+                               lexicon=lexicon, label_swap=bool(rng.uniform() < label_swaps))
+            yield take, ("train" if i < n_train else "test")
+
+    return takes()
+
+
+def _write_take(folder: Path, take: Take, split: str) -> dict:
+    """The take's files in ``folder``; returns its manifest entry."""
+    base = folder / take.id
+    save(take.capture, base.with_suffix(".c3d"))
+    write_textgrid(take.alignment, base.with_suffix(".TextGrid"))
+    save(take.truth, folder / f"{take.id}.truth.csv")
+    save(take.actor, folder / f"{take.id}.actor.csv")
+    base.with_suffix(".txt").write_text(take.sentence + "\n", encoding="utf-8")
+    return {"id": take.id, "split": split, "duration_s": round(take.alignment.end, 4),
+            "n_phones": len(take.alignment), "sentence": take.sentence, "styles": take.styles,
+            "label_swaps": take.label_swaps}
+
+
+def _write_key_poses(folder: Path, character: Rig, actor: Rig, seed: int, fps: float) -> None:
+    """``keys.c3d`` (the actor performing each key face) and ``keys.json`` (where) in ``folder``."""
+    capture, keys = key_poses(character, actor, np.random.default_rng([seed, 1]), fps=fps)
+    save(capture, folder / keys.capture)
+    save(keys, folder / "keys.json")
+
+
+def write_corpus(out: str | Path, *, n_takes: int = 100, seed: int = 0, character: Rig, actor: Rig,
+                 character_name: str, actor_name: str, fps: float = 60.0, label_swaps: float = 0.0,
+                 progress: bool = False) -> Path:
+    """Generate and write a corpus folder (replaced atomically). Returns the manifest path.
+
+    The manifest records everything the corpus was made from (seed, rigs, fps, the label-swap
+    probability and, per take, the swaps drawn), so it can be regenerated from its manifest.
+    ``progress`` shows a bar over the takes (:func:`crossmap.progress.track`).
+    """
+    out = Path(out)
+    it = generate_takes(n_takes, seed, character, actor, fps=fps, label_swaps=label_swaps)  # checks options
+    with atomic_dir(out, marker="manifest.json") as tmp:
+        folder = tmp / "takes"
+        folder.mkdir()
+        takes = [_write_take(folder, take, split)
+                 for take, split in track(it, total=n_takes, desc="takes", unit="take", enabled=progress)]
+        _write_key_poses(tmp, character, actor, seed, fps)
+        manifest = {
+            "format": CORPUS_FORMAT, "format_version": CORPUS_VERSION,
+            "generator": "dam.actor", "generator_version": GENERATOR_VERSION, "seed": seed,
+            "character": character_name, "actor": actor_name, "fps": fps, "units": "mm",
+            "label_swaps": label_swaps,
+            "marker_set": list(actor.sites.labels), "controls": list(character.names),
+            "train": [t["id"] for t in takes if t["split"] == "train"],
+            "test": [t["id"] for t in takes if t["split"] == "test"],
+            "train_duration_s": round(sum(t["duration_s"] for t in takes if t["split"] == "train"), 3),
+            "takes": takes,
+        }
+        (tmp / "manifest.json").write_text(json.dumps(manifest, indent=1), encoding="utf-8")
+    return out / "manifest.json"
+
+
+def phone_occurrences(takes, phone: str) -> tuple[np.ndarray, list[str]]:
+    """Per-occurrence ground-truth curve of ``phone``: mean control weights over its interval.
+
+    Parameters
+    ----------
+    takes : sequence of Take
+    phone : ARPAbet label
+
+    Returns
+    -------
+    features : (n_occurrences, n_controls) float64
+    styles : list of str, the style each occurrence was drawn with
+    """
+    rows, styles = [], []
+    for take in takes:
+        times = take.truth.times
+        for p, style in zip(take.alignment.phones, take.styles):
+            if p.label == phone:
+                inside = (times >= p.start) & (times < p.end)
+                if inside.any():
+                    rows.append(take.truth.values[inside].mean(axis=0))
+                    styles.append(style)
+    return np.asarray(rows).reshape(len(rows), -1), styles

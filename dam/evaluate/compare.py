@@ -1,0 +1,166 @@
+"""Training every method on the same takes and scoring them on held-out takes.
+
+:func:`compare` is what ``dam compare`` wraps: it fits DAM, Cohen–Massaro and MMM on the training
+pairs, synthesizes the test alignments, and scores them with :func:`dam.evaluate.metrics.score`.
+:func:`cross_validate` scores one estimator by K-fold cross-validation over takes, for choosing
+hyper-parameters on the training split only.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+from sklearn.base import clone
+
+from dam.baselines.common import MMM, CohenMassaro
+from dam.errors import DamError
+from dam.evaluate.metrics import Scores, score
+from dam.model.dam import DAM
+
+__all__ = ["METHODS", "Comparison", "compare", "cross_validate", "format_table"]
+
+#: The methods of the comparison, in table order.
+METHODS = {"dam": DAM, "cohen_massaro": CohenMassaro, "mmm": MMM}
+_TITLES = {"dam": "DAM", "cohen_massaro": "Cohen-Massaro", "mmm": "MMM"}
+
+
+def _split_pairs(pairs, what: str):
+    pairs = list(pairs)
+    if not pairs:
+        raise DamError(f"{what} is empty: it needs (Curves, Alignment) pairs")
+    try:
+        curves, alignments = zip(*pairs)
+    except (TypeError, ValueError):
+        raise DamError(f"{what} must hold (Curves, Alignment) pairs") from None
+    return list(curves), list(alignments)
+
+
+@dataclass
+class Comparison:
+    """Fitted methods and their scores on the test takes.
+
+    Attributes
+    ----------
+    estimators : {method: fitted estimator}
+    scores : {method: Scores}
+    predictions : {method: [Curves per test take]}
+    fit_seconds : {method: CPU seconds to fit}
+    truth : Scores of the truth against itself (its closure rate is the reachable one)
+    test : list of (Curves, Alignment), the test takes
+    """
+
+    estimators: dict
+    scores: dict
+    predictions: dict
+    fit_seconds: dict
+    truth: Scores
+    test: list = field(repr=False)
+
+    def table(self) -> str:
+        return format_table(self.scores, self.truth, self.fit_seconds)
+
+    def as_dict(self) -> dict:
+        return {"methods": {m: {**s.as_dict(), "fit_seconds": round(self.fit_seconds[m], 3)}
+                            for m, s in self.scores.items()},
+                "truth_closure_rate": self.truth.closure_rate, "n_test_takes": len(self.test)}
+
+    def plot(self, path: str | os.PathLike, *, take: int = 0, control: str = "jawOpen", methods=None) -> None:
+        """The paper's Figure 4 for test take ``take``: ``control`` of the truth and each method
+        (default all)."""
+        from dam.show.plots import plot_comparison
+
+        truth, alignment = self.test[take]
+        words = " ".join(w.label for w in alignment.words)
+        chosen = list(self.predictions) if methods is None else list(methods)
+        plot_comparison(truth, {m: self.predictions[m][take] for m in chosen}, alignment, path, control=control,
+                        title=f"held-out take {take}: {words}" if words else f"held-out take {take}")
+
+
+def format_table(scores: Mapping[str, Scores], truth: Scores | None = None, fit_seconds: Mapping | None = None) -> str:
+    """A plain-text table: mean NRMSE, correlation, peak error and closure rate per method."""
+    head = f"{'method':<15}{'NRMSE':>8}{'corr':>8}{'peak err':>10}{'closure':>9}{'fit s':>8}"
+    lines = [head, "-" * len(head)]
+
+    def fmt(v, spec):
+        return format(v, spec) if v is not None and np.isfinite(v) else "-"
+
+    for m, s in scores.items():
+        mean = s.mean()
+        rate = None if mean["closure_rate"] is None else 100 * mean["closure_rate"]
+        secs = None if fit_seconds is None else fit_seconds.get(m)
+        lines.append(f"{_TITLES.get(m, m):<15}{fmt(mean['nrmse'], '8.3f')}{fmt(mean['correlation'], '8.3f')}"
+                     f"{fmt(mean['peak_error'], '10.4f')}{fmt(rate, '8.1f')}%{fmt(secs, '8.1f')}")
+    if truth is not None and truth.closure_rate is not None:
+        lines.append(f"{'(truth)':<15}{'':>8}{'':>8}{'':>10}{100 * truth.closure_rate:8.1f}%")
+    return "\n".join(lines)
+
+
+def compare(train: Sequence, test: Sequence, *, methods=None, rig=None, progress: bool = False) -> Comparison:
+    """Fit every method on ``train`` and score it on ``test``.
+
+    Parameters
+    ----------
+    train, test : sequences of (crossmap.Curves, Alignment)
+    methods : sequence of method names, or {name: unfitted estimator}; default all of :data:`METHODS`
+        with their default parameters.
+    rig : crossmap.Rig, optional
+        The character, for the closure rate (and to clip the synthesized curves to its ranges).
+    progress : bool
+        Progress bars while fitting.
+
+    Returns
+    -------
+    Comparison
+    """
+    tr_c, tr_a = _split_pairs(train, "train")
+    te_c, te_a = _split_pairs(test, "test")
+    if methods is None:
+        methods = {m: cls() for m, cls in METHODS.items()}
+    elif not isinstance(methods, Mapping):
+        unknown = [m for m in methods if m not in METHODS]
+        if unknown:
+            raise DamError(f"unknown methods {', '.join(unknown)}; known: {', '.join(METHODS)}")
+        methods = {m: METHODS[m]() for m in methods}
+    estimators, scores, predictions, seconds = {}, {}, {}, {}
+    for name, est in methods.items():
+        est = clone(est)
+        t0 = time.process_time()
+        est.fit(tr_c, tr_a, progress=progress)
+        seconds[name] = time.process_time() - t0
+        pred = [est.predict(a, c.fps, rig=rig) for c, a in zip(te_c, te_a)]
+        estimators[name], predictions[name] = est, pred
+        scores[name] = score(te_c, pred, te_a, rig=rig)
+    truth = score(te_c, te_c, te_a, rig=rig)
+    return Comparison(estimators, scores, predictions, seconds, truth, list(zip(te_c, te_a)))
+
+
+def cross_validate(estimator, pairs: Sequence, *, n_splits: int = 4, rig=None, random_state: int = 0,
+                   progress: bool = False) -> dict:
+    """K-fold cross-validation over takes (use the training split only).
+
+    Returns
+    -------
+    {"nrmse", "correlation", "peak_error", "closure_rate"}: the mean over folds of each fold's
+    control-averaged score, and "folds": the per-fold values.
+    """
+    curves, alignments = _split_pairs(pairs, "pairs")
+    n = len(curves)
+    if not 2 <= n_splits <= n:
+        raise DamError(f"n_splits must be between 2 and the number of takes ({n}), got {n_splits}")
+    order = np.random.default_rng(random_state).permutation(n)
+    folds = []
+    for f in range(n_splits):
+        held = set(order[f::n_splits].tolist())
+        fit_i = [i for i in range(n) if i not in held]
+        est = clone(estimator).fit([curves[i] for i in fit_i], [alignments[i] for i in fit_i], progress=progress)
+        val = sorted(held)
+        pred = [est.predict(alignments[i], curves[i].fps, rig=rig) for i in val]
+        folds.append(score([curves[i] for i in val], pred, [alignments[i] for i in val], rig=rig).mean())
+    out = {k: (float(np.mean([f[k] for f in folds])) if all(f[k] is not None for f in folds) else None)
+           for k in folds[0]}
+    out["folds"] = folds
+    return out

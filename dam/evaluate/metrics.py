@@ -1,0 +1,206 @@
+"""Curve and lip metrics of synthesized control curves against the truth.
+
+On *speech frames* (from ``margin`` = 0.1 s before the first non-silent phone to 0.1 s after the
+last), pooled over all takes, per control:
+
+- **NRMSE**: RMSE divided by the standard deviation of the truth (NaN for a constant control);
+- **correlation**: Pearson's r (NaN for a constant truth; 0 for a constant prediction of a
+  varying truth);
+- **peak error**: mean absolute error at the truth's prominent extrema (``scipy.signal.find_peaks``
+  on the curve and its negation, prominence at least ``prominence`` × the control's range).
+
+For recognized phones, :func:`phone_errors`: the edit distance of two phone sequences (the phone
+error rate's numerator).
+
+And, given a rig, the **bilabial closure rate**: the fraction of p/b/m intervals inside which the
+lip aperture (``rig.lip_aperture``) of the curves falls below 10 % of its range over the take
+(the range of the reference take's aperture, when one is given, so every method faces the same bar).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from dam.errors import DamError
+from dam.phones.arpabet import BILABIALS, SIL
+
+__all__ = ["Scores", "speech_frames", "closure_hits", "score", "phone_errors"]
+
+
+@dataclass
+class Scores:
+    """Metrics of one method over a set of takes.
+
+    Attributes
+    ----------
+    controls : tuple of str
+    nrmse, correlation, peak_error : (n_controls,) float64
+    n_peaks : (n_controls,) int, extrema behind each peak error
+    closure_rate : float or None (no rig, or no bilabials)
+    n_bilabials : int
+    """
+
+    controls: tuple
+    nrmse: np.ndarray
+    correlation: np.ndarray
+    peak_error: np.ndarray
+    n_peaks: np.ndarray
+    closure_rate: float | None = None
+    n_bilabials: int = 0
+
+    def mean(self) -> dict:
+        """Averages over the controls where the metric is defined."""
+        with np.errstate(invalid="ignore"):
+            return {"nrmse": _nanmean(self.nrmse), "correlation": _nanmean(self.correlation),
+                    "peak_error": _nanmean(self.peak_error), "closure_rate": self.closure_rate}
+
+    def as_dict(self) -> dict:
+        per = {c: {"nrmse": _num(self.nrmse[k]), "correlation": _num(self.correlation[k]),
+                   "peak_error": _num(self.peak_error[k]), "n_peaks": int(self.n_peaks[k])}
+               for k, c in enumerate(self.controls)}
+        return {"mean": {k: _num(v) for k, v in self.mean().items()}, "per_control": per,
+                "n_bilabials": self.n_bilabials}
+
+
+def _nanmean(a) -> float:
+    a = np.asarray(a, dtype=np.float64)
+    return float(np.nanmean(a)) if np.isfinite(a).any() else float("nan")
+
+
+def _num(v):
+    return None if v is None or not np.isfinite(v) else float(v)
+
+
+def speech_frames(times, alignment, margin: float = 0.1) -> np.ndarray:
+    """(n_frames,) bool: from ``margin`` s before the first non-silent phone to ``margin`` s after the last."""
+    speech = [p for p in alignment.phones if p.label != SIL]
+    if not speech:
+        return np.zeros(len(times), bool)
+    return (times >= speech[0].start - margin) & (times <= speech[-1].end + margin)
+
+
+def _rig_weights(rig, curves) -> np.ndarray:
+    """Curves in the rig's control order; rig controls the curves lack stay at 0 (rest)."""
+    w = np.zeros((curves.n_frames, rig.n_controls))
+    for k, name in enumerate(curves.names):
+        if name in rig.names:
+            w[:, rig.names.index(name)] = curves.values[:, k]
+    return w
+
+
+def closure_hits(rig, curves, alignment, reference=None, fraction: float = 0.1) -> tuple[int, int]:
+    """Bilabial intervals in which the lips close, and how many there are.
+
+    Parameters
+    ----------
+    rig : crossmap.Rig with ``lips_upper``/``lips_lower`` regions
+    curves : crossmap.Curves to test
+    alignment : Alignment of the take
+    reference : crossmap.Curves, optional
+        The take's truth: the closure threshold comes from its aperture range.
+    fraction : float
+        Closed means aperture <= min + fraction·(max − min).
+
+    Returns
+    -------
+    hits, n_bilabials : int
+    """
+    aperture = rig.lip_aperture(_rig_weights(rig, curves))
+    ref = aperture if reference is None else rig.lip_aperture(_rig_weights(rig, reference))
+    lo, hi = float(ref.min()), float(ref.max())
+    threshold = lo + fraction * (hi - lo)
+    times = curves.times
+    hits = n = 0
+    for p in alignment.phones:
+        if p.label in BILABIALS:
+            inside = (times >= p.start) & (times < p.end)
+            if not inside.any():   # shorter than a frame: the nearest frame
+                inside = np.abs(times - 0.5 * (p.start + p.end)) == np.abs(times - 0.5 * (p.start + p.end)).min()
+            n += 1
+            hits += bool((aperture[inside] <= threshold).any())
+    return hits, n
+
+
+def _peaks(x, prominence: float) -> np.ndarray:
+    from scipy.signal import find_peaks
+
+    if prominence <= 0:
+        return np.zeros(0, dtype=np.int64)
+    top = find_peaks(x, prominence=prominence)[0]
+    bottom = find_peaks(-x, prominence=prominence)[0]
+    return np.sort(np.r_[top, bottom])
+
+
+def score(truths, predictions, alignments, *, rig=None, margin: float = 0.1, prominence: float = 0.1) -> Scores:
+    """Metrics of ``predictions`` against ``truths`` (the module docstring defines them).
+
+    Parameters
+    ----------
+    truths, predictions : sequences of crossmap.Curves, one per take; a prediction must have the
+        truth's controls (in any order) and frames
+    alignments : sequence of Alignment, one per take
+    rig : crossmap.Rig, optional
+        For the bilabial closure rate.
+    margin : float
+        Seconds of context around the speech.
+    prominence : float
+        Peak prominence threshold, as a fraction of each control's range over the truth.
+
+    Returns
+    -------
+    Scores
+    """
+    truths, predictions, alignments = list(truths), list(predictions), list(alignments)
+    if not (len(truths) == len(predictions) == len(alignments)) or not truths:
+        raise DamError(f"score needs as many truths, predictions and alignments (got {len(truths)}, "
+                       f"{len(predictions)}, {len(alignments)}), at least one")
+    names = truths[0].names
+    T, P = [], []
+    for i, (t, p, a) in enumerate(zip(truths, predictions, alignments)):
+        if set(p.names) != set(names) or set(t.names) != set(names):
+            raise DamError(f"take {i}: prediction controls {list(p.names)} differ from the truth's {list(names)}")
+        if p.n_frames != t.n_frames:
+            raise DamError(f"take {i}: prediction has {p.n_frames} frames, the truth {t.n_frames}")
+        tv, pv = t.select(names).values, p.select(names).values
+        m = speech_frames(t.times, a, margin)
+        T.append(tv[m])
+        P.append(pv[m])
+    Tc, Pc = np.vstack(T), np.vstack(P)
+    K = len(names)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        sd = Tc.std(axis=0)
+        nrmse = np.where(sd > 1e-12, np.sqrt(((Pc - Tc) ** 2).mean(axis=0)) / sd, np.nan)
+        pc, tc = Pc - Pc.mean(axis=0), Tc - Tc.mean(axis=0)
+        denom = np.sqrt((pc ** 2).sum(axis=0) * (tc ** 2).sum(axis=0))
+        corr = np.where(sd <= 1e-12, np.nan, np.where(denom > 0, (pc * tc).sum(axis=0) / denom, 0.0))
+    span = Tc.max(axis=0) - Tc.min(axis=0)
+    err_sum, n_peaks = np.zeros(K), np.zeros(K, dtype=np.int64)
+    for tv, pv in zip(T, P):
+        for k in range(K):
+            idx = _peaks(tv[:, k], prominence * span[k])
+            err_sum[k] += np.abs(pv[idx, k] - tv[idx, k]).sum()
+            n_peaks[k] += len(idx)
+    with np.errstate(invalid="ignore"):
+        peak = np.where(n_peaks > 0, err_sum / np.maximum(n_peaks, 1), np.nan)
+    rate, n_bil = None, 0
+    if rig is not None:
+        hits = 0
+        for t, p, a in zip(truths, predictions, alignments):
+            h, n = closure_hits(rig, p, a, reference=t)
+            hits, n_bil = hits + h, n_bil + n
+        rate = hits / n_bil if n_bil else None
+    return Scores(tuple(names), nrmse, corr, peak, n_peaks, rate, n_bil)
+
+
+def phone_errors(heard, reference) -> int:
+    """Substitutions, insertions and deletions that turn ``reference`` into ``heard`` (Levenshtein);
+    divided by ``len(reference)`` it is the phone error rate."""
+    prev = list(range(len(reference) + 1))
+    for i, x in enumerate(heard, 1):
+        cur = [i]
+        for j, y in enumerate(reference, 1):
+            cur.append(min(prev[j] + 1, cur[j - 1] + 1, prev[j - 1] + (x != y)))
+        prev = cur
+    return prev[-1]

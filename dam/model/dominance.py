@@ -1,0 +1,469 @@
+"""Dominance and animeme functions of the DAM, and the sparse frame–phone structure they share.
+
+Pinned formulas (DESIGN.md section 4), for phone occurrence ``j`` with start ``s_j``, duration
+``d_j``, local time ``t_j = (t - s_j)/d_j`` and control ``k``:
+
+- animeme ``A(u) = Σ_m a_m u^m`` with ``u`` clamped to ``[-U, 1 + U]``;
+- dominance ``D_{j,k}(t) = exp(-|t_j - c|^e / (σ_{p_j,k}² + ε))``;
+- normalized concatenation ``C*_k(t) = Σ_j D_{j,k} A_{j,k}(t_j) / (Σ_j D_{j,k} + δ)``.
+
+A frame sees the phones whose dominance there is at least ``cutoff`` (1e-6), plus the phone it
+lies in and that phone's two neighbours (so the sums are never empty); of those it keeps the ones
+within ``cutoff`` of its strongest phone, which drop out of the normalized sum anyway. The sums
+are sparse, and each truncation changes a normalized weight by at most ``cutoff``.
+
+The normalization is computed relative to the frame's largest dominance (``δ`` is scaled by it):
+this equals the pinned formula to a relative ``δ/ΣD`` wherever the dominances are representable,
+and where every dominance underflows (a long phone with a small σ, far from its centre) the frame
+keeps the animeme of its most dominant phone instead of the ``0/δ`` of the literal formula.
+
+Everything here is numpy, with scipy.sparse imported lazily by the design-matrix builder and the
+compiled synthesis loop (numba) by :func:`concatenation`, so importing it stays light.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from math import log
+
+import numpy as np
+
+__all__ = ["CUTOFF", "EPS", "DELTA", "CENTRE", "EXPONENT", "CLAMP", "animeme", "animeme_powers", "reach_radius",
+           "phone_extents", "Pattern", "frame_pattern", "nearby", "normalize", "Dominance", "log_dominance",
+           "dominance", "animeme_values", "concatenate", "concatenation", "concatenate_dense", "design_matrix",
+           "sigma_jacobian"]
+
+CUTOFF = 1e-6     # dominance below which a phone is ignored at a frame
+EPS = 1e-4        # ε: keeps the dominance finite for σ -> 0
+DELTA = 1e-12     # δ: keeps the normalization finite
+CENTRE = 0.5      # c: dominance peaks at the middle of the phone
+EXPONENT = 2.0    # e: Gaussian fall-off
+CLAMP = 1.0       # U: the animeme is evaluated on [-U, 1 + U] only
+
+
+def animeme(u, coef, *, clamp: float = CLAMP, order: int = 0) -> np.ndarray:
+    """Animeme ``A(u) = Σ_m a_m u^m`` or its ``order``-th derivative in ``u``, ``u`` clamped.
+
+    Parameters
+    ----------
+    u : (...,) float
+        Local times ``t_j``.
+    coef : (..., M+1) float
+        Coefficients ``a_0 .. a_M`` (ascending, as numpy.polynomial), broadcast against ``u``.
+    clamp : float
+        ``U``: ``u`` is clamped to ``[-U, 1 + U]``; outside, the derivatives are 0.
+    order : int
+        Derivative order ``r >= 0`` with respect to ``u``.
+
+    Returns
+    -------
+    (...,) float64
+    """
+    u = np.asarray(u, dtype=np.float64)
+    coef = np.asarray(coef, dtype=np.float64)
+    M = coef.shape[-1] - 1
+    uc = np.clip(u, -clamp, 1.0 + clamp)
+    if order > M:
+        return np.zeros(np.broadcast_shapes(u.shape, coef.shape[:-1]))
+    m = np.arange(order, M + 1)
+    falling = np.prod(m[:, None] - np.arange(order)[None, :], axis=1) if order else np.ones(len(m))
+    c = coef[..., order:] * falling
+    out = c[..., -1] * np.ones_like(uc)
+    for i in range(c.shape[-1] - 2, -1, -1):
+        out = out * uc + c[..., i]
+    if order:
+        out = np.where((u >= -clamp) & (u <= 1.0 + clamp), out, 0.0)
+    return out
+
+
+def animeme_powers(u, degree: int, *, clamp: float = CLAMP) -> np.ndarray:
+    """(n, degree+1) ``ũ^m`` for ``m = 0..degree``, ``ũ`` the clamped local time: the animeme's basis."""
+    uc = np.clip(np.asarray(u, dtype=np.float64), -clamp, 1.0 + clamp)
+    out = np.empty((len(uc), degree + 1))
+    out[:, 0] = 1.0
+    for m in range(1, degree + 1):
+        np.multiply(out[:, m - 1], uc, out=out[:, m])
+    return out
+
+
+def reach_radius(sigma, *, eps: float = EPS, exponent: float = EXPONENT, cutoff: float = CUTOFF) -> np.ndarray:
+    """Local-time radius ``r`` with ``D >= cutoff`` exactly where ``|t_j - c| <= r``.
+
+    ``exp(-r^e / (σ² + ε)) = cutoff``  ->  ``r = (-log(cutoff) (σ² + ε))^(1/e)``.
+    """
+    sigma = np.asarray(sigma, dtype=np.float64)
+    return (-log(cutoff) * (sigma * sigma + eps)) ** (1.0 / exponent)
+
+
+def phone_extents(starts, durations, radius, *, radius_after=None, centre: float = CENTRE, first=None,
+                  lo_edge=None, hi_edge=None):
+    """Time interval ``[lo_j, hi_j]`` over which each phone is seen.
+
+    A phone is seen where its dominance reaches the cut-off (``|t_j - c| <= r_j``) and, always,
+    on its own interval and those of its two neighbours, so that every frame sees the phone it
+    lies in and the phones on either side. The first phone of a sequence is also seen back to the
+    sequence's start and its last one on to the sequence's end; no phone is seen outside its
+    sequence, so stacked sequences never mix.
+
+    Parameters
+    ----------
+    starts, durations : (n_phones,) s_j, d_j in seconds, sorted and contiguous within a sequence
+    radius : (n_phones,) local-time radius r_j (:func:`reach_radius`)
+    radius_after : (n_phones,), optional
+        A different radius after the centre (``radius`` then applies before it).
+    centre : float
+    first : (n_phones,) bool, optional
+        Marks the first phone of each sequence when several are stacked (default: phone 0 only).
+    lo_edge, hi_edge : (n_sequences,) float, optional
+        Start and end time of each sequence (default: unbounded).
+
+    Returns
+    -------
+    lo, hi : (n_phones,) float64
+    """
+    s = np.asarray(starts, dtype=np.float64)
+    d = np.asarray(durations, dtype=np.float64)
+    r = np.asarray(radius, dtype=np.float64)
+    r_after = r if radius_after is None else np.asarray(radius_after, dtype=np.float64)
+    n = len(s)
+    first = np.zeros(n, bool) if first is None else np.asarray(first, bool).copy()
+    first[0] = True
+    last = np.r_[first[1:], True]
+    n_seq = int(first.sum())
+    seq = np.cumsum(first) - 1
+    seq_lo = np.full(n_seq, -np.inf) if lo_edge is None else np.asarray(lo_edge, dtype=np.float64)
+    seq_hi = np.full(n_seq, np.inf) if hi_edge is None else np.asarray(hi_edge, dtype=np.float64)
+    # own interval, extended to the sequence's edges at its ends
+    own_lo = np.where(first, seq_lo[seq], s)
+    own_hi = np.where(last, seq_hi[seq], np.r_[s[1:], np.inf])
+    # ... and the neighbours' intervals, within the sequence
+    prev_lo = np.where(first, own_lo, np.r_[-np.inf, own_lo[:-1]])
+    next_hi = np.where(last, own_hi, np.r_[own_hi[1:], np.inf])
+    lo = np.maximum(np.minimum(s + (centre - r) * d, prev_lo), seq_lo[seq])
+    hi = np.minimum(np.maximum(s + (centre + r_after) * d, next_hi), seq_hi[seq])
+    return lo, hi
+
+
+@dataclass(frozen=True)
+class Pattern:
+    """Which phones each frame sees, row-major (frame by frame), like CSR.
+
+    Frame ``i`` sees phones ``cols[indptr[i]:indptr[i+1]]`` (increasing), always at least one.
+
+    Attributes
+    ----------
+    rows, cols : (nnz,) int64
+    indptr : (n_frames + 1,) int64
+    """
+
+    rows: np.ndarray
+    cols: np.ndarray
+    indptr: np.ndarray
+
+    @property
+    def n_frames(self) -> int:
+        return len(self.indptr) - 1
+
+    @property
+    def nnz(self) -> int:
+        return len(self.cols)
+
+    def subset(self, keep) -> "Pattern":
+        """The entries where ``keep (nnz,)`` is true (every frame must keep one)."""
+        rows = self.rows[keep]
+        indptr = np.zeros_like(self.indptr)
+        np.cumsum(np.bincount(rows, minlength=self.n_frames), out=indptr[1:])
+        return Pattern(rows, self.cols[keep], indptr)
+
+
+def frame_pattern(times, lo, hi) -> Pattern:
+    """Row-major pattern of the frames ``times`` against phone extents ``[lo_j, hi_j]``.
+
+    Frame ``i`` sees exactly the phones whose extent contains ``t_i``, in increasing order.
+
+    Parameters
+    ----------
+    times : (n_frames,) sorted seconds
+    lo, hi : (n_phones,) from :func:`phone_extents`
+
+    Returns
+    -------
+    Pattern
+    """
+    from dam.model._kernels import frame_major
+
+    t = np.asarray(times, dtype=np.float64)
+    f0 = np.searchsorted(t, lo, side="left")
+    f1 = np.maximum(np.searchsorted(t, hi, side="right"), f0)
+    rows, cols, indptr = frame_major(f0, f1, len(t))
+    counts = np.diff(indptr)
+    if len(t) and counts.min() < 1:
+        i = int(np.argmin(counts))
+        raise ValueError(f"frame at {t[i]:.4f}s sees no phone (extents do not cover it)")
+    return Pattern(rows, cols, indptr)
+
+
+def nearby(pattern: Pattern, times, starts) -> np.ndarray:
+    """(nnz,) bool: the entry's phone is the one its frame lies in, or a neighbour of it.
+
+    These phones are seen whatever their dominance; the others only at or above the cut-off.
+    """
+    cols, indptr = pattern.cols, pattern.indptr
+    own = np.clip(np.searchsorted(starts, times, side="right") - 1, cols[indptr[:-1]], cols[indptr[1:] - 1])
+    return np.abs(cols - own[pattern.rows]) <= 1
+
+
+def normalize(logD, pattern: Pattern, delta: float = DELTA, top=None) -> np.ndarray:
+    """(n, nnz) ``D / (Σ_row D + δ·max_row D)`` from log-dominances (n, nnz) (``-inf`` = not seen).
+
+    Relative to each frame's largest dominance ``top`` (n, n_frames), so it never divides
+    underflowed zeros. Controls come first so that each frame's entries are contiguous.
+    """
+    starts_of_rows = pattern.indptr[:-1]
+    if top is None:
+        top = np.maximum.reduceat(logD, starts_of_rows, axis=1)
+    w = np.exp(logD - top[:, pattern.rows])
+    w /= (np.add.reduceat(w, starts_of_rows, axis=1) + delta)[:, pattern.rows]
+    return w
+
+
+@dataclass(frozen=True)
+class Dominance:
+    """Normalized dominances on a pattern, and what their derivatives need.
+
+    Attributes
+    ----------
+    pattern : Pattern
+    weights : (n_controls, nnz) ``D̃_{ij,k} = D_{ij,k} / (Σ_j D_{ij,k} + δ)`` (scaled as the module says)
+    u : (nnz,) local time ``t_ij = (t_i - s_j) / d_j`` (not clamped)
+    dist : (nnz,) ``|t_ij - c|^e``
+    """
+
+    pattern: Pattern
+    weights: np.ndarray
+    u: np.ndarray
+    dist: np.ndarray
+
+
+def _seen(times, starts, durations, sigma, *, eps, centre, exponent, cutoff, first, lo_edge, hi_edge):
+    """The index work shared by every control: pattern, ``u``, ``|u − c|^e`` and the nearby flags."""
+    t = np.asarray(times, dtype=np.float64)
+    s = np.asarray(starts, dtype=np.float64)
+    d = np.asarray(durations, dtype=np.float64)
+    r = reach_radius(np.max(sigma, axis=1), eps=eps, exponent=exponent, cutoff=cutoff)
+    pattern = frame_pattern(t, *phone_extents(s, d, r, centre=centre, first=first, lo_edge=lo_edge,
+                                              hi_edge=hi_edge))
+    u = (t[pattern.rows] - s[pattern.cols]) / d[pattern.cols]
+    x = np.abs(u - centre)
+    dist = x * x if exponent == 2.0 else x if exponent == 1.0 else x ** exponent
+    return pattern, u, dist, nearby(pattern, t, s)
+
+
+def _log_values(inv_t, cols, rows, indptr, dist, near, cutoff: float, dtype):
+    """(n_controls, nnz) log-dominances relative to each frame's strongest phone, and that strongest
+    (n_controls, n_frames). Entries not seen are ``-inf``: those below the cut-off and not nearby,
+    and those below the cut-off relative to the strongest (they change the normalized weights by
+    less than the cut-off; the synthesis kernel drops them alike).
+    """
+    lc = dtype(log(cutoff))
+    logD = np.take(inv_t, cols, axis=1)
+    logD *= -dist.astype(dtype)
+    unseen = logD < lc
+    unseen &= ~near
+    logD -= unseen * dtype(1e30)          # arithmetic, not a masked assignment: one fast pass
+    top = np.maximum.reduceat(logD, indptr[:-1], axis=1)
+    logD -= top[:, rows]
+    logD[logD < lc] = -np.inf
+    return logD, top
+
+
+def log_dominance(times, starts, durations, sigma, *, eps: float = EPS, centre: float = CENTRE,
+                  exponent: float = EXPONENT, cutoff: float = CUTOFF, first=None, lo_edge=None, hi_edge=None,
+                  dtype=np.float64):
+    """Log-dominances of the phones each frame sees (the module docstring says which).
+
+    Parameters as :func:`dominance`. Returns ``(pattern, logD (n_controls, nnz), u (nnz,),
+    dist (nnz,))``: ``logD`` is relative to each frame's strongest phone (so at most 0, and
+    ``-inf`` marks a phone not seen in one control); frames' entries seen in no control are dropped.
+    """
+    sigma = np.asarray(sigma, dtype=np.float64)
+    pattern, u, dist, near = _seen(times, starts, durations, sigma, eps=eps, centre=centre, exponent=exponent,
+                                   cutoff=cutoff, first=first, lo_edge=lo_edge, hi_edge=hi_edge)
+    inv_t = np.ascontiguousarray((1.0 / (sigma * sigma + eps)).T, dtype=dtype)
+    logD, _ = _log_values(inv_t, pattern.cols, pattern.rows, pattern.indptr, dist, near, cutoff, dtype)
+    keep = np.isfinite(logD).any(axis=0)
+    if not keep.all():
+        pattern, logD, u, dist = pattern.subset(keep), logD[:, keep], u[keep], dist[keep]
+    return pattern, logD, u, dist
+
+
+def dominance(times, starts, durations, sigma, *, eps: float = EPS, delta: float = DELTA, centre: float = CENTRE,
+              exponent: float = EXPONENT, cutoff: float = CUTOFF, first=None, lo_edge=None, hi_edge=None,
+              dtype=np.float64) -> Dominance:
+    """Normalized dominances of phones over frames.
+
+    Parameters
+    ----------
+    times : (n_frames,) sorted seconds
+    starts, durations : (n_phones,) s_j, d_j
+    sigma : (n_phones, n_controls) σ of each occurrence's phone, per control
+    eps, delta, centre, exponent, cutoff : float
+        ε, δ, c, e and the cut-off of the module's formulas.
+    first, lo_edge, hi_edge
+        Stacked sequences, as in :func:`phone_extents`.
+    dtype : float type of the weights
+
+    Returns
+    -------
+    Dominance
+    """
+    pattern, logD, u, dist = log_dominance(times, starts, durations, sigma, eps=eps, centre=centre,
+                                           exponent=exponent, cutoff=cutoff, first=first, lo_edge=lo_edge,
+                                           hi_edge=hi_edge, dtype=dtype)
+    return Dominance(pattern, normalize(logD, pattern, delta, np.zeros((len(logD), pattern.n_frames), dtype)),
+                     u, dist)
+
+
+def concatenation(times, starts, durations, sigma, coef, *, labels=None, units=None, eps: float = EPS,
+                  delta: float = DELTA, centre: float = CENTRE, exponent: float = EXPONENT, cutoff: float = CUTOFF,
+                  clamp: float = CLAMP) -> np.ndarray:
+    """``C*(t)`` of one sequence in one fused pass (synthesis): the sparse evaluation of
+    :func:`concatenate_dense`, compiled (:func:`dam.model._kernels.concatenate_frames`), so no work
+    array larger than a frame's phones is ever made.
+
+    Parameters
+    ----------
+    times : (n_frames,)
+    starts, durations : (n_phones,)
+    sigma : (n_labels, n_controls) widths, row ``labels[j]`` for occurrence ``j``
+    coef : (n_units, n_controls, M+1) animemes, row ``units[j]`` for occurrence ``j``
+    labels, units : (n_phones,) int, optional
+        Default: one row of ``sigma`` and ``coef`` per occurrence. Small tables keep the gathers in cache.
+
+    Returns
+    -------
+    (n_frames, n_controls) float64
+    """
+    sigma = np.asarray(sigma, dtype=np.float64)
+    coef = np.asarray(coef, dtype=np.float64)
+    n_phones = len(starts)
+    labels = np.arange(n_phones) if labels is None else np.asarray(labels)
+    units = np.arange(n_phones) if units is None else np.asarray(units)
+    pattern, u, dist, near = _seen(times, starts, durations, sigma[labels], eps=eps, centre=centre,
+                                   exponent=exponent, cutoff=cutoff, first=None, lo_edge=None, hi_edge=None)
+    from dam.model._kernels import concatenate_frames
+
+    inv_t = 1.0 / (sigma * sigma + eps)                               # (n_labels, K)
+    per_degree = np.ascontiguousarray(coef.transpose(0, 2, 1))       # (n_units, M+1, K)
+    return concatenate_frames(pattern.indptr, labels[pattern.cols], units[pattern.cols], u, dist, near, inv_t,
+                              per_degree, float(clamp), log(cutoff), float(delta))
+
+
+def _horner(u, coef, cols, clamp: float, dtype) -> np.ndarray:
+    """(n_controls, nnz) animemes of the phones ``cols`` at local times ``u``, coef (n_phones, n_controls, M+1)."""
+    per_degree = np.ascontiguousarray(np.asarray(coef, dtype=np.float64).transpose(2, 1, 0), dtype=dtype)
+    return _horner_per_degree(u, per_degree, cols, clamp, dtype)
+
+
+def _horner_per_degree(u, per_degree, cols, clamp: float, dtype) -> np.ndarray:
+    """As :func:`_horner` with the coefficients as (M+1, n_controls, n_phones)."""
+    uc = np.clip(u, -clamp, 1.0 + clamp).astype(dtype)
+    out = np.take(per_degree[-1], cols, axis=1)
+    for m in range(len(per_degree) - 2, -1, -1):  # one degree at a time
+        out *= uc
+        out += np.take(per_degree[m], cols, axis=1)
+    return out
+
+
+def animeme_values(dom: Dominance, coef, *, clamp: float = CLAMP) -> np.ndarray:
+    """(n_controls, nnz) ``A_{ij,k}``: each seen phone's animeme at the frame's local time.
+
+    Parameters
+    ----------
+    dom : Dominance
+    coef : (n_phones, n_controls, M+1) coefficients of each occurrence's animeme (its phone and mode)
+    """
+    return _horner(dom.u, coef, dom.pattern.cols, clamp, dom.weights.dtype)
+
+
+def concatenate(dom: Dominance, values) -> np.ndarray:
+    """``C*_k(t_i) = Σ_j D̃_{ij,k} A_{ij,k}``: (n_frames, n_controls) from the per-entry animeme values
+    (n_controls, nnz)."""
+    return np.add.reduceat(dom.weights * values, dom.pattern.indptr[:-1], axis=1).T.astype(np.float64)
+
+
+def concatenate_dense(times, starts, durations, sigma, coef, *, eps: float = EPS, delta: float = DELTA,
+                      centre: float = CENTRE, exponent: float = EXPONENT, clamp: float = CLAMP) -> np.ndarray:
+    """The pinned formula evaluated literally on every (frame, phone) pair: the dense reference.
+
+    Parameters
+    ----------
+    times : (n_frames,)
+    starts, durations : (n_phones,)
+    sigma : (n_phones, n_controls)
+    coef : (n_phones, n_controls, M+1) each occurrence's animeme coefficients
+
+    Returns
+    -------
+    (n_frames, n_controls) float64
+    """
+    t = np.asarray(times, dtype=np.float64)[:, None]
+    u = (t - starts) / durations                                      # (n_frames, n_phones)
+    D = np.exp(-np.abs(u - centre)[:, :, None] ** exponent / (sigma ** 2 + eps))
+    A = animeme(u[:, :, None], coef[None], clamp=clamp)               # (n_frames, n_phones, K)
+    return (D * A).sum(axis=1) / (D.sum(axis=1) + delta)
+
+
+def design_matrix(dom: Dominance, units, n_units: int, degree: int, *, control: int = 0, clamp: float = CLAMP):
+    """E-step design matrix of one control: ``C* = X a`` with ``a`` all animeme coefficients.
+
+    Column ``unit·(M+1) + m`` holds ``D̃_{ij,k} ũ_ij^m`` summed over the occurrences ``j`` of
+    that unit (a phone and mode) seen at frame ``i``.
+
+    Parameters
+    ----------
+    dom : Dominance
+    units : (n_phones,) int, the unit (phone, mode) of each occurrence
+    n_units, degree : int
+    control : int, the row of ``dom.weights``
+
+    Returns
+    -------
+    X : scipy.sparse.csr_matrix, (n_frames, n_units·(degree+1)); duplicate entries are summed.
+    """
+    from scipy import sparse
+
+    n1 = degree + 1
+    P = animeme_powers(dom.u, degree, clamp=clamp) * dom.weights[control][:, None]
+    cols = (np.asarray(units)[dom.pattern.cols] * n1)[:, None] + np.arange(n1)
+    return sparse.csr_matrix((P.ravel(), cols.ravel(), dom.pattern.indptr * n1),
+                             shape=(dom.pattern.n_frames, n_units * n1))
+
+
+def sigma_jacobian(dom: Dominance, values, fit, sigma, labels, n_labels: int, *, control: int = 0,
+                   eps: float = EPS) -> np.ndarray:
+    """Jacobian of ``C*_k`` (hence of the residual) with respect to ``log σ_{p,k}`` of one control.
+
+    ``∂C_i/∂log σ_p = Σ_{j: p_j = p} D̃_ij g_ij (A_ij − C_i)``,
+    ``g_ij = |t_ij − c|^e · 2σ² / (σ² + ε)²``
+    (exact also with δ, since ``C = Σ_j D̃_ij A_ij``).
+
+    Parameters
+    ----------
+    dom : Dominance
+    values : (nnz,) animeme values ``A_ij`` of this control
+    fit : (n_frames,) ``C*`` of this control
+    sigma : (n_phones,) σ of each occurrence, this control
+    labels : (n_phones,) int phone label of each occurrence
+    n_labels : int
+
+    Returns
+    -------
+    J : (n_frames, n_labels) float64, dense (a phone set has a few dozen labels)
+    """
+    rows, cols = dom.pattern.rows, dom.pattern.cols
+    s2 = np.asarray(sigma, dtype=np.float64) ** 2
+    g = dom.dist * (2.0 * s2 / (s2 + eps) ** 2)[cols]
+    vals = dom.weights[control] * g * (values - fit[rows])
+    flat = rows * n_labels + np.asarray(labels)[cols]
+    return np.bincount(flat, vals, minlength=dom.pattern.n_frames * n_labels).reshape(-1, n_labels)

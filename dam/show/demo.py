@@ -1,0 +1,418 @@
+"""``make demo`` (``dam demo --out out``): the whole pipeline on the bundled data, ending in a web page.
+
+1. **Corpus**: the default virtual-actor corpus (100 takes, seed 0, character tilly, actor face
+   ``actor``) in ``OUT/corpus``, reused when one made with the same settings is already there.
+2. **Retarget** every take's capture onto the character by the trained route (the most accurate
+   of the three): fitted on the training takes' captures and true curves, applied to every take;
+   its error against the truth is reported per split.
+3. **Train** DAM (the cross-validated parameters; and DESIGN.md's defaults, whose modes are
+   pictured), Cohen–Massaro and MMM on the *retargeted* curves of the training takes
+   (Cohen–Massaro on fewer takes and evaluations: its nonlinear fit is the slow one), and score
+   them against the true curves of the test takes.
+4. **Synthesize** two held-out sentences with DAM: a test take from its TextGrid, and the
+   project's recorded sentence (``tests/data/speech/dashwood.wav``) aligned by ``dam.speech.aligner``;
+   each is exported as ``.anim``, animated ``.glb`` and ``.csv``.
+5. **Pictures**: Figure 4, a phone's modes, a sentence's dominance, the retarget fit, and a movie.
+6. **Page**: ``OUT/index.html`` with all of it and the ``.glb`` playing in model-viewer.
+
+Every file is written atomically, so a failed run leaves whole files only; a re-run reuses the corpus.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+import time
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+from crossmap.io.atomic import atomic_file
+
+from dam.errors import DamError
+
+__all__ = ["run_demo", "DEMO_DAM", "MODES_DAM", "CORPUS_SETTINGS"]
+
+ROOT = Path(__file__).resolve().parents[1]
+SPEECH = ROOT / "tests" / "data" / "speech" / "dashwood.wav"
+#: DAM parameters for the demo's synthesis and comparison: those ``benchmarks/dam_select.py``
+#: chose by validation inside the training split (``SELECTED`` of ``benchmarks/dam_compare.py``:
+#: a heavier-tailed dominance and one mode per phone, see benchmarks/RESULTS.md).
+DEMO_DAM = {"exponent": 0.6, "clamp": 0.0, "max_modes": 1}
+#: The DAM whose modes the demo pictures (and scores beside the selected one): DESIGN.md's defaults.
+MODES_DAM: dict = {}
+#: What a corpus must have been made with to be reused (besides its number of takes).
+CORPUS_SETTINGS = {"seed": 0, "character": "tilly", "actor": "actor", "fps": 60.0, "label_swaps": 0.0}
+_LIPS = ("jawOpen", "mouthClose", "mouthPucker", "mouthFunnel")
+
+
+class _Stages:
+    """The progress display: one numbered line per stage on stderr (stdout stays for the summary)."""
+
+    def __init__(self, n: int, enabled: bool):
+        self.n, self.enabled, self.i, self.t0 = n, enabled, 0, time.perf_counter()
+        self.seconds = {}
+
+    def __call__(self, what: str) -> None:
+        self.i += 1
+        self._start, self._what = time.perf_counter(), what
+        if self.enabled:
+            print(f"[{self.i}/{self.n}] {what} ...", file=sys.stderr, flush=True)
+
+    def done(self, key: str, note: str = "") -> None:
+        self.seconds[key] = round(time.perf_counter() - self._start, 2)
+        if self.enabled:
+            print(f"      {note + '; ' if note else ''}{self.seconds[key]:.1f} s", file=sys.stderr, flush=True)
+
+
+def _corpus_matches(folder: Path, takes: int) -> bool:
+    """A corpus in ``folder`` made by this generator with the demo's settings and ``takes`` takes."""
+    from crossmap.errors import CrossmapError
+
+    from dam.actor.takes import GENERATOR_VERSION
+    from dam.corpus import read_corpus
+
+    try:
+        corpus = read_corpus(folder, require=("capture", "curves", "alignment"))
+    except (CrossmapError, DamError, OSError):   # missing, incomplete or foreign: make a new one
+        return False
+    m = corpus.manifest
+    return (m.get("generator") == "dam.actor" and m.get("generator_version") == GENERATOR_VERSION
+            and len(m.get("takes", [])) == takes and all(m.get(k) == v for k, v in CORPUS_SETTINGS.items()))
+
+
+def _rmse(curves, truths) -> float:
+    err = np.concatenate([(c.select(t.names).values - t.values).ravel() for c, t in zip(curves, truths)])
+    return float(np.sqrt(np.mean(err ** 2)))
+
+
+def _merge(*comparisons):
+    """One Comparison of methods fitted on different training sets but scored on the same test takes."""
+    from dam.evaluate.compare import Comparison
+
+    parts = {}
+    for attr in ("estimators", "scores", "predictions", "fit_seconds"):
+        parts[attr] = {m: v for c in comparisons for m, v in getattr(c, attr).items()}
+    order = [m for m in ("dam", "dam_modes", "cohen_massaro", "mmm") if m in parts["scores"]]
+    parts = {a: {m: d[m] for m in order} for a, d in parts.items()}
+    return Comparison(**parts, truth=comparisons[0].truth, test=comparisons[0].test)
+
+
+def _modes_phone(model) -> str:
+    """The phone to show the modes of: most modes, then most occurrences (a bilabial on a tie)."""
+    from dam.phones.arpabet import BILABIALS
+
+    return max(model.phones, key=lambda p: (model.n_modes[model.phones.index(p)], p in BILABIALS,
+                                            model.counts[model.phones.index(p)]))
+
+
+def _export(curves, rig, stem: Path) -> dict:
+    import crossmap
+    from crossmap.io import curves_options
+
+    files = {}
+    for suffix in (".anim", ".glb", ".csv"):
+        path = stem.with_suffix(suffix)
+        crossmap.save(curves, path, **curves_options(path, rig=rig))
+        files[suffix[1:]] = path
+    return files
+
+
+def _single_threaded(func):
+    """Run ``func`` with BLAS and OpenMP on one thread: the pipeline's linear algebra is many small
+    products, which threads only slow down when the cores are shared (training DAM on 5 takes took
+    53 s instead of 1.1 s with the default threads on this project's two busy cores)."""
+    import functools
+
+    @functools.wraps(func)
+    def wrapper(*args, **kwargs):
+        # threadpoolctl limits the libraries loaded when it starts: load scipy's and scikit-learn's first
+        import scipy.linalg  # noqa: F401
+        import scipy.optimize  # noqa: F401
+        import scipy.sparse.linalg  # noqa: F401
+        import sklearn.linear_model  # noqa: F401
+        from threadpoolctl import threadpool_limits
+
+        with threadpool_limits(limits=1):
+            return func(*args, **kwargs)
+    return wrapper
+
+
+@_single_threaded
+def run_demo(out, *, corpus=None, takes: int = 100, progress: bool = True, cm_takes: int = 20,
+             cm_max_nfev: int = 30, dam_params: dict | None = None, modes_params: dict | None = None,
+             audio=None, transcript: str | None = None, movie_seconds: float = 5.0,
+             movie_size: tuple[int, int] = (640, 480), panel: tuple[int, int] = (560, 440),
+             viewer_js=None) -> dict:
+    """Run the whole pipeline and write ``out/index.html`` (see the module docstring).
+
+    Parameters
+    ----------
+    out : output folder (created; its files are replaced)
+    corpus : corpus folder to use; default ``out/corpus``, made (or reused when it matches) there.
+        A given folder that exists is used as it is.
+    takes : takes of a corpus it makes (80% train, 20% test)
+    progress : a line per stage and progress bars on stderr
+    cm_takes : training takes for Cohen–Massaro (its fit is the slow one), the first of the split
+    cm_max_nfev : function evaluations per control for Cohen–Massaro's least squares
+    dam_params : parameters of the DAM that synthesizes (default :data:`DEMO_DAM`)
+    modes_params : parameters of the DAM whose modes are pictured (default :data:`MODES_DAM`)
+    audio, transcript : the recorded sentence (default the dashwood fixture and its ``.txt``)
+    movie_seconds : length of the movie (the start of the recorded sentence)
+    movie_size, panel : pixels of the movie and of one panel of the retarget picture
+    viewer_js : model-viewer's script (default: :func:`dam.show.page.find_model_viewer`)
+
+    Returns
+    -------
+    dict: ``page`` (path of index.html), ``files``, the retarget errors, the comparison, the
+    stage times; also written to ``out/summary.json``.
+    """
+    import crossmap
+    from crossmap.characters.library import load_character
+    from crossmap.mapper.estimator import CrossMapper
+    from crossmap.progress import track
+    from crossmap.retarget.report import chosen_frames
+    from crossmap.viz import animate, render_fit
+
+    from dam.actor.takes import write_corpus
+    from dam.speech.aligner import align, read_transcript
+    from dam.phones.alignment import write_textgrid
+    from dam.baselines.common import MMM, CohenMassaro
+    from dam.corpus import read_corpus
+    from dam.evaluate.compare import compare
+    from dam.model.dam import DAM, save_model
+    from dam.show.page import find_model_viewer
+    from dam.show.plots import plot_dominance, plot_modes
+
+    out = Path(out)
+    if int(takes) != takes or takes < 5:
+        raise DamError(f"takes must be an integer >= 5 (a test split needs one), got {takes!r}")
+    if not (int(cm_takes) == cm_takes and cm_takes >= 1):
+        raise DamError(f"cm_takes must be a positive integer, got {cm_takes!r}")
+    audio = SPEECH if audio is None else Path(audio)
+    if transcript is None:
+        transcript = read_transcript(audio.with_suffix(".txt"))
+    transcript = " ".join(transcript.split())
+    viewer_js = find_model_viewer(viewer_js)          # fail before the long work, not after it
+    out.mkdir(parents=True, exist_ok=True)
+    for sub in ("retarget", "models", "synth", "pictures"):
+        (out / sub).mkdir(exist_ok=True)
+    stage = _Stages(7, progress)
+    character, actor = CORPUS_SETTINGS["character"], CORPUS_SETTINGS["actor"]
+    rig = load_character(character)
+
+    # 1. corpus
+    made_here = corpus is None or not Path(corpus).exists()
+    corpus_dir = out / "corpus" if corpus is None else Path(corpus)
+    stage(f"virtual-actor corpus in {corpus_dir}")
+    if made_here and not _corpus_matches(corpus_dir, takes):
+        write_corpus(corpus_dir, n_takes=takes, seed=CORPUS_SETTINGS["seed"], character=rig,
+                     actor=load_character(actor), character_name=character, actor_name=actor,
+                     fps=CORPUS_SETTINGS["fps"], label_swaps=CORPUS_SETTINGS["label_swaps"], progress=progress)
+        how = "made"
+    else:
+        how = "reused"
+    c = read_corpus(corpus_dir, require=("capture", "curves", "alignment"))
+    if c.manifest.get("character", character) != character:     # a given corpus of another character
+        character = c.manifest["character"]
+        rig = load_character(character)
+    train, test = c.split("train"), c.split("test")
+    stage.done("corpus", f"{how}: {len(train)} train, {len(test)} test takes")
+
+    # 2. retarget
+    stage(f"retargeting {len(train) + len(test)} captures onto {character} (trained route)")
+    truth = {t.id: t.curves for t in train + test}
+    alignment = {t.id: t.alignment for t in train + test}
+    captures = {t.id: t.capture for t in track(train + test, desc="reading captures", unit="take",
+                                                enabled=progress)}
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        mapper = CrossMapper(rig=rig, route="trained").fit([captures[t.id] for t in train],
+                                                           [truth[t.id] for t in train])
+    unsolved = sorted({str(w.message) for w in caught})
+    crossmap.save(mapper, out / "retarget" / "mapper.npz")
+    results = {}
+    for t in track(train + test, desc="retarget", unit="take", enabled=progress):
+        results[t.id] = mapper.retarget(captures[t.id])
+        crossmap.save(results[t.id].curves, out / "retarget" / f"{t.id}.csv")
+    retarget = {split: _rmse([results[t.id].curves for t in takes_], [truth[t.id] for t in takes_])
+                for split, takes_ in (("train", train), ("test", test))}
+    stage.done("retarget", f"weight RMSE against the truth: train {retarget['train']:.4f}, "
+                           f"test {retarget['test']:.4f}")
+
+    # 3. train and compare
+    stage(f"training two DAMs and MMM on {len(train)} retargeted takes, Cohen-Massaro on "
+          f"{min(cm_takes, len(train))}; scoring on {len(test)} held-out takes")
+    train_pairs = [(results[t.id].curves.select(rig.names), alignment[t.id]) for t in train]
+    test_pairs = [(truth[t.id], alignment[t.id]) for t in test]
+    params = DEMO_DAM if dam_params is None else dict(dam_params)
+    modes_params = MODES_DAM if modes_params is None else dict(modes_params)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")       # unseen-phone and convergence notes: the table says how it went
+        main = compare(train_pairs, test_pairs, methods={"dam": DAM(**params), "dam_modes": DAM(**modes_params),
+                                                         "mmm": MMM()}, rig=rig, progress=progress)
+        cm = compare(train_pairs[:cm_takes], test_pairs, methods={"cohen_massaro": CohenMassaro(
+            max_nfev=cm_max_nfev)}, rig=rig, progress=progress)
+    comparison = _merge(main, cm)
+    dam = comparison.estimators["dam"]
+    for name, est in comparison.estimators.items():
+        save_model(est, out / "models" / f"{name}.npz")
+    stage.done("train", "; ".join(f"{m} NRMSE {s.mean()['nrmse']:.3f}" for m, s in comparison.scores.items()))
+
+    # 4. synthesize and export
+    stage("synthesizing a held-out sentence from its TextGrid and one from audio (pocketsphinx)")
+    held = test[0]
+    spoken = align(audio, transcript)
+    fps = truth[held.id].fps
+    synth = {"heldout": (dam.predict(alignment[held.id], fps, rig=rig), alignment[held.id]),
+             "recorded": (dam.predict(spoken, fps, rig=rig), spoken)}
+    files = {}
+    for name, (curves, al) in synth.items():
+        files[name] = _export(curves, rig, out / "synth" / name)
+        write_textgrid(al, out / "synth" / f"{name}.TextGrid")
+        files[name]["TextGrid"] = out / "synth" / f"{name}.TextGrid"
+    with atomic_file(out / "synth" / f"recorded{audio.suffix}", "wb") as f:
+        f.write(audio.read_bytes())
+    stage.done("synth", f"{held.id} ({alignment[held.id].end:.1f} s) and {audio.name} ({spoken.end:.1f} s, "
+                        f"{len(spoken)} phones)")
+
+    # 5. pictures
+    stage("pictures: Figure 4, modes, dominance, retarget fit")
+    pics = out / "pictures"
+    shown = ["dam", "cohen_massaro", "mmm"]
+    comparison.plot(pics / "figure4.png", take=0, control="jawOpen", methods=shown)
+    comparison.plot(pics / "figure4_mouthClose.png", take=0, control="mouthClose", methods=shown)
+    with_modes = comparison.estimators["dam_modes"]
+    phone = _modes_phone(with_modes.model_)
+    plot_modes(with_modes, phone, pics / "modes.png", controls=[n for n in _LIPS if n in dam.controls_] or None)
+    heldout_al = alignment[held.id]
+    plot_dominance(dam, heldout_al, pics / "dominance.png", control="jawOpen",
+                   span=(0.0, min(heldout_al.end, 2.5)),
+                   title=f"dominance on jawOpen, the first 2.5 s of the held-out {held.id}")
+    fit = results[held.id]
+    render_fit(rig, fit, chosen_frames(fit, rig), pics / "retarget_fit.png", panel=tuple(panel),
+               title=f"{held.id}, trained route")
+    stage.done("pictures", f"modes of {phone}")
+
+    # 6. movie
+    stage(f"movie: the first {movie_seconds:g} s of the recorded sentence")
+    rec = synth["recorded"][0]
+    clip = rec.slice(rec.start, rec.start + movie_seconds)
+    animate(rig, clip, out / "movie.mp4", fps=30.0, size=tuple(movie_size), title=f"DAM, from {audio.name}",
+            progress=progress)
+    stage.done("movie", f"{clip.duration:.1f} s at 30 fps")
+
+    # 7. page
+    stage("page")
+    facts = dict(corpus=_rel(out, corpus_dir / "manifest.json"), n_markers=len(results[held.id].labels),
+                 character=character, n_controls=rig.n_controls, retarget=retarget, unsolved=unsolved,
+                 held=held.id, phone=phone, transcript=transcript, audio=audio.name, n_train=len(train),
+                 n_test=len(test), cm_takes=min(cm_takes, len(train)), cm_max_nfev=cm_max_nfev, params=params,
+                 modes_params=modes_params)
+    page = _write_page(out, comparison, files, facts, viewer_js)
+    summary = {"page": str(page), "corpus": str(corpus_dir), "corpus_reused": how == "reused",
+               "retarget_rmse": retarget, "comparison": comparison.as_dict(),
+               "cohen_massaro": {"train_takes": min(cm_takes, len(train)), "max_nfev": cm_max_nfev},
+               "dam_params": params, "modes_dam_params": modes_params, "modes_phone": phone,
+               "files": {k: {s: str(p) for s, p in v.items()} for k, v in files.items()},
+               "seconds": stage.seconds}
+    with atomic_file(out / "summary.json", "w") as f:
+        json.dump(summary, f, indent=1)
+    stage.done("page", str(page))
+    return summary
+
+
+def _rel(out: Path, path: Path) -> str:
+    return Path(os.path.relpath(path, out)).as_posix()
+
+
+def _params(params: dict) -> str:
+    return ", ".join(f"{k}={v}" for k, v in params.items()) or "the design's default parameters"
+
+
+def _write_page(out: Path, comparison, files: dict, f: dict, viewer_js) -> Path:
+    """index.html: what each stage did, with its pictures, numbers and files."""
+    from dam.evaluate.compare import _TITLES
+    from dam.show.page import Section, write_page
+
+    titles = {**_TITLES, "dam_modes": "DAM (defaults, modes)"}
+
+    scores = {m: s.mean() for m, s in comparison.scores.items()}
+    rows = [[titles.get(m, m), s["nrmse"], s["correlation"], s["peak_error"],
+             "-" if s["closure_rate"] is None else f"{100 * s['closure_rate']:.1f}%",
+             round(comparison.fit_seconds[m], 1), f["cm_takes"] if m == "cohen_massaro" else f["n_train"]]
+            for m, s in scores.items()]
+    if comparison.truth.closure_rate is not None:
+        rows.append(["(truth)", "", "", "", f"{100 * comparison.truth.closure_rate:.1f}%", "", ""])
+    best = min(scores, key=lambda m: scores[m]["nrmse"])
+    others = ", ".join(f"{titles[m]} {scores[m]['nrmse']:.3f}" for m in scores if m != "dam")
+    verdict = (f"DAM's mean NRMSE is {scores['dam']['nrmse']:.3f} against {others}: "
+               + ("DAM is the most accurate here." if best == "dam" else
+                  f"{titles[best]} is more accurate than DAM on this split, by that measure."))
+    closures = {m: s["closure_rate"] for m, s in scores.items() if s["closure_rate"] is not None}
+    if "dam" in closures:
+        verdict += (f" DAM closes the lips on {100 * closures['dam']:.1f}% of the bilabials, "
+                    + ", ".join(f"{titles[m]} on {100 * r:.1f}%" for m, r in closures.items() if m != "dam") + ".")
+    links = [(f"{label}: {kind}", _rel(out, p)) for label, key in (("held-out sentence", "heldout"),
+                                                                   ("recorded sentence", "recorded"))
+             for kind, p in files[key].items()]
+    links += [("the recording", f"synth/recorded{Path(f['audio']).suffix}"),
+              ("trained mapper (crossmap.load)", "retarget/mapper.npz"),
+              ("retargeted curves of every take", "retarget/"),
+              *[(f"{titles.get(m, m)} model (dam.model.dam.load_model)", f"models/{m}.npz") for m in scores],
+              ("summary.json", "summary.json"), ("the corpus", f["corpus"])]
+    unsolved = "".join(f" The route notes: {u}." for u in f["unsolved"])
+    sections = [
+        Section("The character speaking", f"The recorded sentence “{f['transcript']}” ({f['audio']}), "
+                f"aligned to its transcript by pocketsphinx and synthesized by DAM, playing on "
+                f"{f['character']} in model-viewer (drag to turn it). The file is synth/recorded.glb: the "
+                "mesh, its morph targets and one weights animation.", model="viewer"),
+        Section("The movie", "The first seconds of the same synthesis, rendered off-screen by "
+                "crossmap.viz.animate (pyvista).", video="movie.mp4"),
+        Section("1. Retargeting the captures",
+                f"Every take's capture (the actor's {f['n_markers']} markers, head motion, noise and gaps) is "
+                f"retargeted onto {f['character']}'s {f['n_controls']} controls by the trained route: a "
+                f"regression from stabilized marker motion "
+                f"to controls, learned from the {f['n_train']} training takes' captures and true curves, "
+                f"then the bounded temporal solve. Weight RMSE against the virtual actor's truth: "
+                f"{f['retarget']['train']:.4f} on the training takes, {f['retarget']['test']:.4f} on the "
+                f"{f['n_test']} held-out takes.{unsolved}\n\nBelow: held-out take {f['held']} at its worst, "
+                f"median and most open frames, the character posed by the fit beside the markers coloured "
+                f"by how far the fit missed them (mm).",
+                images=["pictures/retarget_fit.png"]),
+        Section("2. What DAM learned",
+                f"DAM is trained on the retargeted curves of the training takes, not on the truth: what a "
+                f"studio would have. Each phone has one or more modes, each mode an animeme (a cubic in the "
+                f"phone's local time u) per control. The DAM that synthesizes here uses the parameters "
+                f"benchmarks/dam_select.py chose by validation inside the training split "
+                f"({_params(f['params'])}); they keep one mode per phone, which the validation found best "
+                f"on this corpus (benchmarks/RESULTS.md says why). To show modes, a second DAM with "
+                f"{_params(f['modes_params'])} is trained on the same curves and scored in the table below; "
+                f"the phone {f['phone']} has the most modes in it:",
+                images=["pictures/modes.png"]),
+        Section("Dominance: how neighbouring phones share the mouth",
+                "The synthesizing DAM on a held-out sentence. Each phone's dominance reaches past its own "
+                "interval (its width σ is learned per phone and control). Normalized, the dominances say "
+                "at every instant how much each phone decides the control; the curve is the blend of the "
+                "phones' animemes with those weights, which is coarticulation.", images=["pictures/dominance.png"]),
+        Section("3. DAM against Cohen-Massaro and MMM",
+                f"All the methods learn from the same retargeted training curves (Cohen-Massaro from the "
+                f"first {f['cm_takes']} training takes only, with at most {f['cm_max_nfev']} function "
+                f"evaluations per control: its nonlinear fit is the slow one, and the demo keeps it "
+                f"affordable), and are scored against the true curves of the {f['n_test']} held-out takes: "
+                f"NRMSE and peak error (lower is better), correlation (higher is better), and how often the "
+                f"lips close on bilabials (M, B, P). Fit time is CPU seconds.\n\n{verdict}",
+                table=(["method", "NRMSE", "corr", "peak err", "closure", "fit s", "train takes"], rows),
+                images=["pictures/figure4.png", "pictures/figure4_mouthClose.png"]),
+        Section("4. Files", "The synthesized curves, in the formats the tools read: Maya .anim (blendShape "
+                "weight curves), the animated glTF .glb, CSV (time and one column per control), and the "
+                "alignments as TextGrids.", links=links),
+    ]
+    intro = ("The whole crossmap + dam pipeline on the virtual actor's corpus: motion capture is retargeted "
+             "onto the character's blend-shape controls, Dominated Animeme Models learn lip-sync from those "
+             "curves, and new speech (a held-out sentence, and a recording aligned by pocketsphinx) is "
+             "synthesized and exported. Made by `make demo` (`dam demo --out out`).")
+    return write_page(out, title="crossmap + dam: from capture to lip-sync", intro=intro, sections=sections,
+                      model=files["recorded"]["glb"], viewer_js=viewer_js)
