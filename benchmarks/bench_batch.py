@@ -84,7 +84,7 @@ def main() -> None:
     custom = _load_task(args.task) if args.task else None
 
     from dam.actor.takes import write_corpus
-    from crossmap.characters.library import load_character
+    from crossmap.characters import load_character
 
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)

@@ -9,7 +9,7 @@ marker noise (0.1 mm) and 10% of the marker-frames missing in dropout runs of 3-
   mouth landmarks as markers; the actor's curves drive the 22 matching ARKit shapes, the others
   stay 0. Skipped with a message when ../shared is absent.
 
-Per frame: ``crossmap.solve.core.solve_frames`` against a loop of ``scipy.optimize.lsq_linear`` (the
+Per frame: ``crossmap.solve.solve_frames`` against a loop of ``scipy.optimize.lsq_linear`` (the
 default ``trf`` and the exact ``bvls``) on the same frames, and against the floor, the
 unconstrained ridge solve of the same frames (one Gram per visibility pattern, one batched
 solve). Whole take: ``solve_take`` with the temporal weight from ``choose_smoothing`` against
@@ -42,7 +42,7 @@ from scipy.optimize import lsq_linear
 import crossmap
 from crossmap import solve as S
 from crossmap.solve._banded import temporal_diagonals
-from crossmap.characters.library import load_character
+from crossmap.characters import load_character
 
 ROOT = Path(__file__).resolve().parents[1]
 # ../shared beside the checkout (CI, the main tree) or beside the worktrees' folder.
@@ -263,7 +263,8 @@ def end_to_end(W, rig, args):
     sys.path.insert(0, str(ROOT / "tests"))
     from capture_sim import record
 
-    from crossmap.headframe.take import gather, stabilize_take
+    from crossmap.markers.labels import gather
+    from crossmap.headframe.take import stabilize_take
     from crossmap.mapper.estimator import CrossMapper
 
     print(f"\n## crossmap retarget end to end (read C3D, solve, write CSV): {len(W)} frames")

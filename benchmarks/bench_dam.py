@@ -28,7 +28,7 @@ import warnings  # noqa: E402
 import numpy as np  # noqa: E402
 from threadpoolctl import threadpool_limits  # noqa: E402
 
-from crossmap.characters.library import load_character  # noqa: E402
+from crossmap.characters import load_character  # noqa: E402
 from dam.model import dominance as dm  # noqa: E402
 from dam.actor.takes import generate_takes  # noqa: E402
 from dam.phones.alignment import Alignment  # noqa: E402

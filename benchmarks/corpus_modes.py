@@ -18,7 +18,7 @@ import numpy as np
 from sklearn.cluster import KMeans
 from sklearn.metrics import adjusted_rand_score
 
-from crossmap.characters.library import load_character
+from crossmap.characters import load_character
 from crossmap.io.atomic import atomic_file
 from dam.actor.articulation import STYLES
 from dam.actor.takes import generate_takes, phone_occurrences

@@ -19,7 +19,7 @@ import tempfile  # noqa: E402  (after the thread pinning, which must precede num
 import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 
-from crossmap.characters.library import load_character  # noqa: E402
+from crossmap.characters import load_character  # noqa: E402
 from dam.actor.takes import generate_takes, write_corpus  # noqa: E402
 from dam.phones.arpabet import Lexicon  # noqa: E402
 

@@ -42,10 +42,10 @@ sys.path.insert(0, str(ROOT / "tests"))
 
 import crossmap  # noqa: E402
 from crossmap import solve as S  # noqa: E402
-from crossmap.characters.library import load_character  # noqa: E402
+from crossmap.characters import load_character  # noqa: E402
 from crossmap.mapper.estimator import CrossMapper  # noqa: E402
 
-from capture_sim import drive_curves, record  # noqa: E402
+from crossmap.examples import drive_curves, record  # noqa: E402
 
 ICT = next((d / "shared" / "external" / "ict-facekit" for d in (ROOT.parent, ROOT.parent.parent)
             if (d / "shared").is_dir()), ROOT.parent / "shared" / "external" / "ict-facekit")
@@ -237,7 +237,7 @@ def actor_is_not_character(tilly, actor, takes, oracle, args):
 # -- 3. dense tracks -----------------------------------------------------------------------------
 def dense(args):
     from crossmap.core.rig import triangulate
-    from crossmap.headframe.stabilize import head_rigid_vertices
+    from crossmap.core.rig import head_rigid_vertices
 
     if not (ICT / "manifest.json").is_file():
         say(f"\n### 3. Dense tracks: skipped, {ICT} is absent")

@@ -19,7 +19,7 @@ import sys  # noqa: E402
 import warnings  # noqa: E402
 from pathlib import Path  # noqa: E402
 
-from crossmap.characters.library import load_character  # noqa: E402
+from crossmap.characters import load_character  # noqa: E402
 from dam.actor.takes import generate_takes  # noqa: E402
 from dam.baselines.common import MMM, CohenMassaro  # noqa: E402
 from dam.evaluate.compare import compare  # noqa: E402

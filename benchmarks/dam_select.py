@@ -18,7 +18,7 @@ import warnings  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-from crossmap.characters.library import load_character  # noqa: E402
+from crossmap.characters import load_character  # noqa: E402
 from dam.actor.takes import generate_takes  # noqa: E402
 from dam.baselines.common import MMM, CohenMassaro  # noqa: E402
 from dam.evaluate.metrics import score  # noqa: E402

@@ -16,7 +16,7 @@ import tracemalloc
 
 import numpy as np
 
-from crossmap.characters.library import CHARACTERS, load_character
+from crossmap.characters import CHARACTERS, load_character
 
 
 def peak_of(fn) -> tuple[float, float]:

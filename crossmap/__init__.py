@@ -1,15 +1,58 @@
 """crossmap: facial capture to a character's blend-shape control curves.
 
-The pipeline: read capture (:mod:`crossmap.io`), stabilize the head, put markers in
-correspondence with a :class:`Rig`, and solve bounded regularized least squares for the controls.
+The tree is the pipeline, each folder a stage, each module one concern::
+
+    core/        the records every stage passes: Rig (V, F, B, controls, regions, sites),
+                 Capture (X with NaN gaps), Curves (w over time)
+    io/          one reader/writer module per file format behind one registry (load, save)
+    markers/     which capture marker is which: labels, dense v<index> tracks or closest points,
+                 embedded on the rig once (an Embedding: sites, head-rigid markers, similarity)
+    headframe/   the head's motion removed: robust per-frame poses, a take in one head frame
+    mapper/      the routes to a basis (geometric, key-face, trained) and the CrossMapper
+                 estimator that applies any of them; its file
+    solve/       the one bounded regularized least-squares core (per frame, whole take, GCV)
+    retarget/    files in, files out: a take's retarget job, its report
+    maths/       shared numerical pieces below the stages: rigid and similarity transforms,
+                 robust fits, head poses, penalized smoothing and its roughness bands
+    characters/  the procedural characters and the committed ones (meshes/)
+    viz.py       off-screen renders and movies;  batch.py  many takes, here or on dask
+    examples.py  example captures with known truth, for notebooks and tests
+    cli.py       the ``crossmap`` command, thin over the library
+
+Layering: ``core`` and ``maths`` import nothing above them, ``io`` only ``core``, every stage only
+the stages before it; nothing in ``crossmap`` imports ``dam``. Modules of upper layers (and other
+packages: dam's model files) make their NPZ kinds readable by entry points
+(:data:`crossmap.io.npz.KIND_MODULES`), never by a name written into ``io``.
+
+Vocabulary: *controls* are the rig's sliders (``rig.names``, ``curves.names``: control names);
+*weights* ``w`` are their values; a *key face* is a pose the actor performs for the key-face
+route, a *keyframe* a key of an exported animation curve.
 """
 
+from crossmap.characters import load_character
 from crossmap.core.capture import Capture
 from crossmap.core.curves import Curves
-from crossmap.errors import CaptureError, CrossmapError, FormatError, RigError
-from crossmap.io import available_formats, load, load_rig, save
 from crossmap.core.rig import Rig, Sites
+from crossmap.errors import CaptureError, CrossmapError, CurvesError, FormatError, RigError
+from crossmap.io import available_formats, load, load_rig, save
+from crossmap.io.keys import KeyFaces, read_keys
 
-__all__ = ["Rig", "Sites", "Capture", "Curves", "load", "load_rig", "save", "available_formats",
-           "CrossmapError", "FormatError", "RigError", "CaptureError"]
+__all__ = ["Rig", "Sites", "Capture", "Curves", "KeyFaces", "read_keys", "load", "load_rig", "save",
+           "available_formats", "load_character", "CrossMapper", "Retarget", "load_mapper", "examples",
+           "CrossmapError", "FormatError", "RigError", "CaptureError", "CurvesError"]
 __version__ = "0.1.0"
+
+#: loaded on first use: the estimator brings scikit-learn, which a command that only reads and
+#: writes files does not need
+_LAZY = {"CrossMapper": "crossmap.mapper", "Retarget": "crossmap.mapper", "load_mapper": "crossmap.mapper",
+         "examples": None}
+
+
+def __getattr__(name):
+    if name in _LAZY:
+        import importlib
+
+        if _LAZY[name] is None:
+            return importlib.import_module(f"crossmap.{name}")
+        return getattr(importlib.import_module(_LAZY[name]), name)
+    raise AttributeError(f"module 'crossmap' has no attribute {name!r}")

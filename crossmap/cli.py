@@ -51,7 +51,7 @@ def print_summary(info: dict, as_json: bool, title: str) -> None:
 
 
 def _cmd_characters(args) -> None:
-    from crossmap.characters.library import build_all
+    from crossmap.characters import build_all
 
     for name, rig in build_all(args.out, args.only, preview=not args.no_preview).items():
         print(f"{name}: {rig.n_verts} vertices, {len(rig.F)} faces, {rig.n_controls} controls "
@@ -168,17 +168,17 @@ def _cmd_keys(args) -> int:
     import os
     from pathlib import Path
 
-    from crossmap.headframe.take import head_rigid_columns
     from crossmap.io import load_rig, save
     from crossmap.mapper.proposals import propose_keys
+    from crossmap.markers.correspond import head_rigid_labels
     from crossmap.retarget.job import load_capture
 
     if Path(args.out).suffix.lower() != ".json":
         raise CrossmapError(f"{args.out}: a key-face file is written as .json")
     capture = load_capture(args.capture, args.units, args.up)
     rig = load_rig(args.rig) if args.rig else None
-    rigid = head_rigid_columns(capture, capture.labels, rig=rig,
-                               head_markers=args.head_markers.split(",") if args.head_markers else None)
+    rigid = [capture.labels.index(label) for label in head_rigid_labels(
+        capture, rig, head_markers=args.head_markers.split(",") if args.head_markers else None)]
     name = os.path.relpath(Path(args.capture).resolve(), Path(args.out).resolve().parent)
     keys = propose_keys(capture, rigid, args.count, neutral_frame=args.neutral_frame, seed=args.seed,
                         capture_name=name)
@@ -222,7 +222,7 @@ def parser_from_doc(prog: str, doc: str, version: str) -> tuple[argparse.Argumen
 
 def build_parser() -> argparse.ArgumentParser:
     from crossmap import __version__
-    from crossmap.characters.library import CHARACTERS
+    from crossmap.characters import CHARACTERS
 
     parser, sub = parser_from_doc("crossmap", __doc__, __version__)
 

@@ -1,4 +1,4 @@
-"""Exceptions raised by crossmap.
+"""Exceptions and warnings raised by crossmap.
 
 Every error about user input derives from :class:`CrossmapError` (itself a ``ValueError``), so a
 pipeline can catch one class and the CLI can turn it into one line and exit code 2.
@@ -8,7 +8,8 @@ from __future__ import annotations
 
 import os
 
-__all__ = ["CrossmapError", "FormatError", "FileAccessError", "RigError", "CaptureError", "CurvesError"]
+__all__ = ["CrossmapError", "FormatError", "FileAccessError", "RigError", "CaptureError", "CurvesError",
+           "CorrespondenceWarning", "StabilizeWarning"]
 
 
 class CrossmapError(ValueError):
@@ -52,3 +53,11 @@ class CaptureError(CrossmapError):
 
 class CurvesError(CrossmapError):
     """Control curves are inconsistent (shapes, NaN, names, fps)."""
+
+
+class CorrespondenceWarning(UserWarning):
+    """Capture markers that were left out of the correspondence, or a poor alignment."""
+
+
+class StabilizeWarning(UserWarning):
+    """Frames whose head pose could not be fitted and was interpolated from their neighbours."""

@@ -16,7 +16,8 @@ import numpy as np
 from crossmap.errors import CrossmapError, FileAccessError, FormatError
 
 __all__ = ["UNITS", "check_units", "convert_units", "check_names", "check_fps", "check_curves_not_empty",
-           "reading", "writing", "read_json_object", "warn_implausible_size", "ImplausibleSizeWarning"]
+           "reading", "writing", "read_json_object", "warn_implausible_size", "ImplausibleSizeWarning",
+           "shown"]
 
 #: metres per unit of length
 UNITS = {"mm": 1e-3, "cm": 1e-2, "m": 1.0}
@@ -27,6 +28,12 @@ PLAUSIBLE_SIZE_M = (0.03, 3.0)
 
 class ImplausibleSizeWarning(UserWarning):
     """A rig or capture is far too small or large for a face in the units it claims."""
+
+
+def shown(items, k: int = 5) -> str:
+    """The first ``k`` items for a message, quoted, and how many there are in all."""
+    items = list(items)
+    return ", ".join(map(repr, items[:k])) + (f", ... ({len(items)} in all)" if len(items) > k else "")
 
 
 def check_units(units, error=CrossmapError, what: str = "units") -> str:

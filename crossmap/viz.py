@@ -17,7 +17,6 @@ from crossmap.core.capture import Capture
 from crossmap.core.curves import Curves
 from crossmap.errors import CrossmapError
 from crossmap.io.atomic import atomic_file, scratch_file
-from crossmap.io.gltf import rig_weights
 from crossmap.progress import track
 from crossmap.core.rig import Rig
 from crossmap.validation import check_curves_not_empty, check_fps, convert_units
@@ -178,7 +177,7 @@ def animate(rig: Rig, curves: Curves, out: str | Path, *, captured=None, beside:
     -------
     Path of the written movie.
     """
-    w = rig_weights(curves, rig)
+    w = rig.weights_from(curves)
     check_curves_not_empty(curves, "animate")
     out = Path(out)
     suffix = out.suffix.lower()

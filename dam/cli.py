@@ -30,7 +30,7 @@ __all__ = ["main"]
 
 
 def _cmd_corpus(args) -> None:
-    from crossmap.characters.library import load_character
+    from crossmap.characters import load_character
 
     from dam.actor.takes import write_corpus
 
@@ -204,7 +204,7 @@ def _dam_params(args) -> dict:
 
 def _corpus_rig(corpus, rig: str | None):
     """The rig of ``--rig``, or the character the manifest names when this install has it (else None)."""
-    from crossmap.characters.library import load_character
+    from crossmap.characters import load_character
     from crossmap.errors import CrossmapError
 
     if rig is not None:
@@ -264,7 +264,7 @@ def _cmd_train(args) -> None:
 def _cmd_synth(args) -> None:
     import sys
 
-    from crossmap.characters.library import load_character
+    from crossmap.characters import load_character
     from crossmap.io import curves_options, save
 
     from dam.errors import DamError

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import crossmap
-from crossmap.characters.library import BASE_SHAPES, CHARACTERS, HEAD_RIGID_MARKERS, MARKER_SET, build_character
+from crossmap.characters import BASE_SHAPES, CHARACTERS, HEAD_RIGID_MARKERS, MARKER_SET, build_character
 from crossmap.core.rig import mirror_vertices
 
 from conftest import CHARACTER_NAMES, MESHES

@@ -23,7 +23,7 @@ TILLY, ACTOR = str(MESHES / "tilly"), str(MESHES / "actor")
 
 @pytest.fixture(scope="module")
 def corpus(tmp_path_factory):
-    from crossmap.characters.library import load_character
+    from crossmap.characters import load_character
     from dam.actor.takes import write_corpus
 
     out = tmp_path_factory.mktemp("corpus") / "corpus"
@@ -64,7 +64,7 @@ def test_bad_input_exits_2_with_one_line_and_writes_nothing(corpus, tmp_path, ca
         ([take(corpus, 0), "--rig", TILLY, "--keys", late, "--out", out], "past the capture's end .*: jawOpen"),
         ([take(corpus, 0), "--rig", TILLY, "--neutral-frame", 99999, "--out", out], "neutral frame 99999 is past"),
         ([take(corpus, 0), "--rig", TILLY, "--units", "m", "--out", out], "1,0..x too large"),
-        ([take(corpus, 0), "--rig", TILLY, "--l2", -1, "--out", out], "l2 must be a finite number >= 0"),
+        ([take(corpus, 0), "--rig", TILLY, "--l2", -1, "--out", out], "'l2' parameter of CrossMapper must be a float in the range"),
         ([take(corpus, 0), "--rig", TILLY, "--reduce", 0.01, "--out", out], "key reduction applies to"),
         ([take(corpus, 0), "--rig", TILLY, "--max-residual", 0, "--out", out], "max_residual must be a positive number of mm"),
     ]

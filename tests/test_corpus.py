@@ -9,7 +9,7 @@ from sklearn.cluster import KMeans
 from sklearn.metrics import adjusted_rand_score
 
 import crossmap
-from crossmap.characters.library import load_character
+from crossmap.characters import load_character
 from dam.phones.alignment import read_textgrid
 from dam.actor.articulation import STYLES
 from dam.cli import main as dam_main

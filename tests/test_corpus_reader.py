@@ -124,7 +124,7 @@ def test_key_faces_are_checked_against_capture_and_rig():
 # -- what a corpus holds --------------------------------------------------------------------
 def test_read_the_corpus_dam_corpus_wrote(corpus):
     c = read_corpus(corpus, require=("capture", "curves", "alignment"))
-    moss = crossmap.load(crossmap.characters.library.committed_meshes() / "moss")
+    moss = crossmap.load(crossmap.characters.committed_meshes() / "moss")
     assert c.fps == 60 and c.controls == moss.names
     assert c.train == ("take000", "take001") and c.test == ("take002",)
     take = c.takes["take002"]

@@ -6,13 +6,20 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from crossmap import Capture
-from crossmap.characters.library import HEAD_RIGID_MARKERS, MARKER_SET, load_character
-from crossmap.markers.correspond import (CorrespondenceWarning, Embedding, Similarity, check_units, closest_point,
-                                 correspond, embedding_basis, match_labels, match_vertices, region_scales,
-                                 similarity_transform, transfer_displacements)
+from crossmap.characters import HEAD_RIGID_MARKERS, MARKER_SET, load_character
+from crossmap.errors import CorrespondenceWarning
+from crossmap.markers.embedding import Embedding, embedding_basis
+from crossmap.maths.rigid import Similarity, similarity_transform
+from crossmap.markers.size import check_size as check_units
+from crossmap.markers.closest import closest_point
+from crossmap.markers.correspond import correspond
+from crossmap.markers.labels import match_labels
+from crossmap.markers.vertices import match_vertices
+from crossmap.markers.transfer import region_scales, transfer_displacements
 from crossmap.errors import CaptureError, RigError
 from crossmap.core.rig import Rig, triangulate
-from crossmap.headframe.stabilize import head_rigid_markers, stabilize
+from crossmap.markers.correspond import head_rigid_markers
+from crossmap.headframe.stabilize import stabilize
 
 from conftest import grid_rig
 

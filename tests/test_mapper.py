@@ -14,14 +14,14 @@ from sklearn.base import clone
 
 import crossmap
 from crossmap import Capture, CaptureError, CrossmapError, Curves, FormatError
-from crossmap.solve import core as S
-from crossmap.characters.library import HEAD_RIGID_MARKERS, load_character
-from crossmap.markers.correspond import CorrespondenceWarning
+from crossmap import solve as S
+from crossmap.characters import HEAD_RIGID_MARKERS, load_character
+from crossmap.errors import CorrespondenceWarning
 from crossmap.io.keys import KeyFaces
 from crossmap.mapper import CrossMapper, load_mapper, rig_fingerprint
-from crossmap.headframe.stabilize import head_rigid_vertices
+from crossmap.core.rig import head_rigid_vertices
 
-from capture_sim import drive_curves, record
+from crossmap.examples import drive_curves, record
 from conftest import grid_rig
 
 NOISE_MM = 0.2
@@ -68,10 +68,15 @@ jitter = lambda w: float(np.mean((w[2:] - 2 * w[1:-1] + w[:-2]) ** 2))
 def test_bad_parameters_and_fit_arguments(rigs, takes):
     tilly, _ = rigs
     cap = takes[0].capture
-    for params, match in [({"rig": None}, "rig must be a crossmap.Rig"), ({"route": "magic"}, "route must be one of"),
-                          ({"l1": -1}, "l1 must be a finite number >= 0"), ({"smooth": "lots"}, "smooth must be"),
-                          ({"cv": 1}, "cv must be a whole number >= 2"), ({"neutral_frame": -2}, "neutral_frame must"),
-                          ({"face": "twin"}, "face must be one of"), ({"alphas": [0.0]}, "alphas must be")]:
+    # scikit-learn's parameter checks (_parameter_constraints), raised as CrossmapError
+    for params, match in [({"rig": None}, "'rig' parameter of CrossMapper must be an instance of .*Rig"),
+                          ({"route": "magic"}, "'route' parameter .* must be a str among"),
+                          ({"l1": -1}, r"'l1' parameter .* must be a float in the range \[0.0, inf\)"),
+                          ({"smooth": "lots"}, "'smooth' parameter .* must be"),
+                          ({"cv": 1}, r"'cv' parameter .* must be an int in the range \[2, inf\)"),
+                          ({"neutral_frame": -2}, "'neutral_frame' parameter"),
+                          ({"face": "twin"}, "'face' parameter .* must be a str among"),
+                          ({"alphas": [0.0]}, "alphas must be")]:
         with pytest.raises(CrossmapError, match=match):
             CrossMapper(**{"rig": tilly, **params}).fit(cap)
     with pytest.raises(CrossmapError, match="the geometric route fits a Capture"):

@@ -3,7 +3,7 @@
 import tomllib
 from pathlib import Path
 
-from crossmap.characters.library import CHARACTERS, committed_meshes
+from crossmap.characters import CHARACTERS, committed_meshes
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -25,7 +25,7 @@ def test_reading_a_character_needs_no_libigl(monkeypatch):
     import sys
 
     code = ("import sys; sys.modules['igl'] = None\n"
-            "from crossmap.characters.library import load_character\n"
+            "from crossmap.characters import load_character\n"
             "print(load_character('moss').n_controls)")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd="/")
     assert r.returncode == 0, r.stderr

@@ -12,12 +12,12 @@ import pytest
 from PIL import Image
 
 from crossmap import Capture, CrossmapError
-from crossmap.characters.library import load_character
+from crossmap.characters import load_character
 from crossmap.mapper.estimator import CrossMapper
 from crossmap.retarget.report import SUMMARY_FORMAT, chosen_frames, summary, write_report
 from crossmap.viz import render_fit
 
-from capture_sim import record
+from crossmap.examples import record
 
 
 @pytest.fixture(scope="module")

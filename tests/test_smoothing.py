@@ -8,12 +8,32 @@ import scipy.sparse.linalg as sl
 from scipy.spatial.transform import Rotation
 
 from crossmap.errors import CrossmapError
-from crossmap.maths.smoothing import gcv_smoothing, smooth_poses, whittaker_smooth
-from crossmap.headframe.stabilize import HeadPoses
+from crossmap.maths.poses import HeadPoses, smooth_poses
+from crossmap.maths.smoothing import difference_gram, gcv_smoothing, minimize_log_grid, whittaker_smooth
 
 
 def _second_difference(n):
     return sp.diags([np.ones(n - 2), -2 * np.ones(n - 2), np.ones(n - 2)], [0, 1, 2], shape=(n - 2, n)).tocsc()
+
+
+def test_difference_gram_is_the_band_of_the_dense_product():
+    for n in (1, 2, 3, 4, 7, 12):
+        for order in (1, 2, 3):
+            D = np.diff(np.eye(n), n=order, axis=0)        # the order-th difference, (n - order, n)
+            dense = D.T @ D if len(D) else np.zeros((n, n))
+            G = difference_gram(n, order)
+            assert G.shape == (order + 1, n)
+            for b in range(order + 1):
+                want = np.zeros(n)
+                want[:max(n - b, 0)] = np.diagonal(dense, -b)
+                np.testing.assert_array_equal(G[b], want)
+
+
+def test_minimize_log_grid_refines_between_grid_points():
+    x = minimize_log_grid(lambda v: (v - 1.234) ** 2, np.linspace(-6, 6, 13), xatol=1e-4)
+    assert abs(x - 1.234) < 1e-3
+    # a minimum on the grid's edge stays inside the grid
+    assert minimize_log_grid(lambda v: v, np.linspace(0, 3, 4)) == pytest.approx(0.0, abs=0.02)
 
 
 def test_bad_input():
@@ -83,6 +103,6 @@ def test_hat_trace_is_the_exact_trace():
         D = (_second_difference(n).T @ _second_difference(n)).toarray()
         H = np.linalg.inv(np.eye(n) + s * D)
         y = np.random.default_rng(n).standard_normal(n)
-        z, trace = _whittaker(y, s)
+        z, trace = _whittaker(y, difference_gram(n, 2), s)
         assert trace == pytest.approx(np.trace(H), rel=1e-10)
         np.testing.assert_allclose(z, H @ y, atol=1e-10)

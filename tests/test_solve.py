@@ -1,4 +1,4 @@
-"""crossmap.solve.core: bad input, then agreement with scipy's lsq_linear and OSQP, KKT residuals, the
+"""crossmap.solve: bad input, then agreement with scipy's lsq_linear and OSQP, KKT residuals, the
 fallbacks, choosing the temporal weight, and the noise oracle on the actor rig."""
 
 from __future__ import annotations
@@ -11,9 +11,10 @@ import scipy.sparse as sp
 from scipy.optimize import lsq_linear
 
 from crossmap import CrossmapError
-from crossmap.solve import core as S
+from crossmap import solve as S
 from crossmap.solve._banded import TakeSystem, pdas_take, temporal_diagonals
 from crossmap.solve._boxqp import solve_frames_kernel
+from crossmap.solve.system import _frames
 
 
 def _basis(rng, m, K, cond=10.0):
@@ -275,7 +276,7 @@ def test_projected_newton_safeguard():
     A = _basis(rng, 6, 5, 30.0)
     Y = _targets(rng, A, 30, missing=0.2, noise=0.3)
     data = S.precompute(A, 0, 1)
-    fr = S._frames(data, Y)
+    fr = _frames(data, Y)
     system = TakeSystem(fr.H, fr.inv, fr.c, temporal_diagonals(30, 0.1, 1.0))
     w, it, _ = pdas_take(system, data.lo, data.hi, np.zeros((30, 5), np.int8), pdas_iter=1, tol=1e-12)
     assert it > 1
@@ -287,7 +288,7 @@ def test_compressed_band_is_the_restriction(monkeypatch):
     A = _basis(rng, 6, 5, 30.0)
     Y = _targets(rng, A, 40, missing=0.2, noise=0.3)
     data = S.precompute(A, 0, 1, l1=0.5)
-    fr = S._frames(data, Y)
+    fr = _frames(data, Y)
     system = TakeSystem(fr.H, fr.inv, fr.c, temporal_diagonals(40, 0.1, 1.0))
     free = rng.uniform(size=(40, 5)) < 0.6
 
@@ -337,7 +338,7 @@ def test_choose_smoothing_beats_per_frame():
 # -- the noise oracle on the actor rig -----------------------------------------------------------
 @pytest.fixture(scope="module")
 def actor_takes():
-    from crossmap.characters.library import load_character
+    from crossmap.characters import load_character
     from dam.actor.takes import generate_takes
 
     actor = load_character("actor")

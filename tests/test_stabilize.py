@@ -5,13 +5,16 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from crossmap.characters.library import HEAD_RIGID_MARKERS, load_character
+from crossmap.characters import HEAD_RIGID_MARKERS, load_character
 from crossmap.errors import CaptureError, CrossmapError
 from crossmap.core.rig import Rig
-from crossmap.headframe.stabilize import (LOSSES, HeadPoses, StabilizeWarning, _leverage, choose_reference,
-                                head_rigid_markers, head_rigid_sites, head_rigid_vertices, interpolate_poses,
-                                rigid_transform, robust_loss, robust_rigid_transform, robust_weights, stabilize,
-                                unmoved_vertices)
+from crossmap.maths.robust import LOSSES, _leverage, robust_loss, robust_rigid_transform, robust_weights
+from crossmap.maths.poses import HeadPoses, interpolate_poses
+from crossmap.errors import StabilizeWarning
+from crossmap.headframe.stabilize import choose_reference, stabilize
+from crossmap.markers.correspond import head_rigid_markers
+from crossmap.core.rig import head_rigid_sites, head_rigid_vertices, unmoved_vertices
+from crossmap.maths.rigid import rigid_transform
 
 from conftest import grid_rig
 

@@ -10,7 +10,7 @@ from crossmap.core.sampled import Sampled
 from crossmap.errors import CaptureError
 from crossmap.validation import check_fps, check_names, check_units, convert_units
 
-__all__ = ["Capture", "convert_units", "to_y_up"]
+__all__ = ["Capture", "convert_units", "to_y_up", "fullest_frame"]
 
 #: Rotations taking a capture volume with the given up axis to y-up, z toward the camera.
 _TO_Y_UP = {"y": np.eye(3), "z": np.array([[1.0, 0, 0], [0, 0, 1.0], [0, -1.0, 0]])}
@@ -22,6 +22,11 @@ def to_y_up(X: np.ndarray, up: str) -> np.ndarray:
     if up not in _TO_Y_UP:
         raise CaptureError(f"up must be 'y' or 'z', got {up!r}")
     return np.asarray(X, dtype=np.float64) @ _TO_Y_UP[up].T
+
+
+def fullest_frame(X) -> int:
+    """The first frame with the most visible markers of ``X (n_frames, n_markers, 3)``."""
+    return int(np.argmax(np.isfinite(X[..., 0]).sum(axis=1)))
 
 
 class Capture(Sampled):

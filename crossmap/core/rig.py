@@ -16,7 +16,8 @@ import numpy as np
 from crossmap.errors import RigError
 from crossmap.validation import check_names, check_units
 
-__all__ = ["Rig", "Sites", "triangulate", "mirror_vertices"]
+__all__ = ["Rig", "Sites", "triangulate", "mirror_vertices", "unmoved_vertices", "head_rigid_vertices",
+           "on_head_rigid", "head_rigid_sites"]
 
 #: Regions every authored character carries; ``lips_upper[i]`` faces ``lips_lower[i]`` and
 #: ``mouth_corners`` is the (left, right) pair of corner vertices.
@@ -186,6 +187,21 @@ class Rig:
             w[self.index(name)] = value
         return w
 
+    def weights_from(self, curves) -> np.ndarray:
+        """Curves (:class:`crossmap.Curves`) as this rig's weights ``w (n_frames, n_controls)``; the
+        rig's controls without a curve are 0 (rest).
+
+        A curve whose name is not one of the rig's controls is an error naming them all: a
+        mismatched rig and take is a mistake worth stopping for, not silently dropping.
+        """
+        unknown = [n for n in curves.names if n not in self.names]
+        if unknown:
+            raise RigError(f"curves name controls the rig lacks: {', '.join(unknown)}; "
+                           f"the rig's controls: {', '.join(self.names)}")
+        w = np.zeros((curves.n_frames, self.n_controls))
+        w[:, [self.index(n) for n in curves.names]] = curves.values
+        return w
+
     # -- evaluation -------------------------------------------------------------------------
     def _check_w(self, w) -> np.ndarray:
         w = np.asarray(w, dtype=np.float64)
@@ -338,3 +354,42 @@ def mirror_vertices(V: np.ndarray, F: np.ndarray, *, tol: float | None = None) -
         raise RigError(f"mesh is not mirror-symmetric in x: vertex {worst} misses its mirror "
                        f"by {dist[worst, 0]:.3g}")
     return pick.astype(np.int64)
+
+
+# -- the head-rigid part of a rig: what stabilization fits the head to -------------------------
+def unmoved_vertices(rig, rtol: float = 1e-6) -> np.ndarray:
+    """(m,) int64 vertices that no control moves: ``max_k ‖B_k,v‖ <= rtol · rig.diagonal``."""
+    moved = np.sqrt((rig.B ** 2).sum(axis=2)).max(axis=0, initial=0.0)
+    return np.flatnonzero(moved <= rtol * rig.diagonal).astype(np.int64)
+
+
+
+def head_rigid_vertices(rig, rtol: float = 1e-6) -> np.ndarray:
+    """(m,) int64 head-rigid vertices: the rig's ``head_rigid`` region, else :func:`unmoved_vertices`."""
+    region = rig.regions.get("head_rigid")
+    if region is not None and len(region):
+        return np.asarray(region, dtype=np.int64)
+    return unmoved_vertices(rig, rtol)
+
+
+
+def on_head_rigid(rig, faces, bary, rtol: float = 1e-6) -> np.ndarray:
+    """(n,) bool: points embedded on ``rig`` (``faces (n,)``, ``bary (n, corners)``) whose every
+    corner that carries weight is a head-rigid vertex (:func:`head_rigid_vertices`)."""
+    rigid = np.zeros(rig.n_verts, dtype=bool)
+    rigid[head_rigid_vertices(rig, rtol)] = True
+    faces, bary = np.asarray(faces, dtype=np.int64), np.asarray(bary, dtype=np.float64)
+    return (rigid[rig.F[faces]] | (np.abs(bary) <= 1e-12)).all(axis=1)
+
+
+
+def head_rigid_sites(rig, rtol: float = 1e-6) -> np.ndarray:
+    """(m,) int64 indices into ``rig.sites`` of the head-rigid marker sites.
+
+    A site is head-rigid when all the corners of its face (those with non-zero barycentric
+    weight) are head-rigid vertices (:func:`head_rigid_vertices`). On the authored characters
+    these are the ``crossmap.characters.HEAD_RIGID_MARKERS`` sites.
+    """
+    if not len(rig.sites):
+        return np.zeros(0, dtype=np.int64)
+    return np.flatnonzero(on_head_rigid(rig, rig.sites.faces, rig.sites.bary, rtol)).astype(np.int64)

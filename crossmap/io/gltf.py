@@ -34,7 +34,7 @@ from crossmap.validation import UNITS, check_curves_not_empty, check_units, read
 from crossmap.io.objdir import rig_metadata
 from crossmap.io.registry import register_format
 
-__all__ = ["load_gltf", "save_glb", "save_gltf", "rig_to_gltf", "curves_to_gltf", "rig_weights",
+__all__ = ["load_gltf", "save_glb", "save_gltf", "rig_to_gltf", "curves_to_gltf",
            "save_glb_animation", "save_gltf_animation", "vertex_normals"]
 SKIN = [0.80, 0.60, 0.50, 1.0]  # linear RGBA
 _COMPONENTS = {5120: np.int8, 5121: np.uint8, 5122: np.int16, 5123: np.uint16,
@@ -262,23 +262,6 @@ def rig_to_gltf(rig: Rig, name: str = "face") -> pygltflib.GLTF2:
     return gltf
 
 
-def rig_weights(curves: Curves, rig: Rig) -> np.ndarray:
-    """The curves as the rig's weights ``w (n_frames, n_controls)``, zero for controls without a curve.
-
-    A curve whose name is not one of the rig's controls is an error that names them all (a
-    mismatched rig and take is a mistake worth stopping for, not silently dropping).
-    """
-    if not isinstance(rig, Rig):
-        raise CrossmapError(f"rig= must be a crossmap.Rig, got {type(rig).__name__}")
-    unknown = [n for n in curves.names if n not in rig.names]
-    if unknown:
-        raise CrossmapError(f"curves name controls the rig lacks: {', '.join(unknown)}; "
-                            f"the rig's controls: {', '.join(rig.names)}")
-    w = np.zeros((curves.n_frames, rig.n_controls))
-    w[:, [rig.index(n) for n in curves.names]] = curves.values
-    return w
-
-
 def curves_to_gltf(curves: Curves, rig: Rig, name: str = "face", reduce: float | None = None) -> pygltflib.GLTF2:
     """The glTF document of :func:`rig_to_gltf` plus the curves as a morph-weights animation.
 
@@ -293,7 +276,9 @@ def curves_to_gltf(curves: Curves, rig: Rig, name: str = "face", reduce: float |
         Keep only the keys a linear interpolation needs to reproduce every target's weight
         within this tolerance (:func:`crossmap.io.keyframes.reduce_keys`, one key set).
     """
-    w = rig_weights(curves, rig)
+    if not isinstance(rig, Rig):
+        raise CrossmapError(f"rig= must be a crossmap.Rig, got {type(rig).__name__}")
+    w = rig.weights_from(curves)
     check_curves_not_empty(curves, "glb")
     if curves.start < 0:
         raise CrossmapError(f"glb: the curves start at {curves.start:g} s; glTF key times must be >= 0")

@@ -2,16 +2,23 @@
 
 Each file holds ``meta`` (a JSON string with ``kind``, ``format_version`` and the object's scalar
 fields) beside its arrays; loading uses ``allow_pickle=False``. Kinds are registered in
-:data:`KINDS` by the modules that own the object types.
+:data:`KINDS` (:func:`register_kind`) by the modules that own the object types.
+
+A file may be read before the module that owns its kind was imported (``crossmap.load`` on a
+fitted mapper, or on a model file of another package). Such modules are named, without this
+layer knowing them, by entry points of the group :data:`KIND_MODULES` in their distribution's
+metadata (``pyproject.toml``: ``[project.entry-points."crossmap.npz_kinds"] mapper =
+"crossmap.mapper.file"``); reading an unknown kind imports the module its entry point names, which
+registers the kind.
 """
 
 from __future__ import annotations
 
-import importlib
 import json
 import zipfile
 import zlib
 from collections.abc import Callable
+from importlib.metadata import entry_points
 from pathlib import Path
 
 import numpy as np
@@ -23,7 +30,7 @@ from crossmap.core.rig import Rig, Sites
 from crossmap.validation import reading
 from crossmap.io.registry import FORMATS, register_format
 
-__all__ = ["load_npz", "save_npz", "register_kind"]
+__all__ = ["load_npz", "save_npz", "register_kind", "KIND_MODULES"]
 
 FORMAT_VERSION = 1
 
@@ -33,8 +40,8 @@ KINDS: dict[str, tuple[type, Callable, Callable]] = {}
 #: the write time (synthesized, 68,190 frames x 16 controls: 9%, 0.27 against 0.012 s; a
 #: retargeted take with many values on a bound: 23%)
 _STORED = {"curves"}
-#: kinds whose owning module registers them on import, imported when such a file is read
-_LAZY_KINDS = {"mapper": "crossmap.mapper"}
+#: entry-point group naming, per kind, the module that registers it on import
+KIND_MODULES = "crossmap.npz_kinds"
 
 
 def register_kind(kind: str, cls: type, to_arrays: Callable, from_arrays: Callable) -> None:
@@ -71,8 +78,9 @@ def load_npz(path: str | Path):
     except (zipfile.BadZipFile, zlib.error, EOFError, OSError, ValueError, NotImplementedError) as e:
         raise FormatError(path, f"not a readable NPZ file ({e})") from None
     kind = meta.get("kind")
-    if kind in _LAZY_KINDS and kind not in KINDS:  # registered by a module not imported yet
-        importlib.import_module(_LAZY_KINDS[kind])
+    if kind not in KINDS:  # registered by a module not imported yet
+        for entry in entry_points(group=KIND_MODULES, name=str(kind)):
+            entry.load()
     if kind not in KINDS:
         raise FormatError(path, f"unknown kind {kind!r}; expected one of {', '.join(KINDS)}")
     if int(meta.get("format_version", 0)) > FORMAT_VERSION:

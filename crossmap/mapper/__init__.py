@@ -1,4 +1,4 @@
-"""Routes from a capture to a rig's controls: the :class:`CrossMapper` estimator and its file."""
+"""Cross-mapping: routes from a capture to a rig's controls (see :mod:`crossmap.mapper.estimator`)."""
 
 from crossmap.mapper.estimator import ROUTES, CrossMapper, Retarget, rig_fingerprint
 from crossmap.mapper.file import MAPPER_VERSION, load_mapper

@@ -1,97 +1,62 @@
 """``CrossMapper``: captured markers or vertex tracks to a character's control curves.
 
-One scikit-learn-style estimator wires the stages (:mod:`crossmap.headframe.take`,
-:mod:`crossmap.markers.correspond`, :mod:`crossmap.solve.core`) for three routes to the basis ``A``:
+One scikit-learn estimator over three routes to the basis ``A``, each in its own module:
 
-``"geometric"`` (``fit(capture)``)
-    The capture's markers are embedded on the rig (labels → marker sites, ``v<index>`` → vertices,
-    or closest points) and ``A`` is the rig's deltas there. When the capture shows the character's
-    own face (``face="same"``: actor = character, or a mesh sequence registered on the rig) the
-    rig-space head frame is fitted to the rig's head-rigid sites and displacements are taken from
-    the rig's own neutral, so no capture frame has to be perfectly neutral. For an actor's face
-    (``face="other"``) displacements are taken from the capture's neutral frame and mapped into the
-    character's space by the similarity (Umeyama, with scale) between the actor's neutral and the
-    character's sites, optionally with a scale of their own for the mouth (``region_scale``).
-``"key-face"`` (``fit(keys_capture, keys)``)
-    The paper's cross-mapping: a :class:`crossmap.io.keys.KeyFaces` file names the capture frames
-    where the actor holds the neutral and each control's key face; column ``k`` of ``A`` is the
-    actor's stabilized key-pose displacement, and the solve happens in the actor's space.
-    Controls without a key face stay at their lower bound (a warning names them).
-``"trained"`` (``fit(captures, curves)``)
-    Vertex-to-control training from paired data (captures whose control values are known). A
-    ridge regression from the stabilized displacements to the controls, its weight chosen by
-    cross-validation over whole takes (scikit-learn ``RidgeCV``), predicts each frame's controls
-    ``ŵ_t``; a frame that misses markers is predicted from those it has (the same regression on
-    that subset, from the stored moments). The bounds and temporal terms then apply through the
-    same solver with an identity basis whitened by the predictions' cross-validated error
-    covariance ``Σ``: ``min Σ_t (w_t − ŵ_t)ᵀΣ⁻¹(w_t − ŵ_t) + temporal terms, lo ≤ w ≤ hi``, the
-    maximum a posteriori estimate when the regression's errors are Gaussian with that covariance
-    and the curves smooth. Why this and not a learned basis for the marker solve: the regression
-    is the best linear predictor of the controls under the training data's distribution, which
-    resolves directions the actor's markers barely see (``actor``'s 40 sites move by 0.25 mm per
-    unit weight along one) and controls the training data always drives together; measured on
-    the virtual actor (``benchmarks/crossmap_routes.py``: 80 training, 20 test takes), the
-    forward model ``y = A w + c`` inverted by the marker solve errs 3.3x more (0.094 against
-    0.028 weight RMSE), and 1.13x more even with the training curves as a Gaussian prior. The forward model is still learned (``basis_``, ``offset_``), for the marker
-    residuals of the report.
+``"geometric"`` (``fit(capture)``, :mod:`crossmap.mapper.geometric`)
+    The rig's deltas at the captured markers' sites (labels, ``v<index>`` vertices or closest
+    points), displacements mapped from the actor's face to the character's by a similarity.
+``"key-face"`` (``fit(keys_capture, keys)``, :mod:`crossmap.mapper.keyface`)
+    The paper's cross-mapping: the actor's key poses, named by a key-face file; the solve happens
+    in the actor's space.
+``"trained"`` (``fit(captures, curves)``, :mod:`crossmap.mapper.trained`)
+    Vertex-to-control training from paired data: a ridge regression's predictions, solved with
+    the bounds and temporal terms.
 
-In every route the capture is first brought into one fixed head frame by its head-rigid markers
-(:func:`crossmap.headframe.take.stabilize_take`, with head poses smoothed over time), and the
-regularization weights are relative: ``l2``, ``l1`` and ``smooth`` multiply the median over the
-controls of the basis' squared column norm (trained route: one over the mean variance of the
-regression's errors), so they do not depend on the units or the number of markers (``l1 = 0.01``
-pulls a control towards its lower bound by about 0.005 of weight).
+Every route yields a :class:`crossmap.mapper.basis.Basis`, applied to a take alike: the capture
+is brought into the basis' head frame by its head-rigid markers
+(:func:`crossmap.headframe.take.stabilize_take`, head poses smoothed over time), displacements
+are taken from the neutral, mapped into the basis' space and solved by
+:mod:`crossmap.solve`. The regularization weights are relative: ``l2``, ``l1`` and ``smooth``
+multiply the median over the controls of the basis' squared column norm (trained route: one over
+the mean variance of the regression's errors), so they do not depend on the units or the number
+of markers (``l1 = 0.01`` pulls a control towards its lower bound by about 0.005 of weight).
 ``smooth=None`` chooses the second-difference weight from the data (generalized cross-validation,
-:func:`crossmap.solve.core.choose_smoothing`) and solves the whole take at once; ``smooth=0`` solves each
-frame on its own.
+:func:`crossmap.solve.choose_smoothing`) and solves the whole take at once; ``smooth=0`` solves
+each frame on its own.
 """
 
 from __future__ import annotations
 
 import hashlib
 import json
-import warnings
 from dataclasses import dataclass
+from numbers import Integral, Real
 
 import numpy as np
 from sklearn.base import BaseEstimator
+from sklearn.utils._param_validation import Interval, InvalidParameterError, StrOptions
 from sklearn.utils.validation import check_is_fitted
 
-from crossmap.solve import core as S
+from crossmap import solve as S
 from crossmap.core.capture import Capture
-from crossmap.markers.correspond import CorrespondenceWarning, correspond, region_scales, similarity_transform
 from crossmap.core.curves import Curves
-from crossmap.headframe.take import Stabilized, check_capture_units, fullest_frame, gather, head_rigid_columns, stabilize_take
-from crossmap.errors import CaptureError, CrossmapError
-from crossmap.io.keys import KeyFaces
 from crossmap.core.rig import Rig
-from crossmap.headframe.stabilize import head_rigid_markers
+from crossmap.errors import CaptureError, CrossmapError
+from crossmap.headframe.take import Stabilized, stabilize_take
+from crossmap.io.keys import KeyFaces
+from crossmap.mapper.basis import Basis, drop_unseen
+from crossmap.mapper.geometric import fit_geometric
+from crossmap.mapper.keyface import fit_key_faces
+from crossmap.mapper.regression import InverseModel
+from crossmap.mapper.trained import TrainedMap, fit_trained, trained_system
+from crossmap.markers.correspond import METHODS, head_rigid_labels
+from crossmap.markers.labels import gather
+from crossmap.markers.size import check_capture_size
 
 __all__ = ["CrossMapper", "Retarget", "ROUTES", "rig_fingerprint"]
 
 ROUTES = ("geometric", "key-face", "trained")
 FACES = ("auto", "same", "other")
-CORRESPONDENCE = ("auto", "labels", "vertices", "closest")
-
-#: ``face="auto"`` takes the capture for the character's own face when, after the best similarity
-#: of its head-rigid markers onto the rig's head-rigid sites (which no expression moves), their RMS
-#: distance is below this fraction of the rig's diagonal: marker noise (0.2-0.5 mm) stays well
-#: below it, while two different heads differ by 0.5-7 mm there (the authored characters).
-SAME_FACE_TOLERANCE = 0.0025
-
-#: A control whose deltas at the mapper's markers are below this fraction of the largest
-#: control's (Frobenius norms over the markers) is not solved.
-UNSEEN_CONTROL = 0.01
-
-
-def _same_face(P, Q, rig) -> bool:
-    """The head-rigid markers ``P`` (one frame, rig units) fit the rig's head-rigid sites ``Q``."""
-    ok = np.isfinite(P).all(axis=1)
-    if ok.sum() < 3:
-        return False
-    sim = similarity_transform(P[ok], Q[ok])
-    rms = float(np.sqrt((np.linalg.norm(sim.apply(P[ok]) - Q[ok], axis=1) ** 2).mean()))
-    return rms <= SAME_FACE_TOLERANCE * rig.diagonal
 
 
 def rig_fingerprint(rig: Rig) -> str:
@@ -123,7 +88,7 @@ class Retarget:
     space : {"character", "actor"}
     units : str
         Length unit of the arrays (the rig's).
-    solution : crossmap.solve.core.Solution
+    solution : crossmap.solve.Solution
         The solve (for the solved controls).
     smooth : float
         The relative second-difference weight used (0 in per-frame mode).
@@ -166,6 +131,12 @@ class Retarget:
         return np.where(n > 0, np.sqrt(np.nansum(r ** 2, axis=1) / np.maximum(n, 1)), np.nan)
 
 
+#: The learned attributes a :class:`Basis` becomes (``labels`` -> ``labels_``, ``A`` -> ``basis_``).
+_BASIS_ATTRIBUTES = {"labels": "labels_", "rigid": "rigid_", "reference": "reference_", "neutral": "neutral_",
+                     "rotation": "rotation_", "scales": "scales_", "offset": "offset_", "A": "basis_",
+                     "solved": "solved_", "base": "base_", "space": "space_", "face": "face_", "method": "method_"}
+
+
 class CrossMapper(BaseEstimator):
     """Retarget captures onto a rig's controls by one of three routes (see the module docstring).
 
@@ -189,7 +160,8 @@ class CrossMapper(BaseEstimator):
         Geometric route: how capture markers find the rig (:func:`crossmap.markers.correspond.correspond`).
     face : {"auto", "same", "other"}
         Geometric route: the capture shows the character's own face, or an actor's; ``auto``
-        decides by how well the head-rigid markers fit the rig's (``SAME_FACE_TOLERANCE``).
+        decides by how well the head-rigid markers fit the rig's
+        (:data:`crossmap.mapper.geometric.SAME_FACE_TOLERANCE`).
     region_scale : bool
         Geometric route, ``face="other"``: the mouth's markers (within one mouth width of its
         centre) get a scale of their own in the actor → character transfer.
@@ -197,7 +169,7 @@ class CrossMapper(BaseEstimator):
         Labels of the head-rigid markers; default: the markers embedded on the rig's head-rigid
         region (by label, as the geometric route embeds them).
     smooth_head : bool
-        Smooth the head poses over time before stabilizing (:func:`crossmap.maths.smoothing.smooth_poses`).
+        Smooth the head poses over time before stabilizing (:func:`crossmap.maths.poses.smooth_poses`).
     alphas : sequence of float, optional
         Trained route: candidate ridge weights relative to the centred displacements' mean sum of
         squares per coordinate; default ``logspace(-7, 0, 15)``.
@@ -206,6 +178,23 @@ class CrossMapper(BaseEstimator):
     progress : bool
         Progress bars while solving long takes.
     """
+
+    _parameter_constraints = {
+        "rig": [Rig],
+        "route": [StrOptions(set(ROUTES))],
+        "l1": [Interval(Real, 0, None, closed="left")],
+        "l2": [Interval(Real, 0, None, closed="left")],
+        "smooth": [Interval(Real, 0, None, closed="left"), None],
+        "neutral_frame": [Interval(Integral, 0, None, closed="left"), None],
+        "correspondence": [StrOptions(set(METHODS))],
+        "face": [StrOptions(set(FACES))],
+        "region_scale": ["boolean"],
+        "head_markers": ["array-like", None],
+        "smooth_head": ["boolean"],
+        "alphas": ["array-like", None],
+        "cv": [Interval(Integral, 2, None, closed="left")],
+        "progress": ["boolean"],
+    }
 
     def __init__(self, *, rig=None, route="geometric", l1=0.0, l2=0.0, smooth=None, neutral_frame=None,
                  correspondence="auto", face="auto", region_scale=False, head_markers=None, smooth_head=True,
@@ -226,22 +215,12 @@ class CrossMapper(BaseEstimator):
         self.progress = progress
 
     # -- parameters ---------------------------------------------------------------------------
-    def _validate_params(self) -> None:
-        if not isinstance(self.rig, Rig):
-            raise CrossmapError(f"rig must be a crossmap.Rig, got {type(self.rig).__name__}")
-        for name, allowed in (("route", ROUTES), ("face", FACES), ("correspondence", CORRESPONDENCE)):
-            if getattr(self, name) not in allowed:
-                raise CrossmapError(f"{name} must be one of {', '.join(allowed)}, got {getattr(self, name)!r}")
-        for name in ("l1", "l2"):
-            _nonneg(name, getattr(self, name))
-        if self.smooth is not None:
-            _nonneg("smooth", self.smooth)
-        if self.neutral_frame is not None and (isinstance(self.neutral_frame, bool)
-                                               or not isinstance(self.neutral_frame, (int, np.integer))
-                                               or self.neutral_frame < 0):
-            raise CrossmapError(f"neutral_frame must be a frame number >= 0, got {self.neutral_frame!r}")
-        if isinstance(self.cv, bool) or not isinstance(self.cv, (int, np.integer)) or self.cv < 2:
-            raise CrossmapError(f"cv must be a whole number >= 2, got {self.cv!r}")
+    def _check_params(self) -> None:
+        """scikit-learn's checks of :attr:`_parameter_constraints`, as a :class:`CrossmapError`."""
+        try:
+            self._validate_params()
+        except InvalidParameterError as e:
+            raise CrossmapError(str(e)) from None
         if self.alphas is not None:
             a = np.asarray(self.alphas, dtype=np.float64)
             if a.ndim != 1 or not len(a) or not (np.isfinite(a) & (a > 0)).all():
@@ -252,6 +231,13 @@ class CrossMapper(BaseEstimator):
             raise CaptureError(f"neutral frame {self.neutral_frame} is past the end of {what} "
                                f"({n_frames} frames: 0 .. {n_frames - 1})")
         return None if self.neutral_frame is None else int(self.neutral_frame)
+
+    def _rigid_columns(self, capture: Capture) -> np.ndarray:
+        """Columns of ``capture``'s head-rigid markers (``head_markers`` or the rig's), for the
+        routes that solve in the actor's space."""
+        method = "vertices" if self.correspondence == "vertices" else "labels"
+        rigid = head_rigid_labels(capture, self.rig, head_markers=self.head_markers, method=method)
+        return np.array([capture.labels.index(label) for label in rigid], dtype=np.int64)
 
     # -- fitting ------------------------------------------------------------------------------
     def fit(self, X, y=None):
@@ -270,190 +256,59 @@ class CrossMapper(BaseEstimator):
         -------
         self
         """
-        self._validate_params()
+        self._check_params()
         rig = self.rig
         for attr in list(vars(self)):
             if attr.endswith("_") and not attr.startswith("_"):
                 delattr(self, attr)
+        trained = None
         if self.route == "geometric":
             if not isinstance(X, Capture):
                 raise CrossmapError(f"the geometric route fits a Capture, got {type(X).__name__}")
-            self._fit_geometric(X)
+            basis = fit_geometric(X, rig, neutral=self._neutral_in(X.n_frames, "the capture"),
+                                  correspondence=self.correspondence, face=self.face,
+                                  region_scale=self.region_scale, head_markers=self.head_markers,
+                                  smooth_head=self.smooth_head)
         elif self.route == "key-face":
             if not isinstance(X, Capture) or not isinstance(y, KeyFaces):
                 raise CrossmapError("the key-face route fits (keys capture, KeyFaces), got "
                                     f"({type(X).__name__}, {type(y).__name__})")
-            self._fit_keys(X, y)
+            basis = fit_key_faces(X, y, rig, self._rigid_columns(X))
         else:
-            self._fit_trained(X, y)
+            captures = [X] if isinstance(X, Capture) else list(X or [])
+            rigid = self._rigid_columns(captures[0]) if captures and isinstance(captures[0], Capture) else None
+            neutral = self._neutral_in(min((c.n_frames for c in captures if isinstance(c, Capture)), default=0),
+                                       "a training capture")
+            basis, trained = fit_trained(X, y, rig, rigid, neutral=neutral, alphas=self.alphas, cv=self.cv,
+                                         smooth_head=self.smooth_head)
+        self._learn(drop_unseen(basis, rig.names), trained)
+        return self
+
+    def _learn(self, basis: Basis, trained: TrainedMap | None) -> None:
+        """Keep the basis (and the trained route's map) as learned attributes (the mapper file's)."""
+        for field, attr in _BASIS_ATTRIBUTES.items():
+            setattr(self, attr, getattr(basis, field))
+        rig = self.rig
         self.names_ = tuple(rig.names)
         self.lo_, self.hi_ = rig.ranges[:, 0].copy(), rig.ranges[:, 1].copy()
         self.rig_fingerprint_ = rig_fingerprint(rig)
-        if not hasattr(self, "scale_"):
+        if trained is None:
             self.scale_ = float(np.median(np.einsum("ij,ij->j", self.basis_, self.basis_))) if self.solved_.size else 0.0
+        else:
+            inv = trained.inverse
+            self.inv_mean_d_, self.inv_mean_w_, self.inv_sdd_, self.inv_sdw_ = inv.mean_d, inv.mean_w, inv.sdd, inv.sdw
+            self.inv_alpha_, self.alpha_, self.cv_mse_ = inv.alpha, inv.alpha_rel, inv.cv_mse
+            self.whiten_, self.scale_, self.forward_mse_ = trained.whiten, trained.scale, trained.forward_mse
         if not self.scale_ > 0:
             raise CrossmapError("the basis is zero: no solved control moves any marker")
-        return self
 
-    def _rigid_columns(self, capture: Capture, labels) -> np.ndarray:
-        """Positions within ``labels`` of the head-rigid markers (``head_markers`` or the rig's)."""
-        return head_rigid_columns(capture, labels, rig=self.rig, head_markers=self.head_markers,
-                                  method="vertices" if self.correspondence == "vertices" else "labels")
-
-    def _fit_geometric(self, capture: Capture) -> None:
-        rig = self.rig
-        neutral = self._neutral_in(capture.n_frames, "the capture")
-        frame = int(np.argmax(capture.visible.sum(axis=1))) if neutral is None else neutral
-        emb = correspond(capture, rig, method=self.correspondence, neutral=frame)
-        labels = list(emb.labels)
-        rigid = self._rigid_columns(capture, labels) if self.head_markers is not None else \
-            np.flatnonzero(np.isin(emb.markers, head_rigid_markers(emb, rig)))
-        if len(rigid) < 3:
-            raise CaptureError(f"{len(rigid)} of the capture's markers sit on the rig's head-rigid region; "
-                               "stabilization needs 3 (give head_markers)")
-        sites = emb.neutral(rig)
-        face = self.face
-        if face == "auto":
-            face = "same" if emb.method != "closest" and _same_face(
-                capture.points[frame, emb.markers[rigid]] * emb.unit_factor, sites[rigid], rig) else "other"
-        keep = np.arange(len(labels))
-        if face == "same":
-            # the head frame is the rig's: rigid sites are where the head-rigid markers belong
-            reference = neutral_ = sites
-            rotation, scales = np.eye(3), np.ones(len(labels))
-        else:
-            X = capture.points[:, emb.markers] * emb.unit_factor
-            stab = stabilize_take(X, rigid, frame=frame, smooth_head=self.smooth_head)
-            reference, neutral_ = stab.reference, stab.X[frame]
-            keep = np.flatnonzero(np.isfinite(neutral_[:, 0]))
-            if len(keep) < len(labels):
-                warnings.warn(f"markers missing from the neutral frame {frame} are left out: "
-                              f"{', '.join(labels[i] for i in np.setdiff1d(np.arange(len(labels)), keep))}",
-                              CorrespondenceWarning, stacklevel=3)
-            sim = similarity_transform(neutral_[keep], sites[keep])
-            rotation = sim.R
-            scales = np.full(len(labels), sim.s)
-            if self.region_scale:
-                scales = region_scales(neutral_, sites, sim, {"mouth": self._mouth_markers(sites)})
-        self.labels_ = tuple(labels[i] for i in keep)
-        self.rigid_ = np.flatnonzero(np.isin(keep, rigid))
-        self.reference_ = reference[keep]
-        self.neutral_ = neutral_[keep]
-        self.rotation_, self.scales_ = rotation, scales[keep]
-        self.offset_ = np.zeros((len(keep), 3))
-        self.basis_ = emb.basis(rig).reshape(len(labels), 3, -1)[keep].reshape(3 * len(keep), -1)
-        self.solved_ = np.arange(rig.n_controls)
-        self.base_ = sites[keep]
-        self.space_, self.face_, self.method_ = "character", face, emb.method
-        self._drop_unseen()
-
-    def _drop_unseen(self) -> None:
-        """Controls that (almost) do not move the mapper's markers cannot be solved from them (a
-        mouth capture says nothing about the brows): they stay at their lower bound."""
-        norms = np.linalg.norm(self.basis_, axis=0)
-        seen = norms >= UNSEEN_CONTROL * norms.max(initial=0.0)
-        if not seen.all():
-            warnings.warn("controls that move the captured markers by less than "
-                          f"{UNSEEN_CONTROL:.0%} of the most moving one stay at their lower bound: "
-                          + ", ".join(self.rig.names[k] for k in self.solved_[~seen]), stacklevel=4)
-            self.solved_, self.basis_ = self.solved_[seen], self.basis_[:, seen]
-
-    def _mouth_markers(self, sites) -> np.ndarray:
-        corners = self.rig.V[self.rig.region("mouth_corners")[:2]]
-        centre, width = corners.mean(axis=0), float(np.linalg.norm(corners[0] - corners[1]))
-        return np.flatnonzero(np.linalg.norm(sites - centre, axis=1) <= width)
-
-    def _fit_keys(self, capture: Capture, keys: KeyFaces) -> None:
-        rig = self.rig
-        keys.check(capture.n_frames, rig.names)
-        if keys.fps is not None and abs(keys.fps - capture.fps) > 1e-6 * capture.fps:
-            raise CaptureError(f"the key faces were written for {keys.fps:g} fps but the capture is at {capture.fps:g}")
-        if not keys.controls:
-            raise CrossmapError("the key-face file names no control")
-        labels = list(capture.labels)
-        rigid = self._rigid_columns(capture, labels)
-        X = capture.points * _unit(capture, rig)
-        n0, n1 = keys.neutral
-        stab = stabilize_take(X, rigid, frame=keys.frame("neutral"), smooth_head=False)
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", RuntimeWarning)  # a marker unseen in a whole hold
-            neutral = np.nanmean(stab.X[n0:n1 + 1], axis=0)
-            solved = np.array([k for k, name in enumerate(rig.names) if name in keys.controls], dtype=np.int64)
-            poses = np.stack([np.nanmean(stab.X[a:b + 1], axis=0)
-                              for a, b in (keys.controls[rig.names[k]] for k in solved)], axis=2)
-        D = poses - neutral[:, :, None]                              # (n, 3, n_solved)
-        keep = np.flatnonzero(np.isfinite(D).all(axis=(1, 2)))
-        if len(keep) < len(labels):
-            warnings.warn("markers unseen in the neutral or a key-face hold are left out: "
-                          + ", ".join(labels[i] for i in np.setdiff1d(np.arange(len(labels)), keep)),
-                          CorrespondenceWarning, stacklevel=3)
-        unkeyed = [name for name in rig.names if name not in keys.controls]
-        if unkeyed:
-            warnings.warn(f"no key face for controls {', '.join(unkeyed)}: they stay at their lower bound",
-                          stacklevel=3)
-        self._set_actor_space(labels, keep, rigid, stab.reference, neutral, D[keep].reshape(3 * len(keep), -1),
-                              np.zeros((len(keep), 3)), solved, "keys")
-
-    def _set_actor_space(self, labels, keep, rigid, reference, neutral, basis, offset, solved, method) -> None:
-        self.labels_ = tuple(labels[i] for i in keep)
-        self.rigid_ = np.flatnonzero(np.isin(keep, rigid))
-        if len(self.rigid_) < 3:
-            raise CaptureError("fewer than 3 head-rigid markers are left; stabilization needs 3")
-        self.reference_, self.neutral_ = reference[keep], neutral[keep]
-        self.rotation_, self.scales_ = np.eye(3), np.ones(len(keep))
-        self.offset_, self.basis_, self.solved_ = offset, basis, np.asarray(solved, dtype=np.int64)
-        self.base_ = self.neutral_ + offset
-        self.space_, self.face_, self.method_ = "actor", "other", method
-        self._drop_unseen()
-
-    def _fit_trained(self, captures, curves) -> None:
-        from crossmap.mapper.regression import check_pairs, fit_forward_model, fit_inverse_model
-
-        rig = self.rig
-        captures, curves = check_pairs(captures, curves, rig.names)
-        labels = list(captures[0].labels)
-        rigid = self._rigid_columns(captures[0], labels)
-        X0 = captures[0].points * _unit(captures[0], rig)
-        neutral = self._neutral_in(min(c.n_frames for c in captures), "a training capture")
-        first = stabilize_take(X0, rigid, frame=fullest_frame(X0) if neutral is None else neutral,
-                               smooth_head=self.smooth_head)
-        reference = first.reference
-        stacked, groups = [], []
-        for i, cap in enumerate(captures):
-            Xi = gather(cap, labels, rig.units, what="the first training capture")
-            check_capture_units(Xi, reference, cap.units, rig.units)
-            stacked.append(stabilize_take(Xi, rigid, reference=reference, smooth_head=self.smooth_head).X)
-            groups.append(np.full(cap.n_frames, i))
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", RuntimeWarning)
-            centre = np.nanmedian(np.concatenate(stacked), axis=0)
-        base = [s - (centre if neutral is None else s[neutral]) for s in stacked]
-        W = np.concatenate([c.select(rig.names).values for c in curves])
-        model = fit_forward_model(W, np.concatenate(base), np.concatenate(groups), alphas=self.alphas, cv=self.cv)
-        keep = np.flatnonzero(model.fitted_markers)
-        lost = [labels[i] for i in np.flatnonzero(~model.fitted_markers)]
-        if lost:
-            warnings.warn(f"markers seen too rarely in training are left out: {', '.join(lost)}",
-                          CorrespondenceWarning, stacklevel=3)
-        if len(model.solved) < rig.n_controls:
-            warnings.warn("controls that never vary in the training curves stay at their lower bound: "
-                          + ", ".join(rig.names[k] for k in np.setdiff1d(np.arange(rig.n_controls), model.solved)),
-                          stacklevel=3)
-        n = len(keep)
-        self._set_actor_space(labels, keep, rigid, reference, centre, model.coef[keep].reshape(3 * n, -1),
-                              model.intercept[keep], model.solved, "training")
-        self.forward_mse_ = model.cv_mse
-        inverse = fit_inverse_model(np.concatenate(base)[:, keep], W[:, self.solved_], np.concatenate(groups),
-                                    alphas=self.alphas, cv=self.cv)
-        self.inv_mean_d_, self.inv_mean_w_ = inverse.mean_d, inverse.mean_w
-        self.inv_sdd_, self.inv_sdw_, self.inv_alpha_ = inverse.sdd, inverse.sdw, inverse.alpha
-        self.alpha_, self.cv_mse_ = inverse.alpha_rel, inverse.cv_mse
-        # the solve weighs prediction errors by their cross-validated covariance: ‖L(w − ŵ)‖², LᵀL = Σ⁻¹
-        self.whiten_ = np.linalg.inv(np.linalg.cholesky(inverse.residual_cov))
-        # the identity basis' "column norm" is one over the prediction variance (the whitened
-        # columns' norms also carry the correlations between controls, huge for controls the
-        # training data always drives together)
-        self.scale_ = float(1.0 / np.mean(np.diag(inverse.residual_cov)))
+    def _trained(self) -> TrainedMap | None:
+        """The trained route's map from the learned attributes (None for the other routes)."""
+        if not hasattr(self, "whiten_"):
+            return None
+        inverse = InverseModel(self.inv_mean_d_, self.inv_mean_w_, self.inv_sdd_, self.inv_sdw_, self.inv_alpha_,
+                               self.alpha_, np.empty(0), self.cv_mse_)
+        return TrainedMap(inverse, self.whiten_, self.scale_, getattr(self, "forward_mse_", np.nan))
 
     # -- applying -----------------------------------------------------------------------------
     def _check_rig(self) -> None:
@@ -475,39 +330,25 @@ class CrossMapper(BaseEstimator):
     def retarget(self, capture: Capture) -> Retarget:
         """Retarget a capture and keep what the report needs (see :class:`Retarget`)."""
         self._check_rig()
-        self._validate_params()
+        self._check_params()
         if not isinstance(capture, Capture):
             raise CrossmapError(f"transform needs a Capture, got {type(capture).__name__}")
         rig = self.rig
         X = gather(capture, self.labels_, rig.units)
-        check_capture_units(X, self.reference_, capture.units, rig.units)
+        check_capture_size(X, self.reference_, capture.units, rig.units)
         neutral = self._neutral_in(capture.n_frames, "the capture")
         stab = stabilize_take(X, self.rigid_, reference=self.reference_, smooth_head=self.smooth_head)
         D = stab.X - (self.neutral_ if neutral is None else stab.X[neutral])
         Y = self.scales_[:, None] * (D @ self.rotation_.T) - self.offset_
-        sol, smooth = self._solve(*self._system(Y, D))
+        trained = self._trained()
+        A, targets = (self.basis_, Y.reshape(len(Y), -1)) if trained is None else trained_system(trained, D)
+        sol, smooth = self._solve(A, targets)
         w = np.tile(self.lo_, (len(Y), 1))
         w[:, self.solved_] = sol.w
         fitted = (sol.w @ self.basis_.T).reshape(Y.shape)
         unsolved = tuple(self.names_[k] for k in np.setdiff1d(np.arange(len(self.names_)), self.solved_))
         return Retarget(Curves(w, self.names_, capture.fps, capture.start), Y, fitted, self.base_, self.labels_,
                         self.space_, rig.units, sol, smooth, stab, unsolved, self.method_)
-
-    def _system(self, Y, D):
-        """The basis and targets of the solve: the marker basis and ``Y``, or for the trained route
-        the whitened identity and the whitened regression predictions from ``D`` (padded to whole
-        3-row "markers"; a frame without markers has none, so the temporal terms fill it)."""
-        if not hasattr(self, "whiten_"):
-            return self.basis_, Y.reshape(len(Y), -1)
-        from crossmap.mapper.regression import InverseModel, predict_inverse
-
-        model = InverseModel(self.inv_mean_d_, self.inv_mean_w_, self.inv_sdd_, self.inv_sdw_, self.inv_alpha_,
-                             self.alpha_, np.empty(0), self.cv_mse_)
-        K = self.whiten_.shape[0]
-        pad = (-K) % 3
-        targets = np.hstack([predict_inverse(model, D) @ self.whiten_.T, np.zeros((len(D), pad))])
-        targets[np.isnan(targets[:, 0])] = np.nan
-        return np.vstack([self.whiten_, np.zeros((pad, K))]), targets
 
     def _solve(self, A, Y) -> tuple[S.Solution, float]:
         lo, hi = self.lo_[self.solved_], self.hi_[self.solved_]
@@ -519,20 +360,3 @@ class CrossMapper(BaseEstimator):
         else:
             mu1, mu2 = 0.0, float(self.smooth) * self.scale_
         return S.solve_take(data, Y, mu1=mu1, mu2=mu2, progress=self.progress), mu2 / self.scale_
-
-
-def _nonneg(name, value) -> float:
-    try:
-        ok = not isinstance(value, bool) and np.isfinite(float(value)) and float(value) >= 0
-    except (TypeError, ValueError):
-        ok = False
-    if not ok:
-        raise CrossmapError(f"{name} must be a finite number >= 0, got {value!r}")
-    return float(value)
-
-
-def _unit(capture: Capture, rig: Rig) -> float:
-    from crossmap.validation import convert_units
-
-    return float(convert_units(1.0, capture.units, rig.units))
-

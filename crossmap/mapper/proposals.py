@@ -16,8 +16,8 @@ import warnings
 import numpy as np
 from sklearn.cluster import KMeans
 
-from crossmap.core.capture import Capture
-from crossmap.headframe.take import fullest_frame, stabilize_take
+from crossmap.core.capture import Capture, fullest_frame
+from crossmap.headframe.take import stabilize_take
 from crossmap.errors import CaptureError, CrossmapError
 from crossmap.io.keys import KeyFaces
 
@@ -32,7 +32,7 @@ def propose_keys(capture: Capture, rigid, count: int, *, neutral_frame: int | No
     ----------
     capture : Capture
     rigid : (n_rigid,) int
-        Capture columns of the head-rigid markers (:func:`crossmap.headframe.take.head_rigid_columns`).
+        Capture columns of the head-rigid markers (:func:`crossmap.markers.correspond.head_rigid_labels`).
     count : int >= 1
         Key faces to propose.
     neutral_frame : int, optional

@@ -22,7 +22,7 @@ from threadpoolctl import threadpool_limits
 
 from crossmap.errors import CrossmapError
 
-__all__ = ["ForwardModel", "InverseModel", "check_pairs", "fit_forward_model", "fit_inverse_model", "predict_inverse",
+__all__ = ["ForwardModel", "InverseModel", "check_takes", "fit_forward_model", "fit_inverse_model", "predict_inverse",
            "DEFAULT_ALPHAS"]
 
 #: Candidate ridge weights, relative to the centred controls' mean sum of squares per control.
@@ -58,7 +58,7 @@ class ForwardModel:
     cv_mse: float
 
 
-def check_pairs(captures, curves, names) -> tuple[list, list]:
+def check_takes(captures, curves, names) -> tuple[list, list]:
     """Training pairs as two lists, each capture matched frame for frame by curves that hold the
     controls ``names``; :class:`CrossmapError` naming the pair otherwise."""
     from crossmap.core.capture import Capture

@@ -1,39 +1,75 @@
-"""Smoothing of sampled signals with the amount chosen from the data, and of head-pose tracks.
+"""Penalized smoothing of sampled signals, with the amount chosen from the data.
+
+:func:`difference_gram` is the one roughness penalty of the project: the band of ``DᵀD`` for the
+``r``-th difference operator ``D``, which the whole-take solve (:mod:`crossmap.solve`), this
+module's smoother and dam's MMM trajectories all add to their systems.
 
 :func:`whittaker_smooth` is the penalized least-squares (Whittaker–Henderson) smoother: for a
-signal ``y (n,)`` it minimizes ``‖z − y‖² + s‖D₂z‖²``, ``D₂ ((n−2)×n)`` the second difference, so
-straight lines pass unchanged and the ends are not pulled flat; ``H = (I + s D₂ᵀD₂)⁻¹`` is the
-inverse of a pentadiagonal matrix, applied by banded Cholesky in O(n) (a compiled loop). The weight ``s`` is chosen
-by generalized cross-validation, ``GCV(s) = n·RSS / (n − tr H)²`` (Craven and Wahba 1979), with the
-trace exact: the diagonal of the inverse of a banded matrix follows from its Cholesky factor by
-the Takahashi recurrences in O(n) (a compiled loop), so every ``GCV(s)`` costs O(n).
+signal ``y (n,)`` it minimizes ``‖z − y‖² + s‖D₂z‖²``, so straight lines pass unchanged and the
+ends are not pulled flat; ``H = (I + s D₂ᵀD₂)⁻¹`` is the inverse of a pentadiagonal matrix,
+applied by banded Cholesky in O(n) (a compiled loop). The weight ``s`` is chosen by generalized
+cross-validation, ``GCV(s) = n·RSS / (n − tr H)²`` (Craven and Wahba 1979), with the trace exact:
+the diagonal of the inverse of a banded matrix follows from its Cholesky factor by the Takahashi
+recurrences in O(n) (a compiled loop), so every ``GCV(s)`` costs O(n).
 
-:func:`smooth_poses` applies it to a take's head poses. A pose fitted to a few head-rigid markers
-per frame carries their noise (0.2 mm on six markers moves the lips' stabilized positions by
-about 0.1 mm, in the same rigid pattern for every marker of a frame), while the head itself moves
-smoothly at 60 fps; smoothing the six pose parameters over time removes most of that noise before
-the controls are solved.
+:func:`minimize_log_grid` is the one search for such a weight: the best of a grid of log10
+values, refined by bounded Brent between its neighbours (GCV curves are smooth but not convex
+far from their minimum, so a grid first).
 """
 
 from __future__ import annotations
 
+from math import comb
+
 import numpy as np
 from numba import njit
 from scipy.optimize import minimize_scalar
-from scipy.spatial.transform import Rotation
 
 from crossmap.errors import CrossmapError
-from crossmap.headframe.stabilize import HeadPoses
 
-__all__ = ["whittaker_smooth", "gcv_smoothing", "smooth_poses"]
+__all__ = ["difference_gram", "minimize_log_grid", "whittaker_smooth", "gcv_smoothing"]
+
+
+def difference_gram(n: int, order: int) -> np.ndarray:
+    """The band of ``DᵀD``, ``D ((n−order) × n)`` the ``order``-th difference operator.
+
+    Returns
+    -------
+    (order + 1, n) float64
+        Row ``b`` holds the ``b``-th subdiagonal: ``G[b, j] = (DᵀD)[j + b, j]`` (its last ``b``
+        entries are 0). All zero when ``n <= order`` (no difference to take).
+    """
+    G = np.zeros((order + 1, n))
+    rows = n - order
+    if rows <= 0:
+        return G
+    c = np.array([(-1.0) ** (order - i) * comb(order, i) for i in range(order + 1)])
+    # row i of D holds c at columns i .. i+order: (DᵀD)[j+b, j] = Σ_k c_k c_{k+b} over rows i = j-k
+    for b in range(order + 1):
+        for k in range(order + 1 - b):
+            G[b, k:k + rows] += c[k] * c[k + b]
+    return G
+
+
+def minimize_log_grid(f, grid, *, xatol: float = 0.01) -> float:
+    """The ``x`` (a log10 weight) minimizing ``f``: the best point of ``grid`` (ascending), refined
+    by bounded Brent search (scipy) between its two neighbours."""
+    grid = np.asarray(grid, dtype=np.float64)
+    values = np.array([f(x) for x in grid])
+    i = int(np.argmin(values))
+    lo, hi = grid[max(i - 1, 0)], grid[min(i + 1, len(grid) - 1)]
+    found = minimize_scalar(f, bounds=(lo, hi), method="bounded", options={"xatol": xatol})
+    return float(found.x if found.fun <= values[i] else grid[i])
+
 
 #: Search range of log10(s).
 _LOG_S = (-6.0, 12.0)
 
 
 @njit(cache=True)
-def _whittaker(y: np.ndarray, s: float):
-    """Smooth ``y (n,)`` with weight ``s``: ``z = (I + s D₂ᵀD₂)⁻¹ y`` and ``tr (I + s D₂ᵀD₂)⁻¹``.
+def _whittaker(y: np.ndarray, G: np.ndarray, s: float):
+    """Smooth ``y (n,)`` with weight ``s``: ``z = (I + s D₂ᵀD₂)⁻¹ y`` and ``tr (I + s D₂ᵀD₂)⁻¹``,
+    ``G`` the band of ``D₂ᵀD₂`` (:func:`difference_gram`).
 
     Cholesky ``A = L Lᵀ`` of the pentadiagonal matrix (``L`` lower, two subdiagonals), forward and
     back substitution, then the Takahashi recurrences from ``Lᵀ Σ = L⁻¹`` for the band of
@@ -44,13 +80,11 @@ def _whittaker(y: np.ndarray, s: float):
     e = np.zeros(n)   # L_{i, i-1}
     f = np.zeros(n)   # L_{i, i-2}
     for i in range(n):
-        main = 6.0 if 1 < i < n - 2 else (1.0 if i == 0 or i == n - 1 else 5.0)
-        off1 = -4.0 if 1 < i < n - 1 else -2.0   # A_{i, i-1}
         if i >= 2:
-            f[i] = s / d[i - 2]
+            f[i] = s * G[2, i - 2] / d[i - 2]
         if i >= 1:
-            e[i] = (s * off1 - (f[i] * e[i - 1] if i >= 2 else 0.0)) / d[i - 1]
-        d[i] = np.sqrt(1.0 + s * main - e[i] ** 2 - f[i] ** 2)
+            e[i] = (s * G[1, i - 1] - (f[i] * e[i - 1] if i >= 2 else 0.0)) / d[i - 1]
+        d[i] = np.sqrt(1.0 + s * G[0, i] - e[i] ** 2 - f[i] ** 2)
     u = np.zeros(n)
     for i in range(n):
         acc = y[i]
@@ -79,16 +113,14 @@ def gcv_smoothing(y) -> float:
     """The ``s`` minimizing GCV (exact trace) for one finite series ``y (n,)``, n >= 4."""
     y = np.ascontiguousarray(y, dtype=np.float64)
     n = len(y)
+    G = difference_gram(n, 2)
 
     def gcv(log_s):
-        z, trace = _whittaker(y, 10.0 ** log_s)
+        z, trace = _whittaker(y, G, 10.0 ** log_s)
         r = y - z
         return n * float(r @ r) / max(n - trace, 1e-12) ** 2
 
-    grid = np.linspace(*_LOG_S, 19)
-    i = int(np.argmin([gcv(g) for g in grid]))
-    lo, hi = grid[max(i - 1, 0)], grid[min(i + 1, len(grid) - 1)]
-    return float(10.0 ** minimize_scalar(gcv, bounds=(lo, hi), method="bounded", options={"xatol": 0.01}).x)
+    return 10.0 ** minimize_log_grid(gcv, np.linspace(*_LOG_S, 19))
 
 
 def whittaker_smooth(y, s=None, *, axis: int = 0) -> tuple[np.ndarray, np.ndarray]:
@@ -118,28 +150,6 @@ def whittaker_smooth(y, s=None, *, axis: int = 0) -> tuple[np.ndarray, np.ndarra
     if n < 4:
         return np.moveaxis(y.copy(), 0, axis), np.zeros(flat.shape[1]).reshape(y.shape[1:])
     weights = np.array([gcv_smoothing(flat[:, j]) if s is None else float(s) for j in range(flat.shape[1])])
-    z = np.column_stack([_whittaker(np.ascontiguousarray(flat[:, j]), sj)[0] for j, sj in enumerate(weights)])
+    G = difference_gram(n, 2)
+    z = np.column_stack([_whittaker(np.ascontiguousarray(flat[:, j]), G, sj)[0] for j, sj in enumerate(weights)])
     return np.moveaxis(z.reshape(y.shape), 0, axis), weights.reshape(y.shape[1:])
-
-
-def smooth_poses(poses: HeadPoses) -> HeadPoses:
-    """A take's head poses smoothed over time, the amount chosen per pose parameter by GCV.
-
-    Rotations are smoothed as rotation vectors about their mean rotation (a take's head
-    rotations span a few degrees, far from the rotation vector's wrap-around), translations
-    as they are.
-
-    Parameters
-    ----------
-    poses : HeadPoses
-        ``R (n_frames, 3, 3)``, ``t (n_frames, 3)``.
-
-    Returns
-    -------
-    HeadPoses
-    """
-    R = Rotation.from_matrix(poses.R)
-    mean = R.mean()
-    params = np.column_stack([(mean.inv() * R).as_rotvec(), poses.t])
-    smoothed, _ = whittaker_smooth(params)
-    return HeadPoses((mean * Rotation.from_rotvec(smoothed[:, :3])).as_matrix(), smoothed[:, 3:])

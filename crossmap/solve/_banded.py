@@ -10,9 +10,10 @@ Held (bound) variables keep the band: their rows and columns become identity row
 from __future__ import annotations
 
 import numpy as np
-import scipy.sparse as sp
 from numba import njit
 from scipy.linalg import lapack
+
+from crossmap.maths.smoothing import difference_gram
 
 __all__ = ["hmatvec", "temporal_diagonals", "TakeSystem", "pdas_take", "scaled_residual"]
 
@@ -28,16 +29,8 @@ def hmatvec(H, x):
 def temporal_diagonals(T: int, mu1: float, mu2: float) -> np.ndarray:
     """(3, T) diagonals 0, 1, 2 of ``μ1 D1ᵀD1 + μ2 D2ᵀD2`` (the tails of diagonals 1, 2 are 0)."""
     out = np.zeros((3, T))
-    L = sp.csr_matrix((T, T))
-    if T >= 2:
-        D1 = sp.diags([-np.ones(T - 1), np.ones(T - 1)], [0, 1], shape=(T - 1, T))
-        L = L + mu1 * (D1.T @ D1)
-    if T >= 3:
-        D2 = sp.diags([np.ones(T - 2), -2 * np.ones(T - 2), np.ones(T - 2)], [0, 1, 2], shape=(T - 2, T))
-        L = L + mu2 * (D2.T @ D2)
-    L = sp.csr_matrix(L)
-    for s in range(min(3, T)):
-        out[s, :T - s] = L.diagonal(-s)
+    out[:2] += mu1 * difference_gram(T, 1)
+    out += mu2 * difference_gram(T, 2)
     return out
 
 
@@ -81,7 +74,7 @@ class TakeSystem:
         return out
 
     def objective(self, W):
-        """``½ wᵀQw − cᵀw`` (half the objective of :func:`crossmap.solve.core.solve`, less a constant)."""
+        """``½ wᵀQw − cᵀw`` (half the objective of :func:`crossmap.solve.solve`, less a constant)."""
         return float(0.5 * np.vdot(W, self.matvec(W)) - np.vdot(self.c, W))
 
     def _nonzero_diagonals(self):

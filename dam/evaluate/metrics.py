@@ -81,15 +81,6 @@ def speech_frames(times, alignment, margin: float = 0.1) -> np.ndarray:
     return (times >= speech[0].start - margin) & (times <= speech[-1].end + margin)
 
 
-def _rig_weights(rig, curves) -> np.ndarray:
-    """Curves in the rig's control order; rig controls the curves lack stay at 0 (rest)."""
-    w = np.zeros((curves.n_frames, rig.n_controls))
-    for k, name in enumerate(curves.names):
-        if name in rig.names:
-            w[:, rig.names.index(name)] = curves.values[:, k]
-    return w
-
-
 def closure_hits(rig, curves, alignment, reference=None, fraction: float = 0.1) -> tuple[int, int]:
     """Bilabial intervals in which the lips close, and how many there are.
 
@@ -107,8 +98,8 @@ def closure_hits(rig, curves, alignment, reference=None, fraction: float = 0.1) 
     -------
     hits, n_bilabials : int
     """
-    aperture = rig.lip_aperture(_rig_weights(rig, curves))
-    ref = aperture if reference is None else rig.lip_aperture(_rig_weights(rig, reference))
+    aperture = rig.lip_aperture(rig.weights_from(curves))
+    ref = aperture if reference is None else rig.lip_aperture(rig.weights_from(reference))
     lo, hi = float(ref.min()), float(ref.max())
     threshold = lo + fraction * (hi - lo)
     times = curves.times

@@ -170,7 +170,7 @@ def run_demo(out, *, corpus=None, takes: int = 100, progress: bool = True, cm_ta
     stage times; also written to ``out/summary.json``.
     """
     import crossmap
-    from crossmap.characters.library import load_character
+    from crossmap.characters import load_character
     from crossmap.mapper.estimator import CrossMapper
     from crossmap.progress import track
     from crossmap.retarget.report import chosen_frames

@@ -1,4 +1,4 @@
-"""Bounded regularized least squares: the one solver core of cross-mapping.
+"""Bounded regularized least squares: the one solver core of cross-mapping — the problem, its data and its checks.
 
 For a basis ``A (3·n_markers, n_controls)`` (rows marker-major: x, y, z of marker 0, then marker 1,
 ...) and target displacements ``Y (n_frames, 3·n_markers)`` with NaN for the markers a frame does
@@ -37,18 +37,14 @@ their working sets, typically 1e-14 (the test bound is 1e-8).
 
 from __future__ import annotations
 
-import warnings
 from dataclasses import dataclass
 
 import numpy as np
 
-from crossmap.solve._banded import TakeSystem, hmatvec, pdas_take, scaled_residual, temporal_diagonals
-from crossmap.solve._boxqp import solve_frames_kernel
 from crossmap.errors import CrossmapError
-from crossmap.progress import track
+from crossmap.solve._banded import TakeSystem, scaled_residual, temporal_diagonals
 
-__all__ = ["SolveError", "UnderdeterminedWarning", "SolverData", "Solution", "precompute",
-           "solve_frames", "solve_take", "solve", "choose_smoothing", "kkt_residual"]
+__all__ = ["SolveError", "UnderdeterminedWarning", "SolverData", "Solution", "precompute", "kkt_residual"]
 
 
 class SolveError(CrossmapError):
@@ -289,134 +285,6 @@ def _yy(data, fr):
     return float(np.einsum("tj,tj,j->", fr.Y0, fr.Y0, np.repeat(data.marker_weights, 3)))
 
 
-# -- per-frame mode ------------------------------------------------------------------------------
-def solve_frames(data: SolverData, Y, *, w0=None, progress: bool = False) -> Solution:
-    """Per-frame solve (no temporal terms): all frames in one compiled pass, no Python loop per frame.
-
-    Parameters
-    ----------
-    data : SolverData
-    Y : (n_frames, 3·n_markers) or (n_frames, n_markers, 3) array_like
-        Target displacements, NaN for unseen markers.
-    w0 : (n_frames, n_controls) array_like, optional
-        Warm start: its held bounds are the first working set.
-    progress : bool
-        Progress bar over chunks of frames.
-
-    Returns
-    -------
-    Solution
-        Frames that are ``flagged`` raise one :class:`UnderdeterminedWarning`.
-    """
-    fr = _frames(data, Y)
-    sol = _solve_frames(data, fr, _check_w0(w0, fr.c.shape), progress)
-    if sol.flagged.any():
-        warnings.warn(f"{int(sol.flagged.sum())} of {len(sol.w)} frames (first: frame "
-                      f"{int(np.flatnonzero(sol.flagged)[0])}) see too few markers to determine every "
-                      "control; they are flagged and get the regularized, bounded solution",
-                      UnderdeterminedWarning, stacklevel=2)
-    return sol
-
-
-def _solve_frames(data, fr, w0, progress):
-    T, K = fr.c.shape
-    lo, hi = data.lo, data.hi
-    # Rank-deficient patterns without enough L2 get a tiny ridge: the smallest-norm minimizer.
-    eps = 1e-10 * max(float(np.einsum("mii->", data.gram)) / K, np.finfo(float).tiny)
-    ridge = fr.flagged_p * max(eps - data.l2, 0.0)
-    code = np.zeros((1, K), np.int8) if w0 is None else _code(w0, lo, hi)
-    w = np.empty((T, K))
-    res, mag, quad = np.empty(T), np.empty(T), np.empty(T)
-    iterations = 0
-    # Chunks only to show progress; each chunk starts from the last working set of the one before.
-    step = T if not progress else max(1000, T // 50)
-    for a in track(range(0, T, step), desc="frames", unit="chunk", enabled=progress):
-        sl = slice(a, a + step)
-        if w0 is None:
-            start, use = np.repeat(code[-1:], min(step, T - a), axis=0), False
-        else:
-            start, use = code[sl], True
-        out = solve_frames_kernel(fr.H, ridge, fr.inv[sl], fr.c[sl], lo, hi, start, use, 12, 4 * K + 10)
-        w[sl], steps, done, res[sl], mag[sl], quad[sl] = out
-        if w0 is None:
-            code = _code(w[sl][-1:], lo, hi)
-        iterations = max(iterations, int(steps.max()))
-        if not done.all():
-            warnings.warn(f"the active-set method did not converge in {int((~done).sum())} frames (first: "
-                          f"frame {a + int(np.flatnonzero(~done)[0])}); see Solution.kkt_frames",
-                          RuntimeWarning, stacklevel=3)
-    kkt = np.where(mag > 0, res / np.where(mag > 0, mag, 1.0), res)
-    return Solution(w, iterations, float(kkt.max()), kkt, fr.flagged_p[fr.inv], fr.vis.sum(axis=1),
-                    0.0, 0.0, float(quad.sum() + _yy(data, fr)))
-
-
-# -- whole-take mode -----------------------------------------------------------------------------
-def solve_take(data: SolverData, Y, *, mu1: float, mu2: float, w0=None, tol: float = 1e-10,
-               max_iter: int = 60, progress: bool = False) -> Solution:
-    """Whole-take solve with the temporal terms: one banded QP over all frames.
-
-    Parameters
-    ----------
-    data : SolverData
-    Y : (n_frames, 3·n_markers) or (n_frames, n_markers, 3) array_like
-        Target displacements, NaN for unseen markers (all-NaN frames are filled by the
-        temporal terms).
-    mu1, mu2 : float
-        First- and second-difference weights, ``>= 0`` (see :func:`choose_smoothing`).
-    w0 : (n_frames, n_controls) array_like, optional
-        Warm start (default: the unconstrained whole-take solution clipped to the bounds, or
-        the per-frame solution when that does not exist).
-    tol : float
-        Relative KKT target of the projected-Newton safeguard (the active-set steps stop at an
-        exact KKT point).
-    max_iter : int
-        Most banded factorizations.
-    progress : bool
-        Progress bar over factorizations.
-
-    Returns
-    -------
-    Solution
-    """
-    mu1, mu2 = _nonneg("mu1", mu1), _nonneg("mu2", mu2)
-    fr = _frames(data, Y)
-    T, K = fr.c.shape
-    w0 = _check_w0(w0, (T, K))
-    system = TakeSystem(fr.H, fr.inv, fr.c, temporal_diagonals(T, mu1, mu2))
-    if w0 is None:
-        # Warm start: the unconstrained smoother's solution, clipped; its held bounds are closer
-        # to the optimum's than the per-frame solution's (16 against 21 banded factorizations on
-        # a 36,000-frame take). The per-frame solution where Q is singular. (A copy of c: with one
-        # right-hand side, solve_columns' LAPACK call overwrites it in place.)
-        free = system.solve_columns(fr.c.copy())
-        ok = free is not None and np.isfinite(free).all()
-        w0 = np.clip(free, data.lo, data.hi) if ok else _solve_frames(data, fr, None, False).w
-    lo, hi = data.lo, data.hi
-    code = _code(w0, lo, hi)
-    bar = iter(track(range(max_iter), desc="active-set steps", unit="step", enabled=progress))
-    w, iterations, _ = pdas_take(system, lo, hi, code, tol=tol, max_iter=max_iter,
-                                 progress=(lambda: next(bar, None)) if progress else None)
-    flagged = fr.flagged_p[fr.inv]
-    if flagged.any():
-        warnings.warn(f"{int(flagged.sum())} of {T} frames (first: frame {int(np.flatnonzero(flagged)[0])}) "
-                      "see too few markers to determine every control; they are flagged and filled "
-                      "from the temporal terms", UnderdeterminedWarning, stacklevel=2)
-    w = np.clip(w, lo, hi)
-    kkt, Qw = _kkt(system, w, lo, hi, per_frame=(mu1 == 0 and mu2 == 0))
-    objective = float(np.vdot(w, Qw) - 2 * np.vdot(fr.c, w) + _yy(data, fr))
-    return Solution(w, int(iterations), float(kkt.max()), kkt, flagged, fr.vis.sum(axis=1), mu1, mu2, objective)
-
-
-def solve(A, Y, lo=None, hi=None, *, l2: float = 0.0, l1: float = 0.0, mu1: float = 0.0,
-          mu2: float = 0.0, marker_weights=None) -> Solution:
-    """One call: :func:`precompute`, then :func:`solve_frames` if ``mu1 = mu2 = 0``, else
-    :func:`solve_take`. Arguments as there."""
-    data = precompute(A, lo, hi, l2=l2, l1=l1, marker_weights=marker_weights)
-    if _nonneg("mu1", mu1) == 0 and _nonneg("mu2", mu2) == 0:
-        return solve_frames(data, Y)
-    return solve_take(data, Y, mu1=mu1, mu2=mu2)
-
-
 # -- residuals -----------------------------------------------------------------------------------
 def _kkt(system, w, lo, hi, per_frame):
     Qw = system.matvec(w)
@@ -433,76 +301,3 @@ def kkt_residual(data: SolverData, Y, w, *, mu1: float = 0.0, mu2: float = 0.0) 
     w = _check_w0(w, fr.c.shape)
     system = TakeSystem(fr.H, fr.inv, fr.c, temporal_diagonals(len(w), _nonneg("mu1", mu1), _nonneg("mu2", mu2)))
     return _kkt(system, np.clip(w, data.lo, data.hi), data.lo, data.hi, per_frame=(mu1 == 0 and mu2 == 0))[0]
-
-
-# -- choosing the temporal weight ----------------------------------------------------------------
-def choose_smoothing(data: SolverData, Y, *, ratio: float = 0.0, max_frames: int | None = None,
-                     n_windows: int = 4, n_probes: int = 8, seed: int = 0) -> tuple[float, float]:
-    """Temporal weights ``(μ1, μ2) = (ratio·μ2, μ2)`` by generalized cross-validation.
-
-    GCV(μ2) = N·RSS / (N − tr S)² for the unconstrained whole-take smoother ``S`` (the map from
-    the observed coordinates to their fit), ``N`` the number of observed coordinates. It is
-    evaluated on ``n_windows`` evenly spaced windows of the take totalling ``max_frames`` frames
-    (default: about 1.5e8 flops per evaluation, at most 2000 frames), each
-    window its own banded system; ``tr S`` by Hutchinson's estimator with ``n_probes``
-    Rademacher probes (fixed by ``seed``, the same for every μ2). The minimum is searched on a
-    grid of 9 values over ten decades around the data's mean curvature per control, then refined
-    by golden-section search.
-
-    Returns
-    -------
-    (mu1, mu2) : tuple of float
-    """
-    ratio = _nonneg("ratio", ratio)
-    vis_all, _ = _targets(data, Y)
-    T, K = len(vis_all), data.n_controls
-    if max_frames is None:
-        max_frames = int(min(2000, max(300, 1.5e8 / (4.0 * K ** 3))))
-    if int(max_frames) < 3:
-        raise SolveError(f"max_frames must be >= 3, got {max_frames}")
-    n_windows = max(1, min(int(n_windows), T // 3))
-    length = max(3, min(T, int(max_frames)) // n_windows)
-    starts = np.linspace(0, T - length, n_windows).astype(int) if T > length else np.array([0])
-    idx = np.concatenate([np.arange(s, min(T, s + length)) for s in starts])
-    bounds_ = np.cumsum([0] + [min(T, s + length) - s for s in starts])
-    fr = _frames(data, np.asarray(Y, dtype=np.float64).reshape(T, -1)[idx])
-    c_data = fr.c + 0.5 * data.l1
-    yy = np.einsum("tj,tj,j->", fr.Y0, fr.Y0, np.repeat(data.marker_weights, 3))
-    Cd = fr.H - data.l2 * np.eye(K)
-    N = 3.0 * float((fr.vis * (data.marker_weights > 0)).sum())
-    probes = np.random.default_rng(seed).choice([-1.0, 1.0], size=(len(idx), K, n_probes))
-    CdZ = np.matmul(Cd[fr.inv], probes)
-    rhs = np.concatenate([fr.c, CdZ.transpose(0, 2, 1).reshape(len(idx), -1)], axis=1)
-
-    def gcv(log_mu):
-        mu2 = 10.0 ** log_mu
-        L = np.concatenate([temporal_diagonals(b - a, ratio * mu2, mu2)
-                            for a, b in zip(bounds_[:-1], bounds_[1:])], axis=1)
-        x = TakeSystem(fr.H, fr.inv, fr.c, L).solve_columns(rhs)
-        if x is None:
-            return np.inf
-        wv, X = x[:, :K], x[:, K:].reshape(len(idx), n_probes, K).transpose(0, 2, 1)
-        rss = float(np.vdot(wv, hmatvec(Cd[fr.inv], wv)) - 2 * np.vdot(c_data, wv) + yy)
-        trS = float(np.einsum("tkp,tkp->", probes, X)) / n_probes
-        return N * max(rss, 0.0) / max(N - trS, 1.0) ** 2
-
-    centre = np.log10(max(float(np.einsum("mii->", data.gram)) / K, np.finfo(float).tiny))
-    grid = centre + np.linspace(-7.0, 3.0, 9)
-    vals = np.array([gcv(g) for g in grid])
-    i = int(np.argmin(vals))
-    a, b = grid[max(i - 1, 0)], grid[min(i + 1, len(grid) - 1)]
-    phi = (np.sqrt(5.0) - 1) / 2
-    x1, x2 = b - phi * (b - a), a + phi * (b - a)
-    f1, f2 = gcv(x1), gcv(x2)
-    for _ in range(8):
-        if f1 <= f2:
-            b, x2, f2 = x2, x1, f1
-            x1 = b - phi * (b - a)
-            f1 = gcv(x1)
-        else:
-            a, x1, f1 = x1, x2, f2
-            x2 = a + phi * (b - a)
-            f2 = gcv(x2)
-    best = min([(vals[i], grid[i]), (f1, x1), (f2, x2)])[1]
-    mu2 = float(10.0 ** best)
-    return ratio * mu2, mu2

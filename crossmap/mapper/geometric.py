@@ -1,0 +1,89 @@
+"""The geometric route: the rig's own deltas at the captured markers' sites are the basis.
+
+The capture's markers are embedded on the rig (:func:`crossmap.markers.correspond.correspond`:
+labels -> marker sites, ``v<index>`` -> vertices, or closest points) and ``A`` is the rig's deltas
+there. When the capture shows the character's own face (``face="same"``: actor = character, or a
+mesh sequence registered on the rig) the head frame is the rig's: the head-rigid markers are
+fitted to the rig's head-rigid sites and displacements are taken from the rig's own neutral, so
+no capture frame has to be perfectly neutral. For an actor's face (``face="other"``)
+displacements are taken from the capture's neutral frame and mapped into the character's space
+by the similarity (Umeyama, with scale) between the actor's stabilized neutral and the
+character's sites, optionally with a scale of their own for the mouth (``region_scale``).
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+
+from crossmap.errors import CaptureError, CorrespondenceWarning
+from crossmap.headframe.take import stabilize_take
+from crossmap.mapper.basis import Basis
+from crossmap.markers.correspond import correspond
+from crossmap.markers.transfer import region_scales
+from crossmap.maths.rigid import similarity_transform
+
+__all__ = ["SAME_FACE_TOLERANCE", "fit_geometric"]
+
+#: ``face="auto"`` takes the capture for the character's own face when, after the best similarity
+#: of its head-rigid markers onto the rig's head-rigid sites (which no expression moves), their RMS
+#: distance is below this fraction of the rig's diagonal: marker noise (0.2-0.5 mm) stays well
+#: below it, while two different heads differ by 0.5-7 mm there (the authored characters).
+SAME_FACE_TOLERANCE = 0.0025
+
+
+def _same_face(P, Q, rig) -> bool:
+    """The head-rigid markers ``P`` (one frame, rig units) fit the rig's head-rigid sites ``Q``."""
+    ok = np.isfinite(P).all(axis=1)
+    if ok.sum() < 3:
+        return False
+    sim = similarity_transform(P[ok], Q[ok])
+    rms = float(np.sqrt((np.linalg.norm(sim.apply(P[ok]) - Q[ok], axis=1) ** 2).mean()))
+    return rms <= SAME_FACE_TOLERANCE * rig.diagonal
+
+
+def _mouth_markers(rig, sites) -> np.ndarray:
+    """Positions of the sites within one mouth width of the mouth's centre."""
+    corners = rig.V[rig.region("mouth_corners")[:2]]
+    centre = corners.mean(axis=0)
+    return np.flatnonzero(np.linalg.norm(sites - centre, axis=1) <= rig.mouth_width())
+
+
+def fit_geometric(capture, rig, *, neutral: int | None = None, correspondence: str = "auto", face: str = "auto",
+                  region_scale: bool = False, head_markers=None, smooth_head: bool = True) -> Basis:
+    """The geometric route's basis for ``capture`` on ``rig`` (parameters as :class:`CrossMapper`'s;
+    ``neutral`` the checked neutral frame or None)."""
+    frame = int(np.argmax(capture.visible.sum(axis=1))) if neutral is None else neutral
+    emb = correspond(capture, rig, method=correspondence, neutral=frame, head_markers=head_markers)
+    labels, rigid = list(emb.labels), emb.rigid
+    if len(rigid) < 3:
+        raise CaptureError(f"{len(rigid)} of the capture's markers sit on the rig's head-rigid region; "
+                           "stabilization needs 3 (give head_markers)")
+    sites = emb.neutral(rig)
+    if face == "auto":
+        face = "same" if emb.method != "closest" and _same_face(
+            capture.points[frame, emb.markers[rigid]] * emb.unit_factor, sites[rigid], rig) else "other"
+    keep = np.arange(len(labels))
+    if face == "same":
+        # the head frame is the rig's: rigid sites are where the head-rigid markers belong
+        reference = neutral_ = sites
+        rotation, scales = np.eye(3), np.ones(len(labels))
+    else:
+        X = capture.points[:, emb.markers] * emb.unit_factor
+        stab = stabilize_take(X, rigid, frame=frame, smooth_head=smooth_head)
+        reference, neutral_ = stab.reference, stab.X[frame]
+        keep = np.flatnonzero(np.isfinite(neutral_[:, 0]))
+        if len(keep) < len(labels):
+            warnings.warn(f"markers missing from the neutral frame {frame} are left out: "
+                          f"{', '.join(labels[i] for i in np.setdiff1d(np.arange(len(labels)), keep))}",
+                          CorrespondenceWarning, stacklevel=3)
+        sim = similarity_transform(neutral_[keep], sites[keep])
+        rotation = sim.R
+        scales = np.full(len(labels), sim.s)
+        if region_scale:
+            scales = region_scales(neutral_, sites, sim, {"mouth": _mouth_markers(rig, sites)})
+    A = emb.basis(rig).reshape(len(labels), 3, -1)[keep].reshape(3 * len(keep), -1)
+    return Basis(tuple(labels[i] for i in keep), np.flatnonzero(np.isin(keep, rigid)), reference[keep],
+                 neutral_[keep], rotation, scales[keep], np.zeros((len(keep), 3)), A,
+                 np.arange(rig.n_controls), sites[keep], "character", face, emb.method)
