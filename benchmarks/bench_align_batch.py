@@ -21,7 +21,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 SHARED = Path(os.environ.get("CROSSMAP_SHARED") or ROOT.parent / "shared") / "external" / "speech" / "pocketsphinx"
-FIXTURE = ROOT / "tests" / "data" / "speech"
+FIXTURE = ROOT / "dam" / "data" / "speech"
 N = 60
 
 

@@ -37,11 +37,12 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "tests"))
 
 from conftest import SHARED  # noqa: E402
-from dam.speech.aligner import Aligner, g2p_available  # noqa: E402
+from dam.speech.aligner import Aligner  # noqa: E402
+from dam.phones.lexicon import g2p_available
 from dam.evaluate.metrics import phone_errors  # noqa: E402
 
 REF = SHARED / "external" / "speech" / "pocketsphinx"
-FIXTURE = ROOT / "tests" / "data" / "speech" / "dashwood"
+FIXTURE = ROOT / "dam" / "data" / "speech" / "dashwood"
 
 TIMED_OURS = """
 import sys, time; t0 = time.perf_counter()
@@ -170,7 +171,7 @@ def main() -> None:
         return
     from pocketsphinx import get_model_path
 
-    from dam.speech.aligner import _g2p
+    from dam.phones.lexicon import g2p as _g2p
 
     prons: dict[str, list[list[str]]] = {}
     for line in Path(get_model_path("en-us/cmudict-en-us.dict")).read_text().splitlines():

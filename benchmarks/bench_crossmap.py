@@ -64,7 +64,7 @@ def actor_curves(n_frames: int) -> tuple[np.ndarray, tuple[str, ...]]:
         total += len(take.actor.values)
         if total >= n_frames:
             break
-    return np.concatenate(out)[:n_frames], actor.names
+    return np.concatenate(out)[:n_frames], actor.controls
 
 
 def dropouts(rng, n_frames: int, n_markers: int, fraction: float = 0.1) -> np.ndarray:
@@ -167,7 +167,7 @@ def osqp_take(data, Y, mu1, mu2, eps):
     L = temporal_diagonals(T, mu1, mu2)
     Lm = sp.diags([L[2][:T - 2], L[1][:T - 1], L[0], L[1][:T - 1], L[2][:T - 2]], [-2, -1, 0, 1, 2])
     Q = sp.coo_matrix((blocks.ravel(), (rows.ravel(), cols.ravel())), shape=(T * K, T * K)) + sp.kron(Lm, sp.eye(K))
-    c = np.where(np.isnan(Y), 0.0, Y) @ (data.A * np.repeat(data.marker_weights, 3)[:, None]) - data.l1 / 2
+    c = np.where(np.isnan(Y), 0.0, Y) @ (data.A * np.repeat(data.marker_confidence, 3)[:, None]) - data.l1 / 2
     solver = osqp.OSQP()
     solver.setup(P=sp.triu(2 * Q, format="csc"), q=-2 * c.ravel(), A=sp.eye(T * K, format="csc"),
                  l=np.tile(data.lo, T), u=np.tile(data.hi, T), eps_abs=eps, eps_rel=eps,
@@ -309,7 +309,7 @@ def end_to_end(W, rig, args):
             sol = S.solve_take(data, Y, mu1=mu1, mu2=mu2)
             stages["solve_take"] = time.perf_counter() - t0
         t0 = time.perf_counter()
-        crossmap.save(crossmap.Curves(sol.w, rig.names, cap.fps), csv)
+        crossmap.save(crossmap.Curves(sol.w, rig.controls, cap.fps), csv)
         stages["write CSV"] = time.perf_counter() - t0
         print("| stage (in process) | time |\n|---|---|")
         for name, t in stages.items():

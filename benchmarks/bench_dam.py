@@ -29,13 +29,16 @@ import numpy as np  # noqa: E402
 from threadpoolctl import threadpool_limits  # noqa: E402
 
 from crossmap.characters import load_character  # noqa: E402
-from dam.model import dominance as dm  # noqa: E402
 from dam.actor.takes import generate_takes  # noqa: E402
-from dam.phones.alignment import Alignment  # noqa: E402
-from dam.show.demo import DEMO_DAM as SELECTED  # noqa: E402  (benchmarks/dam_select.py's choice)
+from dam.model import dominance as dm  # noqa: E402
+from dam.model.dam import CV_SELECTED as SELECTED  # noqa: E402  (benchmarks/dam_select.py's choice)
 from dam.model.dam import DAM  # noqa: E402
-from dam.synthesis.synth import choose_modes, phone_indices, synthesize  # noqa: E402
-from dam.model.train import normal_equations, solve_normal, stack_takes  # noqa: E402
+from dam.model.design import design_matrix  # noqa: E402
+from dam.model.stack import stack_takes  # noqa: E402
+from dam.model.train import normal_equations, solve_normal  # noqa: E402
+from dam.phones.alignment import Alignment  # noqa: E402
+from dam.synthesis.request import phone_indices  # noqa: E402
+from dam.synthesis.synth import choose_modes, synthesize  # noqa: E402
 
 PAPER_TRAIN_S_PER_CONTROL = 55 * 60.0     # "about 50~60 minutes per control"
 PAPER_SYNTH_S_PER_PHONE = 0.8e-3
@@ -95,7 +98,7 @@ def main():
     n_frames = sum(c.n_frames for c in curves)
 
     with threadpool_limits(1):
-        est, cpu, wall = timed(DAM().fit, curves, aligns)
+        est, cpu, wall = timed(DAM().fit, aligns, curves)
         m = est.model_
         K = len(m.controls)
         print(f"training, default DAM ({K} controls, {len(curves)} takes, {n_frames} frames, "
@@ -107,14 +110,14 @@ def main():
         print(f"  vs the 30 s target: {cpu / TARGET_TRAIN_S:.2f}")
 
         # one E-step, ours vs dense, at the trained widths of control 0
-        stack = stack_takes(curves, aligns)
+        stack = stack_takes(aligns, curves)
         units = np.zeros(len(stack.labels), dtype=np.int64) + stack.labels
         sigma = m.sigma[:, 0]
         s = m.settings
 
         def ours():
             dom = stack.dominance(sigma[:, None], s)
-            X = dm.design_matrix(dom, units, len(stack.phones), s["degree"], clamp=s["clamp"])
+            X = design_matrix(dom, units, len(stack.phones), s["degree"], clamp=s["clamp"])
             return solve_normal(*normal_equations(X, stack.values[:, 0], 0.0, s["degree"] + 1))
 
         a_ours, cpu_o, _ = timed(ours, repeat=3)
@@ -165,7 +168,7 @@ def main():
         print(f"  linear scaling, us per phoneme at 1k / 3k / 10k phones: {' / '.join(f'{v:.1f}' for v in scale)}")
 
         # the configuration benchmarks/dam_select.py chose (heavier-tailed dominance: more phones per frame)
-        sel, cpu_t, wall_t = timed(DAM(**SELECTED).fit, curves, aligns)
+        sel, cpu_t, wall_t = timed(DAM(**SELECTED).fit, aligns, curves)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             _, cpu_ss, _ = timed(synthesize, sel.model_, long, 60.0, repeat=3)
@@ -191,7 +194,7 @@ def cli_overhead(est, test, n_long: int, repeat: int = 5) -> None:
     from pathlib import Path
 
     from dam.phones.alignment import read_textgrid, write_textgrid
-    from dam.model.dam import save_model
+    from dam.model.file import save_model
 
     dam_cli = Path(sys.executable).with_name("dam")
     with tempfile.TemporaryDirectory() as tmp:

@@ -21,7 +21,7 @@ from pathlib import Path  # noqa: E402
 
 from crossmap.characters import load_character  # noqa: E402
 from dam.actor.takes import generate_takes, write_corpus  # noqa: E402
-from dam.phones.arpabet import Lexicon  # noqa: E402
+from dam.phones.lexicon import Lexicon  # noqa: E402
 
 BUDGET_S = 60.0
 

@@ -250,7 +250,7 @@ def dense(args):
     head = head_rigid_vertices(rig)           # the tracked head, which stabilization needs
     tracks = np.concatenate([lower, head])
     n = args.dense_frames
-    W = drive_curves(rig.names, n, 60.0, rng)
+    W = drive_curves(rig.controls, n, 60.0, rng)
     W[:30] = 0.0                                  # a neutral start (the closest-point route needs one)
     driven = np.flatnonzero(W.max(axis=0) > 0)
     V = rig.evaluate(W)

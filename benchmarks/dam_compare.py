@@ -21,9 +21,10 @@ from pathlib import Path  # noqa: E402
 
 from crossmap.characters import load_character  # noqa: E402
 from dam.actor.takes import generate_takes  # noqa: E402
-from dam.baselines.common import MMM, CohenMassaro  # noqa: E402
+from dam.baselines.mmm import MMM  # noqa: E402
+from dam.baselines.cohen_massaro import CohenMassaro
 from dam.evaluate.compare import compare  # noqa: E402
-from dam.show.demo import DEMO_DAM as SELECTED  # noqa: E402  (benchmarks/dam_select.py's choice)
+from dam.model.dam import CV_SELECTED as SELECTED  # noqa: E402  (benchmarks/dam_select.py's choice)
 from dam.model.dam import DAM  # noqa: E402
 
 
@@ -32,8 +33,8 @@ def main():
     chosen = json.loads(sys.argv[1]) if len(sys.argv) > 1 else SELECTED
     tilly, actor = load_character("tilly"), load_character("actor")
     takes = list(generate_takes(100, 0, tilly, actor))
-    train = [(t.truth, t.alignment) for t, s in takes if s == "train"]
-    test = [(t.truth, t.alignment) for t, s in takes if s == "test"]
+    train = [(t.alignment, t.truth) for t, s in takes if s == "train"]
+    test = [(t.alignment, t.truth) for t, s in takes if s == "test"]
     methods = {"dam": DAM(**chosen), "DAM (defaults)": DAM(), "cohen_massaro": CohenMassaro(), "mmm": MMM()}
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")

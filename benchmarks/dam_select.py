@@ -20,7 +20,8 @@ import numpy as np  # noqa: E402
 
 from crossmap.characters import load_character  # noqa: E402
 from dam.actor.takes import generate_takes  # noqa: E402
-from dam.baselines.common import MMM, CohenMassaro  # noqa: E402
+from dam.baselines.mmm import MMM  # noqa: E402
+from dam.baselines.cohen_massaro import CohenMassaro
 from dam.evaluate.metrics import score  # noqa: E402
 from dam.model.dam import DAM  # noqa: E402
 
@@ -50,7 +51,7 @@ def main():
     candidates = [("DAM", DAM, g) for g in GRID] + [("CohenMassaro", CohenMassaro, {}), ("MMM", MMM, {})]
     for name, cls, params in candidates:
         c0 = time.process_time()
-        est = cls(**params).fit([t.truth for t in fit], [t.alignment for t in fit])
+        est = cls(**params).fit([t.alignment for t in fit], [t.truth for t in fit])
         secs = time.process_time() - c0
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")

@@ -24,7 +24,7 @@ the stages before it; nothing in ``crossmap`` imports ``dam``. Modules of upper 
 packages: dam's model files) make their NPZ kinds readable by entry points
 (:data:`crossmap.io.npz.KIND_MODULES`), never by a name written into ``io``.
 
-Vocabulary: *controls* are the rig's sliders (``rig.names``, ``curves.names``: control names);
+Vocabulary: *controls* are the rig's sliders (``rig.controls``, ``curves.controls``: control names);
 *weights* ``w`` are their values; a *key face* is a pose the actor performs for the key-face
 route, a *keyframe* a key of an exported animation curve.
 """
@@ -38,14 +38,14 @@ from crossmap.io import available_formats, load, load_rig, save
 from crossmap.io.keys import KeyFaces, read_keys
 
 __all__ = ["Rig", "Sites", "Capture", "Curves", "KeyFaces", "read_keys", "load", "load_rig", "save",
-           "available_formats", "load_character", "CrossMapper", "Retarget", "load_mapper", "examples",
+           "available_formats", "load_character", "CrossMapper", "Retarget", "load_mapper", "write_report", "examples",
            "CrossmapError", "FormatError", "RigError", "CaptureError", "CurvesError"]
 __version__ = "0.1.0"
 
 #: loaded on first use: the estimator brings scikit-learn, which a command that only reads and
 #: writes files does not need
 _LAZY = {"CrossMapper": "crossmap.mapper", "Retarget": "crossmap.mapper", "load_mapper": "crossmap.mapper",
-         "examples": None}
+         "write_report": "crossmap.retarget.report", "examples": None}
 
 
 def __getattr__(name):

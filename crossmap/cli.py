@@ -293,7 +293,7 @@ def _add_retarget(sub) -> None:
     p.add_argument("--max-residual", type=float, metavar="MM",
                    help="exit 1 (after writing) when any frame's RMS marker residual exceeds MM")
     p.add_argument("--json", action="store_true", help="print a JSON summary")
-    p.add_argument("--reduce", type=float, metavar="TOL", help="key reduction tolerance (.anim .json .glb .gltf)")
+    p.add_argument("--reduce", type=float, metavar="TOL", help="keyframe reduction tolerance (.anim .json .glb .gltf)")
     _add_solve_options(p)
     _add_capture_options(p)
     add_batch_options(p, "takes", prefix="batch: ")

@@ -30,7 +30,7 @@ def _(rig: Rig) -> dict:
     return {
         "n_verts": rig.n_verts, "n_faces": len(rig.F), "corners_per_face": int(rig.F.shape[1]),
         "n_controls": rig.n_controls, "units": rig.units, "diagonal": round(rig.diagonal, 6),
-        "controls": [{"name": n, "range": [float(a), float(b)]} for n, (a, b) in zip(rig.names, rig.ranges)],
+        "controls": [{"name": n, "range": [float(a), float(b)]} for n, (a, b) in zip(rig.controls, rig.ranges)],
         "bounds": {"min": lo.tolist(), "max": hi.tolist()},
         "n_sites": len(rig.sites), "regions": {k: len(v) for k, v in rig.regions.items()},
     }
@@ -49,6 +49,6 @@ def _(capture: Capture) -> dict:
 @describe.register
 def _(curves: Curves) -> dict:
     return {"n_frames": curves.n_frames, "n_controls": curves.n_controls, "fps": curves.fps,
-            "duration_s": curves.duration, "controls": list(curves.names),
+            "duration_s": curves.duration, "controls": list(curves.controls),
             "min": curves.values.min(axis=0).round(6).tolist() if curves.n_frames else [],
             "max": curves.values.max(axis=0).round(6).tolist() if curves.n_frames else []}

@@ -107,15 +107,15 @@ def example_takes(n_takes: int = 4, *, seconds: float = 6.0, fps: float = 60.0, 
     rest = int(round(0.5 * fps))
     fade = np.clip((np.arange(n) - rest) / rest, 0.0, 1.0)[:, None] ** 2
     for _ in range(n_takes):
-        W = drive_curves(actor_rig.names, n, fps, rng) * fade
+        W = drive_curves(actor_rig.controls, n, fps, rng) * fade
         capture, _ = record(actor_rig.site_positions(W), actor_rig.sites.labels, fps, rng, units=actor_rig.units,
                             noise_mm=noise_mm, missing=0.0)
         seen = dropout_mask(rng, n, capture.n_markers, missing)
         seen[:rest] = True
         capture.points[~seen] = np.nan
-        shared = {name: W[:, k] for k, name in enumerate(actor_rig.names)}
-        truth = np.column_stack([shared.get(name, np.zeros(n)) for name in char_rig.names])
-        takes.append((capture, Curves(truth, char_rig.names, fps)))
+        shared = {name: W[:, k] for k, name in enumerate(actor_rig.controls)}
+        truth = np.column_stack([shared.get(name, np.zeros(n)) for name in char_rig.controls])
+        takes.append((capture, Curves(truth, char_rig.controls, fps)))
     return takes
 
 
@@ -126,7 +126,7 @@ def example_key_faces(*, actor: str = "actor", character: str = "tilly", hold: i
     from crossmap.characters import load_character
 
     actor_rig, char_rig = load_character(actor), load_character(character)
-    names = [name for name in char_rig.names if name in actor_rig.names]
+    names = [name for name in char_rig.controls if name in actor_rig.controls]
     poses = [np.zeros(actor_rig.n_controls)] + [actor_rig.weights(**{name: 1.0}) for name in names]
     W = np.repeat(np.stack(poses), hold, axis=0)
     capture, _ = record(actor_rig.site_positions(W), actor_rig.sites.labels, fps, np.random.default_rng(seed),

@@ -17,7 +17,7 @@ from crossmap.errors import CrossmapError, FileAccessError, FormatError
 
 __all__ = ["UNITS", "check_units", "convert_units", "check_names", "check_fps", "check_curves_not_empty",
            "reading", "writing", "read_json_object", "warn_implausible_size", "ImplausibleSizeWarning",
-           "shown"]
+           "shown", "check_params"]
 
 #: metres per unit of length
 UNITS = {"mm": 1e-3, "cm": 1e-2, "m": 1.0}
@@ -28,6 +28,17 @@ PLAUSIBLE_SIZE_M = (0.03, 3.0)
 
 class ImplausibleSizeWarning(UserWarning):
     """A rig or capture is far too small or large for a face in the units it claims."""
+
+
+def check_params(estimator, error=CrossmapError) -> None:
+    """scikit-learn's checks of ``estimator``'s ``_parameter_constraints`` (the ones ``fit`` runs),
+    raised as ``error``: bad input of this project is one exception family the CLI reports."""
+    from sklearn.utils._param_validation import InvalidParameterError
+
+    try:
+        estimator._validate_params()
+    except InvalidParameterError as e:
+        raise error(str(e)) from None
 
 
 def shown(items, k: int = 5) -> str:

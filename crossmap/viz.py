@@ -67,7 +67,7 @@ def render_shape_grid(rig: Rig, path: str | Path, *, title: str = "", cols: int 
         if i >= n:
             continue
         w = np.zeros(rig.n_controls)
-        label = "neutral" if i == 0 else rig.names[i - 1]
+        label = "neutral" if i == 0 else rig.controls[i - 1]
         if i:
             w[i - 1] = 1.0
         V = rig.evaluate(w)
@@ -322,7 +322,7 @@ def render_fit(rig: Rig, result, frames: dict, path: str | Path, *, panel: tuple
             # left: the character with the fitted weights (and the captured points' errors on it)
             plotter.subplot(row, 0)
             plotter.set_background("white")
-            V = rig.evaluate(result.curves.select(rig.names).values[f])
+            V = rig.evaluate(result.curves.select(rig.controls).values[f])
             mesh = polydata(V, rig.F)
             if result.space == "character" and tracks is not None:
                 per_vertex = np.full(rig.n_verts, np.nan)

@@ -17,8 +17,8 @@ from crossmap.core.curves import Curves
 from dam.phones.alignment import Alignment
 from dam.errors import DamError
 
-__all__ = ["LENGTH_TOLERANCE_FRAMES", "as_alignment", "check_pair", "check_pairs", "frame_times", "one_blas_thread", "target_ranges",
-           "UnseenPhoneWarning", "warn_unseen"]
+__all__ = ["LENGTH_TOLERANCE_FRAMES", "as_alignment", "check_pair", "check_pairs", "check_controls", "frame_times",
+           "one_blas_thread", "target_ranges", "UnseenPhoneWarning", "warn_unseen"]
 
 #: Curves and alignment may end this many frames apart (rounding of the last frame, a trailing
 #: frame); more means they belong to different takes or one is truncated.
@@ -50,48 +50,48 @@ def as_alignment(alignment, what: str = "alignment") -> Alignment:
     return alignment
 
 
-def check_pairs(curves_list, alignments, names: Sequence[str] | None = None) -> tuple[list[Curves], list[Alignment]]:
-    """Validate training pairs: same count, and each pair as :func:`check_pair` says.
+def check_pairs(alignments, curves_list, names: Sequence[str] | None = None) -> tuple[list[Alignment], list[Curves]]:
+    """Validate training takes: as many alignments as curves, and each take as :func:`check_pair` says.
 
     Parameters
     ----------
-    curves_list : sequence of crossmap.Curves
     alignments : sequence of Alignment (or (start, end, label) triples)
+    curves_list : sequence of crossmap.Curves
     names : control names every take must have (default: those of the first take)
 
     Returns
     -------
-    curves, alignments : lists, the curves reordered to ``names``
+    alignments, curves : lists, the curves reordered to ``names``
     """
-    curves_list, alignments = list(curves_list), list(alignments)
+    alignments, curves_list = list(alignments), list(curves_list)
     if not curves_list:
         raise DamError("curves_list is empty: training needs at least one take")
     if len(curves_list) != len(alignments):
-        raise DamError(f"curves_list has {len(curves_list)} takes but alignments has {len(alignments)}")
-    out_c, out_a = [], []
-    for i, (c, a) in enumerate(zip(curves_list, alignments)):
-        c, a = check_pair(c, a, names if names is not None or not out_c else out_c[0].names, f"take {i}")
-        out_c.append(c)
+        raise DamError(f"alignments has {len(alignments)} takes but curves_list has {len(curves_list)}")
+    out_a, out_c = [], []
+    for i, (a, c) in enumerate(zip(alignments, curves_list)):
+        a, c = check_pair(a, c, names if names is not None or not out_c else out_c[0].controls, f"take {i}")
         out_a.append(a)
-    return out_c, out_a
+        out_c.append(c)
+    return out_a, out_c
 
 
-def check_pair(curves, alignment, names: Sequence[str] | None, what: str) -> tuple[Curves, Alignment]:
+def check_pair(alignment, curves, names: Sequence[str] | None, what: str) -> tuple[Alignment, Curves]:
     """One take: Curves with the controls ``names`` (any order; default its own), finite values, at
     least two frames, and phones spanning the same time. Errors start with ``what`` (``"take 3"``).
 
-    Returns the curves reordered to ``names`` and the alignment.
+    Returns the alignment and the curves reordered to ``names``.
     """
     if not isinstance(curves, Curves):
         raise DamError(f"{what}: expected crossmap.Curves, got {type(curves).__name__}")
-    names = curves.names if names is None else names
-    if set(curves.names) != set(names):
-        missing, extra = sorted(set(names) - set(curves.names)), sorted(set(curves.names) - set(names))
+    names = curves.controls if names is None else names
+    if set(curves.controls) != set(names):
+        missing, extra = sorted(set(names) - set(curves.controls)), sorted(set(curves.controls) - set(names))
         raise DamError(f"{what}: controls differ from the first take's "
                        f"(missing: {', '.join(missing) or 'none'}; extra: {', '.join(extra) or 'none'})")
-    c = curves if tuple(curves.names) == tuple(names) else curves.select(names)
+    c = curves if tuple(curves.controls) == tuple(names) else curves.select(names)
     if not np.isfinite(c.values).all():
-        bad = sorted({c.names[k] for k in np.flatnonzero(~np.isfinite(c.values).all(axis=0))})
+        bad = sorted({c.controls[k] for k in np.flatnonzero(~np.isfinite(c.values).all(axis=0))})
         raise DamError(f"{what}: NaN or infinite values in {', '.join(bad)}")
     if c.n_frames < 2:
         raise DamError(f"{what}: {c.n_frames} frame(s); a take needs at least 2")
@@ -102,7 +102,7 @@ def check_pair(curves, alignment, names: Sequence[str] | None, what: str) -> tup
         raise DamError(f"{what}: curves span {c.start:.3f}-{last:.3f}s but the alignment spans "
                        f"{a.phones[0].start:.3f}-{a.end:.3f}s (more than {LENGTH_TOLERANCE_FRAMES:g} "
                        f"frames apart at {c.fps:g} fps); are they the same take?")
-    return c, a
+    return a, c
 
 
 def frame_times(alignment: Alignment, fps: float) -> np.ndarray:
@@ -120,11 +120,11 @@ def target_ranges(names: Sequence[str], rig=None, ranges=None) -> np.ndarray | N
     if rig is not None and ranges is not None:
         raise DamError("give either rig or ranges, not both")
     if rig is not None:
-        missing = [n for n in names if n not in rig.names]
+        missing = [n for n in names if n not in rig.controls]
         if missing:
             raise DamError(f"the model's controls are not in the rig: {', '.join(missing)} "
-                           f"(rig controls: {', '.join(rig.names)})")
-        return np.array([rig.ranges[rig.names.index(n)] for n in names], dtype=np.float64)
+                           f"(rig controls: {', '.join(rig.controls)})")
+        return np.array([rig.ranges[rig.controls.index(n)] for n in names], dtype=np.float64)
     if ranges is not None:
         missing = [n for n in names if n not in ranges]
         if missing:
@@ -145,15 +145,30 @@ def warn_unseen(unseen: dict[str, str]) -> None:
 
 
 def one_blas_thread(fit):
-    """Run ``fit`` on one BLAS thread: training's matrices are a few hundred wide, where threaded
-    BLAS only adds contention (a DAM fit measured 30x slower with two threads on a busy 2-core
-    machine: 102 s against 3.4 s)."""
+    """Run ``fit`` with BLAS and OpenMP on one thread: the lip-sync fits and the pipeline around
+    them are many small products (matrices a few hundred wide), where threads only add contention
+    on shared cores (a DAM fit measured 30x slower with two threads on a busy 2-core machine: 102 s
+    against 3.4 s; the demo's training on 5 takes 53 s against 1.1 s)."""
     @functools.wraps(fit)
     def wrapper(*args, **kwargs):
-        import scipy.linalg  # noqa: F401  (threadpoolctl limits only the BLAS copies already loaded,
-        from threadpoolctl import threadpool_limits  # and scipy ships its own besides numpy's)
+        # threadpoolctl limits only the libraries already loaded, and scipy and scikit-learn ship
+        # their own besides numpy's: load them first
+        import scipy.linalg  # noqa: F401
+        import scipy.optimize  # noqa: F401
+        import scipy.sparse.linalg  # noqa: F401
+        import sklearn.linear_model  # noqa: F401
+        from threadpoolctl import threadpool_limits
 
-        with threadpool_limits(limits=1, user_api="blas"):
+        with threadpool_limits(limits=1):
             return fit(*args, **kwargs)
 
     return wrapper
+
+
+def check_controls(estimator, names) -> None:
+    """A clear error when a model's controls are not those of a target (curves or rig names)."""
+    have, want = list(estimator.controls_), list(names)
+    if set(have) != set(want):
+        raise DamError(f"the model's controls do not match the target's: the model lacks "
+                       f"{', '.join(sorted(set(want) - set(have))) or 'none'}, the target lacks "
+                       f"{', '.join(sorted(set(have) - set(want))) or 'none'}")

@@ -146,7 +146,7 @@ def _add_lipsync(sub) -> None:
     p.add_argument("--lexicon", metavar="FILE", help="with --audio: user pronunciations, CMUdict format")
     p.add_argument("--fps", type=float, help="frame rate of the curves (default: the model's training rate)")
     p.add_argument("--rig", help="character rig (path or name): clips to its ranges; needed for .glb")
-    p.add_argument("--reduce", type=float, metavar="TOL", help="key reduction tolerance (.anim .json .glb .gltf)")
+    p.add_argument("--reduce", type=float, metavar="TOL", help="keyframe reduction tolerance (.anim .json .glb .gltf)")
     p.add_argument("--out", required=True,
                    help="curves to write; the suffix picks the format (.csv .npz .anim .glb .json); - is CSV on stdout")
     p.add_argument("--json", action="store_true", help="print a JSON summary (not with --out -)")
@@ -174,10 +174,12 @@ def _add_lipsync(sub) -> None:
 
 
 def _params_option(p) -> None:
+    from dam.model.dam import CV_SELECTED
+
     p.add_argument("--params", metavar="JSON",
                    help="DAM: any training parameters as a JSON object, e.g. "
-                        "'{\"exponent\": 0.6, \"clamp\": 0, \"max_modes\": 1}' (the cross-validated choice "
-                        "on the virtual actor, benchmarks/dam_select.py)")
+                        f"'{json.dumps(CV_SELECTED)}' (dam.model.dam.CV_SELECTED: the cross-validated "
+                        "choice on the virtual actor, benchmarks/dam_select.py)")
 
 
 def _dam_params(args) -> dict:
@@ -230,7 +232,7 @@ def _cmd_train(args) -> None:
     from dam.corpus import read_corpus
     from dam.errors import DamError
     from dam.evaluate.compare import METHODS
-    from dam.model.dam import save_model
+    from dam.model.file import save_model
 
     method = _METHODS[args.method]
     params = _dam_params(args)
@@ -242,8 +244,8 @@ def _cmd_train(args) -> None:
     estimator = METHODS[method](**params)
     corpus = read_corpus(args.corpus, curves=args.curves)
     pairs = corpus.pairs("train", progress=not args.quiet)
-    curves, alignments = zip(*pairs)
-    estimator.fit(list(curves), list(alignments), progress=not args.quiet)
+    alignments, curves = zip(*pairs)
+    estimator.fit(list(alignments), list(curves), progress=not args.quiet)
     save_model(estimator, args.out)
     summary = {"out": str(args.out), "method": args.method, "n_takes": len(pairs),
                "n_frames": int(sum(c.n_frames for c in curves)), "controls": list(estimator.controls_)}
@@ -268,7 +270,7 @@ def _cmd_synth(args) -> None:
     from crossmap.io import curves_options, save
 
     from dam.errors import DamError
-    from dam.model.dam import load_model
+    from dam.model.file import load_model
 
     if args.audio is None and (args.text is not None or args.transcript is not None or args.lexicon is not None):
         raise DamError("--text, --transcript and --lexicon go with --audio")
@@ -280,7 +282,7 @@ def _cmd_synth(args) -> None:
         raise DamError("--reduce applies to .anim .json .glb .gltf, not CSV on stdout")
     _check_out_folder(args.out)
     model = load_model(args.model)
-    lacking = [] if rig is None else [c for c in model.controls_ if c not in rig.names]
+    lacking = [] if rig is None else [c for c in model.controls_ if c not in rig.controls]
     if lacking:
         raise DamError(f"--rig {args.rig} lacks the model's controls {', '.join(lacking)}")
     if args.textgrid is not None:
@@ -298,7 +300,7 @@ def _cmd_synth(args) -> None:
         return
     save(curves, args.out, **options)
     summary = {"out": str(args.out), "n_frames": curves.n_frames, "fps": curves.fps, "n_phones": len(alignment),
-               "duration_s": round(alignment.end, 3), "controls": list(curves.names)}
+               "duration_s": round(alignment.end, 3), "controls": list(curves.controls)}
     print(json.dumps(summary) if args.json else
           f"synthesized {len(alignment)} phones, {curves.n_frames} frames at {curves.fps:g} fps -> {args.out}")
 
@@ -307,15 +309,16 @@ def _cmd_eval(args) -> None:
     from dam.corpus import read_corpus
     from dam.evaluate.compare import METHODS, format_table
     from dam.evaluate.metrics import score
-    from dam.model.dam import check_controls, load_model
+    from dam.checks import check_controls
+    from dam.model.file import load_model
 
     model = load_model(args.model)
     corpus = read_corpus(args.corpus, curves=args.curves)
     rig = _corpus_rig(corpus, args.rig)
     pairs = corpus.pairs(args.split)
-    check_controls(model, pairs[0][0].names)
-    truths, alignments = [c for c, _ in pairs], [a for _, a in pairs]
-    predictions = [model.predict(a, c.fps, rig=rig) for c, a in pairs]
+    check_controls(model, pairs[0][1].controls)
+    alignments, truths = [a for a, _ in pairs], [c for _, c in pairs]
+    predictions = [model.predict(a, c.fps, rig=rig) for a, c in pairs]
     scores, truth = score(truths, predictions, alignments, rig=rig), score(truths, truths, alignments, rig=rig)
     name = next(m for m, cls in METHODS.items() if isinstance(model, cls))
     if args.json:
@@ -379,7 +382,7 @@ def _cmd_align_batch(args) -> None:
 
     from crossmap.batch import run_batch
 
-    from dam.speech.aligner import align_item, batch_items
+    from dam.speech.batch import align_item, batch_items
 
     from crossmap.validation import writing
 

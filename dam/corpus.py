@@ -71,8 +71,8 @@ class CorpusTake:
         path = self.path(self.curves_suffix)
         curves = load_as(path, Curves)
         self._check_fps(path, curves.fps)
-        if self.controls is not None and curves.names != self.controls:
-            raise FormatError(path, f"controls {', '.join(curves.names)} differ from the manifest's "
+        if self.controls is not None and curves.controls != self.controls:
+            raise FormatError(path, f"controls {', '.join(curves.controls)} differ from the manifest's "
                                     f"{', '.join(self.controls)}")
         return curves
 
@@ -103,8 +103,9 @@ class Corpus:
             raise FormatError(self.path / "manifest.json", f"no split {name!r}; splits are train, test")
         return [self.takes[i] for i in getattr(self, name)]
 
-    def pairs(self, name: str, *, progress: bool = False) -> list[tuple[Curves, Alignment]]:
-        """(curves, phones) of every take of split ``name``: what the lip-sync estimators train on.
+    def pairs(self, name: str, *, progress: bool = False) -> list[tuple[Alignment, Curves]]:
+        """(phones, curves) of every take of split ``name``: the ``(X, y)`` the lip-sync estimators
+        train on (``DAM().fit(*zip(*corpus.pairs("train")))``).
 
         Each pair is checked here (same controls as the first take, finite values, curves and phones
         spanning the same time), so an error names the take's files rather than a list index.
@@ -117,7 +118,7 @@ class Corpus:
         out = []
         for take in track(takes, desc=f"reading {name} takes", enabled=progress):
             try:
-                pair = check_pair(take.curves, take.alignment, out[0][0].names if out else None,
+                pair = check_pair(take.alignment, take.curves, out[0][1].controls if out else None,
                                   f"with {take.id}.TextGrid")
             except DamError as e:
                 raise FormatError(take.path(take.curves_suffix), str(e)) from None

@@ -1,46 +1,20 @@
-"""Shared fixtures: small synthetic rigs and paths to the bundled and shared data."""
+"""pytest fixtures over the shared helpers of :mod:`fixtures` (small rigs, the ICT-FaceKit rig), and the
+hypothesis profile."""
 
 from __future__ import annotations
 
 import os
-from pathlib import Path
 
 import numpy as np
 import pytest
 from hypothesis import settings
 
-from crossmap.core.rig import Rig, Sites
+from fixtures import ICT, grid_rig
 
 # CI runs the same hypothesis examples every time (a red build is reproducible); local runs explore.
 settings.register_profile("ci", derandomize=True, print_blob=True)
 if os.environ.get("CI"):
     settings.load_profile("ci")
-
-ROOT = Path(__file__).resolve().parents[1]
-MESHES = ROOT / "meshes"
-# The shared data folder: $CROSSMAP_SHARED, else ../shared beside the repository, else /work/shared.
-SHARED = Path(os.environ.get("CROSSMAP_SHARED") or next(
-    (p for p in (ROOT.parent / "shared", Path("/work/shared")) if p.is_dir()), ROOT.parent / "shared"))
-ICT = SHARED / "external" / "ict-facekit"
-CHARACTER_NAMES = sorted(p.name for p in MESHES.iterdir() if (p / "rig.json").is_file())
-
-
-def grid_rig(n_shapes: int = 3, *, nx: int = 6, ny: int = 5, quads: bool = False, seed: int = 0) -> Rig:
-    """A wavy grid with random deltas, regions and two sites: small, but every feature present."""
-    rng = np.random.default_rng(seed)
-    x, y = np.meshgrid(np.linspace(-1, 1, nx), np.linspace(-1, 1, ny))
-    V = np.column_stack([x.ravel(), y.ravel(), 0.1 * np.cos(3 * x.ravel())])
-    idx = np.arange(nx * ny).reshape(ny, nx)
-    q = np.column_stack([idx[:-1, :-1].ravel(), idx[:-1, 1:].ravel(), idx[1:, 1:].ravel(), idx[1:, :-1].ravel()])
-    F = q if quads else np.vstack([q[:, [0, 1, 2]], q[:, [0, 2, 3]]])
-    B = rng.normal(scale=0.05, size=(n_shapes, len(V), 3))
-    corners = F.shape[1]
-    bary = rng.dirichlet(np.ones(corners), size=2)
-    sites = Sites(("a", "b"), np.array([0, len(F) - 1]), bary)
-    regions = {"lips_upper": idx[2, 1:4], "lips_lower": idx[1, 1:4], "mouth_corners": idx[2, [0, 4]],
-               "head_rigid": idx[-1]}
-    names = [f"shape{k}" for k in range(n_shapes)]
-    return Rig(V, F, B, names, regions=regions, sites=sites, units="cm")
 
 
 @pytest.fixture
@@ -51,21 +25,6 @@ def rig():
 @pytest.fixture
 def quad_rig():
     return grid_rig(quads=True)
-
-
-def assert_rigs_equal(a: Rig, b: Rig, atol: float = 1e-9) -> None:
-    assert a.names == b.names
-    assert a.units == b.units
-    np.testing.assert_array_equal(a.F, b.F)
-    np.testing.assert_allclose(a.V, b.V, atol=atol, rtol=0)
-    np.testing.assert_allclose(a.B, b.B, atol=atol, rtol=0)
-    np.testing.assert_allclose(a.ranges, b.ranges)
-    assert a.regions.keys() == b.regions.keys()
-    for k in a.regions:
-        np.testing.assert_array_equal(a.regions[k], b.regions[k])
-    assert a.sites.labels == b.sites.labels
-    np.testing.assert_array_equal(a.sites.faces, b.sites.faces)
-    np.testing.assert_allclose(a.sites.bary, b.sites.bary, atol=1e-12)
 
 
 @pytest.fixture(scope="session")

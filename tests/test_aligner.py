@@ -11,16 +11,20 @@ import pytest
 import soundfile as sf
 
 from crossmap.errors import CrossmapError
-from dam.speech.aligner import (DEFAULT_BEAMS, AlignedSpeech, Aligner, AlignmentError, AudioQualityWarning,
-                         GuessedPronunciationWarning, NoSpeechWarning, align, g2p_available, read_audio)
+from dam.speech.decoding import DEFAULT_BEAMS
+from dam.speech.aligner import (AlignedSpeech, Aligner, AlignmentError, AudioQualityWarning,
+                                GuessedPronunciationWarning, NoSpeechWarning, align)
+from dam.phones.lexicon import g2p_available
+from dam.speech.audio import read_audio
 from dam.phones.alignment import Alignment, read_textgrid, write_textgrid
 from dam.cli import main
 from dam.errors import DamError, FormatError, LexiconError
 from dam.evaluate.metrics import phone_errors
 
-from conftest import ROOT, SHARED
+from fixtures import ROOT, SHARED
 
-DATA = ROOT / "tests" / "data" / "speech"
+
+DATA = ROOT / "dam" / "data" / "speech"
 WAV, TEXT = DATA / "dashwood.wav", (DATA / "dashwood.txt").read_text()
 REF = SHARED / "external" / "speech" / "pocketsphinx"
 UTTERANCES = sorted(p.stem for p in REF.glob("*.phone.json")) if REF.is_dir() else []
@@ -277,9 +281,9 @@ def test_cli_align(tmp_path, capsys):
 
 
 @pytest.mark.parametrize("argv, message", [
-    (["tests/data/speech/dashwood.txt", "--text", "hello"], "not a readable audio file"),
-    (["tests/data/speech/dashwood.wav", "--transcript", "nope.txt"], "nope.txt: cannot read: No such file"),
-    (["tests/data/speech/dashwood.wav", "--text", "the quick brown fox jumps over the lazy dog"],
+    (["dam/data/speech/dashwood.txt", "--text", "hello"], "not a readable audio file"),
+    (["dam/data/speech/dashwood.wav", "--transcript", "nope.txt"], "nope.txt: cannot read: No such file"),
+    (["dam/data/speech/dashwood.wav", "--text", "the quick brown fox jumps over the lazy dog"],
      "does not match the speech"),
 ])
 def test_cli_bad_input_is_one_line_exit_2_and_writes_nothing(tmp_path, capsys, monkeypatch, argv, message):

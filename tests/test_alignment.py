@@ -7,7 +7,7 @@ from crossmap.errors import FileAccessError
 from dam.phones.alignment import Alignment, read_textgrid, snap_boundaries, write_textgrid
 from dam.errors import DamError, FormatError
 
-from conftest import SHARED
+from fixtures import SHARED
 
 
 def _alignment():

@@ -6,7 +6,8 @@ from scipy.linalg import solve
 
 from crossmap.core.curves import Curves
 from dam.phones.alignment import Alignment
-from dam.baselines.common import MMM, CohenMassaro, cohen_massaro_curves, mmm_curves
+from dam.baselines.mmm import MMM, mmm_curves
+from dam.baselines.cohen_massaro import CohenMassaro, cohen_massaro_curves
 from dam.errors import DamError
 
 PHONES = ["SIL", "AA", "B", "IY"]
@@ -30,17 +31,17 @@ def test_bad_parameters():
     rng = np.random.default_rng(0)
     curves, aligns = _takes(rng, lambda t, s, d, idx: np.sin(t)[:, None], n_takes=2)
     with pytest.raises(DamError, match="exponent must lie in exponent_bounds"):
-        CohenMassaro(exponent=5.0).fit(curves, aligns)
+        CohenMassaro(exponent=5.0).fit(aligns, curves)
     with pytest.raises(DamError, match="scale_bounds"):
-        CohenMassaro(scale_bounds=(0.3, 0.1)).fit(curves, aligns)
-    with pytest.raises(DamError, match="order must be a positive integer"):
-        MMM(order=0).fit(curves, aligns)
+        CohenMassaro(scale_bounds=(0.3, 0.1)).fit(aligns, curves)
+    with pytest.raises(DamError, match=r"'order' parameter of MMM must be an int in the range \[1, inf\)"):
+        MMM(order=0).fit(aligns, curves)
     with pytest.raises(DamError, match="lambdas must be positive"):
-        MMM(lambdas=[-1.0]).fit(curves, aligns)
-    with pytest.raises(DamError, match="validation must be a fraction"):
-        MMM(validation=1.5).fit(curves, aligns)
-    with pytest.raises(DamError, match="2 takes but alignments has 1"):
-        MMM().fit(curves, aligns[:1])
+        MMM(lambdas=[-1.0]).fit(aligns, curves)
+    with pytest.raises(DamError, match=r"'validation' parameter of MMM must be a float in the range \(0.0, 1.0\)"):
+        MMM(validation=1.5).fit(aligns, curves)
+    with pytest.raises(DamError, match="alignments has 1 takes but curves_list has 2"):
+        MMM().fit(aligns[:1], curves)
 
 
 def test_cohen_massaro_formula_against_direct_evaluation():
@@ -85,7 +86,7 @@ def test_cohen_massaro_recovers_its_own_curves():
         return cohen_massaro_curves(t, s, d, T[idx], la[idx], lsa[idx], lsc[idx], 1.0)[:, None]
 
     curves, aligns = _takes(rng, render)
-    est = CohenMassaro(max_nfev=200).fit(curves, aligns)
+    est = CohenMassaro(max_nfev=200).fit(aligns, curves)
     assert est.training_error_[0] < 1e-3
     order = [PHONES.index(p) for p in est.phones_]
     np.testing.assert_allclose(est.target_[:, 0], T[order], atol=2e-2)
@@ -104,8 +105,8 @@ def test_mmm_refined_means_lower_the_training_error():
         return np.convolve(x, np.ones(9) / 9, mode="same")[:, None]    # a smoothed step sequence
 
     curves, aligns = _takes(rng, render)
-    plain = MMM(refine=False).fit(curves, aligns)
-    refined = MMM(refine=True).fit(curves, aligns)
+    plain = MMM(refine=False).fit(aligns, curves)
+    refined = MMM(refine=True).fit(aligns, curves)
     err = [np.mean([((m.predict(a).values - c.values) ** 2).mean() for c, a in zip(curves, aligns)])
            for m in (plain, refined)]
     assert err[1] < err[0]
@@ -117,9 +118,9 @@ def test_both_follow_the_estimator_interface():
     curves, aligns = _takes(rng, lambda t, s, d, idx: np.c_[np.sin(3 * t), np.cos(2 * t)], n_takes=4,
                             names=("x", "y"))
     for est in (CohenMassaro(max_nfev=5), MMM(lambdas=(1e-4,))):
-        assert est.fit(curves, aligns) is est
+        assert est.fit(aligns, curves) is est
         out = est.predict(aligns[1], 30.0)
-        assert out.names == ("x", "y") and out.fps == 30.0 and out.n_frames == int(np.floor(aligns[1].end * 30)) + 1
+        assert out.controls == ("x", "y") and out.fps == 30.0 and out.n_frames == int(np.floor(aligns[1].end * 30)) + 1
         assert est.predict(aligns[1]).fps == 60.0
         clipped = est.predict(aligns[1], ranges={"x": (-0.1, 0.1), "y": (0.0, 0.2)})
         assert clipped.values[:, 0].max() <= 0.1 and clipped.values[:, 1].min() >= 0.0

@@ -7,7 +7,8 @@ import crossmap
 from crossmap.characters import BASE_SHAPES, CHARACTERS, HEAD_RIGID_MARKERS, MARKER_SET, build_character
 from crossmap.core.rig import mirror_vertices
 
-from conftest import CHARACTER_NAMES, MESHES
+from fixtures import CHARACTER_NAMES, MESHES
+
 
 FLIP = np.array([-1.0, 1.0, 1.0])
 
@@ -26,7 +27,7 @@ def char(request):
 def test_scale_and_controls_span_the_papers_table(char):
     assert 1_200 <= char.n_verts <= 9_500
     assert 11 <= char.n_controls <= 16
-    assert set(BASE_SHAPES) <= set(char.names)
+    assert set(BASE_SHAPES) <= set(char.controls)
     assert np.isfinite(char.V).all() and np.isfinite(char.B).all()
 
 
@@ -44,7 +45,7 @@ def test_mouth_close_brings_the_lips_together(char):
 
 def test_left_right_pairs_mirror(char):
     m = mirror_vertices(char.V, char.F)
-    for name in char.names:
+    for name in char.controls:
         if name.endswith("_L"):
             L, R = char.B[char.index(name)], char.B[char.index(name[:-1] + "R")]
             assert np.abs(R - L[m] * FLIP).max() <= 1e-6 * char.diagonal, name

@@ -6,7 +6,7 @@ import pytest
 
 from crossmap.cli import main
 
-from conftest import MESHES
+from fixtures import MESHES
 
 
 def test_rig_info_text_and_json(capsys):
@@ -72,7 +72,7 @@ def test_rig_convert_to_a_file_and_to_stdout(tmp_path):
                         "--format", "npz"], capture_output=True)
     assert r.returncode == 0 and r.stdout[:2] == b"PK"  # an NPZ (zip) on stdout
     (tmp_path / "moss.npz").write_bytes(r.stdout)
-    assert crossmap.load(tmp_path / "moss.npz").names == glb.names
+    assert crossmap.load(tmp_path / "moss.npz").controls == glb.controls
 
 
 def test_os_errors_are_one_line(tmp_path):

@@ -10,11 +10,12 @@ import crossmap
 from crossmap.core.curves import Curves
 from dam.phones.alignment import read_textgrid
 from dam.cli import main
-from dam.model.dam import load_model
+from dam.model.file import load_model
 
-from conftest import ROOT
+from fixtures import ROOT
 
-SPEECH = ROOT / "tests" / "data" / "speech"
+
+SPEECH = ROOT / "dam" / "data" / "speech"
 
 
 def _run(capsys, *argv):
@@ -80,7 +81,7 @@ def test_train_names_the_take_whose_curves_and_phones_disagree(capsys, corpus, t
         (bad / "takes" / f.name).write_bytes(f.read_bytes())
     first = manifest["train"][0]
     c = crossmap.load(bad / "takes" / f"{first}.truth.csv")
-    crossmap.save(Curves(c.values[: c.n_frames // 2], c.names, c.fps), bad / "takes" / f"{first}.truth.csv")
+    crossmap.save(Curves(c.values[: c.n_frames // 2], c.controls, c.fps), bad / "takes" / f"{first}.truth.csv")
     code, _, err = _run(capsys, "train", bad, "--out", tmp_path / "m.npz", "--quiet")
     _one_error_line(code, err, f"{first}.truth.csv", "TextGrid")
 
@@ -126,11 +127,12 @@ def test_synth_refuses_options_that_do_not_fit(capsys, corpus, model, tmp_path, 
 
 
 def test_eval_refuses_a_model_of_other_controls(capsys, corpus, tmp_path):
-    from dam.model.dam import DAM, save_model
+    from dam.model.dam import DAM
+    from dam.model.file import save_model
 
     tg = read_textgrid(next((corpus / "takes").glob("*.TextGrid")))
     n = int(np.floor(tg.end * 30)) + 1
-    est = DAM(max_modes=1).fit([Curves(np.random.default_rng(0).random((n, 1)), ["other"], 30.0)], [tg])
+    est = DAM(max_modes=1).fit([tg], [Curves(np.random.default_rng(0).random((n, 1)), ["other"], 30.0)])
     save_model(est, tmp_path / "other.npz")
     code, _, err = _run(capsys, "eval", tmp_path / "other.npz", corpus)
     _one_error_line(code, err, "controls")
@@ -165,7 +167,7 @@ def test_synth_clips_to_the_rig_and_writes_every_format(capsys, corpus, model, t
     tg = corpus / "takes" / (json.loads((corpus / "manifest.json").read_text())["test"][1] + ".TextGrid")
     rig = crossmap.load(ROOT / "meshes" / "tilly")
     reference = load_model(model).predict(read_textgrid(tg), rig=rig)
-    lo, hi = rig.ranges[[rig.names.index(n) for n in reference.names]].T
+    lo, hi = rig.ranges[[rig.controls.index(n) for n in reference.controls]].T
     assert (reference.values >= lo - 1e-12).all() and (reference.values <= hi + 1e-12).all()
     for suffix, extra in ((".npz", []), (".anim", []), (".glb", ["--reduce", "0"]), (".json", [])):
         out = tmp_path / f"line{suffix}"
@@ -258,13 +260,14 @@ def test_synth_refuses_overlapping_phones(capsys, model, tmp_path):
 
 def test_synth_warns_in_one_line_about_phones_never_seen_in_training(capsys, tmp_path):
     from dam.phones.alignment import Alignment, write_textgrid
-    from dam.model.dam import DAM, save_model
+    from dam.model.dam import DAM
+    from dam.model.file import save_model
 
     rng = np.random.default_rng(0)
     labels = ["SIL"] + ["AA", "B", "M"] * 8 + ["SIL"]
     train = Alignment([(0.15 * j, 0.15 * (j + 1), p) for j, p in enumerate(labels)])
     curves = Curves(rng.random((int(train.end * 30) + 1, 2)), ["jawOpen", "mouthClose"], 30.0)
-    save_model(DAM(max_modes=1).fit([curves], [train]), tmp_path / "m.npz")
+    save_model(DAM(max_modes=1).fit([train], [curves]), tmp_path / "m.npz")
     write_textgrid(Alignment([(0.0, 0.2, "SIL"), (0.2, 0.35, "P"), (0.35, 0.5, "IY"), (0.5, 0.7, "SIL")]),
                    tmp_path / "u.TextGrid")
     code, _, err = _run(capsys, "synth", tmp_path / "m.npz", "--textgrid", tmp_path / "u.TextGrid",

@@ -16,7 +16,8 @@ from crossmap import Curves
 from crossmap.cli import main
 from crossmap.io.keys import read_keys
 
-from conftest import MESHES
+from fixtures import MESHES
+
 
 TILLY, ACTOR = str(MESHES / "tilly"), str(MESHES / "actor")
 
@@ -65,7 +66,7 @@ def test_bad_input_exits_2_with_one_line_and_writes_nothing(corpus, tmp_path, ca
         ([take(corpus, 0), "--rig", TILLY, "--neutral-frame", 99999, "--out", out], "neutral frame 99999 is past"),
         ([take(corpus, 0), "--rig", TILLY, "--units", "m", "--out", out], "1,0..x too large"),
         ([take(corpus, 0), "--rig", TILLY, "--l2", -1, "--out", out], "'l2' parameter of CrossMapper must be a float in the range"),
-        ([take(corpus, 0), "--rig", TILLY, "--reduce", 0.01, "--out", out], "key reduction applies to"),
+        ([take(corpus, 0), "--rig", TILLY, "--reduce", 0.01, "--out", out], "keyframe reduction applies to"),
         ([take(corpus, 0), "--rig", TILLY, "--max-residual", 0, "--out", out], "max_residual must be a positive number of mm"),
     ]
     for argv, message in cases:
@@ -91,7 +92,7 @@ def test_mapper_for_another_rig_is_refused(corpus, tmp_path, capsys):
                      "--out", tmp_path / "t.csv")
     truth = crossmap.load(corpus / "takes" / "take003.truth.csv")
     got = crossmap.load(tmp_path / "t.csv")
-    assert code == 0 and got.names == truth.names
+    assert code == 0 and got.controls == truth.controls
     assert np.sqrt(np.mean((got.values - truth.values) ** 2)) < 0.1  # three training takes only
 
 
@@ -107,7 +108,7 @@ def test_retarget_every_output_format(corpus, tmp_path, capsys):
             assert isinstance(curves, Curves) and curves.n_frames == crossmap.load(take(corpus, 0)).n_frames
     assert crossmap.load(tmp_path / "take.glb").n_controls == 16  # the rig, with its morph targets
     reduced = crossmap.load(tmp_path / "take.json")
-    assert isinstance(reduced, Curves) and set(reduced.names) == set(crossmap.load(tmp_path / "take.npz").names)
+    assert isinstance(reduced, Curves) and set(reduced.controls) == set(crossmap.load(tmp_path / "take.npz").controls)
 
 
 def test_json_summary_report_and_max_residual(corpus, tmp_path, capsys):
@@ -118,7 +119,7 @@ def test_json_summary_report_and_max_residual(corpus, tmp_path, capsys):
     assert out.exists() and (report / "index.html").exists() and (report / "fitted_vs_captured.png").exists()
     info = json.loads(stdout)
     assert info["route"] == "key-face" and info["space"] == "actor" and info["capture"] == "take001.c3d"
-    assert [c["name"] for c in info["controls"]] == list(crossmap.load(TILLY).names)
+    assert [c["name"] for c in info["controls"]] == list(crossmap.load(TILLY).controls)
     assert set(info["residual_mm"]) >= {"rms", "frame_rms_median", "frame_rms_p95", "frame_rms_max", "worst_frame"}
     assert isinstance(info["flagged_frames"], list)
     limit = info["residual_mm"]["frame_rms_max"] + 0.01

@@ -1,161 +1,173 @@
-"""The virtual actor: determinism, coverage, closure, multimodality, capture realism, files."""
+"""Reading a corpus folder and its key faces back: schema checks first, then what a small corpus holds."""
 
 import json
-from collections import Counter
+import shutil
 
 import numpy as np
 import pytest
-from sklearn.cluster import KMeans
-from sklearn.metrics import adjusted_rand_score
 
 import crossmap
-from crossmap.characters import load_character
-from dam.phones.alignment import read_textgrid
-from dam.actor.articulation import STYLES
+from crossmap.errors import FileAccessError, FormatError
+from crossmap.io.keys import KeyFaces, read_keys
 from dam.cli import main as dam_main
-from dam.actor.takes import generate_takes, load_sentences, phone_occurrences, time_phones
-from dam.errors import LexiconError
-from dam.phones.arpabet import ARPABET, BILABIALS, Lexicon
+from dam.corpus import read_corpus
 
 
 @pytest.fixture(scope="module")
-def rigs():
-    return load_character("tilly"), load_character("actor")
+def corpus(tmp_path_factory):
+    out = tmp_path_factory.mktemp("corpus") / "c"
+    assert dam_main(["corpus", "--out", str(out), "--takes", "3", "--character", "moss", "--quiet"]) == 0
+    return out
 
 
-@pytest.fixture(scope="module")
-def default_corpus(rigs):
-    """The default corpus (100 takes, seed 0) in memory."""
-    return list(generate_takes(100, 0, *rigs))
+def _copy(corpus, tmp_path):
+    shutil.copytree(corpus, tmp_path / "c")
+    return tmp_path / "c"
 
 
-def test_sentences_are_many_and_all_pronounceable():
-    sentences = load_sentences()
-    assert len(sentences) >= 120 and len(set(sentences)) == len(sentences)
-    lex, rng = Lexicon(), np.random.default_rng(0)
-    for s in sentences:
-        time_phones(s, lex, rng)
+def _edit_manifest(folder, **changes):
+    path = folder / "manifest.json"
+    manifest = json.loads(path.read_text())
+    for k, v in changes.items():
+        if v is None:
+            manifest.pop(k, None)
+        else:
+            manifest[k] = v
+    path.write_text(json.dumps(manifest))
 
 
-def test_unknown_word_is_named(rigs):
-    with pytest.raises(LexiconError, match="zorblax"):
-        time_phones("The zorblax sang.", Lexicon(), np.random.default_rng(0))
+# -- bad input ------------------------------------------------------------------------------
+def test_not_a_corpus(tmp_path):
+    with pytest.raises(FileAccessError, match="nowhere: no such file"):
+        read_corpus(tmp_path / "nowhere")
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(FormatError, match="empty: not a corpus folder: no manifest.json"):
+        read_corpus(tmp_path / "empty")
+    (tmp_path / "bad").mkdir()
+    (tmp_path / "bad" / "manifest.json").write_text("{train: oops")
+    with pytest.raises(FormatError, match="manifest.json: invalid JSON"):
+        read_corpus(tmp_path / "bad")
 
 
-def test_generation_is_deterministic(rigs):
-    a = [t for t, _ in generate_takes(3, 7, *rigs)]
-    b = [t for t, _ in generate_takes(3, 7, *rigs)]
-    c = [t for t, _ in generate_takes(3, 8, *rigs)]
-    for x, y in zip(a, b):
-        assert x.sentence == y.sentence and x.styles == y.styles
-        np.testing.assert_array_equal(x.truth.values, y.truth.values)
-        np.testing.assert_array_equal(x.capture.points, y.capture.points)
-    assert any(x.sentence != z.sentence or x.truth.n_frames != z.truth.n_frames for x, z in zip(a, c))
+@pytest.mark.parametrize("changes, message", [
+    ({"train": None}, "'train' must be a list of take ids"),
+    ({"test": "take002"}, "'test' must be a list of take ids"),
+    ({"train": ["take000", "take000"]}, "'train' lists takes twice: take000"),
+    ({"test": ["take000"]}, "takes in both train and test: take000"),
+    ({"format_version": 99}, "format_version 99 is newer than this reader knows"),
+    ({"fps": -3}, "fps must be a positive number"),
+    ({"controls": "jawOpen"}, "controls must be a list"),
+    ({"train": ["take000", "ghost"]}, "takes listed without their files: takes/ghost.truth.csv, takes/ghost.TextGrid"),
+])
+def test_bad_manifests_name_the_file(corpus, tmp_path, changes, message):
+    folder = _copy(corpus, tmp_path)
+    _edit_manifest(folder, **changes)
+    with pytest.raises(FormatError, match="manifest.json: " + message.replace("(", r"\(")):
+        read_corpus(folder)
 
 
-def test_default_split_duration_and_phone_coverage(default_corpus):
-    train = [t for t, s in default_corpus if s == "train"]
-    assert len(train) == 80 and len(default_corpus) == 100
-    minutes = sum(t.alignment.end for t in train) / 60
-    assert 8.0 <= minutes <= 12.0
-    counts = Counter(p for t in train for p in t.alignment.labels)
-    rare = {p: counts[p] for p in ARPABET if counts[p] < 10}
-    assert not rare, f"phones with fewer than 10 training occurrences: {rare}"
+def test_missing_files_and_mismatches_are_found(corpus, tmp_path):
+    folder = _copy(corpus, tmp_path)
+    (folder / "takes" / "take001.TextGrid").unlink()
+    with pytest.raises(FormatError, match="without their files: takes/take001.TextGrid"):
+        read_corpus(folder)
+    read_corpus(folder, require=("curves",))  # phones not needed: fine
+    with pytest.raises(FormatError, match="take001.retarget.csv"):
+        read_corpus(folder, curves=".retarget.csv", require=("curves",))
+    _edit_manifest(folder, fps=30)
+    take = read_corpus(folder, require=()).takes["take000"]
+    with pytest.raises(FormatError, match="take000.truth.csv: 60 fps, but the manifest says 30"):
+        take.curves
+    with pytest.raises(FormatError, match="take000.c3d: 60 fps, but the manifest says 30"):
+        take.capture
+    _edit_manifest(folder, fps=60, controls=["jawOpen"])
+    with pytest.raises(FormatError, match="take000.truth.csv: controls .* differ from the manifest's jawOpen"):
+        read_corpus(folder, require=()).takes["take000"].curves
 
 
-def test_every_bilabial_closes_the_lips(default_corpus, rigs):
-    character = rigs[0]
-    apertures = [character.lip_aperture(t.truth.values) for t, _ in default_corpus]
-    top = max(a.max() for a in apertures)
-    n = 0
-    for (take, _), ap in zip(default_corpus, apertures):
-        times = take.truth.times
-        for p in take.alignment.phones:
-            if p.label in BILABIALS:
-                inside = (times >= p.start) & (times < p.end)
-                assert inside.any()
-                assert ap[inside].min() < 0.05 * top, (take.id, p.label, p.start)
-                n += 1
-    assert n > 300
+def test_a_corpus_made_elsewhere_needs_only_its_split(corpus, tmp_path):
+    folder = _copy(corpus, tmp_path)
+    (folder / "manifest.json").write_text(json.dumps({"train": ["take000", "take001"], "test": ["take002"]}))
+    c = read_corpus(folder)
+    assert c.fps is None and c.controls is None
+    assert [t.id for t in c.split("train")] == ["take000", "take001"]
+    with pytest.raises(FormatError, match="no split 'dev'"):
+        c.split("dev")
 
 
-def test_phones_have_real_modes(default_corpus):
-    """Per-occurrence curves cluster by the style they were drawn with (ground-truth modes)."""
-    takes = [t for t, _ in default_corpus]
-    clear = []
-    for phone in sorted(STYLES):
-        features, styles = phone_occurrences(takes, phone)
-        k = len(set(styles))
-        labels = KMeans(k, n_init=10, random_state=0).fit_predict(features)
-        if adjusted_rand_score(styles, labels) >= 0.8:
-            clear.append(phone)
-    assert len(clear) >= 5, clear
+@pytest.mark.parametrize("data, message", [
+    ("[1, 2]", "expected a JSON object"),
+    ('{"neutral": [0, 5]}', "a key-face file needs 'neutral' and a 'controls' object"),
+    ('{"format": "rig", "neutral": 0, "controls": {}}', "format is 'rig'"),
+    ('{"format_version": 7, "neutral": 0, "controls": {}}', "format_version 7 is newer than this reader knows"),
+    ('{"neutral": [5, 2], "controls": {}}', r"neutral range \[5, 2\] must satisfy"),
+    ('{"neutral": 0, "controls": {"jawOpen": "20"}}', "controls.jawOpen must be a frame number or"),
+    ('{"neutral": 0, "controls": {"jawOpen": [1.5, 3]}}', "controls.jawOpen must be"),
+    ('{"neutral": 0, "controls": {}, "fps": 0}', "fps must be a positive number"),
+    ("{oops", "invalid JSON"),
+])
+def test_bad_key_files(tmp_path, data, message):
+    (tmp_path / "keys.json").write_text(data)
+    with pytest.raises(FormatError, match="keys.json: " + message):
+        read_keys(tmp_path / "keys.json")
 
 
-def test_capture_has_rigid_head_noise_and_gaps(default_corpus, rigs):
-    take = default_corpus[0][0]
-    cap = take.capture
-    assert cap.units == "mm" and cap.labels == rigs[1].sites.labels
-    gaps = np.isnan(cap.points[..., 0])
-    assert 0 < gaps.mean() < 0.05
-    rigid = [cap.index(s) for s in ("Forehead_C", "Temple_L", "Temple_R", "NoseBridge")]
-    P = cap.points[:, rigid]
-    ok = ~np.isnan(P[..., 0]).any(axis=1)
-    d = np.linalg.norm(P[ok, :, None] - P[ok, None, :], axis=-1)
-    spread = d.std(axis=0)[np.triu_indices(4, 1)]
-    assert (spread < 0.6).all() and (spread > 0.1).all()  # rigid up to ~0.2 mm noise per marker
-    head_travel = np.ptp(np.nanmean(P, axis=1), axis=0)
-    assert (head_travel > 1.0).any()  # the head moves by a few mm
+def test_key_faces_are_checked_against_capture_and_rig():
+    keys = KeyFaces((0, 9), {"jawOpen": (10, 19), "wink": (20, 29)})
+    with pytest.raises(crossmap.CrossmapError, match="controls the rig lacks: wink"):
+        keys.check(30, ["jawOpen"])
+    with pytest.raises(crossmap.CrossmapError, match=r"past the capture's end \(frame 24\): wink"):
+        keys.check(25, ["jawOpen", "wink"])
+    keys.check(30, ["jawOpen", "wink"])
 
 
-def test_label_swap_fault(rigs):
-    take = next(iter(generate_takes(1, 0, *rigs, label_swaps=1.0)))[0]
-    clean = next(iter(generate_takes(1, 0, *rigs)))[0]
-    np.testing.assert_array_equal(take.truth.values, clean.truth.values)
-    assert not np.array_equal(take.capture.points, clean.capture.points, equal_nan=True)
+# -- what a corpus holds --------------------------------------------------------------------
+def test_read_the_corpus_dam_corpus_wrote(corpus):
+    c = read_corpus(corpus, require=("capture", "curves", "alignment"))
+    moss = crossmap.load(crossmap.characters.committed_meshes() / "moss")
+    assert c.fps == 60 and c.controls == moss.controls
+    assert c.train == ("take000", "take001") and c.test == ("take002",)
+    take = c.takes["take002"]
+    assert take.split == "test"
+    cap, curves, alignment = take.capture, take.curves, take.alignment
+    assert cap.n_frames == curves.n_frames and abs(alignment.end - curves.duration) < 2 / 60
+    keys = c.keys
+    assert list(keys.controls) == list(moss.controls) and keys.capture == "keys.c3d" and keys.fps == 60
+    kcap = crossmap.load(corpus / keys.capture)
+    keys.check(kcap.n_frames, moss.controls)
+    assert keys.frame("jawOpen") == sum(keys.controls["jawOpen"]) // 2
 
 
-def test_corpus_cli_writes_every_file(tmp_path, capsys):
-    out = tmp_path / "corpus"
-    assert dam_main(["corpus", "--out", str(out), "--takes", "4", "--seed", "2", "--character", "moss",
-                     "--quiet", "--json"]) == 0
-    summary = json.loads(capsys.readouterr().out)
-    assert summary["takes"] == 4 and summary["train"] == 3
+def test_keys_round_trip_and_legacy_files(tmp_path):
+    keys = KeyFaces((0, 19), {"jawOpen": (20, 39), "mouthClose": (40, 40)}, capture="k.c3d", fps=30.0)
+    crossmap.save(keys, tmp_path / "keys.json")
+    assert crossmap.load(tmp_path / "keys.json") == keys
+    # keys.json as the first dam corpus wrote it: no format name or version
+    legacy = {"fps": 60.0, "neutral": [0, 19], "controls": {"jawOpen": [20, 39]}, "frames": {"jawOpen": 29}}
+    (tmp_path / "old.json").write_text(json.dumps(legacy))
+    assert read_keys(tmp_path / "old.json") == KeyFaces((0, 19), {"jawOpen": (20, 39)}, None, 60.0)
+
+
+def test_label_swaps_are_recorded_in_the_manifest(tmp_path):
+    out = tmp_path / "swaps"
+    assert dam_main(["corpus", "--out", str(out), "--takes", "4", "--character", "moss", "--label-swaps", "1",
+                     "--quiet"]) == 0
     manifest = json.loads((out / "manifest.json").read_text())
-    assert manifest["character"] == "moss" and manifest["actor"] == "actor" and manifest["seed"] == 2
-    assert manifest["fps"] == 60 and len(manifest["marker_set"]) == 40 and manifest["generator_version"] >= 1
-    moss = load_character("moss")
+    assert manifest["label_swaps"] == 1
+    checked = 0
     for entry in manifest["takes"]:
-        base = out / "takes" / entry["id"]
-        cap = crossmap.load(base.with_suffix(".c3d"))
-        truth = crossmap.load(out / "takes" / f"{entry['id']}.truth.csv")
-        actor = crossmap.load(out / "takes" / f"{entry['id']}.actor.csv")
-        alignment = read_textgrid(base.with_suffix(".TextGrid"))
-        assert truth.names == moss.names and actor.n_frames == truth.n_frames == cap.n_frames
-        assert abs(alignment.end - cap.duration) < 2 / 60
-        assert base.with_suffix(".txt").read_text().strip() == entry["sentence"]
-        assert len(entry["styles"]) == len(alignment)
-    keys = json.loads((out / "keys.json").read_text())
-    kcap = crossmap.load(out / "keys.c3d")
-    assert list(keys["controls"]) == list(moss.names)
-    assert kcap.n_frames == keys["controls"][moss.names[-1]][1] + 1
-    # the actor's key frame for jawOpen opens the lips; the neutral frame does not
-    ulip, llip = kcap.index("ULip_C"), kcap.index("LLip_C")
-    gap = lambda f: np.linalg.norm(kcap.points[f, ulip] - kcap.points[f, llip])  # noqa: E731
-    assert gap(keys["frames"]["jawOpen"]) > gap(keys["frames"]["neutral"]) + 10.0  # mm
-
-
-def test_corpus_cli_bad_input(tmp_path, capsys):
-    assert dam_main(["corpus", "--out", str(tmp_path / "c"), "--takes", "0", "--quiet"]) == 2
-    assert "takes must be between 1" in capsys.readouterr().err
-    assert not (tmp_path / "c").exists()
-    for bad, message in ((["--fps", "0"], "fps must be a positive number"), (["--fps", "nan"], "fps must be"),
-                         (["--label-swaps", "2"], "probability in [0, 1]"), (["--seed", "-1"], "seed must be")):
-        assert dam_main(["corpus", "--out", str(tmp_path / "c"), "--quiet"] + bad) == 2
-        err = capsys.readouterr().err
-        assert message in err and err.count("\n") == 1
-    (tmp_path / "docs").mkdir()
-    (tmp_path / "docs" / "thesis.txt").write_text("precious")
-    assert dam_main(["corpus", "--out", str(tmp_path / "docs"), "--takes", "1", "--quiet"]) == 2
-    assert "has no manifest.json; refusing to replace it" in capsys.readouterr().err
-    assert (tmp_path / "docs" / "thesis.txt").read_text() == "precious"
+        (swap,) = entry["label_swaps"]
+        first, last = swap["frames"]
+        cap = crossmap.load(out / "takes" / f"{entry['id']}.c3d")
+        assert 0 <= first <= last < cap.n_frames
+        a, b = (cap.index(label) for label in swap["markers"])
+        # at the fault's first frame, marker a jumps to where b just was (and back after the last)
+        edges = [(first, first - 1)] if first > 0 else []
+        edges += [(last + 1, last)] if last + 1 < cap.n_frames else []
+        for inside, outside in edges:
+            to_b = np.linalg.norm(cap.points[inside, a] - cap.points[outside, b])
+            to_a = np.linalg.norm(cap.points[inside, a] - cap.points[outside, a])
+            if np.isfinite(to_a) and np.isfinite(to_b):
+                assert to_b < to_a, (entry["id"], swap)
+                checked += 1
+    assert checked >= 3

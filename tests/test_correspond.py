@@ -21,7 +21,7 @@ from crossmap.core.rig import Rig, triangulate
 from crossmap.markers.correspond import head_rigid_markers
 from crossmap.headframe.stabilize import stabilize
 
-from conftest import grid_rig
+from fixtures import grid_rig
 
 
 @pytest.fixture(scope="module")
@@ -54,7 +54,7 @@ def test_match_labels_errors_and_warnings(characters):
         match_labels(["Hat_1", "LLip_C"], actor, strict=True)
     bare = grid_rig()
     with pytest.raises(CaptureError, match="the rig has no marker sites"):
-        match_labels(["a"], Rig(bare.V, bare.F, bare.B, bare.names))
+        match_labels(["a"], Rig(bare.V, bare.F, bare.B, bare.controls))
 
 
 def test_match_vertices_errors_and_warnings():
@@ -69,7 +69,7 @@ def test_match_vertices_errors_and_warnings():
         assert len(match_vertices(["v1", "Hat", "v2"], rig)) == 2
     with pytest.raises(CaptureError, match="strict"):
         match_vertices(["v1", "Hat"], rig, strict=True)
-    loose = Rig(np.vstack([rig.V, [[5.0, 5.0, 5.0]]]), rig.F, np.pad(rig.B, ((0, 0), (0, 1), (0, 0))), rig.names)
+    loose = Rig(np.vstack([rig.V, [[5.0, 5.0, 5.0]]]), rig.F, np.pad(rig.B, ((0, 0), (0, 1), (0, 0))), rig.controls)
     with pytest.raises(CaptureError, match="label 'v030': vertex 30 is on no face"):
         match_vertices(["v1", "v030"], loose)
 

@@ -14,12 +14,10 @@ import crossmap
 from dam.phones.alignment import read_textgrid
 from dam.show.demo import _corpus_matches, run_demo
 from dam.errors import DamError
-from dam.model.dam import load_model
+from dam.model.file import load_model
 
-from test_io_anim import read_anim
-from test_io_gltf import VALIDATOR
-from test_io_gltf_animation import read_animation
-from test_page import VIEWER_JS, assert_drawn, open_in_chromium
+from fixtures import assert_drawn, open_in_chromium, read_anim, read_animation, VALIDATOR, VIEWER_JS
+
 
 # the smallest run that still has every stage: 6 takes (5 train, 1 test), one mode per phone and
 # few EM iterations, Cohen-Massaro on 2 takes, a one-second movie
@@ -103,16 +101,16 @@ def test_exports_play_the_curves_the_saved_model_synthesizes(demo, name):
     dam = load_model(out / "models" / "dam.npz")
     curves = dam.predict(read_textgrid(out / "synth" / f"{name}.TextGrid"), 60.0, rig=rig)
     csv = crossmap.load(out / "synth" / f"{name}.csv")
-    assert csv.names == curves.names and np.abs(csv.values - curves.values).max() <= 1e-6
+    assert csv.controls == curves.controls and np.abs(csv.values - curves.values).max() <= 1e-6
     # .glb: keys strictly increasing (read_animation checks, and weights count = keys x targets)
     times, W, g = read_animation(out / "synth" / f"{name}.glb")
     targets = list(g.meshes[0].extras["targetNames"])
     np.testing.assert_allclose(times, curves.times, atol=1e-6)
-    np.testing.assert_allclose(W[:, [targets.index(n) for n in curves.names]], curves.values, atol=1e-6)
+    np.testing.assert_allclose(W[:, [targets.index(n) for n in curves.controls]], curves.values, atol=1e-6)
     # .anim: the v1.1 grammar, one curve per control, every key the curve's value
     anim = read_anim((out / "synth" / f"{name}.anim").read_text())
-    assert set(anim["curves"]) == set(curves.names)
-    for n in curves.names:
+    assert set(anim["curves"]) == set(curves.controls)
+    for n in curves.controls:
         keys = anim["curves"][n]["keys"]
         assert len(keys) == curves.n_frames and np.abs(keys[:, 1] - curves[n]).max() <= 1e-6, n
 

@@ -1,18 +1,12 @@
-"""Dominance, animemes, the sparse frame-phone pattern, the E-step design matrix and the σ Jacobian."""
+"""Dominance, animemes and the sparse frame-phone pattern."""
 
 import numpy as np
 import pytest
 from numpy.polynomial import polynomial as npoly
 
 from dam.model import dominance as dm
-from dam.model.train import estep
 
-
-def _sequence(rng, n_phones=25, fps=60.0, lo=0.03, hi=0.3):
-    d = rng.uniform(lo, hi, n_phones)
-    s = np.r_[0.0, np.cumsum(d)[:-1]]
-    t = np.arange(int((s[-1] + d[-1]) * fps) + 1) / fps
-    return t, s, d
+from fixtures import phone_sequence
 
 
 def _sparse_fit(t, s, d, sigma, coef, **kw):
@@ -56,7 +50,7 @@ def test_reach_radius_is_where_the_dominance_meets_the_cutoff():
 
 def test_sparse_concatenation_equals_the_dense_pinned_formula():
     rng = np.random.default_rng(1)
-    t, s, d = _sequence(rng)
+    t, s, d = phone_sequence(rng)
     sigma = rng.uniform(0.25, 1.2, (len(s), 3))
     coef = rng.normal(size=(len(s), 3, 4))
     dense = dm.concatenate_dense(t, s, d, sigma, coef)
@@ -70,7 +64,7 @@ def test_sparse_concatenation_equals_the_dense_pinned_formula():
 @pytest.mark.parametrize("exponent", [1.0, 2.0, 3.0])
 def test_other_exponents_and_centres(exponent):
     rng = np.random.default_rng(2)
-    t, s, d = _sequence(rng, 15)
+    t, s, d = phone_sequence(rng, 15)
     sigma = rng.uniform(0.4, 1.0, (len(s), 2))
     coef = rng.normal(size=(len(s), 2, 3))
     kw = dict(exponent=exponent, centre=0.3)
@@ -81,11 +75,11 @@ def test_other_exponents_and_centres(exponent):
 def test_far_from_every_centre_a_frame_keeps_its_own_phone():
     """σ at its floor: every literal dominance underflows near phone edges; no frame may get 0/δ."""
     rng = np.random.default_rng(3)
-    t, s, d = _sequence(rng, 12, lo=0.2, hi=0.8)
+    t, s, d = phone_sequence(rng, 12, lo=0.2, hi=0.8)
     sigma = np.full((len(s), 1), 1e-3)
     coef = rng.normal(size=(len(s), 1, 4))
     dom = dm.dominance(t, s, d, sigma)
-    np.testing.assert_allclose(np.add.reduceat(dom.weights, dom.pattern.indptr[:-1], axis=1).T, 1.0, atol=1e-9)
+    np.testing.assert_allclose(np.add.reduceat(dom.normalized, dom.pattern.indptr[:-1], axis=1).T, 1.0, atol=1e-9)
     C = dm.concatenate(dom, dm.animeme_values(dom, coef))[:, 0]
     assert np.isfinite(C).all()
     own = np.searchsorted(s, t, side="right") - 1
@@ -99,7 +93,7 @@ def test_far_from_every_centre_a_frame_keeps_its_own_phone():
 
 def test_a_frame_always_sees_the_strongest_of_its_phone_and_neighbours():
     rng = np.random.default_rng(4)
-    t, s, d = _sequence(rng, 20)
+    t, s, d = phone_sequence(rng, 20)
     sigma = np.full((len(s), 1), 0.05)
     dom = dm.dominance(t, s, d, sigma)
     own = np.clip(np.searchsorted(s, t, side="right") - 1, 0, len(s) - 1)
@@ -112,16 +106,16 @@ def test_a_frame_always_sees_the_strongest_of_its_phone_and_neighbours():
 
 def test_phones_far_below_the_strongest_are_dropped():
     rng = np.random.default_rng(9)
-    t, s, d = _sequence(rng, 30)
+    t, s, d = phone_sequence(rng, 30)
     sigma = rng.uniform(0.3, 2.0, (len(s), 1))
     dom = dm.dominance(t, s, d, sigma)
-    top = np.maximum.reduceat(dom.weights[0], dom.pattern.indptr[:-1])
-    assert np.all(dom.weights[0] >= dm.CUTOFF * top[dom.pattern.rows] * (1 - 1e-12))
+    top = np.maximum.reduceat(dom.normalized[0], dom.pattern.indptr[:-1])
+    assert np.all(dom.normalized[0] >= dm.CUTOFF * top[dom.pattern.rows] * (1 - 1e-12))
 
 
 def test_stacked_sequences_do_not_mix():
     rng = np.random.default_rng(5)
-    parts = [_sequence(rng, n) for n in (8, 11)]
+    parts = [phone_sequence(rng, n) for n in (8, 11)]
     sig = [rng.uniform(0.3, 2.0, (len(p[1]), 2)) for p in parts]
     coef = [rng.normal(size=(len(p[1]), 2, 4)) for p in parts]
     alone = [_sparse_fit(t, s, d, g, c) for (t, s, d), g, c in zip(parts, sig, coef)]
@@ -142,71 +136,3 @@ def test_normalize_ignores_unseen_entries():
     logD = np.array([[0.0, -np.inf, -800.0, -801.0]])
     w = dm.normalize(logD, pattern)
     np.testing.assert_allclose(w[0], [1.0, 0.0, 1 / (1 + np.exp(-1)), np.exp(-1) / (1 + np.exp(-1))])
-
-
-# --- E-step and M-step pieces ----------------------------------------------------------------
-
-def _design(rng, n_phones=30, n_labels=5, modes=2):
-    t, s, d = _sequence(rng, n_phones)
-    labels = rng.integers(n_labels, size=n_phones)
-    units = labels * modes + rng.integers(modes, size=n_phones)
-    sig_label = rng.uniform(0.2, 1.5, n_labels)
-    dom = dm.dominance(t, s, d, sig_label[labels][:, None])
-    return t, s, d, labels, units, sig_label, dom
-
-
-def test_design_matrix_reproduces_the_concatenation():
-    rng = np.random.default_rng(6)
-    t, s, d, labels, units, _, dom = _design(rng)
-    a = rng.normal(size=(10, 4))
-    X = dm.design_matrix(dom, units, 10, 3)
-    fit = dm.concatenate(dom, dm.animeme_values(dom, a[units][:, None, :]))[:, 0]
-    np.testing.assert_allclose(X @ a.ravel(), fit, atol=1e-12)
-
-
-@pytest.mark.parametrize("rho", [0.0, 1e-3])
-def test_estep_equals_lstsq_on_the_dense_design_matrix(rho):
-    rng = np.random.default_rng(7)
-    *_, units, _, dom = _design(rng, n_phones=60)
-    X = dm.design_matrix(dom, units, 10, 3)
-    c = rng.normal(size=X.shape[0])
-    Xd = X.toarray()
-    ridge = rho * np.mean(np.sum(Xd ** 2, axis=0))
-    A = np.vstack([Xd, np.sqrt(ridge) * np.eye(Xd.shape[1])])
-    ref = np.linalg.lstsq(A, np.r_[c, np.zeros(Xd.shape[1])], rcond=None)[0]
-    np.testing.assert_allclose(estep(X, c, rho), ref, rtol=1e-7, atol=1e-9)
-
-
-def test_sigma_jacobian_matches_finite_differences():
-    rng = np.random.default_rng(8)
-    t, s, d, labels, units, sig_label, dom = _design(rng)
-    a = rng.normal(size=(10, 4))
-
-    def fit(log_sig):
-        dd = dm.dominance(t, s, d, np.exp(log_sig)[labels][:, None])
-        return dm.concatenate(dd, dm.animeme_values(dd, a[units][:, None, :]))[:, 0]
-
-    ls = np.log(sig_label)
-    C = fit(ls)
-    A = dm.animeme_values(dom, a[units][:, None, :])[0]
-    J = dm.sigma_jacobian(dom, A, C, sig_label[labels], labels, 5)
-    h = 1e-6
-    fd = np.column_stack([(fit(ls + h * e) - fit(ls - h * e)) / (2 * h) for e in np.eye(5)])
-    np.testing.assert_allclose(J, fd, atol=1e-6 * np.abs(fd).max())
-
-
-def test_normal_equations_by_runs_of_powers_equal_the_dense_gram_matrix():
-    """Ten units over sixty phones: frames see the same unit twice, the case the kernel doubles."""
-    from dam.model.train import normal_equations
-
-    rng = np.random.default_rng(8)
-    *_, units, _, dom = _design(rng, n_phones=60)
-    X = dm.design_matrix(dom, units, 10, 3)
-    c = rng.normal(size=X.shape[0])
-    Xd = X.toarray()
-    assert any(len(set(units[dom.pattern.cols[a:b]])) < b - a for a, b in zip(dom.pattern.indptr[:-1],
-                                                                            dom.pattern.indptr[1:]))
-    for group in (1, 4):
-        G, b = normal_equations(X, c, 0.0, group)
-        np.testing.assert_allclose(G, Xd.T @ Xd, rtol=1e-12, atol=1e-12)
-        np.testing.assert_allclose(b, Xd.T @ c, rtol=1e-12, atol=1e-12)

@@ -3,18 +3,19 @@
 import numpy as np
 import pytest
 
-from dam.baselines.common import MMM, CohenMassaro
+from dam.baselines.mmm import MMM
+from dam.baselines.cohen_massaro import CohenMassaro
 from dam.errors import DamError
 from dam.evaluate.compare import compare, cross_validate
 from dam.model.dam import DAM
 
-from test_train import _known_dam
+from fixtures import known_dam
 
 
 @pytest.fixture(scope="module")
 def corpus():
-    curves, aligns, *_ = _known_dam(np.random.default_rng(0), n_takes=8, noise=0.01)
-    pairs = list(zip(curves, aligns))
+    curves, aligns, *_ = known_dam(np.random.default_rng(0), n_takes=8, noise=0.01)
+    pairs = list(zip(aligns, curves))
     return pairs[:6], pairs[6:]
 
 
@@ -42,7 +43,7 @@ def test_compare_trains_every_method_on_the_same_takes(corpus, tmp_path):
     nrmse = {m: s.mean()["nrmse"] for m, s in c.scores.items()}
     assert nrmse["dam"] < 0.1 < min(nrmse["cohen_massaro"], nrmse["mmm"])
     for m, preds in c.predictions.items():
-        assert [p.n_frames for p in preds] == [t.n_frames for t, _ in test]
+        assert [p.n_frames for p in preds] == [t.n_frames for _, t in test]
     table = c.table()
     assert table.splitlines()[0].split() == ["method", "NRMSE", "corr", "peak", "err", "closure", "fit", "s"]
     assert "DAM" in table and "Cohen-Massaro" in table and "MMM" in table

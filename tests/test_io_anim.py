@@ -1,7 +1,6 @@
 """Maya .anim (animImportExport v1.1): a strict reader of the grammar checks what the writer emits."""
 
 import io
-import re
 
 import numpy as np
 import pytest
@@ -9,65 +8,9 @@ import pytest
 import crossmap
 from crossmap import Curves
 from crossmap.errors import CrossmapError
-from crossmap.io.anim import TANGENTS, TIME_UNITS
+from crossmap.io.anim import TIME_UNITS
 
-HEADER = ("animVersion", "mayaVersion", "timeUnit", "linearUnit", "angularUnit", "startTime", "endTime")
-NUMBER = r"-?\d+(\.\d+)?"  # positional decimals only: no exponents, no nan/inf
-
-
-def read_anim(text: str) -> dict:
-    """Parse ``text`` by the v1.1 grammar, failing on anything the grammar does not allow.
-
-    Returns ``{"header": {key: value}, "curves": {leaf: {"node", "attr", "keys": (n, 2),
-    "tangents": [(in, out)], "data": {key: value}}}}``.
-    """
-    lines = [ln.strip() for ln in text.splitlines() if ln.strip()]
-    for ln in lines:
-        if "{" not in ln and "}" not in ln:
-            assert ln.endswith(";"), f"line without a brace does not end with ';': {ln!r}"
-    pos = 0
-    header = {}
-    for key in HEADER:  # the devkit writer's order
-        m = re.fullmatch(rf"{key} (\S+);", lines[pos])
-        assert m, f"header line {pos + 1}: expected {key}, got {lines[pos]!r}"
-        header[key] = m.group(1)
-        pos += 1
-    assert header["animVersion"] == "1.1"
-    assert header["timeUnit"] in TIME_UNITS and header["linearUnit"] == "cm" and header["angularUnit"] == "deg"
-    curves = {}
-    while pos < len(lines):
-        m = re.fullmatch(r"anim (\S+)\.(\S+) (\S+) (\S+) (\d+) (\d+) (\d+);", lines[pos])
-        assert m, f"expected an anim line, got {lines[pos]!r}"
-        attr, leaf, leaf2, node, row, child, index = m.groups()
-        assert attr == "weight" and leaf == leaf2 and leaf not in curves
-        assert lines[pos + 1] == "animData {"
-        pos += 2
-        data = {}
-        for key, allowed in (("input", {"time"}), ("output", {"unitless"}), ("weighted", {"0"}),
-                             ("preInfinity", {"constant"}), ("postInfinity", {"constant"})):
-            m = re.fullmatch(rf"{key} (\S+);", lines[pos])
-            assert m and m.group(1) in allowed, f"expected {key} {allowed}, got {lines[pos]!r}"
-            data[key] = m.group(1)
-            pos += 1
-        assert lines[pos] == "keys {"
-        pos += 1
-        keys, tangents = [], []
-        while lines[pos] != "}":
-            fields = lines[pos].rstrip(";").split()
-            assert len(fields) == 7, f"a key is time value inTan outTan tanLock weightLock breakdown: {lines[pos]!r}"
-            assert re.fullmatch(NUMBER, fields[0]) and re.fullmatch(NUMBER, fields[1]), lines[pos]
-            assert fields[2] in TANGENTS and fields[3] in TANGENTS, lines[pos]
-            assert fields[4] in "01" and fields[5] in "01" and fields[6] in "01", lines[pos]
-            keys.append((float(fields[0]), float(fields[1])))
-            tangents.append((fields[2], fields[3]))
-            pos += 1
-        assert lines[pos + 1] == "}", f"animData not closed after keys: {lines[pos + 1]!r}"
-        pos += 2
-        keys = np.array(keys)
-        assert len(keys) and (np.diff(keys[:, 0]) > 0).all(), f"{leaf}: key times must increase"
-        curves[leaf] = {"node": node, "attr": int(index), "keys": keys, "tangents": tangents, "data": data,
-                        "row_child": (int(row), int(child))}
-    return {"header": header, "curves": curves}
+from fixtures import read_anim
 
 
 def _curves(fps=60.0, start=0.0, n=90):
@@ -114,8 +57,8 @@ def test_keys_land_on_the_unit_frames_and_values_match(tmp_path, fps, unit):
     doc = read_anim((tmp_path / "t.anim").read_text())
     rate = TIME_UNITS[unit]
     assert doc["header"]["timeUnit"] == unit
-    assert list(doc["curves"]) == list(c.names)
-    for k, name in enumerate(c.names):
+    assert list(doc["curves"]) == list(c.controls)
+    for k, name in enumerate(c.controls):
         curve = doc["curves"][name]
         assert curve["node"] == "blendShape1" and curve["attr"] == k
         assert curve["tangents"] == [("linear", "linear")] * c.n_frames
@@ -150,7 +93,7 @@ def test_reduce_keeps_per_control_keys_within_tolerance(tmp_path):
     doc = read_anim((tmp_path / "t.anim").read_text())
     frames = c.times * 24
     counts = []
-    for k, name in enumerate(c.names):
+    for k, name in enumerate(c.controls):
         keys = doc["curves"][name]["keys"]
         assert keys[0, 0] == frames[0] and keys[-1, 0] == frames[-1]
         assert np.abs(np.interp(frames, keys[:, 0], keys[:, 1]) - c.values[:, k]).max() <= 1e-3

@@ -138,7 +138,7 @@ def test_livelink_round_trip_and_rig_names(tmp_path):
     cv = _llf_curves()
     crossmap.save(cv, tmp_path / "l.csv", format="livelink")
     back = crossmap.load(tmp_path / "l.csv", fps=60)
-    assert back.names == ARKIT_NAMES
+    assert back.controls == ARKIT_NAMES
     np.testing.assert_array_equal(back.values, cv.values)
     np.testing.assert_allclose(back.times, cv.times, atol=1e-6)
     assert (tmp_path / "l.csv").read_text().split("\n", 1)[0] == ",".join(LIVELINK_COLUMNS)
@@ -156,12 +156,12 @@ def test_livelink_reads_back_under_the_rigs_names(tmp_path):
     values = np.random.default_rng(0).uniform(size=(5, 4))
     crossmap.save(Curves(values, names, 60), tmp_path / "r.csv", format="livelink")
     back = crossmap.load(tmp_path / "r.csv", names=names)
-    assert back.names == names
+    assert back.controls == names
     np.testing.assert_array_equal(back.values, values)
     with pytest.raises(CrossmapError, match="r.csv: no ARKit curve for control.s. wobble"):
         crossmap.load(tmp_path / "r.csv", names=["jawOpen", "wobble"])
     crossmap.save(Curves(values, names, 60), tmp_path / "c.csv")  # a curves CSV: names select
-    assert crossmap.load(tmp_path / "c.csv", names=["mouthUpperUp", "jawOpen"]).names == ("mouthUpperUp", "jawOpen")
+    assert crossmap.load(tmp_path / "c.csv", names=["mouthUpperUp", "jawOpen"]).controls == ("mouthUpperUp", "jawOpen")
 
 
 def test_curves_csv_errors(tmp_path):
@@ -226,7 +226,7 @@ def test_curves_csv_and_npz_round_trip(tmp_path_factory, values, fps):
         crossmap.save(cv, d / name)
         back = crossmap.load(d / name)
         np.testing.assert_array_equal(back.values, cv.values)
-        assert back.names == cv.names and back.fps == pytest.approx(fps)
+        assert back.controls == cv.controls and back.fps == pytest.approx(fps)
 
 
 def test_capture_info_cli(tmp_path):

@@ -89,7 +89,7 @@ def test_dense_round_trip_is_exact_and_follows_the_schema(tmp_path):
     assert doc["names"] == ["jawOpen", "mouthSmile_L"] and list(doc["curves"]) == doc["names"]
     assert doc["curves"]["jawOpen"] == c["jawOpen"].tolist()
     back = crossmap.load(tmp_path / "c.json")
-    assert back.names == c.names and back.fps == c.fps and back.start == c.start
+    assert back.controls == c.controls and back.fps == c.fps and back.start == c.start
     np.testing.assert_array_equal(back.values, c.values)
 
 

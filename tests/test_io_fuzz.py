@@ -14,7 +14,7 @@ from crossmap.errors import CrossmapError
 from crossmap.io.arkit import ARKIT_NAMES
 from dam.phones.alignment import Alignment, read_textgrid, write_textgrid
 
-from conftest import grid_rig
+from fixtures import grid_rig
 
 
 def _write_samples(d):

@@ -14,7 +14,7 @@ import crossmap
 from crossmap.errors import FormatError
 from crossmap.core.rig import Rig
 
-from conftest import CHARACTER_NAMES, ICT, MESHES, assert_rigs_equal, grid_rig
+from fixtures import assert_rigs_equal, CHARACTER_NAMES, grid_rig, ICT, MESHES, VALIDATOR
 
 
 # -- bad input ------------------------------------------------------------------------------
@@ -89,7 +89,7 @@ def test_written_glb_follows_the_morph_target_conventions(tmp_path, rig):
     crossmap.save(rig, tmp_path / "r.glb")
     g = pygltflib.GLTF2().load(str(tmp_path / "r.glb"))
     mesh = g.meshes[0]
-    assert mesh.extras["targetNames"] == list(rig.names)
+    assert mesh.extras["targetNames"] == list(rig.controls)
     assert len(mesh.weights) == rig.n_controls
     for t in mesh.primitives[0].targets:
         acc = g.accessors[t["POSITION"]]
@@ -135,15 +135,12 @@ def test_ict_obj_to_glb_to_rig(tmp_path):
        seed=st.integers(0, 2**16), units=st.sampled_from(["mm", "cm", "m"]))
 def test_round_trip_property(tmp_path_factory, n_shapes, nx, ny, quads, seed, units):
     base = grid_rig(n_shapes, nx=nx, ny=ny, quads=quads, seed=seed)
-    rig = Rig(base.V, base.F, base.B, base.names, ranges=np.tile([-1.0, 2.0], (n_shapes, 1)),
+    rig = Rig(base.V, base.F, base.B, base.controls, ranges=np.tile([-1.0, 2.0], (n_shapes, 1)),
               regions=base.regions, sites=base.sites, units=units)
     d = tmp_path_factory.mktemp("gltf")
     for suffix in (".glb", ".npz", ""):
         crossmap.save(rig, d / f"r{suffix}")
         assert_rigs_equal(rig, crossmap.load(d / f"r{suffix}"), atol=1e-6)
-
-
-VALIDATOR = Path(__file__).resolve().parents[1] / ".tools" / "node_modules" / "gltf-validator"
 
 
 @pytest.mark.skipif(shutil.which("node") is None or not VALIDATOR.is_dir(),

@@ -5,51 +5,23 @@ import json
 import os
 import subprocess
 
+import shutil
+
 import numpy as np
-import pygltflib
 import pytest
 
 import crossmap
 from crossmap import Curves
 from crossmap.errors import CrossmapError
 
-from conftest import MESHES, grid_rig
-from test_io_gltf import VALIDATOR, shutil
+from fixtures import grid_rig, MESHES, read_animation, VALIDATOR
 
 
 def _curves(rig, names=None, n=45, fps=30.0, start=0.0):
-    names = list(rig.names[::2] if names is None else names)
+    names = list(rig.controls[::2] if names is None else names)
     t = start + np.arange(n) / fps
     W = np.column_stack([np.clip(np.sin((k + 1) * 2.1 * t), 0, 1) for k in range(len(names))])
     return Curves(W, names, fps, start)
-
-
-def read_animation(path):
-    """(times (K,), weights (K, n_targets), document) of the file's one animation, checked on the way."""
-    g = pygltflib.GLTF2().load(str(path))
-    (anim,) = g.animations
-    (channel,) = anim.channels
-    sampler = anim.samplers[channel.sampler]
-    assert channel.target.path == "weights" and g.nodes[channel.target.node].mesh == 0
-    assert sampler.interpolation == "LINEAR"
-    blob = g.binary_blob() if path.suffix == ".glb" else None
-    if blob is None:
-        import base64
-        blob = base64.b64decode(g.buffers[0].uri.split(",", 1)[1])
-
-    def scalars(i):
-        acc = g.accessors[i]
-        view = g.bufferViews[acc.bufferView]
-        assert acc.type == "SCALAR" and acc.componentType == pygltflib.FLOAT and view.target is None
-        return np.frombuffer(blob, np.float32, acc.count, view.byteOffset + (acc.byteOffset or 0)), acc
-
-    times, t_acc = scalars(sampler.input)
-    weights, w_acc = scalars(sampler.output)
-    n_targets = len(g.meshes[0].primitives[0].targets)
-    assert (np.diff(times) > 0).all() and times[0] >= 0
-    assert t_acc.min == [float(times.min())] and t_acc.max == [float(times.max())]
-    assert w_acc.count == len(times) * n_targets
-    return times.astype(np.float64), weights.reshape(len(times), n_targets).astype(np.float64), g
 
 
 # -- bad input ------------------------------------------------------------------------------
@@ -89,7 +61,7 @@ def test_weights_are_the_curves_in_target_order_zero_filled(tmp_path, suffix):
     curves = _curves(rig, names=["shape3", "shape1"], start=0.5)
     crossmap.save(curves, tmp_path / f"take{suffix}", rig=rig)
     times, W, g = read_animation(tmp_path / f"take{suffix}")
-    assert g.meshes[0].extras["targetNames"] == list(rig.names)
+    assert g.meshes[0].extras["targetNames"] == list(rig.controls)
     np.testing.assert_allclose(times, curves.times, rtol=0, atol=1e-6)
     np.testing.assert_allclose(W[:, 3], curves["shape3"], rtol=0, atol=1e-6)
     np.testing.assert_allclose(W[:, 1], curves["shape1"], rtol=0, atol=1e-6)
@@ -105,7 +77,7 @@ def test_reduce_shares_one_key_set_within_tolerance(tmp_path):
     crossmap.save(curves, tmp_path / "r.glb", rig=rig, reduce=1e-3)
     times, W, _ = read_animation(tmp_path / "r.glb")
     assert 2 <= len(times) < curves.n_frames
-    for name in curves.names:
+    for name in curves.controls:
         k = rig.index(name)
         assert np.abs(np.interp(curves.times, times, W[:, k]) - curves[name]).max() <= 1e-3 + 1e-6
 

@@ -6,7 +6,7 @@ import pytest
 import crossmap
 from crossmap.errors import CrossmapError, FormatError
 
-from conftest import assert_rigs_equal
+from fixtures import assert_rigs_equal
 
 
 def test_round_trip_exact(tmp_path, rig):

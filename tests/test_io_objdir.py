@@ -8,7 +8,7 @@ import crossmap
 from crossmap.errors import CrossmapError, FileAccessError, FormatError
 from crossmap.io.objdir import read_obj
 
-from conftest import ICT, assert_rigs_equal, grid_rig
+from fixtures import assert_rigs_equal, grid_rig, ICT
 
 
 @pytest.fixture
@@ -151,9 +151,9 @@ def test_ict_facekit_loads_as_shipped():
     rig = crossmap.load(ICT)
     assert rig.n_controls == 53 and rig.n_verts == 13294
     assert rig.F.shape == (13226, 4)
-    assert "jawOpen" in rig.names and "mouthSmile_L" in rig.names
+    assert "jawOpen" in rig.controls and "mouthSmile_L" in rig.controls
     manifest = json.loads((ICT / "manifest.json").read_text())
-    assert sorted(manifest["targets"]) == sorted(rig.names)
+    assert sorted(manifest["targets"]) == sorted(rig.controls)
     k = rig.index("jawOpen")
     assert np.linalg.norm(rig.B[k], axis=1).max() == pytest.approx(manifest["max_displacement"]["jawOpen"], rel=1e-6)
 
@@ -187,11 +187,11 @@ def test_dam_corpus_on_the_ict_rig(tmp_path, capsys):
     assert err.startswith("dam: warning: the actor has no key pose for character controls: browDown_L")
     corpus = read_corpus(tmp_path / "c", require=("capture", "curves", "alignment"))
     rig = crossmap.load(ICT)
-    assert corpus.controls == rig.names
+    assert corpus.controls == rig.controls
     truth = corpus.takes["take000"].curves
     # one-sided ICT controls take the virtual actor's sideless drives
     np.testing.assert_array_equal(truth["mouthUpperUp_L"], truth["mouthUpperUp_R"])
     assert truth["mouthUpperUp_L"].max() > 0.05 and truth["eyeBlink_L"].max() == 0
     keys = corpus.keys
     assert "mouthUpperUp_L" in keys.controls and "eyeBlink_L" not in keys.controls
-    keys.check(crossmap.load(tmp_path / "c" / "keys.c3d").n_frames, rig.names)
+    keys.check(crossmap.load(tmp_path / "c" / "keys.c3d").n_frames, rig.controls)

@@ -13,7 +13,7 @@ from crossmap.errors import CrossmapError, FileAccessError
 from crossmap.io import available_formats, register_format
 from crossmap.io.registry import FORMATS
 
-from conftest import grid_rig
+from fixtures import grid_rig
 
 
 def _curves():

@@ -22,7 +22,8 @@ from crossmap.mapper import CrossMapper, load_mapper, rig_fingerprint
 from crossmap.core.rig import head_rigid_vertices
 
 from crossmap.examples import drive_curves, record
-from conftest import grid_rig
+
+from fixtures import grid_rig
 
 NOISE_MM = 0.2
 
@@ -179,7 +180,7 @@ def test_sklearn_contract(rigs, takes):
     learned = [k for k in vars(m) if k.endswith("_")]
     assert {"basis_", "labels_", "reference_", "solved_", "rig_fingerprint_"} <= set(learned)
     curves = quiet(m.transform, takes[0].capture)
-    assert isinstance(curves, Curves) and curves.names == tilly.names and curves.fps == 60.0
+    assert isinstance(curves, Curves) and curves.controls == tilly.controls and curves.fps == 60.0
     assert (curves.values >= tilly.ranges[:, 0]).all() and (curves.values <= tilly.ranges[:, 1]).all()
 
 
@@ -291,7 +292,7 @@ def test_dense_vertex_tracks_on_the_ict_rig(ict):
     rng = np.random.default_rng(3)
     head = rng.choice(head_rigid_vertices(rig), 60, replace=False)  # the tracked head, for stabilizing
     tracks = np.concatenate([lower, head])
-    W = drive_curves(rig.names, 240, 60.0, rng)                    # the 27 jaw and mouth shapes
+    W = drive_curves(rig.controls, 240, 60.0, rng)                    # the 27 jaw and mouth shapes
     driven = np.flatnonzero(W.max(axis=0) > 0)
     cap, _ = record(rig.evaluate(W)[:, tracks], [f"v{i}" for i in tracks], 60.0, rng, noise_mm=NOISE_MM)
     assert 0.08 < np.isnan(cap.points[..., 0]).mean() < 0.12
@@ -313,8 +314,8 @@ def test_mapper_file_round_trip_and_refusal(tmp_path, rigs, takes, keys):
     crossmap.save(mapper, path)
     with np.load(path, allow_pickle=False) as z:                   # no pickle anywhere
         meta = json.loads(str(z["meta"]))
-    assert meta["kind"] == "mapper" and meta["route"] == "key-face" and meta["mapper_version"] == 1
-    assert meta["names_"] == list(tilly.names) and meta["labels_"] == list(mapper.labels_)
+    assert meta["kind"] == "mapper" and meta["route"] == "key-face" and meta["mapper_version"] == 2
+    assert meta["controls_"] == list(tilly.controls) and meta["labels_"] == list(mapper.labels_)
     assert meta["rig_fingerprint_"] == rig_fingerprint(tilly) and meta["params"]["l1"] == 0.01
     back = load_mapper(path, tilly)
     assert back.get_params()["l1"] == 0.01 and back.route == "key-face"
@@ -327,3 +328,10 @@ def test_mapper_file_round_trip_and_refusal(tmp_path, rigs, takes, keys):
     bare = crossmap.load(path)                                      # without a rig: refuses to transform
     with pytest.raises(CrossmapError, match="the mapper has no rig; set one"):
         bare.transform(takes[0].capture)
+    # a version-1 file called the control names names_: still read
+    with np.load(path, allow_pickle=False) as z:
+        arrays = {k: z[k] for k in z.files if k != "meta"}
+    old = {**{k: v for k, v in meta.items() if k != "controls_"}, "names_": meta["controls_"], "mapper_version": 1}
+    np.savez(tmp_path / "v1.npz", meta=np.array(json.dumps(old)), **arrays)
+    v1 = load_mapper(tmp_path / "v1.npz", tilly)
+    np.testing.assert_array_equal(quiet(v1.transform, takes[0].capture).values, a.values)

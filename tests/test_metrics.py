@@ -8,7 +8,8 @@ from dam.phones.alignment import Alignment
 from dam.errors import DamError
 from dam.evaluate.metrics import closure_hits, score, speech_frames
 
-from conftest import grid_rig
+from fixtures import grid_rig
+
 
 FPS = 100.0
 
@@ -28,7 +29,7 @@ def test_bad_input():
     other = Curves(truth.values, ["a", "c"], FPS)
     with pytest.raises(DamError, match="take 0: prediction controls"):
         score([truth], [other], [a])
-    short = Curves(truth.values[:-5], truth.names, FPS)
+    short = Curves(truth.values[:-5], truth.controls, FPS)
     with pytest.raises(DamError, match="take 0: prediction has 295 frames, the truth 300"):
         score([truth], [short], [a])
 
@@ -45,7 +46,7 @@ def test_nrmse_and_correlation():
     s = score([truth], [truth], [a])
     np.testing.assert_allclose(s.nrmse, 0, atol=1e-12)
     np.testing.assert_allclose(s.correlation, 1)
-    shifted = Curves(truth.values + 0.1, truth.names, FPS)
+    shifted = Curves(truth.values + 0.1, truth.controls, FPS)
     s = score([truth], [shifted], [a])
     m = speech_frames(truth.times, a)
     np.testing.assert_allclose(s.nrmse, 0.1 / truth.values[m].std(axis=0))
@@ -55,17 +56,17 @@ def test_nrmse_and_correlation():
 
 def test_constant_controls_are_left_out_of_the_means():
     truth, a = _take()
-    flat = Curves(np.c_[truth.values[:, 0], np.zeros(300)], truth.names, FPS)
-    s = score([flat], [Curves(flat.values + 0.01, flat.names, FPS)], [a])
+    flat = Curves(np.c_[truth.values[:, 0], np.zeros(300)], truth.controls, FPS)
+    s = score([flat], [Curves(flat.values + 0.01, flat.controls, FPS)], [a])
     assert np.isnan(s.nrmse[1]) and np.isnan(s.correlation[1]) and np.isnan(s.peak_error[1])
     assert s.mean()["nrmse"] == pytest.approx(s.nrmse[0])
-    s = score([truth], [Curves(np.zeros((300, 2)), truth.names, FPS)], [a])   # a flat guess: r = 0
+    s = score([truth], [Curves(np.zeros((300, 2)), truth.controls, FPS)], [a])   # a flat guess: r = 0
     np.testing.assert_allclose(s.correlation, 0)
 
 
 def test_peak_error_is_measured_at_the_truths_extrema():
     truth, a = _take()
-    pred = Curves(truth.values * 0.8, truth.names, FPS)
+    pred = Curves(truth.values * 0.8, truth.controls, FPS)
     s = score([truth], [pred], [a])
     # 2 Hz sine over 0.4-2.1 s: extrema at 0.375 + k*0.25 s inside -> 0.625 ... 2.125 -> 6 (0.625..1.875)
     assert s.n_peaks[0] == 6
@@ -82,9 +83,9 @@ def test_bilabial_closure_rate():
     a = Alignment([(0.0, 0.5, "SIL"), (0.5, 1.0, "AA"), (1.0, 1.2, "B"), (1.2, 1.6, "IY"), (1.6, 1.8, "M"),
                    (1.8, 2.99, "SIL")])
     shut = ((t >= 1.05) & (t < 1.15)) | ((t >= 1.65) & (t < 1.75))
-    truth = Curves(np.where(shut[:, None], w_shut, 0.0), rig.names, FPS)
+    truth = Curves(np.where(shut[:, None], w_shut, 0.0), rig.controls, FPS)
     assert closure_hits(rig, truth, a) == (2, 2)
-    late = Curves(np.where(((t >= 1.05) & (t < 1.15))[:, None], w_shut, 0.0), rig.names, FPS)   # misses M
+    late = Curves(np.where(((t >= 1.05) & (t < 1.15))[:, None], w_shut, 0.0), rig.controls, FPS)   # misses M
     s = score([truth], [late], [a], rig=rig)
     assert s.closure_rate == 0.5 and s.n_bilabials == 2
     assert score([truth], [truth], [a]).closure_rate is None            # no rig, no closure rate

@@ -5,31 +5,33 @@ import zipfile
 
 import numpy as np
 import pytest
+from sklearn.exceptions import NotFittedError
 from sklearn.base import clone
 
 import crossmap
 from crossmap.errors import FormatError
-from dam.baselines.common import MMM, CohenMassaro
+from dam.baselines.mmm import MMM
+from dam.baselines.cohen_massaro import CohenMassaro
 from dam.errors import DamError
-from dam.model.dam import DAM, MODEL_FORMAT_VERSION, check_controls, load_model, save_model
+from dam.model.dam import DAM
+from dam.model.file import MODEL_FORMAT_VERSION, load_model, save_model
+from dam.checks import check_controls
 
-from test_train import _known_dam
-
-from conftest import grid_rig
+from fixtures import grid_rig, known_dam
 
 
 @pytest.fixture(scope="module")
 def takes():
-    curves, aligns, *_ = _known_dam(np.random.default_rng(0), n_takes=6)
+    curves, aligns, *_ = known_dam(np.random.default_rng(0), n_takes=6)
     return curves, aligns
 
 
 @pytest.fixture(scope="module")
 def fitted(takes):
     curves, aligns = takes
-    return {"dam": DAM(max_modes=1, max_iter=5).fit(curves, aligns),
-            "cohen_massaro": CohenMassaro(max_nfev=3).fit(curves, aligns),
-            "mmm": MMM(lambdas=(1e-4, 1e-2)).fit(curves, aligns)}
+    return {"dam": DAM(max_modes=1, max_iter=5).fit(aligns, curves),
+            "cohen_massaro": CohenMassaro(max_nfev=3).fit(aligns, curves),
+            "mmm": MMM(lambdas=(1e-4, 1e-2)).fit(aligns, curves)}
 
 
 def _rewrite(src, dst, meta_change=None, drop=None, arrays=None):
@@ -48,11 +50,11 @@ def _rewrite(src, dst, meta_change=None, drop=None, arrays=None):
 # --- bad files -------------------------------------------------------------------------------
 
 def test_unfitted_models_are_not_saved(tmp_path):
-    with pytest.raises(DamError, match="not fitted yet"):
+    with pytest.raises(NotFittedError, match="This DAM instance is not fitted yet"):
         save_model(DAM(), tmp_path / "m.npz")
-    with pytest.raises(DamError, match="not fitted yet"):
+    with pytest.raises(NotFittedError, match="This MMM instance is not fitted yet"):
         crossmap.save(MMM(), tmp_path / "m.npz")
-    with pytest.raises(DamError, match="not fitted yet"):
+    with pytest.raises(NotFittedError):
         DAM().predict([(0, 1, "AA")])
     assert not (tmp_path / "m.npz").exists()
 
@@ -140,27 +142,3 @@ def test_dam_header_records_training(tmp_path, fitted):
     assert meta["phones"] == ["AA", "B", "IY", "S", "SIL"]
     assert meta["settings"]["degree"] == 3 and meta["settings"]["w_c"] == 1000.0
     assert set(meta["training"]["rmse"]) == {"x", "y"} and meta["training"]["n_takes"] == 6
-
-
-def test_a_baseline_saves_with_only_its_own_module_imported(tmp_path):
-    """`from dam.baselines.common import MMM` is enough to write its model file (a fresh interpreter)."""
-    import subprocess
-    import sys
-
-    code = ("import numpy as np, crossmap\n"
-            "from crossmap.core.curves import Curves\n"
-            "from dam.phones.alignment import Alignment\n"
-            "from dam.baselines.common import MMM\n"
-            "a = Alignment([(0, 0.3, 'SIL'), (0.3, 0.6, 'AA'), (0.6, 1.0, 'SIL')])\n"
-            "m = MMM().fit([Curves(np.random.default_rng(0).random((31, 2)), ['a', 'b'], 30.0)], [a])\n"
-            f"crossmap.save(m, {str(tmp_path / 'mmm.npz')!r})\n")
-    subprocess.run([sys.executable, "-c", code], check=True)
-    assert type(crossmap.load(tmp_path / "mmm.npz")).__name__ == "MMM"
-
-
-def test_the_estimator_defaults_are_the_training_defaults():
-    """DAM's signature repeats dam.model.train.DEFAULTS (scikit-learn needs explicit parameters): keep them equal."""
-    from dam.model.dam import DAM
-    from dam.model.train import DEFAULTS
-
-    assert DAM().get_params() == DEFAULTS

@@ -14,6 +14,17 @@ def test_there_are_notebooks():
 
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.name)
+def test_notebooks_use_only_the_top_level_api(path):
+    """A notebook is what a user writes: it imports crossmap and dam, never their submodules."""
+    import re
+
+    nb = nbformat.read(path, as_version=4)
+    code = "\n".join(c.source for c in nb.cells if c.cell_type == "code")
+    deep = re.findall(r"^\s*(?:from|import) ((?:crossmap|dam)\.[\w.]+)", code, re.M)
+    assert not deep, deep
+
+
+@pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.name)
 def test_committed_notebooks_carry_their_outputs(path):
     """A reader on a notebook viewer sees the figures: commit notebooks executed (make notebooks)."""
     nb = nbformat.read(path, as_version=4)

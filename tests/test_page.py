@@ -1,49 +1,15 @@
 """The demo page: written offline-ready, and opened in a real headless Chromium whose WebGL viewer
 draws the character."""
 
-import json
-import os
-import shutil
-import subprocess
-from pathlib import Path
 
-import numpy as np
 import pytest
 from PIL import Image
 
 import crossmap
 from dam.errors import DamError
-from dam.show.page import MODEL_VIEWER_JS, Section, find_model_viewer, write_page
+from dam.show.page import Section, find_model_viewer, write_page
 
-from conftest import MESHES
-
-ROOT = Path(__file__).resolve().parents[1]
-TOOLS = ROOT / ".tools" / "node_modules"
-CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
-VIEWER_JS = ROOT / MODEL_VIEWER_JS
-
-
-def open_in_chromium(page: Path, shots: Path) -> dict:
-    """Load ``page`` in headless Chromium; returns the report of tests/js/page_check.js, with
-    the screenshots written into ``shots``."""
-    if CHROMIUM is None:
-        pytest.skip("Debian's chromium package is not installed (apt-get install chromium); .ci/run installs it")
-    if shutil.which("node") is None or not (TOOLS / "playwright-core").is_dir():
-        pytest.skip("node or playwright-core (installed into .tools by make test) missing")
-    script = Path(__file__).parent / "js" / "page_check.js"
-    r = subprocess.run(["node", str(script), str(page.resolve()), str(shots / "page.png"), str(shots / "viewer.png"),
-                        CHROMIUM], capture_output=True, text=True, timeout=180,
-                       env={**os.environ, "NODE_PATH": str(TOOLS)})
-    assert r.returncode == 0, r.stderr
-    return json.loads(r.stdout.strip().splitlines()[-1])
-
-
-def assert_drawn(png: Path) -> None:
-    """The viewer drew something: not one flat colour, and a real share of pixels off the background."""
-    img = np.asarray(Image.open(png).convert("RGB")).astype(float)
-    background = np.median(img.reshape(-1, 3), axis=0)
-    off = np.abs(img - background).max(axis=2) > 12
-    assert img.std() > 5 and off.mean() > 0.05, (img.std(), off.mean())
+from fixtures import assert_drawn, MESHES, open_in_chromium, VIEWER_JS
 
 
 def test_no_viewer_script_is_a_clear_error(tmp_path, monkeypatch):

@@ -2,7 +2,8 @@ import pytest
 
 from crossmap.errors import FileAccessError, FormatError
 from dam.errors import DamError, LexiconError
-from dam.phones.arpabet import ARPABET, PHONE_CLASS, PHONES, SIL, VISEME_CLASS, Lexicon, normalize_phone, split_stress
+from dam.phones.arpabet import ARPABET, PHONE_CLASS, PHONES, SIL, VISEME_CLASS, normalize_phone, split_stress
+from dam.phones.lexicon import Lexicon
 
 
 def test_phone_set():

@@ -7,7 +7,7 @@ from PIL import Image
 from dam import DAM
 from dam.phones.alignment import Alignment
 from dam.errors import DamError
-from dam.model.dam import DamModel
+from dam.model.fitted import DamModel
 from dam.model.modes import CLASSES, context_costs
 from dam.phones.arpabet import VISEME_CLASS
 from dam.show.plots import mode_counts, plot_dominance, plot_modes, sentence_dominance
@@ -28,7 +28,7 @@ def _model(seed=0) -> DamModel:
     cost = context_costs(labels, modes, prev, nxt, n_modes)
     return DamModel(controls=CONTROLS, phones=PHONES, n_modes=n_modes, coef=rng.normal(0.3, 0.2, (4, 3, 4)),
                     sigma=rng.uniform(0.2, 0.9, (3, 3)), context_cost=cost, counts=np.bincount(labels), fps=60.0,
-                    settings={})
+                    settings=DAM().get_params())
 
 
 def _alignment():

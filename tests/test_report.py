@@ -55,7 +55,7 @@ def test_bad_input(tilly, result, tmp_path):
 def test_summary_numbers(result):
     info = summary(result, route="geometric", capture="take.c3d")
     assert info["format"] == SUMMARY_FORMAT and info["capture"] == "take.c3d" and info["space"] == "character"
-    assert [c["name"] for c in info["controls"]] == list(result.curves.names)
+    assert [c["name"] for c in info["controls"]] == list(result.curves.controls)
     w = result.curves.values
     assert info["controls"][0]["max"] == pytest.approx(w[:, 0].max(), abs=1e-4)
     r = result.residuals * 10  # cm -> mm

@@ -4,40 +4,40 @@ import pytest
 from crossmap.errors import RigError
 from crossmap.core.rig import Rig, Sites, mirror_vertices, triangulate
 
-from conftest import grid_rig
+from fixtures import grid_rig
 
 
 # -- bad input ------------------------------------------------------------------------------
 def test_rejects_bad_shapes_and_values(rig):
     V, F, B = rig.V, rig.F, rig.B
     with pytest.raises(RigError, match=r"V must be \(n_verts, 3\)"):
-        Rig(V[:, :2], F, B, rig.names)
+        Rig(V[:, :2], F, B, rig.controls)
     with pytest.raises(RigError, match="F must be"):
-        Rig(V, F[:, :2], B, rig.names)
+        Rig(V, F[:, :2], B, rig.controls)
     with pytest.raises(RigError, match="outside"):
-        Rig(V, F + len(V), B, rig.names)
+        Rig(V, F + len(V), B, rig.controls)
     with pytest.raises(RigError, match="B must be"):
-        Rig(V, F, B[:, :-1], rig.names)
+        Rig(V, F, B[:, :-1], rig.controls)
     with pytest.raises(RigError, match="control names has 2 entries but the data has 3"):
-        Rig(V, F, B, rig.names[:2])
+        Rig(V, F, B, rig.controls[:2])
     with pytest.raises(RigError, match="duplicate control names: shape0"):
         Rig(V, F, B, ["shape0", "shape0", "x"])
     bad = V.copy()
     bad[3, 1] = np.nan
     with pytest.raises(RigError, match="V contains NaN"):
-        Rig(bad, F, B, rig.names)
+        Rig(bad, F, B, rig.controls)
     badB = B.copy()
     badB[0, 0, 0] = np.inf
     with pytest.raises(RigError, match="B contains NaN"):
-        Rig(V, F, badB, rig.names)
+        Rig(V, F, badB, rig.controls)
     with pytest.raises(RigError, match="ranges"):
-        Rig(V, F, B, rig.names, ranges=[[1, 0]] * 3)
+        Rig(V, F, B, rig.controls, ranges=[[1, 0]] * 3)
     with pytest.raises(RigError, match="units"):
-        Rig(V, F, B, rig.names, units="inch")
+        Rig(V, F, B, rig.controls, units="inch")
 
 
 def test_rejects_bad_sites_and_regions(rig):
-    args = rig.V, rig.F, rig.B, rig.names
+    args = rig.V, rig.F, rig.B, rig.controls
     with pytest.raises(RigError, match="sum to 1"):
         Rig(*args, sites=Sites(("a",), [0], [[0.5, 0.5, 0.5]]))
     with pytest.raises(RigError, match="site faces"):

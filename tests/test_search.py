@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 from numpy.polynomial import polynomial as npoly
 
-from dam.synthesis.search import astar, joint_derivatives, node_costs, select_modes, viterbi
+from dam.synthesis.search import astar, node_costs, select_modes, viterbi
+from dam.model.dominance import joint_derivatives
 
 
 def _random_graph(rng):

@@ -74,10 +74,10 @@ def test_bad_basis_and_bounds():
         S.precompute(A, l2=-1)
     with pytest.raises(S.SolveError, match="l1 must be a number"):
         S.precompute(A, l1="x")
-    with pytest.raises(S.SolveError, match=r"marker_weights must be \(2,\)"):
-        S.precompute(A, marker_weights=[1.0])
-    with pytest.raises(S.SolveError, match="marker_weights must be finite and >= 0"):
-        S.precompute(A, marker_weights=[1.0, -1.0])
+    with pytest.raises(S.SolveError, match=r"marker_confidence must be \(2,\)"):
+        S.precompute(A, marker_confidence=[1.0])
+    with pytest.raises(S.SolveError, match="marker_confidence must be finite and >= 0"):
+        S.precompute(A, marker_confidence=[1.0, -1.0])
 
 
 def test_bad_targets():
@@ -139,12 +139,12 @@ def test_all_bounds_active_and_unbounded():
     assert np.abs(free.w - ridge).max() < 1e-10 and free.iterations == 1
 
 
-def test_marker_weights_and_marker_layout():
+def test_marker_confidence_and_marker_layout():
     rng = np.random.default_rng(4)
     A = _basis(rng, 6, 3)
     Y = _targets(rng, A, 15, missing=0.1)
     omega = rng.uniform(0.2, 3.0, 6)
-    sol = S.solve_frames(S.precompute(A, marker_weights=omega), Y.reshape(15, 6, 3))
+    sol = S.solve_frames(S.precompute(A, marker_confidence=omega), Y.reshape(15, 6, 3))
     ref = np.array([_lsq(A, y, np.zeros(3), np.ones(3), weights=omega) for y in Y])
     assert np.abs(sol.w - ref).max() < 1e-6
 

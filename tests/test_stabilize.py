@@ -8,7 +8,7 @@ from scipy.spatial.transform import Rotation
 from crossmap.characters import HEAD_RIGID_MARKERS, load_character
 from crossmap.errors import CaptureError, CrossmapError
 from crossmap.core.rig import Rig
-from crossmap.maths.robust import LOSSES, _leverage, robust_loss, robust_rigid_transform, robust_weights
+from crossmap.maths.robust import LOSSES, _leverage, robust_loss, robust_rigid_transform, robust_confidence
 from crossmap.maths.poses import HeadPoses, interpolate_poses
 from crossmap.errors import StabilizeWarning
 from crossmap.headframe.stabilize import choose_reference, stabilize
@@ -16,7 +16,8 @@ from crossmap.markers.correspond import head_rigid_markers
 from crossmap.core.rig import head_rigid_sites, head_rigid_vertices, unmoved_vertices
 from crossmap.maths.rigid import rigid_transform
 
-from conftest import grid_rig
+from fixtures import grid_rig
+
 
 NOISE_MM = 0.2  # the virtual actor's marker noise (per coordinate)
 
@@ -47,14 +48,14 @@ def test_rigid_transform_rejects_bad_input():
     P = np.zeros((5, 3))
     with pytest.raises(CrossmapError, match=r"\(\.\.\., n_points, 3\)"):
         rigid_transform(np.zeros((5, 2)), np.zeros((5, 2)))
-    with pytest.raises(CrossmapError, match="weights must broadcast"):
+    with pytest.raises(CrossmapError, match="confidence must broadcast"):
         rigid_transform(P, P, np.ones(4))
     with pytest.raises(CrossmapError, match="finite and >= 0"):
         rigid_transform(P, P, -np.ones(5))
     with pytest.raises(CrossmapError, match="loss must be one of huber, tukey, geman-mcclure"):
-        robust_weights(np.ones(3), "cauchy")
+        robust_confidence(np.ones(3), "cauchy")
     with pytest.raises(CrossmapError, match="tuning constant c must be > 0"):
-        robust_weights(np.ones(3), "tukey", c=0)
+        robust_confidence(np.ones(3), "tukey", c=0)
     with pytest.raises(CrossmapError, match="max_iter must be >= 1"):
         robust_rigid_transform(P, P, max_iter=0)
     with pytest.raises(CrossmapError, match="reject must be > 0"):
@@ -162,14 +163,14 @@ def test_rigid_transform_degenerate_and_missing_points():
 
 # -- robust reweighting ---------------------------------------------------------------------
 @pytest.mark.parametrize("loss", sorted(LOSSES))
-def test_robust_weights_are_the_loss_derivative_over_u(loss):
+def test_robust_confidence_is_the_loss_derivative_over_u(loss):
     u = np.linspace(0.05, 12, 400)
     h = 1e-6
     dρ = (robust_loss(u + h, loss) - robust_loss(u - h, loss)) / (2 * h)
-    np.testing.assert_allclose(dρ, u * robust_weights(u, loss), atol=1e-6)
-    assert robust_weights(np.array([0.0]), loss)[0] == 1.0
-    assert robust_weights(np.array([np.nan]), loss)[0] == 0.0
-    assert ((robust_weights(u, loss) >= 0) & (robust_weights(u, loss) <= 1)).all()
+    np.testing.assert_allclose(dρ, u * robust_confidence(u, loss), atol=1e-6)
+    assert robust_confidence(np.array([0.0]), loss)[0] == 1.0
+    assert robust_confidence(np.array([np.nan]), loss)[0] == 0.0
+    assert ((robust_confidence(u, loss) >= 0) & (robust_confidence(u, loss) <= 1)).all()
 
 
 def test_leverage_matches_the_hat_matrix_of_the_linearized_fit():
@@ -202,7 +203,7 @@ def test_robust_fit_is_plain_least_squares_on_clean_and_exact_data():
     fit = robust_rigid_transform(ref, noisy, pooled=True)
     R, t = rigid_transform(ref, noisy)
     np.testing.assert_allclose(fit.R, R, atol=1e-12)  # nothing beyond 7σ: the plain fit exactly
-    np.testing.assert_allclose(fit.weights, 1.0)
+    np.testing.assert_allclose(fit.confidence, 1.0)
 
 
 def test_one_sliding_marker_does_not_drag_the_head():
@@ -225,7 +226,7 @@ def test_one_sliding_marker_does_not_drag_the_head():
     for loss in LOSSES:
         assert err[loss] < 1.1 * err["oracle"], (loss, err)
     fit = robust_rigid_transform(ref, X, pooled=True)
-    assert (fit.weights[200:, 1] == 0).all() and (fit.weights[200:, good] == 1).all()
+    assert (fit.confidence[200:, 1] == 0).all() and (fit.confidence[200:, good] == 1).all()
 
 
 def test_dropouts_get_weight_zero_and_a_swap_is_rejected():
@@ -238,9 +239,9 @@ def test_dropouts_get_weight_zero_and_a_swap_is_rejected():
     X[40:60, [2, 5]] = X[40:60, [5, 2]]          # two labels swapped for 20 frames
     fit = robust_rigid_transform(ref, X, pooled=True)
     missing = np.isnan(X[..., 0])
-    assert (fit.weights[missing] == 0).all() and np.isnan(fit.residuals[missing]).all()
+    assert (fit.confidence[missing] == 0).all() and np.isnan(fit.residuals[missing]).all()
     swapped = ~missing[40:60, 2] & ~missing[40:60, 5]
-    assert (fit.weights[40:60][swapped][:, [2, 5]] == 0).all()
+    assert (fit.confidence[40:60][swapped][:, [2, 5]] == 0).all()
     good = ~missing
     good[40:60, 2] = good[40:60, 5] = False
     oracle = rigid_transform(ref, X, good * 1.0)[0]  # told which markers to trust
@@ -312,7 +313,7 @@ def test_stabilize_fills_reference_markers_missing_in_the_reference_frame():
     X[10, 4] = np.nan
     _, poses, diag = stabilize(X, 10, np.arange(6))
     assert diag.reference_frame == 10
-    assert diag.weights[:, 4].sum() > 70  # the marker missing from the reference is used elsewhere
+    assert diag.confidence[:, 4].sum() > 70  # the marker missing from the reference is used elsewhere
     assert np.degrees(rotation_angle(poses.R, R_true @ R_true[10].T)).max() < 0.2
 
 
@@ -368,7 +369,7 @@ def test_stabilized_actor_matches_ground_truth_up_to_one_rigid_transform(actor_t
     raw_rms = np.sqrt(np.nanmean(_error_up_to_one_rigid_transform(take.capture.points, truth) ** 2))
     assert rms < 2 * noise_rms and raw_rms > 5 * rms, (rms, raw_rms)
     assert np.sqrt(np.nanmean(err[:, rigid] ** 2)) < noise_rms
-    assert not diag.interpolated.any() and (diag.weights[~np.isnan(diag.residuals)] == 1).all()
+    assert not diag.interpolated.any() and (diag.confidence[~np.isnan(diag.residuals)] == 1).all()
     assert np.nanmedian(diag.rms) < noise_rms
     np.testing.assert_allclose(poses.R[diag.reference_frame], np.eye(3), atol=1e-12)
     np.testing.assert_array_equal(np.isnan(X_st), np.isnan(take.capture.points))
@@ -404,7 +405,7 @@ def test_stabilize_with_dense_vertex_tracks_and_the_unmoved_fallback():
     B = rig.B.copy()
     B[:, top] = 0.0
     regions = {k: v for k, v in rig.regions.items() if k != "head_rigid"}
-    rig2 = Rig(rig.V, rig.F, B, rig.names, regions=regions)  # no head_rigid region: unmoved vertices
+    rig2 = Rig(rig.V, rig.F, B, rig.controls, regions=regions)  # no head_rigid region: unmoved vertices
     np.testing.assert_array_equal(unmoved_vertices(rig2), top)
     np.testing.assert_array_equal(head_rigid_vertices(rig2), top)
     # every vertex tracked, each embedded one-hot on a face that uses it (as match_vertices does)

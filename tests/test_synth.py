@@ -10,11 +10,13 @@ from dam.model import dominance as dm
 from dam.phones.alignment import Alignment
 from dam.checks import UnseenPhoneWarning
 from dam.errors import DamError
-from dam.model.dam import DamModel
-from dam.synthesis.synth import choose_modes, phone_indices, synthesize
+from dam.model.fitted import DamModel
+from dam.synthesis.synth import choose_modes, synthesize
+from dam.synthesis.request import phone_indices
+from dam.model.dam import DAM
 from dam.model.modes import CLASSES
 
-from conftest import grid_rig
+from fixtures import grid_rig
 
 
 def random_model(rng, phones=("SIL", "AA", "B", "IY", "S", "T"), n_modes=None, K=3, degree=3, **settings):
@@ -25,7 +27,8 @@ def random_model(rng, phones=("SIL", "AA", "B", "IY", "S", "T"), n_modes=None, K
     return DamModel(controls=[f"c{k}" for k in range(K)], phones=phones, n_modes=n_modes,
                     coef=rng.normal(scale=0.4, size=(int(n_modes.sum()), K, degree + 1)),
                     sigma=rng.uniform(0.3, 0.9, (len(phones), K)), context_cost=cost,
-                    counts=rng.integers(10, 100, len(phones)), fps=60.0, settings=settings)
+                    counts=rng.integers(10, 100, len(phones)), fps=60.0,
+                    settings={**DAM().get_params(), **settings})
 
 
 def _alignment(labels, rng, start=0.0):
@@ -78,7 +81,7 @@ def test_synthesis_equals_the_dense_reference_and_spans_the_alignment():
     labels = ["SIL"] + list(rng.choice(m.phones[1:], 40)) + ["SIL"]
     a = _alignment(labels, rng)
     out = synthesize(m, a, fps=50)
-    assert isinstance(out, Curves) and out.names == m.controls and out.fps == 50 and out.start == 0
+    assert isinstance(out, Curves) and out.controls == m.controls and out.fps == 50 and out.start == 0
     assert out.n_frames == int(np.floor(a.end * 50)) + 1
     idx = np.array([m.phones.index(p) for p in labels])
     dense = dm.concatenate_dense(out.times, a.starts, a.durations, m.sigma[idx], m.coef[m.unit_offset[idx]])
@@ -97,8 +100,8 @@ def test_clipping_to_rig_or_ranges():
     rng = np.random.default_rng(4)
     m = random_model(rng, K=3)
     rig = grid_rig(4)
-    m = DamModel(controls=rig.names[:3], phones=m.phones, n_modes=m.n_modes, coef=m.coef * 5, sigma=m.sigma,
-                 context_cost=m.context_cost, counts=m.counts, fps=60.0, settings={})
+    m = DamModel(controls=rig.controls[:3], phones=m.phones, n_modes=m.n_modes, coef=m.coef * 5, sigma=m.sigma,
+                 context_cost=m.context_cost, counts=m.counts, fps=60.0, settings=m.settings)
     a = _alignment(["SIL", "AA", "B", "IY", "SIL"], rng)
     free = synthesize(m, a)
     assert free.values.min() < 0 and free.values.max() > 1          # no clipping unless asked

@@ -5,103 +5,78 @@ import pytest
 
 from crossmap.core.curves import Curves
 from dam.model import dominance as dm
-from dam.phones.alignment import Alignment
 from dam.errors import DamError
 from dam.model.modes import CLASSES, context_costs, initial_modes
-from dam.model.train import fit_dam
+from dam.model.dam import DAM
 
-PHONES = ["SIL", "AA", "B", "IY", "S"]
+from fixtures import known_dam, PHONES
 
 
-def _known_dam(rng, n_takes=12, n_phones=28, modes=None, fps=60.0, noise=0.0):
-    """Curves rendered by a DAM with known coefficients (per phone and mode) and widths, plus noise."""
-    L, K = len(PHONES), 2
-    modes = modes or {}
-    n_units = sum(modes.get(p, 1) for p in PHONES)
-    offset = np.cumsum([0] + [modes.get(p, 1) for p in PHONES])[:-1]
-    coef = rng.normal(scale=0.5, size=(n_units, K, 4))
-    for p, g in modes.items():                       # modes far apart, so clustering can find them
-        u = offset[PHONES.index(p)]
-        for m in range(1, g):
-            coef[u + m, :, 0] = coef[u, :, 0] + 1.5 * m
-    sigma = rng.uniform(0.3, 0.8, (L, K))
-    curves, aligns, truth_modes = [], [], []
-    for _ in range(n_takes):
-        labs = ["SIL"] + list(rng.choice(PHONES[1:], n_phones - 2)) + ["SIL"]
-        d = rng.uniform(0.06, 0.2, n_phones)
-        s = np.r_[0.0, np.cumsum(d)[:-1]]
-        a = Alignment([(s[j], s[j] + d[j], labs[j]) for j in range(n_phones)])
-        idx = np.array([PHONES.index(p) for p in labs])
-        g = np.array([rng.integers(modes.get(p, 1)) for p in labs])
-        t = np.arange(int(np.floor(a.end * fps)) + 1) / fps
-        dom = dm.dominance(t, s, d, sigma[idx])
-        C = dm.concatenate(dom, dm.animeme_values(dom, coef[offset[idx] + g]))
-        curves.append(Curves(C + noise * rng.standard_normal(C.shape), ["x", "y"], fps))
-        aligns.append(a)
-        truth_modes.append(g)
-    return curves, aligns, coef, sigma, offset, truth_modes
+def _fit(aligns, curves, **params):
+    """The trained arrays, through the estimator whose parameters are the training settings."""
+    return DAM(**params).fit(aligns, curves).model_
 
 
 # --- bad input -------------------------------------------------------------------------------
 
 def test_empty_and_mismatched_inputs():
     rng = np.random.default_rng(0)
-    curves, aligns, *_ = _known_dam(rng, n_takes=2)
+    curves, aligns, *_ = known_dam(rng, n_takes=2)
     with pytest.raises(DamError, match="empty"):
-        fit_dam([], [])
-    with pytest.raises(DamError, match="2 takes but alignments has 1"):
-        fit_dam(curves, aligns[:1])
+        _fit([], [])
+    with pytest.raises(DamError, match="alignments has 1 takes but curves_list has 2"):
+        _fit(aligns[:1], curves)
     with pytest.raises(DamError, match="expected crossmap.Curves"):
-        fit_dam([np.zeros((10, 2))] * 2, aligns)
+        _fit(aligns, [np.zeros((10, 2))] * 2)
 
 
 def test_curves_and_alignment_of_different_lengths():
     rng = np.random.default_rng(1)
-    curves, aligns, *_ = _known_dam(rng, n_takes=2)
-    short = Curves(curves[0].values[:-10], curves[0].names, curves[0].fps)
+    curves, aligns, *_ = known_dam(rng, n_takes=2)
+    short = Curves(curves[0].values[:-10], curves[0].controls, curves[0].fps)
     with pytest.raises(DamError, match=r"take 0: curves span .*\(more than 2 frames apart"):
-        fit_dam([short, curves[1]], aligns)
+        _fit(aligns, [short, curves[1]])
     # one frame off is within tolerance
-    fit_dam([Curves(curves[0].values[:-1], curves[0].names, 60.0), curves[1]], aligns, max_modes=1, max_iter=2)
+    _fit(aligns, [Curves(curves[0].values[:-1], curves[0].controls, 60.0), curves[1]], max_modes=1, max_iter=2)
 
 
 def test_nan_curves_and_bad_alignments():
     rng = np.random.default_rng(2)
-    curves, aligns, *_ = _known_dam(rng, n_takes=2)
-    bad = Curves(curves[0].values.copy(), curves[0].names, 60.0)
+    curves, aligns, *_ = known_dam(rng, n_takes=2)
+    bad = Curves(curves[0].values.copy(), curves[0].controls, 60.0)
     bad.values[5, 1] = np.nan      # mutated after construction, which Curves itself checks
     with pytest.raises(DamError, match=r"take 0: NaN or infinite values in y"):
-        fit_dam([bad, curves[1]], aligns)
+        _fit(aligns, [bad, curves[1]])
     with pytest.raises(DamError, match=r"take 1.s alignment.*overlap"):
-        fit_dam(curves, [aligns[0], [(0.0, 0.5, "AA"), (0.4, 1.0, "B")]])
+        _fit([aligns[0], [(0.0, 0.5, "AA"), (0.4, 1.0, "B")]], curves)
     with pytest.raises(DamError, match=r"take 1.s alignment.*no duration"):
-        fit_dam(curves, [aligns[0], [(0.0, 0.5, "AA"), (0.5, 0.5, "B")]])
+        _fit([aligns[0], [(0.0, 0.5, "AA"), (0.5, 0.5, "B")]], curves)
     with pytest.raises(DamError, match=r"take 1.s alignment.*contiguous"):
-        fit_dam(curves, [aligns[0], [(0.0, 0.5, "AA"), (0.6, 1.0, "B")]])
+        _fit([aligns[0], [(0.0, 0.5, "AA"), (0.6, 1.0, "B")]], curves)
     with pytest.raises(DamError, match=r"take 1.s alignment.*at least one phone"):
-        fit_dam(curves, [aligns[0], []])
+        _fit([aligns[0], []], curves)
 
 
 def test_different_controls_fps_and_settings():
     rng = np.random.default_rng(3)
-    curves, aligns, *_ = _known_dam(rng, n_takes=2)
+    curves, aligns, *_ = known_dam(rng, n_takes=2)
     other = Curves(curves[1].values, ["x", "z"], 60.0)
     with pytest.raises(DamError, match="missing: y; extra: z"):
-        fit_dam([curves[0], other], aligns)
-    with pytest.raises(DamError, match="unknown training settings: degre"):
-        fit_dam(curves, aligns, degre=2)
-    with pytest.raises(DamError, match="degree must be an integer >= 0"):
-        fit_dam(curves, aligns, degree=-1)
+        _fit(aligns, [curves[0], other])
+    with pytest.raises(TypeError, match="unexpected keyword argument 'degre'"):
+        _fit(aligns, curves, degre=2)
+    with pytest.raises(DamError, match=r"'degree' parameter of DAM must be an int in the range \[0, inf\)"):
+        _fit(aligns, curves, degree=-1)
     with pytest.raises(DamError, match="sigma_init must lie in"):
-        fit_dam(curves, aligns, sigma_init=10.0)
+        _fit(aligns, curves, sigma_init=10.0)
 
 
 # --- recovery of a known DAM -----------------------------------------------------------------
 
 def test_training_recovers_a_single_mode_dam():
     rng = np.random.default_rng(10)
-    curves, aligns, coef, sigma, offset, _ = _known_dam(rng)
-    m = fit_dam(curves, aligns, max_modes=1, tol=1e-12, max_iter=400, sigma_init=0.5)
+    curves, aligns, coef, sigma, offset, _ = known_dam(rng)
+    m = _fit(aligns, curves, max_modes=1, tol=1e-12, max_iter=400, sigma_init=0.5)
     order = [PHONES.index(p) for p in m.phones]
     assert m.training["relative_residual"] < 1e-8
     np.testing.assert_allclose(m.sigma, sigma[order], rtol=1e-3)
@@ -114,9 +89,9 @@ def test_modes_allowed_but_none_found_still_train_to_convergence():
     """Single-mode data with max_modes=3: no phone keeps a second mode, and the EM still runs to
     convergence (it once stopped after the short first stage)."""
     rng = np.random.default_rng(10)
-    curves, aligns, *_ = _known_dam(rng)
-    one = fit_dam(curves, aligns, max_modes=1, tol=1e-12, max_iter=400)
-    many = fit_dam(curves, aligns, max_modes=3, tol=1e-12, max_iter=400)
+    curves, aligns, *_ = known_dam(rng)
+    one = _fit(aligns, curves, max_modes=1, tol=1e-12, max_iter=400)
+    many = _fit(aligns, curves, max_modes=3, tol=1e-12, max_iter=400)
     assert list(many.n_modes) == [1] * len(PHONES)
     assert many.training["relative_residual"] < 1e-8
     np.testing.assert_allclose(many.sigma, one.sigma, rtol=1e-6)
@@ -124,9 +99,9 @@ def test_modes_allowed_but_none_found_still_train_to_convergence():
 
 def test_training_recovers_a_multi_mode_dam():
     rng = np.random.default_rng(11)
-    curves, aligns, coef, sigma, offset, truth_modes = _known_dam(rng, n_takes=16, modes={"AA": 2, "IY": 2},
+    curves, aligns, coef, sigma, offset, truth_modes = known_dam(rng, n_takes=16, modes={"AA": 2, "IY": 2},
                                                                   noise=0.01)
-    m = fit_dam(curves, aligns, max_modes=3, min_occurrences=10, tol=1e-9, max_iter=300)
+    m = _fit(aligns, curves, max_modes=3, min_occurrences=10, tol=1e-9, max_iter=300)
     assert dict(zip(m.phones, m.n_modes.tolist())) == {"AA": 2, "B": 1, "IY": 2, "S": 1, "SIL": 1}
     for p in PHONES:
         u_true = offset[PHONES.index(p)]

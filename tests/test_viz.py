@@ -8,7 +8,7 @@ from crossmap import Capture, Curves
 from crossmap.errors import CrossmapError
 from crossmap.viz import animate, render_shape_grid
 
-from conftest import grid_rig
+from fixtures import grid_rig
 
 
 def test_shape_grid_renders_every_panel(tmp_path):

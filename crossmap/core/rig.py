@@ -100,8 +100,8 @@ class Rig:
         Triangles or quads.
     B : (n_shapes, n_verts, 3) float64
         Per-control deltas from the neutral.
-    names : sequence of str, length n_controls
-        Control (target) names, unique.
+    controls : sequence of str, length n_controls
+        Control names (a rig's sliders: blend-shape target names), unique.
     ranges : (n_controls, 2) float64, optional
         ``[lo, hi]`` per control; default ``[0, 1]``.
     regions : mapping str -> (m,) int64, optional
@@ -112,7 +112,7 @@ class Rig:
         Length unit of ``V`` and ``B`` (``"mm"``, ``"cm"`` or ``"m"``).
     """
 
-    def __init__(self, V, F, B, names: Sequence[str], *, ranges=None, regions=None,
+    def __init__(self, V, F, B, controls: Sequence[str], *, ranges=None, regions=None,
                  sites: Sites | None = None, units: str = "cm"):
         V = np.ascontiguousarray(V, dtype=np.float64)
         F = np.ascontiguousarray(F, dtype=np.int64)
@@ -125,7 +125,7 @@ class Rig:
             raise RigError(f"F indexes vertices outside [0, {len(V)}): range [{F.min()}, {F.max()}]")
         if B.ndim != 3 or B.shape[1:] != V.shape:
             raise RigError(f"B must be (n_shapes, {len(V)}, 3) to match V, got {B.shape}")
-        names = check_names(names, "control names", len(B), RigError)
+        controls = check_names(controls, "control names", len(B), RigError)
         for label, arr in (("V", V), ("B", B)):
             if not np.isfinite(arr).all():
                 raise RigError(f"{label} contains NaN or infinite values")
@@ -151,8 +151,13 @@ class Rig:
                 raise RigError("site barycentric weights must sum to 1")
             check_names(sites.labels, "marker-site labels", error=RigError)
         check_units(units, RigError)
-        self.V, self.F, self.B, self.names = V, F, B, names
+        self.V, self.F, self.B, self.controls = V, F, B, controls
         self.ranges, self.sites, self.units = ranges, sites, units
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        """Alias of :attr:`controls` (the name of earlier versions)."""
+        return self.controls
 
     # -- sizes ------------------------------------------------------------------------------
     @property
@@ -176,9 +181,9 @@ class Rig:
     def index(self, name: str) -> int:
         """Position of control ``name`` in ``names``."""
         try:
-            return self.names.index(name)
+            return self.controls.index(name)
         except ValueError:
-            raise RigError(f"no control named {name!r}; controls are {', '.join(self.names)}") from None
+            raise RigError(f"no control named {name!r}; controls are {', '.join(self.controls)}") from None
 
     def weights(self, **values: float) -> np.ndarray:
         """(n_controls,) weight vector with the named controls set, e.g. ``rig.weights(jawOpen=1)``."""
@@ -194,12 +199,12 @@ class Rig:
         A curve whose name is not one of the rig's controls is an error naming them all: a
         mismatched rig and take is a mistake worth stopping for, not silently dropping.
         """
-        unknown = [n for n in curves.names if n not in self.names]
+        unknown = [n for n in curves.controls if n not in self.controls]
         if unknown:
             raise RigError(f"curves name controls the rig lacks: {', '.join(unknown)}; "
-                           f"the rig's controls: {', '.join(self.names)}")
+                           f"the rig's controls: {', '.join(self.controls)}")
         w = np.zeros((curves.n_frames, self.n_controls))
-        w[:, [self.index(n) for n in curves.names]] = curves.values
+        w[:, [self.index(n) for n in curves.controls]] = curves.values
         return w
 
     # -- evaluation -------------------------------------------------------------------------

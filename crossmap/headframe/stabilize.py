@@ -38,9 +38,9 @@ class StabilizeDiagnostics:
         The frame that defines the reference pose (None when positions were given).
     rigid_idx : (n_rigid,) int64
         Marker indices used as head-rigid points.
-    weights : (n_frames, n_rigid) float64
+    confidence : (n_frames, n_rigid) float64
         Robust weight of each rigid marker per frame (1 trusted, 0 rejected or missing): a
-        marker that slid shows up as a run of low weights.
+        marker that slid shows up as a run of low confidence.
     residuals : (n_frames, n_rigid) float64
         Distance of each rigid marker from where the head pose puts it, capture units; NaN
         where missing.
@@ -59,7 +59,7 @@ class StabilizeDiagnostics:
 
     reference_frame: int | None
     rigid_idx: np.ndarray
-    weights: np.ndarray
+    confidence: np.ndarray
     residuals: np.ndarray
     rms: np.ndarray
     sigma: np.ndarray
@@ -71,7 +71,7 @@ class StabilizeDiagnostics:
         """(n_rigid,) fraction of the frames where each rigid marker is visible but weighted
         below ``threshold`` (NaN for a marker never seen): which marker slid."""
         seen = ~np.isnan(self.residuals)
-        low = seen & (self.weights < threshold)
+        low = seen & (self.confidence < threshold)
         n = seen.sum(axis=0)
         return np.where(n > 0, low.sum(axis=0) / np.maximum(n, 1), np.nan)
 
@@ -126,13 +126,13 @@ def _check_capture(X, rigid_idx):
     return X, idx
 
 
-def _fit_poses(X_rigid, ref_rigid, weights, options):
+def _fit_poses(X_rigid, ref_rigid, confidence, options):
     """Robust poses, and which frames have them: ``ok`` False where the markers the fit used
     are fewer than three or nearly collinear (their second principal extent, RMS about the
     centroid, below ``NEAR_COLLINEAR`` residual scales: the roll about their line is then
     noise)."""
-    fit = robust_rigid_transform(ref_rigid, X_rigid, weights, pooled=True, **options)
-    used = np.where(fit.weights > 0, 1.0, 0.0)
+    fit = robust_rigid_transform(ref_rigid, X_rigid, confidence, pooled=True, **options)
+    used = np.where(fit.confidence > 0, 1.0, 0.0)
     n = np.maximum(used.sum(axis=1), 1.0)[:, None, None]
     P = np.where(np.isnan(ref_rigid), 0.0, ref_rigid)
     centre = (used @ P)[:, None] / n
@@ -144,7 +144,7 @@ def _fit_poses(X_rigid, ref_rigid, weights, options):
     return fit, ok
 
 
-def stabilize(X, reference, rigid_idx, *, weights=None, loss: str = "huber", c: float | None = None,
+def stabilize(X, reference, rigid_idx, *, confidence=None, loss: str = "huber", c: float | None = None,
               reject: float | None = 7.0, max_iter: int = 50):
     """Map every frame's markers into the reference head pose.
 
@@ -159,7 +159,7 @@ def stabilize(X, reference, rigid_idx, *, weights=None, loss: str = "huber", c: 
         missing from the reference gets the median of its first-pass stabilized positions.
     rigid_idx : (n_rigid,) int
         Head-rigid markers (:func:`head_rigid_markers`), at least 3.
-    weights : (n_rigid,) or (n_frames, n_rigid) float >= 0, optional
+    confidence : (n_rigid,) or (n_frames, n_rigid) float >= 0, optional
         Prior confidence of each rigid marker.
     loss, c, reject, max_iter
         Robust fit per frame (:func:`robust_rigid_transform`), with one residual scale for
@@ -203,13 +203,13 @@ def stabilize(X, reference, rigid_idx, *, weights=None, loss: str = "huber", c: 
     if (~missing).sum() < 3:
         raise CaptureError(f"the reference shows only {(~missing).sum()} of the {len(rigid_idx)} "
                            f"head-rigid markers; it needs 3")
-    fit, ok = _fit_poses(X_rigid, ref_rigid, weights, options)
+    fit, ok = _fit_poses(X_rigid, ref_rigid, confidence, options)
     if missing.any():
         poses = interpolate_poses(fit.R, fit.t, ok)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)  # a marker never seen stays NaN
             ref_rigid[missing] = np.nanmedian(poses.remove(X_rigid[:, missing]), axis=0)
-        fit, ok = _fit_poses(X_rigid, ref_rigid, weights, options)
+        fit, ok = _fit_poses(X_rigid, ref_rigid, confidence, options)
     poses = interpolate_poses(fit.R, fit.t, ok)
     if not ok.all():
         bad = np.flatnonzero(~ok)
@@ -219,11 +219,11 @@ def stabilize(X, reference, rigid_idx, *, weights=None, loss: str = "huber", c: 
                       StabilizeWarning, stacklevel=2)
     seen = ~np.isnan(X_rigid[..., 0]) & ~np.isnan(ref_rigid[:, 0])
     residuals = np.where(seen, np.linalg.norm(poses.apply(ref_rigid) - X_rigid, axis=-1), np.nan)
-    w = np.where(ok[:, None], fit.weights, seen.astype(np.float64))
+    w = np.where(ok[:, None], fit.confidence, seen.astype(np.float64))
     wsum = w.sum(axis=1)
     rms = np.where(wsum > 0, np.sqrt(np.nansum(w * residuals ** 2, axis=1) / np.maximum(wsum, 1e-300)), np.nan)
     diagnostics = StabilizeDiagnostics(
-        reference_frame=ref_frame, rigid_idx=rigid_idx, weights=w, residuals=residuals, rms=rms,
+        reference_frame=ref_frame, rigid_idx=rigid_idx, confidence=w, residuals=residuals, rms=rms,
         sigma=np.where(ok, fit.sigma, np.nan), n_visible=seen.sum(axis=1), interpolated=~ok,
         n_iter=fit.n_iter)
     return poses.remove(X), poses, diagnostics

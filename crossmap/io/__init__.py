@@ -171,7 +171,7 @@ def curves_options(out, *, reduce: float | None = None, rig=None) -> dict:
     if reduce is not None:
         if "reduce" not in accepted:
             reducing = [s for f in FORMATS.values() if "reduce" in _saver_params(f, Curves) for s in f.suffixes]
-            raise CrossmapError(f"{out}: key reduction applies to {', '.join(reducing)}, not {Path(out).suffix}")
+            raise CrossmapError(f"{out}: keyframe reduction applies to {', '.join(reducing)}, not {Path(out).suffix}")
         options["reduce"] = reduce
     if "rig" in accepted:
         if rig is None and "rig" in required:

@@ -41,7 +41,7 @@ import numpy as np
 
 from crossmap.core.curves import Curves
 from crossmap.errors import CrossmapError
-from crossmap.io.keyframes import check_tolerance, reduce_keys
+from crossmap.io.keyframes import check_tolerance, reduce_keyframes
 from crossmap.validation import check_curves_not_empty
 from crossmap.io.registry import register_format
 
@@ -73,7 +73,7 @@ def _check_options(curves: Curves, node: str, time_unit: str, in_tangent: str, o
             raise CrossmapError(f"{what} must be one of {', '.join(TANGENTS)}; got {tangent!r}")
     if not (isinstance(node, str) and _NODE.match(node)):
         raise CrossmapError(f"node must be a Maya node name (letters, digits, _ : |), got {node!r}")
-    bad = [n for n in curves.names if not _ALIAS.match(n)]
+    bad = [n for n in curves.controls if not _ALIAS.match(n)]
     if bad:
         raise CrossmapError(f"control names that are not Maya attribute names (letters, digits, _; "
                             f"not starting with a digit): {', '.join(map(repr, bad))}")
@@ -106,7 +106,7 @@ def save_anim(curves: Curves, stream, *, node: str = "blendShape1", time_unit: s
         The header's ``mayaVersion`` (informational).
     reduce : float, optional
         Keep, per control, only the keys a linear interpolation needs to stay within this
-        tolerance (weight units) of every frame (:func:`crossmap.io.keyframes.reduce_keys`).
+        tolerance (weight units) of every frame (:func:`crossmap.io.keyframes.reduce_keyframes`).
     """
     _check_options(curves, node, time_unit, in_tangent, out_tangent, reduce)
     rate = TIME_UNITS[time_unit]
@@ -116,9 +116,9 @@ def save_anim(curves: Curves, stream, *, node: str = "blendShape1", time_unit: s
     out = ["animVersion 1.1;", f"mayaVersion {maya_version};", f"timeUnit {time_unit};", "linearUnit cm;",
            "angularUnit deg;", f"startTime {format_number(frames[0])};", f"endTime {format_number(frames[-1])};"]
     tangents = f"{in_tangent} {out_tangent} 1 1 0;"
-    for k, name in enumerate(curves.names):
+    for k, name in enumerate(curves.controls):
         y = curves.values[:, k]
-        keep = reduce_keys(frames, y, reduce) if reduce is not None else np.arange(len(y))
+        keep = reduce_keyframes(frames, y, reduce) if reduce is not None else np.arange(len(y))
         out += [f"anim weight.{name} {name} {node} 0 0 {k};", "animData {", "  input time;",
                 "  output unitless;", "  weighted 0;", "  preInfinity constant;", "  postInfinity constant;",
                 "  keys {"]

@@ -55,7 +55,7 @@ def arkit_columns(curves: Curves) -> np.ndarray:
 
     A sideless rig control (``mouthUpperUp``) drives both of ARKit's sides.
     """
-    by_name = {n: curves.values[:, k] for k, n in enumerate(curves.names)}
+    by_name = {n: curves.values[:, k] for k, n in enumerate(curves.controls)}
     used, out = set(), np.zeros((curves.n_frames, len(ARKIT_NAMES)))
     for a, name in enumerate(ARKIT_NAMES):
         rig = arkit_to_rig(name)
@@ -64,7 +64,7 @@ def arkit_columns(curves: Curves) -> np.ndarray:
                 out[:, a] = by_name[candidate]
                 used.add(candidate)
                 break
-    unmapped = [n for n in curves.names if n not in used]
+    unmapped = [n for n in curves.controls if n not in used]
     if unmapped:
         raise CurvesError(f"curves with no ARKit counterpart: {', '.join(unmapped)}")
     return out
@@ -76,7 +76,7 @@ def conform(curves: Curves, names: Sequence[str]) -> Curves:
     ``mouthSmile_L`` reads ``mouthSmileLeft``; a sideless ``mouthUpperUp`` reads the mean of
     both sides (the inverse of :func:`arkit_columns`). A name with no ARKit curve is an error.
     """
-    have = {n: curves.values[:, k] for k, n in enumerate(curves.names)}
+    have = {n: curves.values[:, k] for k, n in enumerate(curves.controls)}
     cols, missing = [], []
     for name in names:
         arkit = rig_to_arkit(name)

@@ -78,7 +78,7 @@ def load_csv(path: str | Path, fps: float | None = None, names: Sequence[str] | 
 def save_curves_csv(curves: Curves, out) -> None:
     """Write ``curves`` as ``time,<control>,...`` rows to a text stream."""
     check_curves_not_empty(curves, "curves-csv")
-    csv.writer(out, lineterminator="\n").writerow(("time",) + curves.names)
+    csv.writer(out, lineterminator="\n").writerow(("time",) + curves.controls)
     # Shortest round-trip text of each value (repr), joined without the csv module's per-field
     # quoting checks, which numbers never need: 1.5x faster (68,190 frames x 16: 0.92 -> 0.60 s).
     table = np.column_stack([curves.times, curves.values]).tolist()

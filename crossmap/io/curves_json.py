@@ -32,7 +32,7 @@ import numpy as np
 
 from crossmap.core.curves import Curves
 from crossmap.errors import FormatError
-from crossmap.io.keyframes import check_tolerance, reduce_keys
+from crossmap.io.keyframes import check_tolerance, reduce_keyframes
 from crossmap.validation import check_curves_not_empty, read_json_object, reading
 from crossmap.io.registry import register_format
 
@@ -50,22 +50,22 @@ def save_curves_json(curves: Curves, stream, *, reduce: float | None = None, ind
     curves : Curves
     reduce : float, optional
         Write per-control ``keys``: only the frames a linear interpolation needs to stay within
-        this tolerance of every frame (:func:`crossmap.io.keyframes.reduce_keys`).
+        this tolerance of every frame (:func:`crossmap.io.keyframes.reduce_keyframes`).
     indent : int, optional
         Pretty-print with this indent (default: compact, one line).
     """
     check_curves_not_empty(curves, "curves-json")
     doc = {"format": CURVES_FORMAT, "format_version": CURVES_VERSION, "fps": curves.fps,
-           "start": curves.start, "n_frames": curves.n_frames, "names": list(curves.names)}
+           "start": curves.start, "n_frames": curves.n_frames, "names": list(curves.controls)}
     columns = curves.values.T
     if reduce is None:
-        doc["curves"] = {n: col.tolist() for n, col in zip(curves.names, columns)}
+        doc["curves"] = {n: col.tolist() for n, col in zip(curves.controls, columns)}
     else:
         tol = check_tolerance(reduce)
         frames = np.arange(curves.n_frames, dtype=np.float64)
         doc["keys"] = {}
-        for n, col in zip(curves.names, columns):
-            keep = reduce_keys(frames, col, tol)
+        for n, col in zip(curves.controls, columns):
+            keep = reduce_keyframes(frames, col, tol)
             doc["keys"][n] = {"frames": keep.tolist(), "values": col[keep].tolist()}
     json.dump(doc, stream, indent=indent, allow_nan=False)
 

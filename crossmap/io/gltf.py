@@ -12,7 +12,7 @@ one ``weights`` channel on the mesh's node: a LINEAR sampler whose input is the 
 (float32 seconds, strictly increasing, with min/max) and whose output holds, per key, the weight
 of every morph target in target order (keys x targets floats). One channel animates all of a
 mesh's weights, so controls without a curve are written as zeros. ``reduce=TOL`` keeps only the
-keys a linear interpolation needs (one key set for all targets, as the single sampler requires).
+keys a linear interpolation needs (one keyframe set for all targets, as the single sampler requires).
 
 Reading: the first mesh that has morph targets; its triangle primitives are concatenated.
 """
@@ -28,7 +28,7 @@ import pygltflib
 
 from crossmap.core.curves import Curves
 from crossmap.errors import CrossmapError, FormatError
-from crossmap.io.keyframes import check_tolerance, reduce_keys
+from crossmap.io.keyframes import check_tolerance, reduce_keyframes
 from crossmap.core.rig import Rig, Sites, triangulate
 from crossmap.validation import UNITS, check_curves_not_empty, check_units, reading
 from crossmap.io.objdir import rig_metadata
@@ -254,7 +254,7 @@ def rig_to_gltf(rig: Rig, name: str = "face") -> pygltflib.GLTF2:
     prim = pygltflib.Primitive(attributes=pygltflib.Attributes(POSITION=i_pos, NORMAL=i_nrm), indices=i_idx,
                                targets=targets, mode=pygltflib.TRIANGLES, material=0)
     gltf.meshes.append(pygltflib.Mesh(name=name, primitives=[prim], weights=[0.0] * rig.n_controls,
-                                      extras={"targetNames": list(rig.names), "crossmap": ours}))
+                                      extras={"targetNames": list(rig.controls), "crossmap": ours}))
     gltf.nodes.append(pygltflib.Node(mesh=0, name=name))
     gltf.scenes.append(pygltflib.Scene(nodes=[0]))
     gltf.scene = 0
@@ -274,7 +274,7 @@ def curves_to_gltf(curves: Curves, rig: Rig, name: str = "face", reduce: float |
         Names the mesh, its node and the animation.
     reduce : float, optional
         Keep only the keys a linear interpolation needs to reproduce every target's weight
-        within this tolerance (:func:`crossmap.io.keyframes.reduce_keys`, one key set).
+        within this tolerance (:func:`crossmap.io.keyframes.reduce_keyframes`, one keyframe set).
     """
     if not isinstance(rig, Rig):
         raise CrossmapError(f"rig= must be a crossmap.Rig, got {type(rig).__name__}")
@@ -283,7 +283,7 @@ def curves_to_gltf(curves: Curves, rig: Rig, name: str = "face", reduce: float |
     if curves.start < 0:
         raise CrossmapError(f"glb: the curves start at {curves.start:g} s; glTF key times must be >= 0")
     keep = np.arange(curves.n_frames) if reduce is None else \
-        reduce_keys(curves.times, curves.values, check_tolerance(reduce))
+        reduce_keyframes(curves.times, curves.values, check_tolerance(reduce))
     times = curves.times[keep].astype(np.float32)
     if (np.diff(times) <= 0).any():
         raise CrossmapError(f"glb: {curves.fps:g} fps key times from {curves.start:g} s are not strictly "

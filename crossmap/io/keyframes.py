@@ -1,15 +1,15 @@
-"""Key reduction: few samples whose linear interpolation reproduces a curve within a tolerance.
+"""Keyframe reduction: few samples whose linear interpolation reproduces a curve within a tolerance.
 
 A dense curve sampled every frame becomes a few keys for a DCC or a viewer: sample ``k`` may be
 dropped when the straight line between the kept keys around it passes within ``tol`` of it.
-:func:`reduce_keys` keeps the first sample, then repeatedly the farthest sample that a straight
+:func:`reduce_keyframes` keeps the first sample, then repeatedly the farthest sample that a straight
 segment from the last kept one can reach while passing within ``tol`` of every sample between.
 
 Whether a segment ``i -> j`` fits is an interval test: its slope must lie inside the
 intersection of the slope intervals ``[(y_k - y_i - tol) / (t_k - t_i), (y_k - y_i + tol) / (t_k - t_i)]``
 of the samples ``i < k < j`` (the "cone" from ``i``). A running max/min over ``k`` tests every
 ``j`` at once, and the cone only shrinks, so the search from ``i`` stops where the cone empties:
-the work is linear in the samples. Several curves given as columns share one key set (glTF's
+the work is linear in the samples. Several curves given as columns share one keyframe set (glTF's
 single sampler animates every morph target at the same times): a segment must fit every column.
 
 Farthest-reach is not always the minimum (a nearer key can start a longer next segment; the
@@ -24,7 +24,7 @@ import numpy as np
 
 from crossmap.errors import CrossmapError
 
-__all__ = ["reduce_keys", "check_tolerance"]
+__all__ = ["reduce_keyframes", "check_tolerance"]
 
 # The tolerance is tightened by this relative amount so that rounding in a consumer's own
 # interpolation (np.interp, a DCC's evaluator) cannot push a dropped sample just past ``tol``.
@@ -66,7 +66,7 @@ def _farthest(t: np.ndarray, Y: np.ndarray, i: int, tol: float) -> int:
         width *= 2
 
 
-def reduce_keys(t, Y, tol: float) -> np.ndarray:
+def reduce_keyframes(t, Y, tol: float) -> np.ndarray:
     """Indices of samples whose linear interpolation is within ``tol`` of every sample.
 
     Parameters
@@ -74,7 +74,7 @@ def reduce_keys(t, Y, tol: float) -> np.ndarray:
     t : (n,) float, strictly increasing
         Sample times (any unit: frames or seconds give the same keys).
     Y : (n,) or (n, m) float
-        One curve, or ``m`` curves that share one key set (every column must be reproduced).
+        One curve, or ``m`` curves that share one keyframe set (every column must be reproduced).
     tol : float >= 0
         Largest allowed ``|interp(t_k) - Y[k]|`` at a dropped sample, in the curve's units.
 

@@ -97,7 +97,7 @@ def load_npz(path: str | Path):
 
 def _rig_to_arrays(rig: Rig):
     arrays = {"V": rig.V, "F": rig.F, "B": rig.B, "ranges": rig.ranges,
-              "names": np.array(rig.names, dtype=str), "site_labels": np.array(rig.sites.labels, dtype=str),
+              "names": np.array(rig.controls, dtype=str), "site_labels": np.array(rig.sites.labels, dtype=str),
               "site_faces": rig.sites.faces, "site_bary": rig.sites.bary}
     arrays |= {f"region_{k}": v for k, v in rig.regions.items()}
     return {"units": rig.units, "regions": list(rig.regions)}, arrays
@@ -119,5 +119,5 @@ register_kind(
     lambda m, a: Capture(a["points"], a["labels"].tolist(), m["fps"], m["units"], m.get("start", 0.0)))
 register_kind(
     "curves", Curves,
-    lambda c: ({"fps": c.fps, "start": c.start}, {"values": c.values, "names": np.array(c.names, dtype=str)}),
+    lambda c: ({"fps": c.fps, "start": c.start}, {"values": c.values, "names": np.array(c.controls, dtype=str)}),
     lambda m, a: Curves(a["values"], a["names"].tolist(), m["fps"], m.get("start", 0.0)))

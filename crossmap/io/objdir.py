@@ -177,7 +177,7 @@ def rig_metadata(rig: Rig) -> dict:
         "version": RIG_JSON_VERSION,
         "units": rig.units,
         "controls": [{"name": n, "file": f"{n}.obj", "range": [float(lo), float(hi)]}
-                     for n, (lo, hi) in zip(rig.names, rig.ranges)],
+                     for n, (lo, hi) in zip(rig.controls, rig.ranges)],
         "regions": {k: [int(i) for i in v] for k, v in rig.regions.items()},
         "sites": rig.sites.to_dict(),
     }
@@ -188,7 +188,7 @@ def save_obj_folder(rig: Rig, folder: Path) -> None:
     with ``neutral.obj``, one OBJ per control and ``rig.json``."""
     with open(folder / "neutral.obj", "w", encoding="utf-8") as f:
         write_obj(f, rig.V, rig.F, header="neutral")
-    for name, delta in zip(rig.names, rig.B):
+    for name, delta in zip(rig.controls, rig.B):
         with open(folder / f"{name}.obj", "w", encoding="utf-8") as f:
             write_obj(f, rig.V + delta, rig.F, header=name)
     (folder / "rig.json").write_text(json.dumps(rig_metadata(rig), indent=1), encoding="utf-8")

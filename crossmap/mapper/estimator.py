@@ -34,7 +34,7 @@ from numbers import Integral, Real
 
 import numpy as np
 from sklearn.base import BaseEstimator
-from sklearn.utils._param_validation import Interval, InvalidParameterError, StrOptions
+from sklearn.utils._param_validation import Interval, StrOptions
 from sklearn.utils.validation import check_is_fitted
 
 from crossmap import solve as S
@@ -52,6 +52,7 @@ from crossmap.mapper.trained import TrainedMap, fit_trained, trained_system
 from crossmap.markers.correspond import METHODS, head_rigid_labels
 from crossmap.markers.labels import gather
 from crossmap.markers.size import check_capture_size
+from crossmap.validation import check_params
 
 __all__ = ["CrossMapper", "Retarget", "ROUTES", "rig_fingerprint"]
 
@@ -62,7 +63,7 @@ FACES = ("auto", "same", "other")
 def rig_fingerprint(rig: Rig) -> str:
     """SHA-256 of what a fitted mapper depends on: the rig's names, ranges, units, V, F and B."""
     h = hashlib.sha256()
-    h.update(json.dumps([list(rig.names), rig.ranges.tolist(), rig.units]).encode())
+    h.update(json.dumps([list(rig.controls), rig.ranges.tolist(), rig.units]).encode())
     for a in (rig.V, rig.F, rig.B):
         h.update(np.ascontiguousarray(a).tobytes())
     return h.hexdigest()
@@ -216,11 +217,7 @@ class CrossMapper(BaseEstimator):
 
     # -- parameters ---------------------------------------------------------------------------
     def _check_params(self) -> None:
-        """scikit-learn's checks of :attr:`_parameter_constraints`, as a :class:`CrossmapError`."""
-        try:
-            self._validate_params()
-        except InvalidParameterError as e:
-            raise CrossmapError(str(e)) from None
+        check_params(self)
         if self.alphas is not None:
             a = np.asarray(self.alphas, dtype=np.float64)
             if a.ndim != 1 or not len(a) or not (np.isfinite(a) & (a > 0)).all():
@@ -281,7 +278,7 @@ class CrossMapper(BaseEstimator):
                                        "a training capture")
             basis, trained = fit_trained(X, y, rig, rigid, neutral=neutral, alphas=self.alphas, cv=self.cv,
                                          smooth_head=self.smooth_head)
-        self._learn(drop_unseen(basis, rig.names), trained)
+        self._learn(drop_unseen(basis, rig.controls), trained)
         return self
 
     def _learn(self, basis: Basis, trained: TrainedMap | None) -> None:
@@ -289,7 +286,7 @@ class CrossMapper(BaseEstimator):
         for field, attr in _BASIS_ATTRIBUTES.items():
             setattr(self, attr, getattr(basis, field))
         rig = self.rig
-        self.names_ = tuple(rig.names)
+        self.controls_ = tuple(rig.controls)
         self.lo_, self.hi_ = rig.ranges[:, 0].copy(), rig.ranges[:, 1].copy()
         self.rig_fingerprint_ = rig_fingerprint(rig)
         if trained is None:
@@ -315,9 +312,9 @@ class CrossMapper(BaseEstimator):
         check_is_fitted(self, "basis_")
         if not isinstance(self.rig, Rig):
             raise CrossmapError("the mapper has no rig; set one with set_params(rig=...) (load_mapper does)")
-        if tuple(self.rig.names) != self.names_:
-            raise CrossmapError(f"this mapper was fitted for a rig with controls {', '.join(self.names_)}; "
-                                f"the rig given has {', '.join(self.rig.names)}")
+        if tuple(self.rig.controls) != self.controls_:
+            raise CrossmapError(f"this mapper was fitted for a rig with controls {', '.join(self.controls_)}; "
+                                f"the rig given has {', '.join(self.rig.controls)}")
         if rig_fingerprint(self.rig) != self.rig_fingerprint_:
             raise CrossmapError(f"this mapper was fitted for another rig (fingerprint {self.rig_fingerprint_[:12]}, "
                                 f"the rig given has {rig_fingerprint(self.rig)[:12]}): same control names but "
@@ -346,8 +343,8 @@ class CrossMapper(BaseEstimator):
         w = np.tile(self.lo_, (len(Y), 1))
         w[:, self.solved_] = sol.w
         fitted = (sol.w @ self.basis_.T).reshape(Y.shape)
-        unsolved = tuple(self.names_[k] for k in np.setdiff1d(np.arange(len(self.names_)), self.solved_))
-        return Retarget(Curves(w, self.names_, capture.fps, capture.start), Y, fitted, self.base_, self.labels_,
+        unsolved = tuple(self.controls_[k] for k in np.setdiff1d(np.arange(len(self.controls_)), self.solved_))
+        return Retarget(Curves(w, self.controls_, capture.fps, capture.start), Y, fitted, self.base_, self.labels_,
                         self.space_, rig.units, sol, smooth, stab, unsolved, self.method_)
 
     def _solve(self, A, Y) -> tuple[S.Solution, float]:

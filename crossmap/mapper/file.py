@@ -13,18 +13,21 @@ import numpy as np
 from sklearn.utils.validation import check_is_fitted
 
 from crossmap.errors import CrossmapError, FormatError
+from crossmap.io import load_as
+from crossmap.io.npz import register_kind
 from crossmap.mapper.estimator import CrossMapper
 from crossmap.core.rig import Rig
 
 __all__ = ["load_mapper", "MAPPER_VERSION"]
 
-MAPPER_VERSION = 1
+#: 2: the rig's control names are ``controls_`` (version 1 called them ``names_``; still read)
+MAPPER_VERSION = 2
 
 _ARRAYS = ("rigid_", "reference_", "neutral_", "rotation_", "scales_", "offset_", "basis_", "solved_", "base_",
            "lo_", "hi_")
 #: learned by the trained route only
 _OPTIONAL = ("inv_mean_d_", "inv_mean_w_", "inv_sdd_", "inv_sdw_", "whiten_")
-_SCALARS = ("names_", "labels_", "rig_fingerprint_", "scale_", "space_", "face_", "method_", "alpha_", "cv_mse_",
+_SCALARS = ("controls_", "labels_", "rig_fingerprint_", "scale_", "space_", "face_", "method_", "alpha_", "cv_mse_",
             "forward_mse_", "inv_alpha_")
 
 
@@ -55,9 +58,11 @@ def _mapper_from_arrays(meta, arrays) -> CrossMapper:
         m = CrossMapper(**meta["params"])
     except TypeError as e:
         raise CrossmapError(f"unknown mapper parameters ({e})") from None
+    if "names_" in meta:  # version 1
+        meta = {**meta, "controls_": meta["names_"]}
     for k in _SCALARS:
         if k in meta:
-            setattr(m, k, tuple(meta[k]) if k in ("names_", "labels_") else meta[k])
+            setattr(m, k, tuple(meta[k]) if k in ("controls_", "labels_") else meta[k])
     for k in _ARRAYS:
         setattr(m, k, np.array(arrays[k]))
     for k in _OPTIONAL:
@@ -65,7 +70,7 @@ def _mapper_from_arrays(meta, arrays) -> CrossMapper:
             setattr(m, k, np.array(arrays[k]))
     if m.route == "trained" and not hasattr(m, "whiten_"):
         raise CrossmapError("a trained mapper without its regression arrays")
-    n, K = len(m.labels_), len(m.names_)
+    n, K = len(m.labels_), len(m.controls_)
     if m.basis_.shape != (3 * n, len(m.solved_)) or m.reference_.shape != (n, 3) or m.lo_.shape != (K,):
         raise CrossmapError(f"arrays do not fit {n} markers and {K} controls")
     return m
@@ -73,8 +78,6 @@ def _mapper_from_arrays(meta, arrays) -> CrossMapper:
 
 def load_mapper(path, rig: Rig) -> CrossMapper:
     """Read a mapper file (``.npz``) and attach ``rig``; a mapper fitted for another rig is refused."""
-    from crossmap.io import load_as
-
     m = load_as(path, CrossMapper)
     m.set_params(rig=rig)
     try:
@@ -84,10 +87,4 @@ def load_mapper(path, rig: Rig) -> CrossMapper:
     return m
 
 
-def _register() -> None:
-    from crossmap.io.npz import register_kind
-
-    register_kind("mapper", CrossMapper, _mapper_to_arrays, _mapper_from_arrays)
-
-
-_register()
+register_kind("mapper", CrossMapper, _mapper_to_arrays, _mapper_from_arrays)

@@ -32,7 +32,7 @@ def fit_key_faces(capture, keys, rig, rigid) -> Basis:
     rigid : (n_rigid,) int
         Columns of the capture's head-rigid markers.
     """
-    keys.check(capture.n_frames, rig.names)
+    keys.check(capture.n_frames, rig.controls)
     if keys.fps is not None and abs(keys.fps - capture.fps) > 1e-6 * capture.fps:
         raise CaptureError(f"the key faces were written for {keys.fps:g} fps but the capture is at {capture.fps:g}")
     if not keys.controls:
@@ -44,16 +44,16 @@ def fit_key_faces(capture, keys, rig, rigid) -> Basis:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)  # a marker unseen in a whole hold
         neutral = np.nanmean(stab.X[n0:n1 + 1], axis=0)
-        solved = np.array([k for k, name in enumerate(rig.names) if name in keys.controls], dtype=np.int64)
+        solved = np.array([k for k, name in enumerate(rig.controls) if name in keys.controls], dtype=np.int64)
         poses = np.stack([np.nanmean(stab.X[a:b + 1], axis=0)
-                          for a, b in (keys.controls[rig.names[k]] for k in solved)], axis=2)
+                          for a, b in (keys.controls[rig.controls[k]] for k in solved)], axis=2)
     D = poses - neutral[:, :, None]                              # (n, 3, n_solved)
     keep = np.flatnonzero(np.isfinite(D).all(axis=(1, 2)))
     if len(keep) < len(labels):
         warnings.warn("markers unseen in the neutral or a key-face hold are left out: "
                       + ", ".join(labels[i] for i in np.setdiff1d(np.arange(len(labels)), keep)),
                       CorrespondenceWarning, stacklevel=3)
-    unkeyed = [name for name in rig.names if name not in keys.controls]
+    unkeyed = [name for name in rig.controls if name not in keys.controls]
     if unkeyed:
         warnings.warn(f"no key face for controls {', '.join(unkeyed)}: they stay at their lower bound",
                       stacklevel=3)

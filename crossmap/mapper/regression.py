@@ -77,7 +77,7 @@ def check_takes(captures, curves, names) -> tuple[list, list]:
         if cap.n_frames != cur.n_frames or abs(cap.fps - cur.fps) > 1e-6 * cap.fps:
             raise CrossmapError(f"pair {i}: the capture has {cap.n_frames} frames at {cap.fps:g} fps but the "
                                 f"curves {cur.n_frames} at {cur.fps:g} fps; they must match frame for frame")
-        missing = [n for n in names if n not in cur.names]
+        missing = [n for n in names if n not in cur.controls]
         if missing:
             raise CrossmapError(f"pair {i}: the curves lack the rig's controls {', '.join(missing)}")
     return captures, curves

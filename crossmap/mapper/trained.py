@@ -71,7 +71,7 @@ def fit_trained(captures, curves, rig, rigid, *, neutral: int | None = None, alp
     the first capture's labels. ``neutral``: the frame of each take displacements start from
     (default: the per-marker median over every take).
     """
-    captures, curves = check_takes(captures, curves, rig.names)
+    captures, curves = check_takes(captures, curves, rig.controls)
     labels = list(captures[0].labels)
     X0 = convert_units(captures[0].points, captures[0].units, rig.units)
     first = stabilize_take(X0, rigid, frame=fullest_frame(X0) if neutral is None else neutral,
@@ -88,7 +88,7 @@ def fit_trained(captures, curves, rig, rigid, *, neutral: int | None = None, alp
         centre = np.nanmedian(np.concatenate(stacked), axis=0)
     base = np.concatenate([s - (centre if neutral is None else s[neutral]) for s in stacked])
     groups = np.concatenate(groups)
-    W = np.concatenate([c.select(rig.names).values for c in curves])
+    W = np.concatenate([c.select(rig.controls).values for c in curves])
     model = fit_forward_model(W, base, groups, alphas=alphas, cv=cv)
     keep = np.flatnonzero(model.fitted_markers)
     lost = [labels[i] for i in np.flatnonzero(~model.fitted_markers)]
@@ -97,7 +97,7 @@ def fit_trained(captures, curves, rig, rigid, *, neutral: int | None = None, alp
                       CorrespondenceWarning, stacklevel=3)
     if len(model.solved) < rig.n_controls:
         warnings.warn("controls that never vary in the training curves stay at their lower bound: "
-                      + ", ".join(rig.names[k] for k in np.setdiff1d(np.arange(rig.n_controls), model.solved)),
+                      + ", ".join(rig.controls[k] for k in np.setdiff1d(np.arange(rig.n_controls), model.solved)),
                       stacklevel=3)
     n = len(keep)
     basis = actor_space(labels, keep, rigid, reference, centre, model.coef[keep].reshape(3 * n, -1),

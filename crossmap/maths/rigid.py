@@ -21,26 +21,26 @@ __all__ = ["rigid_transform", "Similarity", "similarity_transform", "COLLINEAR_T
 COLLINEAR_TOL = 1e-6
 
 
-def _prepare(P, Q, weights):
+def _prepare(P, Q, confidence):
     P, Q = np.broadcast_arrays(np.asarray(P, dtype=np.float64), np.asarray(Q, dtype=np.float64))
     if P.ndim < 2 or P.shape[-1] != 3:
         raise CrossmapError(f"P and Q must be (..., n_points, 3), got {P.shape}")
     valid = np.isfinite(P).all(axis=-1) & np.isfinite(Q).all(axis=-1)
-    if weights is None:
+    if confidence is None:
         w = valid.astype(np.float64)
     else:
-        w = np.asarray(weights, dtype=np.float64)
+        w = np.asarray(confidence, dtype=np.float64)
         try:
             w = np.broadcast_to(w, P.shape[:-1])
         except ValueError:
-            raise CrossmapError(f"weights must broadcast to {P.shape[:-1]}, got {w.shape}") from None
+            raise CrossmapError(f"confidence must broadcast to {P.shape[:-1]}, got {w.shape}") from None
         if not (np.isfinite(w) & (w >= 0)).all():
-            raise CrossmapError("weights must be finite and >= 0")
+            raise CrossmapError("confidence must be finite and >= 0")
         w = np.where(valid, w, 0.0)
     return np.where(valid[..., None], P, 0.0), np.where(valid[..., None], Q, 0.0), w
 
 
-def rigid_transform(P, Q, weights=None, *, scale: bool = False):
+def rigid_transform(P, Q, confidence=None, *, scale: bool = False):
     """Weighted least-squares rigid (or similarity) transform mapping ``P`` onto ``Q``.
 
     Minimizes ``Σ_i w_i ‖s R P_i + t − Q_i‖²`` over rotations ``R`` (det +1: a reflection in the
@@ -51,7 +51,7 @@ def rigid_transform(P, Q, weights=None, *, scale: bool = False):
     ----------
     P, Q : (..., n_points, 3) float
         Corresponding points; a point that is NaN in either has weight 0.
-    weights : (..., n_points) float >= 0, optional
+    confidence : (..., n_points) float >= 0, optional
         Default 1 for every finite point.
     scale : bool
         Also fit a uniform scale (Umeyama).
@@ -67,10 +67,10 @@ def rigid_transform(P, Q, weights=None, *, scale: bool = False):
     (second principal extent below ``COLLINEAR_TOL`` of the first) has no unique rotation:
     its ``R``, ``t`` (and ``s``) are NaN.
     """
-    P, Q, w = _prepare(P, Q, weights)
+    P, Q, w = _prepare(P, Q, confidence)
     W = w.sum(axis=-1)
     Wsafe = np.where(W > 0, W, 1.0)[..., None, None]
-    wt = w[..., None, :] / Wsafe                       # (..., 1, n): normalized weights
+    wt = w[..., None, :] / Wsafe                       # (..., 1, n): normalized confidences
     mp, mq = wt @ P, wt @ Q                            # (..., 1, 3) weighted centroids
     Pc, Qc = P - mp, Q - mq
     PcT = (Pc * wt.swapaxes(-1, -2)).swapaxes(-1, -2)  # (..., 3, n)
@@ -122,14 +122,14 @@ class Similarity:
         return Similarity(1.0 / self.s, self.R.T, -(self.R.T @ self.t) / self.s)
 
 
-def similarity_transform(P, Q, weights=None) -> Similarity:
+def similarity_transform(P, Q, confidence=None) -> Similarity:
     """The least-squares similarity mapping ``P`` onto ``Q`` (Umeyama 1991).
 
     Parameters
     ----------
     P, Q : (n, 3) float
         Corresponding points; rows NaN in either are ignored.
-    weights : (n,) float >= 0, optional
+    confidence : (n,) float >= 0, optional
 
     Returns
     -------
@@ -143,7 +143,7 @@ def similarity_transform(P, Q, weights=None) -> Similarity:
     P, Q = np.asarray(P, dtype=np.float64), np.asarray(Q, dtype=np.float64)
     if P.ndim != 2 or P.shape[1] != 3 or P.shape != Q.shape:
         raise CaptureError(f"P and Q must both be (n, 3), got {P.shape} and {Q.shape}")
-    R, t, s = rigid_transform(P, Q, weights, scale=True)
+    R, t, s = rigid_transform(P, Q, confidence, scale=True)
     if np.isnan(s):
         n = int((np.isfinite(P).all(axis=1) & np.isfinite(Q).all(axis=1)).sum())
         raise CaptureError(f"a similarity needs 3 non-collinear corresponding points with finite "

@@ -20,7 +20,7 @@ import numpy as np
 from crossmap.errors import CrossmapError
 from crossmap.maths.rigid import _prepare, rigid_transform
 
-__all__ = ["LOSSES", "robust_weights", "robust_loss", "RobustFit", "robust_rigid_transform"]
+__all__ = ["LOSSES", "robust_confidence", "robust_loss", "RobustFit", "robust_rigid_transform"]
 
 
 #: Tuning constant of each loss in units of the residual scale σ, for 95% asymptotic efficiency
@@ -45,8 +45,8 @@ def _tuning(loss, c) -> float:
     return c
 
 
-def robust_weights(u, loss: str = "huber", c: float | None = None) -> np.ndarray:
-    """IRLS weights ``ψ(u)/u`` of a robust loss at residuals ``u`` in units of the scale.
+def robust_confidence(u, loss: str = "huber", c: float | None = None) -> np.ndarray:
+    """IRLS weight function ``ψ(u)/u`` (here: confidence) of a robust loss at residuals ``u`` in units of the scale.
 
     Parameters
     ----------
@@ -74,7 +74,7 @@ def robust_weights(u, loss: str = "huber", c: float | None = None) -> np.ndarray
 
 
 def robust_loss(u, loss: str = "huber", c: float | None = None) -> np.ndarray:
-    """The loss ``ρ(u)`` whose IRLS weights are :func:`robust_weights` (``ρ'(u) = u·w(u)``).
+    """The loss ``ρ(u)`` whose IRLS confidence are :func:`robust_confidence` (``ρ'(u) = u·w(u)``).
 
     Huber ``u²/2`` up to ``c`` then ``c·u − c²/2``; Tukey ``c²/6 · (1 − (1 − (u/c)²)³)`` up to
     ``c`` then ``c²/6``; Geman–McClure ``(u²/2) / (1 + (u/c)²)``. NaN gives 0.
@@ -99,12 +99,12 @@ class RobustFit(NamedTuple):
     t : (..., 3) float64
     s : (...,) float64
         1 unless fitted with ``scale=True``.
-    weights : (..., n_points) float64
+    confidence : (..., n_points) float64
         Weight of each point in the final fit, in [0, 1] times the prior; 0 for NaN points.
     residuals : (..., n_points) float64
         Distance ``‖s R P_i + t − Q_i‖``; NaN for NaN points.
     sigma : (...,) float64
-        Residual scale σ the weights were computed with (NaN where nothing was visible).
+        Residual scale σ the confidence were computed with (NaN where nothing was visible).
     n_iter : int
         IRLS iterations of the final pass.
     """
@@ -112,7 +112,7 @@ class RobustFit(NamedTuple):
     R: np.ndarray
     t: np.ndarray
     s: np.ndarray
-    weights: np.ndarray
+    confidence: np.ndarray
     residuals: np.ndarray
     sigma: np.ndarray
     n_iter: int
@@ -214,7 +214,7 @@ def _studentized(P, Q, fit, w0, h):
 def _irls(P, Q, w0, h, start, sigma, scale, loss, c, max_iter, tol):
     """Iteratively reweighted fits of a flat batch at the fixed scales ``sigma (B,)``.
 
-    An entry stops as soon as its weights settle (no change above ``tol``; a clean frame
+    An entry stops as soon as its confidence settle (no change above ``tol``; a clean frame
     settles before any refit), so the cost follows the typical entry, not the slowest one.
     """
     R, t, s = (np.array(a) for a in start)
@@ -224,7 +224,7 @@ def _irls(P, Q, w0, h, start, sigma, scale, loss, c, max_iter, tol):
     while len(active) and n_iter < max_iter:
         a = active
         u = _studentized(P[a], Q[a], (R[a], t[a], s[a]), w0[a], h[a]) / sigma[a, None]
-        w_new = w0[a] * robust_weights(u, loss, c)
+        w_new = w0[a] * robust_confidence(u, loss, c)
         moved = np.abs(w_new - w[a]).max(axis=1, initial=0.0) > tol
         a, w_new = a[moved], w_new[moved]
         if not len(a):
@@ -237,7 +237,7 @@ def _irls(P, Q, w0, h, start, sigma, scale, loss, c, max_iter, tol):
     return R, t, s, w, n_iter
 
 
-def robust_rigid_transform(P, Q, weights=None, *, scale: bool = False, loss: str = "huber",
+def robust_rigid_transform(P, Q, confidence=None, *, scale: bool = False, loss: str = "huber",
                            c: float | None = None, reject: float | None = 7.0, pooled: bool = False,
                            max_iter: int = 50, tol: float = 1e-3, min_sigma: float | None = None,
                            n_subsets: int = 64, seed: int = 0) -> RobustFit:
@@ -249,8 +249,8 @@ def robust_rigid_transform(P, Q, weights=None, *, scale: bool = False, loss: str
        Rousseeuw 1984: it survives one bad marker among 4 or 5, two among 6). ``σ`` is the
        median residual of the other points over 1.538 (the median length of a 3-D Gaussian
        residual in units of its per-coordinate deviation).
-    2. **Huber IRLS** at that fixed ``σ``, from the plain fit: weights
-       ``w_i · robust_weights(u_i)`` with ``u_i = r_i / (σ sqrt(1 − h_i))`` the studentized
+    2. **Huber IRLS** at that fixed ``σ``, from the plain fit: confidence
+       ``w_i · robust_confidence(u_i)`` with ``u_i = r_i / (σ sqrt(1 − h_i))`` the studentized
        residual (``h_i`` the point's leverage: a marker far from the others steers the rotation
        and shows a smaller residual for the same noise), refit, until no weight changes by more
        than ``tol``. Huber's loss is convex, so this has one minimum whatever the start.
@@ -272,8 +272,8 @@ def robust_rigid_transform(P, Q, weights=None, *, scale: bool = False, loss: str
     Parameters
     ----------
     P, Q : (..., n_points, 3) float
-    weights : (..., n_points) float >= 0, optional
-        Prior weights (e.g. marker confidences); NaN points get 0.
+    confidence : (..., n_points) float >= 0, optional
+        Prior confidence of each point (e.g. of a marker); NaN points get 0.
     scale : bool
     loss : {"huber", "tukey", "geman-mcclure"}
     c : float, optional
@@ -299,8 +299,8 @@ def robust_rigid_transform(P, Q, weights=None, *, scale: bool = False, loss: str
     Returns
     -------
     RobustFit
-        ``weights`` are the final fit's: the prior times 0 or 1 after rejection, the IRLS
-        weights when ``reject`` is None.
+        ``confidence`` are the final fit's: the prior times 0 or 1 after rejection, the IRLS
+        confidence when ``reject`` is None.
     """
     if max_iter < 1:
         raise CrossmapError(f"max_iter must be >= 1, got {max_iter}")
@@ -310,7 +310,7 @@ def robust_rigid_transform(P, Q, weights=None, *, scale: bool = False, loss: str
         raise CrossmapError(f"reject must be > 0 (in units of sigma) or None, got {reject}")
     _tuning(loss, c)
     P, Q = np.broadcast_arrays(np.asarray(P, dtype=np.float64), np.asarray(Q, dtype=np.float64))
-    P, Q, w0 = _prepare(P, Q, weights)  # invisible points are zero with weight 0 from here on
+    P, Q, w0 = _prepare(P, Q, confidence)  # invisible points are zero with weight 0 from here on
     batch, n = P.shape[:-2], P.shape[-2]
     P, Q, w0 = P.reshape(-1, n, 3), Q.reshape(-1, n, 3), w0.reshape(-1, n)
     if min_sigma is None:

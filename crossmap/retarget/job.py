@@ -55,7 +55,7 @@ class RetargetJob:
     rig_units : str, optional
         Rig reader option.
     reduce : float, optional
-        Key reduction tolerance for the writers that support it.
+        Keyframe reduction tolerance for the writers that support it.
     max_residual : float, optional
         Limit in mm on every frame's RMS marker residual.
     progress : bool

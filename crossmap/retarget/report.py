@@ -73,7 +73,7 @@ def summary(result, *, route: str, capture: str | None = None) -> dict:
             np.full(res.shape[1], np.nan)
     finite = np.isfinite(frame_rms)
     sol = result.solution
-    lo_hi = zip(result.curves.names, w.min(axis=0), w.max(axis=0), w.mean(axis=0))
+    lo_hi = zip(result.curves.controls, w.min(axis=0), w.max(axis=0), w.mean(axis=0))
     return {
         "format": SUMMARY_FORMAT, "format_version": SUMMARY_VERSION,
         "capture": capture, "route": route, "correspondence": result.method, "space": result.space,
@@ -114,7 +114,7 @@ def chosen_frames(result, rig) -> dict:
     worst = int(finite[np.argmax(rms[finite])])
     median = int(finite[np.argmin(np.abs(rms[finite] - np.median(rms[finite])))])
     if "lips_upper" in rig.regions and "lips_lower" in rig.regions:
-        opening = rig.lip_aperture(result.curves.select(rig.names).values)
+        opening = rig.lip_aperture(result.curves.select(rig.controls).values)
     else:
         opening = np.nanmean(np.linalg.norm(result.targets, axis=-1), axis=1)
     opening = np.where(np.isfinite(rms), opening, -np.inf)
@@ -215,7 +215,7 @@ def _plots(result, folder: Path) -> None:
     active = [k for k in range(w.shape[1]) if np.ptp(w[:, k]) > 1e-6]
     fig, ax = plt.subplots(figsize=(10, 3.6), dpi=110)
     for k in active:
-        ax.plot(t, w[:, k], lw=0.9, label=result.curves.names[k])
+        ax.plot(t, w[:, k], lw=0.9, label=result.curves.controls[k])
     ax.set_xlabel("time (s)")
     ax.set_ylabel("weight")
     ax.set_title("solved control curves")
@@ -227,12 +227,12 @@ def _plots(result, folder: Path) -> None:
 
 
 def _vertex_tracks(result) -> np.ndarray | None:
-    import re
+    from crossmap.markers.labels import bare_label
+    from crossmap.markers.vertices import VERTEX_LABEL
 
     if result.method != "vertices":
         return None
-    pattern = re.compile(r"v(\d+)")
-    hits = [pattern.fullmatch(label.rsplit(":", 1)[-1]) for label in result.labels]
+    hits = [VERTEX_LABEL.fullmatch(bare_label(label)) for label in result.labels]
     return np.array([int(h.group(1)) if h else -1 for h in hits], dtype=np.int64)
 
 

@@ -6,7 +6,7 @@ import numpy as np
 
 from crossmap.maths.smoothing import minimize_log_grid
 from crossmap.solve._banded import TakeSystem, hmatvec, temporal_diagonals
-from crossmap.solve.system import SolveError, SolverData, _frames, _nonneg, _targets
+from crossmap.solve.system import SolveError, SolverData, _frames, _nonneg, _targets, _yy
 
 __all__ = ["choose_smoothing"]
 
@@ -43,9 +43,9 @@ def choose_smoothing(data: SolverData, Y, *, ratio: float = 0.0, max_frames: int
     bounds_ = np.cumsum([0] + [min(T, s + length) - s for s in starts])
     fr = _frames(data, np.asarray(Y, dtype=np.float64).reshape(T, -1)[idx])
     c_data = fr.c + 0.5 * data.l1
-    yy = np.einsum("tj,tj,j->", fr.Y0, fr.Y0, np.repeat(data.marker_weights, 3))
+    yy = _yy(data, fr)
     Cd = fr.H - data.l2 * np.eye(K)
-    N = 3.0 * float((fr.vis * (data.marker_weights > 0)).sum())
+    N = 3.0 * float((fr.vis * (data.marker_confidence > 0)).sum())
     probes = np.random.default_rng(seed).choice([-1.0, 1.0], size=(len(idx), K, n_probes))
     CdZ = np.matmul(Cd[fr.inv], probes)
     rhs = np.concatenate([fr.c, CdZ.transpose(0, 2, 1).reshape(len(idx), -1)], axis=1)

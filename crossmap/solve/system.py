@@ -7,7 +7,7 @@ not see, the weights ``w (n_frames, n_controls)`` minimize
     Σ_t ‖M_t (A w_t − y_t)‖²_Ω + λ2‖w_t‖² + λ1·1ᵀw_t + μ1‖w_t − w_{t−1}‖² + μ2‖w_{t+1} − 2w_t + w_{t−1}‖²
     subject to  lo ≤ w_t ≤ hi
 
-where ``M_t`` masks the unseen markers and ``Ω`` holds optional per-marker weights. The L1 term is
+where ``M_t`` masks the unseen markers and ``Ω`` holds optional per-marker confidences. The L1 term is
 linear: with ``lo ≥ 0`` it is ``λ1‖w‖₁``; where a control's ``lo < 0`` it is a constant pull of
 ``λ1`` towards ``lo`` (it penalizes the signed value, not ``|w|``).
 
@@ -67,8 +67,8 @@ class SolverData:
         Bounds (``-inf``/``inf`` allowed, ``lo < hi``).
     l2, l1 : float
         Ridge weight ``λ2`` and linear (L1) weight ``λ1``.
-    marker_weights : (n_markers,) float64
-        Per-marker weights ``Ω`` (ones unless given).
+    marker_confidence : (n_markers,) float64
+        Per-marker confidence ``Ω`` (ones unless given).
     gram : (n_markers, n_controls, n_controls) float64
         Per-marker blocks ``ω_m A_mᵀA_m``; a visibility pattern's Gram is the sum over its markers.
     rank_tol : float
@@ -80,7 +80,7 @@ class SolverData:
     hi: np.ndarray
     l2: float
     l1: float
-    marker_weights: np.ndarray
+    marker_confidence: np.ndarray
     gram: np.ndarray
     rank_tol: float
 
@@ -160,7 +160,7 @@ def _bounds(lo, hi, K):
     return lo, hi
 
 
-def precompute(A, lo=None, hi=None, *, l2: float = 0.0, l1: float = 0.0, marker_weights=None,
+def precompute(A, lo=None, hi=None, *, l2: float = 0.0, l1: float = 0.0, marker_confidence=None,
                rank_tol: float = 1e-13) -> SolverData:
     """Check the basis and bounds and form the per-marker Gram blocks once.
 
@@ -172,7 +172,7 @@ def precompute(A, lo=None, hi=None, *, l2: float = 0.0, l1: float = 0.0, marker_
         Bounds, default ``[0, 1]`` (the rig ranges: ``rig.ranges[:, 0]``, ``rig.ranges[:, 1]``).
     l2, l1 : float
         Ridge and linear (L1) weights, ``>= 0``.
-    marker_weights : (n_markers,) array_like, optional
+    marker_confidence : (n_markers,) array_like, optional
         Non-negative confidence per marker (squared-residual weight).
     rank_tol : float
         Rank test of :attr:`Solution.flagged`: a squared sine below it, between a control's visible
@@ -190,11 +190,11 @@ def precompute(A, lo=None, hi=None, *, l2: float = 0.0, l1: float = 0.0, marker_
     m, K = A.shape[0] // 3, A.shape[1]
     lo, hi = _bounds(lo, hi, K)
     l2, l1 = _nonneg("l2", l2), _nonneg("l1", l1)
-    omega = np.ones(m) if marker_weights is None else np.asarray(marker_weights, dtype=np.float64)
+    omega = np.ones(m) if marker_confidence is None else np.asarray(marker_confidence, dtype=np.float64)
     if omega.shape != (m,):
-        raise SolveError(f"marker_weights must be ({m},) for {m} markers, got shape {omega.shape}")
+        raise SolveError(f"marker_confidence must be ({m},) for {m} markers, got shape {omega.shape}")
     if not np.isfinite(omega).all() or (omega < 0).any():
-        raise SolveError("marker_weights must be finite and >= 0")
+        raise SolveError("marker_confidence must be finite and >= 0")
     Am = A.reshape(m, 3, K)
     gram = np.einsum("m,mik,mil->mkl", omega, Am, Am)
     return SolverData(A, lo, hi, l2, l1, omega, gram, _nonneg("rank_tol", rank_tol))
@@ -246,7 +246,7 @@ def _frames(data: SolverData, Y) -> _Frames:
                               return_index=True, return_inverse=True)
     patterns = vis[first]
     Cd = (patterns.astype(np.float64) @ data.gram.reshape(data.n_markers, K * K)).reshape(-1, K, K)
-    WA = data.A * np.repeat(data.marker_weights, 3)[:, None]
+    WA = data.A * np.repeat(data.marker_confidence, 3)[:, None]
     c = Y0 @ WA - 0.5 * data.l1
     flagged = _rank_deficient(Cd, data.rank_tol)
     np.einsum("pii->pi", Cd)[...] += data.l2
@@ -282,7 +282,7 @@ def _code(w, lo, hi):
 
 
 def _yy(data, fr):
-    return float(np.einsum("tj,tj,j->", fr.Y0, fr.Y0, np.repeat(data.marker_weights, 3)))
+    return float(np.einsum("tj,tj,j->", fr.Y0, fr.Y0, np.repeat(data.marker_confidence, 3)))
 
 
 # -- residuals -----------------------------------------------------------------------------------

@@ -79,10 +79,10 @@ def solve_take(data: SolverData, Y, *, mu1: float, mu2: float, w0=None, tol: flo
 
 
 def solve(A, Y, lo=None, hi=None, *, l2: float = 0.0, l1: float = 0.0, mu1: float = 0.0,
-          mu2: float = 0.0, marker_weights=None) -> Solution:
+          mu2: float = 0.0, marker_confidence=None) -> Solution:
     """One call: :func:`precompute`, then :func:`solve_frames` if ``mu1 = mu2 = 0``, else
     :func:`solve_take`. Arguments as there."""
-    data = precompute(A, lo, hi, l2=l2, l1=l1, marker_weights=marker_weights)
+    data = precompute(A, lo, hi, l2=l2, l1=l1, marker_confidence=marker_confidence)
     if _nonneg("mu1", mu1) == 0 and _nonneg("mu2", mu2) == 0:
         return solve_frames(data, Y)
     return solve_take(data, Y, mu1=mu1, mu2=mu2)

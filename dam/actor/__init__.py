@@ -1,7 +1,10 @@
-"""The virtual actor: a synthetic speech-capture corpus with known ground truth.
+"""The virtual actor: a synthetic speech-capture corpus with known ground truth, deliberately not a DAM.
 
-Test and demo data, not a lip-sync model: :mod:`~dam.actor.articulation` is an articulatory model
-that is deliberately *not* a DAM (so comparisons with DAM are not circular), and
-:mod:`~dam.actor.takes` renders sentences through it into captures, TextGrids and ground-truth
-curves.
+:mod:`~dam.actor.articulation` (per-phone articulatory targets with constraint strengths, window
+coarticulation, critically damped dynamics, lip contact, styles, tremor) and
+:mod:`~dam.actor.takes` (sentences to timed phones, curves and markers; corpus folders).
 """
+
+from dam.actor.takes import load_sentences, render_take, write_corpus
+
+__all__ = ["load_sentences", "render_take", "write_corpus"]

@@ -41,7 +41,8 @@ from dam.phones.alignment import Alignment, write_textgrid
 from dam.corpus import CORPUS_FORMAT, CORPUS_VERSION
 from dam.actor.articulation import ACTOR_PROFILE, CHARACTER_PROFILE, articulate, to_weights
 from dam.errors import DamError
-from dam.phones.arpabet import BILABIALS, PHONE_CLASS, SIL, Lexicon, split_stress
+from dam.phones.arpabet import BILABIALS, PHONE_CLASS, SIL, split_stress
+from dam.phones.lexicon import Lexicon
 
 __all__ = ["load_sentences", "time_phones", "Take", "render_take", "key_poses", "generate_takes",
            "write_corpus", "phone_occurrences", "GENERATOR_VERSION"]
@@ -174,20 +175,20 @@ def render_take(take_id: str, sentence: str, character: Rig, actor: Rig, rng: np
     frames = np.arange(int(np.floor(alignment.end * fps)) + 1) / fps
     Xf = np.column_stack([np.interp(frames, t, X[:, a]) for a in range(X.shape[1])])
     Pf = np.interp(frames, t, pressure)
-    w_char = to_weights(Xf, Pf, character.names, CHARACTER_PROFILE)
-    w_actor = to_weights(Xf, Pf, actor.names, ACTOR_PROFILE)
+    w_char = to_weights(Xf, Pf, character.controls, CHARACTER_PROFILE)
+    w_actor = to_weights(Xf, Pf, actor.controls, ACTOR_PROFILE)
     capture, swaps = _record(actor.site_positions(w_actor), actor.sites.labels, fps, rng, label_swap=label_swap)
-    return Take(take_id, sentence, alignment, Curves(w_char, character.names, fps),
-                Curves(w_actor, actor.names, fps), capture, styles, swaps)
+    return Take(take_id, sentence, alignment, Curves(w_char, character.controls, fps),
+                Curves(w_actor, actor.controls, fps), capture, styles, swaps)
 
 
 def performed_pose(name: str, actor: Rig) -> str | None:
     """The actor control that performs the character control ``name``: the same name, or for a
     one-sided control (``mouthUpperUp_L``) the actor's sideless one (``mouthUpperUp``); None when
     the actor has neither (an eye or brow shape the virtual actor does not perform)."""
-    if name in actor.names:
+    if name in actor.controls:
         return name
-    if name.endswith(("_L", "_R")) and name[:-2] in actor.names:
+    if name.endswith(("_L", "_R")) and name[:-2] in actor.controls:
         return name[:-2]
     return None
 
@@ -199,14 +200,14 @@ def key_poses(character: Rig, actor: Rig, rng: np.random.Generator, *, fps: floa
     Controls the actor cannot perform (see :func:`performed_pose`) get no key face; a warning
     names them. Returns the capture and the :class:`~crossmap.io.keys.KeyFaces` of its holds.
     """
-    performed = {n: performed_pose(n, actor) for n in character.names}
+    performed = {n: performed_pose(n, actor) for n in character.controls}
     skipped = [n for n, pose in performed.items() if pose is None]
     if len(skipped) == len(performed):
-        raise DamError(f"the actor performs none of the character's controls ({', '.join(character.names)})")
+        raise DamError(f"the actor performs none of the character's controls ({', '.join(character.controls)})")
     if skipped:
         warnings.warn(f"the actor has no key pose for character controls: {', '.join(skipped)}",
                       stacklevel=2)
-    names = [n for n in character.names if performed[n] is not None]
+    names = [n for n in character.controls if performed[n] is not None]
     poses = [np.zeros(actor.n_controls)] + [actor.weights(**{performed[n]: 1.0}) for n in names]
     w = np.repeat(np.stack(poses), hold, axis=0)
     capture, _ = _record(actor.site_positions(w), actor.sites.labels, fps, rng, dropouts=False)
@@ -295,7 +296,7 @@ def write_corpus(out: str | Path, *, n_takes: int = 100, seed: int = 0, characte
             "generator": "dam.actor", "generator_version": GENERATOR_VERSION, "seed": seed,
             "character": character_name, "actor": actor_name, "fps": fps, "units": "mm",
             "label_swaps": label_swaps,
-            "marker_set": list(actor.sites.labels), "controls": list(character.names),
+            "marker_set": list(actor.sites.labels), "controls": list(character.controls),
             "train": [t["id"] for t in takes if t["split"] == "train"],
             "test": [t["id"] for t in takes if t["split"] == "test"],
             "train_duration_s": round(sum(t["duration_s"] for t in takes if t["split"] == "train"), 3),

@@ -16,7 +16,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from sklearn.base import clone
 
-from dam.baselines.common import MMM, CohenMassaro
+from dam.baselines.cohen_massaro import CohenMassaro
+from dam.baselines.mmm import MMM
 from dam.errors import DamError
 from dam.evaluate.metrics import Scores, score
 from dam.model.dam import DAM
@@ -31,12 +32,12 @@ _TITLES = {"dam": "DAM", "cohen_massaro": "Cohen-Massaro", "mmm": "MMM"}
 def _split_pairs(pairs, what: str):
     pairs = list(pairs)
     if not pairs:
-        raise DamError(f"{what} is empty: it needs (Curves, Alignment) pairs")
+        raise DamError(f"{what} is empty: it needs (Alignment, Curves) pairs")
     try:
-        curves, alignments = zip(*pairs)
+        alignments, curves = zip(*pairs)
     except (TypeError, ValueError):
-        raise DamError(f"{what} must hold (Curves, Alignment) pairs") from None
-    return list(curves), list(alignments)
+        raise DamError(f"{what} must hold (Alignment, Curves) pairs") from None
+    return list(alignments), list(curves)
 
 
 @dataclass
@@ -50,7 +51,7 @@ class Comparison:
     predictions : {method: [Curves per test take]}
     fit_seconds : {method: CPU seconds to fit}
     truth : Scores of the truth against itself (its closure rate is the reachable one)
-    test : list of (Curves, Alignment), the test takes
+    test : list of (Alignment, Curves), the test takes
     """
 
     estimators: dict
@@ -73,7 +74,7 @@ class Comparison:
         (default all)."""
         from dam.show.plots import plot_comparison
 
-        truth, alignment = self.test[take]
+        alignment, truth = self.test[take]
         words = " ".join(w.label for w in alignment.words)
         chosen = list(self.predictions) if methods is None else list(methods)
         plot_comparison(truth, {m: self.predictions[m][take] for m in chosen}, alignment, path, control=control,
@@ -104,7 +105,7 @@ def compare(train: Sequence, test: Sequence, *, methods=None, rig=None, progress
 
     Parameters
     ----------
-    train, test : sequences of (crossmap.Curves, Alignment)
+    train, test : sequences of (Alignment, crossmap.Curves)
     methods : sequence of method names, or {name: unfitted estimator}; default all of :data:`METHODS`
         with their default parameters.
     rig : crossmap.Rig, optional
@@ -116,8 +117,8 @@ def compare(train: Sequence, test: Sequence, *, methods=None, rig=None, progress
     -------
     Comparison
     """
-    tr_c, tr_a = _split_pairs(train, "train")
-    te_c, te_a = _split_pairs(test, "test")
+    tr_a, tr_c = _split_pairs(train, "train")
+    te_a, te_c = _split_pairs(test, "test")
     if methods is None:
         methods = {m: cls() for m, cls in METHODS.items()}
     elif not isinstance(methods, Mapping):
@@ -129,13 +130,13 @@ def compare(train: Sequence, test: Sequence, *, methods=None, rig=None, progress
     for name, est in methods.items():
         est = clone(est)
         t0 = time.process_time()
-        est.fit(tr_c, tr_a, progress=progress)
+        est.fit(tr_a, tr_c, progress=progress)
         seconds[name] = time.process_time() - t0
         pred = [est.predict(a, c.fps, rig=rig) for c, a in zip(te_c, te_a)]
         estimators[name], predictions[name] = est, pred
         scores[name] = score(te_c, pred, te_a, rig=rig)
     truth = score(te_c, te_c, te_a, rig=rig)
-    return Comparison(estimators, scores, predictions, seconds, truth, list(zip(te_c, te_a)))
+    return Comparison(estimators, scores, predictions, seconds, truth, list(zip(te_a, te_c)))
 
 
 def cross_validate(estimator, pairs: Sequence, *, n_splits: int = 4, rig=None, random_state: int = 0,
@@ -147,7 +148,7 @@ def cross_validate(estimator, pairs: Sequence, *, n_splits: int = 4, rig=None, r
     {"nrmse", "correlation", "peak_error", "closure_rate"}: the mean over folds of each fold's
     control-averaged score, and "folds": the per-fold values.
     """
-    curves, alignments = _split_pairs(pairs, "pairs")
+    alignments, curves = _split_pairs(pairs, "pairs")
     n = len(curves)
     if not 2 <= n_splits <= n:
         raise DamError(f"n_splits must be between 2 and the number of takes ({n}), got {n_splits}")
@@ -156,7 +157,7 @@ def cross_validate(estimator, pairs: Sequence, *, n_splits: int = 4, rig=None, r
     for f in range(n_splits):
         held = set(order[f::n_splits].tolist())
         fit_i = [i for i in range(n) if i not in held]
-        est = clone(estimator).fit([curves[i] for i in fit_i], [alignments[i] for i in fit_i], progress=progress)
+        est = clone(estimator).fit([alignments[i] for i in fit_i], [curves[i] for i in fit_i], progress=progress)
         val = sorted(held)
         pred = [est.predict(alignments[i], curves[i].fps, rig=rig) for i in val]
         folds.append(score([curves[i] for i in val], pred, [alignments[i] for i in val], rig=rig).mean())

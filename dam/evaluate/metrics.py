@@ -147,11 +147,11 @@ def score(truths, predictions, alignments, *, rig=None, margin: float = 0.1, pro
     if not (len(truths) == len(predictions) == len(alignments)) or not truths:
         raise DamError(f"score needs as many truths, predictions and alignments (got {len(truths)}, "
                        f"{len(predictions)}, {len(alignments)}), at least one")
-    names = truths[0].names
+    names = truths[0].controls
     T, P = [], []
     for i, (t, p, a) in enumerate(zip(truths, predictions, alignments)):
-        if set(p.names) != set(names) or set(t.names) != set(names):
-            raise DamError(f"take {i}: prediction controls {list(p.names)} differ from the truth's {list(names)}")
+        if set(p.controls) != set(names) or set(t.controls) != set(names):
+            raise DamError(f"take {i}: prediction controls {list(p.controls)} differ from the truth's {list(names)}")
         if p.n_frames != t.n_frames:
             raise DamError(f"take {i}: prediction has {p.n_frames} frames, the truth {t.n_frames}")
         tv, pv = t.select(names).values, p.select(names).values

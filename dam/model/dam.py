@@ -1,140 +1,85 @@
-"""The trained DAM, the :class:`DAM` estimator, and the model file of every lip-sync estimator.
-
-A model file is a crossmap NPZ file (``allow_pickle=False``): a JSON ``meta`` entry and numeric
-arrays. ``meta`` holds ``kind`` (``dam``, ``cohen_massaro`` or ``mmm``), crossmap's container
-``format_version`` and, from this module, ``model_format_version``, the estimator's parameters,
-the control names, the phone set, the training frame rate, the training settings and the training
-error. The kinds are registered with :func:`crossmap.io.npz.register_kind`, so
-``crossmap.load("m.npz")`` returns the fitted estimator.
-
-DAM arrays:
-
-============  ==================================  =============================================
-name          shape                               meaning
-============  ==================================  =============================================
-n_modes       (n_phones,) int64                   modes of each trained phone
-coef          (n_units, n_controls, degree+1)     animeme coefficients, unit = phone-major mode
-sigma         (n_phones, n_controls)              dominance width σ per phone and control
-context_cost  (n_phones, n_classes, n_classes, G)  ``E_c = −log P(g | p, prev, next)``, inf = no mode
-counts        (n_phones,) int64                   training occurrences of each phone
-============  ==================================  =============================================
+"""The :class:`DAM` estimator (Chen et al.): per phone, modes of polynomial animemes weighted by
+dominance functions, trained by EM (:mod:`dam.model.train`); synthesis picks modes by A* and
+concatenates (:mod:`dam.synthesis`). Its model file is kind ``dam`` (:mod:`dam.model.file`):
+the header holds the control names, the phone set, the training frame rate, the training
+settings and the training error, beside the arrays of :class:`dam.model.fitted.DamModel`.
 """
 
 from __future__ import annotations
 
-import os
-from collections.abc import Mapping
+from numbers import Integral, Real
 
-import numpy as np
 from sklearn.base import BaseEstimator
+from sklearn.utils._param_validation import Interval
+from sklearn.utils.validation import check_is_fitted
 
-from crossmap.errors import FormatError
-from crossmap.io import npz
+from crossmap.validation import check_params
 
 from dam.checks import one_blas_thread
 from dam.errors import DamError
-from dam.phones.arpabet import PHONES
+from dam.model.file import header, register_model
+from dam.model.fitted import DamModel
 from dam.model.modes import CLASSES
-from dam.model.train import DEFAULTS, fit_dam
+from dam.model.train import fit_dam
 
-__all__ = ["MODEL_FORMAT_VERSION", "DamModel", "DAM", "save_model", "load_model", "check_fitted", "check_controls"]
+__all__ = ["DAM", "CV_SELECTED"]
 
-MODEL_FORMAT_VERSION = 1
+#: The parameters ``benchmarks/dam_select.py`` chose by validation inside the default corpus's
+#: training split (a heavier-tailed dominance and one mode per phone, benchmarks/RESULTS.md); the
+#: demo and ``dam train --params`` examples use them.
+CV_SELECTED = {"exponent": 0.6, "clamp": 0.0, "max_modes": 1}
 
-
-class DamModel:
-    """Trained Dominated Animeme Models of every phone (the arrays of the module's table).
-
-    Parameters
-    ----------
-    controls : sequence of str, n_controls
-    phones : sequence of str, n_phones, the trained phones
-    n_modes, coef, sigma, context_cost, counts : arrays, see the module docstring
-    fps : float, training frame rate
-    settings : dict, the training settings (:data:`dam.model.train.DEFAULTS`)
-    training : dict, training statistics (error per control, iterations, time)
-    """
-
-    def __init__(self, *, controls, phones, n_modes, coef, sigma, context_cost, counts, fps: float,
-                 settings: Mapping, training: Mapping | None = None):
-        self.controls = tuple(str(c) for c in controls)
-        self.phones = tuple(str(p) for p in phones)
-        self.n_modes = np.asarray(n_modes, dtype=np.int64)
-        self.coef = np.asarray(coef, dtype=np.float64)
-        self.sigma = np.asarray(sigma, dtype=np.float64)
-        self.context_cost = np.asarray(context_cost, dtype=np.float64)
-        self.counts = np.asarray(counts, dtype=np.int64)
-        self.fps = float(fps)
-        self.settings = {**DEFAULTS, **dict(settings)}
-        self.training = dict(training or {})
-        self._check()
-        self.unit_offset = np.r_[0, np.cumsum(self.n_modes)[:-1]].astype(np.int64)
-        self.class_index = {c: i for i, c in enumerate(CLASSES)}
-        self._joints = None
-
-    def _check(self) -> None:
-        P, K = len(self.phones), len(self.controls)
-        if len(set(self.controls)) != K or K == 0:
-            raise DamError(f"controls must be unique and non-empty, got {list(self.controls)}")
-        bad = [p for p in self.phones if p not in PHONES]
-        if bad or len(set(self.phones)) != P or P == 0:
-            raise DamError(f"phones must be unique ARPAbet/SIL labels, got {list(self.phones)}")
-        if self.n_modes.shape != (P,) or (self.n_modes < 1).any():
-            raise DamError(f"n_modes must be ({P},) positive, got shape {self.n_modes.shape}")
-        n_units, G = int(self.n_modes.sum()), int(self.n_modes.max())
-        expect = {"coef": (self.coef, (n_units, K, None)), "sigma": (self.sigma, (P, K)),
-                  "context_cost": (self.context_cost, (P, len(CLASSES), len(CLASSES), G)),
-                  "counts": (self.counts, (P,))}
-        for name, (a, shape) in expect.items():
-            if a.ndim != len(shape) or any(n is not None and n != m for n, m in zip(shape, a.shape)):
-                raise DamError(f"{name} must have shape {tuple('*' if n is None else n for n in shape)}, "
-                               f"got {a.shape}")
-        if not (np.isfinite(self.coef).all() and np.isfinite(self.sigma).all() and (self.sigma > 0).all()):
-            raise DamError("coef and sigma must be finite, sigma > 0")
-        if np.isnan(self.context_cost).any():
-            raise DamError("context_cost contains NaN")
-        if not (np.isfinite(self.fps) and self.fps > 0):
-            raise DamError(f"fps must be positive, got {self.fps}")
-
-    @property
-    def degree(self) -> int:
-        return self.coef.shape[-1] - 1
-
-    @property
-    def n_units(self) -> int:
-        return self.coef.shape[0]
-
-    @property
-    def joints(self):
-        """(start, end): animeme values and derivatives at ``u = 0, 1`` of every unit (cached)."""
-        if self._joints is None:
-            from dam.synthesis.search import joint_derivatives
-
-            self._joints = joint_derivatives(self.coef, clamp=self.settings["clamp"])
-        return self._joints
-
-    def __repr__(self) -> str:
-        return (f"DamModel({len(self.phones)} phones, {self.n_units} modes, {len(self.controls)} controls, "
-                f"degree {self.degree})")
-
-
-def check_fitted(estimator, attribute: str) -> None:
-    if not hasattr(estimator, attribute):
-        raise DamError(f"this {type(estimator).__name__} is not fitted yet: call fit(curves_list, alignments) "
-                       f"or load a model file")
+_POSITIVE = Interval(Real, 0, None, closed="neither")
+_NONNEGATIVE = Interval(Real, 0, None, closed="left")
+_COUNT = Interval(Integral, 1, None, closed="left")
 
 
 class DAM(BaseEstimator):
-    """Dominated Animeme Models (Chen et al.): per phone, modes of polynomial animemes weighted by
-    dominance functions, trained by EM; synthesis picks modes by A* and concatenates.
+    """Dominated Animeme Models of every phone, for lip-sync.
 
-    Parameters are those of :data:`dam.model.train.DEFAULTS` (see :func:`dam.model.train.fit_dam`).
+    Parameters
+    ----------
+    degree : int >= 0
+        Animeme polynomial degree ``M``.
+    max_modes : int >= 1
+        Most modes per phone; ``min_occurrences`` occurrences at least per mode.
+    eps, delta, centre, exponent, clamp, cutoff : float
+        The dominance and concatenation constants of DESIGN.md section 4 (ε, δ, centre, exponent,
+        ``U`` of the animeme's clamped ``u``, the dominance below which a phone is ignored).
+    w_c, w_s : float >= 0
+        Weights of the context and smoothness costs of the animeme graph.
+    rho : float >= 0
+        Relative ridge of the E-step's normal equations.
+    sigma_init, sigma_min, sigma_max : float > 0
+        Dominance widths: the start and the bounds of Gauss–Newton.
+    tol, max_iter : float, int
+        EM stops when the residual's relative decrease is below ``tol``, or after ``max_iter``.
+    max_rounds, round_iter, reassign_tol : int, int, float
+        Hard EM over modes: rounds, EM iterations between reassignments, and the fraction of
+        occurrences changing mode below which the assignment is stable.
+    smoothing, backoff : float > 0
+        Additive smoothing and back-off weight of the context statistics ``P(g | p, context)``.
+    n_samples : int >= 1
+        Samples per occurrence of the curves clustered into modes.
+    random_state : int
+        Seed of the mode clustering.
 
     Attributes
     ----------
     model_ : DamModel
     controls_ : tuple of str
     """
+
+    _parameter_constraints = {
+        "degree": [Interval(Integral, 0, None, closed="left")], "max_modes": [_COUNT], "min_occurrences": [_COUNT],
+        "eps": [_POSITIVE], "delta": [_POSITIVE], "centre": [Interval(Real, 0, 1, closed="both")],
+        "exponent": [_POSITIVE], "clamp": [_NONNEGATIVE], "cutoff": [Interval(Real, 0, 1, closed="neither")],
+        "w_c": [_NONNEGATIVE], "w_s": [_NONNEGATIVE], "rho": [_NONNEGATIVE], "sigma_init": [_POSITIVE],
+        "sigma_min": [_POSITIVE], "sigma_max": [_POSITIVE], "tol": [_POSITIVE], "max_iter": [_COUNT],
+        "max_rounds": [_COUNT], "round_iter": [_COUNT], "reassign_tol": [Interval(Real, 0, 1, closed="both")],
+        "smoothing": [_POSITIVE], "backoff": [_POSITIVE], "n_samples": [_COUNT],
+        "random_state": [Interval(Integral, 0, None, closed="left")],
+    }
 
     def __init__(self, *, degree=3, max_modes=3, min_occurrences=10, eps=1e-4, delta=1e-12, centre=0.5,
                  exponent=2.0, clamp=1.0, cutoff=1e-6, w_c=1000.0, w_s=1.0, rho=1e-6, sigma_init=0.5,
@@ -149,9 +94,16 @@ class DAM(BaseEstimator):
         self.smoothing, self.backoff, self.n_samples, self.random_state = smoothing, backoff, n_samples, random_state
 
     @one_blas_thread
-    def fit(self, curves_list, alignments, *, progress: bool = False) -> "DAM":
-        """Train on takes: ``curves_list`` (crossmap.Curves) and their phone ``alignments``."""
-        self.model_ = fit_dam(curves_list, alignments, progress=progress, **self.get_params())
+    def fit(self, X, y, *, progress: bool = False) -> "DAM":
+        """Train on takes: ``X`` their phone alignments, ``y`` their control curves (crossmap.Curves).
+
+        ``progress`` shows a bar over the EM of each control and round (stderr).
+        """
+        check_params(self, DamError)
+        if not self.sigma_min <= self.sigma_init <= self.sigma_max:
+            raise DamError(f"sigma_init must lie in [sigma_min, sigma_max] = [{self.sigma_min}, {self.sigma_max}], "
+                           f"got {self.sigma_init}")
+        self.model_ = fit_dam(X, y, progress=progress, **self.get_params())
         self.controls_ = self.model_.controls
         return self
 
@@ -162,108 +114,28 @@ class DAM(BaseEstimator):
         """
         from dam.synthesis.synth import synthesize
 
-        check_fitted(self, "model_")
+        check_is_fitted(self)
         return synthesize(self.model_, alignment, fps, rig=rig, ranges=ranges)
 
 
-# ---------------------------------------------------------------------------------------------
-# Model files
-
-
-def _header(est, method_meta: dict) -> dict:
-    return {"model_format_version": MODEL_FORMAT_VERSION, "params": est.get_params(), **method_meta}
-
-
-def _check_header(meta: dict, kind: str) -> None:
-    version = meta.get("model_format_version")
-    if not isinstance(version, int):
-        raise DamError(f"{kind} model file has no model_format_version")
-    if version > MODEL_FORMAT_VERSION:
-        raise DamError(f"{kind} model_format_version {version} is newer than this dam supports "
-                       f"({MODEL_FORMAT_VERSION}); upgrade dam to read it")
-
-
-def _dam_to_arrays(est: DAM):
-    check_fitted(est, "model_")
+def _to_arrays(est: DAM):
     m = est.model_
-    meta = _header(est, {"controls": list(m.controls), "phones": list(m.phones), "fps": m.fps,
-                         "classes": list(CLASSES), "settings": m.settings, "training": m.training})
+    meta = {"controls": list(m.controls), "phones": list(m.phones), "fps": m.fps, "classes": list(CLASSES),
+            "settings": m.settings, "training": m.training}
     return meta, {"n_modes": m.n_modes, "coef": m.coef, "sigma": m.sigma, "context_cost": m.context_cost,
                   "counts": m.counts}
 
 
-def _dam_from_arrays(meta, a) -> DAM:
-    _check_header(meta, "dam")
+def _from_arrays(est: DAM, meta, a) -> DAM:
     if list(meta.get("classes", CLASSES)) != list(CLASSES):
         raise DamError(f"dam model context classes {meta.get('classes')} differ from this dam's {list(CLASSES)}")
-    est = DAM(**_known_params(DAM, meta.get("params", {})))
+    # settings a model file predates take their defaults
+    settings = {**DAM().get_params(), **meta.get("settings", {})}
     est.model_ = DamModel(controls=header(meta, "controls"), phones=header(meta, "phones"), n_modes=a["n_modes"],
                           coef=a["coef"], sigma=a["sigma"], context_cost=a["context_cost"], counts=a["counts"],
-                          fps=header(meta, "fps"),
-                          settings=meta.get("settings", {}), training=meta.get("training", {}))
+                          fps=header(meta, "fps"), settings=settings, training=meta.get("training", {}))
     est.controls_ = est.model_.controls
     return est
 
 
-def header(meta: Mapping, key: str):
-    """``meta[key]``, or a clear error naming the missing header field."""
-    if key not in meta:
-        raise DamError(f"model header lacks {key!r}")
-    return meta[key]
-
-
-def _known_params(cls, params: Mapping) -> dict:
-    """The saved parameters the class still takes (a newer file may carry more); JSON lists back to tuples."""
-    keys = cls().get_params().keys()
-    return {k: tuple(v) if isinstance(v, list) else v for k, v in dict(params).items() if k in keys}
-
-
-npz.register_kind("dam", DAM, _dam_to_arrays, _dam_from_arrays)
-
-
-def _register_baselines() -> None:
-    from dam.baselines import common as baselines
-
-    for kind, cls in (("cohen_massaro", baselines.CohenMassaro), ("mmm", baselines.MMM)):
-        def to_arrays(est):
-            check_fitted(est, "controls_")
-            meta, arrays = est._to_arrays()
-            return _header(est, meta), arrays
-
-        def from_arrays(meta, arrays, _cls=cls, _kind=kind):
-            _check_header(meta, _kind)
-            return _cls._from_arrays(_known_params(_cls, meta.get("params", {})), meta, arrays)
-
-        npz.register_kind(kind, cls, to_arrays, from_arrays)
-
-
-_register_baselines()
-
-
-def save_model(estimator, path: str | os.PathLike) -> None:
-    """Write a fitted DAM, CohenMassaro or MMM to ``path`` (.npz), atomically (same as ``crossmap.save``)."""
-    import crossmap
-
-    if type(estimator).__name__ not in ("DAM", "CohenMassaro", "MMM"):
-        raise DamError(f"cannot save a {type(estimator).__name__} as a lip-sync model")
-    crossmap.save(estimator, path)
-
-
-def load_model(path: str | os.PathLike):
-    """Read a model file written by :func:`save_model` (or ``crossmap.save``)."""
-    import crossmap
-
-    obj = crossmap.load(path)
-    if type(obj).__name__ not in ("DAM", "CohenMassaro", "MMM"):
-        raise FormatError(path, f"holds a {type(obj).__name__}, not a lip-sync model")
-    return obj
-
-
-def check_controls(estimator, names) -> None:
-    """A clear error when a model's controls are not those of a target (curves or rig names)."""
-    have, want = list(estimator.controls_), list(names)
-    if set(have) != set(want):
-        raise DamError(f"the model's controls do not match the target's: the model lacks "
-                       f"{', '.join(sorted(set(want) - set(have))) or 'none'}, the target lacks "
-                       f"{', '.join(sorted(set(have) - set(want))) or 'none'}")
-
+register_model("dam", DAM, _to_arrays, _from_arrays)

@@ -17,8 +17,9 @@ this equals the pinned formula to a relative ``δ/ΣD`` wherever the dominances 
 and where every dominance underflows (a long phone with a small σ, far from its centre) the frame
 keeps the animeme of its most dominant phone instead of the ``0/δ`` of the literal formula.
 
-Everything here is numpy, with scipy.sparse imported lazily by the design-matrix builder and the
-compiled synthesis loop (numba) by :func:`concatenation`, so importing it stays light.
+Everything here is numpy, with the compiled synthesis loop (numba) imported lazily by
+:func:`concatenation`, so importing it stays light. The training's linear algebra on these
+structures (the E-step's design matrix, the σ Jacobian) is :mod:`dam.model.design`.
 """
 
 from __future__ import annotations
@@ -30,8 +31,7 @@ import numpy as np
 
 __all__ = ["CUTOFF", "EPS", "DELTA", "CENTRE", "EXPONENT", "CLAMP", "animeme", "animeme_powers", "reach_radius",
            "phone_extents", "Pattern", "frame_pattern", "nearby", "normalize", "Dominance", "log_dominance",
-           "dominance", "animeme_values", "concatenate", "concatenation", "concatenate_dense", "design_matrix",
-           "sigma_jacobian"]
+           "dominance", "animeme_values", "concatenate", "concatenation", "concatenate_dense", "joint_derivatives"]
 
 CUTOFF = 1e-6     # dominance below which a phone is ignored at a frame
 EPS = 1e-4        # ε: keeps the dominance finite for σ -> 0
@@ -84,6 +84,23 @@ def animeme_powers(u, degree: int, *, clamp: float = CLAMP) -> np.ndarray:
     for m in range(1, degree + 1):
         np.multiply(out[:, m - 1], uc, out=out[:, m])
     return out
+
+
+def joint_derivatives(coef, *, clamp: float = CLAMP):
+    """Animeme values and first two derivatives (in ``u``) at its start and end.
+
+    Parameters
+    ----------
+    coef : (n_units, n_controls, M+1)
+
+    Returns
+    -------
+    start, end : (n_units, 3, n_controls) ``d^r A/du^r`` at ``u = 0`` and ``u = 1``, ``r = 0, 1, 2``
+    """
+    coef = np.asarray(coef, dtype=np.float64)
+    start = np.stack([animeme(np.zeros(coef.shape[:2]), coef, clamp=clamp, order=r) for r in range(3)], axis=1)
+    end = np.stack([animeme(np.ones(coef.shape[:2]), coef, clamp=clamp, order=r) for r in range(3)], axis=1)
+    return start, end
 
 
 def reach_radius(sigma, *, eps: float = EPS, exponent: float = EXPONENT, cutoff: float = CUTOFF) -> np.ndarray:
@@ -234,13 +251,13 @@ class Dominance:
     Attributes
     ----------
     pattern : Pattern
-    weights : (n_controls, nnz) ``D̃_{ij,k} = D_{ij,k} / (Σ_j D_{ij,k} + δ)`` (scaled as the module says)
+    normalized : (n_controls, nnz) ``D̃_{ij,k} = D_{ij,k} / (Σ_j D_{ij,k} + δ)`` (scaled as the module says)
     u : (nnz,) local time ``t_ij = (t_i - s_j) / d_j`` (not clamped)
     dist : (nnz,) ``|t_ij - c|^e``
     """
 
     pattern: Pattern
-    weights: np.ndarray
+    normalized: np.ndarray
     u: np.ndarray
     dist: np.ndarray
 
@@ -383,13 +400,13 @@ def animeme_values(dom: Dominance, coef, *, clamp: float = CLAMP) -> np.ndarray:
     dom : Dominance
     coef : (n_phones, n_controls, M+1) coefficients of each occurrence's animeme (its phone and mode)
     """
-    return _horner(dom.u, coef, dom.pattern.cols, clamp, dom.weights.dtype)
+    return _horner(dom.u, coef, dom.pattern.cols, clamp, dom.normalized.dtype)
 
 
 def concatenate(dom: Dominance, values) -> np.ndarray:
     """``C*_k(t_i) = Σ_j D̃_{ij,k} A_{ij,k}``: (n_frames, n_controls) from the per-entry animeme values
     (n_controls, nnz)."""
-    return np.add.reduceat(dom.weights * values, dom.pattern.indptr[:-1], axis=1).T.astype(np.float64)
+    return np.add.reduceat(dom.normalized * values, dom.pattern.indptr[:-1], axis=1).T.astype(np.float64)
 
 
 def concatenate_dense(times, starts, durations, sigma, coef, *, eps: float = EPS, delta: float = DELTA,
@@ -412,58 +429,3 @@ def concatenate_dense(times, starts, durations, sigma, coef, *, eps: float = EPS
     D = np.exp(-np.abs(u - centre)[:, :, None] ** exponent / (sigma ** 2 + eps))
     A = animeme(u[:, :, None], coef[None], clamp=clamp)               # (n_frames, n_phones, K)
     return (D * A).sum(axis=1) / (D.sum(axis=1) + delta)
-
-
-def design_matrix(dom: Dominance, units, n_units: int, degree: int, *, control: int = 0, clamp: float = CLAMP):
-    """E-step design matrix of one control: ``C* = X a`` with ``a`` all animeme coefficients.
-
-    Column ``unit·(M+1) + m`` holds ``D̃_{ij,k} ũ_ij^m`` summed over the occurrences ``j`` of
-    that unit (a phone and mode) seen at frame ``i``.
-
-    Parameters
-    ----------
-    dom : Dominance
-    units : (n_phones,) int, the unit (phone, mode) of each occurrence
-    n_units, degree : int
-    control : int, the row of ``dom.weights``
-
-    Returns
-    -------
-    X : scipy.sparse.csr_matrix, (n_frames, n_units·(degree+1)); duplicate entries are summed.
-    """
-    from scipy import sparse
-
-    n1 = degree + 1
-    P = animeme_powers(dom.u, degree, clamp=clamp) * dom.weights[control][:, None]
-    cols = (np.asarray(units)[dom.pattern.cols] * n1)[:, None] + np.arange(n1)
-    return sparse.csr_matrix((P.ravel(), cols.ravel(), dom.pattern.indptr * n1),
-                             shape=(dom.pattern.n_frames, n_units * n1))
-
-
-def sigma_jacobian(dom: Dominance, values, fit, sigma, labels, n_labels: int, *, control: int = 0,
-                   eps: float = EPS) -> np.ndarray:
-    """Jacobian of ``C*_k`` (hence of the residual) with respect to ``log σ_{p,k}`` of one control.
-
-    ``∂C_i/∂log σ_p = Σ_{j: p_j = p} D̃_ij g_ij (A_ij − C_i)``,
-    ``g_ij = |t_ij − c|^e · 2σ² / (σ² + ε)²``
-    (exact also with δ, since ``C = Σ_j D̃_ij A_ij``).
-
-    Parameters
-    ----------
-    dom : Dominance
-    values : (nnz,) animeme values ``A_ij`` of this control
-    fit : (n_frames,) ``C*`` of this control
-    sigma : (n_phones,) σ of each occurrence, this control
-    labels : (n_phones,) int phone label of each occurrence
-    n_labels : int
-
-    Returns
-    -------
-    J : (n_frames, n_labels) float64, dense (a phone set has a few dozen labels)
-    """
-    rows, cols = dom.pattern.rows, dom.pattern.cols
-    s2 = np.asarray(sigma, dtype=np.float64) ** 2
-    g = dom.dist * (2.0 * s2 / (s2 + eps) ** 2)[cols]
-    vals = dom.weights[control] * g * (values - fit[rows])
-    flat = rows * n_labels + np.asarray(labels)[cols]
-    return np.bincount(flat, vals, minlength=dom.pattern.n_frames * n_labels).reshape(-1, n_labels)

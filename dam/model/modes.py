@@ -121,7 +121,7 @@ def mode_scores(stack, fits, modes, n_modes, coefs, log_sigmas, weights, s: dict
         dom = stack.dominance(np.exp(log_sigmas[k])[:, None], s)
         cols, rows = dom.pattern.cols, dom.pattern.rows
         P = dm.animeme_powers(dom.u, s["degree"], clamp=s["clamp"])
-        w = dom.weights[0]
+        w = dom.normalized[0]
         current = np.einsum("em,em->e", P, coefs[k][units[cols]])
         r = (fits[:, k] - stack.values[:, k])[rows]
         for g in range(G):

@@ -10,7 +10,7 @@ Pinned by DESIGN.md section 4:
 - E and M alternate until the relative decrease of the residual is below ``tol`` (1e-4).
   Controls are independent given the modes, so each control is its own EM.
 
-:func:`fit_dam` first fits one DAM per phone; a control whose curve nearly copies an earlier one
+:func:`fit_dam` (what :meth:`dam.DAM.fit` runs) first fits one DAM per phone; a control whose curve nearly copies an earlier one
 (left/right pairs) starts from that one's widths. Where ``max_modes > 1`` it then finds modes
 (:mod:`dam.model.modes`) and runs hard EM: short EM runs (``round_iter`` iterations) between
 reassignments, and a full EM once fewer than ``reassign_tol`` of the occurrences change mode (or
@@ -21,82 +21,21 @@ from __future__ import annotations
 
 import time
 import warnings
-from dataclasses import dataclass
 
 import numpy as np
 
 from crossmap.progress import track
 
-from dam.model import dominance as dm
 from dam.checks import check_pairs
 from dam.errors import DamError
-from dam.model.modes import (CLASSES, context_costs, initial_modes, merge_weak_modes, mode_scores, occurrence_features,
-                    renumber, units_of)
-from dam.phones.arpabet import SIL, VISEME_CLASS
+from dam.model import dominance as dm
+from dam.model.design import design_matrix, sigma_jacobian
+from dam.model.fitted import DamModel
+from dam.model.modes import (context_costs, initial_modes, merge_weak_modes, mode_scores, occurrence_features,
+                             renumber, units_of)
+from dam.model.stack import Stack, stack_takes
 
-__all__ = ["DEFAULTS", "fit_dam", "stack_takes", "normal_equations", "solve_normal", "estep"]
-
-_CLASS_INDEX = {c: i for i, c in enumerate(CLASSES)}
-
-#: Training settings and their defaults (DESIGN.md section 4 where it pins them).
-DEFAULTS = dict(degree=3, max_modes=3, min_occurrences=10, eps=dm.EPS, delta=dm.DELTA, centre=dm.CENTRE,
-                exponent=dm.EXPONENT, clamp=dm.CLAMP, cutoff=dm.CUTOFF, w_c=1000.0, w_s=1.0, rho=1e-6,
-                sigma_init=0.5, sigma_min=0.05, sigma_max=3.0, tol=1e-4, max_iter=100, max_rounds=8, round_iter=3,
-                reassign_tol=0.025, smoothing=1.0, backoff=2.0, n_samples=5, random_state=0)
-
-
-@dataclass
-class _Stack:
-    """All training takes on one time line (:func:`stack_takes`)."""
-
-    times: np.ndarray       # (n_frames,)
-    values: np.ndarray      # (n_frames, n_controls)
-    starts: np.ndarray      # (n_phones,)
-    durations: np.ndarray   # (n_phones,)
-    labels: np.ndarray      # (n_phones,) index into phones
-    first: np.ndarray       # (n_phones,) bool, first phone of its take
-    lo_edge: np.ndarray     # (n_takes,)
-    hi_edge: np.ndarray     # (n_takes,)
-    prev_cls: np.ndarray    # (n_phones,) viseme class index of the previous phone (silence at take edges)
-    next_cls: np.ndarray    # (n_phones,)
-    phones: tuple           # trained phone labels
-    frame_bounds: np.ndarray  # (n_takes + 1,) take b holds frames frame_bounds[b]:frame_bounds[b + 1]
-    phone_bounds: np.ndarray  # (n_takes + 1,) and phones phone_bounds[b]:phone_bounds[b + 1]
-
-    def dominance(self, sigma, s: dict) -> dm.Dominance:
-        """Dominance of every occurrence with per-label widths ``sigma (n_labels, n)``."""
-        return dm.dominance(self.times, self.starts, self.durations, sigma[self.labels], eps=s["eps"],
-                            delta=s["delta"], centre=s["centre"], exponent=s["exponent"], cutoff=s["cutoff"],
-                            first=self.first, lo_edge=self.lo_edge, hi_edge=self.hi_edge)
-
-
-def stack_takes(curves, alignments, gap: float = 1.0) -> _Stack:
-    """All takes on one time line, ``gap`` seconds apart; the sequence edges keep them from mixing."""
-    labels_all = sorted({p for a in alignments for p in a.labels})
-    index = {p: i for i, p in enumerate(labels_all)}
-    sil = _CLASS_INDEX[VISEME_CLASS[SIL]]
-    times, values, starts, durs, labels, first, lo_e, hi_e, prev, nxt = ([] for _ in range(10))
-    offset = 0.0
-    for c, a in zip(curves, alignments):
-        shift = offset - min(c.start, a.phones[0].start)
-        times.append(c.times + shift)
-        values.append(c.values)
-        starts.append(a.starts + shift)
-        durs.append(a.durations)
-        labels.append([index[p] for p in a.labels])
-        first.append(np.arange(len(a)) == 0)
-        cls = [_CLASS_INDEX[VISEME_CLASS[p]] for p in a.labels]
-        prev.append([sil] + cls[:-1])
-        nxt.append(cls[1:] + [sil])
-        end = max(c.start + (c.n_frames - 1) / c.fps, a.end) + shift
-        lo_e.append(offset)
-        hi_e.append(end)
-        offset = end + gap
-    cat = np.concatenate
-    return _Stack(cat(times), np.vstack(values), cat(starts), cat(durs), cat(labels).astype(np.int64),
-                  cat(first), np.array(lo_e), np.array(hi_e), cat(prev).astype(np.int64),
-                  cat(nxt).astype(np.int64), tuple(labels_all), np.r_[0, np.cumsum([len(t) for t in times])],
-                  np.r_[0, np.cumsum([len(a) for a in alignments])])
+__all__ = ["fit_dam", "normal_equations", "solve_normal", "estep"]
 
 
 def normal_equations(X, c, rho: float = 0.0, group: int = 1):
@@ -151,24 +90,40 @@ def solve_normal(G, b) -> np.ndarray:
     return (sol.T / scale).T
 
 
-def estep(X, c, rho: float = 0.0) -> np.ndarray:
-    """Animeme coefficients from the normal equations ``(XᵀX + ρ'I) a = Xᵀc`` (:func:`normal_equations`).
+def estep(dom: dm.Dominance, c, units, n_units: int, *, degree: int, clamp: float, rho: float = 0.0):
+    """The E-step of one control: with σ and the modes fixed, every animeme coefficient enters
+    linearly, so they solve the normal equations ``(XᵀX + ρ'I) a = Xᵀc`` of the design matrix
+    (:func:`dam.model.design.design_matrix`).
+
+    Parameters
+    ----------
+    dom : Dominance
+        Of every training occurrence.
+    c : (n_frames,) observed control values
+    units : (n_phones,) int, the unit (phone, mode) of each occurrence
+    n_units, degree : int
+    clamp, rho : float
 
     Returns
     -------
-    a : (n_coef,) float64
+    coef : (n_units, degree + 1)
+    fit : (n_frames,) ``X a``
+    G : (n_coef, n_coef) the Gram matrix ``XᵀX + ρ'I``
     """
-    return solve_normal(*normal_equations(X, c, rho))
+    X = design_matrix(dom, units, n_units, degree, clamp=clamp)
+    G, b = normal_equations(X, c, rho, degree + 1)
+    coef = solve_normal(G, b).reshape(n_units, degree + 1)
+    return coef, X @ coef.ravel(), G
 
 
-def _forward(stack: _Stack, log_sigma, coef, units, s: dict):
+def _forward(stack: Stack, log_sigma, coef, units, s: dict):
     """Dominance and fit of one control. ``coef (n_units, M+1)``."""
     dom = stack.dominance(np.exp(log_sigma)[:, None], s)
     A = dm.animeme_values(dom, coef[units][:, None, :], clamp=s["clamp"])
     return dom, dm.concatenate(dom, A)[:, 0]
 
 
-def _mstep(stack: _Stack, c, coef, units, log_sigma, dom, fit, s: dict):
+def _mstep(stack: Stack, c, coef, units, log_sigma, dom, fit, s: dict):
     """One Gauss–Newton step on ``log σ (n_labels,)`` with the coefficients fixed, halved until the
     residual decreases (so it never increases). Returns (log σ, dom, fit, moved)."""
     from scipy import linalg
@@ -177,7 +132,7 @@ def _mstep(stack: _Stack, c, coef, units, log_sigma, dom, fit, s: dict):
     r = fit - c
     R = float(r @ r)
     A = dm.animeme_values(dom, coef[units][:, None, :], clamp=s["clamp"])[0]
-    J = dm.sigma_jacobian(dom, A, fit, np.exp(log_sigma)[stack.labels], stack.labels, n_labels, eps=s["eps"])
+    J = sigma_jacobian(dom, A, fit, np.exp(log_sigma)[stack.labels], stack.labels, n_labels, eps=s["eps"])
     JtJ = J.T @ J
     scale = np.trace(JtJ) / n_labels
     if not scale > 0:               # σ does not matter (a constant control): nothing to do
@@ -205,20 +160,16 @@ def _mstep(stack: _Stack, c, coef, units, log_sigma, dom, fit, s: dict):
     return log_sigma, dom, fit, False
 
 
-def _em_control(stack: _Stack, c, units, n_units: int, log_sigma, s: dict, max_iter: int):
+def _em_control(stack: Stack, c, units, n_units: int, log_sigma, s: dict, max_iter: int):
     """EM of one control from widths ``log_sigma (n_labels,)``.
 
     Returns coef (n_units, M+1), log σ (n_labels,), fit (n_frames,), the last E-step's Gram matrix
     and the residual after each E-step."""
-    deg = s["degree"]
     dom = stack.dominance(np.exp(log_sigma)[:, None], s)
     history = []
-    stale = False  # coefficients fitted for an older σ
+    stale = True  # no coefficients yet for the current σ
     for _ in range(max_iter):
-        X = dm.design_matrix(dom, units, n_units, deg, clamp=s["clamp"])
-        G, b = normal_equations(X, c, s["rho"], deg + 1)
-        coef = solve_normal(G, b).reshape(n_units, deg + 1)
-        fit = X @ coef.ravel()
+        coef, fit, G = estep(dom, c, units, n_units, degree=s["degree"], clamp=s["clamp"], rho=s["rho"])
         history.append(float(((fit - c) ** 2).sum()))
         stale = False
         if len(history) > 1 and history[-2] - history[-1] <= s["tol"] * history[-2]:
@@ -226,11 +177,8 @@ def _em_control(stack: _Stack, c, units, n_units: int, log_sigma, s: dict, max_i
         log_sigma, dom, fit, stale = _mstep(stack, c, coef, units, log_sigma, dom, fit, s)
         if not stale:
             break  # σ cannot improve for these coefficients: converged
-    if stale:
-        X = dm.design_matrix(dom, units, n_units, deg, clamp=s["clamp"])
-        G, b = normal_equations(X, c, s["rho"], deg + 1)
-        coef = solve_normal(G, b).reshape(n_units, deg + 1)
-        fit = X @ coef.ravel()
+    if stale:  # the last M-step moved σ: coefficients for it
+        coef, fit, G = estep(dom, c, units, n_units, degree=s["degree"], clamp=s["clamp"], rho=s["rho"])
         history.append(float(((fit - c) ** 2).sum()))
     return coef, log_sigma, fit, G, history
 
@@ -259,36 +207,30 @@ def _control_weights(values) -> np.ndarray:
     return np.where(std > 1e-8, 1.0 / np.maximum(std, 1e-8) ** 2, 0.0)
 
 
-def fit_dam(curves_list, alignments, *, progress: bool = False, **settings):
-    """Train a DAM on control curves and their phone alignments.
+def fit_dam(alignments, curves_list, *, progress: bool = False, **settings):
+    """Train a DAM on phone alignments and their control curves (what :meth:`dam.DAM.fit` runs).
 
     Parameters
     ----------
-    curves_list : sequence of crossmap.Curves, one per take, all with the same controls and fps
     alignments : sequence of Alignment, one per take, contiguous phones spanning the curves
+    curves_list : sequence of crossmap.Curves, one per take, all with the same controls and fps
     progress : bool
         A progress bar over the EM of each control and round (stderr).
     **settings
-        Any of :data:`DEFAULTS`.
+        Every parameter of :class:`dam.DAM` (``DAM(...).get_params()``), already checked.
 
     Returns
     -------
     DamModel
     """
-    from dam.model.dam import DamModel
-
-    unknown = sorted(set(settings) - set(DEFAULTS))
-    if unknown:
-        raise DamError(f"unknown training settings: {', '.join(unknown)}; known: {', '.join(DEFAULTS)}")
-    s = {**DEFAULTS, **settings}
-    _check_settings(s)
-    curves, alignments = check_pairs(curves_list, alignments)
+    s = dict(settings)
+    alignments, curves = check_pairs(alignments, curves_list)
     fps = {c.fps for c in curves}
     if len(fps) > 1:
         raise DamError(f"curves_list: takes have different frame rates ({', '.join(f'{f:g}' for f in sorted(fps))}); "
                        f"resample them to one")
     t_start = time.perf_counter()
-    stack = stack_takes(curves, alignments)
+    stack = stack_takes(alignments, curves)
     n_labels, K = len(stack.phones), stack.values.shape[1]
     weights = _control_weights(stack.values)
     n_live = int((weights > 0).sum())
@@ -348,39 +290,14 @@ def fit_dam(curves_list, alignments, *, progress: bool = False, **settings):
     training = {
         "n_takes": len(curves), "n_frames": int(len(stack.times)), "n_phones": int(len(stack.labels)),
         "rounds": rounds, "reassigned": changed, "em_iterations": [len(h) for h in histories],
-        "rmse": {n: float(e) for n, e in zip(curves[0].names, rmse)},
+        "rmse": {n: float(e) for n, e in zip(curves[0].controls, rmse)},
         "relative_residual": float((resid ** 2).sum() / total) if total > 0 else 0.0,
         "seconds": round(time.perf_counter() - t_start, 3),
     }
     cost = context_costs(stack.labels, modes, stack.prev_cls, stack.next_cls, n_modes,
                          smoothing=s["smoothing"], backoff=s["backoff"])
     coef = np.stack(coefs, axis=1)                                         # (n_units, K, M+1)
-    return DamModel(controls=tuple(curves[0].names), phones=stack.phones, n_modes=n_modes, coef=coef,
+    return DamModel(controls=tuple(curves[0].controls), phones=stack.phones, n_modes=n_modes, coef=coef,
                     sigma=np.exp(log_sigmas).T, context_cost=cost,
                     counts=np.bincount(stack.labels, minlength=n_labels), fps=float(curves[0].fps),
-                    settings={k: s[k] for k in DEFAULTS}, training=training)
-
-
-def _check_settings(s: dict) -> None:
-    def positive(name, integer=False):
-        v = s[name]
-        if integer and (int(v) != v or v < 1):
-            raise DamError(f"{name} must be a positive integer, got {v!r}")
-        if not (np.isfinite(v) and v > 0):
-            raise DamError(f"{name} must be positive, got {v!r}")
-
-    for name in ("max_modes", "min_occurrences", "max_iter", "max_rounds", "round_iter", "n_samples"):
-        positive(name, integer=True)
-    if int(s["degree"]) != s["degree"] or s["degree"] < 0:
-        raise DamError(f"degree must be an integer >= 0, got {s['degree']!r}")
-    for name in ("eps", "delta", "exponent", "cutoff", "sigma_init", "sigma_min", "sigma_max", "tol",
-                 "smoothing", "backoff"):
-        positive(name)
-    for name in ("w_c", "w_s", "rho", "clamp"):
-        if not (np.isfinite(s[name]) and s[name] >= 0):
-            raise DamError(f"{name} must be >= 0, got {s[name]!r}")
-    if not s["sigma_min"] <= s["sigma_init"] <= s["sigma_max"]:
-        raise DamError(f"sigma_init must lie in [sigma_min, sigma_max] = [{s['sigma_min']}, {s['sigma_max']}], "
-                       f"got {s['sigma_init']}")
-    if not s["cutoff"] < 1:
-        raise DamError(f"cutoff must be below 1, got {s['cutoff']}")
+                    settings=s, training=training)

@@ -10,7 +10,7 @@
    (Cohen–Massaro on fewer takes and evaluations: its nonlinear fit is the slow one), and score
    them against the true curves of the test takes.
 4. **Synthesize** two held-out sentences with DAM: a test take from its TextGrid, and the
-   project's recorded sentence (``tests/data/speech/dashwood.wav``) aligned by ``dam.speech.aligner``;
+   project's recorded sentence (:func:`dam.examples.recorded_sentence`) aligned by ``dam.speech.aligner``;
    each is exported as ``.anim``, animated ``.glb`` and ``.csv``.
 5. **Pictures**: Figure 4, a phone's modes, a sentence's dominance, the retarget fit, and a movie.
 6. **Page**: ``OUT/index.html`` with all of it and the ``.glb`` playing in model-viewer.
@@ -31,16 +31,11 @@ import numpy as np
 
 from crossmap.io.atomic import atomic_file
 
+from dam.checks import one_blas_thread
 from dam.errors import DamError
 
-__all__ = ["run_demo", "DEMO_DAM", "MODES_DAM", "CORPUS_SETTINGS"]
+__all__ = ["run_demo", "MODES_DAM", "CORPUS_SETTINGS"]
 
-ROOT = Path(__file__).resolve().parents[1]
-SPEECH = ROOT / "tests" / "data" / "speech" / "dashwood.wav"
-#: DAM parameters for the demo's synthesis and comparison: those ``benchmarks/dam_select.py``
-#: chose by validation inside the training split (``SELECTED`` of ``benchmarks/dam_compare.py``:
-#: a heavier-tailed dominance and one mode per phone, see benchmarks/RESULTS.md).
-DEMO_DAM = {"exponent": 0.6, "clamp": 0.0, "max_modes": 1}
 #: The DAM whose modes the demo pictures (and scores beside the selected one): DESIGN.md's defaults.
 MODES_DAM: dict = {}
 #: What a corpus must have been made with to be reused (besides its number of takes).
@@ -84,7 +79,7 @@ def _corpus_matches(folder: Path, takes: int) -> bool:
 
 
 def _rmse(curves, truths) -> float:
-    err = np.concatenate([(c.select(t.names).values - t.values).ravel() for c, t in zip(curves, truths)])
+    err = np.concatenate([(c.select(t.controls).values - t.values).ravel() for c, t in zip(curves, truths)])
     return float(np.sqrt(np.mean(err ** 2)))
 
 
@@ -120,27 +115,7 @@ def _export(curves, rig, stem: Path) -> dict:
     return files
 
 
-def _single_threaded(func):
-    """Run ``func`` with BLAS and OpenMP on one thread: the pipeline's linear algebra is many small
-    products, which threads only slow down when the cores are shared (training DAM on 5 takes took
-    53 s instead of 1.1 s with the default threads on this project's two busy cores)."""
-    import functools
-
-    @functools.wraps(func)
-    def wrapper(*args, **kwargs):
-        # threadpoolctl limits the libraries loaded when it starts: load scipy's and scikit-learn's first
-        import scipy.linalg  # noqa: F401
-        import scipy.optimize  # noqa: F401
-        import scipy.sparse.linalg  # noqa: F401
-        import sklearn.linear_model  # noqa: F401
-        from threadpoolctl import threadpool_limits
-
-        with threadpool_limits(limits=1):
-            return func(*args, **kwargs)
-    return wrapper
-
-
-@_single_threaded
+@one_blas_thread
 def run_demo(out, *, corpus=None, takes: int = 100, progress: bool = True, cm_takes: int = 20,
              cm_max_nfev: int = 30, dam_params: dict | None = None, modes_params: dict | None = None,
              audio=None, transcript: str | None = None, movie_seconds: float = 5.0,
@@ -157,7 +132,7 @@ def run_demo(out, *, corpus=None, takes: int = 100, progress: bool = True, cm_ta
     progress : a line per stage and progress bars on stderr
     cm_takes : training takes for Cohen–Massaro (its fit is the slow one), the first of the split
     cm_max_nfev : function evaluations per control for Cohen–Massaro's least squares
-    dam_params : parameters of the DAM that synthesizes (default :data:`DEMO_DAM`)
+    dam_params : parameters of the DAM that synthesizes (default :data:`dam.model.dam.CV_SELECTED`)
     modes_params : parameters of the DAM whose modes are pictured (default :data:`MODES_DAM`)
     audio, transcript : the recorded sentence (default the dashwood fixture and its ``.txt``)
     movie_seconds : length of the movie (the start of the recorded sentence)
@@ -179,10 +154,13 @@ def run_demo(out, *, corpus=None, takes: int = 100, progress: bool = True, cm_ta
     from dam.actor.takes import write_corpus
     from dam.speech.aligner import align, read_transcript
     from dam.phones.alignment import write_textgrid
-    from dam.baselines.common import MMM, CohenMassaro
+    from dam.baselines.cohen_massaro import CohenMassaro
+    from dam.baselines.mmm import MMM
     from dam.corpus import read_corpus
     from dam.evaluate.compare import compare
-    from dam.model.dam import DAM, save_model
+    from dam.examples import recorded_sentence
+    from dam.model.dam import CV_SELECTED, DAM
+    from dam.model.file import save_model
     from dam.show.page import find_model_viewer
     from dam.show.plots import plot_dominance, plot_modes
 
@@ -191,7 +169,9 @@ def run_demo(out, *, corpus=None, takes: int = 100, progress: bool = True, cm_ta
         raise DamError(f"takes must be an integer >= 5 (a test split needs one), got {takes!r}")
     if not (int(cm_takes) == cm_takes and cm_takes >= 1):
         raise DamError(f"cm_takes must be a positive integer, got {cm_takes!r}")
-    audio = SPEECH if audio is None else Path(audio)
+    if audio is None:
+        audio, transcript = recorded_sentence()
+    audio = Path(audio)
     if transcript is None:
         transcript = read_transcript(audio.with_suffix(".txt"))
     transcript = " ".join(transcript.split())
@@ -245,9 +225,9 @@ def run_demo(out, *, corpus=None, takes: int = 100, progress: bool = True, cm_ta
     # 3. train and compare
     stage(f"training two DAMs and MMM on {len(train)} retargeted takes, Cohen-Massaro on "
           f"{min(cm_takes, len(train))}; scoring on {len(test)} held-out takes")
-    train_pairs = [(results[t.id].curves.select(rig.names), alignment[t.id]) for t in train]
-    test_pairs = [(truth[t.id], alignment[t.id]) for t in test]
-    params = DEMO_DAM if dam_params is None else dict(dam_params)
+    train_pairs = [(alignment[t.id], results[t.id].curves.select(rig.controls)) for t in train]
+    test_pairs = [(alignment[t.id], truth[t.id]) for t in test]
+    params = CV_SELECTED if dam_params is None else dict(dam_params)
     modes_params = MODES_DAM if modes_params is None else dict(modes_params)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")       # unseen-phone and convergence notes: the table says how it went

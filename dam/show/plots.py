@@ -45,8 +45,8 @@ def plot_comparison(truth, predictions: Mapping, alignment, path: str | os.PathL
     """
     from matplotlib.figure import Figure  # no pyplot: the figure renders with Agg, no display, no global state
 
-    if control not in truth.names:
-        raise DamError(f"control {control!r} is not in the curves ({', '.join(truth.names)})")
+    if control not in truth.controls:
+        raise DamError(f"control {control!r} is not in the curves ({', '.join(truth.controls)})")
     fig = Figure(figsize=(11, 4.2))
     ax = fig.add_subplot(1, 1, 1)
     for p in alignment.phones:
@@ -54,7 +54,7 @@ def plot_comparison(truth, predictions: Mapping, alignment, path: str | os.PathL
             ax.axvspan(p.start, p.end, color="0.9", lw=0)
         ax.axvline(p.start, color="0.85", lw=0.6)
     for name, curves in [("truth", truth), *predictions.items()]:
-        if control not in curves.names:
+        if control not in curves.controls:
             raise DamError(f"{name} curves lack control {control!r}")
         ax.plot(curves.times, curves[control], label=_LABELS.get(name, name), **_STYLES.get(name, {}))
     lo, hi = ax.get_ylim()
@@ -203,7 +203,7 @@ def sentence_dominance(model, alignment, times, control: str):
         (:func:`dam.model.dominance.dominance`, its cut-off included; each row sums to 1)
     """
     from dam.model import dominance as dm
-    from dam.synthesis.synth import phone_indices
+    from dam.synthesis.request import phone_indices
 
     k = _control_index(model, control)
     idx, _ = phone_indices(model.phones, model.counts, alignment.labels)
@@ -213,7 +213,7 @@ def sentence_dominance(model, alignment, times, control: str):
     dom = dm.dominance(times, s, d, sigma, eps=st["eps"], delta=st["delta"], centre=st["centre"],
                        exponent=st["exponent"], cutoff=st["cutoff"])
     W = np.zeros((len(times), len(s)))
-    W[dom.pattern.rows, dom.pattern.cols] = dom.weights[0]
+    W[dom.pattern.rows, dom.pattern.cols] = dom.normalized[0]
     u = (np.asarray(times)[:, None] - s) / d
     D = np.exp(-np.abs(u - st["centre"]) ** st["exponent"] / (sigma[:, 0] ** 2 + st["eps"]))
     return D, W
@@ -245,7 +245,8 @@ def plot_dominance(model_or_estimator, alignment, path: str | os.PathLike, *, co
 
     from dam.model import dominance as dm
     from dam.checks import as_alignment, frame_times
-    from dam.synthesis.synth import choose_modes, phone_indices, synthesize
+    from dam.synthesis.synth import choose_modes, synthesize
+    from dam.synthesis.request import phone_indices
 
     model = _dam_model(model_or_estimator)
     k = _control_index(model, control)

@@ -21,40 +21,30 @@ Examples
 from __future__ import annotations
 
 import contextlib
-import functools
 import os
-import re
 import tempfile
 import warnings
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
-from math import gcd
 from pathlib import Path
 
-import numpy as np
 
 from crossmap.validation import reading
 
-from dam.phones.alignment import Alignment
 from dam.errors import DamError, FormatError, LexiconError
-from dam.phones.arpabet import SIL, Lexicon, normalize_phone
+from dam.phones.alignment import Alignment
+from dam.phones.arpabet import SIL
+from dam.phones.lexicon import base_word, g2p, g2p_available, merged_dictionary, possessive, read_user_lexicon
+from dam.speech.audio import SAMPLE_RATE, has_speech, pcm16k, read_audio
+from dam.speech.decoding import (DEFAULT_BEAMS, FRAME_RATE, RETRY_BEAMS, Pass, decode, fresh, is_filler, set_beams,
+                                 to_seconds)
 from dam.speech.transcript import normalize_transcript
 
-__all__ = ["SAMPLE_RATE", "FRAME_RATE", "DEFAULT_BEAMS", "RETRY_BEAMS", "AlignmentError", "AudioQualityWarning",
+__all__ = ["AlignmentError", "AudioQualityWarning",
            "NoSpeechWarning", "GuessedPronunciationWarning", "AlignmentInfo", "AlignedSpeech", "Aligner",
-           "align", "read_audio", "g2p_available"]
+           "align", "read_transcript"]
 
-SAMPLE_RATE = 16000  # the en-us acoustic model's rate
-FRAME_RATE = 100  # frames per second: boundaries are multiples of 10 ms
-#: pocketsphinx's own (beam, wbeam, pbeam)
-DEFAULT_BEAMS = (1e-48, 7e-29, 1e-48)
-#: Wider beams tried, in order, when the default ones lose the path through the transcript.
-RETRY_BEAMS = ((1e-80, 1e-60, 1e-80), (1e-200, 1e-200, 1e-200))
-RAW_SUFFIXES = (".raw", ".pcm")
 
-_ALT = re.compile(r"\(\d+\)$")  # "and(2)": pocketsphinx's alternate pronunciation
-_SIBILANTS = {"S", "Z", "SH", "ZH", "CH", "JH"}
-_VOICELESS = {"P", "T", "K", "F", "TH"}
 _LONG_PAUSE = 20  # frames: a pause this long must fit the silence model, or it hides untranscribed speech
 
 
@@ -143,189 +133,6 @@ class AlignedSpeech(Alignment):
         self.info = info
 
 
-# --------------------------------------------------------------------------------------------
-# Audio
-
-
-def read_audio(audio, sample_rate: int | None = None) -> tuple[np.ndarray, int]:
-    """Load audio as float mono samples at their own rate.
-
-    Parameters
-    ----------
-    audio : path or array
-        A WAV/FLAC/OGG file (anything soundfile reads), a raw 16-bit little-endian PCM file
-        (``.raw``/``.pcm``, ``sample_rate`` Hz, default 16000), or samples ``(n_samples,)`` or
-        ``(n_samples, n_channels)`` (int16 or float in [-1, 1]) with ``sample_rate``.
-    sample_rate : int, optional
-        Required for arrays; for raw files the default is 16000; files with a header carry their own.
-
-    Returns
-    -------
-    x : (n_samples,) float64
-    rate : int
-    """
-    if isinstance(audio, (str, os.PathLike)):
-        path = Path(audio)
-        if not path.is_file():
-            raise FormatError(path, "audio file not found")
-        if path.stat().st_size == 0:
-            raise FormatError(path, "empty file; expected audio (WAV, FLAC, OGG or raw 16-bit PCM)")
-        if path.suffix.lower() in RAW_SUFFIXES:
-            data = path.read_bytes()
-            if len(data) % 2:
-                raise FormatError(path, f"raw PCM must be 16-bit samples, got an odd byte count ({len(data)})")
-            x, rate = np.frombuffer(data, dtype="<i2"), sample_rate or SAMPLE_RATE
-        else:
-            import soundfile
-
-            try:
-                x, rate = soundfile.read(str(path), dtype="float64", always_2d=True)
-            except Exception as e:  # soundfile raises LibsndfileError, RuntimeError or TypeError
-                raise FormatError(path, f"not a readable audio file ({e}); expected WAV, FLAC or OGG, "
-                                        f"or raw 16-bit PCM named {'/'.join(RAW_SUFFIXES)}") from None
-            if sample_rate is not None and sample_rate != rate:
-                raise DamError(f"sample_rate={sample_rate} given, but {path} says {rate} Hz")
-        name = str(path)
-    else:
-        if sample_rate is None:
-            raise DamError("sample_rate is required when audio is an array")
-        x, rate, name = np.asarray(audio), sample_rate, "audio array"
-    if not (isinstance(rate, (int, np.integer)) and rate > 0):
-        raise DamError(f"sample_rate must be a positive integer, got {rate!r}")
-    if x.ndim not in (1, 2):
-        raise DamError(f"{name}: samples must be (n_samples,) or (n_samples, n_channels), got shape {x.shape}")
-    if np.issubdtype(x.dtype, np.integer):
-        x = x / float(-np.iinfo(x.dtype).min)
-    elif not np.issubdtype(x.dtype, np.floating):
-        raise DamError(f"{name}: samples must be integers or floats, got {x.dtype}")
-    x = np.asarray(x, dtype=np.float64)
-    if x.ndim == 2:
-        x = x.mean(axis=1)
-    if x.size == 0:
-        raise DamError(f"{name}: no samples; expected speech")
-    if not np.isfinite(x).all():
-        raise DamError(f"{name}: samples contain NaN or infinity")
-    return x, int(rate)
-
-
-def _pcm16k(x: np.ndarray, rate: int) -> bytes:
-    """(n_samples,) float at ``rate`` -> 16 kHz 16-bit PCM bytes (polyphase resampling)."""
-    if rate != SAMPLE_RATE:
-        from scipy.signal import resample_poly
-
-        g = gcd(SAMPLE_RATE, rate)
-        x = resample_poly(x, SAMPLE_RATE // g, rate // g)
-    return np.clip(np.rint(x * 32768.0), -32768, 32767).astype("<i2").tobytes()
-
-
-def _has_speech(pcm: bytes) -> bool:
-    """Whether WebRTC voice activity detection finds any speech frame."""
-    from pocketsphinx import Vad
-
-    vad = Vad(Vad.LOOSE, SAMPLE_RATE)
-    n = vad.frame_bytes
-    return any(vad.is_speech(pcm[i:i + n]) for i in range(0, len(pcm) - n + 1, n))
-
-
-# --------------------------------------------------------------------------------------------
-# Pronunciations
-
-_IPA_ARPABET = {
-    "ə": "AH", "ɚ": "ER", "ɝ": "ER", "ʌ": "AH", "ɑ": "AA", "æ": "AE", "ɔ": "AO", "ɛ": "EH", "ɪ": "IH", "i": "IY",
-    "ʊ": "UH", "u": "UW", "aɪ": "AY", "aʊ": "AW", "eɪ": "EY", "oʊ": "OW", "ɔɪ": "OY", "b": "B", "d": "D",
-    "d͡ʒ": "JH", "t͡ʃ": "CH", "ð": "DH", "f": "F", "ɡ": "G", "h": "HH", "j": "Y", "k": "K", "l": "L", "m": "M",
-    "n": "N", "ŋ": "NG", "p": "P", "ɹ": "R", "s": "S", "ʃ": "SH", "t": "T", "θ": "TH", "v": "V", "w": "W",
-    "z": "Z", "ʒ": "ZH",
-}
-
-
-@functools.lru_cache(maxsize=1)
-def _gruut_model():
-    try:
-        import gruut_lang_en
-        from gruut.g2p import GraphemesToPhonemes
-    except ImportError:
-        return None
-    return GraphemesToPhonemes(gruut_lang_en.get_lang_dir() / "g2p" / "model.crf")
-
-
-def g2p_available() -> bool:
-    """Whether the offline grapheme-to-phoneme fallback (gruut's English CRF model) is installed."""
-    return _gruut_model() is not None
-
-
-def _g2p(word: str) -> list[str] | None:
-    """ARPAbet guess for a word from gruut's CRF model (IPA mapped to ARPAbet), or None."""
-    model = _gruut_model()
-    if model is None or not re.fullmatch(r"[a-z']+", word):
-        return None
-    phones = [_IPA_ARPABET.get(p.lstrip("ˈˌ")) for p in model(word)]
-    return phones if phones and None not in phones else None
-
-
-def _read_user_lexicon(path) -> dict[str, list[list[str]]]:
-    """User lexicon (CMUdict format, ``WORD(2)`` variants) -> word -> pronunciations, stress-free."""
-    prons: dict[str, list[list[str]]] = {}
-    for key, phones in Lexicon(user=path).user.items():
-        prons.setdefault(_ALT.sub("", key), []).append([normalize_phone(p) for p in phones])
-    return prons
-
-
-def _merged_dict(user: dict[str, list[list[str]]], out: Path) -> None:
-    """pocketsphinx's dictionary with the user's words replacing all their entries."""
-    from pocketsphinx import get_model_path
-
-    lines = [line for line in Path(get_model_path("en-us/cmudict-en-us.dict")).read_text().splitlines()
-             if _ALT.sub("", line.split(" ", 1)[0]) not in user]
-    for word, prons in user.items():
-        lines += [f"{word if i == 0 else f'{word}({i + 1})'} {' '.join(p)}" for i, p in enumerate(prons)]
-    out.write_text("\n".join(lines) + "\n")
-
-
-def _possessive(base_phones: list[str]) -> list[str]:
-    last = base_phones[-1]
-    return base_phones + (["IH", "Z"] if last in _SIBILANTS else ["S"] if last in _VOICELESS else ["Z"])
-
-
-# --------------------------------------------------------------------------------------------
-# Decoding
-
-
-@dataclass
-class _Pass:
-    """One successful alignment pass, in frames: phone and word intervals, the mean score per
-    speech frame, and the long pauses as (start, length, mean score per frame)."""
-
-    phones: list
-    words: list
-    score: float | None
-    pauses: list
-
-
-def _is_filler(word: str | None) -> bool:
-    return word is None or word.startswith(("<", "[", "(NULL")) or word == ""
-
-
-def _decode(decoder, pcm: bytes) -> None:
-    decoder.start_utt()
-    decoder.process_raw(pcm, full_utt=True)
-    decoder.end_utt()
-
-
-def _fresh(decoder, cmn: str) -> None:
-    """Forget what earlier utterances left behind (noise statistics, cepstral means), so that each
-    file aligns as in a newly made decoder: results do not depend on what was aligned before."""
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", DeprecationWarning)  # "unnecessary" only for live audio
-        decoder.start_stream()
-    decoder.set_cmn(cmn)
-
-
-def _set_beams(decoder, beams) -> None:
-    for key, value in zip(("beam", "wbeam", "pbeam"), beams):
-        decoder.config[key] = value
-
-
 class Aligner:
     """Forced aligner holding one pocketsphinx decoder (loaded on first use, reused after).
 
@@ -356,7 +163,7 @@ class Aligner:
         self.min_score = min_score
         if len(self.beams) != 3 or any(len(b) != 3 for b in self.retry_beams):
             raise DamError("beams must be (beam, wbeam, pbeam) triples")
-        self._user = _read_user_lexicon(lexicon) if lexicon is not None else {}
+        self._user = read_user_lexicon(lexicon) if lexicon is not None else {}
         self._decoders: dict[str, object] = {}
         self._initial_cmn: dict[str, str] = {}
         self._guessed: dict[str, tuple[str, ...]] = {}
@@ -371,7 +178,7 @@ class Aligner:
             return
         with tempfile.TemporaryDirectory(prefix="dam-lexicon-") as tmp:
             path = Path(tmp) / "merged.dict"
-            _merged_dict(self._user, path)
+            merged_dictionary(self._user, path)
             yield str(path)
 
     def _decoder(self, kind: str):
@@ -407,9 +214,9 @@ class Aligner:
             phones, guess = None, False
             base = decoder.lookup_word(word[:-2]) if word.endswith("'s") else None
             if base is not None:
-                phones = _possessive(base.split())
+                phones = possessive(base.split())
             if phones is None and self.g2p:
-                phones, guess = _g2p(word), True
+                phones, guess = g2p(word), True
             if phones is None:
                 missing.append(word)
                 continue
@@ -431,36 +238,36 @@ class Aligner:
     def _word_pass(self, pcm: bytes, words: list[str], optional: list[bool]) -> list[str] | None:
         """Decode the transcript's grammar with optional words; the words heard in order, or None."""
         decoder = self._decoder("align")
-        _fresh(decoder, self._initial_cmn["align"])
+        fresh(decoder, self._initial_cmn["align"])
         # Epsilon arcs make the bracketed hesitations optional; their segments have no word, so the
         # state-level pass cannot start from this one: _phone_pass realigns the words heard.
         arcs = [(i, i + 1, 0.5 if opt else 1.0, w) for i, (w, opt) in enumerate(zip(words, optional))]
         arcs += [(i, i + 1, 0.5) for i, opt in enumerate(optional) if opt]
         decoder.add_fsg("_optional", decoder.create_fsg("_optional", 0, len(words), arcs))
         decoder.activate_search("_optional")
-        _decode(decoder, pcm)
+        decode(decoder, pcm)
         if decoder.hyp() is None:
             return None
-        heard = [_ALT.sub("", s.word) for s in decoder.seg() if not _is_filler(s.word)]
+        heard = [base_word(s.word) for s in decoder.seg() if not is_filler(s.word)]
         required = [w for w, opt in zip(words, optional) if not opt]
         it = iter(heard)  # the required words must all be there, in order
         return heard if all(any(h == r for h in it) for r in required) else None
 
-    def _phone_pass(self, pcm: bytes, words: list[str]) -> _Pass | None:
+    def _phone_pass(self, pcm: bytes, words: list[str]) -> Pass | None:
         """Word pass over exactly ``words``, then the state-level pass; None if the path was lost."""
         decoder = self._decoder("align")
-        _fresh(decoder, self._initial_cmn["align"])
+        fresh(decoder, self._initial_cmn["align"])
         decoder.set_align_text(" ".join(words))
-        _decode(decoder, pcm)
-        if decoder.hyp() is None or [_ALT.sub("", s.word) for s in decoder.seg() if not _is_filler(s.word)] != words:
+        decode(decoder, pcm)
+        if decoder.hyp() is None or [base_word(s.word) for s in decoder.seg() if not is_filler(s.word)] != words:
             return None
         decoder.set_alignment()
-        _decode(decoder, pcm)
+        decode(decoder, pcm)
         phones, word_tier, pauses, score, speech = [], [], [], 0, 0
         for w in decoder.get_alignment():
-            filler = _is_filler(w.name)
+            filler = is_filler(w.name)
             if not filler:
-                word_tier.append((w.start, w.start + w.duration, _ALT.sub("", w.name)))
+                word_tier.append((w.start, w.start + w.duration, base_word(w.name)))
             for p in w:
                 label = SIL if filler or p.name.startswith("+") else p.name
                 if label != SIL:
@@ -471,13 +278,13 @@ class Aligner:
                     phones[-1] = (phones[-1][0], p.start + p.duration, SIL)
                 else:
                     phones.append((p.start, p.start + p.duration, label))
-        return _Pass(phones, word_tier, score / speech if speech else None, pauses)
+        return Pass(phones, word_tier, score / speech if speech else None, pauses)
 
     def _recognize(self, pcm: bytes) -> list[str]:
         decoder = self._decoder("recognize")
-        _fresh(decoder, self._initial_cmn["recognize"])
-        _decode(decoder, pcm)
-        return [_ALT.sub("", s.word) for s in decoder.seg() if not _is_filler(s.word)]
+        fresh(decoder, self._initial_cmn["recognize"])
+        decode(decoder, pcm)
+        return [base_word(s.word) for s in decoder.seg() if not is_filler(s.word)]
 
     def _mismatch(self, name: str, words, why: str) -> AlignmentError:
         return AlignmentError(f"{name}: the transcript does not match the speech ({why}); check the transcript "
@@ -516,7 +323,7 @@ class Aligner:
         if rate < SAMPLE_RATE:
             warnings.warn(f"{name}: {rate} Hz audio has nothing above {rate // 2} Hz, the acoustic model expects "
                           f"16 kHz; alignment will be less accurate", AudioQualityWarning, stacklevel=2)
-        pcm = _pcm16k(x, rate)
+        pcm = pcm16k(x, rate)
         transcript = None
         if text is not None:
             decoder = self._decoder("align")
@@ -524,11 +331,11 @@ class Aligner:
             words, optional = transcript.words, [t.optional for t in transcript.tokens]
             if not words:
                 raise AlignmentError(f"the transcript for {name} has no words to align ({text[:60]!r})")
-            if not _has_speech(pcm):
+            if not has_speech(pcm):
                 raise AlignmentError(f"{name}: no speech found (silence only), but the transcript has words "
                                      f"({' '.join(words[:8])})")
         else:
-            words = self._recognize(pcm) if _has_speech(pcm) else []
+            words = self._recognize(pcm) if has_speech(pcm) else []
             optional = [False] * len(words)
         base = dict(source="transcript" if transcript else "recognized", sample_rate=rate, duration=duration,
                     noise=transcript.noise if transcript else ())
@@ -542,13 +349,13 @@ class Aligner:
         try:
             for beams in (self.beams, *self.retry_beams):
                 attempts.append(beams)
-                _set_beams(decoder, beams)
+                set_beams(decoder, beams)
                 heard = self._word_pass(pcm, words, optional) if any(optional) else words
                 result = self._phone_pass(pcm, heard) if heard is not None else None
                 if result is not None:
                     break
         finally:
-            _set_beams(decoder, self.beams)
+            set_beams(decoder, self.beams)
         if result is None:
             raise self._mismatch(name, words, f"it could not be followed through the audio even with beams "
                                               f"widened to {attempts[-1][0]:g}")
@@ -562,25 +369,7 @@ class Aligner:
         info = AlignmentInfo(words=tuple(heard), beams=attempts[-1], attempts=tuple(attempts), score=result.score,
                              skipped=_skipped(transcript.tokens, heard) if transcript else (), guessed=guessed,
                              **base)
-        return AlignedSpeech(*_to_seconds(result.phones, result.words, duration), info=info)
-
-
-def _to_seconds(phones, words, duration: float):
-    """Frame intervals -> seconds, each boundary computed once (``frame / 100``), so neighbours
-    share the same float; the last phone is stretched (or a SIL added) to the end of the audio."""
-    out = [(s / FRAME_RATE, e / FRAME_RATE, lab) for s, e, lab in phones]
-    word_tier = [(s / FRAME_RATE, e / FRAME_RATE, w) for s, e, w in words]
-    last_start, last_end, last = out[-1]
-    end = max(duration, last_end)
-    if last == SIL or end - last_end < 1.0 / FRAME_RATE:
-        out[-1] = (last_start, end, last)
-        if word_tier and word_tier[-1][1] == last_end and last != SIL:
-            word_tier[-1] = (word_tier[-1][0], end, word_tier[-1][2])
-    else:
-        out.append((last_end, end, SIL))
-    if out[0][0] > 0:
-        out.insert(0, (0.0, out[0][0], SIL))
-    return out, word_tier
+        return AlignedSpeech(*to_seconds(result.phones, result.words, duration), info=info)
 
 
 def _skipped(tokens, heard: list[str]) -> tuple[str, ...]:
@@ -602,13 +391,6 @@ def align(audio, text: str | None = None, *, lexicon=None, sample_rate: int | No
     return Aligner(lexicon=lexicon, **options).align(audio, text, sample_rate=sample_rate)
 
 
-# -- many files --------------------------------------------------------------------------------
-
-#: Audio files a folder may hold, and the transcripts that may sit beside them (same stem).
-AUDIO_SUFFIXES = (".wav", ".flac", ".ogg", ".raw", ".pcm")
-TRANSCRIPT_SUFFIXES = (".txt", ".lab")
-
-
 def read_transcript(path: str | os.PathLike) -> str:
     """The text of a transcript file (UTF-8); errors name the file."""
     path = Path(path)
@@ -617,39 +399,3 @@ def read_transcript(path: str | os.PathLike) -> str:
             return path.read_text(encoding="utf-8")
     except UnicodeDecodeError:
         raise FormatError(path, "not a UTF-8 text transcript") from None
-
-
-def batch_items(folder: str | os.PathLike, out: str | os.PathLike) -> list:
-    """One :class:`crossmap.batch.Item` per audio file of ``folder``: input ``(audio, transcript)``
-    (the transcript is the same stem's ``.txt`` or ``.lab``; without one, ``(audio,)`` and the words
-    are recognized), output ``out/<stem>.TextGrid``."""
-    from crossmap.batch import Item
-
-    folder = Path(folder)
-    if not folder.is_dir():
-        raise FormatError(folder, "not a folder of recordings")
-    audio = sorted(p for p in folder.iterdir() if p.suffix.lower() in AUDIO_SUFFIXES and p.is_file())
-    if not audio:
-        raise FormatError(folder, f"no audio files ({' '.join(AUDIO_SUFFIXES)})")
-    items = []
-    for a in audio:
-        text = next((t for t in map(a.with_suffix, TRANSCRIPT_SUFFIXES) if t.is_file()), None)
-        items.append(Item((a,) if text is None else (a, text), Path(out) / f"{a.stem}.TextGrid"))
-    return items
-
-
-@functools.lru_cache(maxsize=4)
-def _worker_aligner(lexicon: str | None) -> "Aligner":
-    """One aligner per process and lexicon: a batch worker loads the models once."""
-    return Aligner(lexicon=lexicon)
-
-
-def align_item(item, lexicon: str | None = None) -> Path:
-    """Batch task: align ``item.input`` (audio[, transcript]) and write ``item.output`` (TextGrid)."""
-    from crossmap.io import save
-
-    audio, *text = item.input
-    result = _worker_aligner(None if lexicon is None else str(lexicon)).align(
-        audio, read_transcript(text[0]) if text else None)
-    save(result, item.output, format="textgrid")
-    return item.output

@@ -24,26 +24,8 @@ import heapq
 
 import numpy as np
 
-from dam.model.dominance import CLAMP, animeme
 
-__all__ = ["joint_derivatives", "node_costs", "astar", "viterbi", "select_modes"]
-
-
-def joint_derivatives(coef, *, clamp: float = CLAMP):
-    """Animeme values and first two derivatives (in ``u``) at its start and end.
-
-    Parameters
-    ----------
-    coef : (n_units, n_controls, M+1)
-
-    Returns
-    -------
-    start, end : (n_units, 3, n_controls) ``d^r A/du^r`` at ``u = 0`` and ``u = 1``, ``r = 0, 1, 2``
-    """
-    coef = np.asarray(coef, dtype=np.float64)
-    start = np.stack([animeme(np.zeros(coef.shape[:2]), coef, clamp=clamp, order=r) for r in range(3)], axis=1)
-    end = np.stack([animeme(np.ones(coef.shape[:2]), coef, clamp=clamp, order=r) for r in range(3)], axis=1)
-    return start, end
+__all__ = ["node_costs", "astar", "viterbi", "select_modes"]
 
 
 def node_costs(unit_table, context_cost, durations, start, end, *, w_c: float = 1000.0, w_s: float = 1.0,
@@ -57,7 +39,7 @@ def node_costs(unit_table, context_cost, durations, start, end, *, w_c: float = 
     context_cost : (n_phones, G) float
         ``E_c`` of each occurrence's modes; +inf where the mode does not exist.
     durations : (n_phones,) d_j in seconds
-    start, end : (n_units, 3, n_controls) from :func:`joint_derivatives`
+    start, end : (n_units, 3, n_controls) from :func:`dam.model.dominance.joint_derivatives`
     w_c, w_s : float
     time_unit : float
         Seconds per unit of absolute time in the derivatives; synthesis uses the model's training

@@ -12,43 +12,13 @@ import numpy as np
 
 from crossmap.core.curves import Curves
 
-from dam.model import dominance as dm
-from dam.checks import as_alignment, frame_times, target_ranges, warn_unseen
 from dam.errors import DamError
+from dam.model import dominance as dm
 from dam.phones.arpabet import SIL, VISEME_CLASS
+from dam.synthesis.request import request
 from dam.synthesis.search import node_costs, select_modes
 
-__all__ = ["phone_indices", "choose_modes", "synthesize"]
-
-
-def phone_indices(phones, counts, labels) -> tuple[np.ndarray, dict[str, str]]:
-    """Index of each label in the trained ``phones``; unseen phones back off to the most frequent
-    trained phone of their viseme class, else to SIL.
-
-    Parameters
-    ----------
-    phones : sequence of str, the trained phones
-    counts : (n_phones,) training occurrences of each
-    labels : sequence of str, the phones to synthesize
-
-    Returns
-    -------
-    idx : (n_labels,) int
-    unseen : {phone: stand-in} for every unseen phone
-    """
-    index = {p: i for i, p in enumerate(phones)}
-    unseen = {}
-    for p in set(labels) - set(index):
-        same = [q for q in phones if VISEME_CLASS[q] == VISEME_CLASS[p]]
-        if same:
-            unseen[p] = max(same, key=lambda q: (counts[index[q]], q))
-        elif SIL in index:
-            unseen[p] = SIL
-        else:
-            raise DamError(f"phone {p} was never seen in training, nor any phone of its viseme class "
-                           f"({VISEME_CLASS[p]}), nor SIL; the model knows: {', '.join(phones)}")
-    idx = np.array([index[p] if p in index else index[unseen[p]] for p in labels], dtype=np.int64)
-    return idx, unseen
+__all__ = ["choose_modes", "synthesize"]
 
 
 def choose_modes(model, idx, labels, durations) -> np.ndarray:
@@ -95,14 +65,10 @@ def synthesize(model, alignment, fps: float | None = None, *, rig=None, ranges=N
     -------
     crossmap.Curves with the model's controls
     """
-    alignment = as_alignment(alignment)
-    fps = model.fps if fps is None else fps
-    times = frame_times(alignment, fps)
-    bounds = target_ranges(model.controls, rig, ranges)
-    labels = alignment.labels
-    idx, unseen = phone_indices(model.phones, model.counts, labels)
-    warn_unseen(unseen)
-    s, d = alignment.starts, alignment.durations
+    req = request(alignment, fps, trained_fps=model.fps, controls=model.controls, phones=model.phones,
+                  counts=model.counts, rig=rig, ranges=ranges)
+    idx, labels = req.phones, req.alignment.labels
+    s, d = req.alignment.starts, req.alignment.durations
     if modes is None:
         modes = choose_modes(model, idx, labels, d)
     else:
@@ -111,9 +77,7 @@ def synthesize(model, alignment, fps: float | None = None, *, rig=None, ranges=N
             raise DamError(f"modes must give each of the {len(idx)} phones one of its modes")
     units = model.unit_offset[idx] + modes
     st = model.settings
-    values = dm.concatenation(times, s, d, model.sigma, model.coef, labels=idx, units=units, eps=st["eps"],
+    values = dm.concatenation(req.times, s, d, model.sigma, model.coef, labels=idx, units=units, eps=st["eps"],
                               delta=st["delta"], centre=st["centre"], exponent=st["exponent"], cutoff=st["cutoff"],
                               clamp=st["clamp"])
-    if bounds is not None:
-        np.clip(values, bounds[:, 0], bounds[:, 1], out=values)
-    return Curves(values, model.controls, fps)
+    return req.curves(values, model.controls)

@@ -1,0 +1,87 @@
+"""Model files of every lip-sync estimator: crossmap NPZ kinds with one header convention.
+
+A model file is a crossmap NPZ file (``allow_pickle=False``): a JSON ``meta`` entry and numeric
+arrays. ``meta`` holds ``kind`` (``dam``, ``cohen_massaro``, ``mmm`` ...), crossmap's container
+``format_version`` and, from here, ``model_format_version`` and the estimator's parameters;
+each estimator adds its own fields (control names, phone set, training frame rate ...). Each
+estimator's module registers its kind with :func:`register_model` (below them all: no estimator
+imports another), and ``pyproject.toml`` names those modules (entry points
+``crossmap.npz_kinds``), so ``crossmap.load("m.npz")`` returns the fitted estimator whatever was
+imported before.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable, Mapping
+
+from sklearn.utils.validation import check_is_fitted
+
+from crossmap.errors import FormatError
+from crossmap.io import load, save
+from crossmap.io.npz import register_kind
+
+from dam.errors import DamError
+
+__all__ = ["MODEL_FORMAT_VERSION", "MODEL_KINDS", "register_model", "header", "save_model", "load_model"]
+
+MODEL_FORMAT_VERSION = 1
+
+#: kind -> estimator class, of every registered lip-sync model
+MODEL_KINDS: dict[str, type] = {}
+
+
+def header(meta: Mapping, key: str):
+    """``meta[key]``, or a clear error naming the missing header field."""
+    if key not in meta:
+        raise DamError(f"model header lacks {key!r}")
+    return meta[key]
+
+
+def _known_params(cls, params: Mapping) -> dict:
+    """The saved parameters the class still takes (a newer file may carry more); JSON lists back to tuples."""
+    keys = cls().get_params().keys()
+    return {k: tuple(v) if isinstance(v, list) else v for k, v in dict(params).items() if k in keys}
+
+
+def register_model(kind: str, cls: type, to_arrays: Callable, from_arrays: Callable) -> None:
+    """Make fitted ``cls`` estimators files of ``kind``.
+
+    Parameters
+    ----------
+    to_arrays : ``to_arrays(est) -> (meta, arrays)``
+        The estimator's own header fields and arrays (the common header is added here).
+    from_arrays : ``from_arrays(est, meta, arrays) -> est``
+        Fills ``est``, made with the file's parameters, with what ``to_arrays`` wrote.
+    """
+    def save_arrays(est):
+        check_is_fitted(est)
+        meta, arrays = to_arrays(est)
+        return {"model_format_version": MODEL_FORMAT_VERSION, "params": est.get_params(), **meta}, arrays
+
+    def load_arrays(meta, arrays):
+        version = meta.get("model_format_version")
+        if not isinstance(version, int):
+            raise DamError(f"{kind} model file has no model_format_version")
+        if version > MODEL_FORMAT_VERSION:
+            raise DamError(f"{kind} model_format_version {version} is newer than this dam supports "
+                           f"({MODEL_FORMAT_VERSION}); upgrade dam to read it")
+        return from_arrays(cls(**_known_params(cls, meta.get("params", {}))), meta, arrays)
+
+    register_kind(kind, cls, save_arrays, load_arrays)
+    MODEL_KINDS[kind] = cls
+
+
+def save_model(estimator, path: str | os.PathLike) -> None:
+    """Write a fitted lip-sync estimator to ``path`` (.npz), atomically (same as ``crossmap.save``)."""
+    if not isinstance(estimator, tuple(MODEL_KINDS.values())):
+        raise DamError(f"cannot save a {type(estimator).__name__} as a lip-sync model")
+    save(estimator, path)
+
+
+def load_model(path: str | os.PathLike):
+    """Read a model file written by :func:`save_model` (or ``crossmap.save``)."""
+    obj = load(path)
+    if not isinstance(obj, tuple(MODEL_KINDS.values())):
+        raise FormatError(path, f"holds a {type(obj).__name__}, not a lip-sync model")
+    return obj

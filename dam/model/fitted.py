@@ -1,0 +1,99 @@
+"""A trained DAM: the arrays of every phone's modes, animemes and dominance widths.
+
+============  ==================================  =============================================
+name          shape                               meaning
+============  ==================================  =============================================
+n_modes       (n_phones,) int64                   modes of each trained phone
+coef          (n_units, n_controls, degree+1)     animeme coefficients, unit = phone-major mode
+sigma         (n_phones, n_controls)              dominance width σ per phone and control
+context_cost  (n_phones, n_classes, n_classes, G)  ``E_c = −log P(g | p, prev, next)``, inf = no mode
+counts        (n_phones,) int64                   training occurrences of each phone
+============  ==================================  =============================================
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+import numpy as np
+
+from dam.errors import DamError
+from dam.model.dominance import joint_derivatives
+from dam.model.modes import CLASSES
+from dam.phones.arpabet import PHONES
+
+__all__ = ["DamModel"]
+
+
+class DamModel:
+    """Trained Dominated Animeme Models of every phone (the arrays of the module's table).
+
+    Parameters
+    ----------
+    controls : sequence of str, n_controls
+    phones : sequence of str, n_phones, the trained phones
+    n_modes, coef, sigma, context_cost, counts : arrays, see the module docstring
+    fps : float, training frame rate
+    settings : dict, the training settings: every parameter of :class:`dam.DAM`
+    training : dict, training statistics (error per control, iterations, time)
+    """
+
+    def __init__(self, *, controls, phones, n_modes, coef, sigma, context_cost, counts, fps: float,
+                 settings: Mapping, training: Mapping | None = None):
+        self.controls = tuple(str(c) for c in controls)
+        self.phones = tuple(str(p) for p in phones)
+        self.n_modes = np.asarray(n_modes, dtype=np.int64)
+        self.coef = np.asarray(coef, dtype=np.float64)
+        self.sigma = np.asarray(sigma, dtype=np.float64)
+        self.context_cost = np.asarray(context_cost, dtype=np.float64)
+        self.counts = np.asarray(counts, dtype=np.int64)
+        self.fps = float(fps)
+        self.settings = dict(settings)
+        self.training = dict(training or {})
+        self._check()
+        self.unit_offset = np.r_[0, np.cumsum(self.n_modes)[:-1]].astype(np.int64)
+        self.class_index = {c: i for i, c in enumerate(CLASSES)}
+        self._joints = None
+
+    def _check(self) -> None:
+        P, K = len(self.phones), len(self.controls)
+        if len(set(self.controls)) != K or K == 0:
+            raise DamError(f"controls must be unique and non-empty, got {list(self.controls)}")
+        bad = [p for p in self.phones if p not in PHONES]
+        if bad or len(set(self.phones)) != P or P == 0:
+            raise DamError(f"phones must be unique ARPAbet/SIL labels, got {list(self.phones)}")
+        if self.n_modes.shape != (P,) or (self.n_modes < 1).any():
+            raise DamError(f"n_modes must be ({P},) positive, got shape {self.n_modes.shape}")
+        n_units, G = int(self.n_modes.sum()), int(self.n_modes.max())
+        expect = {"coef": (self.coef, (n_units, K, None)), "sigma": (self.sigma, (P, K)),
+                  "context_cost": (self.context_cost, (P, len(CLASSES), len(CLASSES), G)),
+                  "counts": (self.counts, (P,))}
+        for name, (a, shape) in expect.items():
+            if a.ndim != len(shape) or any(n is not None and n != m for n, m in zip(shape, a.shape)):
+                raise DamError(f"{name} must have shape {tuple('*' if n is None else n for n in shape)}, "
+                               f"got {a.shape}")
+        if not (np.isfinite(self.coef).all() and np.isfinite(self.sigma).all() and (self.sigma > 0).all()):
+            raise DamError("coef and sigma must be finite, sigma > 0")
+        if np.isnan(self.context_cost).any():
+            raise DamError("context_cost contains NaN")
+        if not (np.isfinite(self.fps) and self.fps > 0):
+            raise DamError(f"fps must be positive, got {self.fps}")
+
+    @property
+    def degree(self) -> int:
+        return self.coef.shape[-1] - 1
+
+    @property
+    def n_units(self) -> int:
+        return self.coef.shape[0]
+
+    @property
+    def joints(self):
+        """(start, end): animeme values and derivatives at ``u = 0, 1`` of every unit (cached)."""
+        if self._joints is None:
+            self._joints = joint_derivatives(self.coef, clamp=self.settings["clamp"])
+        return self._joints
+
+    def __repr__(self) -> str:
+        return (f"DamModel({len(self.phones)} phones, {self.n_units} modes, {len(self.controls)} controls, "
+                f"degree {self.degree})")

@@ -1,0 +1,90 @@
+"""What every lip-sync estimator's ``predict`` starts from, and how it ends.
+
+:func:`request` checks the alignment, lays out the output frames, resolves the ranges to clip to
+(a rig's or given ones) and maps each phone to a trained one (:func:`phone_indices`: an unseen
+phone backs off to its viseme class, one warning names them all); :meth:`Request.curves` clips the
+synthesized values and makes them :class:`crossmap.Curves`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from crossmap.core.curves import Curves
+
+from dam.checks import as_alignment, frame_times, target_ranges, warn_unseen
+from dam.errors import DamError
+from dam.phones.alignment import Alignment
+from dam.phones.arpabet import SIL, VISEME_CLASS
+
+__all__ = ["Request", "request", "phone_indices"]
+
+
+def phone_indices(phones, counts, labels) -> tuple[np.ndarray, dict[str, str]]:
+    """Index of each label in the trained ``phones``; unseen phones back off to the most frequent
+    trained phone of their viseme class, else to SIL.
+
+    Parameters
+    ----------
+    phones : sequence of str, the trained phones
+    counts : (n_phones,) training occurrences of each
+    labels : sequence of str, the phones to synthesize
+
+    Returns
+    -------
+    idx : (n_labels,) int
+    unseen : {phone: stand-in} for every unseen phone
+    """
+    index = {p: i for i, p in enumerate(phones)}
+    unseen = {}
+    for p in set(labels) - set(index):
+        same = [q for q in phones if VISEME_CLASS[q] == VISEME_CLASS[p]]
+        if same:
+            unseen[p] = max(same, key=lambda q: (counts[index[q]], q))
+        elif SIL in index:
+            unseen[p] = SIL
+        else:
+            raise DamError(f"phone {p} was never seen in training, nor any phone of its viseme class "
+                           f"({VISEME_CLASS[p]}), nor SIL; the model knows: {', '.join(phones)}")
+    idx = np.array([index[p] if p in index else index[unseen[p]] for p in labels], dtype=np.int64)
+    return idx, unseen
+
+
+@dataclass(frozen=True, eq=False)
+class Request:
+    """A prediction to make.
+
+    Attributes
+    ----------
+    alignment : Alignment
+    fps : float
+    times : (n_frames,) float64
+        Output frames ``i / fps`` from 0 to the alignment's end.
+    bounds : (n_controls, 2) float64 or None
+        Ranges to clip each control to.
+    phones : (n_phones,) int64
+        Index of each occurrence's (stand-in) trained phone.
+    """
+
+    alignment: Alignment
+    fps: float
+    times: np.ndarray
+    bounds: np.ndarray | None
+    phones: np.ndarray
+
+    def curves(self, values, controls) -> Curves:
+        """``values (n_frames, n_controls)`` clipped to the bounds, as Curves."""
+        if self.bounds is not None:
+            np.clip(values, self.bounds[:, 0], self.bounds[:, 1], out=values)
+        return Curves(values, controls, self.fps)
+
+
+def request(alignment, fps, *, trained_fps: float, controls, phones, counts, rig=None, ranges=None) -> Request:
+    """Check a prediction's inputs (see the module docstring); ``fps`` None means ``trained_fps``."""
+    alignment = as_alignment(alignment)
+    fps = trained_fps if fps is None else fps
+    idx, unseen = phone_indices(phones, counts, alignment.labels)
+    warn_unseen(unseen)
+    return Request(alignment, fps, frame_times(alignment, fps), target_ranges(controls, rig, ranges), idx)
