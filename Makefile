@@ -11,7 +11,7 @@ PLAYWRIGHT := .tools/node_modules/playwright-core
 MODEL_VIEWER := .tools/node_modules/@google/model-viewer
 NPM_INSTALL := npm install --silent --no-save --no-fund --no-audit --prefix .tools
 
-.PHONY: demo test characters notebooks bench clean
+.PHONY: demo test test-slow characters notebooks bench clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -28,10 +28,16 @@ $(GLTF_VALIDATOR) $(PLAYWRIGHT) $(MODEL_VIEWER) &:
 	command -v npm >/dev/null && $(NPM_INSTALL) gltf-validator@2.0.0-dev.3.10 playwright-core@1.66.0 @google/model-viewer@4.4.0 \
 	  || echo "make: could not install the node tools (no npm, or the registry is unreachable): their tests will be skipped" >&2
 
-# pytest exits 5 when it collects nothing: say so, a run that tests nothing is a failure.
+# One pytest worker per core (pytest-xdist), a test file's tests on one worker so its module
+# fixtures are built once. pytest exits 5 when it collects nothing: say so, a run that tests
+# nothing is a failure. `make test-slow` runs what the default run leaves out (notebooks that
+# train on a corpus, long checks): about ten minutes more.
 test: $(STAMP) $(GLTF_VALIDATOR) $(PLAYWRIGHT) $(MODEL_VIEWER)
-	$(BIN)/python -m pytest -q; rc=$$?; \
+	$(BIN)/python -m pytest -q -n auto --dist loadfile; rc=$$?; \
 	if [ $$rc -eq 5 ]; then echo "make test: pytest collected no tests" >&2; fi; exit $$rc
+
+test-slow: $(STAMP) $(GLTF_VALIDATOR) $(PLAYWRIGHT) $(MODEL_VIEWER)
+	$(BIN)/python -m pytest -q -n auto --dist loadfile -m slow
 
 characters: $(STAMP)
 	$(BIN)/crossmap characters --out meshes

@@ -111,17 +111,22 @@ def test_modules_stay_small():
     assert not long, long
 
 
-@pytest.mark.parametrize("kind, make", [
-    ("mapper", "crossmap.mapper"),
-    ("dam", "dam"), ("cohen_massaro", "dam"), ("mmm", "dam"),
-])
+@pytest.fixture(scope="module")
+def kind_files(tmp_path_factory):
+    """One file of every NPZ kind, written by one interpreter (which then knows every kind)."""
+    folder = tmp_path_factory.mktemp("kinds")
+    paths = {kind: folder / f"{kind}.npz" for kind in _MAKE}
+    code = "\n".join(_MAKE[kind].format(path=str(path)) for kind, path in paths.items())
+    subprocess.run([sys.executable, "-c", code], check=True, cwd=folder)
+    return paths
+
+
+@pytest.mark.parametrize("kind", ["mapper", "dam", "cohen_massaro", "mmm"])
 @pytest.mark.parametrize("first", ["crossmap", "dam"])
-def test_every_file_kind_loads_in_a_fresh_interpreter(tmp_path, kind, make, first):
+def test_every_file_kind_loads_in_a_fresh_interpreter(kind_files, kind, first):
     """`import X; crossmap.load(path)` reads every NPZ kind, whichever package was imported first."""
-    path = tmp_path / f"{kind}.npz"
-    subprocess.run([sys.executable, "-c", _MAKE[kind].format(path=str(path))], check=True, cwd=tmp_path)
-    code = f"import {first}\nimport crossmap\nprint(type(crossmap.load({str(path)!r})).__name__)"
-    out = subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, text=True, cwd=tmp_path)
+    code = f"import {first}\nimport crossmap\nprint(type(crossmap.load({str(kind_files[kind])!r})).__name__)"
+    out = subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, text=True)
     assert out.stdout.strip() == _TYPE[kind]
 
 

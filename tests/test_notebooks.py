@@ -7,6 +7,9 @@ import pytest
 from nbclient import NotebookClient
 
 NOTEBOOKS = sorted((Path(__file__).resolve().parents[1] / "notebooks").glob("*.ipynb"))
+#: notebooks that train and compare lip-sync models on a corpus take minutes: they run with
+#: `pytest -m slow` (and `make notebooks`), not in the default suite
+SLOW = {"02-train-and-synthesize.ipynb", "03-compare-with-baselines.ipynb"}
 
 
 def test_there_are_notebooks():
@@ -33,7 +36,8 @@ def test_committed_notebooks_carry_their_outputs(path):
     assert any("image/png" in o.get("data", {}) for c in code for o in c.outputs)
 
 
-@pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.name)
+@pytest.mark.parametrize("path", [pytest.param(p, marks=[pytest.mark.slow] if p.name in SLOW else [])
+                                  for p in NOTEBOOKS], ids=lambda p: p.name)
 def test_notebook_executes(path, tmp_path, monkeypatch):
     monkeypatch.setenv("MPLBACKEND", "Agg")
     nb = nbformat.read(path, as_version=4)
