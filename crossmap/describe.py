@@ -38,12 +38,19 @@ def _(rig: Rig) -> dict:
 
 @describe.register
 def _(capture: Capture) -> dict:
+    from .trackers import TRACKERS, tracker_of
+
     gaps = np.isnan(capture.points).any(axis=2)
-    return {
+    info = {
         "n_frames": capture.n_frames, "n_markers": capture.n_markers, "fps": capture.fps,
         "duration_s": capture.duration, "units": capture.units, "labels": list(capture.labels),
         "gap_fraction": float(gaps.mean()) if gaps.size else 0.0,
     }
+    tracker = tracker_of(capture.labels)
+    if tracker:   # landmarks: a range instead of hundreds of labels, and the frames the face was lost in
+        info["labels"] = f"{capture.labels[0]} ... {capture.labels[-1]}"
+        info = {"tracker": TRACKERS[tracker][2], **info, "frames_lost": int(gaps.all(axis=1).sum())}
+    return info
 
 
 @describe.register

@@ -62,6 +62,8 @@ from .capture import Capture
 from .correspond import CorrespondenceWarning, correspond, region_scales, similarity_transform
 from .curves import Curves
 from .displacements import Stabilized, check_capture_units, fullest_frame, gather, head_rigid_columns, stabilize_take
+from .prior import ControlPrior, default_prior, noise_variance, prior_rows
+from .trackers import landmark_rig, rest_frame, tracker_of
 from .errors import CaptureError, CrossmapError
 from .io.keys import KeyFaces
 from .rig import Rig
@@ -72,6 +74,7 @@ __all__ = ["CrossMapper", "Retarget", "ROUTES", "rig_fingerprint", "load_mapper"
 ROUTES = ("geometric", "key-face", "trained")
 FACES = ("auto", "same", "other")
 CORRESPONDENCE = ("auto", "labels", "vertices", "closest")
+PRIORS = ("auto", "on", "off")
 
 #: ``face="auto"`` takes the capture for the character's own face when, after the best similarity
 #: of its head-rigid markers onto the rig's head-rigid sites (which no expression moves), their RMS
@@ -205,11 +208,18 @@ class CrossMapper(BaseEstimator):
         Trained route: folds of whole takes (contiguous blocks of frames with one take).
     progress : bool
         Progress bars while solving long takes.
+    prior : {"auto", "on", "off"} or ControlPrior
+        Geometric route: a Gaussian prior over control combinations (:mod:`crossmap.prior`) in the
+        solve. ``auto``: the virtual actor's default prior for landmark-tracker captures
+        (:mod:`crossmap.trackers`), none for marker captures; ``on``: the default prior for any
+        capture; a :class:`~crossmap.prior.ControlPrior`: that one.
+    prior_weight : float >= 0
+        Multiplies the prior's weight, the data term's estimated noise variance.
     """
 
     def __init__(self, *, rig=None, route="geometric", l1=0.0, l2=0.0, smooth=None, neutral_frame=None,
                  correspondence="auto", face="auto", region_scale=False, head_markers=None, smooth_head=True,
-                 alphas=None, cv=5, progress=False):
+                 alphas=None, cv=5, progress=False, prior="auto", prior_weight=1.0):
         self.rig = rig
         self.route = route
         self.l1 = l1
@@ -224,6 +234,8 @@ class CrossMapper(BaseEstimator):
         self.alphas = alphas
         self.cv = cv
         self.progress = progress
+        self.prior = prior
+        self.prior_weight = prior_weight
 
     # -- parameters ---------------------------------------------------------------------------
     def _validate_params(self) -> None:
@@ -232,8 +244,11 @@ class CrossMapper(BaseEstimator):
         for name, allowed in (("route", ROUTES), ("face", FACES), ("correspondence", CORRESPONDENCE)):
             if getattr(self, name) not in allowed:
                 raise CrossmapError(f"{name} must be one of {', '.join(allowed)}, got {getattr(self, name)!r}")
-        for name in ("l1", "l2"):
+        for name in ("l1", "l2", "prior_weight"):
             _nonneg(name, getattr(self, name))
+        if not (isinstance(self.prior, ControlPrior) or self.prior in PRIORS):
+            raise CrossmapError(f"prior must be one of {', '.join(PRIORS)} or a crossmap.prior.ControlPrior, "
+                                f"got {self.prior!r}")
         if self.smooth is not None:
             _nonneg("smooth", self.smooth)
         if self.neutral_frame is not None and (isinstance(self.neutral_frame, bool)
@@ -301,18 +316,26 @@ class CrossMapper(BaseEstimator):
                                   method="vertices" if self.correspondence == "vertices" else "labels")
 
     def _fit_geometric(self, capture: Capture) -> None:
-        rig = self.rig
+        rig, head, face = self.rig, self.head_markers, self.face
         neutral = self._neutral_in(capture.n_frames, "the capture")
         frame = int(np.argmax(capture.visible.sum(axis=1))) if neutral is None else neutral
+        tracker = tracker_of(capture.labels)
+        if tracker is not None:
+            # video landmarks: the rig with sites named by them, the tracker's head-rigid landmarks,
+            # displacements from a rest frame (every frame shows every landmark), never "same face"
+            frame = rest_frame(capture) if neutral is None else neutral
+            setup = landmark_rig(rig, capture, neutral=frame)
+            rig, capture = setup.rig, capture.select(setup.labels)
+            head = setup.head if head is None else head
+            face = "other" if face == "auto" else face
         emb = correspond(capture, rig, method=self.correspondence, neutral=frame)
         labels = list(emb.labels)
-        rigid = self._rigid_columns(capture, labels) if self.head_markers is not None else \
+        rigid = head_rigid_columns(capture, labels, head_markers=head) if head is not None else \
             np.flatnonzero(np.isin(emb.markers, head_rigid_markers(emb, rig)))
         if len(rigid) < 3:
             raise CaptureError(f"{len(rigid)} of the capture's markers sit on the rig's head-rigid region; "
                                "stabilization needs 3 (give head_markers)")
         sites = emb.neutral(rig)
-        face = self.face
         if face == "auto":
             face = "same" if emb.method != "closest" and _same_face(
                 capture.points[frame, emb.markers[rigid]] * emb.unit_factor, sites[rigid], rig) else "other"
@@ -345,7 +368,20 @@ class CrossMapper(BaseEstimator):
         self.solved_ = np.arange(rig.n_controls)
         self.base_ = sites[keep]
         self.space_, self.face_, self.method_ = "character", face, emb.method
+        self.tracker_ = tracker or ""
         self._drop_unseen()
+        self._fit_prior(tracker)
+
+    def _fit_prior(self, tracker) -> None:
+        """The prior's rows over the solved controls (:func:`crossmap.prior.prior_rows`), if any."""
+        prior = self.prior
+        if isinstance(prior, str):
+            prior = default_prior() if prior == "on" or (prior == "auto" and tracker) else None
+        if prior is None:
+            return
+        P, p = prior_rows(prior, [self.rig.names[k] for k in self.solved_])
+        if len(P):
+            self.prior_P_, self.prior_p_ = P, p
 
     def _drop_unseen(self) -> None:
         """Controls that (almost) do not move the mapper's markers cannot be solved from them (a
@@ -479,6 +515,9 @@ class CrossMapper(BaseEstimator):
         if not isinstance(capture, Capture):
             raise CrossmapError(f"transform needs a Capture, got {type(capture).__name__}")
         rig = self.rig
+        if tracker_of(capture.labels):   # only the landmarks the mapper uses, without a warning about the rest
+            used = set(self.labels_)
+            capture = capture.select([label for label in capture.labels if label in used])
         X = gather(capture, self.labels_, rig.units)
         check_capture_units(X, self.reference_, capture.units, rig.units)
         neutral = self._neutral_in(capture.n_frames, "the capture")
@@ -509,9 +548,25 @@ class CrossMapper(BaseEstimator):
         targets[np.isnan(targets[:, 0])] = np.nan
         return np.vstack([self.whiten_, np.zeros((pad, K))]), targets
 
+    def _with_prior(self, data: S.SolverData, A, Y):
+        """The basis and targets with the prior's rows, weighted by the noise variance the solve
+        without them leaves (:func:`crossmap.prior.noise_variance`) times ``prior_weight``."""
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", S.UnderdeterminedWarning)
+            w = S.solve_frames(data, Y).w
+        weight = np.sqrt(self.prior_weight * noise_variance(w @ A.T - Y, A.shape[1]))
+        P, p = weight * self.prior_P_, weight * self.prior_p_
+        pad = (-len(P)) % 3
+        A = np.vstack([A, P, np.zeros((pad, A.shape[1]))])
+        Y = np.hstack([Y, np.tile(np.concatenate([p, np.zeros(pad)]), (len(Y), 1))])
+        return A, Y
+
     def _solve(self, A, Y) -> tuple[S.Solution, float]:
         lo, hi = self.lo_[self.solved_], self.hi_[self.solved_]
         data = S.precompute(A, lo, hi, l2=self.l2 * self.scale_, l1=self.l1 * self.scale_)
+        if hasattr(self, "prior_P_"):
+            A, Y = self._with_prior(data, A, Y)
+            data = S.precompute(A, lo, hi, l2=self.l2 * self.scale_, l1=self.l1 * self.scale_)
         if self.smooth == 0 or len(Y) < 3:
             return S.solve_frames(data, Y, progress=self.progress), 0.0
         if self.smooth is None:

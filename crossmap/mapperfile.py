@@ -14,6 +14,7 @@ from sklearn.utils.validation import check_is_fitted
 
 from .errors import CrossmapError, FormatError
 from .mapper import CrossMapper
+from .prior import ControlPrior
 from .rig import Rig
 
 __all__ = ["load_mapper", "MAPPER_VERSION"]
@@ -23,9 +24,9 @@ MAPPER_VERSION = 1
 _ARRAYS = ("rigid_", "reference_", "neutral_", "rotation_", "scales_", "offset_", "basis_", "solved_", "base_",
            "lo_", "hi_")
 #: learned by the trained route only
-_OPTIONAL = ("inv_mean_d_", "inv_mean_w_", "inv_sdd_", "inv_sdw_", "whiten_")
+_OPTIONAL = ("inv_mean_d_", "inv_mean_w_", "inv_sdd_", "inv_sdw_", "whiten_", "prior_P_", "prior_p_")
 _SCALARS = ("names_", "labels_", "rig_fingerprint_", "scale_", "space_", "face_", "method_", "alpha_", "cv_mse_",
-            "forward_mse_", "inv_alpha_")
+            "forward_mse_", "inv_alpha_", "tracker_")
 
 
 def _mapper_to_arrays(m: CrossMapper):
@@ -35,6 +36,8 @@ def _mapper_to_arrays(m: CrossMapper):
         params["alphas"] = [float(a) for a in params["alphas"]]
     if params["head_markers"] is not None:
         params["head_markers"] = [str(h) for h in params["head_markers"]]
+    if isinstance(params["prior"], ControlPrior):
+        params["prior"] = params["prior"].to_dict()
     meta = {"mapper_version": MAPPER_VERSION, "route": m.route, "params": params,
             **{k: _jsonable(getattr(m, k)) for k in _SCALARS if hasattr(m, k)}}
     return meta, {k: np.asarray(getattr(m, k)) for k in _ARRAYS + _OPTIONAL if hasattr(m, k)}
@@ -51,8 +54,11 @@ def _jsonable(v):
 def _mapper_from_arrays(meta, arrays) -> CrossMapper:
     if int(meta.get("mapper_version", 0)) > MAPPER_VERSION:
         raise CrossmapError(f"mapper_version {meta['mapper_version']} is newer than this reader ({MAPPER_VERSION})")
+    params = dict(meta["params"])
+    if isinstance(params.get("prior"), dict):
+        params["prior"] = ControlPrior.from_dict(params["prior"])
     try:
-        m = CrossMapper(**meta["params"])
+        m = CrossMapper(**params)
     except TypeError as e:
         raise CrossmapError(f"unknown mapper parameters ({e})") from None
     for k in _SCALARS:

@@ -3,6 +3,8 @@
 ``load(path)`` and ``save(obj, path, **options)`` dispatch on the suffix (a folder is an OBJ-folder
 rig), or on ``format=`` where one suffix has several formats (``.csv``: curves or Live Link Face;
 ``.json``: curves or key faces, told apart by the document's ``format`` field when reading).
+A format may also recognize its files by content (``sniff``): MediaPipe Face Mesh ``.npz`` and
+``.json`` landmark tracks and OpenFace ``.csv`` files are read as captures that way.
 Each format module ends by registering its formats with :func:`register_format`; other packages
 add theirs the same way (``dam`` registers TextGrid).
 
@@ -88,7 +90,9 @@ def load(path: str | os.PathLike, *, format: str | None = None, **options):
             fmt = _by_name(format)
         else:
             suffix = _suffix(path)
-            fmt = next((f for f in FORMATS.values() if f.load and suffix in f.suffixes), None)
+            readers = [f for f in FORMATS.values() if f.load and suffix in f.suffixes]
+            fmt = next((f for f in readers if f.sniff and _sniffed(f, path)), None) or \
+                next((f for f in readers if not f.sniff), None)
             if fmt is None:
                 known = ", ".join(s or "(folder)" for s in available_formats()["load"])
                 raise FormatError(path, f"unknown format {suffix!r}; readable: {known}")
@@ -110,6 +114,15 @@ def load_as(path: str | os.PathLike, *types: type, **options):
 def load_rig(path: str | os.PathLike, **options) -> Rig:
     """Like :func:`load`, but the file must hold a rig."""
     return load_as(path, Rig, **options)
+
+
+def _sniffed(fmt: Format, path: Path) -> bool:
+    """Whether ``fmt``'s sniffer recognizes ``path``; a file it cannot even open is left to the
+    default reader, whose error names the file."""
+    try:
+        return bool(fmt.sniff(path))
+    except (OSError, ValueError):
+        return False
 
 
 def _format_for_save(obj, path: Path | None, format: str | None) -> Format:
@@ -238,3 +251,4 @@ def _stream_for(stream, binary: bool):
 
 # The built-in formats register themselves on import; the order is each suffix's default.
 from . import objdir, gltf, npz, c3d, trc, curves_csv, livelink, curves_json, keys, anim  # noqa: E402,F401
+from . import mediapipe, openface  # noqa: E402,F401  (content-sniffed; after each suffix's default)

@@ -28,6 +28,11 @@ class Format:
         Saved as a folder: the saver gets the temporary folder ``Path`` to fill.
     marker : str
         For folders: the file every such folder holds, so only those are ever replaced.
+    sniff : callable, optional
+        ``sniff(path) -> bool``: the file is in this format, judged by its content. Reading a
+        suffix several formats share asks their sniffers first (a ``.npz`` holding
+        ``landmarks`` is MediaPipe's, not crossmap's own); without a match the suffix's default
+        (first registered) reader reads it.
     """
 
     name: str
@@ -37,6 +42,7 @@ class Format:
     binary: bool = True
     folder: bool = False
     marker: str = ""
+    sniff: Callable | None = None
 
     def saver(self, obj) -> Callable | None:
         """The saver for ``obj``'s type, or for ``obj`` itself when it is a type (or its nearest base
@@ -52,7 +58,8 @@ FORMATS: dict[str, Format] = {}
 
 
 def register_format(name: str, suffixes, *, load: Callable | None = None, save: Mapping | None = None,
-                    binary: bool = True, folder: bool = False, marker: str = "") -> Format:
+                    binary: bool = True, folder: bool = False, marker: str = "",
+                    sniff: Callable | None = None) -> Format:
     """Add a format to the registry (or replace the one with the same ``name``).
 
     Parameters
@@ -62,8 +69,8 @@ def register_format(name: str, suffixes, *, load: Callable | None = None, save: 
         E.g. ``[".textgrid"]``; matched case-insensitively.
     load : callable ``load(path, **options) -> obj``, optional
     save : mapping ``{type: save(obj, stream, **options)}``, optional
-    binary, folder, marker : see :class:`Format`
+    binary, folder, marker, sniff : see :class:`Format`
     """
-    fmt = Format(name, tuple(s.lower() for s in suffixes), load, dict(save or {}), binary, folder, marker)
+    fmt = Format(name, tuple(s.lower() for s in suffixes), load, dict(save or {}), binary, folder, marker, sniff)
     FORMATS[name] = fmt
     return fmt
