@@ -11,7 +11,16 @@ PLAYWRIGHT := .tools/node_modules/playwright-core
 MODEL_VIEWER := .tools/node_modules/@google/model-viewer
 NPM_INSTALL := npm install --silent --no-save --no-fund --no-audit --prefix .tools
 
-.PHONY: demo test characters notebooks bench clean
+.PHONY: demo test characters notebooks bench clean mediapipe
+
+# MediaPipe's Face Mesh solution (mediapipe.solutions, which bundles its landmark model) ships up to
+# 0.10.21, which pins numpy < 2: it gets a virtual environment of its own so the main one keeps its
+# numpy. `crossmap track`'s worker, tools/tracker_tables.py and benchmarks/trackers.py run in it.
+MEDIAPIPE_VENV := .tools/mediapipe-venv
+mediapipe: $(MEDIAPIPE_VENV)/bin/python
+$(MEDIAPIPE_VENV)/bin/python:
+	$(PYTHON) -m venv $(MEDIAPIPE_VENV)
+	$(MEDIAPIPE_VENV)/bin/python -m pip install --quiet "mediapipe==0.10.21"
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)

@@ -11,6 +11,9 @@ Examples::
     crossmap rig convert meshes/actor actor.glb
     crossmap rig info blender_export/ --units m
     crossmap capture info take.c3d --up z
+    crossmap capture info clip.npz
+    crossmap retarget clip.npz --rig meshes/actor --out clip.csv
+    crossmap retarget webcam.csv --rig meshes/tilly --prior my_curves/*.csv --out webcam.anim
     crossmap retarget take.c3d --rig meshes/tilly --out take.csv --report take-report
     crossmap retarget take.c3d --rig meshes/tilly --keys corpus/keys.json --out take.anim --json
     crossmap retarget corpus/takes --rig meshes/tilly --mapper tilly.npz --out curves/ --jobs 2
@@ -100,7 +103,8 @@ def _cmd_retarget(args) -> int:
 
     job = RetargetJob(rig=args.rig, keys=args.keys, mapper=args.mapper, overrides=_overrides(args),
                       units=args.units, up=args.up, rig_units=args.rig_units, reduce=args.reduce,
-                      max_residual=args.max_residual, progress=not args.quiet)
+                      max_residual=args.max_residual, progress=not args.quiet, prior=tuple(args.prior or ()),
+                      no_prior=args.no_prior, face_width=args.face_width)
     if len(args.captures) > 1 or Path(args.captures[0]).is_dir():
         return _retarget_batch(args, job)
     info, over = retarget_file(job, args.captures[0], args.out, report=args.report)
@@ -248,7 +252,7 @@ def build_parser() -> argparse.ArgumentParser:
     cap = sub.add_parser("capture", help="inspect capture files").add_subparsers(
         dest="capture_command", required=True)
     p = cap.add_parser("info", help="frames, markers, rate, units, gaps of a capture file")
-    p.add_argument("path", help=".c3d, .trc, .csv (Live Link Face or curves) or .npz")
+    p.add_argument("path", help=".c3d, .trc, .csv (Live Link Face, curves or OpenFace), .npz or .json (MediaPipe)")
     p.add_argument("--json", action="store_true", help="print JSON")
     add_units_option(p, "capture")
     p.add_argument("--up", choices=("y", "z"), default="y",
@@ -296,6 +300,13 @@ def _add_retarget(sub) -> None:
     p.add_argument("--reduce", type=float, metavar="TOL", help="key reduction tolerance (.anim .json .glb .gltf)")
     _add_solve_options(p)
     _add_capture_options(p)
+    prior = p.add_mutually_exclusive_group()
+    prior.add_argument("--prior", nargs="+", metavar="CURVES",
+                       help="geometric route: curve files whose control combinations the solve favours (a Gaussian "
+                            "prior; default for video-tracker landmarks: the virtual actor's)")
+    prior.add_argument("--no-prior", action="store_true", help="geometric route: solve video-tracker landmarks without a prior")
+    p.add_argument("--face-width", type=float, metavar="CM",
+                   help="MediaPipe tracks: the face's width in cm, landmarks 234 to 454 (default 13.5)")
     add_batch_options(p, "takes", prefix="batch: ")
     p.add_argument("--suffix", default=".csv", help="batch: the outputs' suffix, which picks their format (.csv)")
     p.add_argument("--pattern", default="*.c3d", help="batch: the captures of a folder (default *.c3d)")

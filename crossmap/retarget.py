@@ -60,6 +60,13 @@ class RetargetJob:
         Limit in mm on every frame's RMS marker residual.
     progress : bool
         Progress bars while solving.
+    prior : tuple of str
+        Curve files whose controls' prior (:func:`crossmap.prior.fit_prior`) the geometric
+        route uses instead of the default; empty: the mapper's ``prior="auto"``.
+    no_prior : bool
+        The geometric route solves without a prior, landmark captures too.
+    face_width : float, optional
+        MediaPipe reader option: the face's width in cm (:mod:`crossmap.io.mediapipe`).
     """
 
     rig: str
@@ -72,8 +79,13 @@ class RetargetJob:
     reduce: float | None = None
     max_residual: float | None = None
     progress: bool = False
+    prior: tuple = field(default=())
+    no_prior: bool = False
+    face_width: float | None = None
 
     def __post_init__(self):
+        if self.prior and self.no_prior:
+            raise CrossmapError("give prior curves or no_prior, not both")
         if self.keys is not None and self.mapper is not None:
             raise CrossmapError("give the key faces (keys) or a mapper file (mapper), not both")
         unknown = [k for k, _ in self.overrides if k not in OVERRIDES]
@@ -96,15 +108,26 @@ class RetargetJob:
         return curves_options(out, reduce=self.reduce, rig=_rig(self.rig, self.rig_units))
 
 
-def load_capture(path, units: str | None = None, up: str = "y") -> Capture:
-    """A capture file, its units overridden when ``units`` is given, turned y-up."""
-    capture = load_as(path, Capture, **({"units": units} if units else {}))
+def load_capture(path, units: str | None = None, up: str = "y", face_width: float | None = None) -> Capture:
+    """A capture file, its units overridden when ``units`` is given (a MediaPipe track's face width
+    when ``face_width`` is), turned y-up."""
+    options = ({"units": units} if units else {}) | ({"face_width": face_width} if face_width else {})
+    capture = load_as(path, Capture, **options)
     return capture if up == "y" else capture.to_y_up(up)
 
 
 @functools.lru_cache(maxsize=4)
 def _rig(path: str, units: str | None):
     return load_rig(path, **({"units": units} if units else {}))
+
+
+@functools.lru_cache(maxsize=4)
+def _prior(paths: tuple):
+    """The prior fitted to the curve files ``paths`` (once per process)."""
+    from .curves import Curves
+    from .prior import fit_prior
+
+    return fit_prior([load_as(p, Curves) for p in paths], source=", ".join(map(str, paths)))
 
 
 @functools.lru_cache(maxsize=4)
@@ -128,7 +151,8 @@ def retarget_capture(job: RetargetJob, capture: Capture) -> tuple[CrossMapper, R
     rig = _rig(job.rig, job.rig_units)
     mapper = _shared_mapper(job)
     if mapper is None:
-        mapper = CrossMapper(rig=rig, progress=job.progress, **dict(job.overrides)).fit(capture)
+        prior = "off" if job.no_prior else _prior(job.prior) if job.prior else "auto"
+        mapper = CrossMapper(rig=rig, progress=job.progress, prior=prior, **dict(job.overrides)).fit(capture)
     return mapper, mapper.retarget(capture)
 
 
@@ -140,7 +164,7 @@ def retarget_file(job: RetargetJob, capture_path, out, *, report=None) -> tuple[
     exceeded, the message saying by how much (the files are written all the same).
     """
     options = job.save_options(out)
-    capture = load_capture(capture_path, job.units, job.up)
+    capture = load_capture(capture_path, job.units, job.up, job.face_width)
     mapper, result = retarget_capture(job, capture)
     rig = _rig(job.rig, job.rig_units)
     save(result.curves, out, **options)

@@ -41,10 +41,11 @@ TRACKERS = {"mediapipe": ("mp", (468, 478), "MediaPipe Face Mesh"), "openface": 
 _LABEL = {name: re.compile(rf"{prefix}(\d+)") for name, (prefix, _, _) in TRACKERS.items()}
 #: fewest landmarks on sites for the site route, and fewest rigid landmarks to hold the head
 _MIN_SITES, _MIN_RIGID = 6, 3
-#: per tracker: inner-lip centres (upper, lower), inner mouth corners, and a nose-bridge landmark
-MOUTH = {"mediapipe": ("mp13", "mp14", "mp78", "mp308", "mp168"), "openface": ("of62", "of66", "of60", "of64", "of27")}
-#: the rest frame is the most typical of the frames whose lips are this closed (a quantile)
-_CLOSED = 0.1
+#: per tracker: the lips' outer centres (upper, lower), the mouth corners and a nose-bridge landmark
+#: (the outer contour: trackers place the inner one worst, where the lips meet)
+MOUTH = {"mediapipe": ("mp0", "mp17", "mp61", "mp291", "mp168"), "openface": ("of51", "of57", "of48", "of54", "of27")}
+#: the rest frame: lips this closed (a quantile of the aperture), and the stillest over this long
+_CLOSED, _STILL_S = 0.3, 0.4
 
 
 def tracker_of(labels) -> str | None:
@@ -154,8 +155,8 @@ def landmark_rig(rig: Rig, capture: Capture, *, neutral: int) -> LandmarkSetup:
 
 
 def mouth_measures(capture: Capture) -> tuple[np.ndarray, np.ndarray]:
-    """(n_frames,) lip aperture and mouth width of a tracker capture, in its units (NaN where lost):
-    the distance between the inner-lip centres and between the inner mouth corners."""
+    """(n_frames,) lip opening and mouth width of a tracker capture, in its units (NaN where lost):
+    the distance between the lips' outer centres and between the mouth corners."""
     upper, lower, left, right, _ = (capture.index(m) for m in MOUTH[tracker_of(capture.labels)])
     X = capture.points
     return np.linalg.norm(X[:, upper] - X[:, lower], axis=1), np.linalg.norm(X[:, left] - X[:, right], axis=1)
@@ -164,18 +165,25 @@ def mouth_measures(capture: Capture) -> tuple[np.ndarray, np.ndarray]:
 def rest_frame(capture: Capture) -> int:
     """The frame of a tracker capture that best shows the face at rest, to measure from.
 
-    Every frame of a tracker capture shows every landmark, so "the fullest frame" says nothing;
-    the first frame is often mid-word. The rest frame is, of the frames whose lip aperture is
-    in the lowest tenth (closed lips: silence, and bilabials), the one whose mouth is nearest
-    their median shape: distances of the lip landmarks to the nose bridge, which head motion
-    does not change.
+    Every frame of a tracker capture shows every landmark, so "the fullest frame" says nothing,
+    and the first frame may be mid-word. At rest the lips are closed and the mouth holds still
+    (silence before, between and after phrases), while a bilabial closes the lips only for a
+    moment: of the frames whose lip aperture is in the lowest ``_CLOSED`` fraction, the one
+    whose mouth moves least over ``_STILL_S`` seconds around it. The mouth's shape is measured
+    by the distances of the lip landmarks to the nose bridge, which head motion does not change.
     """
+    from scipy.ndimage import uniform_filter1d
+
     aperture, _ = mouth_measures(capture)
-    ok = np.flatnonzero(np.isfinite(aperture))
-    if not len(ok):
+    ok = np.isfinite(aperture)
+    if not ok.any():
         raise CaptureError("the tracker lost the face in every frame")
-    closed = ok[aperture[ok] <= np.quantile(aperture[ok], _CLOSED)]
     *lips, bridge = (capture.index(m) for m in MOUTH[tracker_of(capture.labels)])
-    X = capture.points[closed]
-    shape = np.linalg.norm(X[:, lips] - X[:, [bridge]], axis=2)          # (n_closed, 4)
-    return int(closed[np.argmin(np.linalg.norm(shape - np.median(shape, axis=0), axis=1))])
+    X = capture.points
+    shape = np.linalg.norm(X[:, lips] - X[:, [bridge]], axis=2)            # (n_frames, 4)
+    speed = np.r_[np.inf, np.linalg.norm(np.diff(shape, axis=0), axis=1)]
+    speed[~np.isfinite(speed)] = np.inf                                    # lost frames and their neighbours
+    window = max(1, int(round(_STILL_S * capture.fps)))
+    moving = uniform_filter1d(np.minimum(speed, 1e6), window, mode="nearest")
+    closed = ok & (aperture <= np.quantile(aperture[ok], _CLOSED))
+    return int(np.flatnonzero(closed)[np.argmin(moving[closed])])

@@ -17,8 +17,9 @@ surface through the render's depth buffer and turned back into the rig's head fr
 - **rigid**: of the anatomical candidates (nose bridge, inner eye corners, forehead), those
   MediaPipe moves by at most ``--rigid-motion`` mm (the median over the expressions: each
   control at weight 1, front view) although the surface there does not move at all;
-- each character's embedding of every landmark (face and barycentric weights on its neutral),
-  with which ``dam.actor.landmarks`` makes synthetic tracks, goes to ``dam/data/landmarks.json``.
+- each character's embedding of every landmark (face and barycentric weights, found on renders
+  with the jaw open so that the inner lips are apart), with which ``dam.actor.landmarks`` makes
+  synthetic tracks, goes to ``dam/data/landmarks.json``.
 
     .venv/bin/python tools/tracker_tables.py [--ict PATH] [--write]
 
@@ -47,8 +48,12 @@ from crossmap.stabilize import rigid_transform  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 POSES = [(0, 0), (-12, 0), (12, 0), (0, -6), (0, 6)]          # (yaw, pitch) degrees
-#: Anatomically rigid MediaPipe landmarks: nose bridge, inner eye corners, forehead
-RIGID_CANDIDATES = (168, 6, 197, 195, 133, 362, 10, 151, 9, 8, 108, 337, 109, 338, 67, 297)
+#: Anatomically rigid MediaPipe landmarks: nose bridge, eye corners, forehead, temples
+RIGID_CANDIDATES = (168, 6, 197, 195, 133, 362, 33, 263, 10, 151, 9, 8, 108, 337, 109, 338, 67, 297, 127, 356)
+#: left/right partners among them
+RIGID_PAIRS = ((133, 362), (33, 263), (108, 337), (109, 338), (67, 297), (127, 356))
+#: jawOpen of the renders the synthetic tracks' embedding is found on
+OPEN_JAW = 0.4
 #: iBUG-68 nose bridge (27, 28) and inner eye corners (39, 42): OpenFace's head-rigid landmarks
 OPENFACE_RIGID = (27, 28, 39, 42)
 
@@ -149,24 +154,17 @@ def expression_motion(name, rig, candidates):
     return out
 
 
-def embed(rig, points):
-    """Face and barycentric weights of the closest surface points of ``points (n, 3)`` on the neutral."""
-    import igl
+def embed(rig, w, points):
+    """Face and barycentric weights of the closest surface points of ``points (n, 3)`` on ``rig`` posed
+    at ``w``, off the mouth socket (a landmark of the inner lip seen through the open mouth would
+    otherwise land inside it)."""
+    from crossmap.correspond import _Surface
+    from crossmap.rig import Rig
 
-    from crossmap.rig import triangulate
-
-    T = triangulate(rig.F)
-    _, tri, C = igl.point_mesh_squared_distance(points, rig.V, T)
-    per = rig.F.shape[1] - 2
-    bary = igl.barycentric_coordinates(C, rig.V[T[tri, 0]], rig.V[T[tri, 1]], rig.V[T[tri, 2]])
-    faces = tri // per
-    full = np.zeros((len(points), rig.F.shape[1]))
-    fan = tri % per + 1      # triangle r of face f is its corners [0, r + 1, r + 2]
-    rows = np.arange(len(points))
-    full[rows, 0] = bary[:, 0]
-    full[rows, fan] += bary[:, 1]
-    full[rows, fan + 1] += bary[:, 2]
-    return faces, full
+    posed = Rig(rig.evaluate(w), rig.F, rig.B, rig.names, ranges=rig.ranges, regions=rig.regions, units=rig.units)
+    outside = np.setdiff1d(np.arange(rig.n_verts), rig.regions.get("mouth_socket", []))
+    faces, bary, _ = _Surface(posed, region=outside).embed(points)
+    return faces, bary
 
 
 def main():
@@ -234,9 +232,11 @@ def main():
     print("|---|---|---|---|---|")
     median = np.median(motion, axis=1)
     for m, med, row in zip(RIGID_CANDIDATES, median, motion):
-        print(f"| {m} | {med:.2f} | {row.max():.2f} | {shapes[int(row.argmax())]} | "
+        print(f"| {m} | {med:.2f} | {row.max():.2f} | {shapes[int(np.nanargmax(row)) if np.isfinite(row).any() else 0]} | "
               f"{'yes' if med <= args.rigid_motion else 'no'} |")
-    rigid = [m for m, med in zip(RIGID_CANDIDATES, median) if med <= args.rigid_motion]
+    passed = {m for m, med in zip(RIGID_CANDIDATES, median) if med <= args.rigid_motion}
+    partner = {a: b for pair in RIGID_PAIRS for a, b in (pair, pair[::-1])}
+    rigid = [m for m in RIGID_CANDIDATES if m in passed and partner.get(m, m) in passed]  # both sides or neither
     if args.write:
         table = {
             "format": "crossmap-tracker-tables", "format_version": 1,
@@ -254,7 +254,11 @@ def main():
         doc = {"format": "dam-actor-landmarks", "format_version": 1, "derived_by": "tools/tracker_tables.py",
                "ibug68_from_mediapipe": {str(int(label[2:])): m for label, m, _, _, ok in ibug_rows}}
         for name, rig in chars.items():
-            faces, bary = embed(rig, np.nanmean(points[name], axis=0))
+            # on a closed mouth the inner-lip landmarks of both lips meet at the seam, so the
+            # embedding is found with the jaw open (a face and barycentric weights hold at any pose)
+            w = rig.weights(jawOpen=OPEN_JAW)
+            opened, _ = tracked(rig, w, key=f"{name}-open")
+            faces, bary = embed(rig, w, np.nanmean(opened, axis=0))
             doc[name] = {"faces": faces.tolist(), "bary": np.round(bary, 6).tolist()}
         (ROOT / "dam" / "data" / "landmarks.json").write_text(json.dumps(doc) + "\n", encoding="utf-8")
         print(f"\nwrote {out} and dam/data/landmarks.json")

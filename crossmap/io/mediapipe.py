@@ -54,7 +54,7 @@ WIDTH_LANDMARKS = (234, 454)
 #: Their distance on an adult face, cm (bizygomatic breadth).
 FACE_WIDTH_CM = 13.5
 #: Landmarks the per-frame scale is measured on: the head-rigid ones of crossmap/data/trackers.json.
-SCALE_LANDMARKS = (168, 6, 197, 195, 133, 362, 10, 151, 9, 8, 108, 337, 109, 338, 67, 297)
+SCALE_LANDMARKS = (168, 6, 197, 195, 133, 362, 10, 151, 9, 8, 108, 337, 109, 338)
 #: Frames of smoothing of the per-frame scale, per second of take.
 _SMOOTH_S = 1 / 3
 #: Where a writer puts the face: its width as a fraction of the image width.

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import functools
 import json
+import warnings
 from dataclasses import dataclass
 from importlib import resources
 
@@ -40,7 +41,7 @@ from .corpus import _smooth_motion
 __all__ = ["Camera", "Jitter", "landmark_embedding", "landmark_points", "film", "to_mediapipe", "to_openface",
            "ibug_from_mediapipe", "DEPTH_NOISE"]
 
-DEPTH_NOISE = 2.0
+DEPTH_NOISE = 1.5
 
 
 @dataclass(frozen=True)
@@ -60,8 +61,8 @@ class Camera:
 class Jitter:
     """Tracker errors: white and drifting pixel noise, lost-frame runs, head motion."""
 
-    white_px: float = 0.6
-    drift_px: float = 0.6
+    white_px: float = 0.4
+    drift_px: float = 0.4
     lost: float = 0.03                  # fraction of frames in lost runs
     lost_run: tuple = (2, 8)            # frames per run
     head_deg: float = 8.0               # peak head turn
@@ -139,7 +140,9 @@ def film(points_cm: np.ndarray, fps: float, rng: np.random.Generator, *, camera:
         start = int(rng.integers(0, max(1, n - length)))
         lost[start:start + length] = True
     uvz[lost] = np.nan
-    return uvz, np.nanmean(uvz[..., 2], axis=1)
+    with np.errstate(invalid="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)   # lost frames have no centre
+        return uvz, np.nanmean(uvz[..., 2], axis=1)
 
 
 def to_mediapipe(uvz: np.ndarray, centre_depth: np.ndarray, camera: Camera = Camera()) -> np.ndarray:

@@ -1,0 +1,255 @@
+"""Video-tracker landmarks against ground truth, in one run: prior or not, beside the marker route.
+
+1. Synthetic tracks (``dam.actor.landmarks``): the test takes of the default corpus (seed 0, the
+   last 20 of 100) at 25 fps, MediaPipe's 478 landmarks on the filmed face projected through a
+   pinhole camera 50 cm away with head motion, tracker jitter and lost frames, written as
+   MediaPipe ``.npz`` and read back; retargeted onto the default character (tilly) with the
+   defaults. Actor = character: tilly's own face filmed; actor != character: the actor's face
+   (its own weights, the character's truth curves). Beside: the marker route on the 40 sites at
+   the same noise per coordinate, OpenFace CSV tracks, and the statistics of the issue
+   (controls above 0.15, antagonistic pairs both above 0.4, lip aperture and width correlation).
+2. What the orthographic reading costs: noise-free tracks of the same takes through cameras at
+   30 to 500 cm, the landmark geometry's error after the best similarity, and the weight error.
+3. MediaPipe on rendered takes: the actor's face rendered with pyvista (head motion, 25 fps),
+   tracked by MediaPipe itself (``make mediapipe``), retargeted onto ``meshes/actor`` with the
+   defaults as ``crossmap retarget CLIP.npz --rig meshes/actor`` does, and onto tilly.
+
+    .venv/bin/python benchmarks/trackers.py [--takes 20] [--rendered 4]
+"""
+
+from __future__ import annotations
+
+import os
+
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+import argparse  # noqa: E402
+import io  # noqa: E402
+import sys  # noqa: E402
+import tempfile  # noqa: E402
+import warnings  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "tests"))
+sys.path.insert(0, str(ROOT / "tools"))
+
+import crossmap  # noqa: E402
+from crossmap.characters import load_character  # noqa: E402
+from crossmap.io.mediapipe import write_landmarks_npz  # noqa: E402
+from crossmap.mapper import CrossMapper  # noqa: E402
+from crossmap.prior import fit_prior  # noqa: E402
+from dam.actor.landmarks import Camera, Jitter, film, ibug_from_mediapipe, landmark_points, to_mediapipe, to_openface  # noqa: E402
+
+from capture_sim import record  # noqa: E402
+
+PAIRS = [("jawOpen", "mouthClose"), ("jawOpen", "mouthPress"), ("mouthSmile_L", "mouthPucker"),
+         ("mouthSmile_R", "mouthPucker"), ("mouthFunnel", "mouthPress"), ("mouthUpperUp", "mouthPress"),
+         ("mouthLowerDown", "mouthPress"), ("mouthStretch_L", "mouthPucker"), ("mouthStretch_R", "mouthPucker")]
+TMP = Path(tempfile.mkdtemp())
+
+
+def quiet(fn, *args, **kwargs):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return fn(*args, **kwargs)
+
+
+def stats(W, names):
+    """Mean controls above 0.15, and the fraction of frames with an antagonistic pair above 0.4."""
+    ix = {n: i for i, n in enumerate(names)}
+    both = np.zeros(len(W), bool)
+    for a, b in PAIRS:
+        if a in ix and b in ix:
+            both |= (W[:, ix[a]] > 0.4) & (W[:, ix[b]] > 0.4)
+    return float((W > 0.15).sum(axis=1).mean()), float(both.mean())
+
+
+def mouth(rig, W):
+    """(n,) lip aperture (mean over the paired inner-lip vertices) and mouth width of ``rig`` at ``W``."""
+    up, lo, corners = rig.region("lips_upper"), rig.region("lips_lower"), rig.region("mouth_corners")[:2]
+    idx = np.concatenate([up, lo, corners])
+    V = rig.V[idx] + np.tensordot(W, rig.B[:, idx], axes=(1, 0))
+    n = len(up)
+    return np.linalg.norm(V[:, :n] - V[:, n:2 * n], axis=2).mean(axis=1), np.linalg.norm(V[:, -2] - V[:, -1], axis=1)
+
+
+def corr(a, b):
+    ok = np.isfinite(a) & np.isfinite(b)
+    return float(np.corrcoef(a[ok], b[ok])[0, 1])
+
+
+def mediapipe_file(points_cm, rng, camera=Camera(), jitter=Jitter(), name="clip"):
+    uvz, centre = film(points_cm, 25.0, rng, camera=camera, jitter=jitter)
+    path = TMP / f"{name}.npz"
+    with open(path, "wb") as f:
+        write_landmarks_npz(f, to_mediapipe(uvz, centre, camera), 25.0, camera.size)
+    return crossmap.load(path)
+
+
+def noise_mm(camera=Camera(), jitter=Jitter()):
+    """The tracker jitter's RMS per coordinate in mm at the face (image axes and depth)."""
+    from dam.actor.landmarks import DEPTH_NOISE
+
+    px = np.hypot(jitter.white_px, jitter.drift_px)
+    mm_per_px = 10 * camera.distance / camera.focal
+    return float(np.sqrt((2 * px ** 2 + (DEPTH_NOISE * px) ** 2) / 3) * mm_per_px)
+
+
+def section1(tilly, actor, takes, train):
+    sigma = noise_mm()
+    print(f"\n### 1. Synthetic tracks ({len(takes)} test takes, 25 fps, camera at 50 cm, head motion up to 8 deg and "
+          f"2 cm, jitter {Jitter().white_px} px white + {Jitter().drift_px} px drifting (depth x1.5), {Jitter().lost:.0%} "
+          f"of frames lost in runs; = {sigma:.2f} mm per coordinate at the face)\n")
+    user = fit_prior([t.truth for t in train[:10]], source="10 training takes")
+    truth = np.concatenate([t.truth.values for t in takes])
+    n_truth, pair_truth = stats(truth, tilly.names)
+    print("| tracks | solve | weight RMSE | vs no prior | controls > 0.15 (truth "
+          f"{n_truth:.2f}) | antagonistic pair > 0.4 (truth {pair_truth:.1%}) | aperture corr | width corr |")
+    print("|---|---|---|---|---|---|---|---|")
+    for face, rig_src, who in (("actor = character", tilly, "tilly"), ("actor != character", actor, "actor")):
+        caps, markers = [], []
+        for i, take in enumerate(takes):
+            w = take.truth.values if who == "tilly" else take.actor.values
+            caps.append(mediapipe_file(landmark_points(rig_src, who, w), np.random.default_rng(1000 + i)))
+            X = rig_src.site_positions(w)
+            markers.append(record(X, rig_src.sites.labels, 25.0, np.random.default_rng(2000 + i), noise_mm=sigma,
+                                  missing=0.0)[0])
+        variants = [("markers (40 sites), same noise", markers, dict(prior="off")),
+                    ("MediaPipe, no prior", caps, dict(prior="off")),
+                    ("MediaPipe, no prior, l2 = 0.01", caps, dict(prior="off", l2=0.01)),
+                    ("MediaPipe, default prior", caps, dict()),
+                    ("MediaPipe, prior weight 3", caps, dict(prior_weight=3.0)),
+                    ("MediaPipe, prior of 10 training takes", caps, dict(prior=user))]
+        base = None
+        for name, data, kw in variants:
+            W = [quiet(lambda c: CrossMapper(rig=tilly, **kw).fit(c).transform(c), c).values for c in data]
+            Wc = np.concatenate(W)
+            e = float(np.sqrt(((Wc - truth) ** 2).mean()))
+            if name == "MediaPipe, no prior":
+                base = e
+            n_on, pair = stats(Wc, tilly.names)
+            a_fit, w_fit = mouth(tilly, Wc)
+            a_true, w_true = mouth(tilly, truth)
+            rel = f"{1 - e / base:.0%} below" if base and name.startswith("MediaPipe") and "no prior" not in name else ""
+            print(f"| {face} | {name} | {e:.4f} | {rel} | {n_on:.2f} | {pair:.1%} | {corr(a_fit, a_true):.3f} | "
+                  f"{corr(w_fit, w_true):.3f} |", flush=True)
+        if who == "actor":
+            ib = ibug_from_mediapipe()
+            for kw, name in ((dict(prior="off"), "OpenFace CSV, no prior"), (dict(), "OpenFace CSV, default prior")):
+                W = []
+                for i, take in enumerate(takes):
+                    uvz, _ = film(landmark_points(actor, "actor", take.actor.values)[:, ib], 25.0,
+                                  np.random.default_rng(1000 + i))
+                    crossmap.save(to_openface(uvz, 25.0), TMP / "of.csv", format="openface")
+                    cap = crossmap.load(TMP / "of.csv")
+                    W.append(quiet(lambda c: CrossMapper(rig=tilly, **kw).fit(c).transform(c), cap).values)
+                Wc = np.concatenate(W)
+                n_on, pair = stats(Wc, tilly.names)
+                print(f"| {face} | {name} | {np.sqrt(((Wc - truth) ** 2).mean()):.4f} | | {n_on:.2f} | {pair:.1%} | "
+                      f"| |", flush=True)
+
+
+def section2(tilly, takes):
+    from crossmap.correspond import similarity_transform
+
+    print("\n### 2. The orthographic reading's cost (noise-free, actor = character, no prior)\n")
+    print("| camera distance | head | landmark geometry error after similarity (mm RMS) | weight RMSE |")
+    print("|---|---|---|---|")
+    for distance in (30.0, 50.0, 100.0, 500.0):
+        for moving in (False, True):
+            cam = Camera(distance=distance, fov=40.0 * 50.0 / distance)   # the face the same size in the image
+            jit = Jitter(0.0, 0.0, 0.0, (2, 8), 8.0 if moving else 0.0, 2.0 if moving else 0.0)
+            geo, err, n = 0.0, 0.0, 0
+            for i, take in enumerate(takes[:8]):
+                P = landmark_points(tilly, "tilly", take.truth.values)
+                cap = mediapipe_file(P, np.random.default_rng(i), cam, jit)
+                f = 0
+                sim = similarity_transform(cap.points[f], P[f])
+                geo += float(((sim.apply(cap.points[f]) - P[f]) ** 2).sum(axis=1).mean())
+                W = quiet(lambda c: CrossMapper(rig=tilly, prior="off").fit(c).transform(c), cap).values
+                err += float(((W - take.truth.values) ** 2).sum())
+                n += W.size
+            print(f"| {distance:g} cm | {'moving' if moving else 'still'} | {10 * np.sqrt(geo / 8):.2f} | "
+                  f"{np.sqrt(err / n):.4f} |", flush=True)
+
+
+def section3(tilly, actor, takes):
+    from scipy.spatial.transform import Rotation
+
+    from dam.actor.corpus import _smooth_motion
+    from face_camera import face_camera, plotter, render, run_mediapipe
+
+    print(f"\n### 3. MediaPipe Face Mesh on rendered takes ({len(takes)} test takes, the actor's face, 25 fps, 640x640, "
+          "head turns up to 8 deg)\n")
+    camera = face_camera(actor, distance=45.0)
+    p, mesh = plotter(actor, camera)
+    centre = np.asarray(camera.centre) - [0.0, 0.0, 6.0]
+    rows = {"actor": [], "tilly": []}
+    measured_a, measured_w, lost = [], [], 0
+    for i, take in enumerate(takes):
+        rng = np.random.default_rng(3000 + i)
+        w = take.actor.values
+        angles = _smooth_motion(len(w), 25.0, 8.0, rng) * [1.0, 0.6, 0.4]
+        images = []
+        for t in range(len(w)):
+            R = Rotation.from_euler("YXZ", angles[t], degrees=True).as_matrix()
+            images.append(render(p, mesh, (actor.evaluate(w[t]) - centre) @ R.T + centre)[0])
+        L = run_mediapipe(images)
+        lost += int(np.isnan(L[:, 0, 0]).sum())
+        buf = TMP / f"rendered{i}.npz"
+        with open(buf, "wb") as f:
+            write_landmarks_npz(f, L, 25.0, camera.size)
+        cap = crossmap.load(buf)
+        a = np.linalg.norm(cap.points[:, 13] - cap.points[:, 14], axis=1)
+        wd = np.linalg.norm(cap.points[:, 78] - cap.points[:, 308], axis=1)
+        measured_a.append(a)
+        measured_w.append(wd)
+        for name, rig, truth in (("actor", actor, take.actor.values), ("tilly", tilly, take.truth.values)):
+            for prior in ("auto", "off"):
+                W = quiet(lambda c: CrossMapper(rig=rig, prior=prior).fit(c).transform(c), cap).values
+                rows[name].append((prior, W, truth))
+    p.close()
+    a, wd = np.concatenate(measured_a), np.concatenate(measured_w)
+    n_frames = len(a)
+    print(f"MediaPipe lost the face in {lost} of {n_frames} frames.\n")
+    print("| character | solve | weight RMSE vs truth | controls > 0.15 | antagonistic pair > 0.4 | aperture corr "
+          "(mp13-mp14) | width corr (mp78-mp308) | truth: controls > 0.15, pairs |")
+    print("|---|---|---|---|---|---|---|---|")
+    for name, rig in (("actor", actor), ("tilly", tilly)):
+        for prior in ("auto", "off"):
+            sel = [(W, T) for pr, W, T in rows[name] if pr == prior]
+            W, T = np.concatenate([x for x, _ in sel]), np.concatenate([y for _, y in sel])
+            n_on, pair = stats(W, rig.names)
+            t_on, t_pair = stats(T, rig.names)
+            ap, width = mouth(rig, W)
+            label = "default (prior)" if prior == "auto" else "no prior"
+            print(f"| {name} | {label} | {np.sqrt(((W - T) ** 2).mean()):.4f} | {n_on:.2f} | {pair:.1%} | "
+                  f"{corr(ap, a):.3f} | {corr(width, wd):.3f} | {t_on:.2f}, {t_pair:.1%} |", flush=True)
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--takes", type=int, default=20)
+    ap.add_argument("--rendered", type=int, default=4)
+    ap.add_argument("--skip", nargs="*", default=[], help="sections to skip (1 2 3)")
+    args = ap.parse_args()
+    from dam.actor.corpus import generate_takes
+
+    actor, tilly = load_character("actor"), load_character("tilly")
+    everything = quiet(lambda: [(t, s) for t, s in generate_takes(100, 0, tilly, actor, fps=25.0)])
+    train = [t for t, s in everything if s == "train"]
+    test = [t for t, s in everything if s == "test"][:args.takes]
+    if "1" not in args.skip:
+        section1(tilly, actor, test, train)
+    if "2" not in args.skip:
+        section2(tilly, test)
+    if "3" not in args.skip:
+        section3(tilly, actor, test[:args.rendered])
+
+
+if __name__ == "__main__":
+    main()
