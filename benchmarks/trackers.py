@@ -119,11 +119,14 @@ def section1(tilly, actor, takes, train):
             markers.append(record(X, rig_src.sites.labels, 25.0, np.random.default_rng(2000 + i), noise_mm=sigma,
                                   missing=0.0)[0])
         variants = [("markers (40 sites), same noise", markers, dict(prior="off")),
+                    ("markers (40 sites), same noise, default prior", markers, dict(prior="on")),
                     ("MediaPipe, no prior", caps, dict(prior="off")),
                     ("MediaPipe, no prior, l2 = 0.01", caps, dict(prior="off", l2=0.01)),
                     ("MediaPipe, default prior", caps, dict()),
                     ("MediaPipe, prior weight 3", caps, dict(prior_weight=3.0)),
-                    ("MediaPipe, prior of 10 training takes", caps, dict(prior=user))]
+                    ("MediaPipe, prior of 10 training takes", caps, dict(prior=user)),
+                    ("MediaPipe, default prior + antagonists 1", caps, dict(antagonists=1.0)),
+                    ("MediaPipe, no prior, antagonists 1", caps, dict(prior="off", antagonists=1.0))]
         base = None
         for name, data, kw in variants:
             W = [quiet(lambda c: CrossMapper(rig=tilly, **kw).fit(c).transform(c), c).values for c in data]
@@ -134,7 +137,7 @@ def section1(tilly, actor, takes, train):
             n_on, pair = stats(Wc, tilly.names)
             a_fit, w_fit = mouth(tilly, Wc)
             a_true, w_true = mouth(tilly, truth)
-            rel = f"{1 - e / base:.0%} below" if base and name.startswith("MediaPipe") and "no prior" not in name else ""
+            rel = f"{1 - e / base:.0%} below" if base and name.startswith("MediaPipe") and name != "MediaPipe, no prior" else ""
             print(f"| {face} | {name} | {e:.4f} | {rel} | {n_on:.2f} | {pair:.1%} | {corr(a_fit, a_true):.3f} | "
                   f"{corr(w_fit, w_true):.3f} |", flush=True)
         if who == "actor":

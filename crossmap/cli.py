@@ -19,6 +19,7 @@ Examples::
     crossmap retarget corpus/takes --rig meshes/tilly --mapper tilly.npz --out curves/ --jobs 2
     crossmap train a.c3d b.c3d --curves a.truth.csv b.truth.csv --rig meshes/tilly --out tilly.npz
     crossmap keys rom.c3d --rig meshes/actor --count 12 --out keys.json
+    crossmap track webcam.mp4 --out clip.npz --audio clip.wav
 """
 
 from __future__ import annotations
@@ -193,6 +194,17 @@ def _cmd_keys(args) -> int:
     return 0
 
 
+def _cmd_track(args) -> int:
+    from .track import extract_audio, track_video
+
+    track_video(args.video, args.out, python=args.python, fps=args.fps)
+    print(f"wrote {args.out}", file=sys.stderr)
+    if args.audio:
+        extract_audio(args.video, args.audio)
+        print(f"wrote {args.audio}", file=sys.stderr)
+    return 0
+
+
 def _units(args) -> dict:
     """The ``units=`` option for the readers, when ``--units`` was given."""
     return {"units": args.units} if getattr(args, "units", None) else {}
@@ -261,6 +273,18 @@ def build_parser() -> argparse.ArgumentParser:
     _add_retarget(sub)
     _add_train(sub)
     _add_keys(sub)
+    p = sub.add_parser("track", help="a video through MediaPipe Face Mesh into a landmark track (.npz)",
+                       description="Track the face in a video with MediaPipe Face Mesh, run in its own tool "
+                                   "environment (`make mediapipe`: mediapipe 0.10.21 pins numpy < 2), into the "
+                                   "MediaPipe .npz that `crossmap retarget` reads; --audio also extracts the "
+                                   "sound as 16 kHz WAV for `dam align`.")
+    p.add_argument("video", help="the video file")
+    p.add_argument("--out", required=True, metavar="CLIP.npz", help="the landmark track to write")
+    p.add_argument("--audio", metavar="CLIP.wav", help="also write the video's audio here")
+    p.add_argument("--fps", type=float, help="frame rate, overriding the video's")
+    p.add_argument("--python", help="the tool environment's python (default $CROSSMAP_MEDIAPIPE_PYTHON or "
+                                    ".tools/mediapipe-venv/bin/python)")
+    p.set_defaults(func=_cmd_track)
     return parser
 
 

@@ -62,7 +62,7 @@ from .capture import Capture
 from .correspond import CorrespondenceWarning, correspond, region_scales, similarity_transform
 from .curves import Curves
 from .displacements import Stabilized, check_capture_units, fullest_frame, gather, head_rigid_columns, stabilize_take
-from .prior import ControlPrior, default_prior, noise_variance, prior_rows
+from .prior import ControlPrior, antagonist_rows, default_prior, noise_variance, prior_rows
 from .trackers import landmark_rig, rest_frame, tracker_of
 from .errors import CaptureError, CrossmapError
 from .io.keys import KeyFaces
@@ -215,11 +215,14 @@ class CrossMapper(BaseEstimator):
         capture; a :class:`~crossmap.prior.ControlPrior`: that one.
     prior_weight : float >= 0
         Multiplies the prior's weight, the data term's estimated noise variance.
+    antagonists : float >= 0
+        Geometric route: weight (relative as ``prior_weight``) of ``(w_i + w_j)²`` over the
+        antagonistic pairs of :data:`crossmap.prior.ANTAGONISTS` (0: none).
     """
 
     def __init__(self, *, rig=None, route="geometric", l1=0.0, l2=0.0, smooth=None, neutral_frame=None,
                  correspondence="auto", face="auto", region_scale=False, head_markers=None, smooth_head=True,
-                 alphas=None, cv=5, progress=False, prior="auto", prior_weight=1.0):
+                 alphas=None, cv=5, progress=False, prior="auto", prior_weight=1.0, antagonists=0.0):
         self.rig = rig
         self.route = route
         self.l1 = l1
@@ -236,6 +239,7 @@ class CrossMapper(BaseEstimator):
         self.progress = progress
         self.prior = prior
         self.prior_weight = prior_weight
+        self.antagonists = antagonists
 
     # -- parameters ---------------------------------------------------------------------------
     def _validate_params(self) -> None:
@@ -244,7 +248,7 @@ class CrossMapper(BaseEstimator):
         for name, allowed in (("route", ROUTES), ("face", FACES), ("correspondence", CORRESPONDENCE)):
             if getattr(self, name) not in allowed:
                 raise CrossmapError(f"{name} must be one of {', '.join(allowed)}, got {getattr(self, name)!r}")
-        for name in ("l1", "l2", "prior_weight"):
+        for name in ("l1", "l2", "prior_weight", "antagonists"):
             _nonneg(name, getattr(self, name))
         if not (isinstance(self.prior, ControlPrior) or self.prior in PRIORS):
             raise CrossmapError(f"prior must be one of {', '.join(PRIORS)} or a crossmap.prior.ControlPrior, "
@@ -373,15 +377,19 @@ class CrossMapper(BaseEstimator):
         self._fit_prior(tracker)
 
     def _fit_prior(self, tracker) -> None:
-        """The prior's rows over the solved controls (:func:`crossmap.prior.prior_rows`), if any."""
+        """The prior's rows over the solved controls (:func:`crossmap.prior.prior_rows`) and the
+        antagonistic pairs' (:func:`crossmap.prior.antagonist_rows`), if any."""
         prior = self.prior
         if isinstance(prior, str):
             prior = default_prior() if prior == "on" or (prior == "auto" and tracker) else None
-        if prior is None:
-            return
-        P, p = prior_rows(prior, [self.rig.names[k] for k in self.solved_])
-        if len(P):
-            self.prior_P_, self.prior_p_ = P, p
+        names = [self.rig.names[k] for k in self.solved_]
+        if prior is not None:
+            P, p = prior_rows(prior, names)
+            if len(P):
+                self.prior_P_, self.prior_p_ = P, p
+        R = antagonist_rows(names)
+        if self.antagonists > 0 and len(R):
+            self.antagonist_R_ = R
 
     def _drop_unseen(self) -> None:
         """Controls that (almost) do not move the mapper's markers cannot be solved from them (a
@@ -549,13 +557,18 @@ class CrossMapper(BaseEstimator):
         return np.vstack([self.whiten_, np.zeros((pad, K))]), targets
 
     def _with_prior(self, data: S.SolverData, A, Y):
-        """The basis and targets with the prior's rows, weighted by the noise variance the solve
-        without them leaves (:func:`crossmap.prior.noise_variance`) times ``prior_weight``."""
+        """The basis and targets with the prior's and the antagonists' rows, weighted by the noise
+        variance the solve without them leaves (:func:`crossmap.prior.noise_variance`) times
+        ``prior_weight`` and ``antagonists``."""
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", S.UnderdeterminedWarning)
             w = S.solve_frames(data, Y).w
-        weight = np.sqrt(self.prior_weight * noise_variance(w @ A.T - Y, A.shape[1]))
-        P, p = weight * self.prior_P_, weight * self.prior_p_
+        var = noise_variance(w @ A.T - Y, A.shape[1])
+        K = A.shape[1]
+        P = [np.sqrt(self.prior_weight * var) * getattr(self, "prior_P_", np.zeros((0, K))),
+             np.sqrt(self.antagonists * var) * getattr(self, "antagonist_R_", np.zeros((0, K)))]
+        p = [np.sqrt(self.prior_weight * var) * getattr(self, "prior_p_", np.zeros(0)), np.zeros(len(P[1]))]
+        P, p = np.vstack(P), np.concatenate(p)
         pad = (-len(P)) % 3
         A = np.vstack([A, P, np.zeros((pad, A.shape[1]))])
         Y = np.hstack([Y, np.tile(np.concatenate([p, np.zeros(pad)]), (len(Y), 1))])
@@ -564,7 +577,7 @@ class CrossMapper(BaseEstimator):
     def _solve(self, A, Y) -> tuple[S.Solution, float]:
         lo, hi = self.lo_[self.solved_], self.hi_[self.solved_]
         data = S.precompute(A, lo, hi, l2=self.l2 * self.scale_, l1=self.l1 * self.scale_)
-        if hasattr(self, "prior_P_"):
+        if hasattr(self, "prior_P_") or hasattr(self, "antagonist_R_"):
             A, Y = self._with_prior(data, A, Y)
             data = S.precompute(A, lo, hi, l2=self.l2 * self.scale_, l1=self.l1 * self.scale_)
         if self.smooth == 0 or len(Y) < 3:

@@ -24,7 +24,7 @@ MAPPER_VERSION = 1
 _ARRAYS = ("rigid_", "reference_", "neutral_", "rotation_", "scales_", "offset_", "basis_", "solved_", "base_",
            "lo_", "hi_")
 #: learned by the trained route only
-_OPTIONAL = ("inv_mean_d_", "inv_mean_w_", "inv_sdd_", "inv_sdw_", "whiten_", "prior_P_", "prior_p_")
+_OPTIONAL = ("inv_mean_d_", "inv_mean_w_", "inv_sdd_", "inv_sdw_", "whiten_", "prior_P_", "prior_p_", "antagonist_R_")
 _SCALARS = ("names_", "labels_", "rig_fingerprint_", "scale_", "space_", "face_", "method_", "alpha_", "cv_mse_",
             "forward_mse_", "inv_alpha_", "tracker_")
 

@@ -38,9 +38,15 @@ import numpy as np
 from .curves import Curves
 from .errors import CrossmapError, CurvesError
 
-__all__ = ["ControlPrior", "fit_prior", "default_prior", "prior_rows", "noise_variance", "PRIOR_FORMAT"]
+__all__ = ["ControlPrior", "fit_prior", "default_prior", "prior_rows", "antagonist_rows", "noise_variance",
+           "PRIOR_FORMAT", "ANTAGONISTS"]
 
 PRIOR_FORMAT = "crossmap-prior"
+#: Controls that work against each other (an open jaw and closed or pressed lips; spread and
+#: rounded lips; lips parted and pressed): an animator never keys both high.
+ANTAGONISTS = (("jawOpen", "mouthClose"), ("jawOpen", "mouthPress"), ("mouthSmile_L", "mouthPucker"),
+               ("mouthSmile_R", "mouthPucker"), ("mouthFunnel", "mouthPress"), ("mouthUpperUp", "mouthPress"),
+               ("mouthLowerDown", "mouthPress"), ("mouthStretch_L", "mouthPucker"), ("mouthStretch_R", "mouthPucker"))
 #: controls whose standard deviation over the curves is below this never move there
 _STILL = 1e-4
 
@@ -143,6 +149,21 @@ def prior_rows(prior: ControlPrior, names: Sequence[str]) -> tuple[np.ndarray, n
     Linv = np.linalg.inv(np.linalg.cholesky(prior.cov[np.ix_(idx, idx)]))
     P[:, known] = Linv
     return P, Linv @ prior.mean[idx]
+
+
+def antagonist_rows(names: Sequence[str], pairs=ANTAGONISTS) -> np.ndarray:
+    """Rows ``e_i + e_j`` (m, len(names)) for the antagonistic pairs among ``names``.
+
+    ``‖R w‖² = Σ (w_i + w_j)²`` holds the product ``2 w_i w_j`` that penalizes both controls of
+    a pair being high at once; the product alone is not convex (its Hessian has eigenvalues
+    ±1), and ``w_i² + w_j²`` is the least that makes it so, a ridge on the pair's members.
+    """
+    where = {n: k for k, n in enumerate(names)}
+    rows = [(where[a], where[b]) for a, b in pairs if a in where and b in where]
+    R = np.zeros((len(rows), len(names)))
+    for r, (i, j) in enumerate(rows):
+        R[r, [i, j]] = 1.0
+    return R
 
 
 def noise_variance(residuals: np.ndarray, n_controls: int) -> float:

@@ -15,6 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
+from dam.actor.landmarks import Camera as Lens
+
 ROOT = Path(__file__).resolve().parents[1]
 TOOL_PYTHON = ROOT / ".tools" / "mediapipe-venv" / "bin" / "python"
 WORKER = ROOT / "crossmap" / "mediapipe_worker.py"
@@ -22,17 +24,28 @@ WORKER = ROOT / "crossmap" / "mediapipe_worker.py"
 
 @dataclass(frozen=True)
 class Camera:
-    """Looks from ``centre + (0, 0, distance)`` at ``centre``; image ``size`` (w, h) pixels."""
+    """Looks from ``centre + (0, 0, distance)`` at ``centre`` through ``lens`` (distance, field of
+    view, image size: :class:`dam.actor.landmarks.Camera`)."""
 
     centre: tuple
-    distance: float = 45.0
-    fov: float = 30.0
-    size: tuple = (640, 640)
+    lens: Lens = Lens(distance=45.0, fov=30.0, size=(640, 640))
 
     @property
     def focal(self) -> float:
         """Focal length in pixels."""
-        return 0.5 * self.size[1] / np.tan(np.radians(self.fov) / 2)
+        return self.lens.focal
+
+    @property
+    def size(self) -> tuple:
+        return self.lens.size
+
+    @property
+    def distance(self) -> float:
+        return self.lens.distance
+
+    @property
+    def fov(self) -> float:
+        return self.lens.fov
 
     @property
     def eye(self) -> np.ndarray:
@@ -53,11 +66,11 @@ class Camera:
         return self.eye + np.stack([x, y, -np.asarray(depth, dtype=np.float64)], axis=-1)
 
 
-def face_camera(rig, **kw) -> Camera:
+def face_camera(rig, distance: float = 45.0, fov: float = 30.0, size=(640, 640)) -> Camera:
     """A camera centred on the rig's face: between the mouth corners and the head-rigid sites."""
     sites = rig.site_neutral()
     centre = np.array([0.0, sites[:, 1].mean(), sites[:, 2].max()])
-    return Camera(tuple(centre), **kw)
+    return Camera(tuple(centre), Lens(distance, fov, tuple(size)))
 
 
 def plotter(rig, camera: Camera):

@@ -19,17 +19,22 @@ from ..validation import check_curves_not_empty, reading
 from .livelink import load_livelink
 from .registry import register_format
 
-__all__ = ["load_csv", "load_curves_csv", "save_curves_csv"]
+__all__ = ["load_csv", "load_curves_csv", "save_curves_csv", "read_csv_rows"]
+
+
+def read_csv_rows(path: Path) -> list[list[str]]:
+    """The non-empty rows of a CSV text file, every error naming the file."""
+    try:
+        with reading(path):
+            return [r for r in csv.reader(io.StringIO(path.read_text(encoding="utf-8"))) if r]
+    except (UnicodeDecodeError, csv.Error) as e:
+        raise FormatError(path, f"not a CSV text file ({e})") from None
 
 
 def load_curves_csv(path: str | Path) -> Curves:
     """Read a curves CSV (``time,<control>,...``)."""
     path = Path(path)
-    try:
-        with reading(path):
-            rows = [r for r in csv.reader(io.StringIO(path.read_text(encoding="utf-8"))) if r]
-    except (UnicodeDecodeError, csv.Error) as e:
-        raise FormatError(path, f"not a CSV text file ({e})") from None
+    rows = read_csv_rows(path)
     if not rows or rows[0][0].strip().lower() != "time":
         raise FormatError(path, "expected a header 'time,<control>,...'")
     names = [h.strip() for h in rows[0][1:]]

@@ -14,8 +14,6 @@ mirrors), labelled ``of0`` ... ``of67``.
 
 from __future__ import annotations
 
-import csv
-import io
 from pathlib import Path
 
 import numpy as np
@@ -23,6 +21,7 @@ import numpy as np
 from ..capture import Capture
 from ..errors import CaptureError, FormatError
 from ..validation import check_fps, reading
+from .curves_csv import read_csv_rows
 from .registry import register_format
 
 __all__ = ["load_openface", "save_openface", "N_OPENFACE"]
@@ -41,11 +40,7 @@ def _header(path: Path) -> list[str]:
 def load_openface(path: str | Path, fps: float | None = None) -> Capture:
     """Read an OpenFace 2.x CSV (see the module docstring) into a :class:`Capture` in cm."""
     path = Path(path)
-    try:
-        with reading(path):
-            rows = [r for r in csv.reader(io.StringIO(path.read_text(encoding="utf-8"))) if r]
-    except (UnicodeDecodeError, csv.Error) as e:
-        raise FormatError(path, f"not a CSV text file ({e})") from None
+    rows = read_csv_rows(path)
     if not rows:
         raise FormatError(path, "empty file; expected an OpenFace header 'frame, face_id, timestamp, ...'")
     col = {h.strip(): i for i, h in enumerate(rows[0])}
