@@ -110,14 +110,17 @@ def section1(tilly, actor, takes, train):
     print("| tracks | solve | weight RMSE | vs no prior | controls > 0.15 (truth "
           f"{n_truth:.2f}) | antagonistic pair > 0.4 (truth {pair_truth:.1%}) | aperture corr | width corr |")
     print("|---|---|---|---|---|---|---|---|")
-    for face, rig_src, who in (("actor = character", tilly, "tilly"), ("actor != character", actor, "actor")):
+    noisy = Jitter(white_px=0.8, drift_px=0.8)
+    for face, rig_src, who, jitter in (("actor = character", tilly, "tilly", Jitter()),
+                                       ("actor != character", actor, "actor", Jitter()),
+                                       ("actor != character, jitter x2", actor, "actor", noisy)):
         caps, markers = [], []
         for i, take in enumerate(takes):
             w = take.truth.values if who == "tilly" else take.actor.values
-            caps.append(mediapipe_file(landmark_points(rig_src, who, w), np.random.default_rng(1000 + i)))
+            caps.append(mediapipe_file(landmark_points(rig_src, who, w), np.random.default_rng(1000 + i), jitter=jitter))
             X = rig_src.site_positions(w)
-            markers.append(record(X, rig_src.sites.labels, 25.0, np.random.default_rng(2000 + i), noise_mm=sigma,
-                                  missing=0.0)[0])
+            markers.append(record(X, rig_src.sites.labels, 25.0, np.random.default_rng(2000 + i),
+                                  noise_mm=noise_mm(jitter=jitter), missing=0.0)[0])
         variants = [("markers (40 sites), same noise", markers, dict(prior="off")),
                     ("markers (40 sites), same noise, default prior", markers, dict(prior="on")),
                     ("MediaPipe, no prior", caps, dict(prior="off")),
@@ -127,6 +130,9 @@ def section1(tilly, actor, takes, train):
                     ("MediaPipe, prior of 10 training takes", caps, dict(prior=user)),
                     ("MediaPipe, default prior + antagonists 1", caps, dict(antagonists=1.0)),
                     ("MediaPipe, no prior, antagonists 1", caps, dict(prior="off", antagonists=1.0))]
+        if jitter is noisy:   # the noisy tracks: the route and the default only
+            variants = [v for v in variants if v[0] in ("markers (40 sites), same noise", "MediaPipe, no prior",
+                                                        "MediaPipe, default prior")]
         base = None
         for name, data, kw in variants:
             W = [quiet(lambda c: CrossMapper(rig=tilly, **kw).fit(c).transform(c), c).values for c in data]
@@ -140,7 +146,7 @@ def section1(tilly, actor, takes, train):
             rel = f"{1 - e / base:.0%} below" if base and name.startswith("MediaPipe") and name != "MediaPipe, no prior" else ""
             print(f"| {face} | {name} | {e:.4f} | {rel} | {n_on:.2f} | {pair:.1%} | {corr(a_fit, a_true):.3f} | "
                   f"{corr(w_fit, w_true):.3f} |", flush=True)
-        if who == "actor":
+        if who == "actor" and jitter is not noisy:
             ib = ibug_from_mediapipe()
             for kw, name in ((dict(prior="off"), "OpenFace CSV, no prior"), (dict(), "OpenFace CSV, default prior")):
                 W = []

@@ -13,7 +13,7 @@ from crossmap.characters import HEAD_RIGID_MARKERS, MARKER_SET, load_character
 from crossmap.errors import CrossmapError, CurvesError
 from crossmap.io.mediapipe import SCALE_LANDMARKS, write_landmarks_npz
 from crossmap.mapper import CrossMapper
-from crossmap.prior import ControlPrior, default_prior, fit_prior, noise_variance, prior_rows
+from crossmap.prior import ANTAGONISTS, ControlPrior, antagonist_rows, default_prior, fit_prior, noise_variance, prior_rows
 from crossmap.rig import Rig
 from crossmap.trackers import landmark_rig, rest_frame, tables, tracker_of
 
@@ -44,6 +44,14 @@ def mediapipe_capture(tmp_path, rig, character, w, seed=0):
 
 def rmse(curves, truth):
     return float(np.sqrt(((curves.values - truth.values) ** 2).mean()))
+
+
+def pairs_above(curves, level):
+    """Frames with some antagonistic pair both above ``level``."""
+    ix = {n: k for k, n in enumerate(curves.names)}
+    W = curves.values
+    return int(np.any([(W[:, ix[a]] > level) & (W[:, ix[b]] > level) for a, b in ANTAGONISTS
+                       if a in ix and b in ix], axis=0).sum())
 
 
 # -- the tables -----------------------------------------------------------------------------------
@@ -130,6 +138,15 @@ def test_prior_rows_are_the_gaussian_exponent():
     assert noise_variance(np.array([[1.0, -1.0, np.nan, np.nan, np.nan, np.nan]]), 1) == pytest.approx(2.0)
 
 
+def test_antagonist_rows_hold_the_pairs_product():
+    names = ["jawOpen", "mouthClose", "mouthPress", "other"]
+    R = antagonist_rows(names)
+    assert len(R) == sum(a in names and b in names for a, b in ANTAGONISTS) == 2
+    w = np.array([0.8, 0.6, 0.1, 0.9])
+    assert np.sum((R @ w) ** 2) == pytest.approx((0.8 + 0.6) ** 2 + (0.8 + 0.1) ** 2)
+    assert np.all(R[:, 3] == 0)
+
+
 def test_default_prior_is_the_virtual_actors():
     prior = default_prior()
     assert {"jawOpen", "mouthPucker", "mouthSmile_L"} <= set(prior.names)
@@ -147,7 +164,11 @@ def test_prior_recovers_the_truth_from_video_landmarks(tmp_path, rigs, take):
         with_prior = CrossMapper(rig=tilly).fit(cap)
         without = CrossMapper(rig=tilly, prior="off").fit(cap)
         e_prior, e_none = rmse(with_prior.transform(cap), take.truth), rmse(without.transform(cap), take.truth)
+        apart = CrossMapper(rig=tilly, prior="off", antagonists=1.0).fit(cap)
+        both = {m: pairs_above(m.transform(cap), 0.4) for m in (without, apart)}
+    assert hasattr(apart, "antagonist_R_") and both[apart] < both[without]
     assert hasattr(with_prior, "prior_P_") and not hasattr(without, "prior_P_")
+    assert not hasattr(with_prior, "antagonist_R_")
     assert with_prior.face_ == "other" and with_prior.tracker_ == "mediapipe"
     assert e_prior <= 0.7 * e_none and e_prior < 0.2
 

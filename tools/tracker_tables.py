@@ -54,8 +54,10 @@ RIGID_CANDIDATES = (168, 6, 197, 195, 133, 362, 33, 263, 10, 151, 9, 8, 108, 337
 RIGID_PAIRS = ((133, 362), (33, 263), (108, 337), (109, 338), (67, 297), (127, 356))
 #: jawOpen of the renders the synthetic tracks' embedding is found on
 OPEN_JAW = 0.4
-#: iBUG-68 nose bridge (27, 28) and inner eye corners (39, 42): OpenFace's head-rigid landmarks
-OPENFACE_RIGID = (27, 28, 39, 42)
+#: OpenFace's head-rigid landmarks, chosen anatomically (OpenFace does not run here): the iBUG-68
+#: nose ridge (27-30), nostril wings (31, 35) and eye corners (36, 39, 42, 45), wide enough a
+#: set for the head's roll to be seen through the tracker's jitter
+OPENFACE_RIGID = (27, 28, 29, 30, 31, 35, 36, 39, 42, 45)
 
 
 CACHE: Path | None = None
