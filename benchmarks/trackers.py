@@ -10,6 +10,8 @@
    (controls above 0.15, antagonistic pairs both above 0.4, lip aperture and width correlation).
 2. What the orthographic reading costs: noise-free tracks of the same takes through cameras at
    30 to 500 cm, the landmark geometry's error after the best similarity, and the weight error.
+0. The virtual actor's own truth curves: how often smile and pucker are both above 0.4, and in
+   which phones.
 3. MediaPipe on rendered takes: the actor's face rendered with pyvista (head motion, 25 fps),
    tracked by MediaPipe itself (``make mediapipe``), retargeted onto ``meshes/actor`` with the
    defaults as ``crossmap retarget CLIP.npz --rig meshes/actor`` does, and onto tilly.
@@ -97,6 +99,32 @@ def noise_mm(camera=Camera(), jitter=Jitter()):
     px = np.hypot(jitter.white_px, jitter.drift_px)
     mm_per_px = 10 * camera.distance / camera.focal
     return float(np.sqrt((2 * px ** 2 + (DEPTH_NOISE * px) ** 2) / 3) * mm_per_px)
+
+
+def section0(tilly, takes):
+    """The virtual actor's own curves: which phones drive smile and pucker above 0.4 together."""
+    from collections import Counter
+
+    from dam.actor.articulation import PHONE_TARGETS, _A
+
+    ix = {n: i for i, n in enumerate(tilly.names)}
+    share, frames, n_both, n = Counter(), Counter(), 0, 0
+    for take in takes:
+        W, t = take.truth.values, take.truth.times
+        both = (W[:, ix["mouthSmile_L"]] > 0.4) & (W[:, ix["mouthPucker"]] > 0.4)
+        n_both, n = n_both + int(both.sum()), n + len(W)
+        for p in take.alignment.phones:
+            inside = (t >= p.start) & (t < p.end)
+            share[p.label] += int(both[inside].sum())
+            frames[p.label] += int(inside.sum())
+    print(f"\n### 0. The virtual actor's truth: mouthSmile_L and mouthPucker both above 0.4 in {n_both / n:.1%} of "
+          f"{n} frames ({len(takes)} takes, 25 fps)\n")
+    print("| phone | share of those frames | of the phone's frames | round target, strength | spread target, strength |")
+    print("|---|---|---|---|---|")
+    for phone, c in share.most_common(10):
+        tau, st = PHONE_TARGETS[phone][0]
+        print(f"| {phone} | {c / n_both:.1%} | {c / frames[phone]:.0%} | {tau[_A['round']]:g}, {st[_A['round']]:g} | "
+              f"{tau[_A['spread']]:g}, {st[_A['spread']]:g} |")
 
 
 def section1(tilly, actor, takes, train):
@@ -244,7 +272,7 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--takes", type=int, default=20)
     ap.add_argument("--rendered", type=int, default=4)
-    ap.add_argument("--skip", nargs="*", default=[], help="sections to skip (1 2 3)")
+    ap.add_argument("--skip", nargs="*", default=[], help="sections to skip (0 1 2 3)")
     args = ap.parse_args()
     from dam.actor.corpus import generate_takes
 
@@ -252,6 +280,8 @@ def main():
     everything = quiet(lambda: [(t, s) for t, s in generate_takes(100, 0, tilly, actor, fps=25.0)])
     train = [t for t, s in everything if s == "train"]
     test = [t for t, s in everything if s == "test"][:args.takes]
+    if "0" not in args.skip:
+        section0(tilly, [t for t, _ in everything])
     if "1" not in args.skip:
         section1(tilly, actor, test, train)
     if "2" not in args.skip:

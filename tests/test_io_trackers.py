@@ -64,7 +64,7 @@ def test_mediapipe_all_frames_failed(tmp_path):
     with open(tmp_path / "clip.json", "w") as f:
         json.dump({"fps": 25, "size": [640, 480], "frames": [[], None, []]}, f)
     with pytest.raises(FormatError, match=r"clip.json.*lost the face in all 3 frames"):
-        crossmap.load(tmp_path / "clip.json", format="mediapipe-json")
+        crossmap.load(tmp_path / "clip.json")
 
 
 def test_mediapipe_json_bad_documents(tmp_path):

@@ -13,7 +13,8 @@ Two layouts hold a take::
                (a lost frame is an empty list or null)
 
 Both are recognized by content: an ``.npz`` with ``landmarks`` and no ``meta`` (crossmap's own
-NPZ files carry ``meta``), a JSON document of ``{"x": ...}`` landmarks.
+NPZ files carry ``meta``), a JSON document with a ``"frames"`` list and no ``"format"`` field
+(crossmap's own JSON documents carry one).
 
 Metric scale. The landmarks are image measurements, so a length needs a reference: the face's
 width, the distance between landmarks 234 and 454 (the sides of the face at the cheekbones),
@@ -233,13 +234,14 @@ def _sniff_npz(path: Path) -> bool:
     return "landmarks.npy" in names and "meta.npy" not in names
 
 
-_LANDMARK_OBJECT = re.compile(rb'\{\s*"x"\s*:')
+_FRAMES = re.compile(rb'"frames"\s*:\s*\[')
 
 
 def _sniff_json(path: Path) -> bool:
+    """A ``"frames": [`` list in a document without crossmap's ``"format"`` field."""
     with open(path, "rb") as f:
         head = f.read(1 << 16)
-    return b'"frames"' in head and _LANDMARK_OBJECT.search(head) is not None
+    return _FRAMES.search(head) is not None and b'"format"' not in head
 
 
 def _normalized(capture: Capture, size, face_width: float) -> np.ndarray:
