@@ -230,15 +230,17 @@ def main():
                 of_sites[f"of{js[k]}"] = label
     motion = np.concatenate([expression_motion(n, rig, list(RIGID_CANDIDATES)) for n, rig in chars.items()], axis=1)
     shapes = [f"{n}:{c}" for n, rig in chars.items() for c in rig.names]
-    print("\n| rigid candidate | median non-rigid motion over the expressions (mm) | largest (mm) | at | kept |")
-    print("|---|---|---|---|---|")
     median = np.median(motion, axis=1)
-    for m, med, row in zip(RIGID_CANDIDATES, median, motion):
-        print(f"| {m} | {med:.2f} | {row.max():.2f} | {shapes[int(np.nanargmax(row)) if np.isfinite(row).any() else 0]} | "
-              f"{'yes' if med <= args.rigid_motion else 'no'} |")
     passed = {m for m, med in zip(RIGID_CANDIDATES, median) if med <= args.rigid_motion}
     partner = {a: b for pair in RIGID_PAIRS for a, b in (pair, pair[::-1])}
     rigid = [m for m in RIGID_CANDIDATES if m in passed and partner.get(m, m) in passed]  # both sides or neither
+    print("\n| rigid candidate | median non-rigid motion over the expressions (mm) | largest (mm) | at | kept |")
+    print("|---|---|---|---|---|")
+    for m, med, row in zip(RIGID_CANDIDATES, median, motion):
+        at = shapes[int(np.nanargmax(row))] if np.isfinite(row).any() else "-"
+        why = "" if m in rigid or m not in passed else f" (partner {partner[m]} is not)"
+        print(f"| {m} | {med:.2f} | {np.nanmax(row) if np.isfinite(row).any() else np.nan:.2f} | {at} | "
+              f"{'yes' if m in rigid else 'no' + why} |")
     if args.write:
         table = {
             "format": "crossmap-tracker-tables", "format_version": 1,
