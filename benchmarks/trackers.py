@@ -52,6 +52,10 @@ PAIRS = [("jawOpen", "mouthClose"), ("jawOpen", "mouthPress"), ("mouthSmile_L", 
          ("mouthSmile_R", "mouthPucker"), ("mouthFunnel", "mouthPress"), ("mouthUpperUp", "mouthPress"),
          ("mouthLowerDown", "mouthPress"), ("mouthStretch_L", "mouthPucker"), ("mouthStretch_R", "mouthPucker")]
 TMP = Path(tempfile.mkdtemp())
+#: section 3's solves: the default, the prior weaker, none, and antagonists alone
+SOLVES = [("default (prior)", {}), ("prior weight 0.1", {"prior_weight": 0.1}),
+          ("prior weight 0.3", {"prior_weight": 0.3}), ("no prior", {"prior": "off"}),
+          ("no prior, antagonists 1", {"prior": "off", "antagonists": 1.0})]
 
 
 def quiet(fn, *args, **kwargs):
@@ -127,7 +131,7 @@ def section0(tilly, takes):
               f"{tau[_A['spread']]:g}, {st[_A['spread']]:g} |")
 
 
-def section1(tilly, actor, takes, train):
+def section1(tilly, actor, takes, train, only_noisy=False):
     sigma = noise_mm()
     print(f"\n### 1. Synthetic tracks ({len(takes)} test takes, 25 fps, camera at 50 cm, head motion up to 8 deg and "
           f"2 cm, jitter {Jitter().white_px} px white + {Jitter().drift_px} px drifting (depth x1.5), {Jitter().lost:.0%} "
@@ -139,9 +143,9 @@ def section1(tilly, actor, takes, train):
           f"{n_truth:.2f}) | antagonistic pair > 0.4 (truth {pair_truth:.1%}) | aperture corr | width corr |")
     print("|---|---|---|---|---|---|---|---|")
     noisy = Jitter(white_px=0.8, drift_px=0.8)
-    for face, rig_src, who, jitter in (("actor = character", tilly, "tilly", Jitter()),
-                                       ("actor != character", actor, "actor", Jitter()),
-                                       ("actor != character, jitter x2", actor, "actor", noisy)):
+    cases = [("actor = character", tilly, "tilly", Jitter()), ("actor != character", actor, "actor", Jitter()),
+             ("actor != character, jitter x2", actor, "actor", noisy)]
+    for face, rig_src, who, jitter in cases[2:] if only_noisy else cases:
         caps, markers = [], []
         for i, take in enumerate(takes):
             w = take.truth.values if who == "tilly" else take.actor.values
@@ -163,7 +167,11 @@ def section1(tilly, actor, takes, train):
                                                         "MediaPipe, default prior")]
         base = None
         for name, data, kw in variants:
-            W = [quiet(lambda c: CrossMapper(rig=tilly, **kw).fit(c).transform(c), c).values for c in data]
+            try:
+                W = [quiet(lambda c: CrossMapper(rig=tilly, **kw).fit(c).transform(c), c).values for c in data]
+            except crossmap.errors.CaptureError as e:   # a failure is a result too
+                print(f"| {face} | {name} | fails: {e} | | | | | |", flush=True)
+                continue
             Wc = np.concatenate(W)
             e = float(np.sqrt(((Wc - truth) ** 2).mean()))
             if name == "MediaPipe, no prior":
@@ -214,7 +222,7 @@ def section2(tilly, takes):
                   f"{np.sqrt(err / n):.4f} |", flush=True)
 
 
-def section3(tilly, actor, takes):
+def section3(tilly, actor, takes, cache=None):
     from scipy.spatial.transform import Rotation
 
     from dam.actor.corpus import _smooth_motion
@@ -223,47 +231,50 @@ def section3(tilly, actor, takes):
     print(f"\n### 3. MediaPipe Face Mesh on rendered takes ({len(takes)} test takes, the actor's face, 25 fps, 640x640, "
           "head turns up to 8 deg)\n")
     camera = face_camera(actor, distance=45.0)
+    cache = Path(cache) if cache else TMP
+    cache.mkdir(parents=True, exist_ok=True)
     p, mesh = plotter(actor, camera)
     centre = np.asarray(camera.centre) - [0.0, 0.0, 6.0]
     rows = {"actor": [], "tilly": []}
     measured_a, measured_w, lost = [], [], 0
     for i, take in enumerate(takes):
-        rng = np.random.default_rng(3000 + i)
-        w = take.actor.values
-        angles = _smooth_motion(len(w), 25.0, 8.0, rng) * [1.0, 0.6, 0.4]
-        images = []
-        for t in range(len(w)):
-            R = Rotation.from_euler("YXZ", angles[t], degrees=True).as_matrix()
-            images.append(render(p, mesh, (actor.evaluate(w[t]) - centre) @ R.T + centre)[0])
-        L = run_mediapipe(images)
-        lost += int(np.isnan(L[:, 0, 0]).sum())
-        buf = TMP / f"rendered{i}.npz"
-        with open(buf, "wb") as f:
-            write_landmarks_npz(f, L, 25.0, camera.size)
+        buf = cache / f"rendered{i}.npz"
+        if not buf.exists():   # MediaPipe's output on the renders, kept for --cache runs
+            rng = np.random.default_rng(3000 + i)
+            w = take.actor.values
+            angles = _smooth_motion(len(w), 25.0, 8.0, rng) * [1.0, 0.6, 0.4]
+            images = []
+            for t in range(len(w)):
+                R = Rotation.from_euler("YXZ", angles[t], degrees=True).as_matrix()
+                images.append(render(p, mesh, (actor.evaluate(w[t]) - centre) @ R.T + centre)[0])
+            with open(buf, "wb") as f:
+                write_landmarks_npz(f, run_mediapipe(images), 25.0, camera.size)
         cap = crossmap.load(buf)
+        lost += int(np.isnan(cap.points[:, 0, 0]).sum())
         a = np.linalg.norm(cap.points[:, 13] - cap.points[:, 14], axis=1)
         wd = np.linalg.norm(cap.points[:, 78] - cap.points[:, 308], axis=1)
         measured_a.append(a)
         measured_w.append(wd)
         for name, rig, truth in (("actor", actor, take.actor.values), ("tilly", tilly, take.truth.values)):
-            for prior in ("auto", "off"):
-                W = quiet(lambda c: CrossMapper(rig=rig, prior=prior).fit(c).transform(c), cap).values
-                rows[name].append((prior, W, truth))
+            for label, kw in SOLVES:
+                W = quiet(lambda c: CrossMapper(rig=rig, **kw).fit(c).transform(c), cap).values
+                rows[name].append((label, W, truth))
     p.close()
     a, wd = np.concatenate(measured_a), np.concatenate(measured_w)
     n_frames = len(a)
-    print(f"MediaPipe lost the face in {lost} of {n_frames} frames.\n")
+    a_true, w_true = mouth(actor, np.concatenate([t.actor.values for t in takes]))
+    print(f"MediaPipe lost the face in {lost} of {n_frames} frames. Its own aperture (mp13-mp14) correlates "
+          f"{corr(a, a_true):.3f} and its width (mp78-mp308) {corr(wd, w_true):.3f} with the rendered face's.\n")
     print("| character | solve | weight RMSE vs truth | controls > 0.15 | antagonistic pair > 0.4 | aperture corr "
           "(mp13-mp14) | width corr (mp78-mp308) | truth: controls > 0.15, pairs |")
     print("|---|---|---|---|---|---|---|---|")
     for name, rig in (("actor", actor), ("tilly", tilly)):
-        for prior in ("auto", "off"):
-            sel = [(W, T) for pr, W, T in rows[name] if pr == prior]
+        for label, _ in SOLVES:
+            sel = [(W, T) for pr, W, T in rows[name] if pr == label]
             W, T = np.concatenate([x for x, _ in sel]), np.concatenate([y for _, y in sel])
             n_on, pair = stats(W, rig.names)
             t_on, t_pair = stats(T, rig.names)
             ap, width = mouth(rig, W)
-            label = "default (prior)" if prior == "auto" else "no prior"
             print(f"| {name} | {label} | {np.sqrt(((W - T) ** 2).mean()):.4f} | {n_on:.2f} | {pair:.1%} | "
                   f"{corr(ap, a):.3f} | {corr(width, wd):.3f} | {t_on:.2f}, {t_pair:.1%} |", flush=True)
 
@@ -273,6 +284,8 @@ def main():
     ap.add_argument("--takes", type=int, default=20)
     ap.add_argument("--rendered", type=int, default=4)
     ap.add_argument("--skip", nargs="*", default=[], help="sections to skip (0 1 2 3)")
+    ap.add_argument("--only-noisy", action="store_true", help="section 1: only the noisier tracks")
+    ap.add_argument("--cache", help="section 3: a folder keeping MediaPipe's tracks of the renders between runs")
     args = ap.parse_args()
     from dam.actor.corpus import generate_takes
 
@@ -283,11 +296,11 @@ def main():
     if "0" not in args.skip:
         section0(tilly, [t for t, _ in everything])
     if "1" not in args.skip:
-        section1(tilly, actor, test, train)
+        section1(tilly, actor, test, train, args.only_noisy)
     if "2" not in args.skip:
         section2(tilly, test)
     if "3" not in args.skip:
-        section3(tilly, actor, test[:args.rendered])
+        section3(tilly, actor, test[:args.rendered], args.cache)
 
 
 if __name__ == "__main__":
