@@ -6,16 +6,21 @@ The tree is the pipeline, each folder a stage, each module one concern::
                  Capture (X with NaN gaps), Curves (w over time)
     io/          one reader/writer module per file format behind one registry (load, save)
     markers/     which capture marker is which: labels, dense v<index> tracks or closest points,
-                 embedded on the rig once (an Embedding: sites, head-rigid markers, similarity)
+                 embedded on the rig once (an Embedding: sites, head-rigid markers, similarity);
+                 video trackers' landmarks through their shipped tables (trackers.py)
     headframe/   the head's motion removed: robust per-frame poses, a take in one head frame
     mapper/      the routes to a basis (geometric, key-face, trained) and the CrossMapper
                  estimator that applies any of them; its file
-    solve/       the one bounded regularized least-squares core (per frame, whole take, GCV)
+    solve/       the one bounded regularized least-squares core (per frame, whole take, GCV),
+                 and a Gaussian prior over control combinations as extra rows of it (prior.py)
     retarget/    files in, files out: a take's retarget job, its report
     maths/       shared numerical pieces below the stages: rigid and similarity transforms,
                  robust fits, head poses, penalized smoothing and its roughness bands
     characters/  the procedural characters and the committed ones (meshes/)
     viz.py       off-screen renders and movies;  batch.py  many takes, here or on dask
+    track.py     a video through MediaPipe Face Mesh, run in its own tool environment by
+                 mediapipe_worker.py, into a landmark track; its audio for dam align
+    data/        package data: the trackers' landmark tables, the default control prior
     examples.py  example captures with known truth, for notebooks and tests
     cli.py       the ``crossmap`` command, thin over the library
 

@@ -9,6 +9,9 @@ no capture frame has to be perfectly neutral. For an actor's face (``face="other
 displacements are taken from the capture's neutral frame and mapped into the character's space
 by the similarity (Umeyama, with scale) between the actor's stabilized neutral and the
 character's sites, optionally with a scale of their own for the mouth (``region_scale``).
+A video tracker's landmarks (:mod:`crossmap.markers.trackers`) meet the rig through its sites
+named by the landmarks, are held by the tracker's head-rigid landmarks and measured from a rest
+frame, always as an actor's face.
 """
 
 from __future__ import annotations
@@ -21,6 +24,7 @@ from crossmap.errors import CaptureError, CorrespondenceWarning
 from crossmap.headframe.take import stabilize_take
 from crossmap.mapper.basis import Basis
 from crossmap.markers.correspond import correspond
+from crossmap.markers.trackers import landmark_rig, rest_frame, tracker_of
 from crossmap.markers.transfer import region_scales
 from crossmap.maths.rigid import similarity_transform
 
@@ -55,6 +59,14 @@ def fit_geometric(capture, rig, *, neutral: int | None = None, correspondence: s
     """The geometric route's basis for ``capture`` on ``rig`` (parameters as :class:`CrossMapper`'s;
     ``neutral`` the checked neutral frame or None)."""
     frame = int(np.argmax(capture.visible.sum(axis=1))) if neutral is None else neutral
+    if tracker_of(capture.labels) is not None:
+        # video landmarks: the rig with sites named by them, the tracker's head-rigid landmarks,
+        # displacements from a rest frame (every frame shows every landmark), never "same face"
+        frame = rest_frame(capture) if neutral is None else neutral
+        setup = landmark_rig(rig, capture, neutral=frame)
+        rig, capture = setup.rig, capture.select(setup.labels)
+        head_markers = setup.head if head_markers is None else head_markers
+        face = "other" if face == "auto" else face
     emb = correspond(capture, rig, method=correspondence, neutral=frame, head_markers=head_markers)
     labels, rigid = list(emb.labels), emb.rigid
     if len(rigid) < 3:

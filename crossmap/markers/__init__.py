@@ -9,6 +9,8 @@ reads: the sites and their basis, which markers are head-rigid (for :mod:`crossm
 the similarity into the rig's space (for :mod:`~crossmap.markers.transfer`, actor → character).
 Head stabilization needs to know the head-rigid markers, so correspondence comes first; the
 similarity is fitted on the stabilized neutral afterwards.
+Video trackers' landmarks (MediaPipe Face Mesh, OpenFace) meet a rig through the shipped tables
+of :mod:`~crossmap.markers.trackers` (landmark -> marker site, their head-rigid landmarks).
 """
 
 from crossmap.markers.correspond import correspond, head_rigid_labels, head_rigid_markers

@@ -6,7 +6,8 @@ and temporal terms inside the bounds (:mod:`crossmap.solve.system` states the pr
 KKT residual). A libigl-style precompute/solve pair: :func:`precompute` once per basis, then
 :func:`solve_frames` (per frame, :mod:`~crossmap.solve.frames`) or :func:`solve_take` (the whole
 take as one banded QP, :mod:`~crossmap.solve.take`), its temporal weight chosen by
-:func:`choose_smoothing` (:mod:`~crossmap.solve.gcv`).
+:func:`choose_smoothing` (:mod:`~crossmap.solve.gcv`). :mod:`~crossmap.solve.prior` adds a Gaussian
+prior over control combinations (learned from curves) as extra rows every frame sees.
 """
 
 from crossmap.solve.frames import solve_frames

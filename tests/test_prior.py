@@ -1,0 +1,76 @@
+"""The control prior (crossmap.solve.prior): bad input, its rows against the Gaussian's exponent, the
+antagonist rows, the rows a solve gains, and the shipped default."""
+
+import numpy as np
+import pytest
+
+from crossmap import solve as S
+from crossmap.characters import load_character
+from crossmap.core.curves import Curves
+from crossmap.errors import CrossmapError, CurvesError
+from crossmap.mapper import CrossMapper
+from crossmap.solve.prior import (ANTAGONISTS, ControlPrior, antagonist_rows, default_prior, fit_prior,
+                                  noise_variance, prior_rows, with_prior)
+
+
+def test_prior_bad_input():
+    with pytest.raises(CurvesError, match="at least one"):
+        fit_prior([])
+    with pytest.raises(CurvesError, match="share no control"):
+        fit_prior([Curves(np.zeros((3, 1)), ["a"], 25.0), Curves(np.zeros((3, 1)), ["b"], 25.0)])
+    with pytest.raises(CurvesError, match="no control moves"):
+        fit_prior([Curves(np.zeros((5, 2)), ["a", "b"], 25.0)])
+    with pytest.raises(CrossmapError, match="not a control prior"):
+        ControlPrior.from_dict({"format": "crossmap-curves"})
+    with pytest.raises(CrossmapError, match="'prior' parameter of CrossMapper must be a str among .* or an instance"):
+        CrossMapper(rig=load_character("moss"), prior="yes").fit(None)
+    with pytest.raises(CrossmapError, match=r"'antagonists' parameter .* must be a float in the range \[0.0, inf\)"):
+        CrossMapper(rig=load_character("moss"), antagonists=-1.0).fit(None)
+
+
+def test_prior_rows_are_the_gaussian_exponent():
+    rng = np.random.default_rng(0)
+    W = rng.normal(size=(400, 3)) @ rng.normal(size=(3, 3)) + [0.2, 0.5, 0.1]
+    prior = fit_prior([Curves(np.column_stack([W, np.zeros(400)]), ["a", "b", "c", "still"], 25.0)])
+    assert prior.controls == ("a", "b", "c")          # a control that never moves says nothing
+    assert ControlPrior.from_dict(prior.to_dict()).controls == prior.controls
+    P, p = prior_rows(prior, ["c", "x", "a", "b"])
+    assert P.shape == (3, 4) and np.all(P[:, 1] == 0)
+    w = rng.normal(size=4)
+    d = w[[2, 3, 0]] - prior.mean
+    assert np.sum((P @ w - p) ** 2) == pytest.approx(d @ np.linalg.solve(prior.cov, d))
+    assert noise_variance(np.array([[1.0, -1.0, np.nan, np.nan, np.nan, np.nan]]), 1) == pytest.approx(2.0)
+
+
+def test_antagonist_rows_hold_the_pairs_product():
+    controls = ["jawOpen", "mouthClose", "mouthPress", "other"]
+    R = antagonist_rows(controls)
+    assert len(R) == sum(a in controls and b in controls for a, b in ANTAGONISTS) == 2
+    w = np.array([0.8, 0.6, 0.1, 0.9])
+    assert np.sum((R @ w) ** 2) == pytest.approx((0.8 + 0.6) ** 2 + (0.8 + 0.1) ** 2)
+    assert np.all(R[:, 3] == 0)
+
+
+def test_with_prior_adds_rows_weighted_by_the_noise_variance():
+    """The solve gains the terms' rows times sqrt(weight * noise variance), padded to whole markers."""
+    rng = np.random.default_rng(1)
+    A = rng.normal(size=(12, 3))
+    Y = rng.uniform(0.2, 0.6, size=(5, 3)) @ A.T + 0.01 * rng.standard_normal((5, 12))
+    data = S.precompute(A, np.zeros(3), np.ones(3))
+    P, p = np.eye(3)[:2], np.array([0.5, 0.1])
+    R = np.array([[1.0, 0.0, 1.0]])
+    A2, Y2 = with_prior(data, A, Y, [(P, p, 2.0), (R, np.zeros(1), 0.5)])
+    var = noise_variance(S.solve_frames(data, Y).w @ A.T - Y, 3)
+    assert A2.shape == (15, 3) and Y2.shape == (5, 15)          # 3 rows padded to one marker
+    np.testing.assert_allclose(A2[12:14], np.sqrt(2.0 * var) * P)
+    np.testing.assert_allclose(A2[14], np.sqrt(0.5 * var) * R[0])
+    np.testing.assert_allclose(Y2[:, 12:14], np.tile(np.sqrt(2.0 * var) * p, (5, 1)))
+    assert np.all(Y2[:, 14] == 0)
+    A4, _ = with_prior(data, A, Y, [(np.eye(3)[:1], np.zeros(1), 1.0)])
+    assert np.all(A4[13:] == 0) and len(A4) == 15
+
+
+def test_default_prior_is_the_virtual_actors():
+    prior = default_prior()
+    assert {"jawOpen", "mouthPucker", "mouthSmile_L"} <= set(prior.controls)
+    assert np.all(np.linalg.eigvalsh(prior.cov) > 0)
