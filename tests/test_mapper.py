@@ -314,7 +314,7 @@ def test_mapper_file_round_trip_and_refusal(tmp_path, rigs, takes, keys):
     crossmap.save(mapper, path)
     with np.load(path, allow_pickle=False) as z:                   # no pickle anywhere
         meta = json.loads(str(z["meta"]))
-    assert meta["kind"] == "mapper" and meta["route"] == "key-face" and meta["mapper_version"] == 2
+    assert meta["kind"] == "mapper" and meta["route"] == "key-face" and meta["mapper_version"] == 3
     assert meta["controls_"] == list(tilly.controls) and meta["labels_"] == list(mapper.labels_)
     assert meta["rig_fingerprint_"] == rig_fingerprint(tilly) and meta["params"]["l1"] == 0.01
     back = load_mapper(path, tilly)
@@ -335,3 +335,10 @@ def test_mapper_file_round_trip_and_refusal(tmp_path, rigs, takes, keys):
     np.savez(tmp_path / "v1.npz", meta=np.array(json.dumps(old)), **arrays)
     v1 = load_mapper(tmp_path / "v1.npz", tilly)
     np.testing.assert_array_equal(quiet(v1.transform, takes[0].capture).values, a.values)
+    # a version-2 file has no control prior: read with the defaults, which add no rows to the solve
+    params = {k: v for k, v in meta["params"].items() if k not in ("prior", "prior_weight", "antagonists")}
+    v2 = {**{k: v for k, v in meta.items() if k != "tracker_"}, "params": params, "mapper_version": 2}
+    np.savez(tmp_path / "v2.npz", meta=np.array(json.dumps(v2)), **arrays)
+    back2 = load_mapper(tmp_path / "v2.npz", tilly)
+    assert back2.prior == "auto" and not hasattr(back2, "prior_P_")
+    np.testing.assert_array_equal(quiet(back2.transform, takes[0].capture).values, a.values)

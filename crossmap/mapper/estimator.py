@@ -22,7 +22,8 @@ the mean variance of the regression's errors), so they do not depend on the unit
 of markers (``l1 = 0.01`` pulls a control towards its lower bound by about 0.005 of weight).
 ``smooth=None`` chooses the second-difference weight from the data (generalized cross-validation,
 :func:`crossmap.solve.choose_smoothing`) and solves the whole take at once; ``smooth=0`` solves
-each frame on its own.
+each frame on its own. The geometric route may add a Gaussian prior over control combinations to
+the solve (:mod:`crossmap.solve.prior`), by default for video-tracker landmarks only.
 """
 
 from __future__ import annotations
@@ -52,12 +53,15 @@ from crossmap.mapper.trained import TrainedMap, fit_trained, trained_system
 from crossmap.markers.correspond import METHODS, head_rigid_labels
 from crossmap.markers.labels import gather
 from crossmap.markers.size import check_capture_size
+from crossmap.markers.trackers import tracker_of
+from crossmap.solve.prior import ControlPrior, antagonist_rows, default_prior, prior_rows, with_prior
 from crossmap.validation import check_params
 
 __all__ = ["CrossMapper", "Retarget", "ROUTES", "rig_fingerprint"]
 
 ROUTES = ("geometric", "key-face", "trained")
 FACES = ("auto", "same", "other")
+PRIORS = ("auto", "on", "off")
 
 
 def rig_fingerprint(rig: Rig) -> str:
@@ -178,6 +182,16 @@ class CrossMapper(BaseEstimator):
         Trained route: folds of whole takes (contiguous blocks of frames with one take).
     progress : bool
         Progress bars while solving long takes.
+    prior : {"auto", "on", "off"} or ControlPrior
+        Geometric route: a Gaussian prior over control combinations (:mod:`crossmap.solve.prior`)
+        in the solve. ``auto``: the virtual actor's default prior for landmark-tracker captures
+        (:mod:`crossmap.markers.trackers`), none for marker captures; ``on``: the default prior for
+        any capture; a :class:`~crossmap.solve.prior.ControlPrior`: that one.
+    prior_weight : float >= 0
+        Multiplies the prior's weight, the data term's estimated noise variance.
+    antagonists : float >= 0
+        Geometric route: weight (relative as ``prior_weight``) of ``(w_i + w_j)²`` over the
+        antagonistic pairs of :data:`crossmap.solve.prior.ANTAGONISTS` (0: none).
     """
 
     _parameter_constraints = {
@@ -195,11 +209,14 @@ class CrossMapper(BaseEstimator):
         "alphas": ["array-like", None],
         "cv": [Interval(Integral, 2, None, closed="left")],
         "progress": ["boolean"],
+        "prior": [StrOptions(set(PRIORS)), ControlPrior],
+        "prior_weight": [Interval(Real, 0, None, closed="left")],
+        "antagonists": [Interval(Real, 0, None, closed="left")],
     }
 
     def __init__(self, *, rig=None, route="geometric", l1=0.0, l2=0.0, smooth=None, neutral_frame=None,
                  correspondence="auto", face="auto", region_scale=False, head_markers=None, smooth_head=True,
-                 alphas=None, cv=5, progress=False):
+                 alphas=None, cv=5, progress=False, prior="auto", prior_weight=1.0, antagonists=0.0):
         self.rig = rig
         self.route = route
         self.l1 = l1
@@ -214,6 +231,9 @@ class CrossMapper(BaseEstimator):
         self.alphas = alphas
         self.cv = cv
         self.progress = progress
+        self.prior = prior
+        self.prior_weight = prior_weight
+        self.antagonists = antagonists
 
     # -- parameters ---------------------------------------------------------------------------
     def _check_params(self) -> None:
@@ -279,6 +299,9 @@ class CrossMapper(BaseEstimator):
             basis, trained = fit_trained(X, y, rig, rigid, neutral=neutral, alphas=self.alphas, cv=self.cv,
                                          smooth_head=self.smooth_head)
         self._learn(drop_unseen(basis, rig.controls), trained)
+        if self.route == "geometric":
+            self.tracker_ = tracker_of(X.labels) or ""
+            self._fit_prior()
         return self
 
     def _learn(self, basis: Basis, trained: TrainedMap | None) -> None:
@@ -298,6 +321,28 @@ class CrossMapper(BaseEstimator):
             self.whiten_, self.scale_, self.forward_mse_ = trained.whiten, trained.scale, trained.forward_mse
         if not self.scale_ > 0:
             raise CrossmapError("the basis is zero: no solved control moves any marker")
+
+    def _fit_prior(self) -> None:
+        """The prior's rows over the solved controls (:func:`crossmap.solve.prior.prior_rows`) and the
+        antagonistic pairs' (:func:`crossmap.solve.prior.antagonist_rows`), if any."""
+        prior = self.prior
+        if isinstance(prior, str):
+            prior = default_prior() if prior == "on" or (prior == "auto" and self.tracker_) else None
+        controls = [self.rig.controls[k] for k in self.solved_]
+        if prior is not None:
+            P, p = prior_rows(prior, controls)
+            if len(P):
+                self.prior_P_, self.prior_p_ = P, p
+        R = antagonist_rows(controls)
+        if self.antagonists > 0 and len(R):
+            self.antagonist_R_ = R
+
+    def _prior_terms(self) -> list:
+        """The solve's extra terms ``(P, p, weight)`` learned by :meth:`_fit_prior`."""
+        terms = [(self.prior_P_, self.prior_p_, self.prior_weight)] if hasattr(self, "prior_P_") else []
+        if hasattr(self, "antagonist_R_"):
+            terms.append((self.antagonist_R_, np.zeros(len(self.antagonist_R_)), self.antagonists))
+        return terms
 
     def _trained(self) -> TrainedMap | None:
         """The trained route's map from the learned attributes (None for the other routes)."""
@@ -331,6 +376,9 @@ class CrossMapper(BaseEstimator):
         if not isinstance(capture, Capture):
             raise CrossmapError(f"transform needs a Capture, got {type(capture).__name__}")
         rig = self.rig
+        if tracker_of(capture.labels):   # only the landmarks the mapper uses, without a warning about the rest
+            used = set(self.labels_)
+            capture = capture.select([label for label in capture.labels if label in used])
         X = gather(capture, self.labels_, rig.units)
         check_capture_size(X, self.reference_, capture.units, rig.units)
         neutral = self._neutral_in(capture.n_frames, "the capture")
@@ -350,6 +398,10 @@ class CrossMapper(BaseEstimator):
     def _solve(self, A, Y) -> tuple[S.Solution, float]:
         lo, hi = self.lo_[self.solved_], self.hi_[self.solved_]
         data = S.precompute(A, lo, hi, l2=self.l2 * self.scale_, l1=self.l1 * self.scale_)
+        terms = self._prior_terms()
+        if terms:
+            A, Y = with_prior(data, A, Y, terms)
+            data = S.precompute(A, lo, hi, l2=self.l2 * self.scale_, l1=self.l1 * self.scale_)
         if self.smooth == 0 or len(Y) < 3:
             return S.solve_frames(data, Y, progress=self.progress), 0.0
         if self.smooth is None:

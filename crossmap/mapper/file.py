@@ -1,10 +1,11 @@
 """The mapper file: a fitted :class:`crossmap.mapper.estimator.CrossMapper` as NPZ, never pickle.
 
 ``crossmap.save(mapper, "m.npz")`` writes kind ``mapper``: a JSON header (``mapper_version``, the
-route, the parameters but the rig, the rig's control names and fingerprint, the marker labels,
-the learned scalars) beside the learned arrays. The rig itself is not stored: :func:`load_mapper`
-attaches the one given and refuses it unless it is the rig the mapper was fitted for (same
-control names, ranges, units and shapes, :func:`crossmap.mapper.estimator.rig_fingerprint`).
+route, the parameters but the rig (a custom control prior by its mean and covariance), the rig's
+control names and fingerprint, the marker labels, the learned scalars) beside the learned
+arrays. The rig itself is not stored: :func:`load_mapper` attaches the one given and refuses it
+unless it is the rig the mapper was fitted for (same control names, ranges, units and shapes,
+:func:`crossmap.mapper.estimator.rig_fingerprint`).
 """
 
 from __future__ import annotations
@@ -12,23 +13,29 @@ from __future__ import annotations
 import numpy as np
 from sklearn.utils.validation import check_is_fitted
 
+from crossmap.core.rig import Rig
 from crossmap.errors import CrossmapError, FormatError
 from crossmap.io import load_as
 from crossmap.io.npz import register_kind
 from crossmap.mapper.estimator import CrossMapper
-from crossmap.core.rig import Rig
+from crossmap.solve.prior import ControlPrior
 
 __all__ = ["load_mapper", "MAPPER_VERSION"]
 
-#: 2: the rig's control names are ``controls_`` (version 1 called them ``names_``; still read)
-MAPPER_VERSION = 2
+#: 2: the rig's control names are ``controls_`` (version 1 called them ``names_``; still read).
+#: 3: the control prior (parameters ``prior``, ``prior_weight``, ``antagonists``; a custom prior's
+#: mean and covariance in the header; its rows ``prior_P_``, ``prior_p_``, ``antagonist_R_``) and
+#: ``tracker_``; versions 1 and 2 have none and are read with the defaults, which add no prior rows
+MAPPER_VERSION = 3
 
 _ARRAYS = ("rigid_", "reference_", "neutral_", "rotation_", "scales_", "offset_", "basis_", "solved_", "base_",
            "lo_", "hi_")
 #: learned by the trained route only
 _OPTIONAL = ("inv_mean_d_", "inv_mean_w_", "inv_sdd_", "inv_sdw_", "whiten_")
+#: learned by the geometric route when the solve has a prior (version 3)
+_PRIOR = ("prior_P_", "prior_p_", "antagonist_R_")
 _SCALARS = ("controls_", "labels_", "rig_fingerprint_", "scale_", "space_", "face_", "method_", "alpha_", "cv_mse_",
-            "forward_mse_", "inv_alpha_")
+            "forward_mse_", "inv_alpha_", "tracker_")
 
 
 def _mapper_to_arrays(m: CrossMapper):
@@ -38,9 +45,11 @@ def _mapper_to_arrays(m: CrossMapper):
         params["alphas"] = [float(a) for a in params["alphas"]]
     if params["head_markers"] is not None:
         params["head_markers"] = [str(h) for h in params["head_markers"]]
+    if isinstance(params["prior"], ControlPrior):
+        params["prior"] = params["prior"].to_dict()
     meta = {"mapper_version": MAPPER_VERSION, "route": m.route, "params": params,
             **{k: _jsonable(getattr(m, k)) for k in _SCALARS if hasattr(m, k)}}
-    return meta, {k: np.asarray(getattr(m, k)) for k in _ARRAYS + _OPTIONAL if hasattr(m, k)}
+    return meta, {k: np.asarray(getattr(m, k)) for k in _ARRAYS + _OPTIONAL + _PRIOR if hasattr(m, k)}
 
 
 def _jsonable(v):
@@ -54,8 +63,11 @@ def _jsonable(v):
 def _mapper_from_arrays(meta, arrays) -> CrossMapper:
     if int(meta.get("mapper_version", 0)) > MAPPER_VERSION:
         raise CrossmapError(f"mapper_version {meta['mapper_version']} is newer than this reader ({MAPPER_VERSION})")
+    params = dict(meta["params"])
+    if isinstance(params.get("prior"), dict):
+        params["prior"] = ControlPrior.from_dict(params["prior"])
     try:
-        m = CrossMapper(**meta["params"])
+        m = CrossMapper(**params)
     except TypeError as e:
         raise CrossmapError(f"unknown mapper parameters ({e})") from None
     if "names_" in meta:  # version 1
@@ -65,7 +77,7 @@ def _mapper_from_arrays(meta, arrays) -> CrossMapper:
             setattr(m, k, tuple(meta[k]) if k in ("controls_", "labels_") else meta[k])
     for k in _ARRAYS:
         setattr(m, k, np.array(arrays[k]))
-    for k in _OPTIONAL:
+    for k in _OPTIONAL + _PRIOR:
         if k in arrays:
             setattr(m, k, np.array(arrays[k]))
     if m.route == "trained" and not hasattr(m, "whiten_"):
