@@ -327,7 +327,8 @@ def fit_dam(curves_list, alignments, *, progress: bool = False, **settings):
     #    the occurrences change mode (or after max_rounds).
     while n_modes.max() > 1:
         rounds += 1
-        final = rounds == s["max_rounds"] or (changed and changed[-1] <= s["reassign_tol"])
+        # a bool, not `changed` itself: the list grows below, and an alias would turn true
+        final = rounds == s["max_rounds"] or bool(changed and changed[-1] <= s["reassign_tol"])
         em_all(modes, n_modes, s["max_iter"] if final else s["round_iter"], f"hard EM round {rounds}")
         if final:
             break

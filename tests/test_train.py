@@ -122,6 +122,28 @@ def test_modes_allowed_but_none_found_still_train_to_convergence():
     np.testing.assert_allclose(many.sigma, one.sigma, rtol=1e-6)
 
 
+def test_every_mode_merged_in_the_first_round_still_trains(monkeypatch):
+    """Round 1 merging every extra mode once left the coefficients of the old modes in the model
+    (the round's `final` aliased the list of changes, which then grew): 'coef must have shape'."""
+    import dam.train as train
+
+    rng = np.random.default_rng(11)
+    curves, aligns, *_ = _known_dam(rng, n_takes=16, modes={"AA": 2, "IY": 2}, noise=0.01)
+
+    def merge_all(stack, score, *args, **kwargs):
+        score = score.copy()
+        score[:, 1:] = np.inf
+        return score
+
+    monkeypatch.setattr(train, "merge_weak_modes", merge_all)
+    m = fit_dam(curves, aligns, max_modes=3, min_occurrences=10, tol=1e-9, max_iter=300)
+    assert list(m.n_modes) == [1] * len(PHONES) and m.training["rounds"] == 1
+    one = fit_dam(curves, aligns, max_modes=1, tol=1e-9, max_iter=300)
+    # the same local optimum, reached from another start (the multi-mode data is not convex)
+    np.testing.assert_allclose(m.training["relative_residual"], one.training["relative_residual"], rtol=1e-2)
+    np.testing.assert_allclose(m.coef, one.coef, atol=1e-2)
+
+
 def test_training_recovers_a_multi_mode_dam():
     rng = np.random.default_rng(11)
     curves, aligns, coef, sigma, offset, truth_modes = _known_dam(rng, n_takes=16, modes={"AA": 2, "IY": 2},
