@@ -14,10 +14,11 @@ dominance, relative to their own α, is above the cut-off, as in :mod:`dam.domin
 Gaussian (mean μ, variance s²); the trajectory of a sequence minimises
 ``(y − μ)ᵀ Q (y − μ) + λ ‖W y‖²`` with ``Q = DᵀΣ⁻¹D`` (``D`` the duration weighting
 ``d̄ / d_j`` of each frame's phone, Σ the variances) and ``W`` the ``order``-th difference
-operator in absolute time: a banded solve per control. λ (per control) is chosen on a
-validation split of the training takes. The means are then refined for resynthesis error: the
-trajectory is linear in μ, so the minimiser that gradient descent on that error approaches is
-computed exactly, by linear least squares.
+operator in absolute time: a banded solve per control. The means are refined for resynthesis
+error: the trajectory is linear in μ, so the minimiser that gradient descent on that error
+approaches is computed exactly, by linear least squares. λ (per control) is chosen by grouped
+K-fold cross-validation over all training takes: since ``y = Zμ``, each fold's error for each λ
+follows from per-fold sums ``ZᵀZ``, ``Zᵀc`` (the variances, which shape ``Z``, from all takes).
 """
 
 from __future__ import annotations
@@ -32,39 +33,38 @@ from crossmap.curves import Curves
 from . import dominance as dm
 from .checks import as_alignment, check_pairs, frame_times, one_blas_thread, target_ranges, warn_unseen
 from .errors import DamError
+from .shrinkage import frame_phones as _frame_phones
 from .synth import phone_indices
 
 __all__ = ["CohenMassaro", "MMM", "cohen_massaro_curves", "mmm_curves"]
-
-
-def _frame_phones(times, starts) -> np.ndarray:
-    """(n_frames,) index of the phone each frame lies in (the first / last phone beyond the ends)."""
-    return np.clip(np.searchsorted(starts, times, side="right") - 1, 0, len(starts) - 1)
 
 
 def _phone_stats(curves, alignments, phones):
     """Per trained phone: mean and variance of every control over its frames, occurrence count and mean duration."""
     index = {p: i for i, p in enumerate(phones)}
     K = curves[0].n_controls
-    n = np.zeros(len(phones))
     s1 = np.zeros((len(phones), K))
     s2 = np.zeros((len(phones), K))
     counts = np.zeros(len(phones), dtype=np.int64)
     dur = np.zeros(len(phones))
+    n = np.zeros((len(phones), K))
     for c, a in zip(curves, alignments):
         lab = np.array([index[p] for p in a.labels])
         own = lab[_frame_phones(c.times, a.starts)]
-        np.add.at(n, own, 1.0)
-        np.add.at(s1, own, c.values)
-        np.add.at(s2, own, c.values ** 2)
+        seen = np.isfinite(c.values)                   # NaN gaps do not count
+        v = np.where(seen, c.values, 0.0)
+        np.add.at(n, own, seen.astype(np.float64))
+        np.add.at(s1, own, v)
+        np.add.at(s2, own, v ** 2)
         np.add.at(counts, lab, 1)
         np.add.at(dur, lab, a.durations)
     # a phone too short to hold a frame takes the global statistics
-    glob_mean = s1.sum(0) / n.sum()
-    glob_var = s2.sum(0) / n.sum() - glob_mean ** 2
-    safe = np.maximum(n, 1)[:, None]
-    mean = np.where(n[:, None] > 0, s1 / safe, glob_mean)
-    var = np.where(n[:, None] > 1, s2 / safe - (s1 / safe) ** 2, glob_var)
+    total = np.maximum(n.sum(0), 1.0)
+    glob_mean = s1.sum(0) / total
+    glob_var = s2.sum(0) / total - glob_mean ** 2
+    safe = np.maximum(n, 1)
+    mean = np.where(n > 0, s1 / safe, glob_mean)
+    var = np.where(n > 1, s2 / safe - (s1 / safe) ** 2, glob_var)
     return mean, np.maximum(var, 0.0), counts, dur / np.maximum(counts, 1), np.maximum(glob_var, 0.0)
 
 
@@ -140,13 +140,22 @@ def cohen_massaro_curves(times, starts, durations, target, log_alpha, log_scale_
     return F, (pattern, w, np.where(before, d_scale, 0.0), np.where(before, 0.0, d_scale), -d_scale * log_ratio)
 
 
+#: Iterations of each trust-region subproblem (lsmr). With 10 function evaluations, 5 fit the held-out
+#: takes better than 30 did and 17x faster (default corpus, benchmarks/RESULTS.md): stopping early
+#: regularizes the 4L + 1 parameters of each control.
+_LSMR_ITER = 5
+
+
 def _cm_fit_control(stack, c, x0, cutoff, bounds, max_nfev):
-    """least_squares over [T, log α, log τ₀←, log τ₀→] per phone and log c, for one control."""
+    """least_squares over [T, log α, log τ₀←, log τ₀→] per phone and log c, for one control;
+    frames where ``c`` is NaN (gaps) are left out of the residual."""
     from scipy import sparse
     from scipy.optimize import least_squares
 
     L = len(stack.phones)
     labels = stack.labels
+    seen = np.isfinite(c).astype(np.float64)
+    c = np.where(seen > 0, c, 0.0)
 
     def run(x, jac):
         return cohen_massaro_curves(stack.times, stack.starts, stack.durations, x[:L][labels], x[L:2 * L][labels],
@@ -159,13 +168,14 @@ def _cm_fit_control(stack, c, x0, cutoff, bounds, max_nfev):
         rows, lab = pattern.rows, labels[pattern.cols]
         spread = w * (x[:L][lab] - F[rows])                          # ∂F/∂l_j = w_j (T_j − F)
         # five entries per (frame, phone) pair, kept in the pattern's frame-major order: CSR as is
-        data = np.column_stack([w, spread, spread * dl_ant, spread * dl_car, spread * dl_c]).ravel()
+        data = (np.column_stack([w, spread, spread * dl_ant, spread * dl_car, spread * dl_c])
+                * seen[rows][:, None]).ravel()
         colidx = (lab[:, None] + np.array([0, L, 2 * L, 3 * L, 0])).ravel()
         colidx[4::5] = 4 * L
         return sparse.csr_matrix((data, colidx, pattern.indptr * 5), shape=(len(stack.times), 4 * L + 1))
 
-    res = least_squares(lambda x: run(x, False) - c, x0, jac=jac, bounds=bounds, method="trf", tr_solver="lsmr",
-                        tr_options={"maxiter": 30}, x_scale="jac", max_nfev=max_nfev)
+    res = least_squares(lambda x: (run(x, False) - c) * seen, x0, jac=jac, bounds=bounds, method="trf", tr_solver="lsmr",
+                        tr_options={"maxiter": _LSMR_ITER}, x_scale="jac", max_nfev=max_nfev)
     return res.x, float(2 * res.cost)
 
 
@@ -182,7 +192,8 @@ class CohenMassaro(BaseEstimator):
     cutoff : float
         Dominance (relative to α) below which a phone is ignored at a frame.
     max_nfev : int
-        Function evaluations per control for least_squares.
+        Function evaluations per control for least_squares (early stopping: 10 fits held-out
+        takes better than 100; benchmarks/RESULTS.md).
 
     Attributes
     ----------
@@ -196,7 +207,7 @@ class CohenMassaro(BaseEstimator):
     """
 
     def __init__(self, *, exponent=1.0, exponent_bounds=(0.8, 3.0), scale_bounds=(0.005, 0.3), cutoff=1e-6,
-                 max_nfev=100):
+                 max_nfev=10):
         self.exponent, self.exponent_bounds, self.scale_bounds = exponent, exponent_bounds, scale_bounds
         self.cutoff, self.max_nfev = cutoff, max_nfev
 
@@ -338,8 +349,8 @@ class MMM(BaseEstimator):
         Order of the difference operator W (2: penalise acceleration).
     lambdas : sequence of float, optional
         Candidate λ (in s^(2·order)); default a log grid.
-    validation : float
-        Fraction of the training takes held out to choose λ.
+    cv_folds : int
+        λ is chosen by grouped K-fold cross-validation over all training takes, this many folds.
     refine : bool
         Refine the means for resynthesis error (exactly; see the module docstring).
     var_floor : float
@@ -354,11 +365,11 @@ class MMM(BaseEstimator):
     lambda_ : (n_controls,) chosen λ
     mean_duration_, fps_ : float
     counts_ : (n_phones,)
-    validation_error_ : (n_lambdas, n_controls) RMSE on the held-out takes
+    validation_error_ : (n_lambdas, n_controls) cross-validated RMSE of each candidate λ
     """
 
-    def __init__(self, *, order=2, lambdas=None, validation=0.2, refine=True, var_floor=1e-3, random_state=0):
-        self.order, self.lambdas, self.validation, self.refine = order, lambdas, validation, refine
+    def __init__(self, *, order=2, lambdas=None, cv_folds=5, refine=True, var_floor=1e-3, random_state=0):
+        self.order, self.lambdas, self.cv_folds, self.refine = order, lambdas, cv_folds, refine
         self.var_floor, self.random_state = var_floor, random_state
 
     def _grid(self):
@@ -373,23 +384,30 @@ class MMM(BaseEstimator):
         own = _frame_phones(c.times, a.starts)
         return lab[own], a.durations[own]
 
-    def _fit_means(self, curves, alignments, index, mean0, var, lam, mean_dur):
-        """Means minimising the resynthesis error over the takes, per control, for the given λ (K,)."""
+    def _statistics(self, curves, alignments, index, mean0, var, lam, mean_dur, folds, n_folds: int):
+        """The trajectory is ``y = Z μ`` (:func:`mmm_curves`' ``rhs_columns``): per fold of takes and
+        control, ``ZᵀZ (L, L)``, ``Zᵀc (L,)`` and ``c·c`` over the observed frames, for λ (K,)."""
         L, K = mean0.shape
-        mean = mean0.copy()
-        for k in range(K):
-            G = np.zeros((L, L))
-            b = np.zeros(L)
-            for c, a in zip(curves, alignments):
-                ph, dur = self._frames(c, a, index)
+        G, b, cc = np.zeros((n_folds, K, L, L)), np.zeros((n_folds, K, L)), np.zeros((n_folds, K))
+        for c, a, f in zip(curves, alignments, folds):
+            ph, dur = self._frames(c, a, index)
+            for k in range(K):
                 Z = mmm_curves(ph, dur, mean0[:, k], var[:, k], lam[k], order=self.order, fps=c.fps,
                                mean_duration=mean_dur, rhs_columns=True)
-                G += Z.T @ Z
-                b += Z.T @ c.values[:, k]
-            # a weak pull to the plain means keeps phones that barely influence any frame determined
-            ridge = 1e-6 * max(np.trace(G) / L, 1e-12)
-            mean[:, k] = np.linalg.solve(G + ridge * np.eye(L), b + ridge * mean0[:, k])
-        return mean
+                seen = np.isfinite(c.values[:, k])
+                Z, y = Z[seen], c.values[seen, k]
+                G[f, k] += Z.T @ Z
+                b[f, k] += Z.T @ y
+                cc[f, k] += y @ y
+        return G, b, cc
+
+    @staticmethod
+    def _refined(G, b, mean0):
+        """Means minimising the resynthesis error ``‖Zμ − c‖²`` of one control, from its ``ZᵀZ`` and ``Zᵀc``;
+        a weak pull to the plain means ``mean0`` keeps phones that barely influence any frame determined."""
+        L = len(mean0)
+        ridge = 1e-6 * max(np.trace(G) / L, 1e-12)
+        return np.linalg.solve(G + ridge * np.eye(L), b + ridge * mean0)
 
     def _synth(self, fps, ph, dur, mean, var, lam, mean_dur):
         return np.column_stack([mmm_curves(ph, dur, mean[:, k], var[:, k], lam[k], order=self.order, fps=fps,
@@ -399,47 +417,46 @@ class MMM(BaseEstimator):
     def fit(self, curves_list, alignments, *, progress: bool = False) -> "MMM":
         from crossmap.progress import track
 
+        from .selection import take_folds
+
         curves, alignments = check_pairs(curves_list, alignments)
         if int(self.order) != self.order or self.order < 1:
             raise DamError(f"order must be a positive integer, got {self.order!r}")
-        if not 0 < self.validation < 1:
-            raise DamError(f"validation must be a fraction in (0, 1), got {self.validation!r}")
+        if int(self.cv_folds) != self.cv_folds or self.cv_folds < 2:
+            raise DamError(f"cv_folds must be an integer >= 2, got {self.cv_folds!r}")
         grid = self._grid()
         phones = _training_phones(alignments)
         index = {p: i for i, p in enumerate(phones)}
-        n = len(curves)
-        held = np.zeros(n, bool)
-        if n >= 2:
-            order = np.random.default_rng(self.random_state).permutation(n)
-            held[order[:max(1, int(round(self.validation * n)))]] = True
-        fit_idx, val_idx = np.flatnonzero(~held), np.flatnonzero(held)
-        if len(val_idx) == 0:
-            val_idx = fit_idx
-        K = curves[0].n_controls
+        n, K = len(curves), curves[0].n_controls
+        # grouped K-fold over all training takes (one take alone: its error is its training error)
+        n_folds = min(int(self.cv_folds), n)
+        folds = take_folds(n, n_folds, self.random_state) if n > 1 else np.zeros(1, dtype=np.int64)
+        n_folds = max(n_folds, 1)
 
         def stats(idx):
             mean, var, counts, _, gvar = _phone_stats([curves[i] for i in idx], [alignments[i] for i in idx], phones)
-            var = np.maximum(var, self.var_floor * gvar + 1e-12)
-            return mean, var, counts
+            return mean, np.maximum(var, self.var_floor * gvar + 1e-12), counts
 
-        all_d = np.concatenate([a.durations for a in alignments])
-        mean_dur = float(all_d.mean())
-        mean_f, var_f, _ = stats(fit_idx)
-        errors = np.zeros((len(grid), K))
-        for g, lam in enumerate(track(grid, desc="MMM lambda", unit="lambda", enabled=progress)):
-            lamk = np.full(K, lam)
-            mean = (self._fit_means([curves[i] for i in fit_idx], [alignments[i] for i in fit_idx], index, mean_f,
-                                    var_f, lamk, mean_dur) if self.refine else mean_f)
-            sse, count = np.zeros(K), 0
-            for i in val_idx:
-                ph, dur = self._frames(curves[i], alignments[i], index)
-                y = self._synth(curves[i].fps, ph, dur, mean, var_f, lamk, mean_dur)
-                sse += ((y - curves[i].values) ** 2).sum(axis=0)
-                count += len(y)
-            errors[g] = np.sqrt(sse / count)
-        lam = grid[np.argmin(errors, axis=0)]
+        mean_dur = float(np.concatenate([a.durations for a in alignments]).mean())
         mean0, var, counts = stats(np.arange(n))
-        mean = self._fit_means(curves, alignments, index, mean0, var, lam, mean_dur) if self.refine else mean0
+        fold_means = [stats(np.flatnonzero(folds != f))[0] if n_folds > 1 else mean0 for f in range(n_folds)]
+        sse = np.zeros((len(grid), K))
+        for g, lam in enumerate(track(grid, desc="MMM lambda", unit="lambda", enabled=progress)):
+            G, b, cc = self._statistics(curves, alignments, index, mean0, var, np.full(K, lam), mean_dur, folds,
+                                        n_folds)
+            for f in range(n_folds):
+                rest = slice(None) if n_folds == 1 else np.arange(n_folds) != f
+                for k in range(K):
+                    m = (self._refined(G[rest, k].sum(0), b[rest, k].sum(0), fold_means[f][:, k]) if self.refine
+                         else fold_means[f][:, k])
+                    sse[g, k] += m @ G[f, k] @ m - 2 * b[f, k] @ m + cc[f, k]
+        n_seen = np.maximum(sum(np.isfinite(c.values).sum(axis=0) for c in curves), 1)
+        errors = np.sqrt(np.maximum(sse, 0.0) / n_seen)
+        lam = grid[np.argmin(errors, axis=0)]
+        mean = mean0.copy()
+        if self.refine:
+            G, b, _ = self._statistics(curves, alignments, index, mean0, var, lam, mean_dur, np.zeros(n, np.int64), 1)
+            mean = np.column_stack([self._refined(G[0, k], b[0, k], mean0[:, k]) for k in range(K)])
         self.controls_, self.phones_, self.counts_, self.fps_ = tuple(curves[0].names), phones, counts, curves[0].fps
         self.mean_, self.var_, self.lambda_, self.mean_duration_ = mean, var, lam, mean_dur
         self.validation_error_ = errors

@@ -77,8 +77,8 @@ def check_pairs(curves_list, alignments, names: Sequence[str] | None = None) -> 
 
 
 def check_pair(curves, alignment, names: Sequence[str] | None, what: str) -> tuple[Curves, Alignment]:
-    """One take: Curves with the controls ``names`` (any order; default its own), finite values, at
-    least two frames, and phones spanning the same time. Errors start with ``what`` (``"take 3"``).
+    """One take: Curves with the controls ``names`` (any order; default its own), no infinite values
+    (NaN gaps are allowed: the estimators mask them), at least two frames, and phones spanning the same time. Errors start with ``what`` (``"take 3"``).
 
     Returns the curves reordered to ``names`` and the alignment.
     """
@@ -90,9 +90,10 @@ def check_pair(curves, alignment, names: Sequence[str] | None, what: str) -> tup
         raise DamError(f"{what}: controls differ from the first take's "
                        f"(missing: {', '.join(missing) or 'none'}; extra: {', '.join(extra) or 'none'})")
     c = curves if tuple(curves.names) == tuple(names) else curves.select(names)
-    if not np.isfinite(c.values).all():
-        bad = sorted({c.names[k] for k in np.flatnonzero(~np.isfinite(c.values).all(axis=0))})
-        raise DamError(f"{what}: NaN or infinite values in {', '.join(bad)}")
+    # NaN is a gap in the capture, which the estimators mask; an infinite value is a fault
+    if np.isinf(c.values).any():
+        bad = sorted({c.names[k] for k in np.flatnonzero(np.isinf(c.values).any(axis=0))})
+        raise DamError(f"{what}: infinite values in {', '.join(bad)}")
     if c.n_frames < 2:
         raise DamError(f"{what}: {c.n_frames} frame(s); a take needs at least 2")
     a = as_alignment(alignment, f"{what}'s alignment")

@@ -17,7 +17,12 @@ coef          (n_units, n_controls, degree+1)     animeme coefficients, unit = p
 sigma         (n_phones, n_controls)              dominance width σ per phone and control
 context_cost  (n_phones, n_classes, n_classes, G)  ``E_c = −log P(g | p, prev, next)``, inf = no mode
 counts        (n_phones,) int64                   training occurrences of each phone
+value_range   (n_controls, 2)                     lowest and highest training value of each control
+                                                  (version 2; synthesis stays inside it)
 ============  ==================================  =============================================
+
+Version 2 added ``value_range`` and the cross-validated choices in ``training["selection"]``;
+version 1 files are still read (they synthesize without the range clip).
 """
 
 from __future__ import annotations
@@ -28,6 +33,7 @@ from collections.abc import Mapping
 import numpy as np
 from sklearn.base import BaseEstimator
 
+from crossmap.describe import describe
 from crossmap.errors import FormatError
 from crossmap.io import npz
 
@@ -39,7 +45,7 @@ from .train import DEFAULTS, fit_dam
 
 __all__ = ["MODEL_FORMAT_VERSION", "DamModel", "DAM", "save_model", "load_model", "check_fitted", "check_controls"]
 
-MODEL_FORMAT_VERSION = 1
+MODEL_FORMAT_VERSION = 2
 
 
 class DamModel:
@@ -52,11 +58,12 @@ class DamModel:
     n_modes, coef, sigma, context_cost, counts : arrays, see the module docstring
     fps : float, training frame rate
     settings : dict, the training settings (:data:`dam.train.DEFAULTS`)
-    training : dict, training statistics (error per control, iterations, time)
+    training : dict, training statistics (error per control, iterations, time, cross-validated choices)
+    value_range : (n_controls, 2), optional; synthesized values are clipped to it
     """
 
     def __init__(self, *, controls, phones, n_modes, coef, sigma, context_cost, counts, fps: float,
-                 settings: Mapping, training: Mapping | None = None):
+                 settings: Mapping, training: Mapping | None = None, value_range=None):
         self.controls = tuple(str(c) for c in controls)
         self.phones = tuple(str(p) for p in phones)
         self.n_modes = np.asarray(n_modes, dtype=np.int64)
@@ -67,6 +74,7 @@ class DamModel:
         self.fps = float(fps)
         self.settings = {**DEFAULTS, **dict(settings)}
         self.training = dict(training or {})
+        self.value_range = None if value_range is None else np.asarray(value_range, dtype=np.float64)
         self._check()
         self.unit_offset = np.r_[0, np.cumsum(self.n_modes)[:-1]].astype(np.int64)
         self.class_index = {c: i for i, c in enumerate(CLASSES)}
@@ -91,6 +99,9 @@ class DamModel:
                                f"got {a.shape}")
         if not (np.isfinite(self.coef).all() and np.isfinite(self.sigma).all() and (self.sigma > 0).all()):
             raise DamError("coef and sigma must be finite, sigma > 0")
+        if self.value_range is not None and (self.value_range.shape != (K, 2) or not np.isfinite(
+                self.value_range).all() or (self.value_range[:, 0] > self.value_range[:, 1]).any()):
+            raise DamError(f"value_range must be ({K}, 2) finite with lo <= hi, got shape {self.value_range.shape}")
         if np.isnan(self.context_cost).any():
             raise DamError("context_cost contains NaN")
         if not (np.isfinite(self.fps) and self.fps > 0):
@@ -136,10 +147,12 @@ class DAM(BaseEstimator):
     controls_ : tuple of str
     """
 
-    def __init__(self, *, degree=3, max_modes=3, min_occurrences=10, eps=1e-4, delta=1e-12, centre=0.5,
+    def __init__(self, *, degree=3, max_modes=1, min_occurrences=10, eps=1e-4, delta=1e-12, centre=0.5,
                  exponent=2.0, clamp=1.0, cutoff=1e-6, w_c=1000.0, w_s=1.0, rho=1e-6, sigma_init=0.5,
-                 sigma_min=0.05, sigma_max=3.0, tol=1e-4, max_iter=100, max_rounds=8, round_iter=3,
-                 reassign_tol=0.025, smoothing=1.0, backoff=2.0, n_samples=5, random_state=0):
+                 sigma_min=0.05, sigma_max=3.0, tol=1e-4, max_iter=30, max_rounds=8, round_iter=3,
+                 reassign_tol=0.025, smoothing=1.0, backoff=2.0, n_samples=5, random_state=0, shrink_level=None,
+                 shrink_shape=None, kappa=2.0, sigma_prior=None, silence_weight=1.0, closure_weight=1.0,
+                 cv_folds=5):
         self.degree, self.max_modes, self.min_occurrences = degree, max_modes, min_occurrences
         self.eps, self.delta, self.centre, self.exponent = eps, delta, centre, exponent
         self.clamp, self.cutoff, self.w_c, self.w_s, self.rho = clamp, cutoff, w_c, w_s, rho
@@ -147,6 +160,9 @@ class DAM(BaseEstimator):
         self.tol, self.max_iter, self.max_rounds = tol, max_iter, max_rounds
         self.round_iter, self.reassign_tol = round_iter, reassign_tol
         self.smoothing, self.backoff, self.n_samples, self.random_state = smoothing, backoff, n_samples, random_state
+        self.shrink_level, self.shrink_shape, self.kappa = shrink_level, shrink_shape, kappa
+        self.sigma_prior, self.silence_weight, self.closure_weight = sigma_prior, silence_weight, closure_weight
+        self.cv_folds = cv_folds
 
     @one_blas_thread
     def fit(self, curves_list, alignments, *, progress: bool = False) -> "DAM":
@@ -188,8 +204,11 @@ def _dam_to_arrays(est: DAM):
     m = est.model_
     meta = _header(est, {"controls": list(m.controls), "phones": list(m.phones), "fps": m.fps,
                          "classes": list(CLASSES), "settings": m.settings, "training": m.training})
-    return meta, {"n_modes": m.n_modes, "coef": m.coef, "sigma": m.sigma, "context_cost": m.context_cost,
-                  "counts": m.counts}
+    arrays = {"n_modes": m.n_modes, "coef": m.coef, "sigma": m.sigma, "context_cost": m.context_cost,
+              "counts": m.counts}
+    if m.value_range is not None:
+        arrays["value_range"] = m.value_range
+    return meta, arrays
 
 
 def _dam_from_arrays(meta, a) -> DAM:
@@ -200,9 +219,20 @@ def _dam_from_arrays(meta, a) -> DAM:
     est.model_ = DamModel(controls=header(meta, "controls"), phones=header(meta, "phones"), n_modes=a["n_modes"],
                           coef=a["coef"], sigma=a["sigma"], context_cost=a["context_cost"], counts=a["counts"],
                           fps=header(meta, "fps"),
-                          settings=meta.get("settings", {}), training=meta.get("training", {}))
+                          settings=_v1_settings(meta), training=meta.get("training", {}),
+                          value_range=a["value_range"] if "value_range" in a else None)
     est.controls_ = est.model_.controls
     return est
+
+
+def _v1_settings(meta: Mapping) -> dict:
+    """The file's training settings; a version 1 file's lack the shrinkage, so it trained without
+    (they are recorded as 0, not as today's cross-validated defaults)."""
+    settings = dict(meta.get("settings", {}))
+    if meta.get("model_format_version") == 1:
+        settings.setdefault("shrink_level", 0.0)
+        settings.setdefault("shrink_shape", 0.0)
+    return settings
 
 
 def header(meta: Mapping, key: str):
@@ -219,6 +249,28 @@ def _known_params(cls, params: Mapping) -> dict:
 
 
 npz.register_kind("dam", DAM, _dam_to_arrays, _dam_from_arrays)
+
+
+@describe.register
+def _(est: DAM) -> dict:
+    """What ``dam info MODEL.npz`` prints: the model's size, its settings, and per control the
+    cross-validated shrinkage and its score."""
+    check_fitted(est, "model_")
+    m = est.model_
+    s = m.settings
+    out = {"kind": "dam", "n_controls": len(m.controls), "n_phones": len(m.phones), "n_modes": m.n_units,
+           "fps": m.fps, "degree": m.degree,
+           "dominance": {k: s[k] for k in ("exponent", "centre", "clamp", "sigma_prior", "cutoff")},
+           "training": {k: m.training[k] for k in ("n_takes", "n_frames", "seconds") if k in m.training}}
+    selection = m.training.get("selection")
+    if selection:
+        out["selection"] = {c: f"level {v['shrink_level']:g} s, shape {v['shrink_shape']:g} s, "
+                               f"CV RMSE {v.get('cv_rmse', float('nan')):.4g} (unshrunk "
+                               f"{v.get('cv_rmse_unshrunk', float('nan')):.4g}, flat means "
+                               f"{v.get('cv_rmse_flat_means', float('nan')):.4g})" for c, v in selection.items()}
+    else:
+        out["shrinkage"] = {"level": s["shrink_level"], "shape": s["shrink_shape"]}
+    return out
 
 
 def _register_baselines() -> None:

@@ -106,9 +106,10 @@ def units_of(labels, modes, n_modes):
     return offset[labels] + modes, int(np.sum(n_modes))
 
 
-def mode_scores(stack, fits, modes, n_modes, coefs, log_sigmas, weights, s: dict) -> np.ndarray:
+def mode_scores(stack, fits, values, modes, n_modes, coefs, log_sigmas, weights, s: dict) -> np.ndarray:
     """(n_phones, G): change of the weighted residual if occurrence ``j`` alone played mode ``g``
-    (0 for its own mode, +inf for modes its phone lacks), over the frames it is seen in."""
+    (0 for its own mode, +inf for modes its phone lacks), over the frames it is seen in;
+    ``values (n_frames, n_controls)`` the training curves (gaps filled with the fit)."""
     G = int(max(n_modes))
     offset = np.r_[0, np.cumsum(n_modes)[:-1]]
     valid = np.arange(G)[None, :] < np.asarray(n_modes)[:, None]
@@ -123,7 +124,7 @@ def mode_scores(stack, fits, modes, n_modes, coefs, log_sigmas, weights, s: dict
         P = dm.animeme_powers(dom.u, s["degree"], clamp=s["clamp"])
         w = dom.weights[0]
         current = np.einsum("em,em->e", P, coefs[k][units[cols]])
-        r = (fits[:, k] - stack.values[:, k])[rows]
+        r = (fits[:, k] - values[:, k])[rows]
         for g in range(G):
             delta = w * (np.einsum("em,em->e", P, coefs[k][table[stack.labels[cols], g]]) - current)
             score[:, g] += weights[k] * np.bincount(cols, delta * (2 * r + delta), minlength=len(score))

@@ -114,6 +114,8 @@ def synthesize(model, alignment, fps: float | None = None, *, rig=None, ranges=N
     values = dm.concatenation(times, s, d, model.sigma, model.coef, labels=idx, units=units, eps=st["eps"],
                               delta=st["delta"], centre=st["centre"], exponent=st["exponent"], cutoff=st["cutoff"],
                               clamp=st["clamp"])
+    if model.value_range is not None:   # never beyond what training showed
+        np.clip(values, model.value_range[:, 0], model.value_range[:, 1], out=values)
     if bounds is not None:
         np.clip(values, bounds[:, 0], bounds[:, 1], out=values)
     return Curves(values, model.controls, fps)

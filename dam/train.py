@@ -32,17 +32,30 @@ from .checks import check_pairs
 from .errors import DamError
 from .modes import (CLASSES, context_costs, initial_modes, merge_weak_modes, mode_scores, occurrence_features,
                     renumber, units_of)
-from .phones import SIL, VISEME_CLASS
+from .phones import BILABIALS, SIL, VISEME_CLASS
+from .selection import cross_validate_penalties, fold_statistics, take_folds
+from .shrinkage import frame_phones, penalty_block, prior_means
 
 __all__ = ["DEFAULTS", "fit_dam", "stack_takes", "normal_equations", "solve_normal", "estep"]
 
 _CLASS_INDEX = {c: i for i, c in enumerate(CLASSES)}
 
 #: Training settings and their defaults (DESIGN.md section 4 where it pins them).
-DEFAULTS = dict(degree=3, max_modes=3, min_occurrences=10, eps=dm.EPS, delta=dm.DELTA, centre=dm.CENTRE,
+DEFAULTS = dict(degree=3, max_modes=1, min_occurrences=10, eps=dm.EPS, delta=dm.DELTA, centre=dm.CENTRE,
                 exponent=dm.EXPONENT, clamp=dm.CLAMP, cutoff=dm.CUTOFF, w_c=1000.0, w_s=1.0, rho=1e-6,
-                sigma_init=0.5, sigma_min=0.05, sigma_max=3.0, tol=1e-4, max_iter=100, max_rounds=8, round_iter=3,
-                reassign_tol=0.025, smoothing=1.0, backoff=2.0, n_samples=5, random_state=0)
+                sigma_init=0.5, sigma_min=0.05, sigma_max=3.0, tol=1e-4, max_iter=30, max_rounds=8, round_iter=3,
+                reassign_tol=0.025, smoothing=1.0, backoff=2.0, n_samples=5, random_state=0,
+                shrink_level=None, shrink_shape=None, kappa=2.0, sigma_prior=None, silence_weight=1.0,
+                closure_weight=1.0, cv_folds=5)
+
+#: Candidate shrinkage strengths λ_l, λ_s (seconds of data; :mod:`dam.shrinkage`) for the cross-validation.
+SHRINK_GRID = (0.0, 0.003, 0.01, 0.03, 0.1, 0.3, 1.0, 3.0, 10.0)
+#: The strengths of the first EM when they are to be chosen (mid-grid: σ is fitted again after the choice).
+SHRINK_START = 0.1
+#: Candidate strengths of the prior on log σ (seconds of data; :func:`_mstep`) for the cross-validation.
+SIGMA_PRIORS = (1.0, 10.0, 100.0)
+#: Folds and EM iterations of that cross-validation (each fold refits the widths).
+SIGMA_FOLDS, SIGMA_ITER = 3, 9
 
 
 @dataclass
@@ -168,26 +181,48 @@ def _forward(stack: _Stack, log_sigma, coef, units, s: dict):
     return dom, dm.concatenate(dom, A)[:, 0]
 
 
-def _mstep(stack: _Stack, c, coef, units, log_sigma, dom, fit, s: dict):
+def _mstep(stack: _Stack, c, sw, coef, units, log_sigma, dom, fit, s: dict, prior: dict):
     """One Gauss–Newton step on ``log σ (n_labels,)`` with the coefficients fixed, halved until the
-    residual decreases (so it never increases). Returns (log σ, dom, fit, moved)."""
+    objective decreases (so it never increases): the weighted residual ``Σ w (C − c)²`` plus the
+    log-normal prior's ``(s²/v) Σ_p (log σ_p − m)²``, ``m`` the mean log width, ``s²`` the residual
+    variance per frame and ``v`` the prior variance: ``1 / prior["tau"]`` when given, else
+    ``prior["v"]``, estimated from the data (empirical Bayes: the EM update
+    ``v = mean_p((log σ_p − m)² + 1/h_p)``, ``h_p`` the posterior precision), so widths that the
+    data pins down follow it and the others back off to the control's typical width.
+    ``sw`` is √w, ``c`` the targets times √w. Returns (log σ, dom, fit, moved)."""
     from scipy import linalg
 
     n_labels = len(stack.phones)
-    r = fit - c
-    R = float(r @ r)
+    centre = float(np.mean(log_sigma))
+    r0 = fit * sw - c
+    s2 = max(float(r0 @ r0) / max(float(sw @ sw), 1.0), 1e-300)
+    if prior["tau"] is None:
+        v = prior["v"]
+    else:
+        v = 1.0 / prior["tau"] if prior["tau"] > 0 else np.inf
+    tau = s2 / v
+
+    def objective(ls, f):
+        r = f * sw - c
+        return float(r @ r) + tau * float(((ls - centre) ** 2).sum())
+
+    R = objective(log_sigma, fit)
     A = dm.animeme_values(dom, coef[units][:, None, :], clamp=s["clamp"])[0]
     J = dm.sigma_jacobian(dom, A, fit, np.exp(log_sigma)[stack.labels], stack.labels, n_labels, eps=s["eps"])
+    J *= sw[:, None]
     JtJ = J.T @ J
     scale = np.trace(JtJ) / n_labels
     if not scale > 0:               # σ does not matter (a constant control): nothing to do
         return log_sigma, dom, fit, False
     # A width that no frame's fit depends on (its phone fully dominated by its neighbours) has a
-    # zero column: it stays put, and the step is solved for the others.
-    live = np.diag(JtJ) > 1e-12 * scale
+    # zero column: it stays put (or, with a prior, follows it), and the step is solved for the others.
+    if prior["tau"] is None:       # the empirical-Bayes update of v, for the next step
+        precision = np.diag(JtJ) / s2 + 1.0 / v
+        prior["v"] = max(float(np.mean((log_sigma - centre) ** 2 + 1.0 / precision)), 1e-4)
+    live = (np.diag(JtJ) > 1e-12 * scale) | (tau > 0)
     H = JtJ[np.ix_(live, live)]
-    H[np.diag_indices_from(H)] += 1e-9 * scale
-    g = (J.T @ r)[live]
+    H[np.diag_indices_from(H)] += 1e-9 * scale + tau
+    g = (J.T @ (fit * sw - c) + tau * (log_sigma - centre))[live]
     step = np.zeros(n_labels)
     with warnings.catch_warnings():
         warnings.simplefilter("error", linalg.LinAlgWarning)
@@ -199,40 +234,60 @@ def _mstep(stack: _Stack, c, coef, units, log_sigma, dom, fit, s: dict):
     for _ in range(12):
         trial = np.clip(log_sigma + t * step, np.log(s["sigma_min"]), np.log(s["sigma_max"]))
         dom_t, fit_t = _forward(stack, trial, coef, units, s)
-        if float(((fit_t - c) ** 2).sum()) < R:
+        if objective(trial, fit_t) < R:
             return trial, dom_t, fit_t, True
         t *= 0.5
     return log_sigma, dom, fit, False
 
 
-def _em_control(stack: _Stack, c, units, n_units: int, log_sigma, s: dict, max_iter: int):
-    """EM of one control from widths ``log_sigma (n_labels,)``.
+def _estep(dom, c, sw, units, n_units: int, s: dict, penalty):
+    """Coefficients (n_units, M+1) of one control for fixed dominances, the fit, the penalized
+    objective's data and penalty parts, and the Gram matrix (with the penalty)."""
+    deg = s["degree"]
+    X = dm.design_matrix(dom, units, n_units, deg, clamp=s["clamp"])
+    fit_of = X.copy()
+    X.data *= np.repeat(sw, np.diff(X.indptr))
+    G, b = normal_equations(X, c, s["rho"], deg + 1)
+    P, q = penalty
+    G += P
+    b += q
+    a = solve_normal(G, b)
+    fit = fit_of @ a
+    r = fit * sw - c
+    return a.reshape(n_units, deg + 1), fit, float(r @ r) + float(a @ P @ a - 2 * q @ a), G
+
+
+def _em_control(stack: _Stack, c, sw, units, n_units: int, log_sigma, s: dict, max_iter: int, penalty, prior):
+    """EM of one control from widths ``log_sigma (n_labels,)``; ``sw`` √ of the frame weights,
+    ``c`` the targets times ``sw``, ``penalty`` the E-step's ``(P, q)`` (:func:`unit_penalty`),
+    ``prior`` the prior on log σ (:func:`_mstep`; updated in place).
 
     Returns coef (n_units, M+1), log σ (n_labels,), fit (n_frames,), the last E-step's Gram matrix
-    and the residual after each E-step."""
-    deg = s["degree"]
+    and the objective after each E-step."""
     dom = stack.dominance(np.exp(log_sigma)[:, None], s)
     history = []
     stale = False  # coefficients fitted for an older σ
     for _ in range(max_iter):
-        X = dm.design_matrix(dom, units, n_units, deg, clamp=s["clamp"])
-        G, b = normal_equations(X, c, s["rho"], deg + 1)
-        coef = solve_normal(G, b).reshape(n_units, deg + 1)
-        fit = X @ coef.ravel()
-        history.append(float(((fit - c) ** 2).sum()))
+        coef, fit, obj, G = _estep(dom, c, sw, units, n_units, s, penalty)
+        history.append(obj)
         stale = False
         if len(history) > 1 and history[-2] - history[-1] <= s["tol"] * history[-2]:
             break
-        log_sigma, dom, fit, stale = _mstep(stack, c, coef, units, log_sigma, dom, fit, s)
+        log_sigma, dom, fit, stale = _mstep(stack, c, sw, coef, units, log_sigma, dom, fit, s, prior)
         if not stale:
             break  # σ cannot improve for these coefficients: converged
     if stale:
-        X = dm.design_matrix(dom, units, n_units, deg, clamp=s["clamp"])
-        G, b = normal_equations(X, c, s["rho"], deg + 1)
-        coef = solve_normal(G, b).reshape(n_units, deg + 1)
-        fit = X @ coef.ravel()
-        history.append(float(((fit - c) ** 2).sum()))
+        coef, fit, obj, G = _estep(dom, c, sw, units, n_units, s, penalty)
+        history.append(obj)
     return coef, log_sigma, fit, G, history
+
+
+def unit_penalty(unit_levels, degree: int, level: float, shape: float):
+    """The E-step's ``(P (n_coef, n_coef), q (n_coef,))`` for units with prior levels
+    ``unit_levels (n_units,)`` and strengths ``level``, ``shape`` in frames (:mod:`dam.shrinkage`)."""
+    block, r0 = penalty_block(degree, level, shape)
+    n_units = len(unit_levels)
+    return np.kron(np.eye(n_units), block), level * np.kron(unit_levels, r0)
 
 
 def _twins(values, threshold: float = 0.95) -> np.ndarray:
@@ -240,9 +295,9 @@ def _twins(values, threshold: float = 0.95) -> np.ndarray:
 
     Rigs pair controls (left/right, or several driven by one muscle); such controls share their
     dominance widths closely, so EM starts from the twin's and converges in a few iterations."""
-    std = values.std(axis=0)
+    std = np.nanstd(values, axis=0)
     live = std > 1e-8
-    z = np.where(live, (values - values.mean(axis=0)) / np.where(live, std, 1.0), 0.0)
+    z = np.nan_to_num(np.where(live, (values - np.nanmean(values, axis=0)) / np.where(live, std, 1.0), 0.0))
     corr = np.abs(z.T @ z) / len(values)
     out = np.full(values.shape[1], -1)
     for k in range(values.shape[1]):
@@ -255,7 +310,7 @@ def _twins(values, threshold: float = 0.95) -> np.ndarray:
 
 def _control_weights(values) -> np.ndarray:
     """1/std² per control (0 for constant controls): every control counts alike in the joint mode terms."""
-    std = values.std(axis=0)
+    std = np.nanstd(values, axis=0)
     return np.where(std > 1e-8, 1.0 / np.maximum(std, 1e-8) ** 2, 0.0)
 
 
@@ -288,10 +343,23 @@ def fit_dam(curves_list, alignments, *, progress: bool = False, **settings):
         raise DamError(f"curves_list: takes have different frame rates ({', '.join(f'{f:g}' for f in sorted(fps))}); "
                        f"resample them to one")
     t_start = time.perf_counter()
+    sigma_scores = None
+    if s["sigma_prior"] is None:
+        s["sigma_prior"], sigma_scores = _choose_sigma_prior(curves, alignments, s)
     stack = stack_takes(curves, alignments)
     n_labels, K = len(stack.phones), stack.values.shape[1]
+    fps = float(curves[0].fps)
+    frame_w = frame_weights(stack, s["silence_weight"], s["closure_weight"])
+    sw = np.sqrt(frame_w)
+    targets = np.where(frame_w > 0, np.nan_to_num(stack.values), 0.0) * sw
     weights = _control_weights(stack.values)
     n_live = int((weights > 0).sum())
+    levels = prior_means(stack.values, frame_w, stack.labels[frame_phones(stack.times, stack.starts)], stack.phones,
+                         s["kappa"], np.bincount(stack.labels, minlength=n_labels))
+    priors = [{"tau": s["sigma_prior"] * fps, "v": 1.0} for _ in range(K)]
+    choose = s["shrink_level"] is None or s["shrink_shape"] is None
+    strength = np.array([[SHRINK_START if s["shrink_level"] is None else s["shrink_level"],
+                          SHRINK_START if s["shrink_shape"] is None else s["shrink_shape"]]] * K)
 
     log_sigmas = np.full((K, n_labels), np.log(s["sigma_init"]))
     twin = _twins(stack.values)
@@ -299,26 +367,36 @@ def fit_dam(curves_list, alignments, *, progress: bool = False, **settings):
     histories = [[] for _ in range(K)]
     fits = np.empty_like(stack.values)
 
+    def penalty(k, n_modes):
+        return unit_penalty(np.repeat(levels[:, k], n_modes), s["degree"], *(strength[k] * fps))
+
     def em_all(modes, n_modes, max_iter, desc, from_twins=False):
         units, n_units = units_of(stack.labels, modes, n_modes)
         for k in track(range(K), desc=desc, unit="control", enabled=progress):
             if from_twins and twin[k] >= 0:
                 log_sigmas[k] = log_sigmas[twin[k]]
             coefs[k], log_sigmas[k], fits[:, k], grams[k], h = _em_control(
-                stack, stack.values[:, k], units, n_units, log_sigmas[k], s, max_iter=max_iter)
+                stack, targets[:, k], sw[:, k], units, n_units, log_sigmas[k], s, max_iter, penalty(k, n_modes), priors[k])
             histories[k] += h
 
-    # 1. One DAM per phone: to convergence, or, when modes follow (and a full EM ends the training),
-    #    far enough to show where it fails. A control that nearly copies one trained before it
-    #    starts from that one's widths.
+    # 1. One DAM per phone: to convergence, or, when modes or the choice of shrinkage follow (and a
+    #    full EM ends the training), far enough to show where it fails. A control that nearly copies
+    #    one trained before it starts from that one's widths.
     modes = np.zeros(len(stack.labels), dtype=np.int64)
     n_modes = np.ones(n_labels, dtype=np.int64)
-    em_all(modes, n_modes, s["max_iter"] if s["max_modes"] == 1 else 3 * s["round_iter"], "EM", from_twins=True)
+    short = s["max_modes"] > 1 or choose
+    em_all(modes, n_modes, 3 * s["round_iter"] if short else s["max_iter"], "EM", from_twins=True)
+    selection = None
+    if choose:
+        selection = _choose_shrinkage(stack, targets, sw, log_sigmas, levels, strength, s, fps)
+        if s["max_modes"] == 1:
+            em_all(modes, n_modes, s["max_iter"], "EM")
     # 2. Modes where that DAM fails alike on many occurrences: cluster what it leaves unexplained.
     rounds, changed = 0, []
     final = s["max_modes"] == 1        # whether the last EM ran to convergence
     if s["max_modes"] > 1:
-        features = occurrence_features(stack, fits - stack.values, s["n_samples"], weights)
+        resid = np.where(frame_w > 0, fits - np.nan_to_num(stack.values), 0.0)
+        features = occurrence_features(stack, resid, s["n_samples"], weights)
         for p in range(n_labels):
             idx = np.flatnonzero(stack.labels == p)
             modes[idx] = initial_modes(features[idx], s["max_modes"], s["min_occurrences"], s["random_state"])
@@ -332,8 +410,9 @@ def fit_dam(curves_list, alignments, *, progress: bool = False, **settings):
         em_all(modes, n_modes, s["max_iter"] if final else s["round_iter"], f"hard EM round {rounds}")
         if final:
             break
-        score = mode_scores(stack, fits, modes, n_modes, coefs, log_sigmas, weights, s)
-        rss = float((((fits - stack.values) ** 2) * weights).sum())
+        masked = np.where(frame_w > 0, stack.values, fits)        # gaps leave the scores alone
+        score = mode_scores(stack, fits, masked, modes, n_modes, coefs, log_sigmas, weights, s)
+        rss = float((((fits - masked) ** 2) * weights).sum())
         inverses = [solve_normal(G, np.eye(len(G))) for G in grams]
         score = merge_weak_modes(stack, score, modes, n_modes, coefs, inverses, weights, rss, s["degree"],
                                  n_live * len(fits))
@@ -343,23 +422,129 @@ def fit_dam(curves_list, alignments, *, progress: bool = False, **settings):
     if not final:   # no phone kept a second mode (at once, or after a reassignment)
         em_all(modes, n_modes, s["max_iter"], "EM")
 
-    resid = fits - stack.values
-    rmse = np.sqrt((resid ** 2).mean(axis=0))
-    total = float(((stack.values - stack.values.mean(axis=0)) ** 2).sum())
+    observed = frame_w > 0
+    resid = np.where(observed, fits - np.nan_to_num(stack.values), 0.0)
+    n_obs = np.maximum(observed.sum(axis=0), 1)
+    rmse = np.sqrt((resid ** 2).sum(axis=0) / n_obs)
+    centred = np.where(observed, np.nan_to_num(stack.values) - np.nanmean(stack.values, axis=0), 0.0)
+    total = float((centred ** 2).sum())
     training = {
         "n_takes": len(curves), "n_frames": int(len(stack.times)), "n_phones": int(len(stack.labels)),
         "rounds": rounds, "reassigned": changed, "em_iterations": [len(h) for h in histories],
         "rmse": {n: float(e) for n, e in zip(curves[0].names, rmse)},
         "relative_residual": float((resid ** 2).sum() / total) if total > 0 else 0.0,
+        "masked_frames": int((~np.isfinite(stack.values)).any(axis=1).sum()),
         "seconds": round(time.perf_counter() - t_start, 3),
     }
+    if selection is not None:
+        training["selection"] = {n: sel for n, sel in zip(curves[0].names, selection)}
+    if sigma_scores is not None:
+        training["sigma_prior_cv"] = sigma_scores
     cost = context_costs(stack.labels, modes, stack.prev_cls, stack.next_cls, n_modes,
                          smoothing=s["smoothing"], backoff=s["backoff"])
     coef = np.stack(coefs, axis=1)                                         # (n_units, K, M+1)
+    with np.errstate(invalid="ignore"):
+        value_range = np.column_stack([np.nanmin(stack.values, axis=0), np.nanmax(stack.values, axis=0)])
     return DamModel(controls=tuple(curves[0].names), phones=stack.phones, n_modes=n_modes, coef=coef,
                     sigma=np.exp(log_sigmas).T, context_cost=cost,
-                    counts=np.bincount(stack.labels, minlength=n_labels), fps=float(curves[0].fps),
-                    settings={k: s[k] for k in DEFAULTS}, training=training)
+                    counts=np.bincount(stack.labels, minlength=n_labels), fps=fps,
+                    settings={k: s[k] for k in DEFAULTS}, training=training,
+                    value_range=np.nan_to_num(value_range))
+
+
+def _choose_sigma_prior(curves, alignments, s: dict):
+    """The strength of the prior on log σ among :data:`SIGMA_PRIORS`: grouped cross-validation over
+    takes, each fold's widths refitted (σ is what small corpora overfit, so it cannot be held fixed
+    here as the shrinkage's cross-validation does). Short one-mode EM runs; the held-out error
+    is summed over frames and controls, each control scaled by its variance.
+
+    Returns the chosen strength and {strength: relative held-out error}."""
+    from .synth import synthesize
+
+    n_folds = min(SIGMA_FOLDS, len(curves))
+    if n_folds < 2:
+        return SIGMA_PRIORS[-1], {}
+    folds = take_folds(len(curves), n_folds, s["random_state"])
+    values = np.vstack([c.values for c in curves])
+    weights = _control_weights(values)
+    total = float(np.nansum((values - np.nanmean(values, axis=0)) ** 2 * weights))
+    quick = {**s, "max_modes": 1, "max_iter": SIGMA_ITER, "shrink_level": SHRINK_START,
+             "shrink_shape": SHRINK_START}
+    errors = np.zeros(len(SIGMA_PRIORS))
+    for f in range(n_folds):
+        fit = [i for i in range(len(curves)) if folds[i] != f]
+        for i, prior in enumerate(SIGMA_PRIORS):
+            m = fit_dam([curves[j] for j in fit], [alignments[j] for j in fit], **{**quick, "sigma_prior": prior})
+            for j in np.flatnonzero(folds == f):
+                pred = synthesize(m, alignments[j], curves[j].fps).values[:curves[j].n_frames]
+                errors[i] += float(np.nansum((pred - curves[j].values[:len(pred)]) ** 2 * weights))
+    best = int(np.argmin(errors))
+    return SIGMA_PRIORS[best], {f"{p:g}": float(e / max(total, 1e-300)) for p, e in zip(SIGMA_PRIORS, errors)}
+
+
+def frame_weights(stack: _Stack, silence_weight: float, closure_weight: float = 1.0, margin: float = 0.1):
+    """(n_frames, n_controls) weight of each training frame: 0 at NaN gaps, ``silence_weight``
+    in silence more than ``margin`` seconds from speech (as :func:`dam.metrics.speech_frames`
+    bounds it), ``closure_weight`` inside bilabials (the closures viewers notice), 1 elsewhere."""
+    speech = np.zeros(len(stack.times), bool)
+    for b in range(len(stack.frame_bounds) - 1):
+        p0, p1 = stack.phone_bounds[b], stack.phone_bounds[b + 1]
+        voiced = np.flatnonzero(np.array(stack.phones)[stack.labels[p0:p1]] != SIL)
+        if len(voiced):
+            lo = stack.starts[p0 + voiced[0]] - margin
+            hi = stack.starts[p0 + voiced[-1]] + stack.durations[p0 + voiced[-1]] + margin
+            f0, f1 = stack.frame_bounds[b], stack.frame_bounds[b + 1]
+            speech[f0:f1] = (stack.times[f0:f1] >= lo) & (stack.times[f0:f1] <= hi)
+    w = np.where(speech, 1.0, silence_weight)
+    bilabial = np.isin(np.array(stack.phones)[stack.labels], list(BILABIALS))
+    w[bilabial[frame_phones(stack.times, stack.starts)]] *= closure_weight
+    w = w[:, None] * np.ones(stack.values.shape[1])
+    return np.where(np.isfinite(stack.values), w, 0.0)
+
+
+def _choose_shrinkage(stack: _Stack, targets, sw, log_sigmas, levels, strength, s: dict, fps: float) -> list:
+    """Per control, the (λ_l, λ_s) on :data:`SHRINK_GRID` with the lowest grouped cross-validated
+    error at the current widths (:mod:`dam.selection`), by coordinate search (λ_s, then λ_l, then
+    λ_s again, from ``strength``); writes them into ``strength (K, 2)`` and returns each control's
+    choice and cross-validated RMSE (also unshrunk, and of the flat phone means: both strengths at
+    the grid's top)."""
+    n_takes = len(stack.frame_bounds) - 1
+    n_folds = min(s["cv_folds"], n_takes)
+    if n_folds < 2:
+        return [{"shrink_level": float(a), "shrink_shape": float(b), "folds": 0} for a, b in strength]
+    folds = take_folds(n_takes, n_folds, s["random_state"])
+    deg = s["degree"]
+    top = SHRINK_GRID[-1]
+    out = []
+    for k in range(len(strength)):
+        dom = stack.dominance(np.exp(log_sigmas[k])[:, None], s)
+        X = dm.design_matrix(dom, stack.labels, len(stack.phones), deg, clamp=s["clamp"])
+        X.data *= np.repeat(sw[:, k], np.diff(X.indptr))
+        G, b, cc = fold_statistics(X, targets[:, k], stack.frame_bounds, folds, deg + 1)
+        ridge = s["rho"] * max(float(np.mean(np.diagonal(G.sum(axis=0)))), 1e-300) * np.eye(G.shape[1])
+        scores = {}
+
+        def cv(pairs):
+            todo = [p for p in pairs if p not in scores]
+            penalties = []
+            for level, shape in todo:
+                P, q = unit_penalty(levels[:, k], deg, level * fps, shape * fps)
+                penalties.append((P + ridge, q))
+            scores.update(zip(todo, cross_validate_penalties(G, b, cc, penalties)))
+            return min(pairs, key=lambda p: (scores[p], -p[0], -p[1]))   # ties: the stronger shrinkage
+
+        level, shape = strength[k]
+        for axis in (1, 0, 1):
+            grid = [(level, v) if axis else (v, shape) for v in SHRINK_GRID]
+            level, shape = cv(grid)
+        strength[k] = level, shape
+        n = max(float(sw[:, k] @ sw[:, k]), 1.0)
+        cv([(0.0, 0.0), (top, top)])
+        rmse = {p: float(np.sqrt(max(e, 0.0) / n)) for p, e in scores.items()}
+        out.append({"shrink_level": level, "shrink_shape": shape, "folds": n_folds,
+                    "cv_rmse": rmse[(level, shape)], "cv_rmse_unshrunk": rmse[(0.0, 0.0)],
+                    "cv_rmse_flat_means": rmse[(top, top)]})
+    return out
 
 
 def _check_settings(s: dict) -> None:
@@ -377,7 +562,13 @@ def _check_settings(s: dict) -> None:
     for name in ("eps", "delta", "exponent", "cutoff", "sigma_init", "sigma_min", "sigma_max", "tol",
                  "smoothing", "backoff"):
         positive(name)
-    for name in ("w_c", "w_s", "rho", "clamp"):
+    for name in ("shrink_level", "shrink_shape", "sigma_prior"):
+        if s[name] is not None and not (np.isfinite(s[name]) and s[name] >= 0):
+            raise DamError(f"{name} must be >= 0 seconds, or None to choose it from the data; got {s[name]!r}")
+    positive("cv_folds", integer=True)
+    for name in ("kappa", "closure_weight"):
+        positive(name)
+    for name in ("w_c", "w_s", "rho", "clamp", "silence_weight"):
         if not (np.isfinite(s[name]) and s[name] >= 0):
             raise DamError(f"{name} must be >= 0, got {s[name]!r}")
     if not s["sigma_min"] <= s["sigma_init"] <= s["sigma_max"]:

@@ -37,8 +37,8 @@ def test_bad_parameters():
         MMM(order=0).fit(curves, aligns)
     with pytest.raises(DamError, match="lambdas must be positive"):
         MMM(lambdas=[-1.0]).fit(curves, aligns)
-    with pytest.raises(DamError, match="validation must be a fraction"):
-        MMM(validation=1.5).fit(curves, aligns)
+    with pytest.raises(DamError, match="cv_folds must be an integer >= 2"):
+        MMM(cv_folds=1).fit(curves, aligns)
     with pytest.raises(DamError, match="2 takes but alignments has 1"):
         MMM().fit(curves, aligns[:1])
 

@@ -11,6 +11,8 @@ from dam.modes import CLASSES, context_costs, initial_modes
 from dam.train import fit_dam
 
 PHONES = ["SIL", "AA", "B", "IY", "S"]
+#: The unregularized model (no shrinkage, no prior on σ): what exact recovery of a known DAM needs.
+EXACT = dict(shrink_level=0.0, shrink_shape=0.0, sigma_prior=0.0)
 
 
 def _known_dam(rng, n_takes=12, n_phones=28, modes=None, fps=60.0, noise=0.0):
@@ -62,15 +64,15 @@ def test_curves_and_alignment_of_different_lengths():
     with pytest.raises(DamError, match=r"take 0: curves span .*\(more than 2 frames apart"):
         fit_dam([short, curves[1]], aligns)
     # one frame off is within tolerance
-    fit_dam([Curves(curves[0].values[:-1], curves[0].names, 60.0), curves[1]], aligns, max_modes=1, max_iter=2)
+    fit_dam([Curves(curves[0].values[:-1], curves[0].names, 60.0), curves[1]], aligns, max_modes=1, max_iter=2, **EXACT)
 
 
 def test_nan_curves_and_bad_alignments():
     rng = np.random.default_rng(2)
     curves, aligns, *_ = _known_dam(rng, n_takes=2)
     bad = Curves(curves[0].values.copy(), curves[0].names, 60.0)
-    bad.values[5, 1] = np.nan      # mutated after construction, which Curves itself checks
-    with pytest.raises(DamError, match=r"take 0: NaN or infinite values in y"):
+    bad.values[5, 1] = np.inf      # mutated after construction, which Curves itself checks
+    with pytest.raises(DamError, match=r"take 0: infinite values in y"):
         fit_dam([bad, curves[1]], aligns)
     with pytest.raises(DamError, match=r"take 1.s alignment.*overlap"):
         fit_dam(curves, [aligns[0], [(0.0, 0.5, "AA"), (0.4, 1.0, "B")]])
@@ -101,7 +103,7 @@ def test_different_controls_fps_and_settings():
 def test_training_recovers_a_single_mode_dam():
     rng = np.random.default_rng(10)
     curves, aligns, coef, sigma, offset, _ = _known_dam(rng)
-    m = fit_dam(curves, aligns, max_modes=1, tol=1e-12, max_iter=400, sigma_init=0.5)
+    m = fit_dam(curves, aligns, max_modes=1, tol=1e-12, max_iter=400, sigma_init=0.5, **EXACT)
     order = [PHONES.index(p) for p in m.phones]
     assert m.training["relative_residual"] < 1e-8
     np.testing.assert_allclose(m.sigma, sigma[order], rtol=1e-3)
@@ -110,13 +112,28 @@ def test_training_recovers_a_single_mode_dam():
     assert m.controls == ("x", "y") and list(m.n_modes) == [1] * len(PHONES)
 
 
+def test_nan_gaps_are_masked_not_rejected():
+    """A known DAM is recovered from curves with 15% of their frames missing (NaN gaps, as a tracker
+    leaves them), and what the gaps hide does not matter."""
+    rng = np.random.default_rng(10)
+    curves, aligns, coef, sigma, offset, _ = _known_dam(rng)
+    for c in curves:
+        start = rng.integers(0, c.n_frames - 20, 3)
+        for a in start:
+            c.values[a:a + 12, rng.integers(2)] = np.nan   # gaps in one control at a time
+    m = fit_dam(curves, aligns, max_modes=1, tol=1e-12, max_iter=400, **EXACT)
+    order = [PHONES.index(p) for p in m.phones]
+    assert m.training["masked_frames"] > 0 and m.training["relative_residual"] < 1e-8
+    np.testing.assert_allclose(m.sigma, sigma[order], rtol=1e-3)
+
+
 def test_modes_allowed_but_none_found_still_train_to_convergence():
     """Single-mode data with max_modes=3: no phone keeps a second mode, and the EM still runs to
     convergence (it once stopped after the short first stage)."""
     rng = np.random.default_rng(10)
     curves, aligns, *_ = _known_dam(rng)
-    one = fit_dam(curves, aligns, max_modes=1, tol=1e-12, max_iter=400)
-    many = fit_dam(curves, aligns, max_modes=3, tol=1e-12, max_iter=400)
+    one = fit_dam(curves, aligns, max_modes=1, tol=1e-12, max_iter=400, **EXACT)
+    many = fit_dam(curves, aligns, max_modes=3, tol=1e-12, max_iter=400, **EXACT)
     assert list(many.n_modes) == [1] * len(PHONES)
     assert many.training["relative_residual"] < 1e-8
     np.testing.assert_allclose(many.sigma, one.sigma, rtol=1e-6)
@@ -136,9 +153,9 @@ def test_every_mode_merged_in_the_first_round_still_trains(monkeypatch):
         return score
 
     monkeypatch.setattr(train, "merge_weak_modes", merge_all)
-    m = fit_dam(curves, aligns, max_modes=3, min_occurrences=10, tol=1e-9, max_iter=300)
+    m = fit_dam(curves, aligns, max_modes=3, min_occurrences=10, tol=1e-9, max_iter=300, **EXACT)
     assert list(m.n_modes) == [1] * len(PHONES) and m.training["rounds"] == 1
-    one = fit_dam(curves, aligns, max_modes=1, tol=1e-9, max_iter=300)
+    one = fit_dam(curves, aligns, max_modes=1, tol=1e-9, max_iter=300, **EXACT)
     # the same local optimum, reached from another start (the multi-mode data is not convex)
     np.testing.assert_allclose(m.training["relative_residual"], one.training["relative_residual"], rtol=1e-2)
     np.testing.assert_allclose(m.coef, one.coef, atol=1e-2)
@@ -148,7 +165,7 @@ def test_training_recovers_a_multi_mode_dam():
     rng = np.random.default_rng(11)
     curves, aligns, coef, sigma, offset, truth_modes = _known_dam(rng, n_takes=16, modes={"AA": 2, "IY": 2},
                                                                   noise=0.01)
-    m = fit_dam(curves, aligns, max_modes=3, min_occurrences=10, tol=1e-9, max_iter=300)
+    m = fit_dam(curves, aligns, max_modes=3, min_occurrences=10, tol=1e-9, max_iter=300, **EXACT)
     assert dict(zip(m.phones, m.n_modes.tolist())) == {"AA": 2, "B": 1, "IY": 2, "S": 1, "SIL": 1}
     for p in PHONES:
         u_true = offset[PHONES.index(p)]

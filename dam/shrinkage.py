@@ -1,0 +1,92 @@
+"""Shrinkage of animemes toward a per-phone mean that backs off to its viseme class and the global mean.
+
+An animeme ``A(u) = Σ_m a_m u^m`` is written in the shifted Legendre basis, orthonormal on the
+phone's own interval ``u ∈ [0, 1]``: ``A = Σ_m b_m P_m``, ``b = R a``. Its *level* ``b_0`` is
+its mean over the phone and ``b_1 .. b_M`` its *shape*. The E-step's least squares gets the
+penalty
+
+    ``λ_l Σ_units (b_0 − μ_p)² + λ_s Σ_units Σ_{m>=1} b_m²``,
+
+a Gaussian prior: each animeme is a constant ``μ_p`` (its phone's mean) plus deviations that the
+data must pay for. Both strengths are in frames of data, so a phone seen in many frames follows
+its data and a rare one (or every phone of a small corpus) backs off to ``μ_p``; as ``λ_s`` grows
+the animemes flatten (degree 0: constant targets, like Cohen–Massaro's) and as ``λ_l`` grows too
+the DAM becomes a dominance-smoothed per-phone mean. ``μ_p`` itself is shrunk (empirical Bayes,
+``κ`` occurrences of prior weight): ``μ_p = (n_p m_p + κ n̄ μ_c) / (n_p + κ n̄)`` with ``m_p`` the
+mean of the frames inside phone ``p``, ``n_p`` their (weighted) number, ``n̄`` the mean frames per
+occurrence, ``μ_c`` the same back-off of the viseme class toward the global mean.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .phones import VISEME_CLASS
+
+__all__ = ["legendre_rows", "penalty_block", "frame_phones", "prior_means"]
+
+
+def legendre_rows(degree: int) -> np.ndarray:
+    """``R (M+1, M+1)``: orthonormal shifted-Legendre coefficients ``b = R a`` of monomial coefficients ``a``."""
+    from numpy.polynomial import Legendre, Polynomial
+
+    T = np.zeros((degree + 1, degree + 1))          # column m: monomial coefficients of P_m
+    for m in range(degree + 1):
+        p = Legendre.basis(m, domain=[0, 1]).convert(kind=Polynomial, domain=[0, 1], window=[0, 1])
+        T[:m + 1, m] = p.coef * np.sqrt(2 * m + 1)
+    return np.linalg.inv(T)
+
+
+def penalty_block(degree: int, level: float, shape: float):
+    """One unit's penalty ``(P (M+1, M+1), r0 (M+1,))``: ``aᵀPa − 2 μ λ_l r0ᵀa + const`` is the
+    module's penalty of coefficients ``a`` with prior level ``μ``; the E-step adds ``P`` to its
+    Gram block and ``λ_l μ r0`` to its right-hand side."""
+    R = legendre_rows(degree)
+    r0 = R[0]
+    return level * np.outer(r0, r0) + shape * R[1:].T @ R[1:], r0
+
+
+def frame_phones(times, starts) -> np.ndarray:
+    """(n_frames,) index of the phone each frame lies in (the first / last phone beyond the ends)."""
+    return np.clip(np.searchsorted(starts, times, side="right") - 1, 0, len(starts) - 1)
+
+
+def prior_means(values, weights, own_label, phones, kappa: float, n_occurrences) -> np.ndarray:
+    """``μ_p`` of the module docstring for every phone and control.
+
+    Parameters
+    ----------
+    values : (n_frames, n_controls) training curves (NaN where masked)
+    weights : (n_frames, n_controls) frame weights, 0 where masked
+    own_label : (n_frames,) label of the phone each frame lies in
+    phones : sequence of str, the labels
+    kappa : float, prior weight in occurrences
+    n_occurrences : (n_labels,) occurrences of each label
+
+    Returns
+    -------
+    (n_labels, n_controls) float64
+    """
+    L = len(phones)
+    v = np.where(weights > 0, values, 0.0)
+
+    def sums(groups, n_groups):
+        w = np.zeros((n_groups, values.shape[1]))
+        s = np.zeros_like(w)
+        np.add.at(w, groups, weights)
+        np.add.at(s, groups, weights * v)
+        return w, s
+
+    w_p, s_p = sums(own_label, L)
+    total_w = w_p.sum(axis=0)
+    glob = s_p.sum(axis=0) / np.maximum(total_w, 1e-300)
+    per_occ = total_w / max(float(np.sum(n_occurrences)), 1.0)          # mean weighted frames per occurrence
+    prior = kappa * per_occ
+    classes = sorted({VISEME_CLASS[p] for p in phones})
+    cls = np.array([classes.index(VISEME_CLASS[p]) for p in phones])
+    w_c = np.zeros((len(classes), values.shape[1]))
+    s_c = np.zeros_like(w_c)
+    np.add.at(w_c, cls, w_p)
+    np.add.at(s_c, cls, s_p)
+    mu_c = (s_c + prior * glob) / (w_c + prior)
+    return (s_p + prior * mu_c[cls]) / (w_p + prior)
