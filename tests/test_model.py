@@ -79,7 +79,7 @@ def test_newer_versions_missing_and_malformed_arrays(tmp_path, fitted):
         meta["model_format_version"] = MODEL_FORMAT_VERSION + 1
 
     _rewrite(good, tmp_path / "new.npz", newer)
-    with pytest.raises(FormatError, match="model_format_version 2 is newer than this dam supports"):
+    with pytest.raises(FormatError, match=f"model_format_version {MODEL_FORMAT_VERSION + 1} is newer than this dam"):
         load_model(tmp_path / "new.npz")
     _rewrite(good, tmp_path / "nosigma.npz", drop=["sigma"])
     with pytest.raises(FormatError, match="lacks the array 'sigma'"):
@@ -96,6 +96,9 @@ def test_newer_versions_missing_and_malformed_arrays(tmp_path, fitted):
     _rewrite(good, tmp_path / "phones.npz", lambda m: m.update(phones=["AA", "XX", "B", "IY", "S"]))
     with pytest.raises(FormatError, match="phones must be unique ARPAbet"):
         load_model(tmp_path / "phones.npz")
+    _rewrite(good, tmp_path / "range.npz", arrays={"value_range": np.array([[1.0, 0.0], [0.0, 1.0]])})
+    with pytest.raises(FormatError, match="value_range must be"):
+        load_model(tmp_path / "range.npz")
     cm = tmp_path / "cm.npz"
     save_model(fitted["cohen_massaro"], cm)
     _rewrite(cm, tmp_path / "cm_bad.npz", arrays={"target": np.full((5, 2), np.nan)})
@@ -140,6 +143,47 @@ def test_dam_header_records_training(tmp_path, fitted):
     assert meta["phones"] == ["AA", "B", "IY", "S", "SIL"]
     assert meta["settings"]["degree"] == 3 and meta["settings"]["w_c"] == 1000.0
     assert set(meta["training"]["rmse"]) == {"x", "y"} and meta["training"]["n_takes"] == 6
+
+
+def test_a_version_1_file_is_still_read(tmp_path, fitted, takes):
+    """Version 1 had no value_range and no shrinkage settings: it loads, trained unshrunk, and
+    synthesizes without the range clip."""
+    good, old = tmp_path / "good.npz", tmp_path / "v1.npz"
+    save_model(fitted["dam"], good)
+
+    def v1(meta):
+        meta["model_format_version"] = 1
+        for key in ("shrink_level", "shrink_shape", "sigma_prior", "kappa", "silence_weight", "closure_weight",
+                    "cv_folds"):
+            meta["settings"].pop(key)
+            meta["params"].pop(key)
+        meta["training"].pop("selection", None)
+
+    _rewrite(good, old, v1, drop=["value_range"])
+    back = load_model(old)
+    assert back.model_.value_range is None
+    assert back.model_.settings["shrink_level"] == 0.0 and back.model_.settings["shrink_shape"] == 0.0
+    a = takes[1][0]
+    lo, hi = fitted["dam"].model_.value_range.T
+    unclipped, clipped = back.predict(a).values, fitted["dam"].predict(a).values
+    np.testing.assert_allclose(np.clip(unclipped, lo, hi), clipped)
+    assert (clipped >= lo).all() and (clipped <= hi).all()
+
+
+def test_the_header_and_dam_info_give_the_cross_validated_choices(tmp_path, fitted):
+    from crossmap.describe import describe
+
+    path = tmp_path / "m.npz"
+    save_model(fitted["dam"], path)
+    with np.load(path, allow_pickle=False) as z:
+        meta = json.loads(str(z["meta"]))
+    chosen = meta["training"]["selection"]
+    assert set(chosen) == {"x", "y"}
+    for v in chosen.values():
+        assert v["folds"] == 5 and v["cv_rmse"] <= min(v["cv_rmse_unshrunk"], v["cv_rmse_flat_means"]) + 1e-12
+    assert set(meta["training"]["sigma_prior_cv"]) == {"1", "10", "100"}
+    info = describe(load_model(path))
+    assert info["kind"] == "dam" and "CV RMSE" in info["selection"]["x"]
 
 
 def test_a_baseline_saves_with_only_its_own_module_imported(tmp_path):

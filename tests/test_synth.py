@@ -81,7 +81,8 @@ def test_synthesis_equals_the_dense_reference_and_spans_the_alignment():
     assert isinstance(out, Curves) and out.names == m.controls and out.fps == 50 and out.start == 0
     assert out.n_frames == int(np.floor(a.end * 50)) + 1
     idx = np.array([m.phones.index(p) for p in labels])
-    dense = dm.concatenate_dense(out.times, a.starts, a.durations, m.sigma[idx], m.coef[m.unit_offset[idx]])
+    dense = dm.concatenate_dense(out.times, a.starts, a.durations, m.sigma[idx], m.coef[m.unit_offset[idx]],
+                                 clamp=m.settings["clamp"])
     np.testing.assert_allclose(out.values, dense, atol=1e-4)
 
 
