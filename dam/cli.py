@@ -129,7 +129,7 @@ def _add_lipsync(sub) -> None:
     p.add_argument("--out", required=True, help="model file to write (.npz), atomically")
     p.add_argument("--method", choices=list(_METHODS), default="dam", help="dam (default), cohen-massaro or mmm")
     p.add_argument("--degree", type=int, help="DAM: animeme polynomial degree (default 3)")
-    p.add_argument("--max-modes", type=int, help="DAM: most modes per phone (default 3)")
+    p.add_argument("--max-modes", type=int, help="DAM: most modes per phone (default 1)")
     _params_option(p)
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--json", action="store_true", help="print a JSON summary")
@@ -176,8 +176,9 @@ def _add_lipsync(sub) -> None:
 def _params_option(p) -> None:
     p.add_argument("--params", metavar="JSON",
                    help="DAM: any training parameters as a JSON object, e.g. "
-                        "'{\"exponent\": 0.6, \"clamp\": 0, \"max_modes\": 1}' (the cross-validated choice "
-                        "on the virtual actor, benchmarks/dam_select.py)")
+                        "'{\"exponent\": 0.6, \"shrink_level\": 0.1, \"sigma_prior\": 10}'; without it the "
+                        "shrinkage and the prior on the dominance widths are chosen by cross-validation "
+                        "over the takes (dam info MODEL.npz shows the choices)")
 
 
 def _dam_params(args) -> dict:
