@@ -33,8 +33,10 @@ from dam.model import DAM  # noqa: E402
 from dam.shrinkage import frame_phones  # noqa: E402
 from dam.synth import phone_indices  # noqa: E402
 
-#: DESIGN.md's starting point, without the shrinkage and the prior on σ: the DAM before issue 15.
-UNREGULARIZED = dict(max_modes=3, shrink_level=0.0, shrink_shape=0.0, sigma_prior=0.0)
+#: The DAM before issue 15: DESIGN.md's starting point (exponent 2, U = 1, up to 3 modes, cut-off
+#: 1e-6), without shrinkage or a prior on σ.
+UNREGULARIZED = dict(max_modes=3, exponent=2.0, clamp=1.0, cutoff=1e-6, shrink_level=0.0, shrink_shape=0.0,
+                     sigma_prior=0.0)
 
 
 class PhoneMean:
@@ -63,9 +65,20 @@ def jittered(alignment, sd, rng):
     return Alignment([(b[j], b[j + 1], lab) for j, lab in enumerate(alignment.labels)])
 
 
+def animeme_excursions(model, lo=-0.25, hi=1.25):
+    """Fraction of (unit, control) animemes leaving [lo, hi] on their own phone (u in [0, 1]) and
+    the extremes: compensating basis functions rather than mouth shapes, where they are many."""
+    from dam import dominance as dm
+
+    u = np.linspace(0.0, 1.0, 41)
+    A = dm.animeme(u[None, None, :], model.coef[:, :, None, :].repeat(len(u), axis=2), clamp=model.settings["clamp"])
+    out = (A.min(axis=2) < lo) | (A.max(axis=2) > hi)
+    return float(out.mean()), float(A.min()), float(A.max())
+
+
 def methods():
     return {"phone-mean": PhoneMean, "MMM": MMM, "Cohen-Massaro": CohenMassaro, "DAM": DAM,
-            "DAM unregularized": lambda: DAM(**UNREGULARIZED)}
+            "DAM before": lambda: DAM(**UNREGULARIZED)}
 
 
 def main():
@@ -96,11 +109,12 @@ def main():
         for n in args.sizes:
             sub = train[:n]
             minutes = sum(a.end - a.phones[0].start for _, a in sub) / 60
-            cells, nrmse = [], {}
+            cells, nrmse, fitted = [], {}, {}
             for name in args.methods:
                 t0 = time.process_time()
                 est = methods()[name]().fit([c for c, _ in sub], [a for _, a in sub])
                 secs = time.process_time() - t0
+                fitted[name] = est
                 pred = [est.predict(a, c.fps, rig=tilly) for c, a in tests]
                 m = score([c for c, _ in tests], pred, [a for _, a in tests], rig=tilly).mean()
                 nrmse[name] = m["nrmse"]
@@ -108,6 +122,11 @@ def main():
             best = min(v for k, v in nrmse.items() if k in ("phone-mean", "MMM", "Cohen-Massaro"))
             ratio = f"{nrmse['DAM'] / best:.3f}" if "DAM" in nrmse else "-"
             print(f"{n:>5} {minutes:7.2f}  " + "  ".join(f"{c:>22}" for c in cells) + f"   {ratio}", flush=True)
+        for name, est in fitted.items():
+            if name.startswith("DAM"):
+                frac, low, high = animeme_excursions(est.model_)
+                print(f"{name} at {n} takes: {100 * frac:.1f}% of the animemes leave [-0.25, 1.25] on their own "
+                      f"phone (extremes {low:.2f}, {high:.2f})")
     print("\ncells: test NRMSE, bilabial closure, fit CPU seconds")
 
 

@@ -174,7 +174,8 @@ def _cm_fit_control(stack, c, x0, cutoff, bounds, max_nfev):
         colidx[4::5] = 4 * L
         return sparse.csr_matrix((data, colidx, pattern.indptr * 5), shape=(len(stack.times), 4 * L + 1))
 
-    res = least_squares(lambda x: (run(x, False) - c) * seen, x0, jac=jac, bounds=bounds, method="trf", tr_solver="lsmr",
+    res = least_squares(lambda x: (run(x, False) - c) * seen, x0, jac=jac, bounds=bounds, method="trf",
+                        tr_solver="lsmr",
                         tr_options={"maxiter": _LSMR_ITER}, x_scale="jac", max_nfev=max_nfev)
     return res.x, float(2 * res.cost)
 
@@ -403,8 +404,8 @@ class MMM(BaseEstimator):
 
     @staticmethod
     def _refined(G, b, mean0):
-        """Means minimising the resynthesis error ``‖Zμ − c‖²`` of one control, from its ``ZᵀZ`` and ``Zᵀc``;
-        a weak pull to the plain means ``mean0`` keeps phones that barely influence any frame determined."""
+        """Means minimising the resynthesis error ``‖Zμ − c‖²`` of one control, from its ``ZᵀZ`` and
+        ``Zᵀc``; a weak pull to the plain means ``mean0`` keeps phones that barely influence any frame determined."""
         L = len(mean0)
         ridge = 1e-6 * max(np.trace(G) / L, 1e-12)
         return np.linalg.solve(G + ridge * np.eye(L), b + ridge * mean0)

@@ -148,7 +148,7 @@ class DAM(BaseEstimator):
     """
 
     def __init__(self, *, degree=3, max_modes=1, min_occurrences=10, eps=1e-4, delta=1e-12, centre=0.5,
-                 exponent=2.0, clamp=0.0, cutoff=1e-6, w_c=1000.0, w_s=1.0, rho=1e-6, sigma_init=0.5,
+                 exponent=1.0, clamp=0.0, cutoff=1e-3, w_c=1000.0, w_s=1.0, rho=1e-6, sigma_init=0.5,
                  sigma_min=0.05, sigma_max=3.0, tol=1e-4, max_iter=30, max_rounds=8, round_iter=3,
                  reassign_tol=0.025, smoothing=1.0, backoff=2.0, n_samples=5, random_state=0, shrink_level=None,
                  shrink_shape=None, kappa=2.0, sigma_prior=None, silence_weight=1.0, closure_weight=1.0,

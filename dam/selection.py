@@ -4,7 +4,10 @@ With the dominance widths fixed, the E-step is a ridge regression, so every fold
 for every candidate penalty follows from per-fold sufficient statistics ``(Gᶠ, bᶠ, cᶠ·cᶠ)`` of its
 frames: the coefficients trained without fold ``f`` solve ``(G − Gᶠ + P) a = b − bᶠ + q`` and
 their error on it is ``aᵀGᶠa − 2 bᶠᵀa + cᶠ·cᶠ``. A grid of penalties costs one small Cholesky
-per fold and candidate, and no refit: :func:`fold_statistics` and :func:`cross_validate_penalties`.
+per fold and candidate, and no refit: :func:`fold_statistics` and :func:`cross_validate_penalties`,
+driven per control by :func:`choose_shrinkage`. The widths σ and the modes cannot be held fixed
+so (they are what small corpora overfit): :func:`choose_by_refits` refits each fold for the few
+candidates of the prior on σ and for modes.
 Folds group whole takes (a take's frames are strongly correlated, so frames of one take must not
 be split between training and validation).
 """
@@ -13,7 +16,19 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["take_folds", "fold_statistics", "cross_validate_penalties"]
+__all__ = ["take_folds", "fold_statistics", "cross_validate_penalties", "choose_shrinkage", "choose_by_refits",
+           "SHRINK_GRID", "SHRINK_START", "SIGMA_PRIORS", "SIGMA_FOLDS", "SIGMA_ITER"]
+
+
+#: Candidate shrinkage strengths λ_l, λ_s (seconds of data; :mod:`dam.shrinkage`) for the cross-validation.
+SHRINK_GRID = (0.0, 0.003, 0.01, 0.03, 0.1, 0.3, 1.0, 3.0, 10.0)
+#: The strengths of the first EM when they are to be chosen (mid-grid: σ is fitted again after the choice).
+SHRINK_START = 0.1
+#: Candidate strengths of the prior on log σ (seconds of data; :func:`dam.train._mstep`).
+SIGMA_PRIORS = (1.0, 10.0, 100.0)
+#: Folds and EM iterations of that cross-validation (each fold refits the widths), which also
+#: decides whether modes pay for themselves.
+SIGMA_FOLDS, SIGMA_ITER = 3, 9
 
 
 def take_folds(n_takes: int, n_folds: int, random_state: int = 0) -> np.ndarray:
@@ -73,3 +88,97 @@ def cross_validate_penalties(G, b, cc, penalties) -> np.ndarray:
             a = solve_normal(G_all - G[f] + P, b_all - b[f] + q)
             out[i] += a @ G[f] @ a - 2.0 * b[f] @ a + cc[f]
     return out
+
+
+def choose_shrinkage(stack, targets, sw, log_sigmas, levels, strength, s: dict, fps: float) -> list:
+    """Per control, the (λ_l, λ_s) on :data:`SHRINK_GRID` with the lowest grouped cross-validated
+    error at the current widths (:mod:`dam.selection`), by coordinate search (λ_s, then λ_l, then
+    λ_s again, from ``strength``); writes them into ``strength (K, 2)`` and returns each control's
+    choice and cross-validated RMSE (also unshrunk, and of the flat phone means: both strengths at
+    the grid's top)."""
+    from . import dominance as dm
+    from .shrinkage import unit_penalty
+
+    n_takes = len(stack.frame_bounds) - 1
+    n_folds = min(s["cv_folds"], n_takes)
+    if n_folds < 2:
+        return [{"shrink_level": float(a), "shrink_shape": float(b), "folds": 0} for a, b in strength]
+    folds = take_folds(n_takes, n_folds, s["random_state"])
+    deg = s["degree"]
+    top = SHRINK_GRID[-1]
+    out = []
+    for k in range(len(strength)):
+        dom = stack.dominance(np.exp(log_sigmas[k])[:, None], s)
+        X = dm.design_matrix(dom, stack.labels, len(stack.phones), deg, clamp=s["clamp"])
+        X.data *= np.repeat(sw[:, k], np.diff(X.indptr))
+        G, b, cc = fold_statistics(X, targets[:, k], stack.frame_bounds, folds, deg + 1)
+        ridge = s["rho"] * max(float(np.mean(np.diagonal(G.sum(axis=0)))), 1e-300) * np.eye(G.shape[1])
+        scores = {}
+
+        def cv(pairs):
+            todo = [p for p in pairs if p not in scores]
+            penalties = []
+            for level, shape in todo:
+                P, q = unit_penalty(levels[:, k], deg, level * fps, shape * fps)
+                penalties.append((P + ridge, q))
+            scores.update(zip(todo, cross_validate_penalties(G, b, cc, penalties)))
+            return min(pairs, key=lambda p: (scores[p], -p[0], -p[1]))   # ties: the stronger shrinkage
+
+        level, shape = strength[k]
+        for axis in (1, 0, 1):
+            grid = [(level, v) if axis else (v, shape) for v in SHRINK_GRID]
+            level, shape = cv(grid)
+        strength[k] = level, shape
+        n = max(float(sw[:, k] @ sw[:, k]), 1.0)
+        cv([(0.0, 0.0), (top, top)])
+        rmse = {p: float(np.sqrt(max(e, 0.0) / n)) for p, e in scores.items()}
+        out.append({"shrink_level": level, "shrink_shape": shape, "folds": n_folds,
+                    "cv_rmse": rmse[(level, shape)], "cv_rmse_unshrunk": rmse[(0.0, 0.0)],
+                    "cv_rmse_flat_means": rmse[(top, top)]})
+    return out
+
+
+def choose_by_refits(curves, alignments, s: dict):
+    """The strength of the prior on log σ among :data:`SIGMA_PRIORS`, then (when ``max_modes > 1``)
+    whether modes lower the held-out error: grouped cross-validation over takes, each fold's
+    model refitted (σ and the modes are what small corpora overfit, so they cannot be held
+    fixed here as the shrinkage's cross-validation does). Short EM runs; the held-out error is
+    summed over frames and controls, each control scaled by its variance, relative to the
+    variance of the training curves.
+
+    Returns (sigma_prior, max_modes, {candidate: relative held-out error})."""
+    n_folds = min(SIGMA_FOLDS, len(curves))
+    if n_folds < 2:
+        return SIGMA_PRIORS[-1], 1, {}
+    folds = take_folds(len(curves), n_folds, s["random_state"])
+    quick = {**s, "max_modes": 1, "max_iter": SIGMA_ITER, "shrink_level": SHRINK_START,
+             "shrink_shape": SHRINK_START}
+    scores = {f"sigma_prior {p:g}": refit_error(curves, alignments, folds, {**quick, "sigma_prior": p})
+              for p in SIGMA_PRIORS}
+    prior = SIGMA_PRIORS[int(np.argmin(list(scores.values())))]
+    modes = 1
+    if s["max_modes"] > 1:
+        one = scores[f"sigma_prior {prior:g}"]
+        key = f"sigma_prior {prior:g}, max_modes {s['max_modes']}"
+        scores[key] = refit_error(curves, alignments, folds, {**quick, "sigma_prior": prior,
+                                                               "max_modes": s["max_modes"], "max_rounds": 2})
+        modes = s["max_modes"] if scores[key] < one else 1
+    return prior, modes, scores
+
+
+def refit_error(curves, alignments, folds, settings: dict) -> float:
+    """Held-out error of :func:`fit_dam` with ``settings`` over the folds (see :func:`choose_by_refits`)."""
+    from .synth import synthesize
+    from .train import _control_weights, fit_dam
+
+    values = np.vstack([c.values for c in curves])
+    weights = _control_weights(values)
+    total = float(np.nansum((values - np.nanmean(values, axis=0)) ** 2 * weights))
+    error = 0.0
+    for f in range(int(folds.max()) + 1):
+        fit = [i for i in range(len(curves)) if folds[i] != f]
+        m = fit_dam([curves[j] for j in fit], [alignments[j] for j in fit], **settings)
+        for j in np.flatnonzero(folds == f):
+            pred = synthesize(m, alignments[j], curves[j].fps).values[:curves[j].n_frames]
+            error += float(np.nansum((pred - curves[j].values[:len(pred)]) ** 2 * weights))
+    return error / max(total, 1e-300)

@@ -32,30 +32,28 @@ from .checks import check_pairs
 from .errors import DamError
 from .modes import (CLASSES, context_costs, initial_modes, merge_weak_modes, mode_scores, occurrence_features,
                     renumber, units_of)
-from .phones import BILABIALS, SIL, VISEME_CLASS
-from .selection import cross_validate_penalties, fold_statistics, take_folds
-from .shrinkage import frame_phones, penalty_block, prior_means
+from .phones import SIL, VISEME_CLASS
+from .selection import SHRINK_START, choose_by_refits, choose_shrinkage
+from .shrinkage import frame_phones, frame_weights, prior_means, unit_penalty
 
 __all__ = ["DEFAULTS", "fit_dam", "stack_takes", "normal_equations", "solve_normal", "estep"]
 
 _CLASS_INDEX = {c: i for i, c in enumerate(CLASSES)}
 
-#: Training settings and their defaults (DESIGN.md section 4 where it pins them).
+#: Training settings and their defaults. DESIGN.md section 4's numbers are its starting points; four
+#: differ, each measured on the virtual actor at 25 fps with 30 ms boundary error (benchmarks/RESULTS.md):
+#: one mode (modes drawn independently of the context cannot be predicted; with max_modes > 1 the
+#: refitted cross-validation keeps them only where they lower the held-out error), the animeme on its
+#: own phone only (clamp 0), exponent 1 (heavier tails, like the ones Cohen-Massaro fits), and a cut-off
+#: of 1e-3 that keeps those tails' reach, hence synthesis's cost, at exponent 2's. ``None`` for the
+#: shrinkage strengths and the prior on σ means: chosen by cross-validation over the takes.
 DEFAULTS = dict(degree=3, max_modes=1, min_occurrences=10, eps=dm.EPS, delta=dm.DELTA, centre=dm.CENTRE,
-                exponent=dm.EXPONENT, clamp=0.0, cutoff=dm.CUTOFF, w_c=1000.0, w_s=1.0, rho=1e-6,
+                exponent=1.0, clamp=0.0, cutoff=1e-3, w_c=1000.0, w_s=1.0, rho=1e-6,
                 sigma_init=0.5, sigma_min=0.05, sigma_max=3.0, tol=1e-4, max_iter=30, max_rounds=8, round_iter=3,
                 reassign_tol=0.025, smoothing=1.0, backoff=2.0, n_samples=5, random_state=0,
                 shrink_level=None, shrink_shape=None, kappa=2.0, sigma_prior=None, silence_weight=1.0,
                 closure_weight=1.0, cv_folds=5)
 
-#: Candidate shrinkage strengths λ_l, λ_s (seconds of data; :mod:`dam.shrinkage`) for the cross-validation.
-SHRINK_GRID = (0.0, 0.003, 0.01, 0.03, 0.1, 0.3, 1.0, 3.0, 10.0)
-#: The strengths of the first EM when they are to be chosen (mid-grid: σ is fitted again after the choice).
-SHRINK_START = 0.1
-#: Candidate strengths of the prior on log σ (seconds of data; :func:`_mstep`) for the cross-validation.
-SIGMA_PRIORS = (1.0, 10.0, 100.0)
-#: Folds and EM iterations of that cross-validation (each fold refits the widths).
-SIGMA_FOLDS, SIGMA_ITER = 3, 9
 
 
 @dataclass
@@ -282,14 +280,6 @@ def _em_control(stack: _Stack, c, sw, units, n_units: int, log_sigma, s: dict, m
     return coef, log_sigma, fit, G, history
 
 
-def unit_penalty(unit_levels, degree: int, level: float, shape: float):
-    """The E-step's ``(P (n_coef, n_coef), q (n_coef,))`` for units with prior levels
-    ``unit_levels (n_units,)`` and strengths ``level``, ``shape`` in frames (:mod:`dam.shrinkage`)."""
-    block, r0 = penalty_block(degree, level, shape)
-    n_units = len(unit_levels)
-    return np.kron(np.eye(n_units), block), level * np.kron(unit_levels, r0)
-
-
 def _twins(values, threshold: float = 0.95) -> np.ndarray:
     """For each control, an earlier control whose curve it nearly copies (|correlation| >= threshold), or -1.
 
@@ -345,7 +335,7 @@ def fit_dam(curves_list, alignments, *, progress: bool = False, **settings):
     t_start = time.perf_counter()
     sigma_scores = None
     if s["sigma_prior"] is None:
-        s["sigma_prior"], sigma_scores = _choose_sigma_prior(curves, alignments, s)
+        s["sigma_prior"], s["max_modes"], sigma_scores = choose_by_refits(curves, alignments, s)
     stack = stack_takes(curves, alignments)
     n_labels, K = len(stack.phones), stack.values.shape[1]
     fps = float(curves[0].fps)
@@ -376,7 +366,8 @@ def fit_dam(curves_list, alignments, *, progress: bool = False, **settings):
             if from_twins and twin[k] >= 0:
                 log_sigmas[k] = log_sigmas[twin[k]]
             coefs[k], log_sigmas[k], fits[:, k], grams[k], h = _em_control(
-                stack, targets[:, k], sw[:, k], units, n_units, log_sigmas[k], s, max_iter, penalty(k, n_modes), priors[k])
+                stack, targets[:, k], sw[:, k], units, n_units, log_sigmas[k], s, max_iter, penalty(k, n_modes),
+                priors[k])
             histories[k] += h
 
     # 1. One DAM per phone: to convergence, or, when modes or the choice of shrinkage follow (and a
@@ -388,7 +379,7 @@ def fit_dam(curves_list, alignments, *, progress: bool = False, **settings):
     em_all(modes, n_modes, 3 * s["round_iter"] if short else s["max_iter"], "EM", from_twins=True)
     selection = None
     if choose:
-        selection = _choose_shrinkage(stack, targets, sw, log_sigmas, levels, strength, s, fps)
+        selection = choose_shrinkage(stack, targets, sw, log_sigmas, levels, strength, s, fps)
         if s["max_modes"] == 1:
             em_all(modes, n_modes, s["max_iter"], "EM")
     # 2. Modes where that DAM fails alike on many occurrences: cluster what it leaves unexplained.
@@ -439,7 +430,7 @@ def fit_dam(curves_list, alignments, *, progress: bool = False, **settings):
     if selection is not None:
         training["selection"] = {n: sel for n, sel in zip(curves[0].names, selection)}
     if sigma_scores is not None:
-        training["sigma_prior_cv"] = sigma_scores
+        training["refit_cv"] = sigma_scores
     cost = context_costs(stack.labels, modes, stack.prev_cls, stack.next_cls, n_modes,
                          smoothing=s["smoothing"], backoff=s["backoff"])
     coef = np.stack(coefs, axis=1)                                         # (n_units, K, M+1)
@@ -450,101 +441,6 @@ def fit_dam(curves_list, alignments, *, progress: bool = False, **settings):
                     counts=np.bincount(stack.labels, minlength=n_labels), fps=fps,
                     settings={k: s[k] for k in DEFAULTS}, training=training,
                     value_range=np.nan_to_num(value_range))
-
-
-def _choose_sigma_prior(curves, alignments, s: dict):
-    """The strength of the prior on log σ among :data:`SIGMA_PRIORS`: grouped cross-validation over
-    takes, each fold's widths refitted (σ is what small corpora overfit, so it cannot be held fixed
-    here as the shrinkage's cross-validation does). Short one-mode EM runs; the held-out error
-    is summed over frames and controls, each control scaled by its variance.
-
-    Returns the chosen strength and {strength: relative held-out error}."""
-    from .synth import synthesize
-
-    n_folds = min(SIGMA_FOLDS, len(curves))
-    if n_folds < 2:
-        return SIGMA_PRIORS[-1], {}
-    folds = take_folds(len(curves), n_folds, s["random_state"])
-    values = np.vstack([c.values for c in curves])
-    weights = _control_weights(values)
-    total = float(np.nansum((values - np.nanmean(values, axis=0)) ** 2 * weights))
-    quick = {**s, "max_modes": 1, "max_iter": SIGMA_ITER, "shrink_level": SHRINK_START,
-             "shrink_shape": SHRINK_START}
-    errors = np.zeros(len(SIGMA_PRIORS))
-    for f in range(n_folds):
-        fit = [i for i in range(len(curves)) if folds[i] != f]
-        for i, prior in enumerate(SIGMA_PRIORS):
-            m = fit_dam([curves[j] for j in fit], [alignments[j] for j in fit], **{**quick, "sigma_prior": prior})
-            for j in np.flatnonzero(folds == f):
-                pred = synthesize(m, alignments[j], curves[j].fps).values[:curves[j].n_frames]
-                errors[i] += float(np.nansum((pred - curves[j].values[:len(pred)]) ** 2 * weights))
-    best = int(np.argmin(errors))
-    return SIGMA_PRIORS[best], {f"{p:g}": float(e / max(total, 1e-300)) for p, e in zip(SIGMA_PRIORS, errors)}
-
-
-def frame_weights(stack: _Stack, silence_weight: float, closure_weight: float = 1.0, margin: float = 0.1):
-    """(n_frames, n_controls) weight of each training frame: 0 at NaN gaps, ``silence_weight``
-    in silence more than ``margin`` seconds from speech (as :func:`dam.metrics.speech_frames`
-    bounds it), ``closure_weight`` inside bilabials (the closures viewers notice), 1 elsewhere."""
-    speech = np.zeros(len(stack.times), bool)
-    for b in range(len(stack.frame_bounds) - 1):
-        p0, p1 = stack.phone_bounds[b], stack.phone_bounds[b + 1]
-        voiced = np.flatnonzero(np.array(stack.phones)[stack.labels[p0:p1]] != SIL)
-        if len(voiced):
-            lo = stack.starts[p0 + voiced[0]] - margin
-            hi = stack.starts[p0 + voiced[-1]] + stack.durations[p0 + voiced[-1]] + margin
-            f0, f1 = stack.frame_bounds[b], stack.frame_bounds[b + 1]
-            speech[f0:f1] = (stack.times[f0:f1] >= lo) & (stack.times[f0:f1] <= hi)
-    w = np.where(speech, 1.0, silence_weight)
-    bilabial = np.isin(np.array(stack.phones)[stack.labels], list(BILABIALS))
-    w[bilabial[frame_phones(stack.times, stack.starts)]] *= closure_weight
-    w = w[:, None] * np.ones(stack.values.shape[1])
-    return np.where(np.isfinite(stack.values), w, 0.0)
-
-
-def _choose_shrinkage(stack: _Stack, targets, sw, log_sigmas, levels, strength, s: dict, fps: float) -> list:
-    """Per control, the (λ_l, λ_s) on :data:`SHRINK_GRID` with the lowest grouped cross-validated
-    error at the current widths (:mod:`dam.selection`), by coordinate search (λ_s, then λ_l, then
-    λ_s again, from ``strength``); writes them into ``strength (K, 2)`` and returns each control's
-    choice and cross-validated RMSE (also unshrunk, and of the flat phone means: both strengths at
-    the grid's top)."""
-    n_takes = len(stack.frame_bounds) - 1
-    n_folds = min(s["cv_folds"], n_takes)
-    if n_folds < 2:
-        return [{"shrink_level": float(a), "shrink_shape": float(b), "folds": 0} for a, b in strength]
-    folds = take_folds(n_takes, n_folds, s["random_state"])
-    deg = s["degree"]
-    top = SHRINK_GRID[-1]
-    out = []
-    for k in range(len(strength)):
-        dom = stack.dominance(np.exp(log_sigmas[k])[:, None], s)
-        X = dm.design_matrix(dom, stack.labels, len(stack.phones), deg, clamp=s["clamp"])
-        X.data *= np.repeat(sw[:, k], np.diff(X.indptr))
-        G, b, cc = fold_statistics(X, targets[:, k], stack.frame_bounds, folds, deg + 1)
-        ridge = s["rho"] * max(float(np.mean(np.diagonal(G.sum(axis=0)))), 1e-300) * np.eye(G.shape[1])
-        scores = {}
-
-        def cv(pairs):
-            todo = [p for p in pairs if p not in scores]
-            penalties = []
-            for level, shape in todo:
-                P, q = unit_penalty(levels[:, k], deg, level * fps, shape * fps)
-                penalties.append((P + ridge, q))
-            scores.update(zip(todo, cross_validate_penalties(G, b, cc, penalties)))
-            return min(pairs, key=lambda p: (scores[p], -p[0], -p[1]))   # ties: the stronger shrinkage
-
-        level, shape = strength[k]
-        for axis in (1, 0, 1):
-            grid = [(level, v) if axis else (v, shape) for v in SHRINK_GRID]
-            level, shape = cv(grid)
-        strength[k] = level, shape
-        n = max(float(sw[:, k] @ sw[:, k]), 1.0)
-        cv([(0.0, 0.0), (top, top)])
-        rmse = {p: float(np.sqrt(max(e, 0.0) / n)) for p, e in scores.items()}
-        out.append({"shrink_level": level, "shrink_shape": shape, "folds": n_folds,
-                    "cv_rmse": rmse[(level, shape)], "cv_rmse_unshrunk": rmse[(0.0, 0.0)],
-                    "cv_rmse_flat_means": rmse[(top, top)]})
-    return out
 
 
 def _check_settings(s: dict) -> None:

@@ -7,8 +7,8 @@ from scipy import sparse
 
 from dam.errors import DamError
 from dam.selection import cross_validate_penalties, fold_statistics, take_folds
-from dam.shrinkage import frame_phones, legendre_rows, penalty_block, prior_means
-from dam.train import fit_dam, stack_takes, unit_penalty
+from dam.shrinkage import frame_phones, legendre_rows, penalty_block, prior_means, unit_penalty
+from dam.train import fit_dam, stack_takes
 
 from test_train import PHONES, _known_dam
 
@@ -109,3 +109,15 @@ def test_selection_prefers_shrinkage_on_noise_and_little_on_a_clean_dam():
     m = fit_dam(noise, aligns, sigma_prior=0.0, max_iter=10)
     for v in m.training["selection"].values():        # pure noise: flat means beat any shape
         assert v["shrink_shape"] >= 1.0 and v["cv_rmse"] <= v["cv_rmse_unshrunk"]
+
+
+def test_modes_are_kept_only_where_held_out_error_drops():
+    """Modes drawn at random, whatever the context, cannot be predicted at synthesis: the refitted
+    cross-validation finds they do not pay, and the model keeps one mode per phone."""
+    curves, aligns, *_ = _known_dam(np.random.default_rng(7), n_takes=6, modes={"AA": 2, "IY": 2}, noise=0.01)
+    m = fit_dam(curves, aligns, max_modes=3, max_iter=4)
+    cv = m.training["refit_cv"]
+    chosen = m.settings["sigma_prior"]
+    with_modes = cv[f"sigma_prior {chosen:g}, max_modes 3"]
+    assert with_modes >= cv[f"sigma_prior {chosen:g}"]
+    assert list(m.n_modes) == [1] * len(PHONES) and m.settings["max_modes"] == 1
