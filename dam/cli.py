@@ -7,6 +7,7 @@ Examples::
     dam corpus --out corpus                      # 100 takes: 80 train, 20 test
     dam corpus --out small --takes 10 --seed 3 --character moss --fps 30
     dam corpus --out ict --takes 20 --character ../shared/external/ict-facekit
+    dam corpus --out measured --fps 25 --channel --styles context   # what a user's tracker and aligner see
     dam info corpus/takes/take000.TextGrid       # phones, words, duration of an alignment
     dam align take1.wav --transcript take1.txt --out take1.TextGrid
     dam align take2.flac --out take2.TextGrid --json   # no transcript: recognized, then aligned
@@ -17,6 +18,7 @@ Examples::
     dam synth tilly.dam.npz --audio line.wav --transcript line.txt --rig meshes/tilly --out line.glb
     dam eval tilly.dam.npz corpus --json                     # scores on the test takes
     dam compare corpus --plot figure4.png                    # DAM vs Cohen-Massaro vs MMM
+    dam compare measured --curves .measured.csv --textgrid .aligned.TextGrid --truth .truth.csv
 """
 
 from __future__ import annotations
@@ -34,17 +36,30 @@ def _cmd_corpus(args) -> None:
 
     from .actor.corpus import write_corpus
 
+    channel = _channel(args)   # checked before the rigs load
     character, actor = load_character(args.character), load_character(args.actor)
 
     manifest = write_corpus(args.out, n_takes=args.takes, seed=args.seed, character=character, actor=actor,
                             character_name=args.character, actor_name=args.actor, fps=args.fps,
-                            label_swaps=args.label_swaps, progress=not args.quiet)
+                            label_swaps=args.label_swaps, styles=args.styles, channel=channel,
+                            progress=not args.quiet)
     info = json.loads(Path(manifest).read_text())
     summary = {"manifest": str(manifest), "takes": len(info["takes"]), "train": len(info["train"]),
                "test": len(info["test"]), "train_minutes": round(info["train_duration_s"] / 60, 2)}
     print(json.dumps(summary) if args.json else
           f"wrote {summary['takes']} takes ({summary['train']} train, {summary['test']} test, "
           f"{summary['train_minutes']} min of training speech) -> {manifest}")
+
+
+def _channel(args):
+    """The measurement channel of ``dam corpus``: --channel's values, overridden one by one."""
+    import dataclasses
+
+    from .actor.channel import REALISTIC, Channel
+
+    base = REALISTIC if args.channel else Channel()
+    given = {f.name: getattr(args, f.name) for f in dataclasses.fields(Channel) if getattr(args, f.name) is not None}
+    return dataclasses.replace(base, **given)
 
 
 def _cmd_info(args) -> None:
@@ -73,6 +88,31 @@ def build_parser():
     p.add_argument("--fps", type=float, default=60.0, help="capture frame rate (default 60)")
     p.add_argument("--label-swaps", type=float, default=0.0, metavar="P",
                    help="probability per take of a swapped-label fault (default 0)")
+    p.add_argument("--styles", choices=("random", "context"), default="random",
+                   help="articulation style of each phone occurrence: drawn at random (default) or from the "
+                        "prosody: lexical stress, function words, the phrase's nuclear accent, speaking rate")
+    g = p.add_argument_group(
+        "measurement channel", "what a user's video tracker, retargeting and forced aligner make of each take, "
+        "written beside the untouched truth as <id>.tracked.c3d, <id>.measured.csv (curves retargeted from the "
+        "tracked capture) and <id>.aligned.TextGrid; train on them with --curves .measured.csv --textgrid "
+        ".aligned.TextGrid and score with --truth .truth.csv (see dam/actor/channel.py)")
+    g.add_argument("--channel", action="store_true",
+                   help="switch it on with realistic values: --tracker-noise 0.7 --lost-frames 0.02 "
+                        "--aligner-error 25 --short-pauses 0.06 --av-offset 20 (each can be overridden)")
+    g.add_argument("--tracker-noise", type=float, metavar="MM",
+                   help="RMS tracker noise per marker coordinate, temporally correlated (0.1 s AR(1), "
+                        "a Lorentzian spectrum with its corner at 1.6 Hz)")
+    g.add_argument("--lost-frames", type=float, metavar="FRACTION",
+                   help="fraction of frames where the tracker loses the face, in runs of 0.1-0.5 s")
+    g.add_argument("--aligner-error", type=float, metavar="MS",
+                   help="mean absolute phone-boundary error (Laplace), snapped to 10 ms, phones >= 30 ms")
+    g.add_argument("--short-pauses", type=float, metavar="P",
+                   help="probability of a 40-70 ms pause split out at a word boundary inside a phrase")
+    g.add_argument("--av-offset", type=float, metavar="MS",
+                   help="standard deviation of the constant audio-visual offset of each take")
+    g.add_argument("--measure", choices=("trained", "key-face"),
+                   help="route retargeting the tracked captures: trained (fitted on the training takes' "
+                        "truth, the default) or key-face (keys.c3d, no truth used)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--json", action="store_true", help="print a JSON summary")
     p.set_defaults(func=_cmd_corpus)
@@ -119,7 +159,14 @@ def _add_lipsync(sub) -> None:
         p.add_argument("corpus", help="corpus folder: manifest.json (train/test ids), takes/<id>.TextGrid, "
                                       "takes/<id><SUFFIX> curves")
         p.add_argument("--curves", default=".truth.csv", metavar="SUFFIX",
-                       help="suffix of the curve files (default .truth.csv; e.g. .retarget.csv)")
+                       help="suffix of the curve files (default .truth.csv; e.g. .retarget.csv, .measured.csv)")
+        p.add_argument("--textgrid", default=".TextGrid", metavar="SUFFIX",
+                       help="suffix of the phone files (default .TextGrid; e.g. .aligned.TextGrid)")
+
+    def truth_option(p):
+        p.add_argument("--truth", metavar="SUFFIX",
+                       help="score against these curves (e.g. .truth.csv), timed by the takes' .TextGrid, "
+                            "while synthesizing from --textgrid (default: score against --curves and --textgrid)")
 
     def rig_option(p, what):
         p.add_argument("--rig", help=f"character rig (path or name) {what}; default: the manifest's character")
@@ -156,6 +203,7 @@ def _add_lipsync(sub) -> None:
     p.add_argument("model", help="model file (dam train)")
     corpus_options(p)
     p.add_argument("--split", choices=("train", "test"), default="test", help="takes to score (default test)")
+    truth_option(p)
     rig_option(p, "for the bilabial closure rate")
     p.add_argument("--json", action="store_true", help="print JSON (per control too)")
     p.set_defaults(func=_cmd_eval)
@@ -164,6 +212,7 @@ def _add_lipsync(sub) -> None:
     corpus_options(p)
     p.add_argument("--methods", nargs="+", choices=list(_METHODS), default=list(_METHODS),
                    help="methods to compare (default all three)")
+    truth_option(p)
     rig_option(p, "for the closure rate and clipping")
     _params_option(p)
     p.add_argument("--plot", metavar="OUT.png", help="write the paper's Figure 4 for the first test take")
@@ -240,7 +289,7 @@ def _cmd_train(args) -> None:
         raise DamError(f"--out {args.out}: a model file is .npz")
     _check_out_folder(args.out)
     estimator = METHODS[method](**params)
-    corpus = read_corpus(args.corpus, curves=args.curves)
+    corpus = read_corpus(args.corpus, curves=args.curves, textgrid=args.textgrid)
     pairs = corpus.pairs("train", progress=not args.quiet)
     curves, alignments = zip(*pairs)
     estimator.fit(list(curves), list(alignments), progress=not args.quiet)
@@ -310,11 +359,11 @@ def _cmd_eval(args) -> None:
     from .model import check_controls, load_model
 
     model = load_model(args.model)
-    corpus = read_corpus(args.corpus, curves=args.curves)
+    corpus = read_corpus(args.corpus, curves=args.curves, textgrid=args.textgrid)
     rig = _corpus_rig(corpus, args.rig)
-    pairs = corpus.pairs(args.split)
+    pairs, scored = _scoring_pairs(args, corpus, args.split)
     check_controls(model, pairs[0][0].names)
-    truths, alignments = [c for c, _ in pairs], [a for _, a in pairs]
+    truths, alignments = [c for c, _ in scored], [a for _, a in scored]
     predictions = [model.predict(a, c.fps, rig=rig) for c, a in pairs]
     scores, truth = score(truths, predictions, alignments, rig=rig), score(truths, truths, alignments, rig=rig)
     name = next(m for m, cls in METHODS.items() if isinstance(model, cls))
@@ -326,6 +375,17 @@ def _cmd_eval(args) -> None:
         print(format_table({name: scores}, truth))
 
 
+def _scoring_pairs(args, corpus, split: str):
+    """(pairs to synthesize from, pairs to score against) of a split: the same, or with --truth the
+    truth curves and the true phones (.TextGrid)."""
+    from .corpus import read_corpus
+
+    pairs = corpus.pairs(split)
+    if args.truth is None:
+        return pairs, pairs
+    return pairs, read_corpus(args.corpus, curves=args.truth).pairs(split)
+
+
 def _cmd_compare(args) -> None:
     from .corpus import read_corpus
     from .evaluate import METHODS, compare
@@ -333,11 +393,12 @@ def _cmd_compare(args) -> None:
     params = _dam_params(args)
     if args.plot is not None:
         _check_out_folder(args.plot)
-    corpus = read_corpus(args.corpus, curves=args.curves)
+    corpus = read_corpus(args.corpus, curves=args.curves, textgrid=args.textgrid)
     rig = _corpus_rig(corpus, args.rig)
-    train, test = corpus.pairs("train", progress=not args.quiet), corpus.pairs("test")
+    train = corpus.pairs("train", progress=not args.quiet)
+    test, truth = _scoring_pairs(args, corpus, "test")
     methods = {_METHODS[m]: METHODS[_METHODS[m]](**(params if m == "dam" else {})) for m in args.methods}
-    result = compare(train, test, methods=methods, rig=rig, progress=not args.quiet)
+    result = compare(train, test, methods=methods, rig=rig, truth=truth, progress=not args.quiet)
     if args.plot is not None:
         result.plot(args.plot, control=args.control)
     if args.json:

@@ -5,7 +5,7 @@ A corpus folder (``dam corpus`` writes one; a studio can assemble one from retar
     manifest.json          {"train": [ids], "test": [ids], ...}   (only train and test required)
     keys.json, keys.c3d    optional key faces (crossmap.io.keys)
     takes/<id>.c3d         capture (.c3d, .trc or .npz)
-    takes/<id>.TextGrid    phones (and words)
+    takes/<id>.TextGrid    phones (and words); another suffix can be chosen, e.g. .aligned.TextGrid
     takes/<id><suffix>     control curves, e.g. .truth.csv (ground truth) or .retarget.csv
 
 ``fps`` and ``controls`` are checked against the files when the manifest has them; a
@@ -48,6 +48,7 @@ class CorpusTake:
     curves_suffix: str = ".truth.csv"
     fps: float | None = None
     controls: tuple[str, ...] | None = None
+    textgrid_suffix: str = ".TextGrid"
 
     def path(self, suffix: str) -> Path:
         return self.folder / f"{self.id}{suffix}"
@@ -78,7 +79,7 @@ class CorpusTake:
 
     @property
     def alignment(self) -> Alignment:
-        return read_textgrid(self.path(".TextGrid"))
+        return read_textgrid(self.path(self.textgrid_suffix))
 
     def _check_fps(self, path: Path, fps: float) -> None:
         if self.fps is not None and abs(fps - self.fps) > 1e-6 * self.fps:
@@ -118,7 +119,7 @@ class Corpus:
         for take in track(takes, desc=f"reading {name} takes", enabled=progress):
             try:
                 pair = check_pair(take.curves, take.alignment, out[0][0].names if out else None,
-                                  f"with {take.id}.TextGrid")
+                                  f"with {take.id}{take.textgrid_suffix}")
             except DamError as e:
                 raise FormatError(take.path(take.curves_suffix), str(e)) from None
             out.append(pair)
@@ -144,7 +145,7 @@ def _ids(path: Path, manifest: dict, name: str) -> tuple[str, ...]:
     return tuple(ids)
 
 
-def read_corpus(path: str | Path, *, curves: str = ".truth.csv",
+def read_corpus(path: str | Path, *, curves: str = ".truth.csv", textgrid: str = ".TextGrid",
                 require: tuple[str, ...] = ("curves", "alignment")) -> Corpus:
     """Open a corpus folder, validating its manifest and that every take has the ``require``-d files.
 
@@ -152,6 +153,8 @@ def read_corpus(path: str | Path, *, curves: str = ".truth.csv",
     ----------
     path : corpus folder (or its ``manifest.json``)
     curves : suffix of the curve files to use (``.truth.csv``, ``.retarget.csv`` ...)
+    textgrid : suffix of the phone files to use (``.TextGrid``; ``.aligned.TextGrid`` for what
+        an aligner found, ``dam corpus --channel``)
     require : parts each train and test take must have: ``"capture"``, ``"curves"``, ``"alignment"``
     """
     path = Path(path)
@@ -179,9 +182,9 @@ def read_corpus(path: str | Path, *, curves: str = ".truth.csv",
     controls = None if controls is None else tuple(controls)
     fps = None if fps is None else float(fps)
     folder = path / "takes"
-    takes = {i: CorpusTake(i, split, folder, curves, fps, controls)
+    takes = {i: CorpusTake(i, split, folder, curves, fps, controls, textgrid)
              for split, ids in (("train", train), ("test", test)) for i in ids}
-    needed = {"curves": lambda t: [t.path(curves)], "alignment": lambda t: [t.path(".TextGrid")],
+    needed = {"curves": lambda t: [t.path(curves)], "alignment": lambda t: [t.path(textgrid)],
               "capture": lambda t: [] if t.capture_path else [t.path(".c3d")]}
     missing = [str(p.relative_to(path)) for t in takes.values() for part in require for p in needed[part](t)
                if not p.is_file()]

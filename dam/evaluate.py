@@ -99,7 +99,8 @@ def format_table(scores: Mapping[str, Scores], truth: Scores | None = None, fit_
     return "\n".join(lines)
 
 
-def compare(train: Sequence, test: Sequence, *, methods=None, rig=None, progress: bool = False) -> Comparison:
+def compare(train: Sequence, test: Sequence, *, methods=None, rig=None, truth: Sequence | None = None,
+            progress: bool = False) -> Comparison:
     """Fit every method on ``train`` and score it on ``test``.
 
     Parameters
@@ -109,6 +110,9 @@ def compare(train: Sequence, test: Sequence, *, methods=None, rig=None, progress
         with their default parameters.
     rig : crossmap.Rig, optional
         The character, for the closure rate (and to clip the synthesized curves to its ranges).
+    truth : sequence of (crossmap.Curves, Alignment), optional
+        What to score against, one per test take (default ``test`` itself): e.g. the ground truth
+        and the true phones, while ``test`` holds what a user measured and aligned.
     progress : bool
         Progress bars while fitting.
 
@@ -118,6 +122,9 @@ def compare(train: Sequence, test: Sequence, *, methods=None, rig=None, progress
     """
     tr_c, tr_a = _split_pairs(train, "train")
     te_c, te_a = _split_pairs(test, "test")
+    sc_c, sc_a = (te_c, te_a) if truth is None else _split_pairs(truth, "truth")
+    if len(sc_c) != len(te_c):
+        raise DamError(f"truth has {len(sc_c)} takes but test has {len(te_c)}; it needs one per test take")
     if methods is None:
         methods = {m: cls() for m, cls in METHODS.items()}
     elif not isinstance(methods, Mapping):
@@ -131,11 +138,11 @@ def compare(train: Sequence, test: Sequence, *, methods=None, rig=None, progress
         t0 = time.process_time()
         est.fit(tr_c, tr_a, progress=progress)
         seconds[name] = time.process_time() - t0
-        pred = [est.predict(a, c.fps, rig=rig) for c, a in zip(te_c, te_a)]
+        pred = [est.predict(a, c.fps, rig=rig) for c, a in zip(sc_c, te_a)]
         estimators[name], predictions[name] = est, pred
-        scores[name] = score(te_c, pred, te_a, rig=rig)
-    truth = score(te_c, te_c, te_a, rig=rig)
-    return Comparison(estimators, scores, predictions, seconds, truth, list(zip(te_c, te_a)))
+        scores[name] = score(sc_c, pred, sc_a, rig=rig)
+    reference = score(sc_c, sc_c, sc_a, rig=rig)
+    return Comparison(estimators, scores, predictions, seconds, reference, list(zip(sc_c, sc_a)))
 
 
 def cross_validate(estimator, pairs: Sequence, *, n_splits: int = 4, rig=None, random_state: int = 0,

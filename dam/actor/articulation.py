@@ -118,18 +118,20 @@ STYLES = {
 }
 
 
-def _occurrence_targets(phones, rng) -> tuple[list[tuple[np.ndarray, np.ndarray]], list[str]]:
+def _occurrence_targets(phones, rng, given=None) -> tuple[list[tuple[np.ndarray, np.ndarray]], list[str]]:
     """Targets and strengths per phone part, with style and jitter drawn per occurrence.
 
+    ``given`` (one style name per phone, :mod:`dam.actor.prosody`) replaces the random styles.
     Returns the parts and the style name of each phone ("" for phones without styles).
     """
     parts, chosen = [], []
-    for p in phones:
+    for j, p in enumerate(phones):
         styles = STYLES.get(p)
         scale = np.ones(len(ARTICULATORS))
         chosen.append("")
         if styles:
-            style = styles[rng.choice(len(styles), p=[s.p for s in styles])]
+            style = (styles[rng.choice(len(styles), p=[s.p for s in styles])] if given is None
+                     else next(s for s in styles if s.name == given[j]))
             chosen[-1] = style.name
             for name, f in style.scale.items():
                 scale[_A[name]] = f
@@ -179,7 +181,7 @@ def _tremor(n: int, rng) -> np.ndarray:
     return noise / noise.std(axis=0, keepdims=True)
 
 
-def articulate(phones, starts, ends, rng: np.random.Generator):
+def articulate(phones, starts, ends, rng: np.random.Generator, styles=None):
     """Articulator trajectories for one utterance.
 
     Parameters
@@ -187,6 +189,8 @@ def articulate(phones, starts, ends, rng: np.random.Generator):
     phones : sequence of str (ARPAbet without stress, or SIL), length n_phones
     starts, ends : (n_phones,) float, seconds; contiguous
     rng : numpy Generator (all randomness of the take comes from it)
+    styles : sequence of str, optional
+        The style of each phone (names from ``STYLES``, "" for phones without); default drawn at random.
 
     Returns
     -------
@@ -196,7 +200,7 @@ def articulate(phones, starts, ends, rng: np.random.Generator):
     styles : list of str, the style drawn for each phone ("" where the phone has none), the
         ground truth of its mode
     """
-    parts, styles = _occurrence_targets(phones, rng)
+    parts, styles = _occurrence_targets(phones, rng, styles)
     p_start, p_end = [], []
     for p, s, e in zip(phones, starts, ends):
         k = len(PHONE_TARGETS[p])

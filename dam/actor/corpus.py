@@ -13,6 +13,11 @@ A take is rendered in four steps:
 4. **Capture**: rigid head motion (a few degrees, a few mm), marker noise (0.2 mm), dropouts
    (NaN runs) and, optionally, a swapped-label fault; millimetres, like optical systems.
 
+Options: ``styles="context"`` takes each occurrence's style from the prosody
+(:mod:`dam.actor.prosody`) instead of chance; a :class:`~dam.actor.channel.Channel` adds what a
+user's tracker, retargeting and aligner make of each take (measured curves, aligned TextGrids,
+:mod:`dam.actor.channel`) beside the untouched truth.
+
 All randomness of take ``i`` comes from ``SeedSequence(seed).spawn(n)[i]``, so a corpus is
 reproducible and every take is independent of the others.
 """
@@ -40,13 +45,17 @@ from crossmap.rig import Rig
 from ..alignment import Alignment, write_textgrid
 from ..corpus import CORPUS_FORMAT, CORPUS_VERSION
 from .articulation import ACTOR_PROFILE, CHARACTER_PROFILE, articulate, to_weights
+from .channel import Channel
 from ..errors import DamError
 from ..phones import BILABIALS, PHONE_CLASS, SIL, Lexicon, split_stress
 
 __all__ = ["load_sentences", "time_phones", "Take", "render_take", "key_poses", "generate_takes",
-           "write_corpus", "phone_occurrences", "GENERATOR_VERSION"]
+           "write_corpus", "phone_occurrences", "GENERATOR_VERSION", "STYLE_MODES", "MEASURED"]
 
 GENERATOR_VERSION = 1
+STYLE_MODES = ("random", "context")
+#: suffixes of the files the measurement channel writes per take
+MEASURED = {"curves": ".measured.csv", "textgrid": ".aligned.TextGrid", "capture": ".tracked.c3d"}
 
 # Duration model (seconds). Class means are typical of careful read English (~11 phones/s).
 CLASS_MEAN = {"vowel": 0.095, "diphthong": 0.155, "stop": 0.085, "affricate": 0.110, "fricative": 0.100,
@@ -166,11 +175,22 @@ def _record(sites_cm: np.ndarray, labels, fps: float, rng, label_swap: bool = Fa
 
 
 def render_take(take_id: str, sentence: str, character: Rig, actor: Rig, rng: np.random.Generator, *,
-                fps: float = 60.0, lexicon: Lexicon | None = None, label_swap: bool = False) -> Take:
-    """Render one sentence: timed phones, ground-truth curves, actor curves and markers."""
-    alignment = time_phones(sentence, lexicon or Lexicon(), rng)
+                fps: float = 60.0, lexicon: Lexicon | None = None, label_swap: bool = False,
+                styles: str = "random") -> Take:
+    """Render one sentence: timed phones, ground-truth curves, actor curves and markers.
+
+    ``styles``: ``"random"`` draws each occurrence's style, ``"context"`` takes it from the prosody
+    (:func:`dam.actor.prosody.context_styles`).
+    """
+    lexicon = lexicon or Lexicon()
+    alignment = time_phones(sentence, lexicon, rng)
+    given = None
+    if styles == "context":
+        from .prosody import context_styles
+
+        given = context_styles(sentence, alignment, lexicon, rng)
     t, X, pressure, styles = articulate(alignment.labels, alignment.starts,
-                                alignment.starts + alignment.durations, rng)
+                                        alignment.starts + alignment.durations, rng, styles=given)
     frames = np.arange(int(np.floor(alignment.end * fps)) + 1) / fps
     Xf = np.column_stack([np.interp(frames, t, X[:, a]) for a in range(X.shape[1])])
     Pf = np.interp(frames, t, pressure)
@@ -219,7 +239,8 @@ def _split(n_takes: int) -> int:
     return int(round(0.8 * n_takes))
 
 
-def _check_options(n_takes: int, n_sentences: int, seed: int, fps: float, label_swaps: float) -> None:
+def _check_options(n_takes: int, n_sentences: int, seed: int, fps: float, label_swaps: float,
+                   styles: str = "random") -> None:
     if not 1 <= n_takes <= n_sentences:
         raise DamError(f"takes must be between 1 and {n_sentences} (one sentence each), got {n_takes}")
     if seed < 0:
@@ -228,16 +249,18 @@ def _check_options(n_takes: int, n_sentences: int, seed: int, fps: float, label_
         raise DamError(f"fps must be a positive number, got {fps}")
     if not 0 <= label_swaps <= 1:
         raise DamError(f"label_swaps is a probability in [0, 1], got {label_swaps}")
+    if styles not in STYLE_MODES:
+        raise DamError(f"styles must be one of {', '.join(STYLE_MODES)}, got {styles!r}")
 
 
 def generate_takes(n_takes: int, seed: int, character: Rig, actor: Rig, *, fps: float = 60.0,
-                   label_swaps: float = 0.0, lexicon: Lexicon | None = None):
+                   label_swaps: float = 0.0, lexicon: Lexicon | None = None, styles: str = "random"):
     """``(take, split)`` pairs for ``n_takes`` sentences chosen and rendered deterministically.
 
     The options are checked at once; the takes are rendered lazily, one per iteration.
     """
     sentences = load_sentences()
-    _check_options(n_takes, len(sentences), seed, fps, label_swaps)
+    _check_options(n_takes, len(sentences), seed, fps, label_swaps, styles)
     order = np.random.default_rng(seed).permutation(len(sentences))[:n_takes]
     children = np.random.SeedSequence(seed).spawn(n_takes)
     n_train = _split(n_takes)
@@ -247,7 +270,7 @@ def generate_takes(n_takes: int, seed: int, character: Rig, actor: Rig, *, fps: 
         for i, (s_idx, ss) in enumerate(zip(order, children)):
             rng = np.random.default_rng(ss)
             take = render_take(f"take{i:03d}", sentences[s_idx], character, actor, rng, fps=fps,
-                               lexicon=lexicon, label_swap=bool(rng.uniform() < label_swaps))
+                               lexicon=lexicon, label_swap=bool(rng.uniform() < label_swaps), styles=styles)
             yield take, ("train" if i < n_train else "test")
 
     return takes()
@@ -266,30 +289,78 @@ def _write_take(folder: Path, take: Take, split: str) -> dict:
             "label_swaps": take.label_swaps}
 
 
-def _write_key_poses(folder: Path, character: Rig, actor: Rig, seed: int, fps: float) -> None:
+def _write_key_poses(folder: Path, character: Rig, actor: Rig, seed: int, fps: float) -> tuple[Capture, KeyFaces]:
     """``keys.c3d`` (the actor performing each key face) and ``keys.json`` (where) in ``folder``."""
     capture, keys = key_poses(character, actor, np.random.default_rng([seed, 1]), fps=fps)
     save(capture, folder / keys.capture)
     save(keys, folder / "keys.json")
+    return capture, keys
+
+
+def _channel_take(folder: Path, take: Take, channel: Channel, rng) -> tuple[dict, Capture]:
+    """Write the tracked capture and the aligned TextGrid of one take; returns its manifest
+    additions and the tracked capture (to measure the curves from)."""
+    from . import channel as ch
+
+    tracked, lost = ch.track(take.capture, channel, rng)
+    aligned, offset = ch.align(take.alignment, channel, rng)
+    save(tracked, folder / f"{take.id}{MEASURED['capture']}")
+    write_textgrid(aligned, folder / f"{take.id}{MEASURED['textgrid']}")
+    return {"av_offset_s": round(offset, 6), "lost_frames": ch.runs(lost)}, tracked
+
+
+def _write_measured(folder: Path, channel: Channel, character: Rig, tracked: dict, truth: dict, train: list,
+                    keys: tuple[Capture, KeyFaces], rng) -> tuple[dict, list[str]]:
+    """``<id>.measured.csv`` for every take of ``tracked``, retargeted from its tracked capture
+    (see :mod:`dam.actor.channel`); the trained route learns from the ``train`` takes' truth.
+    Returns each take's weight RMSE against its truth, and the retargeting's warnings."""
+    from crossmap.mapper import CrossMapper
+
+    from .channel import track as track_capture
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        if channel.measure == "trained":
+            mapper = CrossMapper(rig=character, route="trained").fit([tracked[i] for i in train],
+                                                                    [truth[i] for i in train])
+        else:
+            keys_capture, _ = track_capture(keys[0], Channel(tracker_noise=channel.tracker_noise), rng)
+            mapper = CrossMapper(rig=character, route="key-face").fit(keys_capture, keys[1])
+        errors = {}
+        for take_id, capture in tracked.items():
+            curves = mapper.transform(capture)
+            save(curves, folder / f"{take_id}{MEASURED['curves']}")
+            errors[take_id] = float(np.sqrt(np.mean((curves.values - truth[take_id].values) ** 2)))
+    # one line per kind of warning: the frame numbers differ from take to take
+    return errors, sorted({re.sub(r"\d+", "N", str(w.message)) for w in caught})
 
 
 def write_corpus(out: str | Path, *, n_takes: int = 100, seed: int = 0, character: Rig, actor: Rig,
                  character_name: str, actor_name: str, fps: float = 60.0, label_swaps: float = 0.0,
-                 progress: bool = False) -> Path:
+                 styles: str = "random", channel: Channel | None = None, progress: bool = False) -> Path:
     """Generate and write a corpus folder (replaced atomically). Returns the manifest path.
 
     The manifest records everything the corpus was made from (seed, rigs, fps, the label-swap
     probability and, per take, the swaps drawn), so it can be regenerated from its manifest.
+    ``styles`` and ``channel`` (see the module docstring) are recorded when not the defaults; a
+    corpus made with the defaults is the same, byte for byte, as before they existed.
     ``progress`` shows a bar over the takes (:func:`crossmap.progress.track`).
     """
     out = Path(out)
-    it = generate_takes(n_takes, seed, character, actor, fps=fps, label_swaps=label_swaps)  # checks options
+    channel = channel or Channel()
+    it = generate_takes(n_takes, seed, character, actor, fps=fps, label_swaps=label_swaps,
+                        styles=styles)  # checks options
     with atomic_dir(out, marker="manifest.json") as tmp:
         folder = tmp / "takes"
         folder.mkdir()
-        takes = [_write_take(folder, take, split)
-                 for take, split in track(it, total=n_takes, desc="takes", unit="take", enabled=progress)]
-        _write_key_poses(tmp, character, actor, seed, fps)
+        takes, tracked, truth = [], {}, {}
+        for i, (take, split) in enumerate(track(it, total=n_takes, desc="takes", unit="take", enabled=progress)):
+            takes.append(_write_take(folder, take, split))
+            if channel.on:
+                extra, tracked[take.id] = _channel_take(folder, take, channel, np.random.default_rng([seed, 2, i]))
+                takes[-1].update(extra)
+                truth[take.id] = take.truth
+        keys = _write_key_poses(tmp, character, actor, seed, fps)
         manifest = {
             "format": CORPUS_FORMAT, "format_version": CORPUS_VERSION,
             "generator": "dam.actor", "generator_version": GENERATOR_VERSION, "seed": seed,
@@ -301,6 +372,18 @@ def write_corpus(out: str | Path, *, n_takes: int = 100, seed: int = 0, characte
             "train_duration_s": round(sum(t["duration_s"] for t in takes if t["split"] == "train"), 3),
             "takes": takes,
         }
+        if styles != "random":
+            manifest["styles"] = styles
+        if channel.on:
+            manifest["channel"] = channel.as_dict()
+            manifest["measured"] = dict(MEASURED)
+            errors, manifest["measure_warnings"] = _write_measured(
+                folder, channel, character, tracked, truth, manifest["train"], keys,
+                np.random.default_rng([seed, 2, n_takes]))
+            for entry in takes:
+                entry["measured_rmse"] = round(errors[entry["id"]], 6)
+            manifest["measured_rmse"] = {split: round(float(np.sqrt(np.mean([errors[i] ** 2 for i in manifest[split]]))), 6)
+                                         for split in ("train", "test") if manifest[split]}
         (tmp / "manifest.json").write_text(json.dumps(manifest, indent=1), encoding="utf-8")
     return out / "manifest.json"
 

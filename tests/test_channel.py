@@ -1,0 +1,224 @@
+"""The measurement channel and the context styles of the virtual actor (dam corpus options)."""
+
+import dataclasses
+import hashlib
+import json
+from collections import Counter
+
+import numpy as np
+import pytest
+
+import crossmap
+from crossmap.characters import load_character
+from dam.actor import channel as ch
+from dam.actor.articulation import STYLES
+from dam.actor.corpus import generate_takes, load_sentences, time_phones, write_corpus
+from dam.actor.prosody import context_styles, prominence
+from dam.alignment import Alignment, read_textgrid
+from dam.cli import main as dam_main
+from dam.corpus import read_corpus
+from dam.errors import DamError
+from dam.phones import SIL, VOWELS, Lexicon
+
+#: sha256 over the sorted "<file> <sha256>" lines of `write_corpus(n_takes=3, seed=4, moss, actor,
+#: fps=25)` made by the code before the channel and styles options existed (commit b64c9ce)
+DEFAULT_CORPUS_DIGEST = "652cbf1702740022d71385d335a94626f4e0580a79c1da8b855af27f31c1b051"
+
+
+def _digest(folder):
+    lines = "".join(f"{f.relative_to(folder)} {hashlib.sha256(f.read_bytes()).hexdigest()}\n"
+                    for f in sorted(folder.rglob("*")) if f.is_file())
+    return hashlib.sha256(lines.encode()).hexdigest()
+
+
+@pytest.fixture(scope="module")
+def rigs():
+    return load_character("moss"), load_character("actor")
+
+
+@pytest.fixture(scope="module")
+def measured(rigs, tmp_path_factory):
+    """A small corpus with the realistic channel and context styles, and its clean twin."""
+    base = tmp_path_factory.mktemp("channel")
+    kw = dict(n_takes=4, seed=2, character=rigs[0], actor=rigs[1], character_name="moss", actor_name="actor",
+              fps=25.0)
+    write_corpus(base / "clean", **kw)
+    write_corpus(base / "measured", channel=ch.REALISTIC, **kw)
+    return base
+
+
+# -- bad options first --------------------------------------------------------------------------
+
+@pytest.mark.parametrize("field, value, message", [
+    ("tracker_noise", -1.0, "tracker-noise must be a number in [0, 1000]"),
+    ("aligner_error", float("nan"), "aligner-error must be a number"),
+    ("av_offset", "20", "av-offset must be a number"),
+    ("lost_frames", 0.9, "lost-frames is a fraction in [0, 0.5]"),
+    ("short_pauses", 1.5, "short-pauses is a probability in [0, 1]"),
+    ("measure", "geometric", "measure must be one of trained, key-face"),
+])
+def test_bad_channel_options(field, value, message):
+    with pytest.raises(DamError, match=message.replace("[", r"\[").replace("]", r"\]")):
+        ch.Channel(**{field: value})
+
+
+def test_corpus_cli_bad_channel_options(tmp_path, capsys):
+    for bad, message in ((["--tracker-noise", "-0.5"], "tracker-noise must be"),
+                         (["--lost-frames", "0.7"], "lost-frames is a fraction"),
+                         (["--channel", "--short-pauses", "2"], "short-pauses is a probability"),
+                         (["--av-offset", "inf"], "av-offset must be")):
+        assert dam_main(["corpus", "--out", str(tmp_path / "c"), "--quiet"] + bad) == 2
+        err = capsys.readouterr().err
+        assert message in err and err.count("\n") == 1
+    with pytest.raises(SystemExit):
+        dam_main(["corpus", "--out", str(tmp_path / "c"), "--styles", "emphatic"])
+    assert "invalid choice" in capsys.readouterr().err
+    with pytest.raises(DamError, match="styles must be one of random, context"):
+        next(generate_takes(1, 0, None, None, styles="emphatic"))
+    assert not (tmp_path / "c").exists()
+
+
+# -- defaults unchanged ---------------------------------------------------------------------------
+
+def test_default_corpus_is_byte_identical_to_before_the_options(rigs, tmp_path):
+    write_corpus(tmp_path / "c", n_takes=3, seed=4, character=rigs[0], actor=rigs[1], character_name="moss",
+                 actor_name="actor", fps=25.0)
+    assert _digest(tmp_path / "c") == DEFAULT_CORPUS_DIGEST
+
+
+# -- the channel's parts ------------------------------------------------------------------------
+
+def test_tracker_noise_is_correlated_with_the_stated_rms_and_time_constant():
+    fps, rms = 30.0, 0.7
+    x = ch._ar1(20000, (3,), fps, rms, np.random.default_rng(0))
+    assert x.std() == pytest.approx(rms, rel=0.05)
+    lag1 = np.mean([np.corrcoef(x[1:, k], x[:-1, k])[0, 1] for k in range(3)])
+    assert lag1 == pytest.approx(np.exp(-1 / (fps * ch.TRACKER_TAU)), abs=0.02)
+
+
+def test_lost_frames_come_in_runs_of_the_stated_length():
+    rng = np.random.default_rng(1)
+    masks = [ch.lost_frames(500, 25.0, 0.05, rng) for _ in range(200)]
+    assert np.mean([m.mean() for m in masks]) == pytest.approx(0.05, rel=0.25)
+    lengths = [b - a + 1 for m in masks for a, b in ch.runs(m)]
+    assert min(lengths) >= round(0.1 * 25) and np.median(lengths) >= 3
+    assert not ch.lost_frames(500, 25.0, 0.0, rng).any()
+
+
+def _speech(n_words=60, seed=0):
+    """A long alignment of words of 2-4 phones, with one SIL at each end."""
+    rng = np.random.default_rng(seed)
+    phones, words, t = [(0.0, 0.3, SIL)], [], 0.3
+    for w in range(n_words):
+        t0 = t
+        for _ in range(rng.integers(2, 5)):
+            d = rng.uniform(0.05, 0.15)
+            phones.append((t, t + d, str(rng.choice(["AA", "P", "S", "IY", "T", "M"]))))
+            t += d
+        words.append((t0, t, f"w{w}"))
+    phones.append((t, t + 0.4, SIL))
+    return Alignment(phones, words)
+
+
+def test_aligner_error_has_the_stated_size_on_the_aligner_grid():
+    truth = _speech()
+    errors = []
+    for seed in range(20):
+        aligned, offset = ch.align(truth, ch.Channel(aligner_error=25.0), np.random.default_rng(seed))
+        assert offset == 0.0 and aligned.labels == truth.labels
+        assert aligned.end == truth.end and aligned.phones[0].start == 0.0
+        inner = aligned.starts[1:]
+        np.testing.assert_allclose(inner, np.round(inner / 0.01) * 0.01, atol=1e-9)
+        assert aligned.durations.min() >= ch.ALIGNER_MIN_PHONE - 1e-9
+        errors.append(aligned.starts[1:] - truth.starts[1:])
+        assert [w.label for w in aligned.words] == [w.label for w in truth.words]
+    mae = np.abs(np.concatenate(errors)).mean() * 1000
+    assert 18 < mae < 32, mae     # 25 ms, less what the 30 ms minimum and the grid pull back
+
+
+def test_short_pauses_and_offset():
+    truth = _speech(200)
+    aligned, _ = ch.align(truth, ch.Channel(short_pauses=0.3), np.random.default_rng(3))
+    pauses = [p for p in aligned.phones[1:-1] if p.label == SIL]
+    assert 0.2 * 199 < len(pauses) < 0.4 * 199
+    assert all(0.03 - 1e-9 <= p.duration <= 0.07 + 0.01 for p in pauses)
+    assert [lab for lab in aligned.labels if lab != SIL] == [lab for lab in truth.labels if lab != SIL]
+    short = _speech(3)
+    offsets = [ch.align(short, ch.Channel(av_offset=20.0), np.random.default_rng(s))[1] for s in range(300)]
+    assert np.std(offsets) * 1000 == pytest.approx(20.0, rel=0.15)
+    shifted, offset = ch.align(truth, ch.Channel(av_offset=20.0), np.random.default_rng(5))
+    np.testing.assert_allclose(shifted.starts[1:-1], np.round((truth.starts[1:-1] + offset) / 0.01) * 0.01, atol=1e-6)
+
+
+# -- the corpus with the channel ----------------------------------------------------------------
+
+def test_channel_corpus_keeps_the_truth_and_adds_the_measured_files(measured):
+    clean, noisy = measured / "clean", measured / "measured"
+    manifest = json.loads((noisy / "manifest.json").read_text())
+    assert manifest["channel"] == dataclasses.asdict(ch.REALISTIC)
+    assert manifest["measured"] == {"curves": ".measured.csv", "textgrid": ".aligned.TextGrid",
+                                    "capture": ".tracked.c3d"}
+    assert "channel" not in json.loads((clean / "manifest.json").read_text())
+    for entry in manifest["takes"]:
+        i = entry["id"]
+        for suffix in (".truth.csv", ".TextGrid", ".c3d", ".actor.csv"):   # the truth is untouched
+            assert (clean / "takes" / f"{i}{suffix}").read_bytes() == (noisy / "takes" / f"{i}{suffix}").read_bytes()
+        truth = crossmap.load(noisy / "takes" / f"{i}.truth.csv")
+        measured_curves = crossmap.load(noisy / "takes" / f"{i}.measured.csv")
+        tracked = crossmap.load(noisy / "takes" / f"{i}.tracked.c3d")
+        assert measured_curves.names == truth.names and measured_curves.n_frames == truth.n_frames
+        rmse = np.sqrt(np.mean((measured_curves.values - truth.values) ** 2))
+        assert 0.005 < rmse < 0.2 and rmse == pytest.approx(entry["measured_rmse"], abs=1e-6)
+        lost = np.isnan(tracked.points).all(axis=(1, 2))
+        assert ch.runs(lost) == entry["lost_frames"]
+        aligned = read_textgrid(noisy / "takes" / f"{i}.aligned.TextGrid")
+        assert abs(aligned.end - truth.times[-1]) < 2 / 25
+    assert manifest["measured_rmse"]["train"] > 0 and manifest["measure_warnings"]
+
+
+def test_dam_reads_and_scores_the_measured_corpus(measured, capsys):
+    corpus = read_corpus(measured / "measured", curves=".measured.csv", textgrid=".aligned.TextGrid")
+    (curves, aligned), = corpus.pairs("test")
+    assert aligned.labels != read_corpus(measured / "measured").pairs("test")[0][1].labels or \
+        not np.allclose(aligned.starts, read_corpus(measured / "measured").pairs("test")[0][1].starts)
+    with pytest.raises(crossmap.errors.FormatError, match=r"take000\.nope\.TextGrid"):
+        read_corpus(measured / "measured", textgrid=".nope.TextGrid")
+    args = ["compare", str(measured / "measured"), "--methods", "mmm", "--quiet", "--json",
+            "--curves", ".measured.csv", "--textgrid", ".aligned.TextGrid"]
+    assert dam_main(args) == 0
+    against_measured = json.loads(capsys.readouterr().out)["methods"]["mmm"]["mean"]["nrmse"]
+    assert dam_main(args + ["--truth", ".truth.csv"]) == 0
+    against_truth = json.loads(capsys.readouterr().out)["methods"]["mmm"]["mean"]["nrmse"]
+    assert against_truth != against_measured
+
+
+# -- context styles -----------------------------------------------------------------------------
+
+def test_context_styles_keep_the_random_mix_but_follow_the_prosody():
+    lexicon, rng = Lexicon(), np.random.default_rng(11)
+    drawn, stressed, unstressed = Counter(), Counter(), Counter()
+    for sentence in load_sentences():
+        alignment = time_phones(sentence, lexicon, rng)
+        styles = context_styles(sentence, alignment, lexicon, rng)
+        scores = prominence(sentence, lexicon)
+        for p, s, score in zip(alignment.labels, styles, scores):
+            assert (s == "") == (p not in STYLES)
+            if p in VOWELS:
+                drawn[s] += 1
+                (stressed if score.score >= 1 else unstressed)[s] += 1
+    n = sum(drawn.values())
+    for style in STYLES["AA"]:
+        assert drawn[style.name] / n == pytest.approx(style.p, abs=0.06), (style.name, drawn)
+    reduced = lambda c: c["reduced"] / sum(c.values())  # noqa: E731
+    assert reduced(unstressed) > 2 * reduced(stressed)
+    with pytest.raises(DamError, match="not those of the sentence"):
+        context_styles("The cat sat.", time_phones("A dog ran.", lexicon, rng), lexicon, rng)
+
+
+def test_context_styles_are_used_for_the_takes(rigs):
+    (take, _), = generate_takes(1, 3, *rigs, styles="context")
+    (again, _), = generate_takes(1, 3, *rigs, styles="context")
+    assert take.styles == again.styles
+    text = prominence(take.sentence, Lexicon())
+    vowels = [(s, p.score) for s, p in zip(take.styles, text) if p.phone in VOWELS]
+    assert {s for s, _ in vowels} <= {"emphatic", "plain", "reduced"}
