@@ -11,7 +11,7 @@ __version__ = "0.1.0"
 
 #: name -> module of the lazily imported public API
 _LAZY = {"DAM": "model", "DamModel": "model", "load_model": "model", "save_model": "model",
-         "CohenMassaro": "baselines", "MMM": "baselines", "compare": "evaluate", "cross_validate": "evaluate",
+         "CohenMassaro": "baselines", "MMM": "baselines", "PhoneMean": "phone_mean", "compare": "evaluate", "cross_validate": "evaluate",
          "score": "metrics", "synthesize": "synth", "fit_dam": "train"}
 __all__ = sorted(_LAZY)
 

@@ -151,7 +151,7 @@ def build_parser():
 
 
 #: --method spellings -> dam.evaluate.METHODS keys
-_METHODS = {"dam": "dam", "cohen-massaro": "cohen_massaro", "mmm": "mmm"}
+_METHODS = {"dam": "dam", "cohen-massaro": "cohen_massaro", "mmm": "mmm", "phone-mean": "phone_mean"}
 
 
 def _add_lipsync(sub) -> None:
@@ -174,7 +174,8 @@ def _add_lipsync(sub) -> None:
     p = sub.add_parser("train", help="train a lip-sync model on a corpus's train takes")
     corpus_options(p)
     p.add_argument("--out", required=True, help="model file to write (.npz), atomically")
-    p.add_argument("--method", choices=list(_METHODS), default="dam", help="dam (default), cohen-massaro or mmm")
+    p.add_argument("--method", choices=list(_METHODS), default="dam", help="dam (default), cohen-massaro, mmm or phone-mean "
+                                                                      "(each frame its phone's mean: the floor)")
     p.add_argument("--degree", type=int, help="DAM: animeme polynomial degree (default 3)")
     p.add_argument("--max-modes", type=int, help="DAM: most modes per phone (default 3)")
     _params_option(p)
@@ -208,10 +209,10 @@ def _add_lipsync(sub) -> None:
     p.add_argument("--json", action="store_true", help="print JSON (per control too)")
     p.set_defaults(func=_cmd_eval)
 
-    p = sub.add_parser("compare", help="train DAM, Cohen-Massaro and MMM on the train takes, score on the test takes")
+    p = sub.add_parser("compare", help="train DAM, Cohen-Massaro, MMM and phone-mean on the train takes, score on the test takes")
     corpus_options(p)
     p.add_argument("--methods", nargs="+", choices=list(_METHODS), default=list(_METHODS),
-                   help="methods to compare (default all three)")
+                   help="methods to compare (default all four)")
     truth_option(p)
     rig_option(p, "for the closure rate and clipping")
     _params_option(p)
@@ -278,8 +279,9 @@ def _check_out_folder(out: str) -> None:
 def _cmd_train(args) -> None:
     from .corpus import read_corpus
     from .errors import DamError
+    import crossmap
+
     from .evaluate import METHODS
-    from .model import save_model
 
     method = _METHODS[args.method]
     params = _dam_params(args)
@@ -293,7 +295,7 @@ def _cmd_train(args) -> None:
     pairs = corpus.pairs("train", progress=not args.quiet)
     curves, alignments = zip(*pairs)
     estimator.fit(list(curves), list(alignments), progress=not args.quiet)
-    save_model(estimator, args.out)
+    crossmap.save(estimator, args.out)
     summary = {"out": str(args.out), "method": args.method, "n_takes": len(pairs),
                "n_frames": int(sum(c.n_frames for c in curves)), "controls": list(estimator.controls_)}
     if method == "dam":
@@ -317,7 +319,7 @@ def _cmd_synth(args) -> None:
     from crossmap.io import curves_options, save
 
     from .errors import DamError
-    from .model import load_model
+    from .evaluate import load_estimator
 
     if args.audio is None and (args.text is not None or args.transcript is not None or args.lexicon is not None):
         raise DamError("--text, --transcript and --lexicon go with --audio")
@@ -328,7 +330,7 @@ def _cmd_synth(args) -> None:
     if args.out == "-" and args.reduce is not None:
         raise DamError("--reduce applies to .anim .json .glb .gltf, not CSV on stdout")
     _check_out_folder(args.out)
-    model = load_model(args.model)
+    model = load_estimator(args.model)
     lacking = [] if rig is None else [c for c in model.controls_ if c not in rig.names]
     if lacking:
         raise DamError(f"--rig {args.rig} lacks the model's controls {', '.join(lacking)}")
@@ -354,11 +356,11 @@ def _cmd_synth(args) -> None:
 
 def _cmd_eval(args) -> None:
     from .corpus import read_corpus
-    from .evaluate import METHODS, format_table
+    from .evaluate import METHODS, format_table, load_estimator
     from .metrics import score
-    from .model import check_controls, load_model
+    from .model import check_controls
 
-    model = load_model(args.model)
+    model = load_estimator(args.model)
     corpus = read_corpus(args.corpus, curves=args.curves, textgrid=args.textgrid)
     rig = _corpus_rig(corpus, args.rig)
     pairs, scored = _scoring_pairs(args, corpus, args.split)

@@ -1,6 +1,6 @@
 """Training every method on the same takes and scoring them on held-out takes.
 
-:func:`compare` is what ``dam compare`` wraps: it fits DAM, Cohen–Massaro and MMM on the training
+:func:`compare` is what ``dam compare`` wraps: it fits DAM, Cohen–Massaro, MMM and phone-mean on the training
 pairs, synthesizes the test alignments, and scores them with :func:`dam.metrics.score`.
 :func:`cross_validate` scores one estimator by K-fold cross-validation over takes, for choosing
 hyper-parameters on the training split only.
@@ -20,12 +20,25 @@ from .baselines import MMM, CohenMassaro
 from .errors import DamError
 from .metrics import Scores, score
 from .model import DAM
+from .phone_mean import PhoneMean
 
-__all__ = ["METHODS", "Comparison", "compare", "cross_validate", "format_table"]
+__all__ = ["METHODS", "Comparison", "compare", "cross_validate", "format_table", "load_estimator"]
 
-#: The methods of the comparison, in table order.
-METHODS = {"dam": DAM, "cohen_massaro": CohenMassaro, "mmm": MMM}
-_TITLES = {"dam": "DAM", "cohen_massaro": "Cohen-Massaro", "mmm": "MMM"}
+#: The methods of the comparison, in table order; phone-mean is the floor the others must beat.
+METHODS = {"dam": DAM, "cohen_massaro": CohenMassaro, "mmm": MMM, "phone_mean": PhoneMean}
+_TITLES = {"dam": "DAM", "cohen_massaro": "Cohen-Massaro", "mmm": "MMM", "phone_mean": "phone-mean"}
+
+
+def load_estimator(path):
+    """A model file of any method of :data:`METHODS` (:func:`dam.model.load_model` reads DAM,
+    Cohen-Massaro and MMM; this also reads phone-mean)."""
+    import crossmap
+    from crossmap.errors import FormatError
+
+    obj = crossmap.load(path)
+    if not isinstance(obj, tuple(METHODS.values())):
+        raise FormatError(path, f"holds a {type(obj).__name__}, not a lip-sync model")
+    return obj
 
 
 def _split_pairs(pairs, what: str):

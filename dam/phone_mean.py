@@ -1,0 +1,168 @@
+"""The ``phone-mean`` baseline: each frame the mean curve of its phone — the floor every lip-sync
+model must beat.
+
+It knows which phone a frame lies in and nothing else: no coarticulation, no timing within the
+phone, no context. A model that scores worse than it on held-out takes has learned less from the
+training curves than their per-phone averages hold.
+
+**Which mean.** The metrics (:mod:`dam.metrics`) average squared errors over frames, and the
+constant that minimises the squared error over a phone's training frames is their mean, so the
+default ``weighting="frame"`` pools every frame of the phone (long occurrences count more, as they
+do in the scores). ``"occurrence"`` averages each occurrence's own mean instead (every occurrence
+counts once, whatever its length). An occurrence too short to hold a frame contributes the frame
+nearest its centre, so at low frame rates short phones still get a mean of their own.
+
+**Rare and unseen phones.** ``prior`` pseudo-counts (frames or occurrences, as weighted) pull
+each phone's mean toward its viseme class's mean (:data:`dam.phones.VISEME_CLASS`, pooled over
+the class's training frames), so a phone seen once is not taken at its word; the default 0 keeps
+plain means. A phone never seen in training backs off to the most frequent trained phone of its
+viseme class, else to silence, exactly as DAM's synthesis does (:func:`dam.synth.phone_indices`).
+
+Model file (kind ``phone_mean``; NPZ, JSON header, no pickle): ``mean (n_phones, n_controls)``,
+``counts (n_phones,)`` occurrences and ``frames (n_phones,)`` frames behind each mean.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from sklearn.base import BaseEstimator
+
+from crossmap.io import npz
+
+from .baselines import _check_array, _finish, _frame_phones, _predict_setup, _training_phones
+from .checks import check_pairs
+from .errors import DamError
+from .phones import VISEME_CLASS
+
+__all__ = ["PhoneMean", "WEIGHTINGS", "occurrence_frames", "phone_means"]
+
+WEIGHTINGS = ("frame", "occurrence")
+
+
+def occurrence_frames(times: np.ndarray, starts: np.ndarray, durations: np.ndarray) -> list[np.ndarray]:
+    """Frames of each phone occurrence: those in ``[s_j, s_j + d_j)``, or the frame nearest its centre.
+
+    Parameters
+    ----------
+    times : (n_frames,) seconds
+    starts, durations : (n_phones,) s_j, d_j
+
+    Returns
+    -------
+    list of (n_j,) int arrays, one per occurrence, each non-empty
+    """
+    own = _frame_phones(times, starts)
+    out = []
+    for j, (s, d) in enumerate(zip(starts, durations)):
+        inside = np.flatnonzero(own == j)
+        out.append(inside if len(inside) else np.array([int(np.argmin(np.abs(times - (s + 0.5 * d))))]))
+    return out
+
+
+def phone_means(curves, alignments, phones, *, weighting: str = "frame", prior: float = 0.0):
+    """Per-phone mean curves, shrunk toward their viseme class by ``prior`` pseudo-counts.
+
+    Parameters
+    ----------
+    curves : list of crossmap.Curves (n_frames_i, n_controls), the takes
+    alignments : list of Alignment, one per take
+    phones : sequence of str, the phones to estimate (every label of ``alignments``)
+    weighting : "frame" or "occurrence" (see the module docstring)
+    prior : float >= 0
+
+    Returns
+    -------
+    mean : (n_phones, n_controls)
+    counts : (n_phones,) int, occurrences
+    frames : (n_phones,) int, frames
+    """
+    index = {p: i for i, p in enumerate(phones)}
+    L, K = len(phones), curves[0].n_controls
+    total, weight = np.zeros((L, K)), np.zeros(L)
+    counts, frames = np.zeros(L, np.int64), np.zeros(L, np.int64)
+    for c, a in zip(curves, alignments):
+        for label, f in zip(a.labels, occurrence_frames(c.times, a.starts, a.durations)):
+            i = index[label]
+            counts[i] += 1
+            frames[i] += len(f)
+            if weighting == "frame":
+                total[i] += c.values[f].sum(axis=0)
+                weight[i] += len(f)
+            else:
+                total[i] += c.values[f].mean(axis=0)
+                weight[i] += 1
+    classes = np.array([VISEME_CLASS[p] for p in phones])
+    pooled = np.zeros((L, K))
+    for cls in set(classes):
+        same = classes == cls
+        pooled[same] = total[same].sum(axis=0) / weight[same].sum()
+    return (total + prior * pooled) / (weight + prior)[:, None], counts, frames
+
+
+class PhoneMean(BaseEstimator):
+    """Each frame the mean curve of its phone (the floor of the comparison; see the module docstring).
+
+    Parameters
+    ----------
+    weighting : "frame" (default) or "occurrence"
+    prior : float >= 0
+        Pseudo-counts pulling each phone's mean toward its viseme class's.
+
+    Attributes
+    ----------
+    controls_, phones_ : tuple of str
+    mean_ : (n_phones, n_controls)
+    counts_, frames_ : (n_phones,) int, training occurrences and frames of each phone
+    fps_ : float
+    """
+
+    def __init__(self, *, weighting="frame", prior=0.0):
+        self.weighting, self.prior = weighting, prior
+
+    def fit(self, curves_list, alignments, *, progress: bool = False) -> "PhoneMean":
+        """Learn each phone's mean from takes: ``curves_list`` (crossmap.Curves) and their ``alignments``
+        (``progress`` is accepted like the other estimators'; this fit takes milliseconds)."""
+        if self.weighting not in WEIGHTINGS:
+            raise DamError(f"weighting must be one of {', '.join(WEIGHTINGS)}, got {self.weighting!r}")
+        if isinstance(self.prior, bool) or not isinstance(self.prior, (int, float)) or not (
+                np.isfinite(self.prior) and self.prior >= 0):
+            raise DamError(f"prior must be a number >= 0 (pseudo-counts), got {self.prior!r}")
+        curves, alignments = check_pairs(curves_list, alignments)
+        phones = _training_phones(alignments)
+        self.mean_, self.counts_, self.frames_ = phone_means(curves, alignments, phones, weighting=self.weighting,
+                                                             prior=float(self.prior))
+        self.controls_, self.phones_, self.fps_ = tuple(curves[0].names), phones, curves[0].fps
+        return self
+
+    def predict(self, alignment, fps: float | None = None, *, rig=None, ranges=None):
+        """Curves for ``alignment`` at ``fps`` (default: training fps), clipped to ``rig``/``ranges`` if given."""
+        alignment, times, bounds, idx, fps = _predict_setup(self, alignment, fps, rig, ranges)
+        values = self.mean_[idx[_frame_phones(times, alignment.starts)]].copy()
+        return _finish(values, self, fps, bounds)
+
+
+def _to_arrays(est: PhoneMean):
+    from .model import _header, check_fitted
+
+    check_fitted(est, "controls_")
+    meta = {"controls": list(est.controls_), "phones": list(est.phones_), "fps": est.fps_}
+    return _header(est, meta), {"mean": est.mean_, "counts": est.counts_, "frames": est.frames_}
+
+
+def _from_arrays(meta, a) -> PhoneMean:
+    from .model import _check_header, _known_params, header
+
+    _check_header(meta, "phone_mean")
+    est = PhoneMean(**_known_params(PhoneMean, meta.get("params", {})))
+    est.controls_, est.phones_ = tuple(header(meta, "controls")), tuple(header(meta, "phones"))
+    est.fps_ = float(header(meta, "fps"))
+    L, K = len(est.phones_), len(est.controls_)
+    _check_array(a["mean"], (L, K), "mean")
+    _check_array(a["counts"], (L,), "counts")
+    _check_array(a["frames"], (L,), "frames")
+    est.mean_ = np.asarray(a["mean"], np.float64)
+    est.counts_, est.frames_ = np.asarray(a["counts"], np.int64), np.asarray(a["frames"], np.int64)
+    return est
+
+
+npz.register_kind("phone_mean", PhoneMean, _to_arrays, _from_arrays)
