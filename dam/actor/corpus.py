@@ -49,7 +49,7 @@ from .channel import Channel
 from ..errors import DamError
 from ..phones import BILABIALS, PHONE_CLASS, SIL, Lexicon, split_stress
 
-__all__ = ["load_sentences", "time_phones", "Take", "render_take", "key_poses", "generate_takes",
+__all__ = ["load_sentences", "time_phones", "Take", "articulation_frames", "render_take", "key_poses", "generate_takes",
            "write_corpus", "phone_occurrences", "GENERATOR_VERSION", "STYLE_MODES", "MEASURED"]
 
 GENERATOR_VERSION = 1
@@ -174,6 +174,25 @@ def _record(sites_cm: np.ndarray, labels, fps: float, rng, label_swap: bool = Fa
     return Capture(X.astype(np.float32).astype(np.float64), labels, fps, "mm"), swaps
 
 
+def articulation_frames(sentence: str, alignment: Alignment, fps: float, rng: np.random.Generator, *,
+                        lexicon: Lexicon, styles: str = "random") -> tuple[np.ndarray, np.ndarray, list[str]]:
+    """The articulation of a timed sentence at the take's frames ``i / fps``.
+
+    Returns ``X (n_frames, n_art)``, ``pressure (n_frames,)`` and the style of each phone
+    (``styles`` as in :func:`render_take`).
+    """
+    given = None
+    if styles == "context":
+        from .prosody import context_styles
+
+        given = context_styles(sentence, alignment, lexicon, rng)
+    t, X, pressure, chosen = articulate(alignment.labels, alignment.starts, alignment.starts + alignment.durations,
+                                        rng, styles=given)
+    frames = np.arange(int(np.floor(alignment.end * fps)) + 1) / fps
+    Xf = np.column_stack([np.interp(frames, t, X[:, a]) for a in range(X.shape[1])])
+    return Xf, np.interp(frames, t, pressure), chosen
+
+
 def render_take(take_id: str, sentence: str, character: Rig, actor: Rig, rng: np.random.Generator, *,
                 fps: float = 60.0, lexicon: Lexicon | None = None, label_swap: bool = False,
                 styles: str = "random") -> Take:
@@ -184,16 +203,7 @@ def render_take(take_id: str, sentence: str, character: Rig, actor: Rig, rng: np
     """
     lexicon = lexicon or Lexicon()
     alignment = time_phones(sentence, lexicon, rng)
-    given = None
-    if styles == "context":
-        from .prosody import context_styles
-
-        given = context_styles(sentence, alignment, lexicon, rng)
-    t, X, pressure, styles = articulate(alignment.labels, alignment.starts,
-                                        alignment.starts + alignment.durations, rng, styles=given)
-    frames = np.arange(int(np.floor(alignment.end * fps)) + 1) / fps
-    Xf = np.column_stack([np.interp(frames, t, X[:, a]) for a in range(X.shape[1])])
-    Pf = np.interp(frames, t, pressure)
+    Xf, Pf, styles = articulation_frames(sentence, alignment, fps, rng, lexicon=lexicon, styles=styles)
     w_char = to_weights(Xf, Pf, character.names, CHARACTER_PROFILE)
     w_actor = to_weights(Xf, Pf, actor.names, ACTOR_PROFILE)
     capture, swaps = _record(actor.site_positions(w_actor), actor.sites.labels, fps, rng, label_swap=label_swap)

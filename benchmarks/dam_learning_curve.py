@@ -1,0 +1,252 @@
+"""Learning curve: every lip-sync method against minutes of training speech, clean and measured.
+
+For each condition (``clean``: the truth curves and true TextGrids; ``channel``: the curves
+retargeted from a tracked capture and the TextGrids an aligner would give, ``dam corpus
+--channel``), every method is trained on the first 5, 10, 20, 40 and 80 training takes of one
+virtual-actor corpus and scored on the same 20 test takes (:func:`dam.metrics.score`: NRMSE,
+correlation, peak error on speech frames, bilabial closure on the character's lips), always
+against the **truth** curves timed by the true phones; in the channel condition the methods
+synthesize from the aligned TextGrids, as a user's would. Both conditions share one truth (the
+channel draws its own random numbers), so their rows are paired.
+
+The corpus's own **floor**: the best any model that knows only the phones and their timing can
+do. Each test take is rendered ``--renders`` times with its phones and timing fixed and fresh
+styles, target jitter and tremor (:func:`dam.actor.corpus.articulation_frames`); the mean of
+the renders is that best predictor, and its NRMSE against single renders (variance made unbiased,
+``R / (R − 1)``) is the floor. With the channel, a method sees aligned phones and measured curves
+and the floor (computed with the true timing) is a bound it cannot reach.
+
+Examples::
+
+    python benchmarks/dam_learning_curve.py                                   # everything (long)
+    python benchmarks/dam_learning_curve.py --sizes 5 20 80 --methods dam mmm phone-mean --conditions channel
+    python benchmarks/dam_learning_curve.py --dam-params '{"exponent": 0.6, "clamp": 0, "max_modes": 1}'
+    python benchmarks/dam_learning_curve.py --cm-max-nfev 30 --fps 25 --styles context
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import tempfile
+import time
+import warnings
+from pathlib import Path
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+import numpy as np  # noqa: E402
+
+HERE = Path(__file__).resolve().parent
+METHOD_NAMES = {"dam": "dam", "cohen-massaro": "cohen_massaro", "mmm": "mmm", "phone-mean": "phone_mean"}
+CONDITIONS = ("clean", "channel")
+
+
+def parse_args(argv=None):
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--sizes", type=int, nargs="+", default=[5, 10, 20, 40, 80], help="training takes per run")
+    p.add_argument("--methods", nargs="+", choices=list(METHOD_NAMES), default=list(METHOD_NAMES))
+    p.add_argument("--conditions", nargs="+", choices=CONDITIONS, default=list(CONDITIONS))
+    p.add_argument("--dam-params", action="append", default=[], metavar="JSON",
+                   help="a further DAM configuration (a row of its own); repeatable")
+    p.add_argument("--cm-max-nfev", type=int, default=None,
+                   help="Cohen-Massaro's function evaluations per control (default: the estimator's, 100)")
+    p.add_argument("--fps", type=float, default=30.0, help="corpus frame rate (default 30)")
+    p.add_argument("--seed", type=int, default=0, help="corpus seed (default 0)")
+    p.add_argument("--styles", choices=("random", "context"), default="random", help="the actor's styles")
+    p.add_argument("--character", default="tilly")
+    p.add_argument("--renders", type=int, default=20, help="renders per test take for the floor (0: no floor)")
+    p.add_argument("--corpus-dir", type=Path, help="keep the corpora here (reused when present)")
+    p.add_argument("--out", type=Path, default=HERE / "dam_learning_curve", help="stem of the .json and .png")
+    args = p.parse_args(argv)
+    if max(args.sizes) > 80 or min(args.sizes) < 1:
+        p.error("--sizes must lie in 1..80 (the corpus has 80 training takes)")
+    return args
+
+
+def make_corpus(folder: Path, args, channel) -> Path:
+    from crossmap.characters import load_character
+
+    from dam.actor.corpus import write_corpus
+
+    if (folder / "manifest.json").exists():
+        return folder
+    write_corpus(folder, n_takes=100, seed=args.seed, character=load_character(args.character),
+                 actor=load_character("actor"), character_name=args.character, actor_name="actor", fps=args.fps,
+                 styles=args.styles, channel=channel)
+    return folder
+
+
+def estimators(args) -> dict:
+    from dam.evaluate import METHODS
+
+    out = {}
+    for m in args.methods:
+        key = METHOD_NAMES[m]
+        params = {"max_nfev": args.cm_max_nfev} if key == "cohen_massaro" and args.cm_max_nfev else {}
+        label = {"dam": "DAM", "cohen_massaro": "Cohen-Massaro", "mmm": "MMM", "phone_mean": "phone-mean"}[key]
+        if params:
+            label += f" (max_nfev {args.cm_max_nfev})"
+        out[label] = METHODS[key](**params)
+    for text in args.dam_params:
+        out[f"DAM {text}"] = METHODS["dam"](**json.loads(text))
+    return out
+
+
+def floor(corpus, args, rig) -> dict:
+    """The phone-and-timing floor of the test takes (see the module docstring)."""
+    from crossmap.curves import Curves
+
+    from dam.actor.articulation import CHARACTER_PROFILE, to_weights
+    from dam.actor.corpus import articulation_frames
+    from dam.metrics import score
+    from dam.phones import Lexicon
+
+    lexicon, R = Lexicon(), args.renders
+    takes = corpus.split("test")
+    renders = []           # [take][r] Curves
+    for k, take in enumerate(takes):
+        sentence, alignment, names = (take.path(".txt").read_text().strip(), take.alignment, take.curves.names)
+        rs = []
+        for r in range(R):
+            X, P, _ = articulation_frames(sentence, alignment, args.fps, np.random.default_rng([args.seed, 7, k, r]),
+                                          lexicon=lexicon, styles=args.styles)
+            rs.append(Curves(to_weights(X, P, names, CHARACTER_PROFILE), names, args.fps))
+        renders.append(rs)
+    means = [Curves(np.mean([c.values for c in rs], axis=0), rs[0].names, args.fps) for rs in renders]
+    alignments = [t.alignment for t in takes]
+    per = [score([rs[r] for rs in renders], means, alignments, rig=rig).mean() for r in range(R)]
+    unbias = np.sqrt(R / (R - 1))
+    return {"nrmse": float(np.mean([s["nrmse"] for s in per]) * unbias),
+            "correlation": float(np.mean([s["correlation"] for s in per])),
+            "peak_error": float(np.mean([s["peak_error"] for s in per]) * unbias),
+            "closure_rate": float(np.mean([s["closure_rate"] for s in per])), "renders": R}
+
+
+def run_condition(name: str, folder: Path, args, rig) -> list[dict]:
+    from sklearn.base import clone
+
+    from dam.corpus import read_corpus
+    from dam.metrics import score
+
+    measured = name == "channel"
+    corpus = read_corpus(folder, curves=".measured.csv" if measured else ".truth.csv",
+                         textgrid=".aligned.TextGrid" if measured else ".TextGrid")
+    train = corpus.pairs("train")
+    test_in = corpus.pairs("test")                       # what the methods synthesize from
+    truth = read_corpus(folder).pairs("test")            # what they are scored against
+    duration = {e["id"]: e["duration_s"] for e in corpus.manifest["takes"]}
+    minutes_at = {n: sum(duration[i] for i in corpus.train[:n]) / 60 for n in args.sizes}
+    rows = []
+    for n in sorted(args.sizes):
+        curves, alignments = zip(*train[:n])
+        for label, est in estimators(args).items():
+            est = clone(est)
+            t0 = time.process_time()
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                try:
+                    est.fit(list(curves), list(alignments))
+                except Exception as e:          # a method that cannot train on this data is a result too
+                    rows.append({"condition": name, "takes": n, "minutes": minutes_at[n], "method": label,
+                                 "error": f"{type(e).__name__}: {e}"})
+                    print(f"{name:8s} {n:3d} takes  {label:30s} FAILED {e}", flush=True)
+                    continue
+                seconds = time.process_time() - t0
+                pred = [est.predict(a, c.fps, rig=rig) for (c, _), (_, a) in zip(truth, test_in)]
+            s = score([c for c, _ in truth], pred, [a for _, a in truth], rig=rig).mean()
+            rows.append({"condition": name, "takes": n, "minutes": round(minutes_at[n], 3), "method": label,
+                         **{k: (None if v is None else float(v)) for k, v in s.items()}, "fit_s": round(seconds, 1)})
+            print(f"{name:8s} {n:3d} takes {minutes_at[n]:5.2f} min  {label:30s} NRMSE {s['nrmse']:.3f}  "
+                  f"corr {s['correlation']:.3f}  peak {s['peak_error']:.4f}  closure "
+                  f"{100 * (s['closure_rate'] or 0):5.1f}%  fit {seconds:6.1f} s", flush=True)
+    return rows
+
+
+def table(rows, floors) -> str:
+    lines = ["| condition | takes | minutes | method | NRMSE | corr | peak err | closure | fit s (CPU) |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        if "error" in r:
+            lines.append(f"| {r['condition']} | {r['takes']} | {r['minutes']:.2f} | {r['method']} | failed: "
+                         f"{r['error'][:80]} | | | | |")
+            continue
+        lines.append(f"| {r['condition']} | {r['takes']} | {r['minutes']:.2f} | {r['method']} | {r['nrmse']:.3f} | "
+                     f"{r['correlation']:.3f} | {r['peak_error']:.4f} | {100 * (r['closure_rate'] or 0):.1f}% | "
+                     f"{r['fit_s']:.1f} |")
+    for cond, f in floors.items():
+        lines.append(f"| {cond} | - | - | floor ({f['renders']} renders) | {f['nrmse']:.3f} | {f['correlation']:.3f} | "
+                     f"{f['peak_error']:.4f} | {100 * f['closure_rate']:.1f}% | |")
+    return "\n".join(lines)
+
+
+def plot(rows, floors, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    conditions = [c for c in CONDITIONS if any(r["condition"] == c for r in rows)]
+    fig, axes = plt.subplots(1, len(conditions), figsize=(6 * len(conditions), 4.5), squeeze=False, sharey=True)
+    for ax, cond in zip(axes[0], conditions):
+        mine = [r for r in rows if r["condition"] == cond and "error" not in r]
+        for method in dict.fromkeys(r["method"] for r in mine):
+            pts = sorted((r["minutes"], r["nrmse"]) for r in mine if r["method"] == method)
+            ax.plot(*zip(*pts), marker="o", label=method)
+        if cond in floors:
+            ax.axhline(floors[cond]["nrmse"], color="k", ls="--", lw=1, label="floor (phones + timing)")
+        ax.set_xscale("log")
+        ax.set_xlabel("minutes of training speech")
+        ax.set_title("clean (truth curves, true phones)" if cond == "clean" else
+                     "with the measurement channel (measured curves, aligned phones)")
+        ax.grid(True, which="both", alpha=0.3)
+    axes[0][0].set_ylabel("test NRMSE against the truth (lower is better)")
+    axes[0][-1].legend(fontsize=8)
+    fig.tight_layout()
+    from crossmap.io.atomic import atomic_file
+
+    with atomic_file(path) as f:
+        fig.savefig(f, dpi=110, format="png")
+    plt.close(fig)
+
+
+def main(argv=None) -> int:
+    from crossmap.characters import load_character
+
+    from dam.actor.channel import REALISTIC, Channel
+    from dam.checks import one_blas_thread
+
+    args = parse_args(argv)
+    rig = load_character(args.character)
+    t_start = time.time()
+    with tempfile.TemporaryDirectory() as scratch:
+        root = args.corpus_dir or Path(scratch)
+        # one corpus holds both conditions: the channel's files sit beside the untouched truth
+        tag = f"lc-seed{args.seed}-{args.fps:g}fps-{args.styles}-{args.character}"
+        needs_channel = "channel" in args.conditions
+        folder = make_corpus(root / (tag + ("-channel" if needs_channel else "")), args,
+                             REALISTIC if needs_channel else Channel())
+        print(f"corpus {folder} ready after {time.time() - t_start:.0f} s", flush=True)
+        rows = []
+        for cond in args.conditions:
+            rows += one_blas_thread(run_condition)(cond, folder, args, rig)
+        floors = {}
+        if args.renders > 1:
+            from dam.corpus import read_corpus
+
+            f = floor(read_corpus(folder), args, rig)
+            floors = {cond: f for cond in args.conditions}
+    text = table(rows, floors)
+    print(text)
+    meta = {"argv": sys.argv[1:], "date": time.strftime("%Y-%m-%d"), "wall_s": round(time.time() - t_start, 1),
+            "load_average": os.getloadavg(), "rows": rows, "floor": floors}
+    args.out.with_suffix(".json").write_text(json.dumps(meta, indent=1))
+    plot(rows, floors, args.out.with_suffix(".png"))
+    print(f"wall {meta['wall_s']} s; -> {args.out.with_suffix('.json')}, {args.out.with_suffix('.png')}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
