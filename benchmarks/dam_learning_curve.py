@@ -60,6 +60,9 @@ def parse_args(argv=None):
     p.add_argument("--renders", type=int, default=20, help="renders per test take for the floor (0: no floor)")
     p.add_argument("--corpus-dir", type=Path, help="keep the corpora here (reused when present)")
     p.add_argument("--out", type=Path, default=HERE / "dam_learning_curve", help="stem of the .json and .png")
+    p.add_argument("--append", action="store_true",
+                   help="add these rows to OUT.json (replacing rows of the same condition, size and method) "
+                        "and redraw the picture with all of them")
     args = p.parse_args(argv)
     if max(args.sizes) > 80 or min(args.sizes) < 1:
         p.error("--sizes must lie in 1..80 (the corpus has 80 training takes)")
@@ -138,8 +141,12 @@ def run_condition(name: str, folder: Path, args, rig) -> list[dict]:
     test_in = corpus.pairs("test")                       # what the methods synthesize from
     truth = read_corpus(folder).pairs("test")            # what they are scored against
     duration = {e["id"]: e["duration_s"] for e in corpus.manifest["takes"]}
-    minutes_at = {n: sum(duration[i] for i in corpus.train[:n]) / 60 for n in args.sizes}
+    minutes_at = {n: round(sum(duration[i] for i in corpus.train[:n]) / 60, 3) for n in args.sizes}
     rows = []
+    if measured:   # what the channel costs by itself: the measured test curves against the truth
+        s = score([c for c, _ in truth], [c for c, _ in test_in], [a for _, a in truth], rig=rig).mean()
+        rows.append({"condition": name, "takes": 0, "minutes": 0.0, "method": "(the measured test curves)",
+                     **{k: (None if v is None else float(v)) for k, v in s.items()}, "fit_s": 0.0})
     for n in sorted(args.sizes):
         curves, alignments = zip(*train[:n])
         for label, est in estimators(args).items():
@@ -157,7 +164,7 @@ def run_condition(name: str, folder: Path, args, rig) -> list[dict]:
                 seconds = time.process_time() - t0
                 pred = [est.predict(a, c.fps, rig=rig) for (c, _), (_, a) in zip(truth, test_in)]
             s = score([c for c, _ in truth], pred, [a for _, a in truth], rig=rig).mean()
-            rows.append({"condition": name, "takes": n, "minutes": round(minutes_at[n], 3), "method": label,
+            rows.append({"condition": name, "takes": n, "minutes": minutes_at[n], "method": label,
                          **{k: (None if v is None else float(v)) for k, v in s.items()}, "fit_s": round(seconds, 1)})
             print(f"{name:8s} {n:3d} takes {minutes_at[n]:5.2f} min  {label:30s} NRMSE {s['nrmse']:.3f}  "
                   f"corr {s['correlation']:.3f}  peak {s['peak_error']:.4f}  closure "
@@ -168,7 +175,7 @@ def run_condition(name: str, folder: Path, args, rig) -> list[dict]:
 def table(rows, floors) -> str:
     lines = ["| condition | takes | minutes | method | NRMSE | corr | peak err | closure | fit s (CPU) |",
              "|---|---|---|---|---|---|---|---|---|"]
-    for r in rows:
+    for r in sorted(rows, key=lambda r: (CONDITIONS.index(r["condition"]), r["takes"])):
         if "error" in r:
             lines.append(f"| {r['condition']} | {r['takes']} | {r['minutes']:.2f} | {r['method']} | failed: "
                          f"{r['error'][:80]} | | | | |")
@@ -191,7 +198,10 @@ def plot(rows, floors, path: Path) -> None:
     conditions = [c for c in CONDITIONS if any(r["condition"] == c for r in rows)]
     fig, axes = plt.subplots(1, len(conditions), figsize=(6 * len(conditions), 4.5), squeeze=False, sharey=True)
     for ax, cond in zip(axes[0], conditions):
-        mine = [r for r in rows if r["condition"] == cond and "error" not in r]
+        mine = [r for r in rows if r["condition"] == cond and "error" not in r and r["takes"] > 0]
+        for r in rows:
+            if r["condition"] == cond and r["takes"] == 0:
+                ax.axhline(r["nrmse"], color="0.5", ls=":", lw=1, label="the measured test curves")
         for method in dict.fromkeys(r["method"] for r in mine):
             pts = sorted((r["minutes"], r["nrmse"]) for r in mine if r["method"] == method)
             ax.plot(*zip(*pts), marker="o", label=method)
@@ -238,13 +248,18 @@ def main(argv=None) -> int:
 
             f = floor(read_corpus(folder), args, rig)
             floors = {cond: f for cond in args.conditions}
-    text = table(rows, floors)
-    print(text)
-    meta = {"argv": sys.argv[1:], "date": time.strftime("%Y-%m-%d"), "wall_s": round(time.time() - t_start, 1),
-            "load_average": os.getloadavg(), "rows": rows, "floor": floors}
+    runs = [{"argv": sys.argv[1:], "date": time.strftime("%Y-%m-%d"), "wall_s": round(time.time() - t_start, 1),
+             "load_average": os.getloadavg()}]
+    if args.append and args.out.with_suffix(".json").exists():
+        old = json.loads(args.out.with_suffix(".json").read_text())
+        mine = {(r["condition"], r["takes"], r["method"]) for r in rows}
+        rows = [r for r in old["rows"] if (r["condition"], r["takes"], r["method"]) not in mine] + rows
+        floors, runs = floors or old["floor"], old["runs"] + runs
+    print(table(rows, floors))
+    meta = {"runs": runs, "rows": rows, "floor": floors}
     args.out.with_suffix(".json").write_text(json.dumps(meta, indent=1))
     plot(rows, floors, args.out.with_suffix(".png"))
-    print(f"wall {meta['wall_s']} s; -> {args.out.with_suffix('.json')}, {args.out.with_suffix('.png')}")
+    print(f"wall {runs[-1]['wall_s']} s; -> {args.out.with_suffix('.json')}, {args.out.with_suffix('.png')}")
     return 0
 
 

@@ -342,7 +342,7 @@ def _write_measured(folder: Path, channel: Channel, character: Rig, tracked: dic
             save(curves, folder / f"{take_id}{MEASURED['curves']}")
             errors[take_id] = float(np.sqrt(np.mean((curves.values - truth[take_id].values) ** 2)))
     # one line per kind of warning: the frame numbers differ from take to take
-    return errors, sorted({re.sub(r"\d+", "N", str(w.message)) for w in caught})
+    return errors, sorted({re.sub(r"\d+", "N", re.sub(r" \(frames [^)]*\)", "", str(w.message))) for w in caught})
 
 
 def write_corpus(out: str | Path, *, n_takes: int = 100, seed: int = 0, character: Rig, actor: Rig,
