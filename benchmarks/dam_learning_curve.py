@@ -13,7 +13,8 @@ The corpus's own **floor**: the best any model that knows only the phones and th
 do. Each test take is rendered ``--renders`` times with its phones and timing fixed and fresh
 styles, target jitter and tremor (:func:`dam.actor.corpus.articulation_frames`); the mean of
 the renders is that best predictor, and its NRMSE against single renders (variance made unbiased,
-``R / (R − 1)``) is the floor. With the channel, a method sees aligned phones and measured curves
+``R / (R − 1)``) is the floor. Rendered again with each take's own styles kept, the floor shrinks
+by the share of its error variance the styles cause. With the channel, a method sees aligned phones and measured curves
 and the floor (computed with the true timing) is a bound it cannot reach.
 
 Examples::
@@ -98,8 +99,10 @@ def estimators(args) -> dict:
     return out
 
 
-def floor(corpus, args, rig) -> dict:
-    """The phone-and-timing floor of the test takes (see the module docstring)."""
+def floor(corpus, args, rig, *, keep_styles: bool = False) -> dict:
+    """The phone-and-timing floor of the test takes (see the module docstring); ``keep_styles``
+    renders every take with the styles it was drawn with (only jitter and tremor anew), which
+    leaves out the share of the floor the styles cause."""
     from crossmap.curves import Curves
 
     from dam.actor.articulation import CHARACTER_PROFILE, to_weights
@@ -109,13 +112,15 @@ def floor(corpus, args, rig) -> dict:
 
     lexicon, R = Lexicon(), args.renders
     takes = corpus.split("test")
+    drawn = {e["id"]: e["styles"] for e in corpus.manifest["takes"]}
     renders = []           # [take][r] Curves
     for k, take in enumerate(takes):
         sentence, alignment, names = (take.path(".txt").read_text().strip(), take.alignment, take.curves.names)
+        styles = drawn[take.id] if keep_styles else args.styles
         rs = []
         for r in range(R):
             X, P, _ = articulation_frames(sentence, alignment, args.fps, np.random.default_rng([args.seed, 7, k, r]),
-                                          lexicon=lexicon, styles=args.styles)
+                                          lexicon=lexicon, styles=styles)
             rs.append(Curves(to_weights(X, P, names, CHARACTER_PROFILE), names, args.fps))
         renders.append(rs)
     means = [Curves(np.mean([c.values for c in rs], axis=0), rs[0].names, args.fps) for rs in renders]
@@ -173,20 +178,43 @@ def run_condition(name: str, folder: Path, args, rig) -> list[dict]:
 
 
 def table(rows, floors) -> str:
-    lines = ["| condition | takes | minutes | method | NRMSE | corr | peak err | closure | fit s (CPU) |",
-             "|---|---|---|---|---|---|---|---|---|"]
-    for r in sorted(rows, key=lambda r: (CONDITIONS.index(r["condition"]), r["takes"])):
-        if "error" in r:
-            lines.append(f"| {r['condition']} | {r['takes']} | {r['minutes']:.2f} | {r['method']} | failed: "
-                         f"{r['error'][:80]} | | | | |")
+    """Markdown: per condition and metric, one row per method and one column per training size;
+    then the floor and the measured curves' own scores."""
+    metrics = (("NRMSE", "nrmse", "{:.3f}"), ("correlation", "correlation", "{:.3f}"),
+               ("peak error", "peak_error", "{:.4f}"), ("closure", "closure_rate", "{:.1%}"),
+               ("fit s (CPU)", "fit_s", "{:.1f}"))
+    out = []
+    for cond in CONDITIONS:
+        mine = [r for r in rows if r["condition"] == cond and r["takes"] > 0]
+        if not mine:
             continue
-        lines.append(f"| {r['condition']} | {r['takes']} | {r['minutes']:.2f} | {r['method']} | {r['nrmse']:.3f} | "
-                     f"{r['correlation']:.3f} | {r['peak_error']:.4f} | {100 * (r['closure_rate'] or 0):.1f}% | "
-                     f"{r['fit_s']:.1f} |")
-    for cond, f in floors.items():
-        lines.append(f"| {cond} | - | - | floor ({f['renders']} renders) | {f['nrmse']:.3f} | {f['correlation']:.3f} | "
-                     f"{f['peak_error']:.4f} | {100 * f['closure_rate']:.1f}% | |")
-    return "\n".join(lines)
+        sizes = sorted({r["takes"] for r in mine})
+        minutes = {r["takes"]: r["minutes"] for r in mine}
+        for title, key, fmt in metrics:
+            out += [f"\n{cond}, {title}:\n", "| method | " + " | ".join(f"{n} takes ({minutes[n]:.1f} min)" for n in sizes)
+                    + " |", "|---|" + "---|" * len(sizes)]
+            for method in dict.fromkeys(r["method"] for r in mine):
+                cells = []
+                for n in sizes:
+                    r = next((r for r in mine if r["method"] == method and r["takes"] == n), None)
+                    cells.append("-" if r is None else "failed" if "error" in r else
+                                 "-" if r[key] is None else fmt.format(r[key]))
+                out.append(f"| {method} | " + " | ".join(cells) + " |")
+    out.append("")
+    for r in rows:
+        if r["takes"] == 0:
+            out.append(f"{r['condition']}: {r['method']} against the truth: NRMSE {r['nrmse']:.3f}, correlation "
+                       f"{r['correlation']:.3f}, peak error {r['peak_error']:.4f}, closure {r['closure_rate']:.1%}")
+    for f in ({json.dumps(f, sort_keys=True): f for f in floors.values()}).values():
+        out.append(f"floor ({f['renders']} renders per test take): NRMSE {f['nrmse']:.3f}, correlation "
+                   f"{f['correlation']:.3f}, peak error {f['peak_error']:.4f}, closure {f['closure_rate']:.1%}")
+        if "styles_share" in f:
+            out.append(f"floor with each take's own styles kept (jitter and tremor anew): NRMSE "
+                       f"{f['nrmse_styles_kept']:.3f}, so the styles cause {f['styles_share']:.1%} of the floor's "
+                       f"error variance")
+    failed = sorted({f"{r['method']}: {r['error']}" for r in rows if "error" in r})
+    out += [f"failed: {f}" for f in failed]
+    return "\n".join(out)
 
 
 def plot(rows, floors, path: Path) -> None:
@@ -246,7 +274,11 @@ def main(argv=None) -> int:
         if args.renders > 1:
             from dam.corpus import read_corpus
 
-            f = floor(read_corpus(folder), args, rig)
+            corpus = read_corpus(folder)
+            f, kept = floor(corpus, args, rig), floor(corpus, args, rig, keep_styles=True)
+            # the share of the floor's error variance the styles cause
+            f["styles_share"] = float(1 - (kept["nrmse"] / f["nrmse"]) ** 2)
+            f["nrmse_styles_kept"] = kept["nrmse"]
             floors = {cond: f for cond in args.conditions}
     runs = [{"argv": sys.argv[1:], "date": time.strftime("%Y-%m-%d"), "wall_s": round(time.time() - t_start, 1),
              "load_average": os.getloadavg()}]

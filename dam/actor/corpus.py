@@ -175,13 +175,14 @@ def _record(sites_cm: np.ndarray, labels, fps: float, rng, label_swap: bool = Fa
 
 
 def articulation_frames(sentence: str, alignment: Alignment, fps: float, rng: np.random.Generator, *,
-                        lexicon: Lexicon, styles: str = "random") -> tuple[np.ndarray, np.ndarray, list[str]]:
+                        lexicon: Lexicon, styles="random") -> tuple[np.ndarray, np.ndarray, list[str]]:
     """The articulation of a timed sentence at the take's frames ``i / fps``.
 
-    Returns ``X (n_frames, n_art)``, ``pressure (n_frames,)`` and the style of each phone
-    (``styles`` as in :func:`render_take`).
+    ``styles``: ``"random"`` or ``"context"`` as in :func:`render_take`, or a style name per phone
+    (a take's ``styles``: only the target jitter and the tremor are drawn anew).
+    Returns ``X (n_frames, n_art)``, ``pressure (n_frames,)`` and the style of each phone.
     """
-    given = None
+    given = None if isinstance(styles, str) else list(styles)
     if styles == "context":
         from .prosody import context_styles
 
