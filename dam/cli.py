@@ -57,9 +57,14 @@ def _channel(args):
 
     from .actor.channel import REALISTIC, Channel
 
+    from .errors import DamError
+
     base = REALISTIC if args.channel else Channel()
     given = {f.name: getattr(args, f.name) for f in dataclasses.fields(Channel) if getattr(args, f.name) is not None}
-    return dataclasses.replace(base, **given)
+    channel = dataclasses.replace(base, **given)
+    if args.measure is not None and not channel.on:
+        raise DamError("--measure chooses how the channel measures the curves: give --channel or a channel option")
+    return channel
 
 
 def _cmd_info(args) -> None:

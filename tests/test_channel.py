@@ -70,6 +70,8 @@ def test_corpus_cli_bad_channel_options(tmp_path, capsys):
         assert dam_main(["corpus", "--out", str(tmp_path / "c"), "--quiet"] + bad) == 2
         err = capsys.readouterr().err
         assert message in err and err.count("\n") == 1
+    assert dam_main(["corpus", "--out", str(tmp_path / "c"), "--measure", "key-face", "--quiet"]) == 2
+    assert "--measure chooses how the channel measures" in capsys.readouterr().err
     with pytest.raises(SystemExit):
         dam_main(["corpus", "--out", str(tmp_path / "c"), "--styles", "emphatic"])
     assert "invalid choice" in capsys.readouterr().err
@@ -190,6 +192,34 @@ def test_dam_reads_and_scores_the_measured_corpus(measured, capsys):
     assert dam_main(args + ["--truth", ".truth.csv"]) == 0
     against_truth = json.loads(capsys.readouterr().out)["methods"]["mmm"]["mean"]["nrmse"]
     assert against_truth != against_measured
+    model = measured / "pm.npz"
+    assert dam_main(["train", str(measured / "measured"), "--method", "phone-mean", "--out", str(model), "--quiet",
+                     "--curves", ".measured.csv", "--textgrid", ".aligned.TextGrid"]) == 0
+    capsys.readouterr()
+    scores = {}
+    for extra in ([], ["--truth", ".truth.csv"]):
+        assert dam_main(["eval", str(model), str(measured / "measured"), "--json", "--curves", ".measured.csv",
+                         "--textgrid", ".aligned.TextGrid"] + extra) == 0
+        scores[bool(extra)] = json.loads(capsys.readouterr().out)["mean"]["nrmse"]
+    assert scores[True] != scores[False]
+
+
+def test_compare_needs_a_truth_per_test_take(measured):
+    from dam.evaluate import compare
+
+    pairs = read_corpus(measured / "clean").pairs("train")
+    with pytest.raises(DamError, match="truth has 1 takes but test has 2"):
+        compare(pairs[:1], pairs[1:3], methods=["phone_mean"], truth=pairs[:1])
+
+
+def test_key_face_measure_uses_no_truth(rigs, tmp_path):
+    write_corpus(tmp_path / "kf", n_takes=2, seed=1, character=rigs[0], actor=rigs[1], character_name="moss",
+                 actor_name="actor", fps=20.0, channel=ch.Channel(tracker_noise=0.5, measure="key-face"))
+    manifest = json.loads((tmp_path / "kf" / "manifest.json").read_text())
+    assert manifest["channel"]["measure"] == "key-face" and not manifest["test"]
+    for entry in manifest["takes"]:
+        assert (tmp_path / "kf" / "takes" / f"{entry['id']}.measured.csv").is_file()
+        assert 0.01 < entry["measured_rmse"] < 0.4 and entry["lost_frames"] == []
 
 
 # -- context styles -----------------------------------------------------------------------------
