@@ -191,8 +191,8 @@ def table(rows, floors) -> str:
         sizes = sorted({r["takes"] for r in mine})
         minutes = {r["takes"]: r["minutes"] for r in mine}
         for title, key, fmt in metrics:
-            out += [f"\n{cond}, {title}:\n", "| method | " + " | ".join(f"{n} takes ({minutes[n]:.1f} min)" for n in sizes)
-                    + " |", "|---|" + "---|" * len(sizes)]
+            head = " | ".join(f"{n} takes ({minutes[n]:.1f} min)" for n in sizes)
+            out += [f"\n{cond}, {title}:\n", f"| method | {head} |", "|---|" + "---|" * len(sizes)]
             for method in dict.fromkeys(r["method"] for r in mine):
                 cells = []
                 for n in sizes:

@@ -56,7 +56,6 @@ def _channel(args):
     import dataclasses
 
     from .actor.channel import REALISTIC, Channel
-
     from .errors import DamError
 
     base = REALISTIC if args.channel else Channel()
@@ -179,8 +178,8 @@ def _add_lipsync(sub) -> None:
     p = sub.add_parser("train", help="train a lip-sync model on a corpus's train takes")
     corpus_options(p)
     p.add_argument("--out", required=True, help="model file to write (.npz), atomically")
-    p.add_argument("--method", choices=list(_METHODS), default="dam", help="dam (default), cohen-massaro, mmm or phone-mean "
-                                                                      "(each frame its phone's mean: the floor)")
+    p.add_argument("--method", choices=list(_METHODS), default="dam",
+                   help="dam (default), cohen-massaro, mmm or phone-mean (each frame its phone's mean: the floor)")
     p.add_argument("--degree", type=int, help="DAM: animeme polynomial degree (default 3)")
     p.add_argument("--max-modes", type=int, help="DAM: most modes per phone (default 3)")
     _params_option(p)
@@ -214,7 +213,8 @@ def _add_lipsync(sub) -> None:
     p.add_argument("--json", action="store_true", help="print JSON (per control too)")
     p.set_defaults(func=_cmd_eval)
 
-    p = sub.add_parser("compare", help="train DAM, Cohen-Massaro, MMM and phone-mean on the train takes, score on the test takes")
+    p = sub.add_parser("compare", help="train DAM, Cohen-Massaro, MMM and phone-mean on the train takes, "
+                                       "score on the test takes")
     corpus_options(p)
     p.add_argument("--methods", nargs="+", choices=list(_METHODS), default=list(_METHODS),
                    help="methods to compare (default all four)")
@@ -282,10 +282,10 @@ def _check_out_folder(out: str) -> None:
 
 
 def _cmd_train(args) -> None:
-    from .corpus import read_corpus
-    from .errors import DamError
     import crossmap
 
+    from .corpus import read_corpus
+    from .errors import DamError
     from .evaluate import METHODS
 
     method = _METHODS[args.method]

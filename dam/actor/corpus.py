@@ -393,8 +393,9 @@ def write_corpus(out: str | Path, *, n_takes: int = 100, seed: int = 0, characte
                 np.random.default_rng([seed, 2, n_takes]))
             for entry in takes:
                 entry["measured_rmse"] = round(errors[entry["id"]], 6)
-            manifest["measured_rmse"] = {split: round(float(np.sqrt(np.mean([errors[i] ** 2 for i in manifest[split]]))), 6)
-                                         for split in ("train", "test") if manifest[split]}
+            manifest["measured_rmse"] = {
+                split: round(float(np.sqrt(np.mean([errors[i] ** 2 for i in manifest[split]]))), 6)
+                for split in ("train", "test") if manifest[split]}
         (tmp / "manifest.json").write_text(json.dumps(manifest, indent=1), encoding="utf-8")
     return out / "manifest.json"
 

@@ -38,6 +38,7 @@ import numpy as np
 from ..errors import DamError
 from ..phones import SIL, Lexicon, split_stress
 from .articulation import STYLES
+from .corpus import _phrases, load_sentences, time_phones
 
 __all__ = ["FUNCTION_WORDS", "Prominence", "prominence", "context_styles"]
 
@@ -58,12 +59,6 @@ class Prominence:
     score: float
 
 
-def _phrases(sentence: str):
-    from .corpus import _phrases as split
-
-    return split(sentence)
-
-
 def prominence(sentence: str, lexicon: Lexicon) -> list[Prominence]:
     """Per phone of the sentence's timed alignment (silences included, in the order
     :func:`dam.actor.corpus.time_phones` lays them out), the text's share of its prominence."""
@@ -79,7 +74,8 @@ def prominence(sentence: str, lexicon: Lexicon) -> list[Prominence]:
             vowels = [k for k, (_, s) in enumerate(split) if s is not None]
             function = FUNCTION_SCORE if word.lower() in FUNCTION_WORDS else 0.0
             for k, (base, stress) in enumerate(split):
-                nucleus = k if stress is not None else next((v for v in vowels if v > k), vowels[-1] if vowels else None)
+                later = [v for v in vowels if v > k]
+                nucleus = k if stress is not None else later[0] if later else vowels[-1] if vowels else None
                 s = 0.0 if nucleus is None else STRESS_SCORE[split[nucleus][1]]
                 if i == nuclear and nucleus is not None and split[nucleus][1] == 1:
                     s += NUCLEAR_SCORE
@@ -102,8 +98,6 @@ def _rate_score(alignment) -> float:
 def _bands() -> dict[str, np.ndarray]:
     """Per phone with styles: the prominence thresholds between its styles, so that each style
     keeps its random-mode frequency over the project's sentence set (timed and drawn with seed 0)."""
-    from .corpus import load_sentences, time_phones
-
     lexicon, rng = Lexicon(), np.random.default_rng(0)
     scores: dict[str, list] = {}
     for sentence in load_sentences():
