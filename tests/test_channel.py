@@ -41,7 +41,7 @@ def measured(rigs, tmp_path_factory):
     """A small corpus with the realistic channel and context styles, and its clean twin."""
     base = tmp_path_factory.mktemp("channel")
     kw = dict(n_takes=4, seed=2, character=rigs[0], actor=rigs[1], character_name="moss", actor_name="actor",
-              fps=25.0)
+              fps=20.0)
     write_corpus(base / "clean", **kw)
     write_corpus(base / "measured", channel=ch.REALISTIC, **kw)
     return base
@@ -174,7 +174,7 @@ def test_channel_corpus_keeps_the_truth_and_adds_the_measured_files(measured):
         lost = np.isnan(tracked.points).all(axis=(1, 2))
         assert ch.runs(lost) == entry["lost_frames"]
         aligned = read_textgrid(noisy / "takes" / f"{i}.aligned.TextGrid")
-        assert abs(aligned.end - truth.times[-1]) < 2 / 25
+        assert abs(aligned.end - truth.times[-1]) < 2 / 20
     assert manifest["measured_rmse"]["train"] > 0 and manifest["measure_warnings"]
 
 
