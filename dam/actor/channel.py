@@ -31,6 +31,10 @@ makes the data a user would train on, written beside it per take:
   ``aligner_error`` ms (heavy-tailed: most boundaries near, a few far, as aligners err), then
   snaps to pocketsphinx's 10 ms frames with phones of at least 30 ms (its three-state HMMs:
   the shortest phone in its reference alignments, ``../shared/external/speech/pocketsphinx``).
+  Measured (``benchmarks/aligner_error.py``): against the boundaries of synthetic speech (Festival
+  HTS speaking the actor's sentences) ``dam.aligner`` errs by 10.5 ms mean absolute (median 5,
+  99th percentile 68); :data:`REALISTIC`'s 25 ms assumes real recordings are about 2.5 times
+  harder, an assumption, not a measurement.
 
   *Short pauses*: at a word boundary inside a phrase, with probability ``short_pauses``, a silence
   of 40–70 ms is split out of the neighbouring phones (from the start of the next word when it
