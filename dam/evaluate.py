@@ -1,6 +1,6 @@
 """Training every method on the same takes and scoring them on held-out takes.
 
-:func:`compare` is what ``dam compare`` wraps: it fits DAM, Cohen–Massaro and MMM on the training
+:func:`compare` is what ``dam compare`` wraps: it fits DAM, Cohen–Massaro, MMM and phone-mean on the training
 pairs, synthesizes the test alignments, and scores them with :func:`dam.metrics.score`.
 :func:`cross_validate` scores one estimator by K-fold cross-validation over takes, for choosing
 hyper-parameters on the training split only.
@@ -20,12 +20,25 @@ from .baselines import MMM, CohenMassaro
 from .errors import DamError
 from .metrics import Scores, score
 from .model import DAM
+from .phone_mean import PhoneMean
 
-__all__ = ["METHODS", "Comparison", "compare", "cross_validate", "format_table"]
+__all__ = ["METHODS", "Comparison", "compare", "cross_validate", "format_table", "load_estimator"]
 
-#: The methods of the comparison, in table order.
-METHODS = {"dam": DAM, "cohen_massaro": CohenMassaro, "mmm": MMM}
-_TITLES = {"dam": "DAM", "cohen_massaro": "Cohen-Massaro", "mmm": "MMM"}
+#: The methods of the comparison, in table order; phone-mean is the floor the others must beat.
+METHODS = {"dam": DAM, "cohen_massaro": CohenMassaro, "mmm": MMM, "phone_mean": PhoneMean}
+_TITLES = {"dam": "DAM", "cohen_massaro": "Cohen-Massaro", "mmm": "MMM", "phone_mean": "phone-mean"}
+
+
+def load_estimator(path):
+    """A model file of any method of :data:`METHODS` (:func:`dam.model.load_model` reads DAM,
+    Cohen-Massaro and MMM; this also reads phone-mean)."""
+    import crossmap
+    from crossmap.errors import FormatError
+
+    obj = crossmap.load(path)
+    if not isinstance(obj, tuple(METHODS.values())):
+        raise FormatError(path, f"holds a {type(obj).__name__}, not a lip-sync model")
+    return obj
 
 
 def _split_pairs(pairs, what: str):
@@ -99,7 +112,8 @@ def format_table(scores: Mapping[str, Scores], truth: Scores | None = None, fit_
     return "\n".join(lines)
 
 
-def compare(train: Sequence, test: Sequence, *, methods=None, rig=None, progress: bool = False) -> Comparison:
+def compare(train: Sequence, test: Sequence, *, methods=None, rig=None, truth: Sequence | None = None,
+            progress: bool = False) -> Comparison:
     """Fit every method on ``train`` and score it on ``test``.
 
     Parameters
@@ -109,6 +123,9 @@ def compare(train: Sequence, test: Sequence, *, methods=None, rig=None, progress
         with their default parameters.
     rig : crossmap.Rig, optional
         The character, for the closure rate (and to clip the synthesized curves to its ranges).
+    truth : sequence of (crossmap.Curves, Alignment), optional
+        What to score against, one per test take (default ``test`` itself): e.g. the ground truth
+        and the true phones, while ``test`` holds what a user measured and aligned.
     progress : bool
         Progress bars while fitting.
 
@@ -118,6 +135,9 @@ def compare(train: Sequence, test: Sequence, *, methods=None, rig=None, progress
     """
     tr_c, tr_a = _split_pairs(train, "train")
     te_c, te_a = _split_pairs(test, "test")
+    sc_c, sc_a = (te_c, te_a) if truth is None else _split_pairs(truth, "truth")
+    if len(sc_c) != len(te_c):
+        raise DamError(f"truth has {len(sc_c)} takes but test has {len(te_c)}; it needs one per test take")
     if methods is None:
         methods = {m: cls() for m, cls in METHODS.items()}
     elif not isinstance(methods, Mapping):
@@ -131,11 +151,11 @@ def compare(train: Sequence, test: Sequence, *, methods=None, rig=None, progress
         t0 = time.process_time()
         est.fit(tr_c, tr_a, progress=progress)
         seconds[name] = time.process_time() - t0
-        pred = [est.predict(a, c.fps, rig=rig) for c, a in zip(te_c, te_a)]
+        pred = [est.predict(a, c.fps, rig=rig) for c, a in zip(sc_c, te_a)]
         estimators[name], predictions[name] = est, pred
-        scores[name] = score(te_c, pred, te_a, rig=rig)
-    truth = score(te_c, te_c, te_a, rig=rig)
-    return Comparison(estimators, scores, predictions, seconds, truth, list(zip(te_c, te_a)))
+        scores[name] = score(sc_c, pred, sc_a, rig=rig)
+    reference = score(sc_c, sc_c, sc_a, rig=rig)
+    return Comparison(estimators, scores, predictions, seconds, reference, list(zip(sc_c, sc_a)))
 
 
 def cross_validate(estimator, pairs: Sequence, *, n_splits: int = 4, rig=None, random_state: int = 0,
