@@ -39,8 +39,19 @@ from dam.train import normal_equations, solve_normal, stack_takes  # noqa: E402
 
 PAPER_TRAIN_S_PER_CONTROL = 55 * 60.0     # "about 50~60 minutes per control"
 PAPER_SYNTH_S_PER_PHONE = 0.8e-3
-TARGET_TRAIN_S = 30.0
+TARGET_TRAIN_S = 90.0                     # issue 15: training with the cross-validated selection
+#: The DAM before issue 15 (DESIGN.md's starting point, unregularized), for the animemes' excursions.
+BEFORE = dict(max_modes=3, exponent=2.0, clamp=1.0, cutoff=1e-6, shrink_level=0.0, shrink_shape=0.0,
+              sigma_prior=0.0)
 TARGET_SYNTH_S_PER_PHONE = 20e-6
+
+
+def animeme_excursions(model, lo=-0.25, hi=1.25):
+    """Fraction of (unit, control) animemes leaving [lo, hi] on their own phone (u in [0, 1]), and
+    the extremes: compensating basis functions rather than mouth shapes, where they are many."""
+    u = np.linspace(0.0, 1.0, 41)
+    A = dm.animeme(u[None, None, :], model.coef[:, :, None, :].repeat(len(u), axis=2), clamp=model.settings["clamp"])
+    return float(((A.min(axis=2) < lo) | (A.max(axis=2) > hi)).mean()), float(A.min()), float(A.max())
 
 
 def timed(fn, *args, repeat=1, **kw):
@@ -104,7 +115,13 @@ def main():
               f"{sum(m.training['em_iterations'])}, hard-EM rounds {m.training['rounds']}")
         print(f"  vs paper (55 min/control x {K}): {cpu / (PAPER_TRAIN_S_PER_CONTROL * K):.2e}  "
               f"(speed-up {PAPER_TRAIN_S_PER_CONTROL * K / cpu:,.0f}x)")
-        print(f"  vs the 30 s target: {cpu / TARGET_TRAIN_S:.2f}")
+        print(f"  vs the 90 s target (selection included): {cpu / TARGET_TRAIN_S:.2f}; chosen prior on sigma "
+              f"{m.settings['sigma_prior']:g} s, modes {m.settings['max_modes']}")
+        before, cpu_b, _ = timed(DAM(**BEFORE).fit, curves, aligns)
+        for name, model in (("default", m), ("before issue 15", before.model_)):
+            frac, lo, hi = animeme_excursions(model)
+            print(f"  {name} DAM: {100 * frac:.1f}% of the animemes leave [-0.25, 1.25] on their own phone "
+                  f"(extremes {lo:.2f}, {hi:.2f})" + (f"; training {cpu_b:.1f} s" if model is not m else ""))
 
         # one E-step, ours vs dense, at the trained widths of control 0
         stack = stack_takes(curves, aligns)
@@ -171,7 +188,7 @@ def main():
             _, cpu_ss, _ = timed(synthesize, sel.model_, long, 60.0, repeat=3)
         per_sel = cpu_ss / n_long
         print(f"\nselected DAM {SELECTED}: training {cpu_t:.1f} s [{wall_t:.1f} s] "
-              f"(vs 30 s: {cpu_t / TARGET_TRAIN_S:.2f}); synthesis {per_sel * 1e6:.1f} us per phoneme "
+              f"(vs 90 s: {cpu_t / TARGET_TRAIN_S:.2f}); synthesis {per_sel * 1e6:.1f} us per phoneme "
               f"(vs 20 us: {per_sel / TARGET_SYNTH_S_PER_PHONE:.2f}, vs paper: {per_sel / PAPER_SYNTH_S_PER_PHONE:.4f})")
 
     starts = {}

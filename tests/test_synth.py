@@ -74,7 +74,7 @@ def test_unseen_phones_back_off_to_their_viseme_class_then_sil():
 
 def test_synthesis_equals_the_dense_reference_and_spans_the_alignment():
     rng = np.random.default_rng(2)
-    m = random_model(rng)
+    m = random_model(rng, cutoff=1e-6)          # truncation at 1e-6 changes weights by less than atol
     labels = ["SIL"] + list(rng.choice(m.phones[1:], 40)) + ["SIL"]
     a = _alignment(labels, rng)
     out = synthesize(m, a, fps=50)
@@ -82,7 +82,7 @@ def test_synthesis_equals_the_dense_reference_and_spans_the_alignment():
     assert out.n_frames == int(np.floor(a.end * 50)) + 1
     idx = np.array([m.phones.index(p) for p in labels])
     dense = dm.concatenate_dense(out.times, a.starts, a.durations, m.sigma[idx], m.coef[m.unit_offset[idx]],
-                                 clamp=m.settings["clamp"])
+                                 clamp=m.settings["clamp"], exponent=m.settings["exponent"])
     np.testing.assert_allclose(out.values, dense, atol=1e-4)
 
 

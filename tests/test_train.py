@@ -11,8 +11,9 @@ from dam.modes import CLASSES, context_costs, initial_modes
 from dam.train import fit_dam
 
 PHONES = ["SIL", "AA", "B", "IY", "S"]
-#: The unregularized model (no shrinkage, no prior on σ): what exact recovery of a known DAM needs.
-EXACT = dict(shrink_level=0.0, shrink_shape=0.0, sigma_prior=0.0)
+#: The unregularized model (no shrinkage, no prior on σ) with the dominance shape :func:`_known_dam`
+#: renders (dam.dominance's pinned defaults): what exact recovery of a known DAM needs.
+EXACT = dict(shrink_level=0.0, shrink_shape=0.0, sigma_prior=0.0, exponent=2.0, clamp=1.0, cutoff=1e-6)
 
 
 def _known_dam(rng, n_takes=12, n_phones=28, modes=None, fps=60.0, noise=0.0):
