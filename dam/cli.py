@@ -70,6 +70,8 @@ def _cmd_info(args) -> None:
     from crossmap.describe import describe
     from crossmap.io import load
 
+    from . import model  # noqa: F401  (registers the lip-sync model files, so a model's header is shown)
+
     obj = load(args.path)
     print_summary(describe(obj), args.json, f"{type(obj).__name__.lower()} {args.path}")
 

@@ -208,3 +208,13 @@ def test_the_estimator_defaults_are_the_training_defaults():
     from dam.train import DEFAULTS
 
     assert DAM().get_params() == DEFAULTS
+
+
+def test_dam_info_prints_a_models_choices(tmp_path, fitted, capsys):
+    from dam.cli import main
+
+    path = tmp_path / "m.npz"
+    save_model(fitted["dam"], path)
+    assert main(["info", str(path)]) == 0
+    out = capsys.readouterr().out
+    assert "selection" in out and "CV RMSE" in out and "sigma_prior" in out
