@@ -151,8 +151,7 @@ class DAM(BaseEstimator):
                  exponent=1.0, clamp=0.0, cutoff=1e-3, w_c=1000.0, w_s=1.0, rho=1e-6, sigma_init=0.5,
                  sigma_min=0.05, sigma_max=3.0, tol=1e-4, max_iter=30, max_rounds=8, round_iter=3,
                  reassign_tol=0.025, smoothing=1.0, backoff=2.0, n_samples=5, random_state=0, shrink_level=None,
-                 shrink_shape=None, kappa=2.0, sigma_prior=None, silence_weight=1.0, closure_weight=1.0,
-                 cv_folds=5):
+                 shrink_shape=None, kappa=2.0, sigma_prior=None, silence_weight=1.0, cv_folds=5):
         self.degree, self.max_modes, self.min_occurrences = degree, max_modes, min_occurrences
         self.eps, self.delta, self.centre, self.exponent = eps, delta, centre, exponent
         self.clamp, self.cutoff, self.w_c, self.w_s, self.rho = clamp, cutoff, w_c, w_s, rho
@@ -161,8 +160,7 @@ class DAM(BaseEstimator):
         self.round_iter, self.reassign_tol = round_iter, reassign_tol
         self.smoothing, self.backoff, self.n_samples, self.random_state = smoothing, backoff, n_samples, random_state
         self.shrink_level, self.shrink_shape, self.kappa = shrink_level, shrink_shape, kappa
-        self.sigma_prior, self.silence_weight, self.closure_weight = sigma_prior, silence_weight, closure_weight
-        self.cv_folds = cv_folds
+        self.sigma_prior, self.silence_weight, self.cv_folds = sigma_prior, silence_weight, cv_folds
 
     @one_blas_thread
     def fit(self, curves_list, alignments, *, progress: bool = False) -> "DAM":

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .phones import BILABIALS, SIL, VISEME_CLASS
+from .phones import SIL, VISEME_CLASS
 
 __all__ = ["legendre_rows", "penalty_block", "unit_penalty", "frame_phones", "prior_means", "frame_weights"]
 
@@ -100,10 +100,10 @@ def unit_penalty(unit_levels, degree: int, level: float, shape: float):
     return np.kron(np.eye(n_units), block), level * np.kron(unit_levels, r0)
 
 
-def frame_weights(stack, silence_weight: float, closure_weight: float = 1.0, margin: float = 0.1):
+def frame_weights(stack, silence_weight: float, margin: float = 0.1):
     """(n_frames, n_controls) weight of each training frame: 0 at NaN gaps, ``silence_weight``
     in silence more than ``margin`` seconds from speech (as :func:`dam.metrics.speech_frames`
-    bounds it), ``closure_weight`` inside bilabials (the closures viewers notice), 1 elsewhere."""
+    bounds it), 1 elsewhere."""
     speech = np.zeros(len(stack.times), bool)
     for b in range(len(stack.frame_bounds) - 1):
         p0, p1 = stack.phone_bounds[b], stack.phone_bounds[b + 1]
@@ -113,8 +113,5 @@ def frame_weights(stack, silence_weight: float, closure_weight: float = 1.0, mar
             hi = stack.starts[p0 + voiced[-1]] + stack.durations[p0 + voiced[-1]] + margin
             f0, f1 = stack.frame_bounds[b], stack.frame_bounds[b + 1]
             speech[f0:f1] = (stack.times[f0:f1] >= lo) & (stack.times[f0:f1] <= hi)
-    w = np.where(speech, 1.0, silence_weight)
-    bilabial = np.isin(np.array(stack.phones)[stack.labels], list(BILABIALS))
-    w[bilabial[frame_phones(stack.times, stack.starts)]] *= closure_weight
-    w = w[:, None] * np.ones(stack.values.shape[1])
+    w = np.where(speech, 1.0, silence_weight)[:, None] * np.ones(stack.values.shape[1])
     return np.where(np.isfinite(stack.values), w, 0.0)

@@ -52,7 +52,7 @@ DEFAULTS = dict(degree=3, max_modes=1, min_occurrences=10, eps=dm.EPS, delta=dm.
                 sigma_init=0.5, sigma_min=0.05, sigma_max=3.0, tol=1e-4, max_iter=30, max_rounds=8, round_iter=3,
                 reassign_tol=0.025, smoothing=1.0, backoff=2.0, n_samples=5, random_state=0,
                 shrink_level=None, shrink_shape=None, kappa=2.0, sigma_prior=None, silence_weight=1.0,
-                closure_weight=1.0, cv_folds=5)
+                cv_folds=5)
 
 
 
@@ -339,7 +339,7 @@ def fit_dam(curves_list, alignments, *, progress: bool = False, **settings):
     stack = stack_takes(curves, alignments)
     n_labels, K = len(stack.phones), stack.values.shape[1]
     fps = float(curves[0].fps)
-    frame_w = frame_weights(stack, s["silence_weight"], s["closure_weight"])
+    frame_w = frame_weights(stack, s["silence_weight"])
     sw = np.sqrt(frame_w)
     targets = np.where(frame_w > 0, np.nan_to_num(stack.values), 0.0) * sw
     weights = _control_weights(stack.values)
@@ -462,8 +462,7 @@ def _check_settings(s: dict) -> None:
         if s[name] is not None and not (np.isfinite(s[name]) and s[name] >= 0):
             raise DamError(f"{name} must be >= 0 seconds, or None to choose it from the data; got {s[name]!r}")
     positive("cv_folds", integer=True)
-    for name in ("kappa", "closure_weight"):
-        positive(name)
+    positive("kappa")
     for name in ("w_c", "w_s", "rho", "clamp", "silence_weight"):
         if not (np.isfinite(s[name]) and s[name] >= 0):
             raise DamError(f"{name} must be >= 0, got {s[name]!r}")

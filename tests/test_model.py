@@ -153,8 +153,7 @@ def test_a_version_1_file_is_still_read(tmp_path, fitted, takes):
 
     def v1(meta):
         meta["model_format_version"] = 1
-        for key in ("shrink_level", "shrink_shape", "sigma_prior", "kappa", "silence_weight", "closure_weight",
-                    "cv_folds"):
+        for key in ("shrink_level", "shrink_shape", "sigma_prior", "kappa", "silence_weight", "cv_folds"):
             meta["settings"].pop(key)
             meta["params"].pop(key)
         meta["training"].pop("selection", None)
