@@ -168,10 +168,12 @@ def main():
             dense, cpu_ds, _ = timed(dm.concatenate_dense, ours_s.times, short.starts, short.durations,
                                      m.sigma[idx_s], m.coef[u], eps=s["eps"], delta=s["delta"], centre=s["centre"],
                                      exponent=s["exponent"], clamp=s["clamp"])
-            err = np.abs(dense - ours_s.values).max()
+            # synthesis clips to the training range; the difference left is the cut-off's truncation
+            clip = np.abs(dense - np.clip(dense, *m.value_range.T)).max()
+            err = np.abs(np.clip(dense, *m.value_range.T) - ours_s.values).max()
             print(f"  {n_short} phones: ours {cpu_os / n_short * 1e6:.1f} us/phoneme vs dense numpy "
                   f"{cpu_ds / n_short * 1e6:.0f} us/phoneme (modes fixed) -> ratio {cpu_os / cpu_ds:.4f}; "
-                  f"max difference {err:.1e}")
+                  f"max difference {err:.1e} (after the training-range clip, which moved values by up to {clip:.2f})")
         scale = []
         for n in (1000, 3000, 10000):
             al = long_alignment(test, n)
