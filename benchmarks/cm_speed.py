@@ -25,7 +25,7 @@ from dam.corpus import read_corpus  # noqa: E402
 from dam.metrics import score  # noqa: E402
 
 CONTROLS = ["jawOpen", "mouthClose", "mouthSmile_L"]
-SETTINGS = [(30, 100), (30, 30), (5, 10), (3, 10)]
+SETTINGS = [(30, 100), (5, 10)]
 
 
 def main():
