@@ -38,8 +38,8 @@ def test_bad_parameters():
         MMM(order=0).fit(aligns, curves)
     with pytest.raises(DamError, match="lambdas must be positive"):
         MMM(lambdas=[-1.0]).fit(aligns, curves)
-    with pytest.raises(DamError, match=r"'validation' parameter of MMM must be a float in the range \(0.0, 1.0\)"):
-        MMM(validation=1.5).fit(aligns, curves)
+    with pytest.raises(DamError, match=r"'cv_folds' parameter of MMM must be an int in the range \[2, inf\)"):
+        MMM(cv_folds=1).fit(aligns, curves)
     with pytest.raises(DamError, match="alignments has 1 takes but curves_list has 2"):
         MMM().fit(aligns[:1], curves)
 

@@ -113,7 +113,7 @@ def test_modules_stay_small():
 
 @pytest.mark.parametrize("kind, make", [
     ("mapper", "crossmap.mapper"),
-    ("dam", "dam"), ("cohen_massaro", "dam"), ("mmm", "dam"),
+    ("dam", "dam"), ("cohen_massaro", "dam"), ("mmm", "dam"), ("phone_mean", "dam"),
 ])
 @pytest.mark.parametrize("first", ["crossmap", "dam"])
 def test_every_file_kind_loads_in_a_fresh_interpreter(tmp_path, kind, make, first):
@@ -125,7 +125,8 @@ def test_every_file_kind_loads_in_a_fresh_interpreter(tmp_path, kind, make, firs
     assert out.stdout.strip() == _TYPE[kind]
 
 
-_TYPE = {"mapper": "CrossMapper", "dam": "DAM", "cohen_massaro": "CohenMassaro", "mmm": "MMM"}
+_TYPE = {"mapper": "CrossMapper", "dam": "DAM", "cohen_massaro": "CohenMassaro", "mmm": "MMM",
+         "phone_mean": "PhoneMean"}
 _TRAIN = """
 import numpy as np, crossmap
 from dam import {cls}
@@ -150,4 +151,5 @@ crossmap.save(CrossMapper(rig=crossmap.load_character("tilly")).fit(capture), {p
     "dam": _TRAIN.replace("{cls}", "DAM").replace("{params}", "max_modes=1, max_iter=3"),
     "cohen_massaro": _TRAIN.replace("{cls}", "CohenMassaro").replace("{params}", "max_nfev=3"),
     "mmm": _TRAIN.replace("{cls}", "MMM").replace("{params}", "refine=False"),
+    "phone_mean": _TRAIN.replace("{cls}", "PhoneMean").replace("{params}", ""),
 }

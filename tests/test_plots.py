@@ -16,6 +16,10 @@ PHONES = ("AA", "M", "SIL")
 CONTROLS = ("jawOpen", "mouthClose", "mouthPucker")
 
 
+#: DESIGN.md section 4's dominance shape (exponent 2, U = 1, cut-off 1e-6): the formula the tests pin.
+DESIGN_SHAPE = {"exponent": 2.0, "clamp": 1.0, "cutoff": 1e-6}
+
+
 def _model(seed=0) -> DamModel:
     """AA one mode, M two (3 and 5 occurrences, in varied contexts), SIL one."""
     rng = np.random.default_rng(seed)
@@ -28,7 +32,7 @@ def _model(seed=0) -> DamModel:
     cost = context_costs(labels, modes, prev, nxt, n_modes)
     return DamModel(controls=CONTROLS, phones=PHONES, n_modes=n_modes, coef=rng.normal(0.3, 0.2, (4, 3, 4)),
                     sigma=rng.uniform(0.2, 0.9, (3, 3)), context_cost=cost, counts=np.bincount(labels), fps=60.0,
-                    settings=DAM().get_params())
+                    settings={**DAM().get_params(), **DESIGN_SHAPE})
 
 
 def _alignment():

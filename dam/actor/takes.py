@@ -3,15 +3,18 @@
 No redistributable speech-capture set exists, so tests, benchmarks and the demo use this one.
 A take is rendered in four steps:
 
-1. **Text to timed phones**: an original sentence (``dam/data/sentences.txt``) -> words ->
-   CMUdict phones with stress -> durations from a phone-class duration model (class means,
-   stress, per-take speaking rate, phrase-final lengthening, log-normal variation) with silences
-   at the ends and at commas.
+1. **Text to timed phones** (:mod:`dam.actor.sentences`): an original sentence -> words ->
+   CMUdict phones with stress -> durations from a phone-class duration model.
 2. **Articulation** (:mod:`dam.actor.articulation`, not a DAM) at 1 kHz.
 3. **Faces**: articulation -> the character's control weights (the ground-truth curves) and, with
    the actor's own gains, -> the actor face's weights -> marker sites on the actor's mesh.
 4. **Capture**: rigid head motion (a few degrees, a few mm), marker noise (0.2 mm), dropouts
    (NaN runs) and, optionally, a swapped-label fault; millimetres, like optical systems.
+
+Options: ``styles="context"`` takes each occurrence's style from the prosody
+(:mod:`dam.actor.prosody`) instead of chance; a :class:`~dam.actor.channel.Channel` adds what a
+user's tracker, retargeting and aligner make of each take (measured curves, aligned TextGrids,
+:mod:`dam.actor.channel`) beside the untouched truth.
 
 All randomness of take ``i`` comes from ``SeedSequence(seed).spawn(n)[i]``, so a corpus is
 reproducible and every take is independent of the others.
@@ -23,7 +26,6 @@ import json
 import re
 import warnings
 from dataclasses import dataclass
-from importlib import resources
 from pathlib import Path
 
 import numpy as np
@@ -40,77 +42,24 @@ from crossmap.core.rig import Rig
 from dam.phones.alignment import Alignment, write_textgrid
 from dam.corpus import CORPUS_FORMAT, CORPUS_VERSION
 from dam.actor.articulation import ACTOR_PROFILE, CHARACTER_PROFILE, articulate, to_weights
+from dam.actor.channel import Channel
+from dam.actor.sentences import load_sentences, time_phones
 from dam.errors import DamError
-from dam.phones.arpabet import BILABIALS, PHONE_CLASS, SIL, split_stress
 from dam.phones.lexicon import Lexicon
 
-__all__ = ["load_sentences", "time_phones", "Take", "render_take", "key_poses", "generate_takes",
-           "write_corpus", "phone_occurrences", "GENERATOR_VERSION"]
+__all__ = ["load_sentences", "time_phones", "Take", "articulation_frames", "render_take", "key_poses", "generate_takes",
+           "write_corpus", "phone_occurrences", "GENERATOR_VERSION", "STYLE_MODES", "MEASURED"]
 
 GENERATOR_VERSION = 1
-
-# Duration model (seconds). Class means are typical of careful read English (~11 phones/s).
-CLASS_MEAN = {"vowel": 0.095, "diphthong": 0.155, "stop": 0.085, "affricate": 0.110, "fricative": 0.100,
-              "nasal": 0.072, "approximant": 0.068}
-PHONE_MEAN = {"DH": 0.050, "HH": 0.060, "ZH": 0.095, "NG": 0.082}
-STRESS_FACTOR = {0: 0.7, 1: 1.25, 2: 1.0}
-RATE_SIGMA, PHONE_SIGMA = 0.08, 0.20
-PHRASE_FINAL = 1.5          # lengthening of the last syllable before a pause
-MIN_DURATION, MIN_BILABIAL = 0.035, 0.050
-LEAD_SIL, TAIL_SIL, COMMA_SIL = (0.35, 0.60), (0.40, 0.70), (0.15, 0.35)
+STYLE_MODES = ("random", "context")
+#: suffixes of the files the measurement channel writes per take
+MEASURED = {"curves": ".measured.csv", "textgrid": ".aligned.TextGrid", "capture": ".tracked.c3d"}
 
 # Capture model
 HEAD_DEG, HEAD_MM = 2.5, 3.0      # amplitude of rigid head motion
 MARKER_NOISE_MM = 0.2
 DROPOUT_RUNS, DROPOUT_LEN = 0.15, (3, 40)  # runs per marker per take, run length in frames
 HEAD_CENTRE_MM = np.array([0.0, 1650.0, 0.0])  # where the actor's head sits in the capture volume
-
-
-def load_sentences() -> list[str]:
-    """The project's original sentence set, in file order."""
-    text = resources.files("dam").joinpath("data/sentences.txt").read_text(encoding="utf-8")
-    return [line.strip() for line in text.splitlines() if line.strip() and not line.startswith("#")]
-
-
-def _phrases(sentence: str) -> list[list[str]]:
-    """Words grouped into phrases (split at , ; : . ? !)."""
-    out = []
-    for chunk in re.split(r"[,;:.?!]+", sentence):
-        words = re.findall(r"[A-Za-z']+", chunk)
-        if words:
-            out.append(words)
-    return out
-
-
-def time_phones(sentence: str, lexicon: Lexicon, rng: np.random.Generator) -> Alignment:
-    """Words and phones of ``sentence`` with durations drawn from the duration model."""
-    phrases = _phrases(sentence)
-    prons = lexicon.words_to_phones([w for ph in phrases for w in ph])
-    rate = np.exp(RATE_SIGMA * rng.standard_normal())
-    phones, words = [], []
-    t = rng.uniform(*LEAD_SIL)
-    phones.append((0.0, t, SIL))
-    k = 0
-    for n_phrase, phrase in enumerate(phrases):
-        for n_word, word in enumerate(phrase):
-            pron = prons[k]
-            k += 1
-            last_vowel = max((i for i, p in enumerate(pron) if split_stress(p)[1] is not None), default=0)
-            w0 = t
-            for i, p in enumerate(pron):
-                base, stress = split_stress(p)
-                d = PHONE_MEAN.get(base, CLASS_MEAN[PHONE_CLASS[base]])
-                d *= STRESS_FACTOR.get(stress, 1.0) * rate * np.exp(PHONE_SIGMA * rng.standard_normal())
-                if n_word == len(phrase) - 1 and i >= last_vowel:
-                    d *= PHRASE_FINAL
-                d = max(d, MIN_BILABIAL if base in BILABIALS else MIN_DURATION)
-                phones.append((t, t + d, base))
-                t += d
-            words.append((w0, t, word.lower()))
-        pause = rng.uniform(*(TAIL_SIL if n_phrase == len(phrases) - 1 else COMMA_SIL))
-        phones.append((t, t + pause, SIL))
-        t += pause
-    return Alignment(phones, words)
 
 
 @dataclass
@@ -166,15 +115,37 @@ def _record(sites_cm: np.ndarray, labels, fps: float, rng, label_swap: bool = Fa
     return Capture(X.astype(np.float32).astype(np.float64), labels, fps, "mm"), swaps
 
 
-def render_take(take_id: str, sentence: str, character: Rig, actor: Rig, rng: np.random.Generator, *,
-                fps: float = 60.0, lexicon: Lexicon | None = None, label_swap: bool = False) -> Take:
-    """Render one sentence: timed phones, ground-truth curves, actor curves and markers."""
-    alignment = time_phones(sentence, lexicon or Lexicon(), rng)
-    t, X, pressure, styles = articulate(alignment.labels, alignment.starts,
-                                alignment.starts + alignment.durations, rng)
+def articulation_frames(sentence: str, alignment: Alignment, fps: float, rng: np.random.Generator, *,
+                        lexicon: Lexicon, styles="random") -> tuple[np.ndarray, np.ndarray, list[str]]:
+    """The articulation of a timed sentence at the take's frames ``i / fps``.
+
+    ``styles``: ``"random"`` or ``"context"`` as in :func:`render_take`, or a style name per phone
+    (a take's ``styles``: only the target jitter and the tremor are drawn anew).
+    Returns ``X (n_frames, n_art)``, ``pressure (n_frames,)`` and the style of each phone.
+    """
+    given = None if isinstance(styles, str) else list(styles)
+    if styles == "context":
+        from dam.actor.prosody import context_styles
+
+        given = context_styles(sentence, alignment, lexicon, rng)
+    t, X, pressure, chosen = articulate(alignment.labels, alignment.starts, alignment.starts + alignment.durations,
+                                        rng, styles=given)
     frames = np.arange(int(np.floor(alignment.end * fps)) + 1) / fps
     Xf = np.column_stack([np.interp(frames, t, X[:, a]) for a in range(X.shape[1])])
-    Pf = np.interp(frames, t, pressure)
+    return Xf, np.interp(frames, t, pressure), chosen
+
+
+def render_take(take_id: str, sentence: str, character: Rig, actor: Rig, rng: np.random.Generator, *,
+                fps: float = 60.0, lexicon: Lexicon | None = None, label_swap: bool = False,
+                styles: str = "random") -> Take:
+    """Render one sentence: timed phones, ground-truth curves, actor curves and markers.
+
+    ``styles``: ``"random"`` draws each occurrence's style, ``"context"`` takes it from the prosody
+    (:func:`dam.actor.prosody.context_styles`).
+    """
+    lexicon = lexicon or Lexicon()
+    alignment = time_phones(sentence, lexicon, rng)
+    Xf, Pf, styles = articulation_frames(sentence, alignment, fps, rng, lexicon=lexicon, styles=styles)
     w_char = to_weights(Xf, Pf, character.controls, CHARACTER_PROFILE)
     w_actor = to_weights(Xf, Pf, actor.controls, ACTOR_PROFILE)
     capture, swaps = _record(actor.site_positions(w_actor), actor.sites.labels, fps, rng, label_swap=label_swap)
@@ -220,7 +191,8 @@ def _split(n_takes: int) -> int:
     return int(round(0.8 * n_takes))
 
 
-def _check_options(n_takes: int, n_sentences: int, seed: int, fps: float, label_swaps: float) -> None:
+def _check_options(n_takes: int, n_sentences: int, seed: int, fps: float, label_swaps: float,
+                   styles: str = "random") -> None:
     if not 1 <= n_takes <= n_sentences:
         raise DamError(f"takes must be between 1 and {n_sentences} (one sentence each), got {n_takes}")
     if seed < 0:
@@ -229,16 +201,18 @@ def _check_options(n_takes: int, n_sentences: int, seed: int, fps: float, label_
         raise DamError(f"fps must be a positive number, got {fps}")
     if not 0 <= label_swaps <= 1:
         raise DamError(f"label_swaps is a probability in [0, 1], got {label_swaps}")
+    if styles not in STYLE_MODES:
+        raise DamError(f"styles must be one of {', '.join(STYLE_MODES)}, got {styles!r}")
 
 
 def generate_takes(n_takes: int, seed: int, character: Rig, actor: Rig, *, fps: float = 60.0,
-                   label_swaps: float = 0.0, lexicon: Lexicon | None = None):
+                   label_swaps: float = 0.0, lexicon: Lexicon | None = None, styles: str = "random"):
     """``(take, split)`` pairs for ``n_takes`` sentences chosen and rendered deterministically.
 
     The options are checked at once; the takes are rendered lazily, one per iteration.
     """
     sentences = load_sentences()
-    _check_options(n_takes, len(sentences), seed, fps, label_swaps)
+    _check_options(n_takes, len(sentences), seed, fps, label_swaps, styles)
     order = np.random.default_rng(seed).permutation(len(sentences))[:n_takes]
     children = np.random.SeedSequence(seed).spawn(n_takes)
     n_train = _split(n_takes)
@@ -248,7 +222,7 @@ def generate_takes(n_takes: int, seed: int, character: Rig, actor: Rig, *, fps: 
         for i, (s_idx, ss) in enumerate(zip(order, children)):
             rng = np.random.default_rng(ss)
             take = render_take(f"take{i:03d}", sentences[s_idx], character, actor, rng, fps=fps,
-                               lexicon=lexicon, label_swap=bool(rng.uniform() < label_swaps))
+                               lexicon=lexicon, label_swap=bool(rng.uniform() < label_swaps), styles=styles)
             yield take, ("train" if i < n_train else "test")
 
     return takes()
@@ -267,30 +241,78 @@ def _write_take(folder: Path, take: Take, split: str) -> dict:
             "label_swaps": take.label_swaps}
 
 
-def _write_key_poses(folder: Path, character: Rig, actor: Rig, seed: int, fps: float) -> None:
+def _write_key_poses(folder: Path, character: Rig, actor: Rig, seed: int, fps: float) -> tuple[Capture, KeyFaces]:
     """``keys.c3d`` (the actor performing each key face) and ``keys.json`` (where) in ``folder``."""
     capture, keys = key_poses(character, actor, np.random.default_rng([seed, 1]), fps=fps)
     save(capture, folder / keys.capture)
     save(keys, folder / "keys.json")
+    return capture, keys
+
+
+def _channel_take(folder: Path, take: Take, channel: Channel, rng) -> tuple[dict, Capture]:
+    """Write the tracked capture and the aligned TextGrid of one take; returns its manifest
+    additions and the tracked capture (to measure the curves from)."""
+    from dam.actor import channel as ch
+
+    tracked, lost = ch.track(take.capture, channel, rng)
+    aligned, offset = ch.align(take.alignment, channel, rng)
+    save(tracked, folder / f"{take.id}{MEASURED['capture']}")
+    write_textgrid(aligned, folder / f"{take.id}{MEASURED['textgrid']}")
+    return {"av_offset_s": round(offset, 6), "lost_frames": ch.runs(lost)}, tracked
+
+
+def _write_measured(folder: Path, channel: Channel, character: Rig, tracked: dict, truth: dict, train: list,
+                    keys: tuple[Capture, KeyFaces], rng) -> tuple[dict, list[str]]:
+    """``<id>.measured.csv`` for every take of ``tracked``, retargeted from its tracked capture
+    (see :mod:`dam.actor.channel`); the trained route learns from the ``train`` takes' truth.
+    Returns each take's weight RMSE against its truth, and the retargeting's warnings."""
+    from crossmap.mapper import CrossMapper
+
+    from dam.actor.channel import track as track_capture
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        if channel.measure == "trained":
+            mapper = CrossMapper(rig=character, route="trained").fit([tracked[i] for i in train],
+                                                                    [truth[i] for i in train])
+        else:
+            keys_capture, _ = track_capture(keys[0], Channel(tracker_noise=channel.tracker_noise), rng)
+            mapper = CrossMapper(rig=character, route="key-face").fit(keys_capture, keys[1])
+        errors = {}
+        for take_id, capture in tracked.items():
+            curves = mapper.transform(capture)
+            save(curves, folder / f"{take_id}{MEASURED['curves']}")
+            errors[take_id] = float(np.sqrt(np.mean((curves.values - truth[take_id].values) ** 2)))
+    # one line per kind of warning: the frame numbers differ from take to take
+    return errors, sorted({re.sub(r"\d+", "N", re.sub(r" \(frames [^)]*\)", "", str(w.message))) for w in caught})
 
 
 def write_corpus(out: str | Path, *, n_takes: int = 100, seed: int = 0, character: Rig, actor: Rig,
                  character_name: str, actor_name: str, fps: float = 60.0, label_swaps: float = 0.0,
-                 progress: bool = False) -> Path:
+                 styles: str = "random", channel: Channel | None = None, progress: bool = False) -> Path:
     """Generate and write a corpus folder (replaced atomically). Returns the manifest path.
 
     The manifest records everything the corpus was made from (seed, rigs, fps, the label-swap
     probability and, per take, the swaps drawn), so it can be regenerated from its manifest.
+    ``styles`` and ``channel`` (see the module docstring) are recorded when not the defaults; a
+    corpus made with the defaults is the same, byte for byte, as before they existed.
     ``progress`` shows a bar over the takes (:func:`crossmap.progress.track`).
     """
     out = Path(out)
-    it = generate_takes(n_takes, seed, character, actor, fps=fps, label_swaps=label_swaps)  # checks options
+    channel = channel or Channel()
+    it = generate_takes(n_takes, seed, character, actor, fps=fps, label_swaps=label_swaps,
+                        styles=styles)  # checks options
     with atomic_dir(out, marker="manifest.json") as tmp:
         folder = tmp / "takes"
         folder.mkdir()
-        takes = [_write_take(folder, take, split)
-                 for take, split in track(it, total=n_takes, desc="takes", unit="take", enabled=progress)]
-        _write_key_poses(tmp, character, actor, seed, fps)
+        takes, tracked, truth = [], {}, {}
+        for i, (take, split) in enumerate(track(it, total=n_takes, desc="takes", unit="take", enabled=progress)):
+            takes.append(_write_take(folder, take, split))
+            if channel.on:
+                extra, tracked[take.id] = _channel_take(folder, take, channel, np.random.default_rng([seed, 2, i]))
+                takes[-1].update(extra)
+                truth[take.id] = take.truth
+        keys = _write_key_poses(tmp, character, actor, seed, fps)
         manifest = {
             "format": CORPUS_FORMAT, "format_version": CORPUS_VERSION,
             "generator": "dam.actor", "generator_version": GENERATOR_VERSION, "seed": seed,
@@ -302,6 +324,19 @@ def write_corpus(out: str | Path, *, n_takes: int = 100, seed: int = 0, characte
             "train_duration_s": round(sum(t["duration_s"] for t in takes if t["split"] == "train"), 3),
             "takes": takes,
         }
+        if styles != "random":
+            manifest["styles"] = styles
+        if channel.on:
+            manifest["channel"] = channel.as_dict()
+            manifest["measured"] = dict(MEASURED)
+            errors, manifest["measure_warnings"] = _write_measured(
+                folder, channel, character, tracked, truth, manifest["train"], keys,
+                np.random.default_rng([seed, 2, n_takes]))
+            for entry in takes:
+                entry["measured_rmse"] = round(errors[entry["id"]], 6)
+            manifest["measured_rmse"] = {
+                split: round(float(np.sqrt(np.mean([errors[i] ** 2 for i in manifest[split]]))), 6)
+                for split in ("train", "test") if manifest[split]}
         (tmp / "manifest.json").write_text(json.dumps(manifest, indent=1), encoding="utf-8")
     return out / "manifest.json"
 

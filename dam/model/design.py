@@ -1,9 +1,11 @@
 """The E-step's linear algebra on the dominance structure: the design matrix in which every
-animeme coefficient enters linearly, and the Jacobian of the fit in the dominance widths.
+animeme coefficient enters linearly, its normal equations, and the Jacobian of the fit in the
+dominance widths.
 
 With σ and the modes fixed, the normalized dominances ``D̃_{j,k}(i)`` at every training frame are
-constants, so ``C*_k = X a`` (:func:`design_matrix`); with ``a`` fixed, the Gauss–Newton step on
-``log σ`` needs ``∂C*/∂log σ`` (:func:`sigma_jacobian`).
+constants, so ``C*_k = X a`` (:func:`design_matrix`), solved by :func:`normal_equations` and
+:func:`solve_normal` (by EM and by the shrinkage's cross-validation, :mod:`dam.model.selection`);
+with ``a`` fixed, the Gauss–Newton step on ``log σ`` needs ``∂C*/∂log σ`` (:func:`sigma_jacobian`).
 """
 
 from __future__ import annotations
@@ -12,7 +14,7 @@ import numpy as np
 
 from dam.model.dominance import CLAMP, EPS, Dominance, animeme_powers
 
-__all__ = ["design_matrix", "sigma_jacobian"]
+__all__ = ["design_matrix", "normal_equations", "solve_normal", "sigma_jacobian"]
 
 
 def design_matrix(dom: Dominance, units, n_units: int, degree: int, *, control: int = 0, clamp: float = CLAMP):
@@ -39,6 +41,58 @@ def design_matrix(dom: Dominance, units, n_units: int, degree: int, *, control: 
     cols = (np.asarray(units)[dom.pattern.cols] * n1)[:, None] + np.arange(n1)
     return sparse.csr_matrix((P.ravel(), cols.ravel(), dom.pattern.indptr * n1),
                              shape=(dom.pattern.n_frames, n_units * n1))
+
+
+def normal_equations(X, c, rho: float = 0.0, group: int = 1):
+    """``(XᵀX + ρ'I, Xᵀc)`` with ``ρ' = rho · mean diag(XᵀX)``: the E-step's system.
+
+    Parameters
+    ----------
+    X : (n_frames, n_coef) scipy.sparse CSR, from :func:`design_matrix`
+    c : (n_frames,) observed control values
+    rho : float
+        Relative ridge; it keeps rare modes and unseen coefficient directions determined.
+    group : int
+        Entries come in runs of ``group`` consecutive columns (``degree + 1`` for the design
+        matrix: one phone's powers of ``u``), aligned to multiples of ``group``.
+
+    Returns
+    -------
+    G : (n_coef, n_coef) dense, b : (n_coef,)
+    """
+    from dam.model._kernels import gram_blocks
+
+    # G is small and dense (a few hundred coefficients) while X has a few dozen non-zeros per
+    # row: summing each row's products straight into G beats scipy's sparse product, which
+    # builds a sparse result first (default corpus, narrow dominances: 5 ms against 27 ms;
+    # blocked dense syrk products took 49 ms), runs of columns cut the branches, and Xᵀc comes
+    # from the same pass.
+    X = X.tocsr()
+    G, b = gram_blocks(group)(X.indptr, X.indices, X.data, X.shape[1], np.asarray(c, dtype=np.float64))
+    block = np.arange(X.shape[1]) // group
+    upper = block[:, None] < block[None, :]
+    G += np.where(upper, G, 0.0).T
+    if rho > 0:
+        G[np.diag_indices_from(G)] += rho * max(np.mean(np.diag(G)), 1e-300)
+    return G, b
+
+
+def solve_normal(G, b) -> np.ndarray:
+    """Solution of ``G a = b`` for a Gram matrix ``G``: Cholesky after Jacobi scaling (the ``u^m``
+    columns differ in size by up to ``2^M``), the minimum-norm least-squares solution if singular.
+
+    ``b`` is (n,) or (n, n_rhs); the result has its shape.
+    """
+    from scipy import linalg
+
+    scale = np.sqrt(np.clip(np.diag(G), 1e-300, None))
+    Gs = G / scale[:, None] / scale[None, :]
+    rhs = (b.T / scale).T
+    try:
+        sol = linalg.cho_solve(linalg.cho_factor(Gs, check_finite=False), rhs, check_finite=False)
+    except linalg.LinAlgError:
+        sol = linalg.lstsq(Gs, rhs, check_finite=False)[0]
+    return (sol.T / scale).T
 
 
 def sigma_jacobian(dom: Dominance, values, fit, sigma, labels, n_labels: int, *, control: int = 0,

@@ -1,0 +1,181 @@
+"""Choosing the DAM's shrinkage by grouped cross-validation over takes, in closed form.
+
+With the dominance widths fixed, the E-step is a ridge regression, so every fold's held-out error
+for every candidate penalty follows from per-fold sufficient statistics ``(Gᶠ, bᶠ, cᶠ·cᶠ)`` of its
+frames: the coefficients trained without fold ``f`` solve ``(G − Gᶠ + P) a = b − bᶠ + q`` and
+their error on it is ``aᵀGᶠa − 2 bᶠᵀa + cᶠ·cᶠ``. A grid of penalties costs one small Cholesky
+per fold and candidate, and no refit: :func:`fold_statistics` and :func:`cross_validate_penalties`,
+driven per control by :func:`choose_shrinkage`. The widths σ and the modes cannot be held fixed
+so (they are what small corpora overfit): :func:`choose_by_refits` refits each fold for the few
+candidates of the prior on σ and for modes (with the training function it is given: this module
+sits below :mod:`dam.model.train`, whose :func:`~dam.model.train.fit_dam` calls it).
+Folds group whole takes (a take's frames are strongly correlated, so frames of one take must not
+be split between training and validation).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from dam.model.design import design_matrix, normal_equations, solve_normal
+from dam.model.shrinkage import control_weights, unit_penalty
+
+__all__ = ["take_folds", "fold_statistics", "cross_validate_penalties", "choose_shrinkage", "choose_by_refits",
+           "SHRINK_GRID", "SHRINK_START", "SIGMA_PRIORS", "SIGMA_FOLDS", "SIGMA_ITER"]
+
+
+#: Candidate shrinkage strengths λ_l, λ_s (seconds of data; :mod:`dam.model.shrinkage`) for the cross-validation.
+SHRINK_GRID = (0.0, 0.003, 0.01, 0.03, 0.1, 0.3, 1.0, 3.0, 10.0)
+#: The strengths of the first EM when they are to be chosen (mid-grid: σ is fitted again after the choice).
+SHRINK_START = 0.1
+#: Candidate strengths of the prior on log σ (seconds of data; :func:`dam.model.train._mstep`).
+SIGMA_PRIORS = (1.0, 10.0, 100.0)
+#: Folds and EM iterations of that cross-validation (each fold refits the widths), which also
+#: decides whether modes pay for themselves.
+SIGMA_FOLDS, SIGMA_ITER = 3, 9
+
+
+def take_folds(n_takes: int, n_folds: int, random_state: int = 0) -> np.ndarray:
+    """(n_takes,) fold of each take: a fixed permutation dealt round-robin into ``n_folds`` folds."""
+    order = np.random.default_rng(random_state).permutation(n_takes)
+    folds = np.empty(n_takes, dtype=np.int64)
+    folds[order] = np.arange(n_takes) % n_folds
+    return folds
+
+
+def fold_statistics(X, c, frame_bounds, folds, group: int):
+    """Per-fold ``XᵀX``, ``Xᵀc`` and ``c·c`` over the frames of the fold's takes.
+
+    Parameters
+    ----------
+    X : (n_frames, n_coef) CSR design matrix, rows already weighted
+    c : (n_frames,) weighted targets (0 where masked)
+    frame_bounds : (n_takes + 1,) take b holds frames frame_bounds[b]:frame_bounds[b + 1]
+    folds : (n_takes,) fold of each take
+    group : the design matrix's run length (degree + 1)
+
+    Returns
+    -------
+    G : (n_folds, n_coef, n_coef), b : (n_folds, n_coef), cc : (n_folds,)
+    """
+    n_folds = int(folds.max()) + 1
+    n = X.shape[1]
+    G, b, cc = np.zeros((n_folds, n, n)), np.zeros((n_folds, n)), np.zeros(n_folds)
+    frame_fold = np.repeat(folds, np.diff(frame_bounds))
+    for f in range(n_folds):
+        rows = np.flatnonzero(frame_fold == f)
+        G[f], b[f] = normal_equations(X[rows], c[rows], 0.0, group)
+        cc[f] = float(c[rows] @ c[rows])
+    return G, b, cc
+
+
+def cross_validate_penalties(G, b, cc, penalties) -> np.ndarray:
+    """Held-out squared error of each candidate penalty, summed over the folds.
+
+    Parameters
+    ----------
+    G, b, cc : from :func:`fold_statistics`
+    penalties : sequence of (P (n_coef, n_coef), q (n_coef,)): the E-step solves ``(XᵀX + P) a = Xᵀc + q``
+
+    Returns
+    -------
+    (n_candidates,) float64
+    """
+    G_all, b_all = G.sum(axis=0), b.sum(axis=0)
+    out = np.zeros(len(penalties))
+    for i, (P, q) in enumerate(penalties):
+        for f in range(len(G)):
+            a = solve_normal(G_all - G[f] + P, b_all - b[f] + q)
+            out[i] += a @ G[f] @ a - 2.0 * b[f] @ a + cc[f]
+    return out
+
+
+def choose_shrinkage(stack, targets, sw, log_sigmas, levels, strength, s: dict, fps: float) -> list:
+    """Per control, the (λ_l, λ_s) on :data:`SHRINK_GRID` with the lowest grouped cross-validated
+    error at the current widths (:mod:`dam.model.selection`), by coordinate search (λ_s, then λ_l, then
+    λ_s again, from ``strength``); writes them into ``strength (K, 2)`` and returns each control's
+    choice and cross-validated RMSE (also unshrunk, and of the flat phone means: both strengths at
+    the grid's top)."""
+    n_takes = len(stack.frame_bounds) - 1
+    n_folds = min(s["cv_folds"], n_takes)
+    if n_folds < 2:
+        return [{"shrink_level": float(a), "shrink_shape": float(b), "folds": 0} for a, b in strength]
+    folds = take_folds(n_takes, n_folds, s["random_state"])
+    deg = s["degree"]
+    top = SHRINK_GRID[-1]
+    out = []
+    for k in range(len(strength)):
+        dom = stack.dominance(np.exp(log_sigmas[k])[:, None], s)
+        X = design_matrix(dom, stack.labels, len(stack.phones), deg, clamp=s["clamp"])
+        X.data *= np.repeat(sw[:, k], np.diff(X.indptr))
+        G, b, cc = fold_statistics(X, targets[:, k], stack.frame_bounds, folds, deg + 1)
+        ridge = s["rho"] * max(float(np.mean(np.diagonal(G.sum(axis=0)))), 1e-300) * np.eye(G.shape[1])
+        scores = {}
+
+        def cv(pairs):
+            todo = [p for p in pairs if p not in scores]
+            penalties = []
+            for level, shape in todo:
+                P, q = unit_penalty(levels[:, k], deg, level * fps, shape * fps)
+                penalties.append((P + ridge, q))
+            scores.update(zip(todo, cross_validate_penalties(G, b, cc, penalties)))
+            return min(pairs, key=lambda p: (scores[p], -p[0], -p[1]))   # ties: the stronger shrinkage
+
+        level, shape = strength[k]
+        for axis in (1, 0, 1):
+            grid = [(level, v) if axis else (v, shape) for v in SHRINK_GRID]
+            level, shape = cv(grid)
+        strength[k] = level, shape
+        n = max(float(sw[:, k] @ sw[:, k]), 1.0)
+        cv([(0.0, 0.0), (top, top)])
+        rmse = {p: float(np.sqrt(max(e, 0.0) / n)) for p, e in scores.items()}
+        out.append({"shrink_level": level, "shrink_shape": shape, "folds": n_folds,
+                    "cv_rmse": rmse[(level, shape)], "cv_rmse_unshrunk": rmse[(0.0, 0.0)],
+                    "cv_rmse_flat_means": rmse[(top, top)]})
+    return out
+
+
+def choose_by_refits(alignments, curves, s: dict, fit):
+    """The strength of the prior on log σ among :data:`SIGMA_PRIORS`, then (when ``max_modes > 1``)
+    whether modes lower the held-out error: grouped cross-validation over takes, each fold's
+    model refitted (σ and the modes are what small corpora overfit, so they cannot be held
+    fixed here as the shrinkage's cross-validation does). Short EM runs; the held-out error is
+    summed over frames and controls, each control scaled by its variance, relative to the
+    variance of the training curves. ``fit`` trains a model: ``fit(alignments, curves, **settings)``
+    (:func:`dam.model.train.fit_dam`).
+
+    Returns (sigma_prior, max_modes, {candidate: relative held-out error})."""
+    n_folds = min(SIGMA_FOLDS, len(curves))
+    if n_folds < 2:
+        return SIGMA_PRIORS[-1], 1, {}
+    folds = take_folds(len(curves), n_folds, s["random_state"])
+    quick = {**s, "max_modes": 1, "max_iter": SIGMA_ITER, "shrink_level": SHRINK_START,
+             "shrink_shape": SHRINK_START}
+    scores = {f"sigma_prior {p:g}": refit_error(alignments, curves, folds, {**quick, "sigma_prior": p}, fit)
+              for p in SIGMA_PRIORS}
+    prior = SIGMA_PRIORS[int(np.argmin(list(scores.values())))]
+    modes = 1
+    if s["max_modes"] > 1:
+        one = scores[f"sigma_prior {prior:g}"]
+        key = f"sigma_prior {prior:g}, max_modes {s['max_modes']}"
+        scores[key] = refit_error(alignments, curves, folds, {**quick, "sigma_prior": prior,
+                                                               "max_modes": s["max_modes"], "max_rounds": 2}, fit)
+        modes = s["max_modes"] if scores[key] < one else 1
+    return prior, modes, scores
+
+
+def refit_error(alignments, curves, folds, settings: dict, fit) -> float:
+    """Held-out error of ``fit`` with ``settings`` over the folds (see :func:`choose_by_refits`)."""
+    from dam.synthesis.synth import synthesize
+
+    values = np.vstack([c.values for c in curves])
+    weights = control_weights(values)
+    total = float(np.nansum((values - np.nanmean(values, axis=0)) ** 2 * weights))
+    error = 0.0
+    for f in range(int(folds.max()) + 1):
+        rest = [i for i in range(len(curves)) if folds[i] != f]
+        m = fit([alignments[j] for j in rest], [curves[j] for j in rest], **settings)
+        for j in np.flatnonzero(folds == f):
+            pred = synthesize(m, alignments[j], curves[j].fps).values[:curves[j].n_frames]
+            error += float(np.nansum((pred - curves[j].values[:len(pred)]) ** 2 * weights))
+    return error / max(total, 1e-300)
