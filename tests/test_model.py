@@ -148,8 +148,8 @@ def test_dam_header_records_training(tmp_path, fitted):
 
 
 def test_a_version_1_file_is_still_read(tmp_path, fitted, takes):
-    """Version 1 had no value_range and no shrinkage settings: it loads, trained unshrunk, and
-    synthesizes without the range clip."""
+    """Version 1 had no value_range, no shrinkage and no prior on sigma: it loads, trained unshrunk
+    and unregularized, and synthesizes without the range clip."""
     good, old = tmp_path / "good.npz", tmp_path / "v1.npz"
     save_model(fitted["dam"], good)
 
@@ -163,7 +163,8 @@ def test_a_version_1_file_is_still_read(tmp_path, fitted, takes):
     _rewrite(good, old, v1, drop=["value_range"])
     back = load_model(old)
     assert back.model_.value_range is None
-    assert back.model_.settings["shrink_level"] == 0.0 and back.model_.settings["shrink_shape"] == 0.0
+    assert {k: back.model_.settings[k] for k in ("shrink_level", "shrink_shape", "sigma_prior")} == dict.fromkeys(
+        ("shrink_level", "shrink_shape", "sigma_prior"), 0.0)
     a = takes[1][0]
     lo, hi = fitted["dam"].model_.value_range.T
     unclipped, clipped = back.predict(a).values, fitted["dam"].predict(a).values

@@ -162,10 +162,11 @@ def _from_arrays(est: DAM, meta, a) -> DAM:
     if list(meta.get("classes", CLASSES)) != list(CLASSES):
         raise DamError(f"dam model context classes {meta.get('classes')} differ from this dam's {list(CLASSES)}")
     # settings a model file predates take their defaults; a version 1 file trained without shrinkage
-    # (recorded as 0, not as today's cross-validated defaults) and has no value range (no clip)
+    # and without a prior on sigma (recorded as 0, not as today's cross-validated defaults) and has
+    # no value range (no clip)
     settings = dict(meta.get("settings", {}))
     if meta.get("model_format_version") == 1:
-        settings = {"shrink_level": 0.0, "shrink_shape": 0.0, **settings}
+        settings = {"shrink_level": 0.0, "shrink_shape": 0.0, "sigma_prior": 0.0, **settings}
     settings = {**DAM().get_params(), **settings}
     est.model_ = DamModel(controls=header(meta, "controls"), phones=header(meta, "phones"), n_modes=a["n_modes"],
                           coef=a["coef"], sigma=a["sigma"], context_cost=a["context_cost"], counts=a["counts"],
