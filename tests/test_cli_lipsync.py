@@ -16,6 +16,8 @@ from fixtures import ROOT
 
 
 SPEECH = ROOT / "dam" / "data" / "speech"
+#: DAM parameters that skip the refitted cross-validation of the prior on sigma (seconds of CPU each)
+FAST = '{"sigma_prior": 10}'
 
 
 def _run(capsys, *argv):
@@ -34,9 +36,10 @@ def corpus(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def model(corpus):
-    """A one-mode DAM trained by the command line (fast enough for the default suite)."""
+    """A one-mode DAM trained by the command line (fast enough for the default suite: the prior on
+    sigma given, so no refitted cross-validation; test_model and test_shrinkage cover that)."""
     path = corpus.parent / "tilly.dam.npz"
-    assert main(["train", str(corpus), "--out", str(path), "--max-modes", "1", "--quiet"]) == 0
+    assert main(["train", str(corpus), "--out", str(path), "--max-modes", "1", "--params", FAST, "--quiet"]) == 0
     return path
 
 
@@ -221,7 +224,8 @@ def test_eval_on_the_train_split_fits_better_than_on_test(capsys, corpus, model)
 
 def test_compare_prints_the_table_and_plots_figure_4(capsys, corpus, tmp_path):
     plot = tmp_path / "figure4.png"
-    code, out, err = _run(capsys, "compare", corpus, "--methods", "dam", "mmm", "--plot", plot, "--quiet")
+    code, out, err = _run(capsys, "compare", corpus, "--methods", "dam", "mmm", "--params", FAST, "--plot", plot,
+                          "--quiet")
     assert code == 0, err
     assert "DAM" in out and "MMM" in out and "Cohen" not in out
     assert plot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
@@ -288,7 +292,7 @@ def test_train_refuses_bad_params(capsys, corpus, tmp_path, params, words):
 def test_train_takes_any_dam_parameter(capsys, corpus, tmp_path):
     out = tmp_path / "m.npz"
     code, _, err = _run(capsys, "train", corpus, "--out", out, "--quiet",
-                        "--params", '{"exponent": 0.6, "clamp": 0.0, "max_modes": 1, "max_iter": 2}')
+                        "--params", '{"exponent": 0.6, "clamp": 0.0, "max_modes": 1, "max_iter": 2, "sigma_prior": 0}')
     assert code == 0, err
     settings = load_model(out).model_.settings
     assert (settings["exponent"], settings["clamp"], settings["max_modes"], settings["max_iter"]) == (0.6, 0.0, 1, 2)
