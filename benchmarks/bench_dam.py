@@ -42,8 +42,19 @@ from dam.synthesis.synth import choose_modes, synthesize  # noqa: E402
 
 PAPER_TRAIN_S_PER_CONTROL = 55 * 60.0     # "about 50~60 minutes per control"
 PAPER_SYNTH_S_PER_PHONE = 0.8e-3
-TARGET_TRAIN_S = 30.0
+TARGET_TRAIN_S = 90.0                     # issue 15: training with the cross-validated selection
+#: The DAM before issue 15 (DESIGN.md's starting point, unregularized), for the animemes' excursions.
+BEFORE = dict(max_modes=3, exponent=2.0, clamp=1.0, cutoff=1e-6, shrink_level=0.0, shrink_shape=0.0,
+              sigma_prior=0.0)
 TARGET_SYNTH_S_PER_PHONE = 20e-6
+
+
+def animeme_excursions(model, lo=-0.25, hi=1.25):
+    """Fraction of (unit, control) animemes leaving [lo, hi] on their own phone (u in [0, 1]), and
+    the extremes: compensating basis functions rather than mouth shapes, where they are many."""
+    u = np.linspace(0.0, 1.0, 41)
+    A = dm.animeme(u[None, None, :], model.coef[:, :, None, :].repeat(len(u), axis=2), clamp=model.settings["clamp"])
+    return float(((A.min(axis=2) < lo) | (A.max(axis=2) > hi)).mean()), float(A.min()), float(A.max())
 
 
 def timed(fn, *args, repeat=1, **kw):
@@ -107,7 +118,13 @@ def main():
               f"{sum(m.training['em_iterations'])}, hard-EM rounds {m.training['rounds']}")
         print(f"  vs paper (55 min/control x {K}): {cpu / (PAPER_TRAIN_S_PER_CONTROL * K):.2e}  "
               f"(speed-up {PAPER_TRAIN_S_PER_CONTROL * K / cpu:,.0f}x)")
-        print(f"  vs the 30 s target: {cpu / TARGET_TRAIN_S:.2f}")
+        print(f"  vs the 90 s target (selection included): {cpu / TARGET_TRAIN_S:.2f}; chosen prior on sigma "
+              f"{m.settings['sigma_prior']:g} s, modes {m.settings['max_modes']}")
+        before, cpu_b, _ = timed(DAM(**BEFORE).fit, curves, aligns)
+        for name, model in (("default", m), ("before issue 15", before.model_)):
+            frac, lo, hi = animeme_excursions(model)
+            print(f"  {name} DAM: {100 * frac:.1f}% of the animemes leave [-0.25, 1.25] on their own phone "
+                  f"(extremes {lo:.2f}, {hi:.2f})" + (f"; training {cpu_b:.1f} s" if model is not m else ""))
 
         # one E-step, ours vs dense, at the trained widths of control 0
         stack = stack_takes(aligns, curves)
@@ -154,10 +171,12 @@ def main():
             dense, cpu_ds, _ = timed(dm.concatenate_dense, ours_s.times, short.starts, short.durations,
                                      m.sigma[idx_s], m.coef[u], eps=s["eps"], delta=s["delta"], centre=s["centre"],
                                      exponent=s["exponent"], clamp=s["clamp"])
-            err = np.abs(dense - ours_s.values).max()
+            # synthesis clips to the training range; the difference left is the cut-off's truncation
+            clip = np.abs(dense - np.clip(dense, *m.value_range.T)).max()
+            err = np.abs(np.clip(dense, *m.value_range.T) - ours_s.values).max()
             print(f"  {n_short} phones: ours {cpu_os / n_short * 1e6:.1f} us/phoneme vs dense numpy "
                   f"{cpu_ds / n_short * 1e6:.0f} us/phoneme (modes fixed) -> ratio {cpu_os / cpu_ds:.4f}; "
-                  f"max difference {err:.1e}")
+                  f"max difference {err:.1e} (after the training-range clip, which moved values by up to {clip:.2f})")
         scale = []
         for n in (1000, 3000, 10000):
             al = long_alignment(test, n)
@@ -174,7 +193,7 @@ def main():
             _, cpu_ss, _ = timed(synthesize, sel.model_, long, 60.0, repeat=3)
         per_sel = cpu_ss / n_long
         print(f"\nselected DAM {SELECTED}: training {cpu_t:.1f} s [{wall_t:.1f} s] "
-              f"(vs 30 s: {cpu_t / TARGET_TRAIN_S:.2f}); synthesis {per_sel * 1e6:.1f} us per phoneme "
+              f"(vs 90 s: {cpu_t / TARGET_TRAIN_S:.2f}); synthesis {per_sel * 1e6:.1f} us per phoneme "
               f"(vs 20 us: {per_sel / TARGET_SYNTH_S_PER_PHONE:.2f}, vs paper: {per_sel / PAPER_SYNTH_S_PER_PHONE:.4f})")
 
     starts = {}

@@ -9,11 +9,12 @@ The tree is the pipeline from speech to curves, each folder a stage::
     model/       the DAM: dominance and animemes, the E-step's design and the takes' stack,
                  training (EM, modes), the fitted arrays, the estimator, model files
     synthesis/   new phones to curves: the prediction's set-up, the animeme graph and A*, synthesis
-    baselines/   Cohen–Massaro and MMM, trained and used as the DAM is
+    baselines/   Cohen–Massaro, MMM and phone-mean (the floor), trained and used as the DAM is
     evaluate/    metrics, and the paper's comparison of the methods
     show/        plots, the demo and its page
     actor/       the virtual actor: test data with ground truth, deliberately not a DAM
-    checks.py    the checks every estimator shares;  errors.py;  cli.py (the ``dam`` command)
+    checks.py    the checks every estimator shares;  errors.py;  cli.py (the ``dam`` command; its
+                 lip-sync subcommands train, synth, eval, compare in cli_lipsync.py)
 
 ``dam`` may import ``crossmap``; ``crossmap`` never imports ``dam``. Importing ``dam`` registers
 its file format (TextGrid) in crossmap's registry; the estimators load on first use
@@ -30,7 +31,8 @@ __version__ = "0.1.0"
 
 #: name -> module of the lazily imported public API
 _LAZY = {"DAM": "dam.model.dam", "CV_SELECTED": "dam.model.dam", "CohenMassaro": "dam.baselines.cohen_massaro",
-         "MMM": "dam.baselines.mmm", "load_model": "dam.model.file", "save_model": "dam.model.file",
+         "MMM": "dam.baselines.mmm", "PhoneMean": "dam.baselines.phone_mean", "load_model": "dam.model.file",
+         "save_model": "dam.model.file",
          "synthesize": "dam.synthesis.synth", "align": "dam.speech.aligner", "Aligner": "dam.speech.aligner",
          "Lexicon": "dam.phones.lexicon", "read_corpus": "dam.corpus", "write_corpus": "dam.actor.takes",
          "compare": "dam.evaluate.compare", "cross_validate": "dam.evaluate.compare", "score": "dam.evaluate.metrics",

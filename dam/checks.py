@@ -1,4 +1,5 @@
-"""Checks shared by every lip-sync estimator: training pairs, alignments, target controls.
+"""Checks shared by every lip-sync estimator: training pairs, alignments, target controls (and the
+frames every estimator lays out: :func:`frame_times`, :func:`frame_phones`).
 
 Each check raises :class:`dam.errors.DamError` naming the argument (and take) at fault, what was
 found and what was expected.
@@ -18,7 +19,7 @@ from dam.phones.alignment import Alignment
 from dam.errors import DamError
 
 __all__ = ["LENGTH_TOLERANCE_FRAMES", "as_alignment", "check_pair", "check_pairs", "check_controls", "frame_times",
-           "one_blas_thread", "target_ranges", "UnseenPhoneWarning", "warn_unseen"]
+           "frame_phones", "one_blas_thread", "target_ranges", "UnseenPhoneWarning", "warn_unseen"]
 
 #: Curves and alignment may end this many frames apart (rounding of the last frame, a trailing
 #: frame); more means they belong to different takes or one is truncated.
@@ -77,8 +78,9 @@ def check_pairs(alignments, curves_list, names: Sequence[str] | None = None) -> 
 
 
 def check_pair(alignment, curves, names: Sequence[str] | None, what: str) -> tuple[Alignment, Curves]:
-    """One take: Curves with the controls ``names`` (any order; default its own), finite values, at
-    least two frames, and phones spanning the same time. Errors start with ``what`` (``"take 3"``).
+    """One take: Curves with the controls ``names`` (any order; default its own), no infinite values
+    (NaN gaps are allowed: the estimators mask them), at least two frames, and phones spanning the
+    same time. Errors start with ``what`` (``"take 3"``).
 
     Returns the alignment and the curves reordered to ``names``.
     """
@@ -90,9 +92,10 @@ def check_pair(alignment, curves, names: Sequence[str] | None, what: str) -> tup
         raise DamError(f"{what}: controls differ from the first take's "
                        f"(missing: {', '.join(missing) or 'none'}; extra: {', '.join(extra) or 'none'})")
     c = curves if tuple(curves.controls) == tuple(names) else curves.select(names)
-    if not np.isfinite(c.values).all():
-        bad = sorted({c.controls[k] for k in np.flatnonzero(~np.isfinite(c.values).all(axis=0))})
-        raise DamError(f"{what}: NaN or infinite values in {', '.join(bad)}")
+    # NaN is a gap in the capture, which the estimators mask; an infinite value is a fault
+    if np.isinf(c.values).any():
+        bad = sorted({c.controls[k] for k in np.flatnonzero(np.isinf(c.values).any(axis=0))})
+        raise DamError(f"{what}: infinite values in {', '.join(bad)}")
     if c.n_frames < 2:
         raise DamError(f"{what}: {c.n_frames} frame(s); a take needs at least 2")
     a = as_alignment(alignment, f"{what}'s alignment")
@@ -110,6 +113,11 @@ def frame_times(alignment: Alignment, fps: float) -> np.ndarray:
     if not (np.isfinite(fps) and fps > 0):
         raise DamError(f"fps must be a positive number, got {fps!r}")
     return np.arange(int(np.floor(alignment.end * fps + 1e-9)) + 1) / fps
+
+
+def frame_phones(times, starts) -> np.ndarray:
+    """(n_frames,) index of the phone each frame lies in (the first / last phone beyond the ends)."""
+    return np.clip(np.searchsorted(starts, times, side="right") - 1, 0, len(starts) - 1)
 
 
 def target_ranges(names: Sequence[str], rig=None, ranges=None) -> np.ndarray | None:

@@ -1,4 +1,5 @@
-"""The ``dam`` command line: a thin layer over the library.
+"""The ``dam`` command line: a thin layer over the library (the lip-sync commands train, synth,
+eval and compare in :mod:`dam.cli_lipsync`).
 
 Bad input ends with exit code 2 and one line on stderr, never a traceback.
 
@@ -7,6 +8,7 @@ Examples::
     dam corpus --out corpus                      # 100 takes: 80 train, 20 test
     dam corpus --out small --takes 10 --seed 3 --character moss --fps 30
     dam corpus --out ict --takes 20 --character ../shared/external/ict-facekit
+    dam corpus --out measured --fps 25 --channel --styles context   # what a user's tracker and aligner see
     dam info corpus/takes/take000.TextGrid       # phones, words, duration of an alignment
     dam align take1.wav --transcript take1.txt --out take1.TextGrid
     dam align take2.flac --out take2.TextGrid --json   # no transcript: recognized, then aligned
@@ -17,6 +19,7 @@ Examples::
     dam synth tilly.dam.npz --audio line.wav --transcript line.txt --rig meshes/tilly --out line.glb
     dam eval tilly.dam.npz corpus --json                     # scores on the test takes
     dam compare corpus --plot figure4.png                    # DAM vs Cohen-Massaro vs MMM
+    dam compare measured --curves .measured.csv --textgrid .aligned.TextGrid --truth .truth.csv
 """
 
 from __future__ import annotations
@@ -26,6 +29,8 @@ from pathlib import Path
 
 from crossmap.cli import add_batch_options, parser_from_doc, print_summary, run
 
+from dam.cli_lipsync import add_lipsync
+
 __all__ = ["main"]
 
 
@@ -34,17 +39,34 @@ def _cmd_corpus(args) -> None:
 
     from dam.actor.takes import write_corpus
 
+    channel = _channel(args)   # checked before the rigs load
     character, actor = load_character(args.character), load_character(args.actor)
 
     manifest = write_corpus(args.out, n_takes=args.takes, seed=args.seed, character=character, actor=actor,
                             character_name=args.character, actor_name=args.actor, fps=args.fps,
-                            label_swaps=args.label_swaps, progress=not args.quiet)
+                            label_swaps=args.label_swaps, styles=args.styles, channel=channel,
+                            progress=not args.quiet)
     info = json.loads(Path(manifest).read_text())
     summary = {"manifest": str(manifest), "takes": len(info["takes"]), "train": len(info["train"]),
                "test": len(info["test"]), "train_minutes": round(info["train_duration_s"] / 60, 2)}
     print(json.dumps(summary) if args.json else
           f"wrote {summary['takes']} takes ({summary['train']} train, {summary['test']} test, "
           f"{summary['train_minutes']} min of training speech) -> {manifest}")
+
+
+def _channel(args):
+    """The measurement channel of ``dam corpus``: --channel's values, overridden one by one."""
+    import dataclasses
+
+    from dam.actor.channel import REALISTIC, Channel
+    from dam.errors import DamError
+
+    base = REALISTIC if args.channel else Channel()
+    given = {f.name: getattr(args, f.name) for f in dataclasses.fields(Channel) if getattr(args, f.name) is not None}
+    channel = dataclasses.replace(base, **given)
+    if args.measure is not None and not channel.on:
+        raise DamError("--measure chooses how the channel measures the curves: give --channel or a channel option")
+    return channel
 
 
 def _cmd_info(args) -> None:
@@ -73,6 +95,31 @@ def build_parser():
     p.add_argument("--fps", type=float, default=60.0, help="capture frame rate (default 60)")
     p.add_argument("--label-swaps", type=float, default=0.0, metavar="P",
                    help="probability per take of a swapped-label fault (default 0)")
+    p.add_argument("--styles", choices=("random", "context"), default="random",
+                   help="articulation style of each phone occurrence: drawn at random (default) or from the "
+                        "prosody: lexical stress, function words, the phrase's nuclear accent, speaking rate")
+    g = p.add_argument_group(
+        "measurement channel", "what a user's video tracker, retargeting and forced aligner make of each take, "
+        "written beside the untouched truth as <id>.tracked.c3d, <id>.measured.csv (curves retargeted from the "
+        "tracked capture) and <id>.aligned.TextGrid; train on them with --curves .measured.csv --textgrid "
+        ".aligned.TextGrid and score with --truth .truth.csv (see dam/actor/channel.py)")
+    g.add_argument("--channel", action="store_true",
+                   help="switch it on with realistic values: --tracker-noise 0.7 --lost-frames 0.02 "
+                        "--aligner-error 25 --short-pauses 0.06 --av-offset 20 (each can be overridden)")
+    g.add_argument("--tracker-noise", type=float, metavar="MM",
+                   help="RMS tracker noise per marker coordinate, temporally correlated (0.1 s AR(1), "
+                        "a Lorentzian spectrum with its corner at 1.6 Hz)")
+    g.add_argument("--lost-frames", type=float, metavar="FRACTION",
+                   help="fraction of frames where the tracker loses the face, in runs of 0.1-0.5 s")
+    g.add_argument("--aligner-error", type=float, metavar="MS",
+                   help="mean absolute phone-boundary error (Laplace), snapped to 10 ms, phones >= 30 ms")
+    g.add_argument("--short-pauses", type=float, metavar="P",
+                   help="probability of a 40-70 ms pause split out at a word boundary inside a phrase")
+    g.add_argument("--av-offset", type=float, metavar="MS",
+                   help="standard deviation of the constant audio-visual offset of each take")
+    g.add_argument("--measure", choices=("trained", "key-face"),
+                   help="route retargeting the tracked captures: trained (fitted on the training takes' "
+                        "truth, the default) or key-face (keys.c3d, no truth used)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--json", action="store_true", help="print a JSON summary")
     p.set_defaults(func=_cmd_corpus)
@@ -98,7 +145,7 @@ def build_parser():
     p.add_argument("--json", action="store_true", help="print the batch report as JSON")
     p.set_defaults(func=_cmd_align_batch)
 
-    _add_lipsync(sub)
+    add_lipsync(sub)
 
     p = sub.add_parser("demo", help="the whole pipeline on the bundled data, ending in OUT/index.html")
     p.add_argument("--out", default="out", help="output folder (default out/)")
@@ -108,248 +155,6 @@ def build_parser():
     p.add_argument("--json", action="store_true", help="print a JSON summary")
     p.set_defaults(func=_cmd_demo)
     return parser
-
-
-#: --method spellings -> dam.evaluate.compare.METHODS keys
-_METHODS = {"dam": "dam", "cohen-massaro": "cohen_massaro", "mmm": "mmm"}
-
-
-def _add_lipsync(sub) -> None:
-    def corpus_options(p):
-        p.add_argument("corpus", help="corpus folder: manifest.json (train/test ids), takes/<id>.TextGrid, "
-                                      "takes/<id><SUFFIX> curves")
-        p.add_argument("--curves", default=".truth.csv", metavar="SUFFIX",
-                       help="suffix of the curve files (default .truth.csv; e.g. .retarget.csv)")
-
-    def rig_option(p, what):
-        p.add_argument("--rig", help=f"character rig (path or name) {what}; default: the manifest's character")
-
-    p = sub.add_parser("train", help="train a lip-sync model on a corpus's train takes")
-    corpus_options(p)
-    p.add_argument("--out", required=True, help="model file to write (.npz), atomically")
-    p.add_argument("--method", choices=list(_METHODS), default="dam", help="dam (default), cohen-massaro or mmm")
-    p.add_argument("--degree", type=int, help="DAM: animeme polynomial degree (default 3)")
-    p.add_argument("--max-modes", type=int, help="DAM: most modes per phone (default 3)")
-    _params_option(p)
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
-    p.add_argument("--json", action="store_true", help="print a JSON summary")
-    p.set_defaults(func=_cmd_train)
-
-    p = sub.add_parser("synth", help="lip-sync curves for a TextGrid, or for recorded speech")
-    p.add_argument("model", help="model file (dam train)")
-    speech = p.add_mutually_exclusive_group(required=True)
-    speech.add_argument("--textgrid", metavar="FILE", help="phones to animate (TextGrid, a phones tier)")
-    speech.add_argument("--audio", metavar="FILE", help="recorded speech, aligned first (WAV, FLAC, OGG)")
-    given = p.add_mutually_exclusive_group()
-    given.add_argument("--text", help="with --audio: the transcript as a string (default: recognized)")
-    given.add_argument("--transcript", metavar="FILE", help="with --audio: the transcript as a UTF-8 text file")
-    p.add_argument("--lexicon", metavar="FILE", help="with --audio: user pronunciations, CMUdict format")
-    p.add_argument("--fps", type=float, help="frame rate of the curves (default: the model's training rate)")
-    p.add_argument("--rig", help="character rig (path or name): clips to its ranges; needed for .glb")
-    p.add_argument("--reduce", type=float, metavar="TOL", help="keyframe reduction tolerance (.anim .json .glb .gltf)")
-    p.add_argument("--out", required=True,
-                   help="curves to write; the suffix picks the format (.csv .npz .anim .glb .json); - is CSV on stdout")
-    p.add_argument("--json", action="store_true", help="print a JSON summary (not with --out -)")
-    p.set_defaults(func=_cmd_synth)
-
-    p = sub.add_parser("eval", help="score a model on a corpus split (NRMSE, correlation, peaks, closures)")
-    p.add_argument("model", help="model file (dam train)")
-    corpus_options(p)
-    p.add_argument("--split", choices=("train", "test"), default="test", help="takes to score (default test)")
-    rig_option(p, "for the bilabial closure rate")
-    p.add_argument("--json", action="store_true", help="print JSON (per control too)")
-    p.set_defaults(func=_cmd_eval)
-
-    p = sub.add_parser("compare", help="train DAM, Cohen-Massaro and MMM on the train takes, score on the test takes")
-    corpus_options(p)
-    p.add_argument("--methods", nargs="+", choices=list(_METHODS), default=list(_METHODS),
-                   help="methods to compare (default all three)")
-    rig_option(p, "for the closure rate and clipping")
-    _params_option(p)
-    p.add_argument("--plot", metavar="OUT.png", help="write the paper's Figure 4 for the first test take")
-    p.add_argument("--control", default="jawOpen", help="control of the plot (default jawOpen)")
-    p.add_argument("--quiet", action="store_true", help="no progress bars")
-    p.add_argument("--json", action="store_true", help="print JSON")
-    p.set_defaults(func=_cmd_compare)
-
-
-def _params_option(p) -> None:
-    from dam.model.dam import CV_SELECTED
-
-    p.add_argument("--params", metavar="JSON",
-                   help="DAM: any training parameters as a JSON object, e.g. "
-                        f"'{json.dumps(CV_SELECTED)}' (dam.model.dam.CV_SELECTED: the cross-validated "
-                        "choice on the virtual actor, benchmarks/dam_select.py)")
-
-
-def _dam_params(args) -> dict:
-    """The DAM parameters of --params, --degree and --max-modes, checked against the estimator's."""
-    from dam.errors import DamError
-    from dam.model.dam import DAM
-
-    params = {}
-    if getattr(args, "params", None) is not None:
-        try:
-            params = json.loads(args.params)
-        except json.JSONDecodeError as e:
-            raise DamError(f"--params is not JSON ({e.msg} at character {e.pos})") from None
-        if not isinstance(params, dict):
-            raise DamError('--params must be a JSON object {"name": value, ...}')
-    params.update({k: v for k, v in (("degree", getattr(args, "degree", None)),
-                                     ("max_modes", getattr(args, "max_modes", None))) if v is not None})
-    unknown = sorted(set(params) - set(DAM().get_params()))
-    if unknown:
-        raise DamError(f"--params: DAM has no parameter(s) {', '.join(unknown)}; "
-                       f"it has {', '.join(sorted(DAM().get_params()))}")
-    return params
-
-
-def _corpus_rig(corpus, rig: str | None):
-    """The rig of ``--rig``, or the character the manifest names when this install has it (else None)."""
-    from crossmap.characters import load_character
-    from crossmap.errors import CrossmapError
-
-    if rig is not None:
-        return load_character(rig)
-    name = corpus.manifest.get("character")
-    if isinstance(name, str):
-        try:
-            return load_character(name)
-        except CrossmapError:
-            pass
-    return None
-
-
-def _check_out_folder(out: str) -> None:
-    """Long work writes at the end: refuse an output whose folder is missing before doing it."""
-    from crossmap.errors import FileAccessError
-
-    if out != "-" and not Path(out).resolve().parent.is_dir():
-        raise FileAccessError(out, "its folder does not exist")
-
-
-def _cmd_train(args) -> None:
-    from dam.corpus import read_corpus
-    from dam.errors import DamError
-    from dam.evaluate.compare import METHODS
-    from dam.model.file import save_model
-
-    method = _METHODS[args.method]
-    params = _dam_params(args)
-    if params and method != "dam":
-        raise DamError("--degree, --max-modes and --params apply to --method dam")
-    if Path(args.out).suffix.lower() != ".npz":
-        raise DamError(f"--out {args.out}: a model file is .npz")
-    _check_out_folder(args.out)
-    estimator = METHODS[method](**params)
-    corpus = read_corpus(args.corpus, curves=args.curves)
-    pairs = corpus.pairs("train", progress=not args.quiet)
-    alignments, curves = zip(*pairs)
-    estimator.fit(list(alignments), list(curves), progress=not args.quiet)
-    save_model(estimator, args.out)
-    summary = {"out": str(args.out), "method": args.method, "n_takes": len(pairs),
-               "n_frames": int(sum(c.n_frames for c in curves)), "controls": list(estimator.controls_)}
-    if method == "dam":
-        m = estimator.model_
-        summary.update(n_phones=len(m.phones), n_modes=m.n_units,
-                       relative_residual=round(m.training["relative_residual"], 6),
-                       seconds=m.training["seconds"])
-    if args.json:
-        print(json.dumps(summary))
-    else:
-        extra = (f", {summary['n_phones']} phones, {summary['n_modes']} modes, relative residual "
-                 f"{summary['relative_residual']:.4f}, {summary['seconds']:.1f} s" if method == "dam" else "")
-        print(f"trained {args.method} on {summary['n_takes']} takes ({summary['n_frames']} frames, "
-              f"{len(summary['controls'])} controls{extra}) -> {args.out}")
-
-
-def _cmd_synth(args) -> None:
-    import sys
-
-    from crossmap.characters import load_character
-    from crossmap.io import curves_options, save
-
-    from dam.errors import DamError
-    from dam.model.file import load_model
-
-    if args.audio is None and (args.text is not None or args.transcript is not None or args.lexicon is not None):
-        raise DamError("--text, --transcript and --lexicon go with --audio")
-    if args.out == "-" and args.json:
-        raise DamError("--json prints to stdout, where --out - writes the curves")
-    rig = None if args.rig is None else load_character(args.rig)
-    options = {} if args.out == "-" else curves_options(args.out, reduce=args.reduce, rig=rig)
-    if args.out == "-" and args.reduce is not None:
-        raise DamError("--reduce applies to .anim .json .glb .gltf, not CSV on stdout")
-    _check_out_folder(args.out)
-    model = load_model(args.model)
-    lacking = [] if rig is None else [c for c in model.controls_ if c not in rig.controls]
-    if lacking:
-        raise DamError(f"--rig {args.rig} lacks the model's controls {', '.join(lacking)}")
-    if args.textgrid is not None:
-        from dam.phones.alignment import read_textgrid
-
-        alignment = read_textgrid(args.textgrid)
-    else:
-        from dam.speech.aligner import align, read_transcript
-
-        text = read_transcript(args.transcript) if args.transcript is not None else args.text
-        alignment = align(args.audio, text, lexicon=args.lexicon)
-    curves = model.predict(alignment, args.fps, rig=rig)
-    if args.out == "-":
-        save(curves, sys.stdout, format="curves-csv")
-        return
-    save(curves, args.out, **options)
-    summary = {"out": str(args.out), "n_frames": curves.n_frames, "fps": curves.fps, "n_phones": len(alignment),
-               "duration_s": round(alignment.end, 3), "controls": list(curves.controls)}
-    print(json.dumps(summary) if args.json else
-          f"synthesized {len(alignment)} phones, {curves.n_frames} frames at {curves.fps:g} fps -> {args.out}")
-
-
-def _cmd_eval(args) -> None:
-    from dam.corpus import read_corpus
-    from dam.evaluate.compare import METHODS, format_table
-    from dam.evaluate.metrics import score
-    from dam.checks import check_controls
-    from dam.model.file import load_model
-
-    model = load_model(args.model)
-    corpus = read_corpus(args.corpus, curves=args.curves)
-    rig = _corpus_rig(corpus, args.rig)
-    pairs = corpus.pairs(args.split)
-    check_controls(model, pairs[0][1].controls)
-    alignments, truths = [a for a, _ in pairs], [c for _, c in pairs]
-    predictions = [model.predict(a, c.fps, rig=rig) for a, c in pairs]
-    scores, truth = score(truths, predictions, alignments, rig=rig), score(truths, truths, alignments, rig=rig)
-    name = next(m for m, cls in METHODS.items() if isinstance(model, cls))
-    if args.json:
-        print(json.dumps({"model": str(args.model), "split": args.split, "n_takes": len(pairs),
-                          "method": name, **scores.as_dict(), "truth_closure_rate": truth.closure_rate}))
-    else:
-        print(f"{args.model} on the {len(pairs)} {args.split} takes of {args.corpus}:")
-        print(format_table({name: scores}, truth))
-
-
-def _cmd_compare(args) -> None:
-    from dam.corpus import read_corpus
-    from dam.evaluate.compare import METHODS, compare
-
-    params = _dam_params(args)
-    if args.plot is not None:
-        _check_out_folder(args.plot)
-    corpus = read_corpus(args.corpus, curves=args.curves)
-    rig = _corpus_rig(corpus, args.rig)
-    train, test = corpus.pairs("train", progress=not args.quiet), corpus.pairs("test")
-    methods = {_METHODS[m]: METHODS[_METHODS[m]](**(params if m == "dam" else {})) for m in args.methods}
-    result = compare(train, test, methods=methods, rig=rig, progress=not args.quiet)
-    if args.plot is not None:
-        result.plot(args.plot, control=args.control)
-    if args.json:
-        print(json.dumps({"corpus": str(args.corpus), "n_train_takes": len(train), **result.as_dict()}))
-    else:
-        print(f"trained on {len(train)} takes, scored on {len(test)} held-out takes of {args.corpus}:")
-        print(result.table())
-        if args.plot is not None:
-            print(f"Figure 4 ({args.control}) -> {args.plot}")
 
 
 def _cmd_demo(args) -> None:

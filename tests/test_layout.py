@@ -121,7 +121,7 @@ def kind_files(tmp_path_factory):
     return paths
 
 
-@pytest.mark.parametrize("kind", ["mapper", "dam", "cohen_massaro", "mmm"])
+@pytest.mark.parametrize("kind", ["mapper", "dam", "cohen_massaro", "mmm", "phone_mean"])
 @pytest.mark.parametrize("first", ["crossmap", "dam"])
 def test_every_file_kind_loads_in_a_fresh_interpreter(kind_files, kind, first):
     """`import X; crossmap.load(path)` reads every NPZ kind, whichever package was imported first."""
@@ -130,7 +130,8 @@ def test_every_file_kind_loads_in_a_fresh_interpreter(kind_files, kind, first):
     assert out.stdout.strip() == _TYPE[kind]
 
 
-_TYPE = {"mapper": "CrossMapper", "dam": "DAM", "cohen_massaro": "CohenMassaro", "mmm": "MMM"}
+_TYPE = {"mapper": "CrossMapper", "dam": "DAM", "cohen_massaro": "CohenMassaro", "mmm": "MMM",
+         "phone_mean": "PhoneMean"}
 _TRAIN = """
 import numpy as np, crossmap
 from dam import {cls}
@@ -155,4 +156,5 @@ crossmap.save(CrossMapper(rig=crossmap.load_character("tilly")).fit(capture), {p
     "dam": _TRAIN.replace("{cls}", "DAM").replace("{params}", "max_modes=1, max_iter=3"),
     "cohen_massaro": _TRAIN.replace("{cls}", "CohenMassaro").replace("{params}", "max_nfev=3"),
     "mmm": _TRAIN.replace("{cls}", "MMM").replace("{params}", "refine=False"),
+    "phone_mean": _TRAIN.replace("{cls}", "PhoneMean").replace("{params}", ""),
 }

@@ -80,13 +80,22 @@ def cohen_massaro_curves(times, starts, durations, target, log_alpha, log_scale_
     return F, (pattern, w, np.where(before, d_scale, 0.0), np.where(before, 0.0, d_scale), -d_scale * log_ratio)
 
 
+#: Iterations of each trust-region subproblem (lsmr). With 10 function evaluations, 5 fit the held-out
+#: takes better than 30 did and 17x faster (default corpus, benchmarks/RESULTS.md): stopping early
+#: regularizes the 4L + 1 parameters of each control.
+_LSMR_ITER = 5
+
+
 def _cm_fit_control(stack, c, x0, cutoff, bounds, max_nfev):
-    """least_squares over [T, log α, log τ₀←, log τ₀→] per phone and log c, for one control."""
+    """least_squares over [T, log α, log τ₀←, log τ₀→] per phone and log c, for one control;
+    frames where ``c`` is NaN (gaps) are left out of the residual."""
     from scipy import sparse
     from scipy.optimize import least_squares
 
     L = len(stack.phones)
     labels = stack.labels
+    seen = np.isfinite(c).astype(np.float64)
+    c = np.where(seen > 0, c, 0.0)
 
     def run(x, jac):
         return cohen_massaro_curves(stack.times, stack.starts, stack.durations, x[:L][labels], x[L:2 * L][labels],
@@ -99,13 +108,15 @@ def _cm_fit_control(stack, c, x0, cutoff, bounds, max_nfev):
         rows, lab = pattern.rows, labels[pattern.cols]
         spread = w * (x[:L][lab] - F[rows])                          # ∂F/∂l_j = w_j (T_j − F)
         # five entries per (frame, phone) pair, kept in the pattern's frame-major order: CSR as is
-        data = np.column_stack([w, spread, spread * dl_ant, spread * dl_car, spread * dl_c]).ravel()
+        data = (np.column_stack([w, spread, spread * dl_ant, spread * dl_car, spread * dl_c])
+                * seen[rows][:, None]).ravel()
         colidx = (lab[:, None] + np.array([0, L, 2 * L, 3 * L, 0])).ravel()
         colidx[4::5] = 4 * L
         return sparse.csr_matrix((data, colidx, pattern.indptr * 5), shape=(len(stack.times), 4 * L + 1))
 
-    res = least_squares(lambda x: run(x, False) - c, x0, jac=jac, bounds=bounds, method="trf", tr_solver="lsmr",
-                        tr_options={"maxiter": 30}, x_scale="jac", max_nfev=max_nfev)
+    res = least_squares(lambda x: (run(x, False) - c) * seen, x0, jac=jac, bounds=bounds, method="trf",
+                        tr_solver="lsmr",
+                        tr_options={"maxiter": _LSMR_ITER}, x_scale="jac", max_nfev=max_nfev)
     return res.x, float(2 * res.cost)
 
 
@@ -122,7 +133,8 @@ class CohenMassaro(BaseEstimator):
     cutoff : float
         Dominance (relative to α) below which a phone is ignored at a frame.
     max_nfev : int
-        Function evaluations per control for least_squares.
+        Function evaluations per control for least_squares (early stopping: 10 fits held-out
+        takes better than 100; benchmarks/RESULTS.md).
 
     Attributes
     ----------
@@ -142,7 +154,7 @@ class CohenMassaro(BaseEstimator):
     }
 
     def __init__(self, *, exponent=1.0, exponent_bounds=(0.8, 3.0), scale_bounds=(0.005, 0.3), cutoff=1e-6,
-                 max_nfev=100):
+                 max_nfev=10):
         self.exponent, self.exponent_bounds, self.scale_bounds = exponent, exponent_bounds, scale_bounds
         self.cutoff, self.max_nfev = cutoff, max_nfev
 

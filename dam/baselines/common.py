@@ -4,39 +4,38 @@ from __future__ import annotations
 
 import numpy as np
 
+from dam.checks import frame_phones
 from dam.errors import DamError
 
-__all__ = ["frame_phones", "phone_stats", "training_phones", "check_array"]
-
-
-def frame_phones(times, starts) -> np.ndarray:
-    """(n_frames,) index of the phone each frame lies in (the first / last phone beyond the ends)."""
-    return np.clip(np.searchsorted(starts, times, side="right") - 1, 0, len(starts) - 1)
+__all__ = ["phone_stats", "training_phones", "check_array"]
 
 
 def phone_stats(alignments, curves, phones):
     """Per trained phone: mean and variance of every control over its frames, occurrence count and mean duration."""
     index = {p: i for i, p in enumerate(phones)}
     K = curves[0].n_controls
-    n = np.zeros(len(phones))
     s1 = np.zeros((len(phones), K))
     s2 = np.zeros((len(phones), K))
     counts = np.zeros(len(phones), dtype=np.int64)
     dur = np.zeros(len(phones))
+    n = np.zeros((len(phones), K))
     for a, c in zip(alignments, curves):
         lab = np.array([index[p] for p in a.labels])
         own = lab[frame_phones(c.times, a.starts)]
-        np.add.at(n, own, 1.0)
-        np.add.at(s1, own, c.values)
-        np.add.at(s2, own, c.values ** 2)
+        seen = np.isfinite(c.values)                   # NaN gaps do not count
+        v = np.where(seen, c.values, 0.0)
+        np.add.at(n, own, seen.astype(np.float64))
+        np.add.at(s1, own, v)
+        np.add.at(s2, own, v ** 2)
         np.add.at(counts, lab, 1)
         np.add.at(dur, lab, a.durations)
     # a phone too short to hold a frame takes the global statistics
-    glob_mean = s1.sum(0) / n.sum()
-    glob_var = s2.sum(0) / n.sum() - glob_mean ** 2
-    safe = np.maximum(n, 1)[:, None]
-    mean = np.where(n[:, None] > 0, s1 / safe, glob_mean)
-    var = np.where(n[:, None] > 1, s2 / safe - (s1 / safe) ** 2, glob_var)
+    total = np.maximum(n.sum(0), 1.0)
+    glob_mean = s1.sum(0) / total
+    glob_var = s2.sum(0) / total - glob_mean ** 2
+    safe = np.maximum(n, 1)
+    mean = np.where(n > 0, s1 / safe, glob_mean)
+    var = np.where(n > 1, s2 / safe - (s1 / safe) ** 2, glob_var)
     return mean, np.maximum(var, 0.0), counts, dur / np.maximum(counts, 1), np.maximum(glob_var, 0.0)
 
 

@@ -4,10 +4,11 @@
 Gaussian (mean μ, variance s²); the trajectory of a sequence minimises
 ``(y − μ)ᵀ Q (y − μ) + λ ‖W y‖²`` with ``Q = DᵀΣ⁻¹D`` (``D`` the duration weighting
 ``d̄ / d_j`` of each frame's phone, Σ the variances) and ``W`` the ``order``-th difference
-operator in absolute time: a banded solve per control. λ (per control) is chosen on a
-validation split of the training takes. The means are then refined for resynthesis error: the
-trajectory is linear in μ, so the minimiser that gradient descent on that error approaches is
-computed exactly, by linear least squares.
+operator in absolute time: a banded solve per control. The means are refined for resynthesis
+error: the trajectory is linear in μ, so the minimiser that gradient descent on that error
+approaches is computed exactly, by linear least squares. λ (per control) is chosen by grouped
+K-fold cross-validation over all training takes: since ``y = Zμ``, each fold's error for each λ
+follows from per-fold sums ``ZᵀZ``, ``Zᵀc`` (the variances, which shape ``Z``, from all takes).
 """
 
 
@@ -24,8 +25,8 @@ from crossmap.core.curves import Curves
 from crossmap.maths.smoothing import difference_gram
 from crossmap.validation import check_params
 
-from dam.baselines.common import check_array, frame_phones, phone_stats, training_phones
-from dam.checks import check_pairs, one_blas_thread
+from dam.baselines.common import check_array, phone_stats, training_phones
+from dam.checks import check_pairs, frame_phones, one_blas_thread
 from dam.errors import DamError
 from dam.model.file import header, register_model
 from dam.synthesis.request import request
@@ -84,14 +85,14 @@ class MMM(BaseEstimator):
         Order of the difference operator W (2: penalise acceleration).
     lambdas : sequence of float, optional
         Candidate λ (in s^(2·order)); default a log grid.
-    validation : float
-        Fraction of the training takes held out to choose λ.
+    cv_folds : int
+        λ is chosen by grouped K-fold cross-validation over all training takes, this many folds.
     refine : bool
         Refine the means for resynthesis error (exactly; see the module docstring).
     var_floor : float
         Variance floor relative to each control's variance.
     random_state : int
-        Which takes are held out.
+        Which takes form each fold.
 
     Attributes
     ----------
@@ -100,17 +101,17 @@ class MMM(BaseEstimator):
     lambda_ : (n_controls,) chosen λ
     mean_duration_, fps_ : float
     counts_ : (n_phones,)
-    validation_error_ : (n_lambdas, n_controls) RMSE on the held-out takes
+    validation_error_ : (n_lambdas, n_controls) cross-validated RMSE of each candidate λ
     """
 
     _parameter_constraints = {
         "order": [Interval(Integral, 1, None, closed="left")], "lambdas": ["array-like", None],
-        "validation": [Interval(Real, 0, 1, closed="neither")], "refine": ["boolean"],
+        "cv_folds": [Interval(Integral, 2, None, closed="left")], "refine": ["boolean"],
         "var_floor": [Interval(Real, 0, None, closed="left")], "random_state": [Interval(Integral, 0, None, closed="left")],
     }
 
-    def __init__(self, *, order=2, lambdas=None, validation=0.2, refine=True, var_floor=1e-3, random_state=0):
-        self.order, self.lambdas, self.validation, self.refine = order, lambdas, validation, refine
+    def __init__(self, *, order=2, lambdas=None, cv_folds=5, refine=True, var_floor=1e-3, random_state=0):
+        self.order, self.lambdas, self.cv_folds, self.refine = order, lambdas, cv_folds, refine
         self.var_floor, self.random_state = var_floor, random_state
 
     def _grid(self):
@@ -125,23 +126,30 @@ class MMM(BaseEstimator):
         own = frame_phones(c.times, a.starts)
         return lab[own], a.durations[own]
 
-    def _fit_means(self, alignments, curves, index, mean0, var, lam, mean_dur):
-        """Means minimising the resynthesis error over the takes, per control, for the given λ (K,)."""
+    def _statistics(self, alignments, curves, index, mean0, var, lam, mean_dur, folds, n_folds: int):
+        """The trajectory is ``y = Z μ`` (:func:`mmm_curves`' ``rhs_columns``): per fold of takes and
+        control, ``ZᵀZ (L, L)``, ``Zᵀc (L,)`` and ``c·c`` over the observed frames, for λ (K,)."""
         L, K = mean0.shape
-        mean = mean0.copy()
-        for k in range(K):
-            G = np.zeros((L, L))
-            b = np.zeros(L)
-            for a, c in zip(alignments, curves):
-                ph, dur = self._frames(c, a, index)
+        G, b, cc = np.zeros((n_folds, K, L, L)), np.zeros((n_folds, K, L)), np.zeros((n_folds, K))
+        for a, c, f in zip(alignments, curves, folds):
+            ph, dur = self._frames(c, a, index)
+            for k in range(K):
                 Z = mmm_curves(ph, dur, mean0[:, k], var[:, k], lam[k], order=self.order, fps=c.fps,
                                mean_duration=mean_dur, rhs_columns=True)
-                G += Z.T @ Z
-                b += Z.T @ c.values[:, k]
-            # a weak pull to the plain means keeps phones that barely influence any frame determined
-            ridge = 1e-6 * max(np.trace(G) / L, 1e-12)
-            mean[:, k] = np.linalg.solve(G + ridge * np.eye(L), b + ridge * mean0[:, k])
-        return mean
+                seen = np.isfinite(c.values[:, k])
+                Z, y = Z[seen], c.values[seen, k]
+                G[f, k] += Z.T @ Z
+                b[f, k] += Z.T @ y
+                cc[f, k] += y @ y
+        return G, b, cc
+
+    @staticmethod
+    def _refined(G, b, mean0):
+        """Means minimising the resynthesis error ``‖Zμ − c‖²`` of one control, from its ``ZᵀZ`` and
+        ``Zᵀc``; a weak pull to the plain means ``mean0`` keeps phones that barely influence any frame determined."""
+        L = len(mean0)
+        ridge = 1e-6 * max(np.trace(G) / L, 1e-12)
+        return np.linalg.solve(G + ridge * np.eye(L), b + ridge * mean0)
 
     def _synth(self, fps, ph, dur, mean, var, lam, mean_dur):
         return np.column_stack([mmm_curves(ph, dur, mean[:, k], var[:, k], lam[k], order=self.order, fps=fps,
@@ -152,44 +160,43 @@ class MMM(BaseEstimator):
         """Train on takes: ``X`` their phone alignments, ``y`` their control curves (crossmap.Curves)."""
         from crossmap.progress import track
 
+        from dam.model.selection import take_folds
+
         check_params(self, DamError)
         alignments, curves = check_pairs(X, y)
         grid = self._grid()
         phones = training_phones(alignments)
         index = {p: i for i, p in enumerate(phones)}
-        n = len(curves)
-        held = np.zeros(n, bool)
-        if n >= 2:
-            order = np.random.default_rng(self.random_state).permutation(n)
-            held[order[:max(1, int(round(self.validation * n)))]] = True
-        fit_idx, val_idx = np.flatnonzero(~held), np.flatnonzero(held)
-        if len(val_idx) == 0:
-            val_idx = fit_idx
-        K = curves[0].n_controls
+        n, K = len(curves), curves[0].n_controls
+        # grouped K-fold over all training takes (one take alone: its error is its training error)
+        n_folds = min(int(self.cv_folds), n)
+        folds = take_folds(n, n_folds, self.random_state) if n > 1 else np.zeros(1, dtype=np.int64)
+        n_folds = max(n_folds, 1)
 
         def stats(idx):
             mean, var, counts, _, gvar = phone_stats([alignments[i] for i in idx], [curves[i] for i in idx], phones)
-            var = np.maximum(var, self.var_floor * gvar + 1e-12)
-            return mean, var, counts
+            return mean, np.maximum(var, self.var_floor * gvar + 1e-12), counts
 
-        all_d = np.concatenate([a.durations for a in alignments])
-        mean_dur = float(all_d.mean())
-        mean_f, var_f, _ = stats(fit_idx)
-        errors = np.zeros((len(grid), K))
-        for g, lam in enumerate(track(grid, desc="MMM lambda", unit="lambda", enabled=progress)):
-            lamk = np.full(K, lam)
-            mean = (self._fit_means([alignments[i] for i in fit_idx], [curves[i] for i in fit_idx], index, mean_f,
-                                    var_f, lamk, mean_dur) if self.refine else mean_f)
-            sse, count = np.zeros(K), 0
-            for i in val_idx:
-                ph, dur = self._frames(curves[i], alignments[i], index)
-                y = self._synth(curves[i].fps, ph, dur, mean, var_f, lamk, mean_dur)
-                sse += ((y - curves[i].values) ** 2).sum(axis=0)
-                count += len(y)
-            errors[g] = np.sqrt(sse / count)
-        lam = grid[np.argmin(errors, axis=0)]
+        mean_dur = float(np.concatenate([a.durations for a in alignments]).mean())
         mean0, var, counts = stats(np.arange(n))
-        mean = self._fit_means(alignments, curves, index, mean0, var, lam, mean_dur) if self.refine else mean0
+        fold_means = [stats(np.flatnonzero(folds != f))[0] if n_folds > 1 else mean0 for f in range(n_folds)]
+        sse = np.zeros((len(grid), K))
+        for g, lam in enumerate(track(grid, desc="MMM lambda", unit="lambda", enabled=progress)):
+            G, b, cc = self._statistics(alignments, curves, index, mean0, var, np.full(K, lam), mean_dur, folds,
+                                        n_folds)
+            for f in range(n_folds):
+                rest = slice(None) if n_folds == 1 else np.arange(n_folds) != f
+                for k in range(K):
+                    m = (self._refined(G[rest, k].sum(0), b[rest, k].sum(0), fold_means[f][:, k]) if self.refine
+                         else fold_means[f][:, k])
+                    sse[g, k] += m @ G[f, k] @ m - 2 * b[f, k] @ m + cc[f, k]
+        n_seen = np.maximum(sum(np.isfinite(c.values).sum(axis=0) for c in curves), 1)
+        errors = np.sqrt(np.maximum(sse, 0.0) / n_seen)
+        lam = grid[np.argmin(errors, axis=0)]
+        mean = mean0.copy()
+        if self.refine:
+            G, b, _ = self._statistics(alignments, curves, index, mean0, var, lam, mean_dur, np.zeros(n, np.int64), 1)
+            mean = np.column_stack([self._refined(G[0, k], b[0, k], mean0[:, k]) for k in range(K)])
         self.controls_, self.phones_, self.counts_, self.fps_ = tuple(curves[0].controls), phones, counts, curves[0].fps
         self.mean_, self.var_, self.lambda_, self.mean_duration_ = mean, var, lam, mean_dur
         self.validation_error_ = errors

@@ -1,7 +1,7 @@
 """Training every method on the same takes and scoring them on held-out takes.
 
-:func:`compare` is what ``dam compare`` wraps: it fits DAM, Cohen–Massaro and MMM on the training
-pairs, synthesizes the test alignments, and scores them with :func:`dam.evaluate.metrics.score`.
+:func:`compare` is what ``dam compare`` wraps: it fits DAM, Cohen–Massaro, MMM and phone-mean on the
+training pairs, synthesizes the test alignments, and scores them with :func:`dam.evaluate.metrics.score`.
 :func:`cross_validate` scores one estimator by K-fold cross-validation over takes, for choosing
 hyper-parameters on the training split only.
 """
@@ -18,15 +18,16 @@ from sklearn.base import clone
 
 from dam.baselines.cohen_massaro import CohenMassaro
 from dam.baselines.mmm import MMM
+from dam.baselines.phone_mean import PhoneMean
 from dam.errors import DamError
 from dam.evaluate.metrics import Scores, score
 from dam.model.dam import DAM
 
 __all__ = ["METHODS", "Comparison", "compare", "cross_validate", "format_table"]
 
-#: The methods of the comparison, in table order.
-METHODS = {"dam": DAM, "cohen_massaro": CohenMassaro, "mmm": MMM}
-_TITLES = {"dam": "DAM", "cohen_massaro": "Cohen-Massaro", "mmm": "MMM"}
+#: The methods of the comparison, in table order; phone-mean is the floor the others must beat.
+METHODS = {"dam": DAM, "cohen_massaro": CohenMassaro, "mmm": MMM, "phone_mean": PhoneMean}
+_TITLES = {"dam": "DAM", "cohen_massaro": "Cohen-Massaro", "mmm": "MMM", "phone_mean": "phone-mean"}
 
 
 def _split_pairs(pairs, what: str):
@@ -100,7 +101,8 @@ def format_table(scores: Mapping[str, Scores], truth: Scores | None = None, fit_
     return "\n".join(lines)
 
 
-def compare(train: Sequence, test: Sequence, *, methods=None, rig=None, progress: bool = False) -> Comparison:
+def compare(train: Sequence, test: Sequence, *, methods=None, rig=None, truth: Sequence | None = None,
+            progress: bool = False) -> Comparison:
     """Fit every method on ``train`` and score it on ``test``.
 
     Parameters
@@ -110,6 +112,9 @@ def compare(train: Sequence, test: Sequence, *, methods=None, rig=None, progress
         with their default parameters.
     rig : crossmap.Rig, optional
         The character, for the closure rate (and to clip the synthesized curves to its ranges).
+    truth : sequence of (Alignment, crossmap.Curves), optional
+        What to score against, one per test take (default ``test`` itself): e.g. the ground truth
+        and the true phones, while ``test`` holds what a user measured and aligned.
     progress : bool
         Progress bars while fitting.
 
@@ -119,6 +124,9 @@ def compare(train: Sequence, test: Sequence, *, methods=None, rig=None, progress
     """
     tr_a, tr_c = _split_pairs(train, "train")
     te_a, te_c = _split_pairs(test, "test")
+    sc_a, sc_c = (te_a, te_c) if truth is None else _split_pairs(truth, "truth")
+    if len(sc_c) != len(te_c):
+        raise DamError(f"truth has {len(sc_c)} takes but test has {len(te_c)}; it needs one per test take")
     if methods is None:
         methods = {m: cls() for m, cls in METHODS.items()}
     elif not isinstance(methods, Mapping):
@@ -132,11 +140,11 @@ def compare(train: Sequence, test: Sequence, *, methods=None, rig=None, progress
         t0 = time.process_time()
         est.fit(tr_a, tr_c, progress=progress)
         seconds[name] = time.process_time() - t0
-        pred = [est.predict(a, c.fps, rig=rig) for c, a in zip(te_c, te_a)]
+        pred = [est.predict(a, c.fps, rig=rig) for a, c in zip(te_a, sc_c)]
         estimators[name], predictions[name] = est, pred
-        scores[name] = score(te_c, pred, te_a, rig=rig)
-    truth = score(te_c, te_c, te_a, rig=rig)
-    return Comparison(estimators, scores, predictions, seconds, truth, list(zip(te_a, te_c)))
+        scores[name] = score(sc_c, pred, sc_a, rig=rig)
+    reference = score(sc_c, sc_c, sc_a, rig=rig)
+    return Comparison(estimators, scores, predictions, seconds, reference, list(zip(sc_a, sc_c)))
 
 
 def cross_validate(estimator, pairs: Sequence, *, n_splits: int = 4, rig=None, random_state: int = 0,

@@ -2,7 +2,8 @@
 dominance functions, trained by EM (:mod:`dam.model.train`); synthesis picks modes by A* and
 concatenates (:mod:`dam.synthesis`). Its model file is kind ``dam`` (:mod:`dam.model.file`):
 the header holds the control names, the phone set, the training frame rate, the training
-settings and the training error, beside the arrays of :class:`dam.model.fitted.DamModel`.
+settings, the training error and the cross-validated choices, beside the arrays of
+:class:`dam.model.fitted.DamModel`; ``dam info MODEL.npz`` prints them.
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ from sklearn.base import BaseEstimator
 from sklearn.utils._param_validation import Interval
 from sklearn.utils.validation import check_is_fitted
 
+from crossmap.describe import describe
 from crossmap.validation import check_params
 
 from dam.checks import one_blas_thread
@@ -62,7 +64,29 @@ class DAM(BaseEstimator):
     n_samples : int >= 1
         Samples per occurrence of the curves clustered into modes.
     random_state : int
-        Seed of the mode clustering.
+        Seed of the mode clustering and of the cross-validation folds.
+    shrink_level, shrink_shape : float >= 0 or None
+        Strengths (seconds of data) of the animemes' shrinkage toward their phone's mean level and
+        toward flat shapes (:mod:`dam.model.shrinkage`); None: chosen per control by grouped
+        cross-validation over the takes (:func:`dam.model.selection.choose_shrinkage`).
+    kappa : float > 0
+        Prior weight, in occurrences, that pulls each phone's mean toward its viseme class's.
+    sigma_prior : float >= 0 or None
+        Strength (seconds of data) of the log-normal prior on the dominance widths, 0 for none; None:
+        chosen, with whether modes lower the held-out error, by refitting folds of takes
+        (:func:`dam.model.selection.choose_by_refits`).
+    silence_weight : float >= 0
+        Weight of training frames in silence more than 0.1 s from speech.
+    cv_folds : int >= 1
+        Folds of the shrinkage's cross-validation.
+
+    DESIGN.md section 4's numbers are the starting points; four defaults differ, each measured on
+    the virtual actor at 25 fps with 30 ms boundary error (benchmarks/RESULTS.md): one mode (modes
+    drawn independently of the context cannot be predicted; with ``max_modes > 1`` the refitted
+    cross-validation keeps them only where they lower the held-out error), the animeme on its own
+    phone only (``clamp`` 0), ``exponent`` 1 (heavier tails, like the ones Cohen-Massaro fits),
+    and a ``cutoff`` of 1e-3 that keeps those tails' reach, hence synthesis's cost, at exponent
+    2's; ``max_iter`` is 30.
 
     Attributes
     ----------
@@ -78,13 +102,16 @@ class DAM(BaseEstimator):
         "sigma_min": [_POSITIVE], "sigma_max": [_POSITIVE], "tol": [_POSITIVE], "max_iter": [_COUNT],
         "max_rounds": [_COUNT], "round_iter": [_COUNT], "reassign_tol": [Interval(Real, 0, 1, closed="both")],
         "smoothing": [_POSITIVE], "backoff": [_POSITIVE], "n_samples": [_COUNT],
-        "random_state": [Interval(Integral, 0, None, closed="left")],
+        "random_state": [Interval(Integral, 0, None, closed="left")], "shrink_level": [_NONNEGATIVE, None],
+        "shrink_shape": [_NONNEGATIVE, None], "kappa": [_POSITIVE], "sigma_prior": [_NONNEGATIVE, None],
+        "silence_weight": [_NONNEGATIVE], "cv_folds": [_COUNT],
     }
 
-    def __init__(self, *, degree=3, max_modes=3, min_occurrences=10, eps=1e-4, delta=1e-12, centre=0.5,
-                 exponent=2.0, clamp=1.0, cutoff=1e-6, w_c=1000.0, w_s=1.0, rho=1e-6, sigma_init=0.5,
-                 sigma_min=0.05, sigma_max=3.0, tol=1e-4, max_iter=100, max_rounds=8, round_iter=3,
-                 reassign_tol=0.025, smoothing=1.0, backoff=2.0, n_samples=5, random_state=0):
+    def __init__(self, *, degree=3, max_modes=1, min_occurrences=10, eps=1e-4, delta=1e-12, centre=0.5,
+                 exponent=1.0, clamp=0.0, cutoff=1e-3, w_c=1000.0, w_s=1.0, rho=1e-6, sigma_init=0.5,
+                 sigma_min=0.05, sigma_max=3.0, tol=1e-4, max_iter=30, max_rounds=8, round_iter=3,
+                 reassign_tol=0.025, smoothing=1.0, backoff=2.0, n_samples=5, random_state=0, shrink_level=None,
+                 shrink_shape=None, kappa=2.0, sigma_prior=None, silence_weight=1.0, cv_folds=5):
         self.degree, self.max_modes, self.min_occurrences = degree, max_modes, min_occurrences
         self.eps, self.delta, self.centre, self.exponent = eps, delta, centre, exponent
         self.clamp, self.cutoff, self.w_c, self.w_s, self.rho = clamp, cutoff, w_c, w_s, rho
@@ -92,6 +119,8 @@ class DAM(BaseEstimator):
         self.tol, self.max_iter, self.max_rounds = tol, max_iter, max_rounds
         self.round_iter, self.reassign_tol = round_iter, reassign_tol
         self.smoothing, self.backoff, self.n_samples, self.random_state = smoothing, backoff, n_samples, random_state
+        self.shrink_level, self.shrink_shape, self.kappa = shrink_level, shrink_shape, kappa
+        self.sigma_prior, self.silence_weight, self.cv_folds = sigma_prior, silence_weight, cv_folds
 
     @one_blas_thread
     def fit(self, X, y, *, progress: bool = False) -> "DAM":
@@ -122,20 +151,51 @@ def _to_arrays(est: DAM):
     m = est.model_
     meta = {"controls": list(m.controls), "phones": list(m.phones), "fps": m.fps, "classes": list(CLASSES),
             "settings": m.settings, "training": m.training}
-    return meta, {"n_modes": m.n_modes, "coef": m.coef, "sigma": m.sigma, "context_cost": m.context_cost,
-                  "counts": m.counts}
+    arrays = {"n_modes": m.n_modes, "coef": m.coef, "sigma": m.sigma, "context_cost": m.context_cost,
+              "counts": m.counts}
+    if m.value_range is not None:
+        arrays["value_range"] = m.value_range
+    return meta, arrays
 
 
 def _from_arrays(est: DAM, meta, a) -> DAM:
     if list(meta.get("classes", CLASSES)) != list(CLASSES):
         raise DamError(f"dam model context classes {meta.get('classes')} differ from this dam's {list(CLASSES)}")
-    # settings a model file predates take their defaults
-    settings = {**DAM().get_params(), **meta.get("settings", {})}
+    # settings a model file predates take their defaults; a version 1 file trained without shrinkage
+    # and without a prior on sigma (recorded as 0, not as today's cross-validated defaults) and has
+    # no value range (no clip)
+    settings = dict(meta.get("settings", {}))
+    if meta.get("model_format_version") == 1:
+        settings = {"shrink_level": 0.0, "shrink_shape": 0.0, "sigma_prior": 0.0, **settings}
+    settings = {**DAM().get_params(), **settings}
     est.model_ = DamModel(controls=header(meta, "controls"), phones=header(meta, "phones"), n_modes=a["n_modes"],
                           coef=a["coef"], sigma=a["sigma"], context_cost=a["context_cost"], counts=a["counts"],
-                          fps=header(meta, "fps"), settings=settings, training=meta.get("training", {}))
+                          fps=header(meta, "fps"), settings=settings, training=meta.get("training", {}),
+                          value_range=a["value_range"] if "value_range" in a else None)
     est.controls_ = est.model_.controls
     return est
 
 
 register_model("dam", DAM, _to_arrays, _from_arrays)
+
+
+@describe.register
+def _(est: DAM) -> dict:
+    """What ``dam info MODEL.npz`` prints: the model's size, its settings, and per control the
+    cross-validated shrinkage and its score."""
+    check_is_fitted(est)
+    m = est.model_
+    s = m.settings
+    out = {"kind": "dam", "n_controls": len(m.controls), "n_phones": len(m.phones), "n_modes": m.n_units,
+           "fps": m.fps, "degree": m.degree,
+           "dominance": {k: s[k] for k in ("exponent", "centre", "clamp", "sigma_prior", "cutoff")},
+           "training": {k: m.training[k] for k in ("n_takes", "n_frames", "seconds") if k in m.training}}
+    selection = m.training.get("selection")
+    if selection:
+        out["selection"] = {c: f"level {v['shrink_level']:g} s, shape {v['shrink_shape']:g} s, "
+                               f"CV RMSE {v.get('cv_rmse', float('nan')):.4g} (unshrunk "
+                               f"{v.get('cv_rmse_unshrunk', float('nan')):.4g}, flat means "
+                               f"{v.get('cv_rmse_flat_means', float('nan')):.4g})" for c, v in selection.items()}
+    else:
+        out["shrinkage"] = {"level": s["shrink_level"], "shape": s["shrink_shape"]}
+    return out

@@ -25,7 +25,10 @@ from dam.errors import DamError
 
 __all__ = ["MODEL_FORMAT_VERSION", "MODEL_KINDS", "register_model", "header", "save_model", "load_model"]
 
-MODEL_FORMAT_VERSION = 1
+#: 2 added the DAM's ``value_range`` (synthesis stays inside the training values) and its
+#: cross-validated choices (``training["selection"]``, ``training["refit_cv"]``); version 1 files are
+#: still read (a DAM of version 1 synthesizes without the range clip).
+MODEL_FORMAT_VERSION = 2
 
 #: kind -> estimator class, of every registered lip-sync model
 MODEL_KINDS: dict[str, type] = {}

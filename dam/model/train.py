@@ -15,6 +15,15 @@ Pinned by DESIGN.md section 4:
 (:mod:`dam.model.modes`) and runs hard EM: short EM runs (``round_iter`` iterations) between
 reassignments, and a full EM once fewer than ``reassign_tol`` of the occurrences change mode (or
 after ``max_rounds``). The context statistics of the final assignment give the search its ``E_c``.
+
+Beyond DESIGN.md: the E-step's least squares is weighted per frame (0 at NaN gaps, which are
+masked, ``silence_weight`` in long silences: :func:`dam.model.shrinkage.frame_weights`) and
+penalized toward each phone's shrunk mean (:mod:`dam.model.shrinkage`), with strengths chosen per
+control by grouped cross-validation (:func:`dam.model.selection.choose_shrinkage`) when not given;
+the M-step's objective adds a log-normal prior on σ (:func:`_mstep`), whose strength (and whether
+modes pay for themselves) is chosen, when not given, by refitting folds of takes
+(:func:`dam.model.selection.choose_by_refits`). Synthesis stays inside the range of the training
+values (``value_range``).
 """
 
 from __future__ import annotations
@@ -26,94 +35,63 @@ import numpy as np
 
 from crossmap.progress import track
 
-from dam.checks import check_pairs
+from dam.checks import check_pairs, frame_phones
 from dam.errors import DamError
 from dam.model import dominance as dm
-from dam.model.design import design_matrix, sigma_jacobian
+from dam.model.design import design_matrix, normal_equations, sigma_jacobian, solve_normal
 from dam.model.fitted import DamModel
 from dam.model.modes import (context_costs, initial_modes, merge_weak_modes, mode_scores, occurrence_features,
                              renumber, units_of)
+from dam.model.selection import SHRINK_START, choose_by_refits, choose_shrinkage
+from dam.model.shrinkage import control_weights, frame_weights, prior_means, unit_penalty
 from dam.model.stack import Stack, stack_takes
 
-__all__ = ["fit_dam", "normal_equations", "solve_normal", "estep"]
+__all__ = ["fit_dam", "estep"]
 
 
-def normal_equations(X, c, rho: float = 0.0, group: int = 1):
-    """``(XᵀX + ρ'I, Xᵀc)`` with ``ρ' = rho · mean diag(XᵀX)``: the E-step's system.
-
-    Parameters
-    ----------
-    X : (n_frames, n_coef) scipy.sparse CSR, from :func:`dam.model.dominance.design_matrix`
-    c : (n_frames,) observed control values
-    rho : float
-        Relative ridge; it keeps rare modes and unseen coefficient directions determined.
-    group : int
-        Entries come in runs of ``group`` consecutive columns (``degree + 1`` for the design
-        matrix: one phone's powers of ``u``), aligned to multiples of ``group``.
-
-    Returns
-    -------
-    G : (n_coef, n_coef) dense, b : (n_coef,)
-    """
-    from dam.model._kernels import gram_blocks
-
-    # G is small and dense (a few hundred coefficients) while X has a few dozen non-zeros per
-    # row: summing each row's products straight into G beats scipy's sparse product, which
-    # builds a sparse result first (default corpus, narrow dominances: 5 ms against 27 ms;
-    # blocked dense syrk products took 49 ms), runs of columns cut the branches, and Xᵀc comes
-    # from the same pass.
-    X = X.tocsr()
-    G, b = gram_blocks(group)(X.indptr, X.indices, X.data, X.shape[1], np.asarray(c, dtype=np.float64))
-    block = np.arange(X.shape[1]) // group
-    upper = block[:, None] < block[None, :]
-    G += np.where(upper, G, 0.0).T
-    if rho > 0:
-        G[np.diag_indices_from(G)] += rho * max(np.mean(np.diag(G)), 1e-300)
-    return G, b
-
-
-def solve_normal(G, b) -> np.ndarray:
-    """Solution of ``G a = b`` for a Gram matrix ``G``: Cholesky after Jacobi scaling (the ``u^m``
-    columns differ in size by up to ``2^M``), the minimum-norm least-squares solution if singular.
-
-    ``b`` is (n,) or (n, n_rhs); the result has its shape.
-    """
-    from scipy import linalg
-
-    scale = np.sqrt(np.clip(np.diag(G), 1e-300, None))
-    Gs = G / scale[:, None] / scale[None, :]
-    rhs = (b.T / scale).T
-    try:
-        sol = linalg.cho_solve(linalg.cho_factor(Gs, check_finite=False), rhs, check_finite=False)
-    except linalg.LinAlgError:
-        sol = linalg.lstsq(Gs, rhs, check_finite=False)[0]
-    return (sol.T / scale).T
-
-
-def estep(dom: dm.Dominance, c, units, n_units: int, *, degree: int, clamp: float, rho: float = 0.0):
+def estep(dom: dm.Dominance, c, units, n_units: int, *, degree: int, clamp: float, rho: float = 0.0, sw=None,
+          penalty=None):
     """The E-step of one control: with σ and the modes fixed, every animeme coefficient enters
-    linearly, so they solve the normal equations ``(XᵀX + ρ'I) a = Xᵀc`` of the design matrix
-    (:func:`dam.model.design.design_matrix`).
+    linearly, so they solve the normal equations ``(XᵀX + ρ'I + P) a = Xᵀc + q`` of the design
+    matrix (:func:`dam.model.design.design_matrix`), its rows weighted by ``sw``.
 
     Parameters
     ----------
     dom : Dominance
         Of every training occurrence.
-    c : (n_frames,) observed control values
+    c : (n_frames,) observed control values (times ``sw`` when given)
     units : (n_phones,) int, the unit (phone, mode) of each occurrence
     n_units, degree : int
     clamp, rho : float
+    sw : (n_frames,), optional
+        √ of the frame weights (:func:`dam.model.shrinkage.frame_weights`); default all 1.
+    penalty : (P (n_coef, n_coef), q (n_coef,)), optional
+        The shrinkage's penalty (:func:`dam.model.shrinkage.unit_penalty`); default none.
 
     Returns
     -------
     coef : (n_units, degree + 1)
-    fit : (n_frames,) ``X a``
-    G : (n_coef, n_coef) the Gram matrix ``XᵀX + ρ'I``
+    fit : (n_frames,) ``X a`` (unweighted)
+    G : (n_coef, n_coef) the Gram matrix ``XᵀX + ρ'I + P`` (of the weighted rows)
     """
     X = design_matrix(dom, units, n_units, degree, clamp=clamp)
+    fit_of = X
+    if sw is not None:
+        fit_of = X.copy()
+        X.data *= np.repeat(sw, np.diff(X.indptr))
     G, b = normal_equations(X, c, rho, degree + 1)
-    coef = solve_normal(G, b).reshape(n_units, degree + 1)
-    return coef, X @ coef.ravel(), G
+    if penalty is not None:
+        G += penalty[0]
+        b += penalty[1]
+    coef = solve_normal(G, b)
+    return coef.reshape(n_units, degree + 1), fit_of @ coef, G
+
+
+def _objective(coef, fit, c, sw, penalty) -> float:
+    """The E-step's penalized objective: the weighted residual ``‖sw·fit − c‖²`` plus ``aᵀPa − 2qᵀa``."""
+    a = coef.ravel()
+    r = fit * sw - c
+    return float(r @ r) + float(a @ penalty[0] @ a - 2 * penalty[1] @ a)
 
 
 def _forward(stack: Stack, log_sigma, coef, units, s: dict):
@@ -123,26 +101,48 @@ def _forward(stack: Stack, log_sigma, coef, units, s: dict):
     return dom, dm.concatenate(dom, A)[:, 0]
 
 
-def _mstep(stack: Stack, c, coef, units, log_sigma, dom, fit, s: dict):
+def _mstep(stack: Stack, c, sw, coef, units, log_sigma, dom, fit, s: dict, prior: dict):
     """One Gauss–Newton step on ``log σ (n_labels,)`` with the coefficients fixed, halved until the
-    residual decreases (so it never increases). Returns (log σ, dom, fit, moved)."""
+    objective decreases (so it never increases): the weighted residual ``Σ w (C − c)²`` plus the
+    log-normal prior's ``(s²/v) Σ_p (log σ_p − m)²``, ``m`` the mean log width, ``s²`` the residual
+    variance per frame and ``v`` the prior variance: ``1 / prior["tau"]`` when given, else
+    ``prior["v"]``, estimated from the data (empirical Bayes: the EM update
+    ``v = mean_p((log σ_p − m)² + 1/h_p)``, ``h_p`` the posterior precision), so widths that the
+    data pins down follow it and the others back off to the control's typical width.
+    ``sw`` is √w, ``c`` the targets times √w. Returns (log σ, dom, fit, moved)."""
     from scipy import linalg
 
     n_labels = len(stack.phones)
-    r = fit - c
-    R = float(r @ r)
+    centre = float(np.mean(log_sigma))
+    r0 = fit * sw - c
+    s2 = max(float(r0 @ r0) / max(float(sw @ sw), 1.0), 1e-300)
+    if prior["tau"] is None:
+        v = prior["v"]
+    else:
+        v = 1.0 / prior["tau"] if prior["tau"] > 0 else np.inf
+    tau = s2 / v
+
+    def objective(ls, f):
+        r = f * sw - c
+        return float(r @ r) + tau * float(((ls - centre) ** 2).sum())
+
+    R = objective(log_sigma, fit)
     A = dm.animeme_values(dom, coef[units][:, None, :], clamp=s["clamp"])[0]
     J = sigma_jacobian(dom, A, fit, np.exp(log_sigma)[stack.labels], stack.labels, n_labels, eps=s["eps"])
+    J *= sw[:, None]
     JtJ = J.T @ J
     scale = np.trace(JtJ) / n_labels
     if not scale > 0:               # σ does not matter (a constant control): nothing to do
         return log_sigma, dom, fit, False
     # A width that no frame's fit depends on (its phone fully dominated by its neighbours) has a
-    # zero column: it stays put, and the step is solved for the others.
-    live = np.diag(JtJ) > 1e-12 * scale
+    # zero column: it stays put (or, with a prior, follows it), and the step is solved for the others.
+    if prior["tau"] is None:       # the empirical-Bayes update of v, for the next step
+        precision = np.diag(JtJ) / s2 + 1.0 / v
+        prior["v"] = max(float(np.mean((log_sigma - centre) ** 2 + 1.0 / precision)), 1e-4)
+    live = (np.diag(JtJ) > 1e-12 * scale) | (tau > 0)
     H = JtJ[np.ix_(live, live)]
-    H[np.diag_indices_from(H)] += 1e-9 * scale
-    g = (J.T @ r)[live]
+    H[np.diag_indices_from(H)] += 1e-9 * scale + tau
+    g = (J.T @ (fit * sw - c) + tau * (log_sigma - centre))[live]
     step = np.zeros(n_labels)
     with warnings.catch_warnings():
         warnings.simplefilter("error", linalg.LinAlgWarning)
@@ -154,32 +154,36 @@ def _mstep(stack: Stack, c, coef, units, log_sigma, dom, fit, s: dict):
     for _ in range(12):
         trial = np.clip(log_sigma + t * step, np.log(s["sigma_min"]), np.log(s["sigma_max"]))
         dom_t, fit_t = _forward(stack, trial, coef, units, s)
-        if float(((fit_t - c) ** 2).sum()) < R:
+        if objective(trial, fit_t) < R:
             return trial, dom_t, fit_t, True
         t *= 0.5
     return log_sigma, dom, fit, False
 
 
-def _em_control(stack: Stack, c, units, n_units: int, log_sigma, s: dict, max_iter: int):
-    """EM of one control from widths ``log_sigma (n_labels,)``.
+def _em_control(stack: Stack, c, sw, units, n_units: int, log_sigma, s: dict, max_iter: int, penalty, prior):
+    """EM of one control from widths ``log_sigma (n_labels,)``; ``sw`` √ of the frame weights,
+    ``c`` the targets times ``sw``, ``penalty`` the E-step's ``(P, q)`` (:func:`unit_penalty`),
+    ``prior`` the prior on log σ (:func:`_mstep`; updated in place).
 
     Returns coef (n_units, M+1), log σ (n_labels,), fit (n_frames,), the last E-step's Gram matrix
-    and the residual after each E-step."""
+    and the objective after each E-step."""
     dom = stack.dominance(np.exp(log_sigma)[:, None], s)
     history = []
     stale = True  # no coefficients yet for the current σ
     for _ in range(max_iter):
-        coef, fit, G = estep(dom, c, units, n_units, degree=s["degree"], clamp=s["clamp"], rho=s["rho"])
-        history.append(float(((fit - c) ** 2).sum()))
+        coef, fit, G = estep(dom, c, units, n_units, degree=s["degree"], clamp=s["clamp"], rho=s["rho"], sw=sw,
+                             penalty=penalty)
+        history.append(_objective(coef, fit, c, sw, penalty))
         stale = False
         if len(history) > 1 and history[-2] - history[-1] <= s["tol"] * history[-2]:
             break
-        log_sigma, dom, fit, stale = _mstep(stack, c, coef, units, log_sigma, dom, fit, s)
+        log_sigma, dom, fit, stale = _mstep(stack, c, sw, coef, units, log_sigma, dom, fit, s, prior)
         if not stale:
             break  # σ cannot improve for these coefficients: converged
     if stale:  # the last M-step moved σ: coefficients for it
-        coef, fit, G = estep(dom, c, units, n_units, degree=s["degree"], clamp=s["clamp"], rho=s["rho"])
-        history.append(float(((fit - c) ** 2).sum()))
+        coef, fit, G = estep(dom, c, units, n_units, degree=s["degree"], clamp=s["clamp"], rho=s["rho"], sw=sw,
+                             penalty=penalty)
+        history.append(_objective(coef, fit, c, sw, penalty))
     return coef, log_sigma, fit, G, history
 
 
@@ -188,9 +192,9 @@ def _twins(values, threshold: float = 0.95) -> np.ndarray:
 
     Rigs pair controls (left/right, or several driven by one muscle); such controls share their
     dominance widths closely, so EM starts from the twin's and converges in a few iterations."""
-    std = values.std(axis=0)
+    std = np.nanstd(values, axis=0)
     live = std > 1e-8
-    z = np.where(live, (values - values.mean(axis=0)) / np.where(live, std, 1.0), 0.0)
+    z = np.nan_to_num(np.where(live, (values - np.nanmean(values, axis=0)) / np.where(live, std, 1.0), 0.0))
     corr = np.abs(z.T @ z) / len(values)
     out = np.full(values.shape[1], -1)
     for k in range(values.shape[1]):
@@ -199,12 +203,6 @@ def _twins(values, threshold: float = 0.95) -> np.ndarray:
             if corr[k, j] >= threshold:
                 out[k] = j
     return out
-
-
-def _control_weights(values) -> np.ndarray:
-    """1/std² per control (0 for constant controls): every control counts alike in the joint mode terms."""
-    std = values.std(axis=0)
-    return np.where(std > 1e-8, 1.0 / np.maximum(std, 1e-8) ** 2, 0.0)
 
 
 def fit_dam(alignments, curves_list, *, progress: bool = False, **settings):
@@ -230,10 +228,23 @@ def fit_dam(alignments, curves_list, *, progress: bool = False, **settings):
         raise DamError(f"curves_list: takes have different frame rates ({', '.join(f'{f:g}' for f in sorted(fps))}); "
                        f"resample them to one")
     t_start = time.perf_counter()
+    sigma_scores = None
+    if s["sigma_prior"] is None:
+        s["sigma_prior"], s["max_modes"], sigma_scores = choose_by_refits(alignments, curves, s, fit_dam)
     stack = stack_takes(alignments, curves)
     n_labels, K = len(stack.phones), stack.values.shape[1]
-    weights = _control_weights(stack.values)
+    fps = float(curves[0].fps)
+    frame_w = frame_weights(stack, s["silence_weight"])
+    sw = np.sqrt(frame_w)
+    targets = np.where(frame_w > 0, np.nan_to_num(stack.values), 0.0) * sw
+    weights = control_weights(stack.values)
     n_live = int((weights > 0).sum())
+    levels = prior_means(stack.values, frame_w, stack.labels[frame_phones(stack.times, stack.starts)], stack.phones,
+                         s["kappa"], np.bincount(stack.labels, minlength=n_labels))
+    priors = [{"tau": s["sigma_prior"] * fps, "v": 1.0} for _ in range(K)]
+    choose = s["shrink_level"] is None or s["shrink_shape"] is None
+    strength = np.array([[SHRINK_START if s["shrink_level"] is None else s["shrink_level"],
+                          SHRINK_START if s["shrink_shape"] is None else s["shrink_shape"]]] * K)
 
     log_sigmas = np.full((K, n_labels), np.log(s["sigma_init"]))
     twin = _twins(stack.values)
@@ -241,26 +252,37 @@ def fit_dam(alignments, curves_list, *, progress: bool = False, **settings):
     histories = [[] for _ in range(K)]
     fits = np.empty_like(stack.values)
 
+    def penalty(k, n_modes):
+        return unit_penalty(np.repeat(levels[:, k], n_modes), s["degree"], *(strength[k] * fps))
+
     def em_all(modes, n_modes, max_iter, desc, from_twins=False):
         units, n_units = units_of(stack.labels, modes, n_modes)
         for k in track(range(K), desc=desc, unit="control", enabled=progress):
             if from_twins and twin[k] >= 0:
                 log_sigmas[k] = log_sigmas[twin[k]]
             coefs[k], log_sigmas[k], fits[:, k], grams[k], h = _em_control(
-                stack, stack.values[:, k], units, n_units, log_sigmas[k], s, max_iter=max_iter)
+                stack, targets[:, k], sw[:, k], units, n_units, log_sigmas[k], s, max_iter, penalty(k, n_modes),
+                priors[k])
             histories[k] += h
 
-    # 1. One DAM per phone: to convergence, or, when modes follow (and a full EM ends the training),
-    #    far enough to show where it fails. A control that nearly copies one trained before it
-    #    starts from that one's widths.
+    # 1. One DAM per phone: to convergence, or, when modes or the choice of shrinkage follow (and a
+    #    full EM ends the training), far enough to show where it fails. A control that nearly copies
+    #    one trained before it starts from that one's widths.
     modes = np.zeros(len(stack.labels), dtype=np.int64)
     n_modes = np.ones(n_labels, dtype=np.int64)
-    em_all(modes, n_modes, s["max_iter"] if s["max_modes"] == 1 else 3 * s["round_iter"], "EM", from_twins=True)
+    short = s["max_modes"] > 1 or choose
+    em_all(modes, n_modes, 3 * s["round_iter"] if short else s["max_iter"], "EM", from_twins=True)
+    selection = None
+    if choose:
+        selection = choose_shrinkage(stack, targets, sw, log_sigmas, levels, strength, s, fps)
+        if s["max_modes"] == 1:
+            em_all(modes, n_modes, s["max_iter"], "EM")
     # 2. Modes where that DAM fails alike on many occurrences: cluster what it leaves unexplained.
     rounds, changed = 0, []
     final = s["max_modes"] == 1        # whether the last EM ran to convergence
     if s["max_modes"] > 1:
-        features = occurrence_features(stack, fits - stack.values, s["n_samples"], weights)
+        resid = np.where(frame_w > 0, fits - np.nan_to_num(stack.values), 0.0)
+        features = occurrence_features(stack, resid, s["n_samples"], weights)
         for p in range(n_labels):
             idx = np.flatnonzero(stack.labels == p)
             modes[idx] = initial_modes(features[idx], s["max_modes"], s["min_occurrences"], s["random_state"])
@@ -269,12 +291,14 @@ def fit_dam(alignments, curves_list, *, progress: bool = False, **settings):
     #    the occurrences change mode (or after max_rounds).
     while n_modes.max() > 1:
         rounds += 1
-        final = rounds == s["max_rounds"] or (changed and changed[-1] <= s["reassign_tol"])
+        # a bool, not `changed` itself: the list grows below, and an alias would turn true
+        final = rounds == s["max_rounds"] or bool(changed and changed[-1] <= s["reassign_tol"])
         em_all(modes, n_modes, s["max_iter"] if final else s["round_iter"], f"hard EM round {rounds}")
         if final:
             break
-        score = mode_scores(stack, fits, modes, n_modes, coefs, log_sigmas, weights, s)
-        rss = float((((fits - stack.values) ** 2) * weights).sum())
+        masked = np.where(frame_w > 0, stack.values, fits)        # gaps leave the scores alone
+        score = mode_scores(stack, fits, masked, modes, n_modes, coefs, log_sigmas, weights, s)
+        rss = float((((fits - masked) ** 2) * weights).sum())
         inverses = [solve_normal(G, np.eye(len(G))) for G in grams]
         score = merge_weak_modes(stack, score, modes, n_modes, coefs, inverses, weights, rss, s["degree"],
                                  n_live * len(fits))
@@ -284,20 +308,30 @@ def fit_dam(alignments, curves_list, *, progress: bool = False, **settings):
     if not final:   # no phone kept a second mode (at once, or after a reassignment)
         em_all(modes, n_modes, s["max_iter"], "EM")
 
-    resid = fits - stack.values
-    rmse = np.sqrt((resid ** 2).mean(axis=0))
-    total = float(((stack.values - stack.values.mean(axis=0)) ** 2).sum())
+    observed = frame_w > 0
+    resid = np.where(observed, fits - np.nan_to_num(stack.values), 0.0)
+    n_obs = np.maximum(observed.sum(axis=0), 1)
+    rmse = np.sqrt((resid ** 2).sum(axis=0) / n_obs)
+    centred = np.where(observed, np.nan_to_num(stack.values) - np.nanmean(stack.values, axis=0), 0.0)
+    total = float((centred ** 2).sum())
     training = {
         "n_takes": len(curves), "n_frames": int(len(stack.times)), "n_phones": int(len(stack.labels)),
         "rounds": rounds, "reassigned": changed, "em_iterations": [len(h) for h in histories],
         "rmse": {n: float(e) for n, e in zip(curves[0].controls, rmse)},
         "relative_residual": float((resid ** 2).sum() / total) if total > 0 else 0.0,
+        "masked_frames": int((~np.isfinite(stack.values)).any(axis=1).sum()),
         "seconds": round(time.perf_counter() - t_start, 3),
     }
+    if selection is not None:
+        training["selection"] = {n: sel for n, sel in zip(curves[0].controls, selection)}
+    if sigma_scores is not None:
+        training["refit_cv"] = sigma_scores
     cost = context_costs(stack.labels, modes, stack.prev_cls, stack.next_cls, n_modes,
                          smoothing=s["smoothing"], backoff=s["backoff"])
     coef = np.stack(coefs, axis=1)                                         # (n_units, K, M+1)
+    with np.errstate(invalid="ignore"):
+        value_range = np.column_stack([np.nanmin(stack.values, axis=0), np.nanmax(stack.values, axis=0)])
     return DamModel(controls=tuple(curves[0].controls), phones=stack.phones, n_modes=n_modes, coef=coef,
                     sigma=np.exp(log_sigmas).T, context_cost=cost,
-                    counts=np.bincount(stack.labels, minlength=n_labels), fps=float(curves[0].fps),
-                    settings=s, training=training)
+                    counts=np.bincount(stack.labels, minlength=n_labels), fps=fps, settings=s, training=training,
+                    value_range=np.nan_to_num(value_range))
