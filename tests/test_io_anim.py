@@ -44,7 +44,7 @@ def test_bad_options_and_names_write_nothing(tmp_path):
 
 def test_the_anim_format_is_write_only(tmp_path):
     crossmap.save(_curves(), tmp_path / "t.anim")
-    with pytest.raises(CrossmapError, match="unknown format '.anim'"):
+    with pytest.raises(CrossmapError, match=r"a \.anim file is written, not read, by crossmap \(the anim format\)"):
         crossmap.load(tmp_path / "t.anim")
 
 
@@ -68,8 +68,23 @@ def test_keys_land_on_the_unit_frames_and_values_match(tmp_path, fps, unit):
     assert float(doc["header"]["endTime"]) == pytest.approx(c.times[-1] * rate)
 
 
+@pytest.mark.parametrize("fps,unit,step", [(24, "film", 1), (25, "pal", 1), (30, "ntsc", 1), (48, "show", 1),
+                                           (50, "palf", 1), (60, "ntscf", 1), (15, "game", 1), (12, "film", 2),
+                                           (10, "ntsc", 3), (100, "millisec", 10), (120, "film", 0.2)])
+def test_the_default_time_unit_puts_keys_on_whole_frames(tmp_path, fps, unit, step):
+    c = _curves(float(fps), start=1.0, n=40)
+    crossmap.save(c, tmp_path / "t.anim")
+    doc = read_anim((tmp_path / "t.anim").read_text())
+    assert doc["header"]["timeUnit"] == unit
+    times = doc["curves"]["jawOpen"]["keys"][:, 0]
+    np.testing.assert_allclose(times, TIME_UNITS[unit] * c.times, rtol=0, atol=1e-9)  # the take's own speed
+    np.testing.assert_allclose(np.diff(times), step, rtol=0, atol=1e-9)
+    if step >= 1:  # every key on a whole frame of the file's unit
+        np.testing.assert_array_equal(times, np.round(times))
+
+
 def test_film_keys_of_a_60fps_take_are_exact_decimals(tmp_path):
-    crossmap.save(_curves(60.0), tmp_path / "t.anim")
+    crossmap.save(_curves(60.0), tmp_path / "t.anim", time_unit="film")
     lines = [ln.split()[0] for ln in (tmp_path / "t.anim").read_text().splitlines() if ln.endswith("1 1 0;")]
     assert lines[:6] == ["0", "0.4", "0.8", "1.2", "1.6", "2"]
 
@@ -91,7 +106,8 @@ def test_reduce_keeps_per_control_keys_within_tolerance(tmp_path):
     c = _curves(60.0, n=240)
     crossmap.save(c, tmp_path / "t.anim", reduce=1e-3)
     doc = read_anim((tmp_path / "t.anim").read_text())
-    frames = c.times * 24
+    assert doc["header"]["timeUnit"] == "ntscf"
+    frames = c.times * 60
     counts = []
     for k, name in enumerate(c.controls):
         keys = doc["curves"][name]["keys"]

@@ -43,7 +43,7 @@ def test_c3d_rejects_non_c3d_and_truncated(tmp_path):
         with pytest.raises(FormatError, match="cut.c3d"):
             crossmap.load(tmp_path / "cut.c3d")
     (tmp_path / "empty.c3d").write_bytes(b"")
-    with pytest.raises(FormatError, match="not a C3D file"):
+    with pytest.raises(FormatError, match=r"empty.c3d: the file is empty \(0 bytes\)"):  # not "no header key 0x50"
         crossmap.load(tmp_path / "empty.c3d")
 
 

@@ -94,9 +94,12 @@ def test_rig_json_errors(folder):
 
 
 def test_not_a_folder_and_unknown_suffix(tmp_path):
-    f = tmp_path / "x.xyz"
+    f = tmp_path / "x.XYZ"
+    f.write_text("1 2 3")
+    with pytest.raises(FormatError, match=r"a \.XYZ file is no format crossmap reads; readable: .*\.c3d.* or a rig folder"):
+        crossmap.load(f)
     f.write_text("")
-    with pytest.raises(FormatError, match="unknown format '.xyz'"):
+    with pytest.raises(FormatError, match=r"x.XYZ: the file is empty \(0 bytes\)"):
         crossmap.load(f)
     with pytest.raises(FileAccessError, match="missing: no such file"):
         crossmap.load(tmp_path / "missing")

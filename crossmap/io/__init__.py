@@ -29,8 +29,8 @@ from crossmap.validation import reading, writing
 from crossmap.io.atomic import atomic_dir, atomic_file
 from crossmap.io.registry import FORMATS, Format, register_format
 
-__all__ = ["Format", "register_format", "formats", "available_formats", "load", "load_as", "load_rig",
-           "save", "writer_options", "curves_options"]
+__all__ = ["Format", "register_format", "formats", "available_formats", "readable_suffixes", "load", "load_as",
+           "load_rig", "save", "writer_options", "curves_options"]
 
 
 def formats() -> list[Format]:
@@ -48,8 +48,36 @@ def available_formats() -> dict[str, list[str]]:
     return {"load": read, **{f"save {k}": sorted(v) for k, v in written.items()}}
 
 
-def _suffix(path: Path) -> str:
-    return "" if path.is_dir() or not path.suffix else path.suffix.lower()
+def readable_suffixes(*types: type) -> list[str]:
+    """Suffixes of the files that can be read as one of ``types`` (``""`` = a folder)."""
+    return sorted({s for f in FORMATS.values() for s in f.suffixes
+                   if any(issubclass(r, t) or issubclass(t, r) for r in f.readable() for t in types)})
+
+
+def _name_suffixes(path: Path) -> list[str]:
+    """The suffixes a format may claim the name ``path`` by, most specific first:
+    ``"t.livelink.csv"`` -> ``[".livelink.csv", ".csv"]``; no suffix is ``[""]`` (a folder)."""
+    if not path.suffix:
+        return [""]
+    last, both = path.suffix.lower(), "".join(path.suffixes[-2:]).lower()
+    return [both, last] if both != last else [last]
+
+
+def _reader_for(path: Path) -> Format | None:
+    for suffix in [""] if path.is_dir() else _name_suffixes(path):
+        fmt = next((f for f in FORMATS.values() if f.load and suffix in f.suffixes), None)
+        if fmt is not None:
+            return fmt
+    return None
+
+
+def _spelled(path: Path) -> str:
+    """``path``'s suffix as the user wrote it, for messages (``a folder`` for one)."""
+    return "a folder" if path.is_dir() else f"a {path.suffix} file" if path.suffix else "a file without a suffix"
+
+
+def _listed(suffixes) -> str:
+    return ", ".join(s for s in suffixes if s) + (" or a rig folder" if "" in suffixes else "")
 
 
 def _by_name(name: str) -> Format:
@@ -84,32 +112,47 @@ def load(path: str | os.PathLike, *, format: str | None = None, **options):
     with reading(path):
         if not path.exists():
             raise FileAccessError(path, "no such file or folder")
+        if path.is_file() and path.stat().st_size == 0:
+            raise FormatError(path, "the file is empty (0 bytes)")
         if format is not None:
             fmt = _by_name(format)
         else:
-            suffix = _suffix(path)
-            fmt = next((f for f in FORMATS.values() if f.load and suffix in f.suffixes), None)
+            fmt = _reader_for(path)
             if fmt is None:
-                known = ", ".join(s or "(folder)" for s in available_formats()["load"])
-                raise FormatError(path, f"unknown format {suffix!r}; readable: {known}")
+                written = [f.name for f in FORMATS.values() if f.save and set(f.suffixes) & set(_name_suffixes(path))]
+                how = f"is written, not read, by crossmap (the {written[0]} format)" if written else \
+                    "is no format crossmap reads"
+                raise FormatError(path, f"{_spelled(path)} {how}; readable: {_listed(available_formats()['load'])}")
         if fmt.load is None:
             raise CrossmapError(f"the {fmt.name} format cannot be read")
         _check_options(fmt.load, options, 1, f"the {fmt.name} reader")
         return fmt.load(path, **options)
 
 
-def load_as(path: str | os.PathLike, *types: type, **options):
-    """Like :func:`load`, but the file must hold one of ``types``."""
+def load_as(path: str | os.PathLike, *types: type, what: str | None = None, **options):
+    """Like :func:`load`, but the file must hold one of ``types``.
+
+    ``what`` names them in messages (default: the type names): a folder, or a suffix no format of
+    ``types`` reads, is refused before reading, with the suffixes that would do.
+    """
+    what = what or " or ".join(t.__name__ for t in types)
+    path = Path(path)
+    if path.exists() and "format" not in options:
+        fmt = _reader_for(path)
+        if fmt is None or not any(issubclass(r, t) or issubclass(t, r) for r in fmt.readable() for t in types):
+            expected = _listed(readable_suffixes(*types))
+            raise FormatError(path, f"{_spelled(path)} is not a {what}; expected a {what} file ({expected})"
+                              if not path.is_dir() or "" not in readable_suffixes(*types) else
+                              f"{_spelled(path)} is not a {what}; expected {expected}")
     obj = load(path, **options)
     if not isinstance(obj, types):
-        expected = " or ".join(t.__name__ for t in types)
-        raise FormatError(path, f"holds a {type(obj).__name__}, expected a {expected}")
+        raise FormatError(path, f"holds a {type(obj).__name__}, expected a {what}")
     return obj
 
 
 def load_rig(path: str | os.PathLike, **options) -> Rig:
     """Like :func:`load`, but the file must hold a rig."""
-    return load_as(path, Rig, **options)
+    return load_as(path, Rig, what="rig", **options)
 
 
 def _format_for_save(obj, path: Path | None, format: str | None) -> Format:
@@ -122,12 +165,12 @@ def _format_for_save(obj, path: Path | None, format: str | None) -> Format:
         return fmt
     if path is None:
         raise CrossmapError("writing to a stream needs format=; formats: " + ", ".join(FORMATS))
-    suffix = path.suffix.lower()
-    for fmt in FORMATS.values():
-        if suffix in fmt.suffixes and fmt.saver(obj) is not None:
-            return fmt
+    for suffix in _name_suffixes(path):
+        for fmt in FORMATS.values():
+            if suffix in fmt.suffixes and fmt.saver(obj) is not None:
+                return fmt
     ok = sorted({s or "(folder)" for f in FORMATS.values() if f.saver(obj) for s in f.suffixes})
-    raise CrossmapError(f"cannot save a {kind} as {suffix or 'a folder'!r}; writable: {', '.join(ok) or 'none'}")
+    raise CrossmapError(f"cannot save a {kind} as {path.suffix or 'a folder'!r}; writable: {', '.join(ok) or 'none'}")
 
 
 def writer_options(obj, path, *, format: str | None = None) -> tuple[set[str], set[str]]:
@@ -155,27 +198,55 @@ def _saver_params(fmt: Format, obj) -> dict:
             if p.kind in (p.KEYWORD_ONLY, p.POSITIONAL_OR_KEYWORD)}
 
 
-def curves_options(out, *, reduce: float | None = None, rig=None) -> dict:
+def curves_options(out, *, format: str | None = None, rig=None, **flags) -> dict:
     """Writer options for curves at ``out`` from a command's flags, checked before any work.
 
-    ``reduce`` (key-reduction tolerance) is an error where the format keeps every frame (CSV);
-    ``rig`` is passed where the format embeds the mesh (glTF) and is an error to lack there.
+    Parameters
+    ----------
+    out : path or ``"-"``
+    format : str, optional
+        A format name (``"livelink"``, ``"anim"``): the writer, whatever the suffix says, unless
+        the suffix is another format's (``x.anim`` with ``format="glb"`` is refused).
+    rig : Rig, optional
+        Passed where the format embeds the mesh (glTF), and an error to lack there.
+    **flags
+        Writer options a command was given (``reduce``, ``time_unit``, ``node``); None means not
+        given. One the writer does not take is an error naming the formats that take it.
+
+    Returns
+    -------
+    dict
+        Keyword arguments for :func:`save` (``format`` included when given).
     """
+    path = None if os.fspath(out) == "-" else Path(out)
     try:
-        accepted, required = writer_options(Curves, out)
-    except CrossmapError:
+        fmt = _format_for_save(Curves, path, format)
+    except CrossmapError as e:
+        if format is not None:
+            raise
         writable = [s for s in available_formats().get("save Curves", []) if s]
         raise CrossmapError(f"{out}: cannot write curves as {Path(out).suffix or 'no suffix'!r}; "
                             f"writable: {', '.join(writable)}") from None
-    options = {}
-    if reduce is not None:
-        if "reduce" not in accepted:
-            reducing = [s for f in FORMATS.values() if "reduce" in _saver_params(f, Curves) for s in f.suffixes]
-            raise CrossmapError(f"{out}: keyframe reduction applies to {', '.join(reducing)}, not {Path(out).suffix}")
-        options["reduce"] = reduce
-    if "rig" in accepted:
-        if rig is None and "rig" in required:
-            raise CrossmapError(f"{out}: writing {Path(out).suffix} needs the rig (its mesh and morph targets)")
+    if format is not None and path is not None and path.suffix:
+        theirs = {f.name for f in FORMATS.values() if path.suffix.lower() in f.suffixes}
+        ours = {s.rsplit(".", 1)[-1] for s in fmt.suffixes if s}
+        if theirs and path.suffix.lower().lstrip(".") not in ours:
+            raise CrossmapError(f"{out}: a {path.suffix} file is {' or '.join(sorted(theirs))}, not the {fmt.name} "
+                                f"format; name it {', '.join(s for s in fmt.suffixes if s) or 'without a suffix'}")
+    params = _saver_params(fmt, Curves)
+    what = Path(out).suffix if path is not None and format is None else f"the {fmt.name} format"
+    options = {} if format is None else {"format": format}
+    for name, value in flags.items():
+        if value is None:
+            continue
+        if name not in params:
+            takers = sorted({s for f in FORMATS.values() if name in _saver_params(f, Curves) for s in f.suffixes})
+            described = "keyframe reduction" if name == "reduce" else f"the {name} option"
+            raise CrossmapError(f"{out}: {described} applies to {', '.join(takers)}, not {what}")
+        options[name] = value
+    if "rig" in params:
+        if rig is None and params["rig"].default is params["rig"].empty:
+            raise CrossmapError(f"{out}: writing {what} needs the rig (its mesh and morph targets)")
         if rig is not None:
             options["rig"] = rig
     return options

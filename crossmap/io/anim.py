@@ -23,8 +23,13 @@ Maya's bundled ``animImportExport`` plug-in reads these files onto the selected 
       }
     }
 
-Key times are in frames of the chosen Maya time unit (``film`` = 24 per second): a take at 60 fps
-written as ``film`` has keys 0.4 frames apart, so it plays at its own speed in a 24 fps scene.
+Key times are in frames of the file's Maya time unit, by default the one whose rate is the curves'
+(:func:`time_unit_for`: 24 fps ``film``, 25 ``pal``, 30 ``ntsc``, 48 ``show``, 50 ``palf``, 60
+``ntscf``, 15 ``game``), so every key sits on a whole Maya frame; a rate Maya has no unit for
+keys every few frames of a finer unit when one is a multiple of it (12 fps: every other ``film``
+frame, 100 fps: every 10 ``millisec``), else stays at its own times in ``film`` frames (120 fps:
+0.2 apart). Another ``time_unit`` plays the take at its own speed in that unit's scene (60 fps
+written as ``film`` has keys 0.4 frames apart).
 Values are written with the shortest digits that read back as the same float64, never in
 exponent notation. The header always carries ``timeUnit`` (the devkit writer leaves it out for
 a single-key take, and Maya would then read the keys in the scene's unit).
@@ -45,7 +50,7 @@ from crossmap.io.keyframes import check_tolerance, reduce_keyframes
 from crossmap.validation import check_curves_not_empty
 from crossmap.io.registry import register_format
 
-__all__ = ["save_anim", "TIME_UNITS", "TANGENTS", "format_number"]
+__all__ = ["save_anim", "time_unit_for", "TIME_UNITS", "TANGENTS", "format_number"]
 
 #: Maya time unit -> frames per second (Maya's ``ntsc`` is 30, not 29.97)
 TIME_UNITS = {"game": 15.0, "film": 24.0, "pal": 25.0, "ntsc": 30.0, "show": 48.0, "palf": 50.0,
@@ -54,6 +59,9 @@ TIME_UNITS = {"game": 15.0, "film": 24.0, "pal": 25.0, "ntsc": 30.0, "show": 48.
 #: Tangent types a key may carry without angle/weight pairs (``fixed`` needs them; not written).
 TANGENTS = ("linear", "flat", "step", "stepnext", "spline", "clamped", "plateau", "auto", "global")
 
+#: The units a default is picked among, finest last: frame rates of film and video, then milliseconds.
+_FRAME_UNITS = ("game", "film", "pal", "ntsc", "show", "palf", "ntscf", "millisec")
+
 _ALIAS = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
 _NODE = re.compile(r"[A-Za-z_:|][A-Za-z0-9_:|]*\Z")
 
@@ -61,6 +69,16 @@ _NODE = re.compile(r"[A-Za-z_:|][A-Za-z0-9_:|]*\Z")
 def format_number(x: float) -> str:
     """The shortest positional decimal that reads back as the same float64 (``-0`` as ``0``)."""
     return np.format_float_positional(float(x) + 0.0, unique=True, trim="-")
+
+
+def time_unit_for(fps: float) -> str:
+    """The Maya time unit in which frames at ``fps`` fall on whole frames: the unit of that rate,
+    else the coarsest unit whose rate is a whole multiple of ``fps``, else ``film``."""
+    for unit in _FRAME_UNITS:
+        ratio = TIME_UNITS[unit] / fps
+        if abs(ratio - round(ratio)) < 1e-9 and round(ratio) >= 1:
+            return unit
+    return "film"
 
 
 def _check_options(curves: Curves, node: str, time_unit: str, in_tangent: str, out_tangent: str,
@@ -84,7 +102,7 @@ def _check_options(curves: Curves, node: str, time_unit: str, in_tangent: str, o
                                 f"linear tangents, got in_tangent={in_tangent!r}, out_tangent={out_tangent!r}")
 
 
-def save_anim(curves: Curves, stream, *, node: str = "blendShape1", time_unit: str = "film",
+def save_anim(curves: Curves, stream, *, node: str = "blendShape1", time_unit: str | None = None,
               start_frame: float | None = None, in_tangent: str = "linear", out_tangent: str = "linear",
               maya_version: str = "2024", reduce: float | None = None) -> None:
     """Write ``curves`` as a Maya ``.anim`` file to a text stream.
@@ -95,8 +113,9 @@ def save_anim(curves: Curves, stream, *, node: str = "blendShape1", time_unit: s
         ``values (n_frames, n_controls)``; each control is a weight alias of ``node``.
     node : str
         The blendShape node the curves address (``anim weight.<control> <control> <node> ...``).
-    time_unit : str
-        A Maya time unit (:data:`TIME_UNITS`); key times are in its frames.
+    time_unit : str, optional
+        A Maya time unit (:data:`TIME_UNITS`); key times are in its frames. Default: the unit
+        that puts every frame of the curves on a whole Maya frame (:func:`time_unit_for`).
     start_frame : float, optional
         The Maya frame of the first sample. By default a sample at ``t`` seconds lands on frame
         ``t x rate`` (a take starting at 0 s starts at frame 0).
@@ -108,6 +127,8 @@ def save_anim(curves: Curves, stream, *, node: str = "blendShape1", time_unit: s
         Keep, per control, only the keys a linear interpolation needs to stay within this
         tolerance (weight units) of every frame (:func:`crossmap.io.keyframes.reduce_keyframes`).
     """
+    if time_unit is None:
+        time_unit = time_unit_for(curves.fps)
     _check_options(curves, node, time_unit, in_tangent, out_tangent, reduce)
     rate = TIME_UNITS[time_unit]
     first = curves.start * rate if start_frame is None else float(start_frame)

@@ -332,5 +332,6 @@ def save_gltf_animation(curves: Curves, stream, *, rig: Rig, name: str = "face",
     _write_gltf(curves_to_gltf(curves, rig, name, reduce), stream)
 
 
-register_format("glb", [".glb"], load=load_gltf, save={Rig: save_glb, Curves: save_glb_animation})
-register_format("gltf", [".gltf"], load=load_gltf, save={Rig: save_gltf, Curves: save_gltf_animation})
+register_format("glb", [".glb"], load=load_gltf, save={Rig: save_glb, Curves: save_glb_animation}, reads=(Rig,))
+register_format("gltf", [".gltf"], load=load_gltf, save={Rig: save_gltf, Curves: save_gltf_animation},
+                reads=(Rig,))

@@ -1,6 +1,10 @@
 """Live Link Face CSV (Epic's iPhone app, ARKit mode): ``Timecode``, ``BlendShapeCount``, the 52
 ARKit curves in PascalCase, then 9 head and eye rotations.
 
+Files named ``*.livelink.csv`` are this format (``crossmap retarget ... --out t.livelink.csv``);
+any other ``.csv`` with a ``Timecode`` header is read as one too, and written as one with
+``format="livelink"`` (``--format livelink``).
+
 The timecode is ``HH:MM:SS:FF.fff`` (frames plus a sub-frame fraction), so the frame rate comes
 from the take, not the file: pass ``fps`` (default 60). Curves are read under their ARKit names
 (``jawOpen``, ``mouthSmileLeft``), or under a rig's names when ``names=`` is given (so a round trip
@@ -104,5 +108,6 @@ def save_livelink(curves: Curves, out) -> None:
                    + [repr(float(v)) for v in row] + ["0"] * len(ROTATIONS))
 
 
-# A .csv is read by curves_csv.load_csv, which sniffs the header; this format is written by name.
-register_format("livelink", [], load=load_livelink, save={Curves: save_livelink}, binary=False)
+# A plain .csv is read by curves_csv.load_csv, which sniffs the header; a .livelink.csv is this
+# format's own (read and written), and any .csv is written as Live Link Face by format="livelink".
+register_format("livelink", [".livelink.csv"], load=load_livelink, save={Curves: save_livelink}, binary=False)

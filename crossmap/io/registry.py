@@ -28,6 +28,9 @@ class Format:
         Saved as a folder: the saver gets the temporary folder ``Path`` to fill.
     marker : str
         For folders: the file every such folder holds, so only those are ever replaced.
+    reads : tuple of type
+        What the reader returns, where that is not what the format saves (``.glb`` saves
+        animations but reads rigs); empty: the types of ``save``.
     """
 
     name: str
@@ -37,6 +40,13 @@ class Format:
     binary: bool = True
     folder: bool = False
     marker: str = ""
+    reads: tuple[type, ...] = ()
+
+    def readable(self) -> tuple[type, ...]:
+        """The types the reader may return (none without a reader)."""
+        if self.load is None:
+            return ()
+        return self.reads or tuple(self.save)
 
     def saver(self, obj) -> Callable | None:
         """The saver for ``obj``'s type, or for ``obj`` itself when it is a type (or its nearest base
@@ -52,18 +62,20 @@ FORMATS: dict[str, Format] = {}
 
 
 def register_format(name: str, suffixes, *, load: Callable | None = None, save: Mapping | None = None,
-                    binary: bool = True, folder: bool = False, marker: str = "") -> Format:
+                    binary: bool = True, folder: bool = False, marker: str = "", reads=()) -> Format:
     """Add a format to the registry (or replace the one with the same ``name``).
 
     Parameters
     ----------
     name : str
     suffixes : sequence of str
-        E.g. ``[".textgrid"]``; matched case-insensitively.
+        E.g. ``[".textgrid"]``, or a compound one (``".livelink.csv"``, which wins over
+        ``".csv"``); matched case-insensitively.
     load : callable ``load(path, **options) -> obj``, optional
     save : mapping ``{type: save(obj, stream, **options)}``, optional
-    binary, folder, marker : see :class:`Format`
+    binary, folder, marker, reads : see :class:`Format`
     """
-    fmt = Format(name, tuple(s.lower() for s in suffixes), load, dict(save or {}), binary, folder, marker)
+    fmt = Format(name, tuple(s.lower() for s in suffixes), load, dict(save or {}), binary, folder, marker,
+                 tuple(reads))
     FORMATS[name] = fmt
     return fmt
