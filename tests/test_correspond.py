@@ -134,7 +134,7 @@ def test_unit_check_on_the_dense_and_closest_point_routes(characters, ict):
     tilly = characters["tilly"]
     points = igl.random_points_on_mesh(400, tilly.V, triangulate(tilly.F), 0)[2] * 10  # mm
     with pytest.raises(CaptureError, match=r"10x too large for the header's units \('cm'\); its points look like 'mm'"):
-        correspond(capture_of(points, [f"p{i}" for i in range(400)], "cm"), tilly)
+        correspond(capture_of(points, [f"p{i}" for i in range(400)], "cm"), tilly, method="closest")
     assert check_units(points / 10, points / 10 * 1.5, "cm", "cm") == pytest.approx(1 / 1.5)
 
 
@@ -333,7 +333,7 @@ def test_correspond_closest_point_route_end_to_end(characters):
     raw[[3, 50]] = np.nan                       # missing from the neutral: left out, with a warning
     cap = capture_of(raw, [f"p{i}" for i in range(300)])
     with pytest.warns(CorrespondenceWarning, match="'p3', 'p50'"):
-        emb = correspond(cap, tilly)
+        emb = correspond(cap, tilly, method="closest")
     keep = np.setdiff1d(np.arange(300), [3, 50])
     assert emb.method == "closest" and list(emb.markers) == list(keep)
     assert emb.similarity.s == pytest.approx(0.1 / 1.1, rel=1e-9)

@@ -106,7 +106,7 @@ def test_units_labels_and_head_markers(rigs, takes, keys):
     with pytest.raises(CaptureError, match=r"the capture spreads .* 1,0\d\dx too large"):
         mapper.transform(as_m)
     renamed = Capture(cap.points, [f"x{i}" for i in range(cap.n_markers)], cap.fps, "mm")
-    with pytest.raises(CaptureError, match="no capture label matches a marker the mapper knows"):
+    with pytest.raises(CaptureError, match="no capture label matches a marker the key-face capture knows.*label map"):
         mapper.transform(renamed)
     clash = Capture(cap.points, ["A:" + cap.labels[1], *cap.labels[1:]], cap.fps, "mm")
     with pytest.raises(CaptureError, match="both name marker 'ULip_L1'"):

@@ -57,6 +57,8 @@ from crossmap.validation import check_params
 __all__ = ["CrossMapper", "Retarget", "ROUTES", "rig_fingerprint"]
 
 ROUTES = ("geometric", "key-face", "trained")
+#: who knows a route's markers, in the warnings about markers a capture lacks
+_KNOWER = {"geometric": "the rig", "key-face": "the key-face capture", "trained": "the mapper"}
 FACES = ("auto", "same", "other")
 
 
@@ -158,7 +160,15 @@ class CrossMapper(BaseEstimator):
         the retargeted capture instead of from the neutral learned in ``fit`` (for markers put on
         again since the key-face or training session); trained route: also of each training take.
     correspondence : {"auto", "labels", "vertices", "closest"}
-        Geometric route: how capture markers find the rig (:func:`crossmap.markers.correspond.correspond`).
+        Geometric route: how capture markers find the rig (:func:`crossmap.markers.correspond.correspond`);
+        ``auto`` matches labels or ``v<index>`` tracks and refuses a capture whose labels name
+        nothing on the rig: closest points are a guess, made only when asked for.
+    landmarks : mapping, optional
+        Geometric route, ``correspondence="closest"``: capture label -> rig vertex index, anchoring
+        the closest-point alignment.
+    region : str or sequence of int, optional
+        Geometric route, ``correspondence="closest"``: the rig region (a name of ``rig.regions`` or
+        vertex indices) the capture covers.
     face : {"auto", "same", "other"}
         Geometric route: the capture shows the character's own face, or an actor's; ``auto``
         decides by how well the head-rigid markers fit the rig's
@@ -188,6 +198,8 @@ class CrossMapper(BaseEstimator):
         "smooth": [Interval(Real, 0, None, closed="left"), None],
         "neutral_frame": [Interval(Integral, 0, None, closed="left"), None],
         "correspondence": [StrOptions(set(METHODS))],
+        "landmarks": [dict, None],
+        "region": [str, "array-like", None],
         "face": [StrOptions(set(FACES))],
         "region_scale": ["boolean"],
         "head_markers": ["array-like", None],
@@ -198,8 +210,8 @@ class CrossMapper(BaseEstimator):
     }
 
     def __init__(self, *, rig=None, route="geometric", l1=0.0, l2=0.0, smooth=None, neutral_frame=None,
-                 correspondence="auto", face="auto", region_scale=False, head_markers=None, smooth_head=True,
-                 alphas=None, cv=5, progress=False):
+                 correspondence="auto", landmarks=None, region=None, face="auto", region_scale=False,
+                 head_markers=None, smooth_head=True, alphas=None, cv=5, progress=False):
         self.rig = rig
         self.route = route
         self.l1 = l1
@@ -207,6 +219,8 @@ class CrossMapper(BaseEstimator):
         self.smooth = smooth
         self.neutral_frame = neutral_frame
         self.correspondence = correspondence
+        self.landmarks = landmarks
+        self.region = region
         self.face = face
         self.region_scale = region_scale
         self.head_markers = head_markers
@@ -218,6 +232,9 @@ class CrossMapper(BaseEstimator):
     # -- parameters ---------------------------------------------------------------------------
     def _check_params(self) -> None:
         check_params(self)
+        if (self.landmarks is not None or self.region is not None) and self.correspondence != "closest":
+            raise CrossmapError("landmarks and region anchor closest-point matching; they need "
+                                "correspondence='closest'")
         if self.alphas is not None:
             a = np.asarray(self.alphas, dtype=np.float64)
             if a.ndim != 1 or not len(a) or not (np.isfinite(a) & (a > 0)).all():
@@ -263,7 +280,8 @@ class CrossMapper(BaseEstimator):
             if not isinstance(X, Capture):
                 raise CrossmapError(f"the geometric route fits a Capture, got {type(X).__name__}")
             basis = fit_geometric(X, rig, neutral=self._neutral_in(X.n_frames, "the capture"),
-                                  correspondence=self.correspondence, face=self.face,
+                                  correspondence=self.correspondence, landmarks=self.landmarks,
+                                  region=self.region, face=self.face,
                                   region_scale=self.region_scale, head_markers=self.head_markers,
                                   smooth_head=self.smooth_head)
         elif self.route == "key-face":
@@ -331,7 +349,8 @@ class CrossMapper(BaseEstimator):
         if not isinstance(capture, Capture):
             raise CrossmapError(f"transform needs a Capture, got {type(capture).__name__}")
         rig = self.rig
-        X = gather(capture, self.labels_, rig.units)
+        # the geometric route's fit named the capture markers it left out already
+        X = gather(capture, self.labels_, rig.units, what=_KNOWER[self.route], unknown=self.route != "geometric")
         check_capture_size(X, self.reference_, capture.units, rig.units)
         neutral = self._neutral_in(capture.n_frames, "the capture")
         stab = stabilize_take(X, self.rigid_, reference=self.reference_, smooth_head=self.smooth_head)

@@ -38,6 +38,10 @@ def _mapper_to_arrays(m: CrossMapper):
         params["alphas"] = [float(a) for a in params["alphas"]]
     if params["head_markers"] is not None:
         params["head_markers"] = [str(h) for h in params["head_markers"]]
+    if params["landmarks"] is not None:
+        params["landmarks"] = {str(k): int(v) for k, v in params["landmarks"].items()}
+    if params["region"] is not None and not isinstance(params["region"], str):
+        params["region"] = [int(v) for v in params["region"]]
     meta = {"mapper_version": MAPPER_VERSION, "route": m.route, "params": params,
             **{k: _jsonable(getattr(m, k)) for k in _SCALARS if hasattr(m, k)}}
     return meta, {k: np.asarray(getattr(m, k)) for k in _ARRAYS + _OPTIONAL if hasattr(m, k)}
@@ -78,7 +82,7 @@ def _mapper_from_arrays(meta, arrays) -> CrossMapper:
 
 def load_mapper(path, rig: Rig) -> CrossMapper:
     """Read a mapper file (``.npz``) and attach ``rig``; a mapper fitted for another rig is refused."""
-    m = load_as(path, CrossMapper)
+    m = load_as(path, CrossMapper, what="mapper")
     m.set_params(rig=rig)
     try:
         m._check_rig()

@@ -50,12 +50,14 @@ def _mouth_markers(rig, sites) -> np.ndarray:
     return np.flatnonzero(np.linalg.norm(sites - centre, axis=1) <= rig.mouth_width())
 
 
-def fit_geometric(capture, rig, *, neutral: int | None = None, correspondence: str = "auto", face: str = "auto",
-                  region_scale: bool = False, head_markers=None, smooth_head: bool = True) -> Basis:
+def fit_geometric(capture, rig, *, neutral: int | None = None, correspondence: str = "auto", landmarks=None,
+                  region=None, face: str = "auto", region_scale: bool = False, head_markers=None,
+                  smooth_head: bool = True) -> Basis:
     """The geometric route's basis for ``capture`` on ``rig`` (parameters as :class:`CrossMapper`'s;
     ``neutral`` the checked neutral frame or None)."""
     frame = int(np.argmax(capture.visible.sum(axis=1))) if neutral is None else neutral
-    emb = correspond(capture, rig, method=correspondence, neutral=frame, head_markers=head_markers)
+    emb = correspond(capture, rig, method=correspondence, neutral=frame, head_markers=head_markers,
+                     landmarks=landmarks, region=region)
     labels, rigid = list(emb.labels), emb.rigid
     if len(rigid) < 3:
         raise CaptureError(f"{len(rigid)} of the capture's markers sit on the rig's head-rigid region; "

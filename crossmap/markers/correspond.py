@@ -29,11 +29,11 @@ from crossmap.core.rig import on_head_rigid
 from crossmap.errors import CaptureError, CorrespondenceWarning
 from crossmap.markers.closest import closest_point
 from crossmap.markers.embedding import Embedding
-from crossmap.markers.labels import _ignored, bare_label, match_labels
+from crossmap.markers.labels import NO_MATCH_HINT, LabelLookup, _ignored, match_labels
 from crossmap.markers.size import check_size
 from crossmap.markers.vertices import VERTEX_LABEL, match_vertices
 from crossmap.maths.rigid import Similarity, similarity_transform
-from crossmap.validation import convert_units
+from crossmap.validation import convert_units, shown
 
 __all__ = ["METHODS", "correspond", "head_rigid_markers", "head_rigid_labels"]
 
@@ -62,12 +62,13 @@ def _anchors_from(labels, seen, landmarks, rig):
     name rig sites.
     """
     where = {int(m): k for k, m in enumerate(seen)}
-    site_of = {name: i for i, name in enumerate(rig.sites.labels)}
+    site_of = LabelLookup(rig.sites.labels)
     idx, pts = [], []
     for m, k in where.items():
-        if labels[m] in site_of:
+        site = site_of(labels[m])
+        if site is not None:
             idx.append(k)
-            pts.append(rig.site_neutral()[site_of[labels[m]]])
+            pts.append(rig.site_neutral()[site])
     for key, vertex in (landmarks or {}).items():
         m = labels.index(key) if isinstance(key, str) and key in labels else key
         if not isinstance(m, (int, np.integer)) or not 0 <= m < len(labels):
@@ -92,7 +93,8 @@ def correspond(capture, rig, *, method: str = "auto", neutral=None, strict: bool
     rig : Rig
     method : {"auto", "labels", "vertices", "closest"}
         ``auto``: ``vertices`` when every label is ``v<index>``, ``labels`` when some label
-        names a rig site, else ``closest``.
+        names a rig site (:class:`~crossmap.markers.labels.LabelLookup`), else an error:
+        closest-point matching guesses, so it runs only when asked for.
     neutral : int, (n_markers, 3) float or None
         The neutral frame, or neutral positions (e.g. the stabilized neutral frame, so that
         the similarity relates stabilized capture space to rig space). Default: the first
@@ -118,7 +120,8 @@ def correspond(capture, rig, *, method: str = "auto", neutral=None, strict: bool
     Raises
     ------
     CaptureError
-        Label problems (see the matchers), head markers that are not embedded, a bad neutral,
+        ``auto`` with no label naming a rig site (the message shows a few labels of each side),
+        label problems (see the matchers), head markers that are not embedded, a bad neutral,
         too few visible markers in the neutral for a similarity, or a size mismatch beyond
         ``UNIT_TOLERANCE`` (unit check).
 
@@ -131,13 +134,14 @@ def correspond(capture, rig, *, method: str = "auto", neutral=None, strict: bool
         raise CaptureError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
     labels = capture.labels
     if method == "auto":
-        site_names = set(rig.sites.labels)
         if all(VERTEX_LABEL.fullmatch(label) for label in labels):
             method = "vertices"
-        elif any(label in site_names or bare_label(label) in site_names for label in labels):
+        elif LabelLookup(rig.sites.labels).matches_any(labels):
             method = "labels"
         else:
-            method = "closest"
+            sites = f"rig sites {shown(rig.sites.labels)}" if len(rig.sites) else "the rig has no marker sites"
+            raise CaptureError(f"no capture label names a marker site of the rig, nor is every label a vertex "
+                               f"'v<index>': capture labels {shown(labels)}; {sites}; {NO_MATCH_HINT}")
     u = convert_units(1.0, capture.units, rig.units)
     N = _neutral_of(capture, neutral) * u
     if method == "closest":
