@@ -41,7 +41,7 @@ from crossmap.errors import CrossmapError
 from crossmap.io.atomic import remove_leftovers
 from crossmap.progress import track
 
-__all__ = ["Item", "Failure", "BatchReport", "plan", "run_batch", "failure_message"]
+__all__ = ["Item", "Failure", "BatchReport", "BatchInterrupted", "plan", "run_batch", "failure_message"]
 
 
 @dataclass(frozen=True)
@@ -120,6 +120,15 @@ class BatchReport:
                 "failed": [{"input": f.item.describe(), "output": str(f.item.output), "error": f.message}
                            for f in self.failed],
                 "elapsed_s": round(self.elapsed, 3)}
+
+
+class BatchInterrupted(KeyboardInterrupt):
+    """Ctrl-C during :func:`run_batch`, carrying the :class:`BatchReport` of what finished."""
+
+    def __init__(self, report: BatchReport, total: int):
+        super().__init__(f"{len(report.done)} of {total} items finished ({len(report.skipped)} skipped, "
+                         f"{len(report.failed)} failed); the unfinished ones left nothing behind")
+        self.report, self.total = report, total
 
 
 def plan(inputs: str | os.PathLike | Iterable[str | os.PathLike], out: str | os.PathLike, *, suffix: str,
@@ -296,12 +305,23 @@ def run_batch(fn: Callable[[Item], object], items: Iterable[Item], *, jobs: int 
                 _run_here(fn, todo, record, progress, desc)
             else:
                 _run_on_dask(fn, todo, record, jobs, scheduler, progress, desc)
+        except KeyboardInterrupt as e:
+            if isinstance(e, BatchInterrupted):
+                raise
+            raise BatchInterrupted(_collect(report, todo, results, start), len(items)) from None
         finally:
             if local:  # the local workers are gone by now: what they left unfinished goes too
                 for i, it in enumerate(todo):
                     if i not in results:
                         remove_leftovers(it.output)
+    return _collect(report, todo, results, start)
+
+
+def _collect(report: BatchReport, todo, results: dict, start: float) -> BatchReport:
+    """``report`` with the outcome of every item of ``todo`` that has one."""
     for i, it in enumerate(todo):
+        if i not in results:
+            continue
         if results[i] is None:
             report.done.append(it)
         else:

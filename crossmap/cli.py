@@ -46,7 +46,7 @@ def print_summary(info: dict, as_json: bool, title: str) -> None:
         elif isinstance(value, list):
             value = ", ".join(map(str, value))
         elif isinstance(value, dict):
-            value = "  ".join(f"{k}={v}" for k, v in value.items())
+            value = "  ".join(f"{k}={', '.join(map(str, v)) if isinstance(v, list) else v}" for k, v in value.items())
         print(f"  {key:18s} {value}")
 
 
@@ -79,12 +79,22 @@ def _cmd_capture_info(args) -> None:
     from crossmap.describe import describe
     from crossmap.io import load_as
 
-    obj = load_as(args.path, Capture, Curves, **_units(args))
+    obj = load_as(args.path, Capture, Curves, what="capture or curves", **_units(args))
     if args.up != "y":
         if not isinstance(obj, Capture):
             raise CrossmapError(f"{args.path}: --up applies to marker captures, not curves")
         obj = obj.to_y_up(args.up)
-    print_summary(describe(obj), args.json, f"{type(obj).__name__.lower()} {args.path}")
+    info = describe(obj)
+    if args.json or not isinstance(obj, Capture):
+        print_summary(info, args.json, f"{type(obj).__name__.lower()} {args.path}")
+        return
+    markers = info.pop("markers")
+    print_summary(info, False, f"capture {args.path}")
+    gappy = [m for m in markers if m["missing_frames"]]
+    print(f"  {'gaps':18s} " + ("none: every marker seen in every frame" if not gappy else
+                                f"{len(gappy)} of {len(markers)} markers (missing frames, gaps, longest gap):"))
+    for m in gappy:
+        print(f"    {m['label']:20s} {m['missing_frames']:6d} {m['gaps']:5d} {m['longest_gap']:6d}")
 
 
 def _overrides(args) -> tuple:
@@ -100,9 +110,13 @@ def _cmd_retarget(args) -> int:
 
     job = RetargetJob(rig=args.rig, keys=args.keys, mapper=args.mapper, overrides=_overrides(args),
                       units=args.units, up=args.up, rig_units=args.rig_units, reduce=args.reduce,
-                      max_residual=args.max_residual, progress=not args.quiet)
+                      max_residual=args.max_residual, progress=not args.quiet, labels=args.labels,
+                      correspondence=args.correspondence, anchors=args.anchors, region=args.region,
+                      format=args.format, time_unit=args.time_unit, node=args.node)
     if len(args.captures) > 1 or Path(args.captures[0]).is_dir():
         return _retarget_batch(args, job)
+    job.save_options(args.out)  # a bad --out or writer flag fails before any work
+    check_outputs([args.out, args.report], [("the capture", args.captures[0]), *job.inputs()])
     info, over = retarget_file(job, args.captures[0], args.out, report=args.report)
     if args.json:
         print(json.dumps(info, indent=1))
@@ -122,20 +136,53 @@ def _retarget_batch(args, job) -> int:
     import functools
     from pathlib import Path
 
-    from crossmap.batch import plan, run_batch
-    from crossmap.retarget.job import batch_task
+    from crossmap.batch import BatchInterrupted, plan, run_batch
+    from crossmap.retarget.job import batch_task, report_folder
 
-    job.save_options(Path(args.out) / f"x{args.suffix}")   # fails before any work
+    out = Path(args.out)
+    if out.exists() and not out.is_dir() or not out.exists() and out.suffix:
+        raise CrossmapError(f"--out {args.out}: several captures are written into a folder, one file per take; "
+                            "give an existing folder or a new folder's name without a suffix "
+                            f"(the files' format comes from --suffix, now {args.suffix})")
+    job.save_options(out / f"x{args.suffix}")   # fails before any work
     items = plan(args.captures, args.out, suffix=args.suffix, pattern=args.pattern)
-    Path(args.out).mkdir(exist_ok=True)
+    reports = [report_folder(args.report, it.input) for it in items] if args.report else []
+    replaced = check_outputs([it.output for it in items] + reports,
+                             [("a capture", it.input) for it in items] + job.inputs(),
+                             skip_existing=args.resume)
+    out.mkdir(exist_ok=True)
     if args.report:
         Path(args.report).mkdir(exist_ok=True)
-    report = run_batch(functools.partial(batch_task, job=job, report_root=args.report), items, jobs=args.jobs,
-                       scheduler=args.scheduler, resume=args.resume, progress=not args.quiet, desc="takes")
+    try:
+        report = run_batch(functools.partial(batch_task, job=job, report_root=args.report), items, jobs=args.jobs,
+                           scheduler=args.scheduler, resume=args.resume, progress=not args.quiet, desc="takes")
+    except BatchInterrupted as e:
+        raise KeyboardInterrupt(f"{len(e.report.done)} of {e.total} takes finished this run ({len(e.report.skipped)} "
+                                "skipped as done before); the same command with --resume continues") from None
     if args.json:
         print(json.dumps(report.to_dict(), indent=1))
     print(report.summary(), file=sys.stderr)
     return 0 if report.ok else 1
+
+
+def check_outputs(outputs, inputs, *, skip_existing: bool = False, prog: str = "crossmap") -> int:
+    """Refuse to write any of ``outputs`` (paths, None for an output not asked for) over one of
+    ``inputs`` (``(what, path)`` pairs: the command's own input files); say in one line how many
+    existing files or folders will be replaced. Returns that number. ``skip_existing``: existing
+    outputs are kept (``--resume``), so none is replaced."""
+    from pathlib import Path
+
+    read = {Path(p).resolve(): (what, p) for what, p in inputs if p is not None and str(p) != "-"}
+    outputs = [Path(o) for o in outputs if o is not None and str(o) != "-"]
+    for o in outputs:
+        hit = read.get(o.resolve())
+        if hit is not None:
+            raise CrossmapError(f"{o}: is {hit[0]} this command reads; write the output elsewhere")
+    existing = [o for o in outputs if o.exists()]
+    if existing and not skip_existing:
+        print(f"{prog}: replacing {existing[0]}" if len(existing) == 1 else
+              f"{prog}: replacing {len(existing)} existing outputs ({existing[0]}, ...)", file=sys.stderr)
+    return 0 if skip_existing else len(existing)
 
 
 def _cmd_train(args) -> int:
@@ -151,8 +198,10 @@ def _cmd_train(args) -> int:
     if len(args.captures) != len(args.curves):
         raise CrossmapError(f"{len(args.captures)} captures but {len(args.curves)} curve files; give one curve "
                             "file per capture, in the same order")
+    check_outputs([args.out], [("a capture", c) for c in args.captures] + [("a curves file", c) for c in args.curves]
+                  + [("--rig", args.rig), ("--labels", args.labels)])
     rig = load_rig(args.rig, **({"units": args.rig_units} if args.rig_units else {}))
-    captures = [load_capture(p, args.units, args.up) for p in args.captures]
+    captures = [load_capture(p, args.units, args.up, args.labels) for p in args.captures]
     curves = [load_as(p, Curves) for p in args.curves]
     mapper = CrossMapper(rig=rig, route="trained", cv=args.cv,
                          head_markers=args.head_markers.split(",") if args.head_markers else None,
@@ -175,7 +224,8 @@ def _cmd_keys(args) -> int:
 
     if Path(args.out).suffix.lower() != ".json":
         raise CrossmapError(f"{args.out}: a key-face file is written as .json")
-    capture = load_capture(args.capture, args.units, args.up)
+    check_outputs([args.out], [("the capture", args.capture), ("--rig", args.rig), ("--labels", args.labels)])
+    capture = load_capture(args.capture, args.units, args.up, args.labels)
     rig = load_rig(args.rig) if args.rig else None
     rigid = [capture.labels.index(label) for label in head_rigid_labels(
         capture, rig, head_markers=args.head_markers.split(",") if args.head_markers else None)]
@@ -265,6 +315,28 @@ def _add_capture_options(p) -> None:
     p.add_argument("--up", choices=("y", "z"), default="y",
                    help="the capture volume's vertical axis (Vicon C3D files are z-up; default y)")
     p.add_argument("--rig-units", choices=UNIT_CHOICES, help="the rig's units, overriding what its files say")
+    add_labels_option(p)
+
+
+def add_labels_option(p) -> None:
+    p.add_argument("--labels", metavar="MAP.json",
+                   help="label map: JSON object of capture label -> the rig's marker site, for labels the "
+                        "rig's names do not match (case, '_', '-', '.', spaces and 'Subject:' prefixes "
+                        "are matched without one)")
+
+
+def add_writer_options(p) -> None:
+    """``--format``, ``--time-unit``, ``--node``, ``--reduce``: which writer, and its options."""
+    from crossmap.io.anim import TIME_UNITS
+
+    p.add_argument("--format", metavar="NAME",
+                   help="output format by name, whatever the suffix says (livelink: Live Link Face CSV; "
+                        "csv, npz, json, anim, glb, gltf); t.livelink.csv is Live Link Face already")
+    p.add_argument("--reduce", type=float, metavar="TOL", help="keyframe reduction tolerance (.anim .json .glb .gltf)")
+    p.add_argument("--time-unit", choices=sorted(TIME_UNITS), metavar="UNIT",
+                   help=".anim: Maya time unit of the keys (default: the one of the curves' rate, "
+                        "film 24, pal 25, ntsc 30, show 48, palf 50, ntscf 60)")
+    p.add_argument("--node", metavar="NAME", help=".anim: the blendShape node the curves drive (default blendShape1)")
 
 
 def _add_solve_options(p) -> None:
@@ -293,7 +365,13 @@ def _add_retarget(sub) -> None:
     p.add_argument("--max-residual", type=float, metavar="MM",
                    help="exit 1 (after writing) when any frame's RMS marker residual exceeds MM")
     p.add_argument("--json", action="store_true", help="print a JSON summary")
-    p.add_argument("--reduce", type=float, metavar="TOL", help="keyframe reduction tolerance (.anim .json .glb .gltf)")
+    add_writer_options(p)
+    p.add_argument("--correspondence", choices=("auto", "labels", "vertices", "closest"), default="auto",
+                   help="geometric route: how markers find the rig: by label or 'v<index>' track (auto, the "
+                        "default), or by closest points on the rig's neutral (closest: a guess, asked for)")
+    p.add_argument("--anchors", metavar="LANDMARKS.json",
+                   help="--correspondence closest: JSON object of capture label -> rig vertex index")
+    p.add_argument("--region", metavar="NAME", help="--correspondence closest: the rig region the capture covers")
     _add_solve_options(p)
     _add_capture_options(p)
     add_batch_options(p, "takes", prefix="batch: ")
@@ -331,6 +409,7 @@ def _add_keys(sub) -> None:
     p.add_argument("--seed", type=int, default=0, help="k-means seed (default 0)")
     add_units_option(p, "capture")
     p.add_argument("--up", choices=("y", "z"), default="y", help="the capture volume's vertical axis")
+    add_labels_option(p)
     p.set_defaults(func=_cmd_keys)
 
 
@@ -372,8 +451,8 @@ def run(func, args, prog: str) -> int:
             print(f"{prog}: error: {FileAccessError.from_os_error(e.filename or '?', e, 'access')}",
                   file=sys.stderr)
             return 2
-        except KeyboardInterrupt:
-            print(f"{prog}: interrupted", file=sys.stderr)
+        except KeyboardInterrupt as e:  # a batch says what finished and how to continue
+            print(f"{prog}: interrupted" + (f": {_line(e)}" if str(e) else ""), file=sys.stderr)
             return 130
         except Terminated:
             print(f"{prog}: terminated", file=sys.stderr)

@@ -36,19 +36,39 @@ def _(rig: Rig) -> dict:
     }
 
 
+def _gap_runs(seen: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per column of ``seen (n_frames, n)``: the number of runs of unseen frames, and the longest."""
+    unseen = np.vstack([np.zeros((1, seen.shape[1]), bool), ~seen, np.zeros((1, seen.shape[1]), bool)]).astype(np.int8)
+    edges = np.diff(unseen, axis=0)
+    runs = (edges == 1).sum(axis=0)
+    longest = np.zeros(seen.shape[1], dtype=np.int64)
+    for m in np.flatnonzero(runs):
+        starts, ends = np.flatnonzero(edges[:, m] == 1), np.flatnonzero(edges[:, m] == -1)
+        longest[m] = (ends - starts).max()
+    return runs, longest
+
+
 @describe.register
 def _(capture: Capture) -> dict:
-    gaps = np.isnan(capture.points).any(axis=2)
+    seen = capture.visible
+    runs, longest = _gap_runs(seen)
+    with np.errstate(invalid="ignore"):
+        lo = np.nanmin(capture.points, axis=(0, 1)) if seen.any() else np.full(3, np.nan)
+        hi = np.nanmax(capture.points, axis=(0, 1)) if seen.any() else np.full(3, np.nan)
     return {
-        "n_frames": capture.n_frames, "n_markers": capture.n_markers, "fps": capture.fps,
-        "duration_s": capture.duration, "units": capture.units, "labels": list(capture.labels),
-        "gap_fraction": float(gaps.mean()) if gaps.size else 0.0,
+        "n_frames": capture.n_frames, "n_markers": capture.n_markers, "fps": round(capture.fps, 6),
+        "duration_s": round(capture.duration, 3), "start_s": round(capture.start, 3), "units": capture.units,
+        "labels": list(capture.labels),
+        "gap_fraction": round(float((~seen).mean()), 4) if seen.size else 0.0,
+        "bounds": {"min": [round(float(v), 3) for v in lo], "max": [round(float(v), 3) for v in hi]},
+        "markers": [{"label": label, "missing_frames": int((~seen[:, m]).sum()), "gaps": int(runs[m]),
+                     "longest_gap": int(longest[m])} for m, label in enumerate(capture.labels)],
     }
 
 
 @describe.register
 def _(curves: Curves) -> dict:
-    return {"n_frames": curves.n_frames, "n_controls": curves.n_controls, "fps": curves.fps,
-            "duration_s": curves.duration, "controls": list(curves.controls),
+    return {"n_frames": curves.n_frames, "n_controls": curves.n_controls, "fps": round(curves.fps, 6),
+            "duration_s": round(curves.duration, 3), "controls": list(curves.controls),
             "min": curves.values.min(axis=0).round(6).tolist() if curves.n_frames else [],
             "max": curves.values.max(axis=0).round(6).tolist() if curves.n_frames else []}

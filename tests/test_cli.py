@@ -43,8 +43,9 @@ def test_help_shows_examples(capsys):
 
 def test_capture_info_on_a_rig_says_so(capsys):
     assert main(["capture", "info", str(MESHES / "moss")]) == 2
-    err = capsys.readouterr().err
-    assert "holds a Rig, expected a Capture or Curves" in err and err.count("\n") == 1
+    err = capsys.readouterr().err  # not "empty rig folder": it is no rig that was asked for
+    assert "moss: a folder is not a capture or curves; expected a capture or curves file (.c3d" in err
+    assert err.count("\n") == 1
 
 
 def _run(*args, **kw):

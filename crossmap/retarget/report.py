@@ -7,10 +7,11 @@ it appears whole or not at all)::
     index.html             links to everything below, with the pictures inline
     summary.json           summary()
     frames.csv             per frame: time, RMS and largest residual (mm), visible markers, flagged
+                           (too few markers to solve on their own), over_limit (RMS above --max-residual)
     markers.csv            per marker: RMS, median and largest residual (mm), fraction of frames seen
     residuals.csv          per frame and marker: the residual in mm (empty where unseen)
     visibility.csv         per frame and marker: 1 seen, 0 unseen
-    frame_rms.png          per-frame RMS over time, flagged frames marked
+    frame_rms.png          per-frame RMS over time, flagged frames and frames over the limit marked
     marker_rms.png         per-marker RMS
     visibility.png         the visibility pattern (markers x frames)
     curves.png             the solved control curves
@@ -36,7 +37,8 @@ from crossmap.errors import CrossmapError
 from crossmap.io.atomic import atomic_dir
 from crossmap.validation import convert_units
 
-__all__ = ["summary", "chosen_frames", "write_report", "SUMMARY_FORMAT", "SUMMARY_VERSION"]
+__all__ = ["summary", "chosen_frames", "write_report", "over_limit", "frame_ranges", "SUMMARY_FORMAT",
+           "SUMMARY_VERSION"]
 
 SUMMARY_FORMAT = "crossmap-retarget-summary"
 SUMMARY_VERSION = 1
@@ -52,7 +54,34 @@ def _r(x, digits: int = 4):
     return None if not np.isfinite(x) else round(x, digits)
 
 
-def summary(result, *, route: str, capture: str | None = None) -> dict:
+def _marker_rms(res: np.ndarray, seen: np.ndarray) -> np.ndarray:
+    """(n_markers,) RMS residual over the frames each marker was seen in; NaN for a marker never
+    seen (a site the capture lacks), without numpy's empty-slice warning."""
+    n = seen.sum(axis=0)
+    total = np.where(seen, res, 0.0) ** 2
+    return np.where(n > 0, np.sqrt(total.sum(axis=0) / np.maximum(n, 1)), np.nan)
+
+
+def frame_ranges(frames) -> str:
+    """Sorted frame numbers as runs for a message: ``[3, 4, 5, 9]`` -> ``"3-5, 9"``."""
+    runs: list[list[int]] = []
+    for f in sorted(int(f) for f in frames):
+        if runs and f == runs[-1][1] + 1:
+            runs[-1][1] = f
+        else:
+            runs.append([f, f])
+    return ", ".join(str(a) if a == b else f"{a}-{b}" for a, b in runs)
+
+
+def over_limit(result, max_residual: float | None) -> np.ndarray:
+    """(n_frames,) bool: the frame's RMS marker residual exceeds ``max_residual`` mm (none without one)."""
+    frame_rms = result.frame_rms * _mm(result)
+    if max_residual is None:
+        return np.zeros(len(frame_rms), dtype=bool)
+    return np.isfinite(frame_rms) & (np.nan_to_num(frame_rms) > max_residual)
+
+
+def summary(result, *, route: str, capture: str | None = None, max_residual: float | None = None) -> dict:
     """The retarget digest: stable keys, numbers in mm and seconds.
 
     Parameters
@@ -62,15 +91,16 @@ def summary(result, *, route: str, capture: str | None = None) -> dict:
         The mapper's route.
     capture : str, optional
         The capture's file name, recorded as given.
+    max_residual : float, optional
+        The limit in mm on a frame's RMS marker residual: recorded (``max_residual_mm``), with
+        every frame over it (``over_limit_frames``).
     """
     mm = _mm(result)
     w = result.curves.values
     frame_rms = result.frame_rms * mm
     res = result.residuals * mm
     seen = result.visible
-    with np.errstate(invalid="ignore"):
-        marker_rms = np.sqrt(np.nanmean(np.where(seen, res ** 2, np.nan), axis=0)) if seen.any() else \
-            np.full(res.shape[1], np.nan)
+    marker_rms = _marker_rms(res, seen)
     finite = np.isfinite(frame_rms)
     sol = result.solution
     lo_hi = zip(result.curves.controls, w.min(axis=0), w.max(axis=0), w.mean(axis=0))
@@ -93,6 +123,8 @@ def summary(result, *, route: str, capture: str | None = None) -> dict:
             "worst_marker_rms": _r(np.nanmax(marker_rms)) if np.isfinite(marker_rms).any() else None,
         },
         "flagged_frames": [int(f) for f in np.flatnonzero(sol.flagged)],
+        "max_residual_mm": max_residual,
+        "over_limit_frames": [int(f) for f in np.flatnonzero(over_limit(result, max_residual))],
         "frames_without_markers": [int(f) for f in np.flatnonzero(~seen.any(axis=1))],
         "unsolved_controls": list(result.unsolved),
         "head": {"interpolated_frames": int(result.stabilized.diagnostics.interpolated.sum()),
@@ -133,7 +165,7 @@ def _num(x, digits: int = 4) -> str:
     return "" if not np.isfinite(x) else f"{x:.{digits}f}"
 
 
-def _tables(result) -> dict[str, str]:
+def _tables(result, max_residual: float | None) -> dict[str, str]:
     mm = _mm(result)
     res = result.residuals * mm
     seen = result.visible
@@ -142,22 +174,23 @@ def _tables(result) -> dict[str, str]:
     with np.errstate(invalid="ignore"):
         frame_max = np.where(seen.any(axis=1), np.nanmax(np.where(seen, res, -np.inf), axis=1), np.nan)
     flagged = result.solution.flagged
-    frames = [(f, f"{times[f]:.4f}", _num(frame_rms[f]), _num(frame_max[f]), int(seen[f].sum()), int(flagged[f]))
-              for f in range(len(res))]
+    over = over_limit(result, max_residual)
+    frames = [(f, f"{times[f]:.4f}", _num(frame_rms[f]), _num(frame_max[f]), int(seen[f].sum()), int(flagged[f]),
+               int(over[f]) if max_residual is not None else "") for f in range(len(res))]
     markers = []
     for m, label in enumerate(result.labels):
         r = res[seen[:, m], m]
         markers.append((label, _num(np.sqrt(np.mean(r ** 2))) if len(r) else "", _num(np.median(r)) if len(r) else "",
                         _num(r.max()) if len(r) else "", f"{seen[:, m].mean():.4f}"))
     return {
-        "frames.csv": _csv(frames, ["frame", "time_s", "rms_mm", "max_mm", "n_visible", "flagged"]),
+        "frames.csv": _csv(frames, ["frame", "time_s", "rms_mm", "max_mm", "n_visible", "flagged", "over_limit"]),
         "markers.csv": _csv(markers, ["marker", "rms_mm", "median_mm", "max_mm", "seen_fraction"]),
         "residuals.csv": _csv(([f, *(_num(x) for x in row)] for f, row in enumerate(res)), ["frame", *result.labels]),
         "visibility.csv": _csv(([f, *row.astype(int)] for f, row in enumerate(seen)), ["frame", *result.labels]),
     }
 
 
-def _plots(result, folder: Path) -> None:
+def _plots(result, folder: Path, max_residual: float | None) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -174,6 +207,12 @@ def _plots(result, folder: Path) -> None:
     if flagged.any():
         ax.plot(t[flagged], np.nan_to_num(frame_rms[flagged]), "x", color="#c0392b", ms=4,
                 label=f"flagged: too few markers ({int(flagged.sum())})")
+    if max_residual is not None:
+        over = over_limit(result, max_residual)
+        ax.axhline(max_residual, color="#e67e22", lw=0.8, ls="--", label=f"--max-residual {max_residual:g} mm")
+        if over.any():
+            ax.plot(t[over], frame_rms[over], "o", mfc="none", color="#e67e22", ms=4,
+                    label=f"over the limit ({int(over.sum())})")
     ax.set_xlabel("time (s)")
     ax.set_ylabel("RMS residual (mm)")
     ax.set_ylim(bottom=0)
@@ -183,9 +222,7 @@ def _plots(result, folder: Path) -> None:
     fig.savefig(folder / "frame_rms.png")
     plt.close(fig)
 
-    res = result.residuals * mm
-    with np.errstate(invalid="ignore"):
-        marker_rms = np.sqrt(np.nanmean(np.where(seen, res ** 2, np.nan), axis=0))
+    marker_rms = _marker_rms(result.residuals * mm, seen)
     n = len(result.labels)
     fig, ax = plt.subplots(figsize=(max(6.0, 0.18 * n + 2), 3.4), dpi=110)
     if n <= 120:
@@ -255,18 +292,22 @@ their distance from the fit in mm, at the worst, the median and the most open-mo
 """
 
 
-def write_report(result, rig, out, *, route: str, capture: str | None = None) -> Path:
-    """Write the report folder ``out`` (replaced atomically). Returns its ``index.html``."""
+def write_report(result, rig, out, *, route: str, capture: str | None = None,
+                 max_residual: float | None = None) -> Path:
+    """Write the report folder ``out`` (replaced atomically). Returns its ``index.html``.
+
+    ``max_residual`` (mm) is recorded in the summary, marks frames over it in ``frames.csv`` and
+    on the per-frame plot."""
     from crossmap.viz import render_fit
 
-    info = summary(result, route=route, capture=capture)
+    info = summary(result, route=route, capture=capture, max_residual=max_residual)
     frames = chosen_frames(result, rig)
     out = Path(out)
     with atomic_dir(out, marker="index.html") as tmp:
         (tmp / "summary.json").write_text(json.dumps(info, indent=1), encoding="utf-8")
-        for name, text in _tables(result).items():
+        for name, text in _tables(result, max_residual).items():
             (tmp / name).write_text(text, encoding="utf-8")
-        _plots(result, tmp)
+        _plots(result, tmp, max_residual)
         render_fit(rig, result, frames, tmp / "fitted_vs_captured.png", vertex_tracks=_vertex_tracks(result),
                    title=capture or "")
         res = info["residual_mm"]
@@ -278,7 +319,10 @@ def write_report(result, rig, out, *, route: str, capture: str | None = None) ->
                                       f"95% {res['frame_rms_p95']}, max {res['frame_rms_max']} "
                                       f"(frame {res['worst_frame']})"),
                 ("worst marker", f"{res['worst_marker']} ({res['worst_marker_rms']} mm RMS)"),
-                ("flagged frames", str(len(info["flagged_frames"]))),
+                ("flagged frames (too few markers)", str(len(info["flagged_frames"]))),
+                ("frames over the limit", "no limit given" if max_residual is None else
+                 f"{len(info['over_limit_frames'])} over {max_residual:g} mm"
+                 + (f": {frame_ranges(info['over_limit_frames'])}" if info["over_limit_frames"] else "")),
                 ("pictured frames", ", ".join(f"{k} {v}" for k, v in frames.items()))]
         if result.unsolved:
             rows.append(("unsolved controls", ", ".join(result.unsolved)))
