@@ -17,7 +17,7 @@ from crossmap.core.curves import Curves
 from dam.phones.alignment import Alignment
 from dam.errors import DamError
 
-__all__ = ["LENGTH_TOLERANCE_FRAMES", "as_alignment", "check_pair", "check_pairs", "check_controls", "frame_times",
+__all__ = ["LENGTH_TOLERANCE_FRAMES", "training_range", "clip_bounds", "as_alignment", "check_pair", "check_pairs", "check_controls", "frame_times",
            "one_blas_thread", "target_ranges", "UnseenPhoneWarning", "warn_unseen"]
 
 #: Curves and alignment may end this many frames apart (rounding of the last frame, a trailing
@@ -134,6 +134,26 @@ def target_ranges(names: Sequence[str], rig=None, ranges=None) -> np.ndarray | N
             raise DamError("ranges: every (lo, hi) needs lo <= hi")
         return out
     return None
+
+
+def training_range(curves_list, controls: Sequence[str]) -> np.ndarray:
+    """(n_controls, 2) the lowest and highest value each of ``controls`` takes in the training
+    curves: what a model saw, so what its synthesis may produce (:func:`clip_bounds`)."""
+    values = [np.asarray(c.values)[:, [list(c.controls).index(n) for n in controls]] for c in curves_list]
+    stacked = np.vstack(values)
+    return np.column_stack([np.nanmin(stacked, axis=0), np.nanmax(stacked, axis=0)])
+
+
+def clip_bounds(trained: np.ndarray | None, target: np.ndarray | None) -> np.ndarray | None:
+    """(n_controls, 2) the ranges synthesis clips to: inside the training range and inside the
+    target's (a rig's, or given) where both are known; None when neither is (older model files
+    carry no training range)."""
+    if trained is None or target is None:
+        return target if trained is None else np.asarray(trained, dtype=np.float64)
+    lo, hi = np.maximum(trained[:, 0], target[:, 0]), np.minimum(trained[:, 1], target[:, 1])
+    # disjoint ranges: the target's wins, the rig cannot show more
+    disjoint = lo > hi
+    return np.column_stack([np.where(disjoint, target[:, 0], lo), np.where(disjoint, target[:, 1], hi)])
 
 
 def warn_unseen(unseen: dict[str, str]) -> None:

@@ -24,7 +24,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from crossmap.cli import add_batch_options, parser_from_doc, print_summary, run
+from crossmap.cli import add_batch_options, add_writer_options, check_outputs, parser_from_doc, print_summary, run
 
 __all__ = ["main"]
 
@@ -146,7 +146,9 @@ def _add_lipsync(sub) -> None:
     p.add_argument("--lexicon", metavar="FILE", help="with --audio: user pronunciations, CMUdict format")
     p.add_argument("--fps", type=float, help="frame rate of the curves (default: the model's training rate)")
     p.add_argument("--rig", help="character rig (path or name): clips to its ranges; needed for .glb")
-    p.add_argument("--reduce", type=float, metavar="TOL", help="keyframe reduction tolerance (.anim .json .glb .gltf)")
+    p.add_argument("--allow-missing-controls", action="store_true",
+                   help="with --rig: write curves for a rig with controls the model never learned (left at 0)")
+    add_writer_options(p)
     p.add_argument("--out", required=True,
                    help="curves to write; the suffix picks the format (.csv .npz .anim .glb .json); - is CSV on stdout")
     p.add_argument("--json", action="store_true", help="print a JSON summary (not with --out -)")
@@ -277,14 +279,22 @@ def _cmd_synth(args) -> None:
     if args.out == "-" and args.json:
         raise DamError("--json prints to stdout, where --out - writes the curves")
     rig = None if args.rig is None else load_character(args.rig)
-    options = {} if args.out == "-" else curves_options(args.out, reduce=args.reduce, rig=rig)
+    options = {} if args.out == "-" else curves_options(args.out, format=args.format, rig=rig, reduce=args.reduce,
+                                                         time_unit=args.time_unit, node=args.node)
     if args.out == "-" and args.reduce is not None:
         raise DamError("--reduce applies to .anim .json .glb .gltf, not CSV on stdout")
     _check_out_folder(args.out)
+    check_outputs([args.out], [("the model", args.model), ("--textgrid", args.textgrid), ("--audio", args.audio),
+                               ("--transcript", args.transcript), ("--lexicon", args.lexicon)], prog="dam")
     model = load_model(args.model)
     lacking = [] if rig is None else [c for c in model.controls_ if c not in rig.controls]
     if lacking:
         raise DamError(f"--rig {args.rig} lacks the model's controls {', '.join(lacking)}")
+    unlearned = [] if rig is None else [c for c in rig.controls if c not in model.controls_]
+    if unlearned and not args.allow_missing_controls:
+        raise DamError(f"{args.model}: the model never learned {len(unlearned)} of --rig {args.rig}'s controls "
+                       f"({', '.join(unlearned)}); they would stay at 0. Train on this rig's curves, or give "
+                       "--allow-missing-controls")
     if args.textgrid is not None:
         from dam.phones.alignment import read_textgrid
 
@@ -296,7 +306,7 @@ def _cmd_synth(args) -> None:
         alignment = align(args.audio, text, lexicon=args.lexicon)
     curves = model.predict(alignment, args.fps, rig=rig)
     if args.out == "-":
-        save(curves, sys.stdout, format="curves-csv")
+        save(curves, sys.stdout, format=args.format or "curves-csv")
         return
     save(curves, args.out, **options)
     summary = {"out": str(args.out), "n_frames": curves.n_frames, "fps": curves.fps, "n_phones": len(alignment),

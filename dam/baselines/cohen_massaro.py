@@ -25,7 +25,7 @@ from crossmap.core.curves import Curves
 from crossmap.validation import check_params
 
 from dam.baselines.common import check_array, phone_stats
-from dam.checks import check_pairs, one_blas_thread
+from dam.checks import check_pairs, one_blas_thread, training_range
 from dam.errors import DamError
 from dam.model import dominance as dm
 from dam.model.file import header, register_model
@@ -175,6 +175,7 @@ class CohenMassaro(BaseEstimator):
             errors.append(np.sqrt(sse / len(stack.times)))
         P = np.array(params)                                              # (K, 4L+1)
         self.controls_, self.phones_, self.counts_, self.fps_ = tuple(curves[0].controls), phones, counts, curves[0].fps
+        self.training_range_ = training_range(curves, self.controls_)
         self.exponent_ = np.exp(P[:, -1])
         self.target_, self.log_alpha_ = P[:, :L].T.copy(), P[:, L:2 * L].T.copy()
         self.log_theta_ant_ = -(P[:, 2 * L:3 * L] * self.exponent_[:, None]).T.copy()   # θ = τ₀^(−c)
@@ -186,7 +187,8 @@ class CohenMassaro(BaseEstimator):
         """Curves for ``alignment`` at ``fps`` (default: training fps), clipped to ``rig``/``ranges`` if given."""
         check_is_fitted(self)
         req = request(alignment, fps, trained_fps=self.fps_, controls=self.controls_, phones=self.phones_,
-                      counts=self.counts_, rig=rig, ranges=ranges)
+                      counts=self.counts_, rig=rig, ranges=ranges,
+                      trained_range=getattr(self, "training_range_", None))
         idx, s, d = req.phones, req.alignment.starts, req.alignment.durations
         values = np.column_stack([
             cohen_massaro_curves(req.times, s, d, self.target_[idx, k], self.log_alpha_[idx, k],

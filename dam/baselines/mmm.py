@@ -25,7 +25,7 @@ from crossmap.maths.smoothing import difference_gram
 from crossmap.validation import check_params
 
 from dam.baselines.common import check_array, frame_phones, phone_stats, training_phones
-from dam.checks import check_pairs, one_blas_thread
+from dam.checks import check_pairs, one_blas_thread, training_range
 from dam.errors import DamError
 from dam.model.file import header, register_model
 from dam.synthesis.request import request
@@ -191,6 +191,7 @@ class MMM(BaseEstimator):
         mean0, var, counts = stats(np.arange(n))
         mean = self._fit_means(alignments, curves, index, mean0, var, lam, mean_dur) if self.refine else mean0
         self.controls_, self.phones_, self.counts_, self.fps_ = tuple(curves[0].controls), phones, counts, curves[0].fps
+        self.training_range_ = training_range(curves, self.controls_)
         self.mean_, self.var_, self.lambda_, self.mean_duration_ = mean, var, lam, mean_dur
         self.validation_error_ = errors
         return self
@@ -199,7 +200,8 @@ class MMM(BaseEstimator):
         """Curves for ``alignment`` at ``fps`` (default: training fps), clipped to ``rig``/``ranges`` if given."""
         check_is_fitted(self)
         req = request(alignment, fps, trained_fps=self.fps_, controls=self.controls_, phones=self.phones_,
-                      counts=self.counts_, rig=rig, ranges=ranges)
+                      counts=self.counts_, rig=rig, ranges=ranges,
+                      trained_range=getattr(self, "training_range_", None))
         own = frame_phones(req.times, req.alignment.starts)
         values = self._synth(req.fps, req.phones[own], req.alignment.durations[own], self.mean_, self.var_,
                              self.lambda_, self.mean_duration_)

@@ -15,7 +15,7 @@ from sklearn.utils.validation import check_is_fitted
 
 from crossmap.validation import check_params
 
-from dam.checks import one_blas_thread
+from dam.checks import one_blas_thread, training_range
 from dam.errors import DamError
 from dam.model.file import header, register_model
 from dam.model.fitted import DamModel
@@ -103,8 +103,10 @@ class DAM(BaseEstimator):
         if not self.sigma_min <= self.sigma_init <= self.sigma_max:
             raise DamError(f"sigma_init must lie in [sigma_min, sigma_max] = [{self.sigma_min}, {self.sigma_max}], "
                            f"got {self.sigma_init}")
+        y = list(y)
         self.model_ = fit_dam(X, y, progress=progress, **self.get_params())
         self.controls_ = self.model_.controls
+        self.training_range_ = training_range(y, self.controls_)
         return self
 
     def predict(self, alignment, fps: float | None = None, *, rig=None, ranges=None):
@@ -115,7 +117,8 @@ class DAM(BaseEstimator):
         from dam.synthesis.synth import synthesize
 
         check_is_fitted(self)
-        return synthesize(self.model_, alignment, fps, rig=rig, ranges=ranges)
+        return synthesize(self.model_, alignment, fps, rig=rig, ranges=ranges,
+                          trained_range=getattr(self, "training_range_", None))
 
 
 def _to_arrays(est: DAM):

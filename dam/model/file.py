@@ -3,7 +3,9 @@
 A model file is a crossmap NPZ file (``allow_pickle=False``): a JSON ``meta`` entry and numeric
 arrays. ``meta`` holds ``kind`` (``dam``, ``cohen_massaro``, ``mmm`` ...), crossmap's container
 ``format_version`` and, from here, ``model_format_version`` and the estimator's parameters;
-each estimator adds its own fields (control names, phone set, training frame rate ...). Each
+each estimator adds its own fields (control names, phone set, training frame rate ...), and
+every one carries ``training_range`` (``training_range_``: each control's lowest and highest
+training value, which synthesis stays inside; files that predate it read as None). Each
 estimator's module registers its kind with :func:`register_model` (below them all: no estimator
 imports another), and ``pyproject.toml`` names those modules (entry points
 ``crossmap.npz_kinds``), so ``crossmap.load("m.npz")`` returns the fitted estimator whatever was
@@ -15,6 +17,7 @@ from __future__ import annotations
 import os
 from collections.abc import Callable, Mapping
 
+import numpy as np
 from sklearn.utils.validation import check_is_fitted
 
 from crossmap.errors import FormatError
@@ -44,6 +47,15 @@ def _known_params(cls, params: Mapping) -> dict:
     return {k: tuple(v) if isinstance(v, list) else v for k, v in dict(params).items() if k in keys}
 
 
+def _training_range(arrays, n_controls: int):
+    if "training_range" not in arrays:
+        return None
+    r = np.asarray(arrays["training_range"], dtype=np.float64)
+    if r.shape != (n_controls, 2) or not (r[:, 0] <= r[:, 1]).all():
+        raise DamError(f"training_range must be ({n_controls}, 2) rows of lo <= hi, got shape {r.shape}")
+    return r
+
+
 def register_model(kind: str, cls: type, to_arrays: Callable, from_arrays: Callable) -> None:
     """Make fitted ``cls`` estimators files of ``kind``.
 
@@ -57,6 +69,8 @@ def register_model(kind: str, cls: type, to_arrays: Callable, from_arrays: Calla
     def save_arrays(est):
         check_is_fitted(est)
         meta, arrays = to_arrays(est)
+        if getattr(est, "training_range_", None) is not None:
+            arrays = {**arrays, "training_range": est.training_range_}
         return {"model_format_version": MODEL_FORMAT_VERSION, "params": est.get_params(), **meta}, arrays
 
     def load_arrays(meta, arrays):
@@ -66,7 +80,9 @@ def register_model(kind: str, cls: type, to_arrays: Callable, from_arrays: Calla
         if version > MODEL_FORMAT_VERSION:
             raise DamError(f"{kind} model_format_version {version} is newer than this dam supports "
                            f"({MODEL_FORMAT_VERSION}); upgrade dam to read it")
-        return from_arrays(cls(**_known_params(cls, meta.get("params", {}))), meta, arrays)
+        est = from_arrays(cls(**_known_params(cls, meta.get("params", {}))), meta, arrays)
+        est.training_range_ = _training_range(arrays, len(est.controls_))
+        return est
 
     register_kind(kind, cls, save_arrays, load_arrays)
     MODEL_KINDS[kind] = cls

@@ -1,7 +1,7 @@
 """What every lip-sync estimator's ``predict`` starts from, and how it ends.
 
 :func:`request` checks the alignment, lays out the output frames, resolves the ranges to clip to
-(a rig's or given ones) and maps each phone to a trained one (:func:`phone_indices`: an unseen
+(inside the range the model saw in training, and a rig's or given ones) and maps each phone to a trained one (:func:`phone_indices`: an unseen
 phone backs off to its viseme class, one warning names them all); :meth:`Request.curves` clips the
 synthesized values and makes them :class:`crossmap.Curves`.
 """
@@ -14,7 +14,7 @@ import numpy as np
 
 from crossmap.core.curves import Curves
 
-from dam.checks import as_alignment, frame_times, target_ranges, warn_unseen
+from dam.checks import as_alignment, clip_bounds, frame_times, target_ranges, warn_unseen
 from dam.errors import DamError
 from dam.phones.alignment import Alignment
 from dam.phones.arpabet import SIL, VISEME_CLASS
@@ -63,7 +63,7 @@ class Request:
     times : (n_frames,) float64
         Output frames ``i / fps`` from 0 to the alignment's end.
     bounds : (n_controls, 2) float64 or None
-        Ranges to clip each control to.
+        Ranges to clip each control to (:func:`dam.checks.clip_bounds`).
     phones : (n_phones,) int64
         Index of each occurrence's (stand-in) trained phone.
     """
@@ -81,10 +81,13 @@ class Request:
         return Curves(values, controls, self.fps)
 
 
-def request(alignment, fps, *, trained_fps: float, controls, phones, counts, rig=None, ranges=None) -> Request:
-    """Check a prediction's inputs (see the module docstring); ``fps`` None means ``trained_fps``."""
+def request(alignment, fps, *, trained_fps: float, controls, phones, counts, rig=None, ranges=None,
+            trained_range=None) -> Request:
+    """Check a prediction's inputs (see the module docstring); ``fps`` None means ``trained_fps``;
+    ``trained_range (n_controls, 2)`` what the model saw in training (None: not known)."""
     alignment = as_alignment(alignment)
     fps = trained_fps if fps is None else fps
     idx, unseen = phone_indices(phones, counts, alignment.labels)
     warn_unseen(unseen)
-    return Request(alignment, fps, frame_times(alignment, fps), target_ranges(controls, rig, ranges), idx)
+    return Request(alignment, fps, frame_times(alignment, fps),
+                   clip_bounds(trained_range, target_ranges(controls, rig, ranges)), idx)

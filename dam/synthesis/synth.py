@@ -46,7 +46,8 @@ def choose_modes(model, idx, labels, durations) -> np.ndarray:
     return select_modes(unary, pair)[0]
 
 
-def synthesize(model, alignment, fps: float | None = None, *, rig=None, ranges=None, modes=None) -> Curves:
+def synthesize(model, alignment, fps: float | None = None, *, rig=None, ranges=None, modes=None,
+               trained_range=None) -> Curves:
     """Control curves for an aligned phone sequence.
 
     Parameters
@@ -60,13 +61,15 @@ def synthesize(model, alignment, fps: float | None = None, *, rig=None, ranges=N
         Clip to these ranges instead.
     modes : (n_phones,) int, optional
         Use these modes instead of searching (e.g. a training take's own assignment).
+    trained_range : (n_controls, 2) float, optional
+        Each control's training range: the output stays inside it (and inside ``rig``'s or ``ranges``).
 
     Returns
     -------
     crossmap.Curves with the model's controls
     """
     req = request(alignment, fps, trained_fps=model.fps, controls=model.controls, phones=model.phones,
-                  counts=model.counts, rig=rig, ranges=ranges)
+                  counts=model.counts, rig=rig, ranges=ranges, trained_range=trained_range)
     idx, labels = req.phones, req.alignment.labels
     s, d = req.alignment.starts, req.alignment.durations
     if modes is None:
