@@ -245,3 +245,22 @@ def test_ctrl_c_in_a_batch_says_what_finished_and_how_to_continue(short, tmp_pat
     assert code == 130
     assert "interrupted: 2 of 3 takes finished this run (0 skipped as done before); the same command with " \
            "--resume continues" in err
+
+
+def test_a_units_slip_names_the_file_and_the_flag(short, tmp_path, capsys):
+    cap = crossmap.load(short)
+    metres = tmp_path / "metres.c3d"
+    crossmap.save(Capture(cap.points / 1000.0 * {"mm": 1, "cm": 10, "m": 1000}[cap.units], cap.labels, cap.fps,
+                          cap.units), metres)  # the numbers in metres, the header still saying mm/cm
+    code, _, err = cli(capsys, "retarget", metres, "--rig", TILLY, "--out", tmp_path / "x.csv")
+    line = error_line(err)
+    assert code == 2 and "metres.c3d" in line and "too small" in line and "give --units m" in line
+
+
+def test_an_empty_textgrid_says_so(tmp_path):
+    from dam.errors import FormatError
+    from dam.phones.alignment import read_textgrid
+
+    (tmp_path / "s.TextGrid").write_text("")
+    with pytest.raises(FormatError, match=r"s.TextGrid: the file is empty \(0 bytes\)"):
+        read_textgrid(tmp_path / "s.TextGrid")

@@ -60,7 +60,7 @@ def check_size(points, rig_points, units: str, rig_units: str, *, what: str = "t
         return ratio
     fits = min(UNIT_SCALE, key=lambda u: abs(np.log(ratio * UNIT_SCALE[u] / UNIT_SCALE[units])))
     factor = ratio if ratio > 1 else 1 / ratio
-    hint = (f"; its points look like {fits!r}" if fits != units and
+    hint = (f"; its points look like {fits!r} (give --units {fits}, units={fits!r})" if fits != units and
             1 / UNIT_TOLERANCE <= ratio * UNIT_SCALE[fits] / UNIT_SCALE[units] <= UNIT_TOLERANCE else "")
     size = f"{float(convert_units(sp, rig_units, units)):.4g} {units}"
     if units != rig_units:

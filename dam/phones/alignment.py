@@ -118,6 +118,8 @@ def read_textgrid(path: str | Path) -> Alignment:
     path = Path(path)
     with reading(path):
         path.open("rb").close()  # an unreadable file is an access error, not a format error
+    if path.stat().st_size == 0:
+        raise FormatError(path, "the file is empty (0 bytes); expected a TextGrid with a 'phones' tier")
     try:
         tg = textgrid.openTextgrid(str(path), includeEmptyIntervals=True)
     except Exception as e:  # praatio raises assorted errors on malformed files

@@ -361,7 +361,7 @@ class Aligner:
                                               f"widened to {attempts[-1][0]:g}")
         if result.score is not None and result.score < self.min_score:
             raise self._mismatch(name, words, f"mean acoustic score {result.score:.1f} per speech frame, below "
-                                              f"min_score={self.min_score:g}")
+                                              f"the {self.min_score:g} a matching recording reaches")
         for start, length, pause_score in result.pauses:
             if pause_score < self.min_score:
                 raise self._mismatch(name, words, f"{length / FRAME_RATE:.2f} s of sound at {start / FRAME_RATE:.2f} s "
