@@ -17,7 +17,7 @@ The tree is the pipeline, each folder a stage, each module one concern::
     characters/  the procedural characters and the committed ones (meshes/)
     viz.py       off-screen renders and movies;  batch.py  many takes, here or on dask
     examples.py  example captures with known truth, for notebooks and tests
-    cli.py       the ``crossmap`` command, thin over the library
+    cli.py       the ``crossmap`` command, thin over the library (cli_options.py: options shared with ``dam``)
 
 Layering: ``core`` and ``maths`` import nothing above them, ``io`` only ``core``, every stage only
 the stages before it; nothing in ``crossmap`` imports ``dam``. Modules of upper layers (and other

@@ -27,6 +27,7 @@ import signal
 import sys
 import warnings
 
+from crossmap.cli_options import add_labels_option, add_writer_options, check_outputs
 from crossmap.errors import CrossmapError, FileAccessError
 
 __all__ = ["main", "run", "parser_from_doc", "print_summary", "add_units_option"]
@@ -147,9 +148,8 @@ def _retarget_batch(args, job) -> int:
     job.save_options(out / f"x{args.suffix}")   # fails before any work
     items = plan(args.captures, args.out, suffix=args.suffix, pattern=args.pattern)
     reports = [report_folder(args.report, it.input) for it in items] if args.report else []
-    replaced = check_outputs([it.output for it in items] + reports,
-                             [("a capture", it.input) for it in items] + job.inputs(),
-                             skip_existing=args.resume)
+    check_outputs([it.output for it in items] + reports, [("a capture", it.input) for it in items] + job.inputs(),
+                  skip_existing=args.resume)
     out.mkdir(exist_ok=True)
     if args.report:
         Path(args.report).mkdir(exist_ok=True)
@@ -164,25 +164,6 @@ def _retarget_batch(args, job) -> int:
     print(report.summary(), file=sys.stderr)
     return 0 if report.ok else 1
 
-
-def check_outputs(outputs, inputs, *, skip_existing: bool = False, prog: str = "crossmap") -> int:
-    """Refuse to write any of ``outputs`` (paths, None for an output not asked for) over one of
-    ``inputs`` (``(what, path)`` pairs: the command's own input files); say in one line how many
-    existing files or folders will be replaced. Returns that number. ``skip_existing``: existing
-    outputs are kept (``--resume``), so none is replaced."""
-    from pathlib import Path
-
-    read = {Path(p).resolve(): (what, p) for what, p in inputs if p is not None and str(p) != "-"}
-    outputs = [Path(o) for o in outputs if o is not None and str(o) != "-"]
-    for o in outputs:
-        hit = read.get(o.resolve())
-        if hit is not None:
-            raise CrossmapError(f"{o}: is {hit[0]} this command reads; write the output elsewhere")
-    existing = [o for o in outputs if o.exists()]
-    if existing and not skip_existing:
-        print(f"{prog}: replacing {existing[0]}" if len(existing) == 1 else
-              f"{prog}: replacing {len(existing)} existing outputs ({existing[0]}, ...)", file=sys.stderr)
-    return 0 if skip_existing else len(existing)
 
 
 def _cmd_train(args) -> int:
@@ -317,26 +298,6 @@ def _add_capture_options(p) -> None:
     p.add_argument("--rig-units", choices=UNIT_CHOICES, help="the rig's units, overriding what its files say")
     add_labels_option(p)
 
-
-def add_labels_option(p) -> None:
-    p.add_argument("--labels", metavar="MAP.json",
-                   help="label map: JSON object of capture label -> the rig's marker site, for labels the "
-                        "rig's names do not match (case, '_', '-', '.', spaces and 'Subject:' prefixes "
-                        "are matched without one)")
-
-
-def add_writer_options(p) -> None:
-    """``--format``, ``--time-unit``, ``--node``, ``--reduce``: which writer, and its options."""
-    from crossmap.io.anim import TIME_UNITS
-
-    p.add_argument("--format", metavar="NAME",
-                   help="output format by name, whatever the suffix says (livelink: Live Link Face CSV; "
-                        "csv, npz, json, anim, glb, gltf); t.livelink.csv is Live Link Face already")
-    p.add_argument("--reduce", type=float, metavar="TOL", help="keyframe reduction tolerance (.anim .json .glb .gltf)")
-    p.add_argument("--time-unit", choices=sorted(TIME_UNITS), metavar="UNIT",
-                   help=".anim: Maya time unit of the keys (default: the one of the curves' rate, "
-                        "film 24, pal 25, ntsc 30, show 48, palf 50, ntscf 60)")
-    p.add_argument("--node", metavar="NAME", help=".anim: the blendShape node the curves drive (default blendShape1)")
 
 
 def _add_solve_options(p) -> None:

@@ -24,7 +24,8 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from crossmap.cli import add_batch_options, add_writer_options, check_outputs, parser_from_doc, print_summary, run
+from crossmap.cli import add_batch_options, parser_from_doc, print_summary, run
+from crossmap.cli_options import add_writer_options, check_outputs
 
 __all__ = ["main"]
 
