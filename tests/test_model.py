@@ -69,7 +69,7 @@ def test_corrupt_truncated_and_foreign_files(tmp_path, fitted):
     with pytest.raises(FormatError, match="cut.npz"):
         load_model(tmp_path / "cut.npz")
     crossmap.save(crossmap.Curves(np.zeros((3, 1)), ["a"], 30.0), tmp_path / "curves.npz")
-    with pytest.raises(FormatError, match="holds a Curves, not a lip-sync model"):
+    with pytest.raises(FormatError, match="holds a Curves, expected a lip-sync model"):
         load_model(tmp_path / "curves.npz")
 
 

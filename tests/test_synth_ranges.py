@@ -94,3 +94,10 @@ def test_synth_on_a_rig_with_controls_the_model_never_learned(fitted, tmp_path, 
     # the model file is an input: never an output
     assert main(argv[:-1] + [str(tmp_path / "m.npz"), "--allow-missing-controls"]) == 2
     assert "m.npz: is the model this command reads" in capsys.readouterr().err
+
+
+def test_a_folder_given_for_the_model_says_so(tmp_path, capsys):
+    argv = ["synth", str(MESHES / "tilly"), "--textgrid", str(tmp_path / "s.TextGrid"), "--out", str(tmp_path / "s.csv")]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert "tilly: a folder is not a lip-sync model; expected a lip-sync model file (.npz)" in err, err

@@ -20,8 +20,7 @@ from collections.abc import Callable, Mapping
 import numpy as np
 from sklearn.utils.validation import check_is_fitted
 
-from crossmap.errors import FormatError
-from crossmap.io import load, save
+from crossmap.io import load_as, save
 from crossmap.io.npz import register_kind
 
 from dam.errors import DamError
@@ -97,7 +96,4 @@ def save_model(estimator, path: str | os.PathLike) -> None:
 
 def load_model(path: str | os.PathLike):
     """Read a model file written by :func:`save_model` (or ``crossmap.save``)."""
-    obj = load(path)
-    if not isinstance(obj, tuple(MODEL_KINDS.values())):
-        raise FormatError(path, f"holds a {type(obj).__name__}, not a lip-sync model")
-    return obj
+    return load_as(path, *MODEL_KINDS.values(), what="lip-sync model")  # a folder is refused as one
