@@ -39,13 +39,15 @@ from crossmap.io.keys import KeyFaces, read_keys
 
 __all__ = ["Rig", "Sites", "Capture", "Curves", "KeyFaces", "read_keys", "load", "load_rig", "save",
            "available_formats", "load_character", "CrossMapper", "Retarget", "load_mapper", "write_report", "examples",
+           "relabel", "read_label_map",
            "CrossmapError", "FormatError", "RigError", "CaptureError", "CurvesError"]
 __version__ = "0.1.0"
 
 #: loaded on first use: the estimator brings scikit-learn, which a command that only reads and
 #: writes files does not need
 _LAZY = {"CrossMapper": "crossmap.mapper", "Retarget": "crossmap.mapper", "load_mapper": "crossmap.mapper",
-         "write_report": "crossmap.retarget.report", "examples": None}
+         "write_report": "crossmap.retarget.report", "examples": None,
+         "relabel": "crossmap.markers.labelmap", "read_label_map": "crossmap.markers.labelmap"}
 
 
 def __getattr__(name):
