@@ -22,7 +22,7 @@ The tree is the pipeline, each folder a stage, each module one concern::
                  mediapipe_worker.py, into a landmark track; its audio for dam align
     data/        package data: the trackers' landmark tables, the default control prior
     examples.py  example captures with known truth, for notebooks and tests
-    cli.py       the ``crossmap`` command, thin over the library
+    cli.py       the ``crossmap`` command, thin over the library (cli_options.py: options shared with ``dam``)
 
 Layering: ``core`` and ``maths`` import nothing above them, ``io`` only ``core``, every stage only
 the stages before it; nothing in ``crossmap`` imports ``dam``. Modules of upper layers (and other
@@ -44,13 +44,15 @@ from crossmap.io.keys import KeyFaces, read_keys
 
 __all__ = ["Rig", "Sites", "Capture", "Curves", "KeyFaces", "read_keys", "load", "load_rig", "save",
            "available_formats", "load_character", "CrossMapper", "Retarget", "load_mapper", "write_report", "examples",
+           "relabel", "read_label_map",
            "CrossmapError", "FormatError", "RigError", "CaptureError", "CurvesError"]
 __version__ = "0.1.0"
 
 #: loaded on first use: the estimator brings scikit-learn, which a command that only reads and
 #: writes files does not need
 _LAZY = {"CrossMapper": "crossmap.mapper", "Retarget": "crossmap.mapper", "load_mapper": "crossmap.mapper",
-         "write_report": "crossmap.retarget.report", "examples": None}
+         "write_report": "crossmap.retarget.report", "examples": None,
+         "relabel": "crossmap.markers.labelmap", "read_label_map": "crossmap.markers.labelmap"}
 
 
 def __getattr__(name):

@@ -31,12 +31,11 @@ import signal
 import sys
 import warnings
 
+from crossmap.cli_options import (add_batch_options, add_capture_options, add_labels_option, add_solve_options,
+                                  add_units_option, add_writer_options, check_outputs)
 from crossmap.errors import CrossmapError, FileAccessError
 
-__all__ = ["main", "run", "parser_from_doc", "print_summary", "add_units_option"]
-
-UNIT_CHOICES = ("mm", "cm", "m")
-
+__all__ = ["main", "run", "parser_from_doc", "print_summary"]
 
 def print_summary(info: dict, as_json: bool, title: str) -> None:
     """Print a :func:`crossmap.describe.describe` summary as JSON or as aligned text."""
@@ -50,7 +49,7 @@ def print_summary(info: dict, as_json: bool, title: str) -> None:
         elif isinstance(value, list):
             value = ", ".join(map(str, value))
         elif isinstance(value, dict):
-            value = "  ".join(f"{k}={v}" for k, v in value.items())
+            value = "  ".join(f"{k}={', '.join(map(str, v)) if isinstance(v, list) else v}" for k, v in value.items())
         print(f"  {key:18s} {value}")
 
 
@@ -83,12 +82,22 @@ def _cmd_capture_info(args) -> None:
     from crossmap.describe import describe
     from crossmap.io import load_as
 
-    obj = load_as(args.path, Capture, Curves, **_units(args))
+    obj = load_as(args.path, Capture, Curves, what="capture or curves", **_units(args))
     if args.up != "y":
         if not isinstance(obj, Capture):
             raise CrossmapError(f"{args.path}: --up applies to marker captures, not curves")
         obj = obj.to_y_up(args.up)
-    print_summary(describe(obj), args.json, f"{type(obj).__name__.lower()} {args.path}")
+    info = describe(obj)
+    if args.json or not isinstance(obj, Capture):
+        print_summary(info, args.json, f"{type(obj).__name__.lower()} {args.path}")
+        return
+    markers = info.pop("markers")
+    print_summary(info, False, f"capture {args.path}")
+    gappy = [m for m in markers if m["missing_frames"]]
+    print(f"  {'gaps':18s} " + ("none: every marker seen in every frame" if not gappy else
+                                f"{len(gappy)} of {len(markers)} markers (missing frames, gaps, longest gap):"))
+    for m in gappy:
+        print(f"    {m['label']:20s} {m['missing_frames']:6d} {m['gaps']:5d} {m['longest_gap']:6d}")
 
 
 def _overrides(args) -> tuple:
@@ -104,10 +113,14 @@ def _cmd_retarget(args) -> int:
 
     job = RetargetJob(rig=args.rig, keys=args.keys, mapper=args.mapper, overrides=_overrides(args),
                       units=args.units, up=args.up, rig_units=args.rig_units, reduce=args.reduce,
-                      max_residual=args.max_residual, progress=not args.quiet, prior=tuple(args.prior or ()),
+                      max_residual=args.max_residual, progress=not args.quiet, labels=args.labels,
+                      correspondence=args.correspondence, anchors=args.anchors, region=args.region,
+                      format=args.format, time_unit=args.time_unit, node=args.node, prior=tuple(args.prior or ()),
                       no_prior=args.no_prior, face_width=args.face_width)
     if len(args.captures) > 1 or Path(args.captures[0]).is_dir():
         return _retarget_batch(args, job)
+    job.save_options(args.out)  # a bad --out or writer flag fails before any work
+    check_outputs([args.out, args.report], [("the capture", args.captures[0]), *job.inputs()])
     info, over = retarget_file(job, args.captures[0], args.out, report=args.report)
     if args.json:
         print(json.dumps(info, indent=1))
@@ -127,20 +140,33 @@ def _retarget_batch(args, job) -> int:
     import functools
     from pathlib import Path
 
-    from crossmap.batch import plan, run_batch
-    from crossmap.retarget.job import batch_task
+    from crossmap.batch import BatchInterrupted, plan, run_batch
+    from crossmap.retarget.job import batch_task, report_folder
 
-    job.save_options(Path(args.out) / f"x{args.suffix}")   # fails before any work
+    out = Path(args.out)
+    if out.exists() and not out.is_dir() or not out.exists() and out.suffix:
+        raise CrossmapError(f"--out {args.out}: several captures are written into a folder, one file per take; "
+                            "give an existing folder or a new folder's name without a suffix "
+                            f"(the files' format comes from --suffix, now {args.suffix})")
+    job.save_options(out / f"x{args.suffix}")   # fails before any work
     items = plan(args.captures, args.out, suffix=args.suffix, pattern=args.pattern)
-    Path(args.out).mkdir(exist_ok=True)
+    reports = [report_folder(args.report, it.input) for it in items] if args.report else []
+    check_outputs([it.output for it in items] + reports, [("a capture", it.input) for it in items] + job.inputs(),
+                  skip_existing=args.resume)
+    out.mkdir(exist_ok=True)
     if args.report:
         Path(args.report).mkdir(exist_ok=True)
-    report = run_batch(functools.partial(batch_task, job=job, report_root=args.report), items, jobs=args.jobs,
-                       scheduler=args.scheduler, resume=args.resume, progress=not args.quiet, desc="takes")
+    try:
+        report = run_batch(functools.partial(batch_task, job=job, report_root=args.report), items, jobs=args.jobs,
+                           scheduler=args.scheduler, resume=args.resume, progress=not args.quiet, desc="takes")
+    except BatchInterrupted as e:
+        raise KeyboardInterrupt(f"{len(e.report.done)} of {e.total} takes finished this run ({len(e.report.skipped)} "
+                                "skipped as done before); the same command with --resume continues") from None
     if args.json:
         print(json.dumps(report.to_dict(), indent=1))
     print(report.summary(), file=sys.stderr)
     return 0 if report.ok else 1
+
 
 
 def _cmd_train(args) -> int:
@@ -156,8 +182,10 @@ def _cmd_train(args) -> int:
     if len(args.captures) != len(args.curves):
         raise CrossmapError(f"{len(args.captures)} captures but {len(args.curves)} curve files; give one curve "
                             "file per capture, in the same order")
+    check_outputs([args.out], [("a capture", c) for c in args.captures] + [("a curves file", c) for c in args.curves]
+                  + [("--rig", args.rig), ("--labels", args.labels)])
     rig = load_rig(args.rig, **({"units": args.rig_units} if args.rig_units else {}))
-    captures = [load_capture(p, args.units, args.up) for p in args.captures]
+    captures = [load_capture(p, args.units, args.up, args.labels) for p in args.captures]
     curves = [load_as(p, Curves) for p in args.curves]
     mapper = CrossMapper(rig=rig, route="trained", cv=args.cv,
                          head_markers=args.head_markers.split(",") if args.head_markers else None,
@@ -180,7 +208,8 @@ def _cmd_keys(args) -> int:
 
     if Path(args.out).suffix.lower() != ".json":
         raise CrossmapError(f"{args.out}: a key-face file is written as .json")
-    capture = load_capture(args.capture, args.units, args.up)
+    check_outputs([args.out], [("the capture", args.capture), ("--rig", args.rig), ("--labels", args.labels)])
+    capture = load_capture(args.capture, args.units, args.up, args.labels)
     rig = load_rig(args.rig) if args.rig else None
     rigid = [capture.labels.index(label) for label in head_rigid_labels(
         capture, rig, head_markers=args.head_markers.split(",") if args.head_markers else None)]
@@ -208,21 +237,6 @@ def _cmd_track(args) -> int:
 def _units(args) -> dict:
     """The ``units=`` option for the readers, when ``--units`` was given."""
     return {"units": args.units} if getattr(args, "units", None) else {}
-
-
-def add_units_option(parser: argparse.ArgumentParser, what: str) -> None:
-    parser.add_argument("--units", choices=UNIT_CHOICES,
-                        help=f"the units the {what}'s numbers are in, overriding what the file says "
-                             "(an OBJ folder without rig.json is read as cm otherwise)")
-
-
-def add_batch_options(parser: argparse.ArgumentParser, items: str, prefix: str = "") -> None:
-    """``--jobs``, ``--scheduler``, ``--resume``: how a batch of ``items`` runs (:func:`crossmap.batch.run_batch`)."""
-    parser.add_argument("--jobs", type=int, default=1, metavar="N",
-                        help=f"{prefix}worker processes of a local Dask cluster (default 1: in process)")
-    parser.add_argument("--scheduler", metavar="ADDRESS",
-                        help=f"{prefix}run on an existing Dask cluster (tcp://host:8786)")
-    parser.add_argument("--resume", action="store_true", help=f"{prefix}skip {items} whose output exists")
 
 
 def parser_from_doc(prog: str, doc: str, version: str) -> tuple[argparse.ArgumentParser, argparse._SubParsersAction]:
@@ -288,23 +302,6 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _add_capture_options(p) -> None:
-    add_units_option(p, "capture")
-    p.add_argument("--up", choices=("y", "z"), default="y",
-                   help="the capture volume's vertical axis (Vicon C3D files are z-up; default y)")
-    p.add_argument("--rig-units", choices=UNIT_CHOICES, help="the rig's units, overriding what its files say")
-
-
-def _add_solve_options(p) -> None:
-    p.add_argument("--neutral-frame", type=int, metavar="N",
-                   help="the frame showing the neutral (zero-weight) face; displacements are measured from it")
-    p.add_argument("--l1", type=float, metavar="X", help="linear (L1) weight, relative to the basis' scale (default 0)")
-    p.add_argument("--l2", type=float, metavar="X", help="ridge weight, relative to the basis' scale (default 0)")
-    p.add_argument("--smooth", type=float, metavar="X",
-                   help="second-difference weight of the whole-take solve, relative; 0 solves frame by frame "
-                        "(default: chosen from the data by generalized cross-validation)")
-
-
 def _add_retarget(sub) -> None:
     p = sub.add_parser("retarget", help="captured markers or vertex tracks -> the rig's control curves",
                        description="Retarget captures onto a rig: geometric by default (markers on the rig's "
@@ -321,9 +318,15 @@ def _add_retarget(sub) -> None:
     p.add_argument("--max-residual", type=float, metavar="MM",
                    help="exit 1 (after writing) when any frame's RMS marker residual exceeds MM")
     p.add_argument("--json", action="store_true", help="print a JSON summary")
-    p.add_argument("--reduce", type=float, metavar="TOL", help="keyframe reduction tolerance (.anim .json .glb .gltf)")
-    _add_solve_options(p)
-    _add_capture_options(p)
+    add_writer_options(p)
+    p.add_argument("--correspondence", choices=("auto", "labels", "vertices", "closest"), default="auto",
+                   help="geometric route: how markers find the rig: by label or 'v<index>' track (auto, the "
+                        "default), or by closest points on the rig's neutral (closest: a guess, asked for)")
+    p.add_argument("--anchors", metavar="LANDMARKS.json",
+                   help="--correspondence closest: JSON object of capture label -> rig vertex index")
+    p.add_argument("--region", metavar="NAME", help="--correspondence closest: the rig region the capture covers")
+    add_solve_options(p)
+    add_capture_options(p)
     prior = p.add_mutually_exclusive_group()
     prior.add_argument("--prior", nargs="+", metavar="CURVES",
                        help="geometric route: curve files whose control combinations the solve favours (a Gaussian "
@@ -346,8 +349,8 @@ def _add_train(sub) -> None:
     p.add_argument("--out", required=True, metavar="M.npz", help="the mapper file to write")
     p.add_argument("--cv", type=int, default=5, help="cross-validation folds of whole takes (default 5)")
     p.add_argument("--head-markers", metavar="LABELS", help="comma-separated head-rigid markers (default: the rig's)")
-    _add_solve_options(p)
-    _add_capture_options(p)
+    add_solve_options(p)
+    add_capture_options(p)
     p.set_defaults(func=_cmd_train)
 
 
@@ -366,6 +369,7 @@ def _add_keys(sub) -> None:
     p.add_argument("--seed", type=int, default=0, help="k-means seed (default 0)")
     add_units_option(p, "capture")
     p.add_argument("--up", choices=("y", "z"), default="y", help="the capture volume's vertical axis")
+    add_labels_option(p)
     p.set_defaults(func=_cmd_keys)
 
 
@@ -407,8 +411,8 @@ def run(func, args, prog: str) -> int:
             print(f"{prog}: error: {FileAccessError.from_os_error(e.filename or '?', e, 'access')}",
                   file=sys.stderr)
             return 2
-        except KeyboardInterrupt:
-            print(f"{prog}: interrupted", file=sys.stderr)
+        except KeyboardInterrupt as e:  # a batch says what finished and how to continue
+            print(f"{prog}: interrupted" + (f": {_line(e)}" if str(e) else ""), file=sys.stderr)
             return 130
         except Terminated:
             print(f"{prog}: terminated", file=sys.stderr)

@@ -27,7 +27,8 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from crossmap.cli import add_batch_options, parser_from_doc, print_summary, run
+from crossmap.cli import parser_from_doc, print_summary, run
+from crossmap.cli_options import add_batch_options
 
 from dam.cli_lipsync import add_lipsync
 

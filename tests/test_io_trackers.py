@@ -10,7 +10,7 @@ from scipy.spatial.transform import Rotation
 
 import crossmap
 from crossmap import Capture, Curves
-from crossmap.errors import CaptureError, FormatError
+from crossmap.errors import FormatError
 from crossmap.io.mediapipe import FACE_WIDTH_CM, WIDTH_LANDMARKS, write_landmarks_json, write_landmarks_npz
 from crossmap.io.openface import N_OPENFACE
 
@@ -94,7 +94,7 @@ def test_openface_bad_files(tmp_path):
                    r"lost the face in all 4 frames"),
         "faces": ("\n".join([lines[0], lines[1], lines[2].replace(", 0, ", ", 1, ", 1)]) + "\n", r"2 faces"),
         "short": ("\n".join([lines[0], lines[1][:40]]) + "\n", r"line 2 has fewer fields"),
-        "empty": ("", r"empty file"),
+        "empty": ("", r"the file is empty"),
     }
     for name, (text, message) in cases.items():
         path = tmp_path / f"{name}.csv"

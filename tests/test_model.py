@@ -69,7 +69,7 @@ def test_corrupt_truncated_and_foreign_files(tmp_path, fitted):
     with pytest.raises(FormatError, match="cut.npz"):
         load_model(tmp_path / "cut.npz")
     crossmap.save(crossmap.Curves(np.zeros((3, 1)), ["a"], 30.0), tmp_path / "curves.npz")
-    with pytest.raises(FormatError, match="holds a Curves, not a lip-sync model"):
+    with pytest.raises(FormatError, match="holds a Curves, expected a lip-sync model"):
         load_model(tmp_path / "curves.npz")
 
 
@@ -98,8 +98,8 @@ def test_newer_versions_missing_and_malformed_arrays(tmp_path, fitted):
     _rewrite(good, tmp_path / "phones.npz", lambda m: m.update(phones=["AA", "XX", "B", "IY", "S"]))
     with pytest.raises(FormatError, match="phones must be unique ARPAbet"):
         load_model(tmp_path / "phones.npz")
-    _rewrite(good, tmp_path / "range.npz", arrays={"value_range": np.array([[1.0, 0.0], [0.0, 1.0]])})
-    with pytest.raises(FormatError, match="value_range must be"):
+    _rewrite(good, tmp_path / "range.npz", arrays={"training_range": np.array([[1.0, 0.0], [0.0, 1.0]])})
+    with pytest.raises(FormatError, match="training_range must be"):
         load_model(tmp_path / "range.npz")
     cm = tmp_path / "cm.npz"
     save_model(fitted["cohen_massaro"], cm)
@@ -148,7 +148,7 @@ def test_dam_header_records_training(tmp_path, fitted):
 
 
 def test_a_version_1_file_is_still_read(tmp_path, fitted, takes):
-    """Version 1 had no value_range, no shrinkage and no prior on sigma: it loads, trained unshrunk
+    """Version 1 had no training_range, no shrinkage and no prior on sigma: it loads, trained unshrunk
     and unregularized, and synthesizes without the range clip."""
     good, old = tmp_path / "good.npz", tmp_path / "v1.npz"
     save_model(fitted["dam"], good)
@@ -160,13 +160,13 @@ def test_a_version_1_file_is_still_read(tmp_path, fitted, takes):
             meta["params"].pop(key)
         meta["training"].pop("selection", None)
 
-    _rewrite(good, old, v1, drop=["value_range"])
+    _rewrite(good, old, v1, drop=["training_range"])
     back = load_model(old)
-    assert back.model_.value_range is None
+    assert back.training_range_ is None
     assert {k: back.model_.settings[k] for k in ("shrink_level", "shrink_shape", "sigma_prior")} == dict.fromkeys(
         ("shrink_level", "shrink_shape", "sigma_prior"), 0.0)
     a = takes[1][0]
-    lo, hi = fitted["dam"].model_.value_range.T
+    lo, hi = fitted["dam"].training_range_.T
     unclipped, clipped = back.predict(a).values, fitted["dam"].predict(a).values
     np.testing.assert_allclose(np.clip(unclipped, lo, hi), clipped)
     assert (clipped >= lo).all() and (clipped <= hi).all()

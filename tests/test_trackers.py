@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import crossmap
-from crossmap import Capture, Curves
+from crossmap import Capture
 from crossmap.characters import HEAD_RIGID_MARKERS, MARKER_SET, load_character
 from crossmap.core.rig import Rig
 from crossmap.errors import CrossmapError

@@ -33,6 +33,9 @@ class Format:
         suffix several formats share asks their sniffers first (a ``.npz`` holding
         ``landmarks`` is MediaPipe's, not crossmap's own); without a match the suffix's default
         (first registered) reader reads it.
+    reads : tuple of type
+        What the reader returns, where that is not what the format saves (``.glb`` saves
+        animations but reads rigs); empty: the types of ``save``.
     """
 
     name: str
@@ -43,6 +46,13 @@ class Format:
     folder: bool = False
     marker: str = ""
     sniff: Callable | None = None
+    reads: tuple[type, ...] = ()
+
+    def readable(self) -> tuple[type, ...]:
+        """The types the reader may return (none without a reader)."""
+        if self.load is None:
+            return ()
+        return self.reads or tuple(self.save)
 
     def saver(self, obj) -> Callable | None:
         """The saver for ``obj``'s type, or for ``obj`` itself when it is a type (or its nearest base
@@ -58,7 +68,7 @@ FORMATS: dict[str, Format] = {}
 
 
 def register_format(name: str, suffixes, *, load: Callable | None = None, save: Mapping | None = None,
-                    binary: bool = True, folder: bool = False, marker: str = "",
+                    binary: bool = True, folder: bool = False, marker: str = "", reads=(),
                     sniff: Callable | None = None) -> Format:
     """Add a format to the registry (or replace the one with the same ``name``).
 
@@ -66,11 +76,13 @@ def register_format(name: str, suffixes, *, load: Callable | None = None, save: 
     ----------
     name : str
     suffixes : sequence of str
-        E.g. ``[".textgrid"]``; matched case-insensitively.
+        E.g. ``[".textgrid"]``, or a compound one (``".livelink.csv"``, which wins over
+        ``".csv"``); matched case-insensitively.
     load : callable ``load(path, **options) -> obj``, optional
     save : mapping ``{type: save(obj, stream, **options)}``, optional
-    binary, folder, marker, sniff : see :class:`Format`
+    binary, folder, marker, reads, sniff : see :class:`Format`
     """
-    fmt = Format(name, tuple(s.lower() for s in suffixes), load, dict(save or {}), binary, folder, marker, sniff)
+    fmt = Format(name, tuple(s.lower() for s in suffixes), load, dict(save or {}), binary, folder, marker,
+                 sniff=sniff, reads=tuple(reads))
     FORMATS[name] = fmt
     return fmt

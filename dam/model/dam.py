@@ -17,7 +17,7 @@ from sklearn.utils.validation import check_is_fitted
 from crossmap.describe import describe
 from crossmap.validation import check_params
 
-from dam.checks import one_blas_thread
+from dam.checks import one_blas_thread, training_range
 from dam.errors import DamError
 from dam.model.file import header, register_model
 from dam.model.fitted import DamModel
@@ -132,8 +132,10 @@ class DAM(BaseEstimator):
         if not self.sigma_min <= self.sigma_init <= self.sigma_max:
             raise DamError(f"sigma_init must lie in [sigma_min, sigma_max] = [{self.sigma_min}, {self.sigma_max}], "
                            f"got {self.sigma_init}")
+        y = list(y)
         self.model_ = fit_dam(X, y, progress=progress, **self.get_params())
         self.controls_ = self.model_.controls
+        self.training_range_ = training_range(y, self.controls_)
         return self
 
     def predict(self, alignment, fps: float | None = None, *, rig=None, ranges=None):
@@ -144,7 +146,8 @@ class DAM(BaseEstimator):
         from dam.synthesis.synth import synthesize
 
         check_is_fitted(self)
-        return synthesize(self.model_, alignment, fps, rig=rig, ranges=ranges)
+        return synthesize(self.model_, alignment, fps, rig=rig, ranges=ranges,
+                          trained_range=getattr(self, "training_range_", None))
 
 
 def _to_arrays(est: DAM):
@@ -153,8 +156,6 @@ def _to_arrays(est: DAM):
             "settings": m.settings, "training": m.training}
     arrays = {"n_modes": m.n_modes, "coef": m.coef, "sigma": m.sigma, "context_cost": m.context_cost,
               "counts": m.counts}
-    if m.value_range is not None:
-        arrays["value_range"] = m.value_range
     return meta, arrays
 
 
@@ -162,16 +163,14 @@ def _from_arrays(est: DAM, meta, a) -> DAM:
     if list(meta.get("classes", CLASSES)) != list(CLASSES):
         raise DamError(f"dam model context classes {meta.get('classes')} differ from this dam's {list(CLASSES)}")
     # settings a model file predates take their defaults; a version 1 file trained without shrinkage
-    # and without a prior on sigma (recorded as 0, not as today's cross-validated defaults) and has
-    # no value range (no clip)
+    # and without a prior on sigma (recorded as 0, not as today's cross-validated defaults)
     settings = dict(meta.get("settings", {}))
     if meta.get("model_format_version") == 1:
         settings = {"shrink_level": 0.0, "shrink_shape": 0.0, "sigma_prior": 0.0, **settings}
     settings = {**DAM().get_params(), **settings}
     est.model_ = DamModel(controls=header(meta, "controls"), phones=header(meta, "phones"), n_modes=a["n_modes"],
                           coef=a["coef"], sigma=a["sigma"], context_cost=a["context_cost"], counts=a["counts"],
-                          fps=header(meta, "fps"), settings=settings, training=meta.get("training", {}),
-                          value_range=a["value_range"] if "value_range" in a else None)
+                          fps=header(meta, "fps"), settings=settings, training=meta.get("training", {}))
     est.controls_ = est.model_.controls
     return est
 

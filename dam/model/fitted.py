@@ -8,8 +8,6 @@ coef          (n_units, n_controls, degree+1)     animeme coefficients, unit = p
 sigma         (n_phones, n_controls)              dominance width σ per phone and control
 context_cost  (n_phones, n_classes, n_classes, G)  ``E_c = −log P(g | p, prev, next)``, inf = no mode
 counts        (n_phones,) int64                   training occurrences of each phone
-value_range   (n_controls, 2)                     lowest and highest training value of each control
-                                                  (model format 2; synthesis stays inside it)
 ============  ==================================  =============================================
 """
 
@@ -38,11 +36,10 @@ class DamModel:
     fps : float, training frame rate
     settings : dict, the training settings: every parameter of :class:`dam.DAM`
     training : dict, training statistics (error per control, iterations, time, cross-validated choices)
-    value_range : (n_controls, 2), optional; synthesized values are clipped to it
     """
 
     def __init__(self, *, controls, phones, n_modes, coef, sigma, context_cost, counts, fps: float,
-                 settings: Mapping, training: Mapping | None = None, value_range=None):
+                 settings: Mapping, training: Mapping | None = None):
         self.controls = tuple(str(c) for c in controls)
         self.phones = tuple(str(p) for p in phones)
         self.n_modes = np.asarray(n_modes, dtype=np.int64)
@@ -53,7 +50,6 @@ class DamModel:
         self.fps = float(fps)
         self.settings = dict(settings)
         self.training = dict(training or {})
-        self.value_range = None if value_range is None else np.asarray(value_range, dtype=np.float64)
         self._check()
         self.unit_offset = np.r_[0, np.cumsum(self.n_modes)[:-1]].astype(np.int64)
         self.class_index = {c: i for i, c in enumerate(CLASSES)}
@@ -78,9 +74,6 @@ class DamModel:
                                f"got {a.shape}")
         if not (np.isfinite(self.coef).all() and np.isfinite(self.sigma).all() and (self.sigma > 0).all()):
             raise DamError("coef and sigma must be finite, sigma > 0")
-        if self.value_range is not None and (self.value_range.shape != (K, 2) or not np.isfinite(
-                self.value_range).all() or (self.value_range[:, 0] > self.value_range[:, 1]).any()):
-            raise DamError(f"value_range must be ({K}, 2) finite with lo <= hi, got shape {self.value_range.shape}")
         if np.isnan(self.context_cost).any():
             raise DamError("context_cost contains NaN")
         if not (np.isfinite(self.fps) and self.fps > 0):

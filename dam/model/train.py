@@ -22,8 +22,7 @@ penalized toward each phone's shrunk mean (:mod:`dam.model.shrinkage`), with str
 control by grouped cross-validation (:func:`dam.model.selection.choose_shrinkage`) when not given;
 the M-step's objective adds a log-normal prior on σ (:func:`_mstep`), whose strength (and whether
 modes pay for themselves) is chosen, when not given, by refitting folds of takes
-(:func:`dam.model.selection.choose_by_refits`). Synthesis stays inside the range of the training
-values (``value_range``).
+(:func:`dam.model.selection.choose_by_refits`).
 """
 
 from __future__ import annotations
@@ -329,9 +328,6 @@ def fit_dam(alignments, curves_list, *, progress: bool = False, **settings):
     cost = context_costs(stack.labels, modes, stack.prev_cls, stack.next_cls, n_modes,
                          smoothing=s["smoothing"], backoff=s["backoff"])
     coef = np.stack(coefs, axis=1)                                         # (n_units, K, M+1)
-    with np.errstate(invalid="ignore"):
-        value_range = np.column_stack([np.nanmin(stack.values, axis=0), np.nanmax(stack.values, axis=0)])
     return DamModel(controls=tuple(curves[0].controls), phones=stack.phones, n_modes=n_modes, coef=coef,
                     sigma=np.exp(log_sigmas).T, context_cost=cost,
-                    counts=np.bincount(stack.labels, minlength=n_labels), fps=fps, settings=s, training=training,
-                    value_range=np.nan_to_num(value_range))
+                    counts=np.bincount(stack.labels, minlength=n_labels), fps=fps, settings=s, training=training)
