@@ -71,6 +71,7 @@ def _cmd_rig_info(args) -> None:
 def _cmd_rig_convert(args) -> None:
     from crossmap.io import load_rig, save
 
+    check_outputs([args.output], [("the input rig", args.input)])
     save(load_rig(args.input, **_units(args)), args.output, **({"format": args.format} if args.format else {}))
     if args.output != "-":
         print(f"wrote {args.output}", file=sys.stderr)

@@ -28,7 +28,7 @@ import json
 from pathlib import Path
 
 from crossmap.cli import parser_from_doc, print_summary, run
-from crossmap.cli_options import add_batch_options
+from crossmap.cli_options import add_batch_options, check_outputs
 
 from dam.cli_lipsync import add_lipsync
 
@@ -169,6 +169,8 @@ def _cmd_align(args) -> None:
     from dam.speech.aligner import align, read_transcript
     from dam.phones.alignment import write_textgrid
 
+    check_outputs([args.out], [("the recording", args.audio), ("--transcript", args.transcript),
+                               ("--lexicon", args.lexicon)], prog="dam")
     text = read_transcript(args.transcript) if args.transcript is not None else args.text
     result = align(args.audio, text, lexicon=args.lexicon, sample_rate=args.rate)
     write_textgrid(result, args.out)

@@ -156,6 +156,7 @@ def _cmd_train(args) -> None:
     if Path(args.out).suffix.lower() != ".npz":
         raise DamError(f"--out {args.out}: a model file is .npz")
     _check_out_folder(args.out)
+    check_outputs([args.out], [("the corpus", args.corpus)], prog="dam")
     estimator = METHODS[method](**params)
     corpus = read_corpus(args.corpus, curves=args.curves, textgrid=args.textgrid)
     pairs = corpus.pairs("train", progress=not args.quiet)

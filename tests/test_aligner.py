@@ -296,6 +296,14 @@ def test_cli_bad_input_is_one_line_exit_2_and_writes_nothing(tmp_path, capsys, m
     assert out.read_text() == "previous result" and list(tmp_path.iterdir()) == [out]
 
 
+def test_cli_never_writes_over_its_transcript(tmp_path, capsys):
+    transcript = tmp_path / "dashwood.txt"
+    transcript.write_text((DATA / "dashwood.txt").read_text())
+    assert main(["align", str(WAV), "--transcript", str(transcript), "--out", str(transcript)]) == 2
+    assert "dashwood.txt: is --transcript this command reads" in capsys.readouterr().err
+    assert transcript.read_text() == (DATA / "dashwood.txt").read_text()
+
+
 def test_cli_process_prints_no_traceback(tmp_path):
     r = subprocess.run([sys.executable, "-m", "dam.cli", "align", str(tmp_path / "nope.wav"), "--text", "hi",
                         "--out", str(tmp_path / "x.TextGrid")], capture_output=True, text=True)

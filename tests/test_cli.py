@@ -76,6 +76,15 @@ def test_rig_convert_to_a_file_and_to_stdout(tmp_path):
     assert crossmap.load(tmp_path / "moss.npz").controls == glb.controls
 
 
+def test_rig_convert_never_writes_over_its_input(tmp_path, capsys):
+    glb = tmp_path / "moss.glb"
+    assert main(["rig", "convert", str(MESHES / "moss"), str(glb)]) == 0
+    before = glb.read_bytes()
+    assert main(["rig", "convert", str(glb), str(glb)]) == 2
+    assert "moss.glb: is the input rig this command reads" in capsys.readouterr().err
+    assert glb.read_bytes() == before
+
+
 def test_os_errors_are_one_line(tmp_path):
     (tmp_path / "file").write_text("x")
     r = _run("crossmap.cli", "rig", "convert", str(MESHES / "moss"), str(tmp_path / "file" / "moss.glb"))
