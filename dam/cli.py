@@ -17,6 +17,7 @@ Examples::
     dam synth tilly.dam.npz --audio line.wav --transcript line.txt --rig meshes/tilly --out line.glb
     dam eval tilly.dam.npz corpus --json                     # scores on the test takes
     dam compare corpus --plot figure4.png                    # DAM vs Cohen-Massaro vs MMM
+    dam live tilly.dam.npz --audio line.wav --transcript line.txt --realtime --out line.csv --json
 """
 
 from __future__ import annotations
@@ -99,6 +100,9 @@ def build_parser():
     p.set_defaults(func=_cmd_align_batch)
 
     _add_lipsync(sub)
+    from .live.cli import add_live_parser  # the subcommand and its options live in dam/live/cli.py
+
+    add_live_parser(sub)
 
     p = sub.add_parser("demo", help="the whole pipeline on the bundled data, ending in OUT/index.html")
     p.add_argument("--out", default="out", help="output folder (default out/)")

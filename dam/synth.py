@@ -18,7 +18,7 @@ from .errors import DamError
 from .phones import SIL, VISEME_CLASS
 from .search import node_costs, select_modes
 
-__all__ = ["phone_indices", "choose_modes", "synthesize"]
+__all__ = ["phone_indices", "mode_costs", "choose_modes", "synthesize"]
 
 
 def phone_indices(phones, counts, labels) -> tuple[np.ndarray, dict[str, str]]:
@@ -51,8 +51,9 @@ def phone_indices(phones, counts, labels) -> tuple[np.ndarray, dict[str, str]]:
     return idx, unseen
 
 
-def choose_modes(model, idx, labels, durations) -> np.ndarray:
-    """Mode of each occurrence: the cheapest path through the animeme graph (A*, :func:`dam.search.select_modes`).
+def mode_costs(model, idx, labels, durations):
+    """The animeme graph of a phone sequence (:func:`dam.search.node_costs`), the sequence's
+    edges counting as silence in the context.
 
     Parameters
     ----------
@@ -60,10 +61,11 @@ def choose_modes(model, idx, labels, durations) -> np.ndarray:
     idx : (n_phones,) index into ``model.phones``
     labels : the phone labels (their viseme classes are the context)
     durations : (n_phones,) seconds
+
+    Returns
+    -------
+    unary : (n_phones, G), pair : (n_phones - 1, G, G)
     """
-    n_modes = model.n_modes[idx]
-    if n_modes.max() == 1:
-        return np.zeros(len(idx), dtype=np.int64)
     classes = model.class_index
     cls = np.array([classes[VISEME_CLASS[p]] for p in labels], dtype=np.int64)
     sil = classes[VISEME_CLASS[SIL]]
@@ -71,9 +73,18 @@ def choose_modes(model, idx, labels, durations) -> np.ndarray:
     G = model.context_cost.shape[-1]
     table = np.minimum(model.unit_offset[idx, None] + np.arange(G), model.n_units - 1)
     start, end = model.joints
-    unary, pair = node_costs(table, model.context_cost[idx, prev, nxt], durations, start, end,
-                             w_c=model.settings["w_c"], w_s=model.settings["w_s"], time_unit=1.0 / model.fps)
-    return select_modes(unary, pair)[0]
+    return node_costs(table, model.context_cost[idx, prev, nxt], durations, start, end,
+                      w_c=model.settings["w_c"], w_s=model.settings["w_s"], time_unit=1.0 / model.fps)
+
+
+def choose_modes(model, idx, labels, durations) -> np.ndarray:
+    """Mode of each occurrence: the cheapest path through the animeme graph (A*, :func:`dam.search.select_modes`).
+
+    Parameters as :func:`mode_costs`.
+    """
+    if model.n_modes[idx].max() == 1:
+        return np.zeros(len(idx), dtype=np.int64)
+    return select_modes(*mode_costs(model, idx, labels, durations))[0]
 
 
 def synthesize(model, alignment, fps: float | None = None, *, rig=None, ranges=None, modes=None) -> Curves:

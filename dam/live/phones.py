@@ -1,0 +1,627 @@
+"""Streaming phones: audio in 10–20 ms chunks, phones out as soon as they are stable.
+
+Two sources give the same :class:`PhoneUpdate` stream:
+
+- :class:`RecognizedPhones` decodes with pocketsphinx as the audio arrives (``process_raw`` per
+  chunk). With a transcript it follows a finite-state grammar of the transcript's phones: every
+  phone is a dictionary "word" tagged with its word's index (``AE@3``), chained word after word
+  through every pronunciation, with optional silence at word boundaries, so the partial
+  hypothesis is already a phone segmentation (no second, state-level pass, which cannot run
+  incrementally). Without a transcript, or once it is used up, pocketsphinx's phone loop
+  (``allphone`` search with ``en-us-phone.lm.bin``) recognizes phones.
+  WebRTC voice activity detection (pocketsphinx's ``Vad``) splits the stream into utterances:
+  after ``min_pause`` of non-speech the utterance ends, its phones become final, and the pause is
+  ``SIL`` (the mouth closes) until speech returns; the decoder restarts with a short pre-roll so
+  the onset is not lost. A phone becomes final once the partial hypotheses have agreed on it
+  (label, start and end) for ``stable`` seconds of audio and a later phone exists.
+- :class:`ScriptedPhones` plays a known :class:`~dam.alignment.Alignment` (a TextGrid) as if it
+  were being recognized: at audio time ``τ`` the boundaries up to ``τ − reveal`` are known.
+
+Each update carries the phones that became final since the last one (contiguous, never changed
+again) and the provisional tail after them, whose last phone ends, provisionally, at the audio
+time reached.
+"""
+
+from __future__ import annotations
+
+import collections
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..aligner import SAMPLE_RATE, _pcm16k, _is_filler
+from ..alignment import Alignment, Interval
+from ..errors import DamError
+from ..phones import ARPABET, SIL
+from ..transcript import normalize_transcript
+
+__all__ = ["PhoneUpdate", "ChunkError", "ScriptedPhones", "RecognizedPhones", "pcm_chunk"]
+
+FRAME = 0.01  # pocketsphinx and VAD frame: 10 ms
+_VAD_BYTES = int(SAMPLE_RATE * FRAME) * 2
+
+
+class ChunkError(DamError):
+    """An audio chunk that cannot be decoded (odd byte count, NaN, wrong shape); nothing of it was used."""
+
+
+@dataclass(frozen=True)
+class PhoneUpdate:
+    """What a phone source knows after some audio.
+
+    Attributes
+    ----------
+    time : float
+        Audio seconds consumed so far (the provisional end of the last phone).
+    final : tuple of Interval
+        Phones that became final with this update, following the earlier final ones without a gap.
+    provisional : tuple of Interval
+        The phones after every final one, up to ``time``; they replace the previous update's tail.
+    """
+
+    time: float
+    final: tuple = ()
+    provisional: tuple = ()
+
+
+def pcm_chunk(chunk, sample_rate: int = SAMPLE_RATE) -> bytes:
+    """16 kHz 16-bit PCM bytes from a chunk: such bytes, or samples ``(n,)`` (int16, or float in
+    [-1, 1]) at ``sample_rate``. Raises :class:`ChunkError` for what cannot be audio."""
+    if isinstance(chunk, (bytes, bytearray, memoryview)):
+        chunk = bytes(chunk)
+        if len(chunk) % 2:
+            raise ChunkError(f"audio chunk of {len(chunk)} bytes: 16-bit PCM needs an even byte count")
+        if sample_rate == SAMPLE_RATE:
+            return chunk
+        chunk = np.frombuffer(chunk, dtype="<i2")
+    x = np.asarray(chunk)
+    if x.ndim != 1:
+        raise ChunkError(f"audio chunk must be (n_samples,) mono, got shape {x.shape}")
+    if np.issubdtype(x.dtype, np.integer):
+        x = x / 32768.0
+    elif not np.issubdtype(x.dtype, np.floating):
+        raise ChunkError(f"audio chunk samples must be integers or floats, got {x.dtype}")
+    if not np.isfinite(x).all():
+        raise ChunkError("audio chunk contains NaN or infinite samples")
+    return _pcm16k(np.asarray(x, dtype=np.float64), sample_rate)
+
+
+def _merge(phones):
+    """Adjacent SILs merged; zero-length intervals dropped."""
+    out = []
+    for s, e, lab in phones:
+        if e <= s + 1e-9:
+            continue
+        if out and lab == SIL and out[-1][2] == SIL:
+            out[-1] = (out[-1][0], e, SIL)
+        else:
+            out.append((s, e, lab))
+    return out
+
+
+class ScriptedPhones:
+    """A known alignment streamed as if it were recognized (no recognition errors).
+
+    Parameters
+    ----------
+    alignment : Alignment
+    reveal : float
+        Seconds after a boundary at which it becomes known (0: at once, a perfect recognizer).
+    """
+
+    def __init__(self, alignment: Alignment, *, reveal: float = 0.0):
+        if not reveal >= 0:
+            raise DamError(f"reveal must be >= 0 seconds, got {reveal!r}")
+        self.alignment, self.reveal = alignment, float(reveal)
+        self._sent = 0
+
+    @property
+    def end(self) -> float:
+        return self.alignment.end
+
+    def advance(self, time: float) -> PhoneUpdate:
+        """The update at audio time ``time`` (non-decreasing from call to call)."""
+        known = time - self.reveal
+        phones = self.alignment.phones
+        n_final = self._sent
+        while n_final < len(phones) and phones[n_final].end <= known + 1e-9:
+            n_final += 1
+        final = tuple(phones[self._sent:n_final])
+        self._sent = n_final
+        tail = ()
+        if n_final < len(phones) and phones[n_final].start <= known + 1e-9 and time > phones[n_final].start:
+            tail = (Interval(phones[n_final].start, time, phones[n_final].label),)  # in progress: end unknown
+        return PhoneUpdate(time, final, tail)
+
+    def finish(self) -> PhoneUpdate:
+        """Everything left, final."""
+        update = PhoneUpdate(self.end, tuple(self.alignment.phones[self._sent:]))
+        self._sent = len(self.alignment.phones)
+        return update
+
+
+class _Grammar:
+    """The transcript as a phone grammar: phone-words ``PH@i`` for word ``i``, one FSG per utterance
+    over the words not yet spoken, ending at any word boundary."""
+
+    def __init__(self, decoder, words: list[str]):
+        self.decoder, self.words = decoder, words
+        self.prons = [self._prons(w) for w in words]
+        names = sorted({f"{p}@{i}" for i, prs in enumerate(self.prons) for pr in prs for p in pr})
+        for k, name in enumerate(names):
+            decoder.add_word(name, name.split("@")[0], k == len(names) - 1)
+
+    def _prons(self, word: str) -> list[list[str]]:
+        out, k = [], 1
+        while (p := self.decoder.lookup_word(word if k == 1 else f"{word}({k})")) is not None:
+            out.append(p.split())
+            k += 1
+        return out
+
+    def activate(self, first: int) -> None:
+        """Search the words ``first..`` (each boundary may end the utterance)."""
+        arcs, cur, n = [], 0, 0
+        bounds = [0]
+        for i in range(first, len(self.words)):
+            n += 1
+            end = n
+            for pr in self.prons[i]:
+                s = cur
+                for k, ph in enumerate(pr):
+                    if k == len(pr) - 1:
+                        t = end
+                    else:
+                        n += 1
+                        t = n
+                    arcs.append((s, t, 1.0, f"{ph}@{i}"))
+                    s = t
+            bounds.append(end)
+            cur = end
+        final = n + 1
+        arcs += [(b, b, 0.5, "<sil>") for b in bounds] + [(b, b, 0.1, "[NOISE]") for b in bounds]
+        arcs += [(b, final, 1.0) for b in bounds[1:]]  # null arcs: an utterance may end after any word
+        name = f"transcript{first}"
+        self.decoder.add_fsg(name, self.decoder.create_fsg(name, 0, final, arcs))
+        self.decoder.activate_search(name)
+
+
+class RecognizedPhones:
+    """Phones recognized by pocketsphinx from audio fed in chunks.
+
+    Parameters
+    ----------
+    transcript : str, optional
+        What is said (normalized like :func:`dam.transcript.normalize_transcript`); None: phone loop.
+    lexicon : path, optional
+        User pronunciations, CMUdict format (as :class:`dam.aligner.Aligner`).
+    stable : float
+        Seconds of audio over which the partial hypotheses must agree on a phone before it is final.
+    min_pause : float
+        Non-speech (voice activity detection) this long ends an utterance: its phones become final
+        and the pause is silence.
+    preroll : float
+        Audio before the detected onset fed to the decoder when an utterance starts.
+    vad_mode : int
+        WebRTC aggressiveness, 0 (loose) to 3 (strict).
+    """
+
+    def __init__(self, transcript: str | None = None, *, lexicon=None, stable: float = 0.03,
+                 min_pause: float = 0.3, preroll: float = 0.1, vad_mode: int = 0):
+        from pocketsphinx import Decoder, Vad, get_model_path
+
+        from ..aligner import Aligner
+
+        self.transcript, self.stable, self.min_pause, self.preroll = transcript, stable, min_pause, preroll
+        aligner = Aligner(lexicon=lexicon)  # user lexicon, possessives and G2P, as offline alignment
+        with aligner._dict_path() as dict_path:
+            self._decoder = Decoder(dict=dict_path, lm=None, loglevel="FATAL", cmn="live", fsgusefiller=False)
+        self._decoder.add_allphone_file("phones", get_model_path("en-us/en-us-phone.lm.bin"))
+        self._grammar = None
+        self.words: list[str] = []
+        if transcript is not None:
+            known = lambda w: self._decoder.lookup_word(w) is not None  # noqa: E731
+            self.words = normalize_transcript(transcript, known=known).words
+            if not self.words:
+                raise DamError(f"the transcript has no words to follow ({transcript[:60]!r})")
+            aligner._decoders["align"] = self._decoder
+            aligner.pronunciations(self.words)
+            self._grammar = _Grammar(self._decoder, self.words)
+        self._vad = Vad(vad_mode, SAMPLE_RATE, FRAME)
+        self._pending = b""              # bytes short of a whole VAD frame
+        self._samples = 0                # 16 kHz samples consumed (whole VAD frames)
+        self._ring = collections.deque(maxlen=max(1, round(preroll / FRAME)))
+        self._speech_run = self._silence_run = 0
+        self._utt_start: float | None = None   # audio time of the open utterance's frame 0
+        self._next_word = 0
+        self._final_end = 0.0            # end of the last final phone
+        self._agreed: list = []          # the open utterance's hypothesis, with the time each phone was first seen
+        self.final: list[Interval] = []  # every final phone so far
+        self.heard: list[str] = []       # transcript words completed, in order
+
+    @property
+    def time(self) -> float:
+        return self._samples / SAMPLE_RATE
+
+    @property
+    def searching(self) -> str:
+        """``transcript`` while the grammar has words left, else ``phones`` (the phone loop)."""
+        return "transcript" if self._grammar is not None and self._next_word < len(self.words) else "phones"
+
+    # -- utterances ---------------------------------------------------------------------------
+
+    def _start(self, onset: float) -> None:
+        if self.searching == "transcript":
+            self._grammar.activate(self._next_word)
+        else:
+            self._decoder.activate_search("phones")
+        self._utt_start = onset
+        self._decoder.start_utt()
+        self._agreed = []
+
+    def _hypothesis(self) -> list:
+        """The open utterance's phones (absolute seconds), from its start to the last frame decoded."""
+        if self._decoder.hyp() is None:
+            return []
+        t0, phones = self._utt_start, []
+        for seg in self._decoder.seg():
+            if seg.end_frame < seg.start_frame:
+                continue
+            word = seg.word
+            label = SIL if _is_filler(word) or word.startswith("+") or word == SIL else word.split("@")[0]
+            if label not in ARPABET:
+                label = SIL
+            phones.append((t0 + seg.start_frame * FRAME, t0 + (seg.end_frame + 1) * FRAME, label,
+                           int(word.split("@")[1]) if "@" in word else None))
+        return phones
+
+    def _end(self) -> list[Interval]:
+        """Close the utterance: its phones become final (a trailing silence stays provisional)."""
+        self._decoder.end_utt()
+        phones = self._hypothesis()
+        words = [w for *_, w in phones if w is not None]
+        if words and self.searching == "transcript":
+            last = max(words)
+            self.heard += self.words[self._next_word:last + 1]
+            self._next_word = last + 1
+        self._utt_start = None
+        self._agreed = []
+        return self._finalize([(s, e, lab) for s, e, lab, _ in phones])
+
+    def _contiguous(self, phones, until: float | None = None) -> list:
+        """``phones`` from the last final end on: clipped to start there, gaps filled with SIL
+        (so is the time up to ``until``), adjacent SILs merged."""
+        out, t = [], self._final_end
+        for s, e, lab in phones:
+            if e <= t + 1e-9:
+                continue
+            if s > t + 1e-9:
+                out.append((t, s, SIL))
+            out.append((t if s < t else s, e, lab))
+            t = e
+        if until is not None and until > t + 1e-9:
+            out.append((t, until, SIL))
+        return _merge(out)
+
+    def _finalize(self, phones, until: float | None = None) -> list[Interval]:
+        """Make ``phones`` final. Without ``until`` a trailing silence is held back (it lasts until
+        speech resumes, and two silences in a row would be one phone offline); with it, silence
+        fills up to ``until`` and everything is final."""
+        out = self._contiguous(phones, until)
+        while until is None and out and out[-1][2] == SIL:
+            out.pop()
+        new = [Interval(s, e, lab) for s, e, lab in out]
+        self.final += new
+        if new:
+            self._final_end = new[-1].end
+        return new
+
+    # -- feeding ------------------------------------------------------------------------------
+
+    def feed(self, chunk, sample_rate: int = SAMPLE_RATE) -> PhoneUpdate:
+        """Decode one chunk (see :func:`pcm_chunk`); returns what is known after it."""
+        pcm = self._pending + pcm_chunk(chunk, sample_rate)
+        whole = len(pcm) - len(pcm) % _VAD_BYTES
+        self._pending = pcm[whole:]
+        final: list[Interval] = []
+        feed = []
+        for i in range(0, whole, _VAD_BYTES):
+            frame = pcm[i:i + _VAD_BYTES]
+            speech = self._vad.is_speech(frame)
+            self._speech_run = self._speech_run + 1 if speech else 0
+            self._silence_run = 0 if speech else self._silence_run + 1
+            self._samples += _VAD_BYTES // 2
+            if self._utt_start is None:
+                self._ring.append(frame)
+                if self._speech_run >= 2:           # two voiced frames in a row: an onset
+                    self._start(self.time - len(self._ring) * FRAME)
+                    feed = list(self._ring)
+                    self._ring.clear()
+            else:
+                feed.append(frame)
+                if self._silence_run * FRAME >= self.min_pause:
+                    self._decoder.process_raw(b"".join(feed))
+                    feed = []
+                    final += self._end()
+        if self._utt_start is not None and feed:
+            self._decoder.process_raw(b"".join(feed))
+            final += self._settle()
+        return PhoneUpdate(self.time, tuple(final), self._tail())
+
+    def _settle(self) -> list[Interval]:
+        """Phones of the open utterance that the hypotheses agreed on for ``stable`` seconds."""
+        hyp = [(s, e, lab) for s, e, lab, _ in self._hypothesis()]
+        now = self.time
+        agreed = []
+        for k, p in enumerate(hyp):
+            if k < len(self._agreed) and self._agreed[k][0] == p:
+                agreed.append(self._agreed[k])
+            else:
+                agreed += [(q, now) for q in hyp[k:]]
+                break
+        self._agreed = agreed
+        n = 0
+        while n < len(agreed) - 1 and now - agreed[n][1] >= self.stable - 1e-9:
+            n += 1
+        return self._finalize([p for p, _ in agreed[:n]])
+
+    def _tail(self) -> tuple:
+        """The provisional phones after the final ones, the last one ending at the time reached."""
+        now = self.time
+        rest = self._contiguous([p for p, _ in self._agreed], now)
+        if rest:
+            rest[-1] = (rest[-1][0], max(rest[-1][1], now), rest[-1][2])
+        return tuple(Interval(s, e, lab) for s, e, lab in rest)
+
+    def finish(self) -> PhoneUpdate:
+        """Everything left, final."""
+        update = PhoneUpdate(self.end, tuple(self.alignment.phones[self._sent:]))
+        self._sent = len(self.alignment.phones)
+        return update
+
+
+class _Grammar:
+    """The transcript as a phone grammar: phone-words ``PH@i`` for word ``i``, one FSG per utterance
+    over the words not yet spoken, ending at any word boundary."""
+
+    def __init__(self, decoder, words: list[str]):
+        self.decoder, self.words = decoder, words
+        self.prons = [self._prons(w) for w in words]
+        names = sorted({f"{p}@{i}" for i, prs in enumerate(self.prons) for pr in prs for p in pr})
+        for k, name in enumerate(names):
+            decoder.add_word(name, name.split("@")[0], k == len(names) - 1)
+
+    def _prons(self, word: str) -> list[list[str]]:
+        out, k = [], 1
+        while (p := self.decoder.lookup_word(word if k == 1 else f"{word}({k})")) is not None:
+            out.append(p.split())
+            k += 1
+        return out
+
+    def activate(self, first: int) -> None:
+        """Search the words ``first..`` (each boundary may end the utterance)."""
+        arcs, cur, n = [], 0, 0
+        bounds = [0]
+        for i in range(first, len(self.words)):
+            n += 1
+            end = n
+            for pr in self.prons[i]:
+                s = cur
+                for k, ph in enumerate(pr):
+                    if k == len(pr) - 1:
+                        t = end
+                    else:
+                        n += 1
+                        t = n
+                    arcs.append((s, t, 1.0, f"{ph}@{i}"))
+                    s = t
+            bounds.append(end)
+            cur = end
+        final = n + 1
+        arcs += [(b, b, 0.5, "<sil>") for b in bounds] + [(b, b, 0.1, "[NOISE]") for b in bounds]
+        arcs += [(b, final, 1.0) for b in bounds[1:]]  # null arcs: an utterance may end after any word
+        name = f"transcript{first}"
+        self.decoder.add_fsg(name, self.decoder.create_fsg(name, 0, final, arcs))
+        self.decoder.activate_search(name)
+
+
+class RecognizedPhones:
+    """Phones recognized by pocketsphinx from audio fed in chunks.
+
+    Parameters
+    ----------
+    transcript : str, optional
+        What is said (normalized like :func:`dam.transcript.normalize_transcript`); None: phone loop.
+    lexicon : path, optional
+        User pronunciations, CMUdict format (as :class:`dam.aligner.Aligner`).
+    stable : float
+        Seconds of audio over which the partial hypotheses must agree on a phone before it is final.
+    min_pause : float
+        Non-speech (voice activity detection) this long ends an utterance: its phones become final
+        and the pause is silence.
+    preroll : float
+        Audio before the detected onset fed to the decoder when an utterance starts.
+    vad_mode : int
+        WebRTC aggressiveness, 0 (loose) to 3 (strict).
+    """
+
+    def __init__(self, transcript: str | None = None, *, lexicon=None, stable: float = 0.03,
+                 min_pause: float = 0.3, preroll: float = 0.1, vad_mode: int = 0):
+        from pocketsphinx import Decoder, Vad, get_model_path
+
+        from ..aligner import Aligner
+
+        self.transcript, self.stable, self.min_pause, self.preroll = transcript, stable, min_pause, preroll
+        aligner = Aligner(lexicon=lexicon)  # user lexicon, possessives and G2P, as offline alignment
+        with aligner._dict_path() as dict_path:
+            self._decoder = Decoder(dict=dict_path, lm=None, loglevel="FATAL", cmn="live", fsgusefiller=False)
+        self._decoder.add_allphone_file("phones", get_model_path("en-us/en-us-phone.lm.bin"))
+        self._grammar = None
+        self.words: list[str] = []
+        if transcript is not None:
+            known = lambda w: self._decoder.lookup_word(w) is not None  # noqa: E731
+            self.words = normalize_transcript(transcript, known=known).words
+            if not self.words:
+                raise DamError(f"the transcript has no words to follow ({transcript[:60]!r})")
+            aligner._decoders["align"] = self._decoder
+            aligner.pronunciations(self.words)
+            self._grammar = _Grammar(self._decoder, self.words)
+        self._vad = Vad(vad_mode, SAMPLE_RATE, FRAME)
+        self._pending = b""              # bytes short of a whole VAD frame
+        self._samples = 0                # 16 kHz samples consumed (whole VAD frames)
+        self._ring = collections.deque(maxlen=max(1, round(preroll / FRAME)))
+        self._speech_run = self._silence_run = 0
+        self._utt_start: float | None = None   # audio time of the open utterance's frame 0
+        self._next_word = 0
+        self._final_end = 0.0            # end of the last final phone
+        self._agreed: list = []          # the open utterance's hypothesis, with the time each phone was first seen
+        self.final: list[Interval] = []  # every final phone so far
+        self.heard: list[str] = []       # transcript words completed, in order
+
+    @property
+    def time(self) -> float:
+        return self._samples / SAMPLE_RATE
+
+    @property
+    def searching(self) -> str:
+        """``transcript`` while the grammar has words left, else ``phones`` (the phone loop)."""
+        return "transcript" if self._grammar is not None and self._next_word < len(self.words) else "phones"
+
+    # -- utterances ---------------------------------------------------------------------------
+
+    def _start(self, onset: float) -> None:
+        if self.searching == "transcript":
+            self._grammar.activate(self._next_word)
+        else:
+            self._decoder.activate_search("phones")
+        self._utt_start = onset
+        self._decoder.start_utt()
+        self._agreed = []
+
+    def _hypothesis(self) -> list:
+        """The open utterance's phones (absolute seconds), from its start to the last frame decoded."""
+        if self._decoder.hyp() is None:
+            return []
+        t0, phones = self._utt_start, []
+        for seg in self._decoder.seg():
+            if seg.end_frame < seg.start_frame:
+                continue
+            word = seg.word
+            label = SIL if _is_filler(word) or word.startswith("+") or word == SIL else word.split("@")[0]
+            if label not in ARPABET:
+                label = SIL
+            phones.append((t0 + seg.start_frame * FRAME, t0 + (seg.end_frame + 1) * FRAME, label,
+                           int(word.split("@")[1]) if "@" in word else None))
+        return phones
+
+    def _end(self) -> list[Interval]:
+        """Close the utterance: its phones become final (a trailing silence stays provisional)."""
+        self._decoder.end_utt()
+        phones = self._hypothesis()
+        words = [w for *_, w in phones if w is not None]
+        if words and self.searching == "transcript":
+            last = max(words)
+            self.heard += self.words[self._next_word:last + 1]
+            self._next_word = last + 1
+        self._utt_start = None
+        self._agreed = []
+        return self._finalize([(s, e, lab) for s, e, lab, _ in phones])
+
+    def _contiguous(self, phones, until: float | None = None) -> list:
+        """``phones`` from the last final end on: clipped to start there, gaps filled with SIL
+        (so is the time up to ``until``), adjacent SILs merged."""
+        out, t = [], self._final_end
+        for s, e, lab in phones:
+            if e <= t + 1e-9:
+                continue
+            if s > t + 1e-9:
+                out.append((t, s, SIL))
+            out.append((t if s < t else s, e, lab))
+            t = e
+        if until is not None and until > t + 1e-9:
+            out.append((t, until, SIL))
+        return _merge(out)
+
+    def _finalize(self, phones, until: float | None = None) -> list[Interval]:
+        """Make ``phones`` final. Without ``until`` a trailing silence is held back (it lasts until
+        speech resumes, and two silences in a row would be one phone offline); with it, silence
+        fills up to ``until`` and everything is final."""
+        out = self._contiguous(phones, until)
+        while until is None and out and out[-1][2] == SIL:
+            out.pop()
+        new = [Interval(s, e, lab) for s, e, lab in out]
+        self.final += new
+        if new:
+            self._final_end = new[-1].end
+        return new
+
+    # -- feeding ------------------------------------------------------------------------------
+
+    def feed(self, chunk, sample_rate: int = SAMPLE_RATE) -> PhoneUpdate:
+        """Decode one chunk (see :func:`pcm_chunk`); returns what is known after it."""
+        pcm = self._pending + pcm_chunk(chunk, sample_rate)
+        whole = len(pcm) - len(pcm) % _VAD_BYTES
+        self._pending = pcm[whole:]
+        final: list[Interval] = []
+        feed = []
+        for i in range(0, whole, _VAD_BYTES):
+            frame = pcm[i:i + _VAD_BYTES]
+            speech = self._vad.is_speech(frame)
+            self._speech_run = self._speech_run + 1 if speech else 0
+            self._silence_run = 0 if speech else self._silence_run + 1
+            self._samples += _VAD_BYTES // 2
+            if self._utt_start is None:
+                self._ring.append(frame)
+                if self._speech_run >= 2:           # two voiced frames in a row: an onset
+                    self._start(self.time - len(self._ring) * FRAME)
+                    feed = list(self._ring)
+                    self._ring.clear()
+            else:
+                feed.append(frame)
+                if self._silence_run * FRAME >= self.min_pause:
+                    self._decoder.process_raw(b"".join(feed))
+                    feed = []
+                    final += self._end()
+        if self._utt_start is not None and feed:
+            self._decoder.process_raw(b"".join(feed))
+            final += self._settle()
+        return PhoneUpdate(self.time, tuple(final), self._tail())
+
+    def _settle(self) -> list[Interval]:
+        """Phones of the open utterance that the hypotheses agreed on for ``stable`` seconds."""
+        hyp = [(s, e, lab) for s, e, lab, _ in self._hypothesis()]
+        now = self.time
+        agreed = []
+        for k, p in enumerate(hyp):
+            if k < len(self._agreed) and self._agreed[k][0] == p:
+                agreed.append(self._agreed[k])
+            else:
+                agreed += [(q, now) for q in hyp[k:]]
+                break
+        self._agreed = agreed
+        n = 0
+        while n < len(agreed) - 1 and now - agreed[n][1] >= self.stable - 1e-9:
+            n += 1
+        return self._finalize([p for p, _ in agreed[:n]])
+
+    def _tail(self) -> tuple:
+        """The provisional phones after the final ones, the last one ending at the time reached."""
+        now = self.time
+        if self._utt_start is None:
+            rest = [(self._final_end, now, SIL)]
+        else:
+            rest = [(max(s, self._final_end), e, lab) for (s, e, lab), _ in self._agreed if e > self._final_end + 1e-9]
+            if not rest:
+                rest = [(self._final_end, now, SIL)]
+        rest[-1] = (rest[-1][0], max(rest[-1][1], now), rest[-1][2])
+        return tuple(Interval(s, e, lab) for s, e, lab in _merge(rest) if e > s + 1e-9)
+
+    def finish(self) -> PhoneUpdate:
+        """End of the stream: the open utterance is closed and everything is final."""
+        final = self._end() if self._utt_start is not None else []
+        final += self._finalize([], self.time)
+        return PhoneUpdate(self.time, tuple(final), ())
+
+    def alignment(self) -> Alignment:
+        """Every final phone so far as an Alignment (after :meth:`finish`: the whole stream)."""
+        return Alignment([(p.start, p.end, p.label) for p in self.final])
+

@@ -1,0 +1,205 @@
+"""Streaming DAM synthesis with bounded lookahead: frames leave in order, once, never revised.
+
+The synthesizer holds the phones a source (:mod:`dam.live.phones`) has reported: the final ones
+and the provisional tail. Frame ``i`` (time ``t_i = i / fps``) is emitted as soon as
+
+- the audio has reached ``t_i + lookahead`` (the fixed bound on latency), or
+- every phone that can reach ``t_i`` is final: no phone still to come can have a dominance above
+  the model's cut-off at ``t_i`` (only true of narrow dominances, ``exp(-c^e / (σ² + ε)) <
+  cutoff``: a phone not yet heard starts after the audio reached, so its local time at ``t_i`` is
+  below 0), and the phones that can are final,
+
+whichever comes first. It is the offline concatenation (:func:`dam.dominance.concatenation`,
+the same kernel, the same parameters) over the phones known when it is emitted: the phones after
+the audio reached are missing from its sums, and the last phone ends, provisionally, where the
+audio does. Only a window of phones is kept: those whose extent (:func:`dam.dominance.phone_extents`)
+can still reach an unemitted frame.
+
+Modes: a phone's mode is settled when the phone becomes final, by the cheapest path
+(:func:`dam.search.select_modes`) over the phones not yet settled, the last settled one's mode
+fixed: a short-horizon search whose horizon is the provisional tail.
+"""
+
+from __future__ import annotations
+
+from math import exp
+
+import numpy as np
+
+from .. import dominance as dm
+from ..alignment import Interval
+from ..checks import target_ranges, warn_unseen
+from ..errors import DamError
+from ..search import select_modes
+from ..synth import mode_costs, phone_indices
+
+__all__ = ["DEFAULT_LOOKAHEAD", "Frames", "StreamingSynth"]
+
+#: Seconds of audio after a frame's time before it is emitted anyway (benchmarks/bench_live.py).
+DEFAULT_LOOKAHEAD = 0.1
+
+
+class Frames:
+    """Consecutive frames emitted together.
+
+    Attributes
+    ----------
+    first : int
+        Index of the first frame (frame ``i`` is at ``i / fps`` seconds).
+    values : (n, n_controls) float64
+    audio_time : float
+        Audio seconds reached when they were emitted.
+    """
+
+    __slots__ = ("first", "values", "audio_time")
+
+    def __init__(self, first: int, values: np.ndarray, audio_time: float):
+        self.first, self.values, self.audio_time = first, values, audio_time
+
+    def __len__(self) -> int:
+        return len(self.values)
+
+    @property
+    def indices(self) -> np.ndarray:
+        return np.arange(self.first, self.first + len(self.values))
+
+
+class StreamingSynth:
+    """DAM synthesis of a phone stream, frame by frame, with bounded lookahead.
+
+    Parameters
+    ----------
+    model : DamModel (or a fitted :class:`dam.model.DAM`)
+    fps : float, optional
+        Output frame rate (default: the model's training rate).
+    lookahead : float
+        Seconds: the most a frame waits for the audio after its own time.
+    rig, ranges : optional
+        Clip the controls, as :func:`dam.synth.synthesize` does.
+    """
+
+    def __init__(self, model, fps: float | None = None, *, lookahead: float = DEFAULT_LOOKAHEAD, rig=None,
+                 ranges=None):
+        model = getattr(model, "model_", model)
+        if not hasattr(model, "coef"):
+            raise DamError(f"streaming synthesis needs a DAM, got a {type(model).__name__}")
+        self.model = model
+        self.fps = float(model.fps if fps is None else fps)
+        if not (np.isfinite(self.fps) and self.fps > 0):
+            raise DamError(f"fps must be a positive number, got {fps!r}")
+        if not (np.isfinite(lookahead) and lookahead >= 0):
+            raise DamError(f"lookahead must be >= 0 seconds, got {lookahead!r}")
+        self.lookahead = float(lookahead)
+        self.bounds = target_ranges(model.controls, rig, ranges)
+        st = model.settings
+        self._kw = dict(eps=st["eps"], delta=st["delta"], centre=st["centre"], exponent=st["exponent"],
+                        cutoff=st["cutoff"], clamp=st["clamp"])
+        sigma_max = float(model.sigma.max())
+        # can a phone not heard yet (local time < 0 at the frame) reach the cut-off there?
+        self._future_reaches = exp(-st["centre"] ** st["exponent"] / (sigma_max ** 2 + st["eps"])) >= st["cutoff"]
+        self._phones: list[Interval] = []   # final phones still in the window
+        self._modes: list[int] = []         # their settled modes
+        self._tail: tuple = ()
+        self._time = 0.0
+        self._next = 0                      # index of the next frame to emit
+        self._unseen: dict[str, str] = {}
+        self.n_final = 0                    # final phones received in all
+
+    @property
+    def next_frame(self) -> int:
+        return self._next
+
+    def _extents(self, phones):
+        idx, unseen = phone_indices(self.model.phones, self.model.counts, [p.label for p in phones])
+        if set(unseen) - set(self._unseen):
+            self._unseen.update(unseen)
+            warn_unseen(unseen)
+        s = np.array([p.start for p in phones])
+        d = np.array([p.end - p.start for p in phones])
+        r = dm.reach_radius(self.model.sigma[idx].max(axis=1), eps=self._kw["eps"], exponent=self._kw["exponent"],
+                            cutoff=self._kw["cutoff"])
+        lo, hi = dm.phone_extents(s, d, r, centre=self._kw["centre"])
+        return idx, s, d, lo, hi
+
+    def _settle_modes(self, n_new: int) -> np.ndarray:
+        """Modes of the window's phones: settled ones kept, the new final ones settled now."""
+        phones = self._phones + list(self._tail)
+        idx, _ = phone_indices(self.model.phones, self.model.counts, [p.label for p in phones])
+        n_settled = len(self._modes)
+        if self.model.n_modes[idx].max() == 1:
+            self._modes += [0] * n_new
+            return np.zeros(len(phones), dtype=np.int64)
+        a = max(n_settled - 1, 0)          # the horizon: from the last settled phone on
+        labels = [p.label for p in phones[a:]]
+        unary, pair = mode_costs(self.model, idx[a:], labels, np.array([p.end - p.start for p in phones[a:]]))
+        if n_settled:
+            pinned = np.full(unary.shape[1], np.inf)
+            pinned[self._modes[-1]] = unary[0, self._modes[-1]]
+            unary[0] = pinned
+        path = select_modes(unary, pair)[0]
+        self._modes += path[n_settled - a:n_settled - a + n_new].tolist()
+        return np.r_[np.asarray(self._modes[:a], dtype=np.int64), path]
+
+    def push(self, update) -> Frames:
+        """Take a :class:`~dam.live.phones.PhoneUpdate`; returns the frames it lets out (maybe none)."""
+        if update.time < self._time - 1e-9:
+            raise DamError(f"phone updates must move forward in time: {update.time:.3f}s after {self._time:.3f}s")
+        end = self._phones[-1].end if self._phones else 0.0
+        for p in update.final:
+            if abs(p.start - end) > 1e-6:
+                raise DamError(f"final phone {p.label} starts at {p.start:.3f}s, not where the last one ended "
+                               f"({end:.3f}s)")
+            end = p.end
+        self._time = update.time
+        self._phones += list(update.final)
+        self.n_final += len(update.final)
+        self._tail = tuple(update.provisional)
+        return self._emit(len(update.final), self._due(), self._time)
+
+    def finish(self, end: float | None = None) -> Frames:
+        """All frames left, through ``end`` (default: the last phone's end), the phones all final."""
+        self._tail = ()
+        last = self._phones[-1].end if self._phones else self._time
+        end = last if end is None else end
+        return self._emit(0, int(np.floor(end * self.fps + 1e-9)), max(self._time, end))
+
+    def _due(self) -> int:
+        """Index of the last frame that may leave now."""
+        due = int(np.floor((self._time - self.lookahead) * self.fps + 1e-9))
+        if not self._future_reaches and self._phones:
+            # frames before the last final phone (which sees its next neighbour) and before the
+            # provisional phones' reach depend on final phones only
+            settled = self._phones[-1].start
+            if self._tail:
+                lo = self._extents(self._phones + list(self._tail))[3]
+                settled = min(settled, float(lo[len(self._phones):].min()))
+            due = max(due, int(np.ceil(settled * self.fps - 1e-9)) - 1)
+        return due
+
+    def _emit(self, n_new: int, last: int, audio_time: float) -> Frames:
+        phones = self._phones + list(self._tail)
+        K = len(self.model.controls)
+        if last < self._next or not phones:
+            if n_new:
+                self._settle_modes(n_new)
+            return Frames(self._next, np.zeros((0, K)), audio_time)
+        modes = self._settle_modes(n_new)
+        idx, s, d, lo, hi = self._extents(phones)
+        times = np.arange(self._next, last + 1) / self.fps
+        units = self.model.unit_offset[idx] + modes
+        values = dm.concatenation(times, s, d, self.model.sigma, self.model.coef, labels=idx, units=units, **self._kw)
+        if self.bounds is not None:
+            np.clip(values, self.bounds[:, 0], self.bounds[:, 1], out=values)
+        frames = Frames(self._next, values, audio_time)
+        self._next = last + 1
+        self._forget(hi)
+        return frames
+
+    def _forget(self, hi) -> None:
+        """Drop the final phones that no frame still to come can see (the last settled one stays:
+        the mode search starts from it)."""
+        seen = hi[:len(self._phones)] >= self._next / self.fps
+        keep = min(int(np.argmax(seen)) if seen.any() else len(seen), len(self._modes) - 1)
+        if keep > 0:
+            del self._phones[:keep]
+            del self._modes[:keep]
