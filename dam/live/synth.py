@@ -12,7 +12,7 @@ and the provisional tail. Frame ``i`` (time ``t_i = i / fps``) is emitted as soo
 whichever comes first. It is the offline concatenation (:func:`dam.dominance.concatenation`,
 the same kernel, the same parameters) over the phones known when it is emitted: the phones after
 the audio reached are missing from its sums, and the last phone ends, provisionally, where the
-audio does. Only a window of phones is kept: those whose extent (:func:`dam.dominance.phone_extents`)
+audio does (a speech phone just begun: after this speaker's typical phone duration). Only a window of phones is kept: those whose extent (:func:`dam.dominance.phone_extents`)
 can still reach an unemitted frame.
 
 Modes: a phone's mode is settled when the phone becomes final, by the cheapest path
@@ -30,6 +30,7 @@ from .. import dominance as dm
 from ..alignment import Interval
 from ..checks import target_ranges, warn_unseen
 from ..errors import DamError
+from ..phones import SIL
 from ..search import select_modes
 from ..synth import mode_costs, phone_indices
 
@@ -37,6 +38,11 @@ __all__ = ["DEFAULT_LOOKAHEAD", "Frames", "StreamingSynth"]
 
 #: Seconds of audio after a frame's time before it is emitted anyway (benchmarks/bench_live.py).
 DEFAULT_LOOKAHEAD = 0.1
+#: A provisional speech phone is taken to last at least the mean of the last TYPICAL_OF final
+#: speech phones' durations (TYPICAL_DURATION before there are any): cut at the audio reached, its
+#: dominance would peak too early (virtual-actor NRMSE against the truth at 100 ms: 0.771 without it, 0.766 with it, DESIGN.md's DAM).
+TYPICAL_OF = 20
+TYPICAL_DURATION = 0.08
 
 
 class Frames:
@@ -104,6 +110,12 @@ class StreamingSynth:
         self._next = 0                      # index of the next frame to emit
         self._unseen: dict[str, str] = {}
         self.n_final = 0                    # final phones received in all
+        self._durations: list[float] = []   # of the last final speech phones
+
+    @property
+    def _typical(self) -> float:
+        """Mean duration of the speaker's last final speech phones (a default before any)."""
+        return float(np.mean(self._durations)) if self._durations else TYPICAL_DURATION
 
     @property
     def next_frame(self) -> int:
@@ -153,6 +165,8 @@ class StreamingSynth:
         self._time = update.time
         self._phones += list(update.final)
         self.n_final += len(update.final)
+        self._durations += [p.end - p.start for p in update.final if p.label != SIL]
+        del self._durations[:-TYPICAL_OF]
         self._tail = tuple(update.provisional)
         return self._emit(len(update.final), self._due(), self._time)
 
@@ -184,6 +198,9 @@ class StreamingSynth:
                 self._settle_modes(n_new)
             return Frames(self._next, np.zeros((0, K)), audio_time)
         modes = self._settle_modes(n_new)
+        if self._tail and phones[-1].label != SIL and phones[-1].end - phones[-1].start < self._typical:
+            # a phone just begun lasts, provisionally, as long as this speaker's phones do
+            phones[-1] = Interval(phones[-1].start, phones[-1].start + self._typical, phones[-1].label)
         idx, s, d, lo, hi = self._extents(phones)
         times = np.arange(self._next, last + 1) / self.fps
         units = self.model.unit_offset[idx] + modes
