@@ -187,7 +187,8 @@ class StreamingSynth:
             if self._tail:
                 lo = self._extents(self._phones + list(self._tail))[3]
                 settled = min(settled, float(lo[len(self._phones):].min()))
-            due = max(due, int(np.ceil(settled * self.fps - 1e-9)) - 1)
+            if np.isfinite(settled):
+                due = max(due, int(np.ceil(settled * self.fps - 1e-9)) - 1)
         return due
 
     def _emit(self, n_new: int, last: int, audio_time: float) -> Frames:

@@ -1,0 +1,37 @@
+// Opens the `dam live --serve` page in headless Chromium (playwright-core, the system's chromium),
+// waits for its <model-viewer> to load the character and for frames to arrive over the WebSocket,
+// reads the morph target influences the page set on the mesh twice, 0.6 s apart, and prints a JSON
+// report (load result, console and page errors, both readings); it saves a screenshot.
+// usage: node live_check.js URL PAGE.png [CHROMIUM]
+const { chromium } = require('playwright-core');
+const [url, png, exe] = process.argv.slice(2);
+(async () => {
+  const browser = await chromium.launch({ executablePath: exe || '/usr/bin/chromium', args: [
+    '--no-sandbox', '--use-angle=swiftshader', '--enable-unsafe-swiftshader', '--no-first-run',
+    '--disable-background-networking', '--disable-component-update', '--disable-sync', '--disable-quic'] });
+  const page = await browser.newPage({ viewport: { width: 900, height: 800 } });
+  const errors = [];
+  page.on('console', m => { if (m.type() === 'error') errors.push(m.text()); });
+  page.on('pageerror', e => errors.push(String(e)));
+  await page.goto(url, { waitUntil: 'load' });
+  const loaded = await page.evaluate(() => new Promise(resolve => {
+    const v = document.getElementById('viewer');
+    if (v.loaded) return resolve(true);
+    v.addEventListener('load', () => resolve(true));
+    v.addEventListener('error', e => resolve('error: ' + JSON.stringify(e.detail)));
+    setTimeout(() => resolve('timeout'), 30000);
+  }));
+  const reading = () => page.evaluate(() => ({ frames: window.live.frames, last: window.live.last,
+    weights: window.live.weights, applied: window.live.applied }));
+  let first = null, second = null;
+  try {
+    await page.waitForFunction(() => Object.keys(window.live.applied).length > 0, null, { timeout: 30000 });
+    first = await reading();
+    await page.waitForTimeout(600);
+    second = await reading();
+  } catch (e) { errors.push(String(e)); }
+  let shot = true;
+  try { await page.screenshot({ path: png, timeout: 60000 }); } catch (e) { shot = String(e); }
+  console.log(JSON.stringify({ loaded, errors, first, second, shot }));
+  await browser.close();
+})().catch(e => { console.error(String(e)); process.exit(1); });

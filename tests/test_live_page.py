@@ -1,0 +1,58 @@
+"""The ``dam live --serve`` page in a real headless Chromium: it loads the character, receives
+frames over the WebSocket and sets the mesh's morph target weights from them."""
+
+import json
+import os
+import shutil
+import subprocess
+import threading
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import crossmap
+from dam.live import stream_alignment
+from dam.live.server import LiveServer
+
+from test_live import LABELS, lip_model
+from test_page import CHROMIUM, TOOLS, VIEWER_JS
+from test_synth import _alignment
+
+from conftest import ROOT
+
+
+@pytest.mark.skipif(not VIEWER_JS.is_file(), reason="model-viewer (installed into .tools by make test) missing")
+def test_the_page_animates_the_morph_targets_from_the_stream(tmp_path):
+    if CHROMIUM is None:
+        pytest.skip("Debian's chromium package is not installed (apt-get install chromium); .ci/run installs it")
+    if shutil.which("node") is None or not (TOOLS / "playwright-core").is_dir():
+        pytest.skip("node or playwright-core (installed into .tools by make test) missing")
+    rig = crossmap.load(ROOT / "meshes" / "moss")
+    model = lip_model(21, controls=("jawOpen", "mouthClose", "mouthPucker", "mouthFunnel"))
+    assert all(c in rig.names for c in model.controls)
+    server = LiveServer(model.controls, model.fps, rig=rig, port=0, viewer_js=VIEWER_JS).start()
+    script = Path(__file__).parent / "js" / "live_check.js"
+    browser = subprocess.Popen(["node", str(script), server.url, str(tmp_path / "live.png"), CHROMIUM],
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                               env={**os.environ, "NODE_PATH": str(TOOLS)})
+    try:
+        assert server.wait_for_client(60), "the page never connected"
+        a = _alignment(LABELS * 6, np.random.default_rng(22))       # ~6 s of speech, played in real time
+        streamer = threading.Thread(target=stream_alignment, args=(model, a),
+                                    kwargs={"outputs": [server], "realtime": True})
+        streamer.start()
+        out, err = browser.communicate(timeout=120)
+        streamer.join()
+    finally:
+        browser.kill()
+        server.close()
+    assert browser.returncode == 0, err
+    report = json.loads(out.strip().splitlines()[-1])
+    assert report["loaded"] is True and report["errors"] == [], report
+    first, second = report["first"], report["second"]
+    assert second["frames"] > first["frames"] > 0 and second["last"] > first["last"]
+    for r in (first, second):      # the mesh holds the weights of the frame last received
+        for c in model.controls:
+            assert abs(r["applied"][c] - r["weights"][c]) < 1e-6, (c, r)
+    assert any(abs(first["applied"][c] - second["applied"][c]) > 1e-3 for c in model.controls), report
