@@ -3,24 +3,12 @@
 // reads the morph target influences the page set on the mesh twice, 0.6 s apart, and prints a JSON
 // report (load result, console and page errors, both readings); it saves a screenshot.
 // usage: node live_check.js URL PAGE.png [CHROMIUM]
-const { chromium } = require('playwright-core');
+const { open, viewerLoaded } = require('./chromium');
 const [url, png, exe] = process.argv.slice(2);
 (async () => {
-  const browser = await chromium.launch({ executablePath: exe || '/usr/bin/chromium', args: [
-    '--no-sandbox', '--use-angle=swiftshader', '--enable-unsafe-swiftshader', '--no-first-run',
-    '--disable-background-networking', '--disable-component-update', '--disable-sync', '--disable-quic'] });
-  const page = await browser.newPage({ viewport: { width: 900, height: 800 } });
-  const errors = [];
-  page.on('console', m => { if (m.type() === 'error') errors.push(m.text()); });
-  page.on('pageerror', e => errors.push(String(e)));
+  const { browser, page, errors } = await open(exe, { width: 900, height: 800 });
   await page.goto(url, { waitUntil: 'load' });
-  const loaded = await page.evaluate(() => new Promise(resolve => {
-    const v = document.getElementById('viewer');
-    if (v.loaded) return resolve(true);
-    v.addEventListener('load', () => resolve(true));
-    v.addEventListener('error', e => resolve('error: ' + JSON.stringify(e.detail)));
-    setTimeout(() => resolve('timeout'), 30000);
-  }));
+  const loaded = await viewerLoaded(page);
   const reading = () => page.evaluate(() => ({ frames: window.live.frames, last: window.live.last,
     weights: window.live.weights, applied: window.live.applied }));
   let first = null, second = null;
