@@ -150,6 +150,7 @@ def speech(dams, recs, realtime_only=False) -> dict:
     from dam.live.phones import RecognizedPhones
     from dam.live.session import file_chunks
     from dam.live.synth import DEFAULT_LOOKAHEAD
+    from dam.synth import synthesize
 
     result = {}
     for name, est in dams.items():
@@ -158,7 +159,7 @@ def speech(dams, recs, realtime_only=False) -> dict:
         sweep = [] if realtime_only else list(LOOKAHEADS)
         for L, realtime, transcript in [(L, False, True) for L in sweep] + [(DEFAULT_LOOKAHEAD, True, True),
                                                                           (DEFAULT_LOOKAHEAD, True, False)]:
-            lat, per, cpu, dur, S, O, each = [], [], 0.0, 0.0, [], [], []
+            lat, per, cpu, dur, S, O, each, R, RO = [], [], 0.0, 0.0, [], [], [], [], []
             for (wav, text), (a_off, c_off) in zip(recs, offline):
                 rec = CurvesRecorder(m.controls, m.fps)
                 recognizer = RecognizedPhones(text if transcript else None)
@@ -173,6 +174,17 @@ def speech(dams, recs, realtime_only=False) -> dict:
                 O.append(o_)
                 each.append(lip_scores(s_, o_)[0])
                 per.append(pe)
+                if sweep and L == sweep[0] and not realtime:
+                    # the recognition's share: the streamed phones synthesized offline (no lookahead)
+                    s_, o_, _ = compare(synthesize(m, report.phones), c_off, a_off, report.phones)
+                    R.append(s_)
+                    RO.append(o_)
+            if R and len(R) == len(recs):
+                corr, nrmse = lip_scores(np.vstack(R), np.vstack(RO))
+                result[f"{name} streamed phones synthesized offline"] = {"corr": corr, "nrmse_vs_offline": nrmse}
+                print(f"{name} streamed phones synthesized offline (no lookahead): correlation with offline "
+                      + ", ".join(f"{c} {v:.3f}" for c, v in corr.items()) + f"; lip NRMSE vs offline {nrmse:.3f}",
+                      flush=True)
             lat = np.concatenate(lat) * 1000
             corr, nrmse = lip_scores(np.vstack(S), np.vstack(O))
             key = (f"{name} L={L * 1000:g}ms {'realtime' if realtime else 'fast'} "

@@ -214,7 +214,7 @@ def test_a_pause_is_silence_and_the_transcript_goes_on_after_it():
 
 
 def test_a_malformed_chunk_is_skipped_and_the_stream_goes_on():
-    chunks = list(file_chunks(WAV, 0.02))
+    chunks = list(file_chunks(WAV, 0.02))[:150]       # "Mr. Dashwood paid $10 in 1999": the grammar ends at any word
     model = lip_model()
     rec_clean, rec_bad = CurvesRecorder(model.controls, 60), CurvesRecorder(model.controls, 60)
     clean = stream_audio(model, chunks, transcript=TEXT, outputs=[rec_clean])
