@@ -378,3 +378,37 @@ def test_cli_streams_a_recording_to_a_file_and_prints_latency(model_file, tmp_pa
     assert summary["lookahead_ms"] == 120 and summary["latency_clock"] == "audio" and summary["source"] == "transcript"
     assert 100 <= summary["latency_ms"]["p50"] <= summary["latency_ms"]["p95"] <= 140
     assert 0 < summary["real_time_factor"] < 1 and summary["words"][:2] == ["mister", "dashwood"]
+
+
+def test_the_microphone_source_reads_blocks_until_told_to_stop(monkeypatch):
+    """sounddevice's input stream stood in for by one that plays the recording's first 0.1 s."""
+    import sys
+    import types
+
+    from dam.live.session import mic_chunks
+
+    pcm = b"".join(list(file_chunks(WAV, 0.02))[:5])
+
+    class Stream:
+        def __init__(self, *, samplerate, channels, dtype, blocksize, device, callback):
+            assert (samplerate, channels, dtype) == (16000, 1, "int16")
+            self.blocksize, self.callback = blocksize, callback
+
+        def __enter__(self):
+            n = 2 * self.blocksize
+            for i in range(0, len(pcm), n):
+                self.callback(pcm[i:i + n], self.blocksize, None, None)
+            return self
+
+        def __exit__(self, *exc):
+            return False
+
+    monkeypatch.setitem(sys.modules, "sounddevice", types.SimpleNamespace(RawInputStream=Stream))
+    assert b"".join(mic_chunks(0.02, seconds=0.1)) == pcm
+
+    def no_device(**kwargs):
+        raise RuntimeError("Error querying device -1")
+
+    monkeypatch.setitem(sys.modules, "sounddevice", types.SimpleNamespace(RawInputStream=no_device))
+    with pytest.raises(DamError, match="--mic: no usable microphone"):
+        next(mic_chunks())

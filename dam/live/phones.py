@@ -145,7 +145,7 @@ class _Grammar:
     over the words not yet spoken, ending at any word boundary."""
 
     def __init__(self, decoder, words: list[str]):
-        self.decoder, self.words = decoder, words
+        self.decoder, self.words, self.active = decoder, words, False
         self.prons = [self._prons(w) for w in words]
         names = sorted({f"{p}@{i}" for i, prs in enumerate(self.prons) for pr in prs for p in pr})
         for k, name in enumerate(names):
@@ -180,9 +180,13 @@ class _Grammar:
         final = n + 1
         arcs += [(b, b, 0.5, "<sil>") for b in bounds] + [(b, b, 0.1, "[NOISE]") for b in bounds]
         arcs += [(b, final, 1.0) for b in bounds[1:]]  # null arcs: an utterance may end after any word
-        name = f"transcript{first}"
-        self.decoder.add_fsg(name, self.decoder.create_fsg(name, 0, final, arcs))
-        self.decoder.activate_search(name)
+        fsg = self.decoder.create_fsg("transcript", 0, final, arcs)
+        if self.active:
+            self.decoder.activate_search("phones")     # the previous utterance's grammar goes
+            self.decoder.remove_search("transcript")
+        self.decoder.add_fsg("transcript", fsg)
+        self.decoder.activate_search("transcript")
+        self.active = True
 
 
 class RecognizedPhones:
