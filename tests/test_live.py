@@ -412,3 +412,70 @@ def test_the_microphone_source_reads_blocks_until_told_to_stop(monkeypatch):
     monkeypatch.setitem(sys.modules, "sounddevice", types.SimpleNamespace(RawInputStream=no_device))
     with pytest.raises(DamError, match="--mic: no usable microphone"):
         next(mic_chunks())
+
+
+def _free_port(kind=socket.SOCK_STREAM) -> int:
+    s = socket.socket(socket.AF_INET, kind)
+    s.bind(("127.0.0.1", 0))
+    port = s.getsockname()[1]
+    s.close()
+    return port
+
+
+def test_cli_serves_the_page_and_sends_osc_and_live_link(model_file, tmp_path, monkeypatch):
+    from pythonosc.dispatcher import Dispatcher
+    from pythonosc.osc_server import ThreadingOSCUDPServer
+    from websockets.sync.client import connect
+
+    from dam.page import MODEL_VIEWER_ENV
+
+    monkeypatch.setenv(MODEL_VIEWER_ENV, __file__)        # any script will do: the page is not opened here
+    got = []
+    d = Dispatcher()
+    d.set_default_handler(lambda address, *values: got.append(address))
+    osc = ThreadingOSCUDPServer(("127.0.0.1", 0), d)
+    threading.Thread(target=osc.serve_forever, daemon=True).start()
+    unreal = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    unreal.bind(("127.0.0.1", 0))
+    unreal.settimeout(0.5)
+    packets, done = [], threading.Event()
+
+    def receive():                                        # as Unreal does, while the frames come (UDP drops a backlog)
+        while True:
+            try:
+                packets.append(read_livelink_packet(unreal.recv(2048)))
+            except socket.timeout:
+                if done.is_set():
+                    return
+
+    listener = threading.Thread(target=receive)
+    listener.start()
+    port, out, codes = _free_port(), tmp_path / "served.csv", []
+    argv = ["live", str(model_file), "--audio", str(WAV), "--transcript", str(SPEECH / "dashwood.txt"),
+            "--serve", str(port), "--rig", "moss", "--osc", f"127.0.0.1:{osc.server_address[1]}",
+            "--livelink", f"127.0.0.1:{unreal.getsockname()[1]}", "--out", str(out)]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        run = threading.Thread(target=lambda: codes.append(main(argv)))
+        run.start()
+        for _ in range(100):                              # the command waits for the page before it starts
+            try:
+                ws = connect(f"ws://127.0.0.1:{port}/ws")
+                break
+            except OSError:
+                threading.Event().wait(0.1)
+        with ws:
+            messages = []
+            while True:
+                try:
+                    messages.append(json.loads(ws.recv(timeout=10)))
+                except Exception:
+                    break
+        run.join(60)
+    done.set()
+    listener.join()
+    osc.shutdown()
+    unreal.close()
+    n = crossmap.load(out).n_frames
+    assert codes == [0] and messages[0]["type"] == "hello" and [m["i"] for m in messages[1:]] == list(range(n))
+    assert len(packets) == n and got.count("/jawOpen") == n
