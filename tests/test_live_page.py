@@ -1,6 +1,7 @@
 """The ``dam live --serve`` page in a real headless Chromium: it loads the character, receives
 frames over the WebSocket and sets the mesh's morph target weights from them."""
 
+import contextlib
 import json
 import os
 import shutil
@@ -36,16 +37,36 @@ def test_the_page_animates_the_morph_targets_from_the_stream(tmp_path):
     browser = subprocess.Popen(["node", str(script), server.url, str(tmp_path / "live.png"), CHROMIUM],
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                                env={**os.environ, "NODE_PATH": str(TOOLS)})
+    stop = threading.Event()
+
+    class UntilStopped:
+        """The server, until the browser is done (then the stream is cut short)."""
+
+        def send(self, frames):
+            if stop.is_set():
+                raise InterruptedError
+            server.send(frames)
+
+        def close(self):
+            pass
+
+    def play():
+        with contextlib.suppress(InterruptedError):
+            stream_alignment(model, a, outputs=[UntilStopped()], realtime=True)
+
+    a = _alignment(LABELS * 40, np.random.default_rng(22))       # a minute of speech at most, in real time
+    streamer = threading.Thread(target=play)
     try:
         assert server.wait_for_client(60), "the page never connected"
-        a = _alignment(LABELS * 6, np.random.default_rng(22))       # ~6 s of speech, played in real time
-        streamer = threading.Thread(target=stream_alignment, args=(model, a),
-                                    kwargs={"outputs": [server], "realtime": True})
+        line = browser.stdout.readline()                              # the character is loaded
+        assert json.loads(line) == {"event": "loaded"}, line
         streamer.start()
         out, err = browser.communicate(timeout=120)
-        streamer.join()
     finally:
+        stop.set()
         browser.kill()
+        if streamer.is_alive():
+            streamer.join()
         server.close()
     assert browser.returncode == 0, err
     report = json.loads(out.strip().splitlines()[-1])

@@ -1,7 +1,8 @@
 // Opens the `dam live --serve` page in headless Chromium (playwright-core, the system's chromium),
 // waits for its <model-viewer> to load the character and for frames to arrive over the WebSocket,
 // reads the morph target influences the page set on the mesh twice, 0.6 s apart, and prints a JSON
-// report (load result, console and page errors, both readings); it saves a screenshot.
+// report (load result, console and page errors, both readings); it saves a screenshot. It prints
+// a line once the character has loaded, for the stream to start then.
 // usage: node live_check.js URL PAGE.png [CHROMIUM]
 const { open, viewerLoaded } = require('./chromium');
 const [url, png, exe] = process.argv.slice(2);
@@ -9,6 +10,7 @@ const [url, png, exe] = process.argv.slice(2);
   const { browser, page, errors } = await open(exe, { width: 900, height: 800 });
   await page.goto(url, { waitUntil: 'load' });
   const loaded = await viewerLoaded(page);
+  console.log(JSON.stringify({ event: 'loaded' }));  // the test starts the stream on this line
   const reading = () => page.evaluate(() => ({ frames: window.live.frames, last: window.live.last,
     weights: window.live.weights, applied: window.live.applied }));
   let first = null, second = null;
