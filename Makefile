@@ -53,6 +53,7 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_align_batch.py
 	$(BIN)/python benchmarks/bench_dam.py
 	$(BIN)/python benchmarks/dam_compare.py
+	$(BIN)/python benchmarks/bench_live.py
 
 clean:
 	rm -rf $(VENV) .tools build *.egg-info
