@@ -45,13 +45,13 @@ def add_live_parser(sub) -> None:
 
 def _serve_rig(controls, rig):
     """The rig the page shows: ``rig``, else the first committed character with every control."""
-    from crossmap.characters import load_character
+    from crossmap.characters import CHARACTERS, load_character
 
     from ..errors import DamError
 
     if rig is not None:
         return rig
-    for name in ("tilly", "actor", "bram", "juniper", "moss"):
+    for name in CHARACTERS:
         candidate = load_character(name)
         if all(c in candidate.names for c in controls):
             return candidate

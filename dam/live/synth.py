@@ -109,17 +109,12 @@ class StreamingSynth:
         self._time = 0.0
         self._next = 0                      # index of the next frame to emit
         self._unseen: dict[str, str] = {}
-        self.n_final = 0                    # final phones received in all
         self._durations: list[float] = []   # of the last final speech phones
 
     @property
     def _typical(self) -> float:
         """Mean duration of the speaker's last final speech phones (a default before any)."""
         return float(np.mean(self._durations)) if self._durations else TYPICAL_DURATION
-
-    @property
-    def next_frame(self) -> int:
-        return self._next
 
     def _extents(self, phones):
         idx, unseen = phone_indices(self.model.phones, self.model.counts, [p.label for p in phones])
@@ -164,7 +159,6 @@ class StreamingSynth:
             end = p.end
         self._time = update.time
         self._phones += list(update.final)
-        self.n_final += len(update.final)
         self._durations += [p.end - p.start for p in update.final if p.label != SIL]
         del self._durations[:-TYPICAL_OF]
         self._tail = tuple(update.provisional)
