@@ -207,6 +207,7 @@ def main() -> None:
     ap.add_argument("--corpus", default=str(ROOT / "out" / "corpus"))
     ap.add_argument("--work", help="folder for the trained models (default: the corpus's parent)")
     ap.add_argument("--json", help="write all numbers to this file")
+    ap.add_argument("--part", choices=("all", "virtual-actor", "speech"), default="all", help="what to measure")
     args = ap.parse_args()
     os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
     from threadpoolctl import threadpool_limits
@@ -222,7 +223,11 @@ def main() -> None:
     dams = models(corpus, work)
     recs = recordings()
     print(f"# {len(recs)} recordings, {sum(len(t.split()) for _, t in recs)} words", flush=True)
-    out = {"virtual_actor": virtual_actor(corpus, dams), "speech": speech(dams, recs)}
+    out = {}
+    if args.part in ("all", "virtual-actor"):
+        out["virtual_actor"] = virtual_actor(corpus, dams)
+    if args.part in ("all", "speech"):
+        out["speech"] = speech(dams, recs)
     print(f"# done, load average {os.getloadavg()[0]:.2f}", flush=True)
     if args.json:
         Path(args.json).write_text(json.dumps(out, indent=1))

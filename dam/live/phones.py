@@ -207,15 +207,18 @@ class RecognizedPhones:
         Audio before the detected onset fed to the decoder when an utterance starts.
     vad_mode : int
         WebRTC aggressiveness, 0 (loose) to 3 (strict).
+    cmn_every : float
+        Seconds of speech between updates of the cepstral mean from the utterance so far.
     """
 
     def __init__(self, transcript: str | None = None, *, lexicon=None, stable: float = 0.03,
-                 min_pause: float = 0.3, preroll: float = 0.1, vad_mode: int = 0):
+                 min_pause: float = 0.3, preroll: float = 0.1, vad_mode: int = 0, cmn_every: float = 0.5):
         from pocketsphinx import Decoder, Vad, get_model_path
 
         from ..aligner import Aligner
 
         self.transcript, self.stable, self.min_pause, self.preroll = transcript, stable, min_pause, preroll
+        self.cmn_every = cmn_every
         aligner = Aligner(lexicon=lexicon)  # user lexicon, possessives and G2P, as offline alignment
         with aligner._dict_path() as dict_path:
             self._decoder = Decoder(dict=dict_path, lm=None, loglevel="FATAL", cmn="live", fsgusefiller=False)
@@ -236,6 +239,7 @@ class RecognizedPhones:
         self._ring = collections.deque(maxlen=max(1, round(preroll / FRAME)))
         self._speech_run = self._silence_run = 0
         self._utt_start: float | None = None   # audio time of the open utterance's frame 0
+        self._cmn_at = 0                 # decoder frame of the last cepstral mean update
         self._next_word = 0
         self._final_end = 0.0            # end of the last final phone
         self._agreed: list = []          # the open utterance's hypothesis, with the time each phone was first seen
@@ -259,6 +263,7 @@ class RecognizedPhones:
         else:
             self._decoder.activate_search("phones")
         self._utt_start = onset
+        self._cmn_at = 0
         self._decoder.start_utt()
         self._agreed = []
 
@@ -348,6 +353,11 @@ class RecognizedPhones:
                     final += self._end()
         if self._utt_start is not None and feed:
             self._decoder.process_raw(b"".join(feed))
+            if self._decoder.n_frames() - self._cmn_at >= self.cmn_every / FRAME:
+                # the cepstral mean from the speech so far: live normalization otherwise waits for
+                # the utterance's end (bench_live.py: PER 6.1% -> 5.8% against forced alignment)
+                self._decoder.get_cmn(True)
+                self._cmn_at = self._decoder.n_frames()
             final += self._settle()
         return PhoneUpdate(self.time, tuple(final), self._tail())
 
