@@ -354,8 +354,9 @@ class RecognizedPhones:
         if self._utt_start is not None and feed:
             self._decoder.process_raw(b"".join(feed))
             if self._decoder.n_frames() - self._cmn_at >= self.cmn_every / FRAME:
-                # the cepstral mean from the speech so far: live normalization otherwise waits for
-                # the utterance's end (bench_live.py: PER 6.1% -> 5.8% against forced alignment)
+                # the cepstral mean from the speech so far: live normalization otherwise waits for the
+                # utterance's end (bench_live.py: PER against forced alignment 6.1% -> 5.8%, mouthClose
+                # correlation with offline synthesis 0.817 -> 0.854)
                 self._decoder.get_cmn(True)
                 self._cmn_at = self._decoder.n_frames()
             final += self._settle()
