@@ -49,7 +49,8 @@ def collect(frames_list):
 
 def play(model, alignment, lookahead, step=0.01, reveal=0.0):
     """Stream ``alignment`` by hand; returns (indices, values, audio time of each frame's emission)."""
-    source, synth, out, when = ScriptedPhones(alignment, reveal=reveal), StreamingSynth(model, lookahead=lookahead), [], []
+    source, synth = ScriptedPhones(alignment, reveal=reveal), StreamingSynth(model, lookahead=lookahead)
+    out, when = [], []
     t = 0.0
     while t < alignment.end - 1e-12:
         t = min(t + step, alignment.end)

@@ -195,7 +195,8 @@ def stream_alignment(model, alignment: Alignment, *, step: float = 0.01, reveal:
 
 
 def file_chunks(path, chunk: float = CHUNK):
-    """A recording as 16 kHz 16-bit PCM chunks of ``chunk`` seconds (any format :func:`dam.aligner.read_audio` reads)."""
+    """A recording as 16 kHz 16-bit PCM chunks of ``chunk`` seconds (any format
+    :func:`dam.aligner.read_audio` reads)."""
     from ..aligner import _pcm16k, read_audio
 
     x, rate = read_audio(path)

@@ -12,8 +12,9 @@ and the provisional tail. Frame ``i`` (time ``t_i = i / fps``) is emitted as soo
 whichever comes first. It is the offline concatenation (:func:`dam.dominance.concatenation`,
 the same kernel, the same parameters) over the phones known when it is emitted: the phones after
 the audio reached are missing from its sums, and the last phone ends, provisionally, where the
-audio does (a speech phone just begun: after this speaker's typical phone duration). Only a window of phones is kept: those whose extent (:func:`dam.dominance.phone_extents`)
-can still reach an unemitted frame.
+audio does (a speech phone just begun: after this speaker's typical phone duration). Only a
+window of phones is kept: those whose extent (:func:`dam.dominance.phone_extents`) can still reach
+an unemitted frame.
 
 Modes: a phone's mode is settled when the phone becomes final, by the cheapest path
 (:func:`dam.search.select_modes`) over the phones not yet settled, the last settled one's mode
@@ -36,11 +37,14 @@ from ..synth import mode_costs, phone_indices
 
 __all__ = ["DEFAULT_LOOKAHEAD", "Frames", "StreamingSynth"]
 
-#: Seconds of audio after a frame's time before it is emitted anyway (benchmarks/bench_live.py).
+#: Seconds of audio after a frame's time before it is emitted anyway: the longest lookahead
+#: measured whose p95 latency stays under 150 ms (benchmarks/bench_live.py: p95 118-121 ms wall
+#: clock at 100 ms; 150 ms gives 160 ms in audio time alone, for +0.01-0.04 lip correlation).
 DEFAULT_LOOKAHEAD = 0.1
 #: A provisional speech phone is taken to last at least the mean of the last TYPICAL_OF final
 #: speech phones' durations (TYPICAL_DURATION before there are any): cut at the audio reached, its
-#: dominance would peak too early (virtual-actor NRMSE against the truth at 100 ms: 0.771 without it, 0.766 with it, DESIGN.md's DAM).
+#: dominance would peak too early (virtual-actor NRMSE against the truth at 100 ms, DESIGN.md's
+#: DAM: 0.771 without it, 0.766 with it).
 TYPICAL_OF = 20
 TYPICAL_DURATION = 0.08
 
