@@ -17,6 +17,7 @@ Examples::
     dam synth tilly.dam.npz --audio line.wav --transcript line.txt --rig meshes/tilly --out line.glb
     dam eval tilly.dam.npz corpus --json                     # scores on the test takes
     dam compare corpus --plot figure4.png                    # DAM vs Cohen-Massaro vs MMM
+    dam live tilly.dam.npz --audio line.wav --transcript line.txt --realtime --out line.csv --json
 """
 
 from __future__ import annotations
@@ -24,7 +25,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from crossmap.cli import add_batch_options, parser_from_doc, print_summary, run
+from crossmap.cli import add_batch_options, check_out_folder, parser_from_doc, print_summary, run
 
 __all__ = ["main"]
 
@@ -99,6 +100,9 @@ def build_parser():
     p.set_defaults(func=_cmd_align_batch)
 
     _add_lipsync(sub)
+    from dam.live.cli import add_live_parser  # the subcommand and its options live in dam/live/cli.py
+
+    add_live_parser(sub)
 
     p = sub.add_parser("demo", help="the whole pipeline on the bundled data, ending in OUT/index.html")
     p.add_argument("--out", default="out", help="output folder (default out/)")
@@ -220,14 +224,6 @@ def _corpus_rig(corpus, rig: str | None):
     return None
 
 
-def _check_out_folder(out: str) -> None:
-    """Long work writes at the end: refuse an output whose folder is missing before doing it."""
-    from crossmap.errors import FileAccessError
-
-    if out != "-" and not Path(out).resolve().parent.is_dir():
-        raise FileAccessError(out, "its folder does not exist")
-
-
 def _cmd_train(args) -> None:
     from dam.corpus import read_corpus
     from dam.errors import DamError
@@ -240,7 +236,7 @@ def _cmd_train(args) -> None:
         raise DamError("--degree, --max-modes and --params apply to --method dam")
     if Path(args.out).suffix.lower() != ".npz":
         raise DamError(f"--out {args.out}: a model file is .npz")
-    _check_out_folder(args.out)
+    check_out_folder(args.out)
     estimator = METHODS[method](**params)
     corpus = read_corpus(args.corpus, curves=args.curves)
     pairs = corpus.pairs("train", progress=not args.quiet)
@@ -280,7 +276,7 @@ def _cmd_synth(args) -> None:
     options = {} if args.out == "-" else curves_options(args.out, reduce=args.reduce, rig=rig)
     if args.out == "-" and args.reduce is not None:
         raise DamError("--reduce applies to .anim .json .glb .gltf, not CSV on stdout")
-    _check_out_folder(args.out)
+    check_out_folder(args.out)
     model = load_model(args.model)
     lacking = [] if rig is None else [c for c in model.controls_ if c not in rig.controls]
     if lacking:
@@ -335,7 +331,7 @@ def _cmd_compare(args) -> None:
 
     params = _dam_params(args)
     if args.plot is not None:
-        _check_out_folder(args.plot)
+        check_out_folder(args.plot)
     corpus = read_corpus(args.corpus, curves=args.curves)
     rig = _corpus_rig(corpus, args.rig)
     train, test = corpus.pairs("train", progress=not args.quiet), corpus.pairs("test")

@@ -1,5 +1,5 @@
 """Helpers the tests share (data paths, small rigs, readers that check exported files by their
-grammar, the browser harness, a known DAM), imported by the test modules and by conftest's fixtures."""
+grammar, the browser harness, known and random DAMs, the live tests' model), imported by the test modules and by conftest's fixtures."""
 
 from __future__ import annotations
 
@@ -222,3 +222,43 @@ def phone_sequence(rng, n_phones=25, fps=60.0, lo=0.03, hi=0.3):
     s = np.r_[0.0, np.cumsum(d)[:-1]]
     t = np.arange(int((s[-1] + d[-1]) * fps) + 1) / fps
     return t, s, d
+
+
+def random_model(rng, phones=("SIL", "AA", "B", "IY", "S", "T"), n_modes=None, K=3, degree=3, controls=None,
+                 **settings):
+    """A DAM with random animemes, widths and context costs (``K`` controls, named ``c0..`` unless
+    ``controls`` names them), DAM's default settings updated by ``settings``."""
+    from dam.model.dam import DAM
+    from dam.model.fitted import DamModel
+    from dam.model.modes import CLASSES
+
+    n_modes = np.ones(len(phones), dtype=np.int64) if n_modes is None else np.asarray(n_modes)
+    G = int(n_modes.max())
+    cost = rng.exponential(1.0, (len(phones), len(CLASSES), len(CLASSES), G))
+    cost = np.where((np.arange(G) >= n_modes[:, None])[:, None, None, :], np.inf, cost)
+    controls = [f"c{k}" for k in range(K)] if controls is None else controls
+    return DamModel(controls=controls, phones=phones, n_modes=n_modes,
+                    coef=rng.normal(scale=0.4, size=(int(n_modes.sum()), K, degree + 1)),
+                    sigma=rng.uniform(0.3, 0.9, (len(phones), K)), context_cost=cost,
+                    counts=rng.integers(10, 100, len(phones)), fps=60.0,
+                    settings={**DAM().get_params(), **settings})
+
+
+def random_alignment(labels, rng, start=0.0):
+    """``labels`` as contiguous phones of random durations (50-200 ms) from ``start``."""
+    d = rng.uniform(0.05, 0.2, len(labels))
+    s = start + np.r_[0.0, np.cumsum(d)[:-1]]
+    return Alignment([(a, a + b, p) for a, b, p in zip(s, d, labels)])
+
+
+# -- live lip-sync ---------------------------------------------------------------------------------
+#: ARKit-named lip controls (the live outputs map them to ARKit's curves) and a sentence's phones
+LIPS = ("jawOpen", "mouthClose", "mouthPucker", "mouthSmile_L", "mouthPress")
+LIVE_LABELS = ["SIL", "AA", "B", "IY", "S", "T", "AA", "SIL", "B", "IY", "S", "SIL"]
+
+
+def lip_model(seed=0, controls=LIPS, **kw):
+    """A random DAM over every phone with ARKit-named controls."""
+    from dam.phones.arpabet import PHONES as ALL_PHONES
+
+    return random_model(np.random.default_rng(seed), phones=ALL_PHONES, K=len(controls), controls=controls, **kw)
