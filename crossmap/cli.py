@@ -33,7 +33,7 @@ import warnings
 
 from crossmap.errors import CrossmapError, FileAccessError
 
-__all__ = ["main", "run", "parser_from_doc", "print_summary", "add_units_option"]
+__all__ = ["main", "run", "parser_from_doc", "print_summary", "add_units_option", "check_out_folder"]
 
 UNIT_CHOICES = ("mm", "cm", "m")
 
@@ -208,6 +208,14 @@ def _cmd_track(args) -> int:
 def _units(args) -> dict:
     """The ``units=`` option for the readers, when ``--units`` was given."""
     return {"units": args.units} if getattr(args, "units", None) else {}
+
+
+def check_out_folder(out: str) -> None:
+    """Long work writes at the end: refuse an output whose folder is missing before doing it."""
+    from pathlib import Path
+
+    if out != "-" and not Path(out).resolve().parent.is_dir():
+        raise FileAccessError(out, "its folder does not exist")
 
 
 def add_units_option(parser: argparse.ArgumentParser, what: str) -> None:

@@ -12,6 +12,8 @@ The tree is the pipeline from speech to curves, each folder a stage::
     baselines/   Cohen–Massaro, MMM and phone-mean (the floor), trained and used as the DAM is
     evaluate/    metrics, and the paper's comparison of the methods
     show/        plots, the demo and its page
+    live/        speech as it arrives to curves as it goes: streaming phones, streaming synthesis with
+                 bounded lookahead, outputs (file, OSC, Live Link, a page over a WebSocket), ``dam live``
     actor/       the virtual actor: test data with ground truth, deliberately not a DAM
     checks.py    the checks every estimator shares;  errors.py;  cli.py (the ``dam`` command; its
                  lip-sync subcommands train, synth, eval, compare in cli_lipsync.py)

@@ -20,6 +20,7 @@ Examples::
     dam eval tilly.dam.npz corpus --json                     # scores on the test takes
     dam compare corpus --plot figure4.png                    # DAM vs Cohen-Massaro vs MMM
     dam compare measured --curves .measured.csv --textgrid .aligned.TextGrid --truth .truth.csv
+    dam live tilly.dam.npz --audio line.wav --transcript line.txt --realtime --out line.csv --json
 """
 
 from __future__ import annotations
@@ -146,6 +147,9 @@ def build_parser():
     p.set_defaults(func=_cmd_align_batch)
 
     add_lipsync(sub)
+    from dam.live.cli import add_live_parser  # the subcommand and its options live in dam/live/cli.py
+
+    add_live_parser(sub)
 
     p = sub.add_parser("demo", help="the whole pipeline on the bundled data, ending in OUT/index.html")
     p.add_argument("--out", default="out", help="output folder (default out/)")

@@ -7,6 +7,8 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+from crossmap.cli import check_out_folder
+
 __all__ = ["add_lipsync"]
 
 
@@ -131,14 +133,6 @@ def _corpus_rig(corpus, rig: str | None):
     return None
 
 
-def _check_out_folder(out: str) -> None:
-    """Long work writes at the end: refuse an output whose folder is missing before doing it."""
-    from crossmap.errors import FileAccessError
-
-    if out != "-" and not Path(out).resolve().parent.is_dir():
-        raise FileAccessError(out, "its folder does not exist")
-
-
 def _cmd_train(args) -> None:
     from dam.corpus import read_corpus
     from dam.errors import DamError
@@ -151,7 +145,7 @@ def _cmd_train(args) -> None:
         raise DamError("--degree, --max-modes and --params apply to --method dam")
     if Path(args.out).suffix.lower() != ".npz":
         raise DamError(f"--out {args.out}: a model file is .npz")
-    _check_out_folder(args.out)
+    check_out_folder(args.out)
     estimator = METHODS[method](**params)
     corpus = read_corpus(args.corpus, curves=args.curves, textgrid=args.textgrid)
     pairs = corpus.pairs("train", progress=not args.quiet)
@@ -191,7 +185,7 @@ def _cmd_synth(args) -> None:
     options = {} if args.out == "-" else curves_options(args.out, reduce=args.reduce, rig=rig)
     if args.out == "-" and args.reduce is not None:
         raise DamError("--reduce applies to .anim .json .glb .gltf, not CSV on stdout")
-    _check_out_folder(args.out)
+    check_out_folder(args.out)
     model = load_model(args.model)
     lacking = [] if rig is None else [c for c in model.controls_ if c not in rig.controls]
     if lacking:
@@ -257,7 +251,7 @@ def _cmd_compare(args) -> None:
 
     params = _dam_params(args)
     if args.plot is not None:
-        _check_out_folder(args.plot)
+        check_out_folder(args.plot)
     corpus = read_corpus(args.corpus, curves=args.curves, textgrid=args.textgrid)
     rig = _corpus_rig(corpus, args.rig)
     train = corpus.pairs("train", progress=not args.quiet)

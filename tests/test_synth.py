@@ -13,28 +13,8 @@ from dam.errors import DamError
 from dam.model.fitted import DamModel
 from dam.synthesis.synth import choose_modes, synthesize
 from dam.synthesis.request import phone_indices
-from dam.model.dam import DAM
-from dam.model.modes import CLASSES
 
-from fixtures import grid_rig
-
-
-def random_model(rng, phones=("SIL", "AA", "B", "IY", "S", "T"), n_modes=None, K=3, degree=3, **settings):
-    n_modes = np.ones(len(phones), dtype=np.int64) if n_modes is None else np.asarray(n_modes)
-    G = int(n_modes.max())
-    cost = rng.exponential(1.0, (len(phones), len(CLASSES), len(CLASSES), G))
-    cost = np.where((np.arange(G) >= n_modes[:, None])[:, None, None, :], np.inf, cost)
-    return DamModel(controls=[f"c{k}" for k in range(K)], phones=phones, n_modes=n_modes,
-                    coef=rng.normal(scale=0.4, size=(int(n_modes.sum()), K, degree + 1)),
-                    sigma=rng.uniform(0.3, 0.9, (len(phones), K)), context_cost=cost,
-                    counts=rng.integers(10, 100, len(phones)), fps=60.0,
-                    settings={**DAM().get_params(), **settings})
-
-
-def _alignment(labels, rng, start=0.0):
-    d = rng.uniform(0.05, 0.2, len(labels))
-    s = start + np.r_[0.0, np.cumsum(d)[:-1]]
-    return Alignment([(a, a + b, p) for a, b, p in zip(s, d, labels)])
+from fixtures import grid_rig, random_alignment, random_model
 
 
 # --- bad input -------------------------------------------------------------------------------
@@ -42,7 +22,7 @@ def _alignment(labels, rng, start=0.0):
 def test_bad_alignment_fps_modes_and_rig():
     rng = np.random.default_rng(0)
     m = random_model(rng)
-    a = _alignment(["SIL", "AA", "B", "SIL"], rng)
+    a = random_alignment(["SIL", "AA", "B", "SIL"], rng)
     with pytest.raises(DamError, match="overlap"):
         synthesize(m, [(0.0, 0.5, "AA"), (0.4, 1.0, "B")])
     with pytest.raises(DamError, match="fps must be a positive number"):
@@ -58,7 +38,7 @@ def test_bad_alignment_fps_modes_and_rig():
 def test_unseen_phones_back_off_to_their_viseme_class_then_sil():
     rng = np.random.default_rng(1)
     m = random_model(rng)
-    a = _alignment(["SIL", "P", "AA", "OW", "SIL"], rng)    # P is bilabial like B; OW has no class-mate
+    a = random_alignment(["SIL", "P", "AA", "OW", "SIL"], rng)    # P is bilabial like B; OW has no class-mate
     with pytest.warns(UnseenPhoneWarning, match="OW -> SIL, P -> B"):
         out = synthesize(m, a)
     with warnings.catch_warnings():
@@ -68,7 +48,7 @@ def test_unseen_phones_back_off_to_their_viseme_class_then_sil():
     np.testing.assert_array_equal(out.values, ref.values)
     no_sil = random_model(rng, phones=("AA", "B"))
     with pytest.raises(DamError, match="phone OW was never seen in training"):
-        synthesize(no_sil, _alignment(["AA", "OW"], rng))
+        synthesize(no_sil, random_alignment(["AA", "OW"], rng))
     idx, unseen = phone_indices(m.phones, m.counts, ["T", "D"])
     assert unseen == {"D": "S" if m.counts[4] > m.counts[5] else "T"}   # the most frequent alveolar
 
@@ -79,7 +59,7 @@ def test_synthesis_equals_the_dense_reference_and_spans_the_alignment():
     rng = np.random.default_rng(2)
     m = random_model(rng, cutoff=1e-6)          # truncation at 1e-6 changes weights by less than atol
     labels = ["SIL"] + list(rng.choice(m.phones[1:], 40)) + ["SIL"]
-    a = _alignment(labels, rng)
+    a = random_alignment(labels, rng)
     out = synthesize(m, a, fps=50)
     assert isinstance(out, Curves) and out.controls == m.controls and out.fps == 50 and out.start == 0
     assert out.n_frames == int(np.floor(a.end * 50)) + 1
@@ -92,7 +72,7 @@ def test_synthesis_equals_the_dense_reference_and_spans_the_alignment():
 def test_any_frame_rate_samples_the_same_function():
     rng = np.random.default_rng(3)
     m = random_model(rng)
-    a = _alignment(["SIL", "AA", "B", "IY", "S", "SIL"], rng)
+    a = random_alignment(["SIL", "AA", "B", "IY", "S", "SIL"], rng)
     c30, c120 = synthesize(m, a, fps=30), synthesize(m, a, fps=120)
     np.testing.assert_allclose(c30.values, c120.values[::4][:c30.n_frames], atol=1e-12)
 
@@ -103,7 +83,7 @@ def test_clipping_to_rig_or_ranges():
     rig = grid_rig(4)
     m = DamModel(controls=rig.controls[:3], phones=m.phones, n_modes=m.n_modes, coef=m.coef * 5, sigma=m.sigma,
                  context_cost=m.context_cost, counts=m.counts, fps=60.0, settings=m.settings)
-    a = _alignment(["SIL", "AA", "B", "IY", "SIL"], rng)
+    a = random_alignment(["SIL", "AA", "B", "IY", "SIL"], rng)
     free = synthesize(m, a)
     assert free.values.min() < 0 and free.values.max() > 1          # no clipping unless asked
     clipped = synthesize(m, a, rig=rig)
@@ -115,7 +95,7 @@ def test_clipping_to_rig_or_ranges():
 def test_modes_come_from_the_search_unless_given():
     rng = np.random.default_rng(5)
     m = random_model(rng, n_modes=[1, 3, 2, 1, 2, 1])
-    a = _alignment(["SIL", "AA", "B", "AA", "S", "T", "SIL"], rng)
+    a = random_alignment(["SIL", "AA", "B", "AA", "S", "T", "SIL"], rng)
     searched = synthesize(m, a)
     idx, _ = phone_indices(m.phones, m.counts, a.labels)
     chosen = choose_modes(m, idx, a.labels, a.durations)

@@ -18,11 +18,12 @@ from dam.phones.arpabet import SIL, VISEME_CLASS
 from dam.synthesis.request import request
 from dam.synthesis.search import node_costs, select_modes
 
-__all__ = ["choose_modes", "synthesize"]
+__all__ = ["mode_costs", "choose_modes", "blend", "synthesize"]
 
 
-def choose_modes(model, idx, labels, durations) -> np.ndarray:
-    """Mode of each occurrence: the cheapest path through the animeme graph (A*, :func:`dam.synthesis.search.select_modes`).
+def mode_costs(model, idx, labels, durations):
+    """The animeme graph of a phone sequence (:func:`dam.synthesis.search.node_costs`), the
+    sequence's edges counting as silence in the context.
 
     Parameters
     ----------
@@ -30,10 +31,11 @@ def choose_modes(model, idx, labels, durations) -> np.ndarray:
     idx : (n_phones,) index into ``model.phones``
     labels : the phone labels (their viseme classes are the context)
     durations : (n_phones,) seconds
+
+    Returns
+    -------
+    unary : (n_phones, G), pair : (n_phones - 1, G, G)
     """
-    n_modes = model.n_modes[idx]
-    if n_modes.max() == 1:
-        return np.zeros(len(idx), dtype=np.int64)
     classes = model.class_index
     cls = np.array([classes[VISEME_CLASS[p]] for p in labels], dtype=np.int64)
     sil = classes[VISEME_CLASS[SIL]]
@@ -41,9 +43,45 @@ def choose_modes(model, idx, labels, durations) -> np.ndarray:
     G = model.context_cost.shape[-1]
     table = np.minimum(model.unit_offset[idx, None] + np.arange(G), model.n_units - 1)
     start, end = model.joints
-    unary, pair = node_costs(table, model.context_cost[idx, prev, nxt], durations, start, end,
-                             w_c=model.settings["w_c"], w_s=model.settings["w_s"], time_unit=1.0 / model.fps)
-    return select_modes(unary, pair)[0]
+    return node_costs(table, model.context_cost[idx, prev, nxt], durations, start, end,
+                      w_c=model.settings["w_c"], w_s=model.settings["w_s"], time_unit=1.0 / model.fps)
+
+
+def choose_modes(model, idx, labels, durations) -> np.ndarray:
+    """Mode of each occurrence: the cheapest path through the animeme graph (A*,
+    :func:`dam.synthesis.search.select_modes`).
+
+    Parameters as :func:`mode_costs`.
+    """
+    if model.n_modes[idx].max() == 1:
+        return np.zeros(len(idx), dtype=np.int64)
+    return select_modes(*mode_costs(model, idx, labels, durations))[0]
+
+
+def blend(model, times, starts, durations, idx, modes) -> np.ndarray:
+    """The normalized concatenation of the model's animemes at ``times``
+    (:func:`dam.model.dominance.concatenation` with the model's settings), clipped to the
+    model's ``value_range`` when it has one.
+
+    Parameters
+    ----------
+    model : DamModel
+    times : (n_frames,) seconds
+    starts, durations : (n_phones,) s_j, d_j
+    idx : (n_phones,) index into ``model.phones``
+    modes : (n_phones,) each occurrence's mode
+
+    Returns
+    -------
+    (n_frames, n_controls) float64
+    """
+    st = model.settings
+    values = dm.concatenation(times, starts, durations, model.sigma, model.coef, labels=idx,
+                              units=model.unit_offset[idx] + modes, eps=st["eps"], delta=st["delta"],
+                              centre=st["centre"], exponent=st["exponent"], cutoff=st["cutoff"], clamp=st["clamp"])
+    if model.value_range is not None:   # never beyond what training showed
+        np.clip(values, model.value_range[:, 0], model.value_range[:, 1], out=values)
+    return values
 
 
 def synthesize(model, alignment, fps: float | None = None, *, rig=None, ranges=None, modes=None) -> Curves:
@@ -75,11 +113,4 @@ def synthesize(model, alignment, fps: float | None = None, *, rig=None, ranges=N
         modes = np.asarray(modes, dtype=np.int64)
         if modes.shape != idx.shape or (modes < 0).any() or (modes >= model.n_modes[idx]).any():
             raise DamError(f"modes must give each of the {len(idx)} phones one of its modes")
-    units = model.unit_offset[idx] + modes
-    st = model.settings
-    values = dm.concatenation(req.times, s, d, model.sigma, model.coef, labels=idx, units=units, eps=st["eps"],
-                              delta=st["delta"], centre=st["centre"], exponent=st["exponent"], cutoff=st["cutoff"],
-                              clamp=st["clamp"])
-    if model.value_range is not None:   # never beyond what training showed
-        np.clip(values, model.value_range[:, 0], model.value_range[:, 1], out=values)
-    return req.curves(values, model.controls)
+    return req.curves(blend(model, req.times, s, d, idx, modes), model.controls)
