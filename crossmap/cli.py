@@ -6,6 +6,7 @@ too. ``--out -`` writes to stdout where a command writes one file.
 Examples::
 
     crossmap characters --out meshes
+    crossmap characters --out meshes --ict ../shared/external/ict-facekit
     crossmap rig info meshes/actor
     crossmap rig info ../shared/external/ict-facekit --json
     crossmap rig convert meshes/actor actor.glb
@@ -53,7 +54,13 @@ def print_summary(info: dict, as_json: bool, title: str) -> None:
 def _cmd_characters(args) -> None:
     from .characters import build_all
 
-    for name, rig in build_all(args.out, args.only, preview=not args.no_preview).items():
+    if args.ict is not None:  # the realistic face, from a copy of ICT-FaceKit
+        from .ictface import ICT_NAME, write_ict
+
+        built = {ICT_NAME: write_ict(args.ict, os.path.join(args.out, ICT_NAME), preview=not args.no_preview)}
+    else:
+        built = build_all(args.out, args.only, preview=not args.no_preview)
+    for name, rig in built.items():
         print(f"{name}: {rig.n_verts} vertices, {len(rig.F)} faces, {rig.n_controls} controls "
               f"-> {os.path.join(args.out, name)}")
 
@@ -230,6 +237,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default="meshes", help="output folder (default: meshes)")
     p.add_argument("--only", nargs="*", choices=sorted(CHARACTERS), help="build only these")
     p.add_argument("--no-preview", action="store_true", help="skip the preview renders")
+    p.add_argument("--ict", metavar="FOLDER", help="instead, build OUT/ict from an ICT-FaceKit folder (the realistic "
+                                                   "face: its speech expressions, the 40 marker sites)")
     p.set_defaults(func=_cmd_characters)
 
     rig = sub.add_parser("rig", help="inspect and convert rigs").add_subparsers(dest="rig_command", required=True)

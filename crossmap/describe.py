@@ -32,7 +32,8 @@ def _(rig: Rig) -> dict:
         "n_controls": rig.n_controls, "units": rig.units, "diagonal": round(rig.diagonal, 6),
         "controls": [{"name": n, "range": [float(a), float(b)]} for n, (a, b) in zip(rig.names, rig.ranges)],
         "bounds": {"min": lo.tolist(), "max": hi.tolist()},
-        "n_sites": len(rig.sites), "regions": {k: len(v) for k, v in rig.regions.items()},
+        "n_sites": len(rig.sites), "sites": list(rig.sites.labels),
+        "regions": {k: len(v) for k, v in rig.regions.items()},
     }
 
 

@@ -22,7 +22,9 @@ MESHES = ROOT / "meshes"
 SHARED = Path(os.environ.get("CROSSMAP_SHARED") or next(
     (p for p in (ROOT.parent / "shared", Path("/work/shared")) if p.is_dir()), ROOT.parent / "shared"))
 ICT = SHARED / "external" / "ict-facekit"
-CHARACTER_NAMES = sorted(p.name for p in MESHES.iterdir() if (p / "rig.json").is_file())
+COMMITTED = sorted(p.name for p in MESHES.iterdir() if (p / "rig.json").is_file())
+# the procedural characters; meshes/ict is ICT-FaceKit's face (tests/test_ictface.py)
+CHARACTER_NAMES = [name for name in COMMITTED if name != "ict"]
 
 
 def grid_rig(n_shapes: int = 3, *, nx: int = 6, ny: int = 5, quads: bool = False, seed: int = 0) -> Rig:

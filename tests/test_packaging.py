@@ -4,6 +4,7 @@ import tomllib
 from pathlib import Path
 
 from crossmap.characters import CHARACTERS, committed_meshes
+from crossmap.ictface import ICT_NAME
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -17,7 +18,11 @@ def test_every_package_folder_is_listed_in_pyproject():
 
 def test_committed_characters_are_package_data():
     folder = committed_meshes()
-    assert sorted(p.name for p in folder.iterdir() if (p / "rig.json").is_file()) == sorted(CHARACTERS)
+    assert sorted(p.name for p in folder.iterdir() if (p / "rig.json").is_file()) == sorted([*CHARACTERS, ICT_NAME])
+    patterns = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]["package-data"]
+    shipped = {p.relative_to(folder).as_posix() for pattern in patterns["crossmap.meshes"] for p in folder.glob(pattern)}
+    everything = {p.relative_to(folder).as_posix() for p in folder.glob("*/*") if p.is_file()}
+    assert everything <= shipped, f"files in meshes/ no package-data pattern ships: {sorted(everything - shipped)}"
 
 
 def test_reading_a_character_needs_no_libigl(monkeypatch):

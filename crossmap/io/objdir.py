@@ -7,6 +7,10 @@ An optional ``rig.json`` gives control names and files, ranges, units, regions a
      "regions": {"lips_upper": [...], ...},
      "sites": {"ULip_C": {"face": 12, "bary": [0.2, 0.3, 0.5]}, ...}}
 
+A large face may keep its deltas in one compact file instead of one OBJ per target: rig.json
+then says ``"deltas": "deltas.npz"`` and its controls list no ``file`` (:mod:`crossmap.io.deltas`,
+written by ``save(rig, folder, deltas="float16")``).
+
 Without it every ``*.obj`` but ``neutral.obj`` is a target named after its file, in name order,
 and the units are centimetres unless ``units=`` says otherwise (a warning says when the size is
 implausible for that unit). An ICT-FaceKit folder (``manifest.json`` with ``landmarks_68``) also
@@ -24,7 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import FormatError
+from ..errors import CrossmapError, FormatError
 from ..rig import Rig, Sites, triangulate
 from ..validation import check_units, read_json_object, reading, warn_implausible_size
 from .registry import register_format
@@ -102,6 +106,24 @@ def write_obj(stream, V: np.ndarray, F: np.ndarray | None = None, header: str = 
         np.savetxt(stream, np.asarray(F) + 1, fmt="f" + " %d" * F.shape[1])
 
 
+def _read_targets(controls, V: np.ndarray, F: np.ndarray, face_text: str) -> np.ndarray:
+    """``B (n_controls, n_verts, 3)`` from one target OBJ per control, checked against the neutral."""
+    B = np.empty((len(controls), len(V), 3))
+    for k, (name, file) in enumerate(controls):
+        if not file.is_file():
+            raise FormatError(file, f"target {name!r} listed in rig.json is missing")
+        Vk, _, fk = read_obj(file, faces=False)
+        if len(Vk) != len(V):
+            raise FormatError(file, f"topology mismatch: {len(Vk)} vertices, neutral.obj has {len(V)}")
+        if fk != face_text:
+            Fk = _parse_faces(file, fk.splitlines(), len(Vk))
+            if Fk.shape != F.shape:
+                raise FormatError(file, f"topology mismatch: {len(Fk)} faces, neutral.obj has {len(F)}")
+            raise FormatError(file, "topology mismatch: faces differ from neutral.obj")
+        B[k] = Vk - V
+    return B
+
+
 def load_obj_folder(path: str | Path, units: str | None = None) -> Rig:
     """Load a rig from an OBJ folder (see the module docstring for the layout).
 
@@ -140,19 +162,12 @@ def load_obj_folder(path: str | Path, units: str | None = None) -> Rig:
         raise FormatError(folder, "no targets besides neutral.obj")
 
     V, F, face_text = read_obj(neutral)
-    B = np.empty((len(controls), len(V), 3))
-    for k, (name, file) in enumerate(controls):
-        if not file.is_file():
-            raise FormatError(file, f"target {name!r} listed in rig.json is missing")
-        Vk, _, fk = read_obj(file, faces=False)
-        if len(Vk) != len(V):
-            raise FormatError(file, f"topology mismatch: {len(Vk)} vertices, neutral.obj has {len(V)}")
-        if fk != face_text:
-            Fk = _parse_faces(file, fk.splitlines(), len(Vk))
-            if Fk.shape != F.shape:
-                raise FormatError(file, f"topology mismatch: {len(Fk)} faces, neutral.obj has {len(F)}")
-            raise FormatError(file, "topology mismatch: faces differ from neutral.obj")
-        B[k] = Vk - V
+    if "deltas" in meta:  # every delta in one compact file (crossmap.io.deltas) instead of one OBJ each
+        from .deltas import read_deltas
+
+        B = read_deltas(folder / str(meta["deltas"]), names, len(V), meta.get("units", "cm"))
+    else:
+        B = _read_targets(controls, V, F, face_text)
     try:
         sites = Sites.from_dict(meta.get("sites", {}), F.shape[1])
     except (KeyError, TypeError, ValueError, AttributeError):
@@ -183,15 +198,30 @@ def rig_metadata(rig: Rig) -> dict:
     }
 
 
-def save_obj_folder(rig: Rig, folder: Path) -> None:
+def save_obj_folder(rig: Rig, folder: Path, deltas: str = "obj") -> None:
     """Fill ``folder`` (the temporary folder :func:`crossmap.io.save` replaces the target with)
-    with ``neutral.obj``, one OBJ per control and ``rig.json``."""
+    with ``neutral.obj``, the deltas and ``rig.json``.
+
+    ``deltas="obj"`` writes one OBJ per control (what any DCC tool opens); ``"float16"`` writes
+    them all to one compact ``deltas.npz`` (:mod:`crossmap.io.deltas`: within half a float16 unit
+    in the last place of each coordinate), for a large production face kept in git."""
+    if deltas not in ("obj", "float16"):
+        raise CrossmapError(f"deltas must be 'obj' or 'float16', got {deltas!r}")
     with open(folder / "neutral.obj", "w", encoding="utf-8") as f:
         write_obj(f, rig.V, rig.F, header="neutral")
-    for name, delta in zip(rig.names, rig.B):
-        with open(folder / f"{name}.obj", "w", encoding="utf-8") as f:
-            write_obj(f, rig.V + delta, rig.F, header=name)
-    (folder / "rig.json").write_text(json.dumps(rig_metadata(rig), indent=1), encoding="utf-8")
+    meta = rig_metadata(rig)
+    if deltas == "float16":
+        from .deltas import DELTAS_FILE, write_deltas
+
+        with open(folder / DELTAS_FILE, "wb") as f:
+            write_deltas(f, rig.names, rig.B, rig.units)
+        meta["controls"] = [{k: v for k, v in c.items() if k != "file"} for c in meta["controls"]]
+        meta["deltas"] = DELTAS_FILE
+    else:
+        for name, delta in zip(rig.names, rig.B):
+            with open(folder / f"{name}.obj", "w", encoding="utf-8") as f:
+                write_obj(f, rig.V + delta, rig.F, header=name)
+    (folder / "rig.json").write_text(json.dumps(meta, indent=1), encoding="utf-8")
 
 
 register_format("obj-folder", [""], load=load_obj_folder, save={Rig: save_obj_folder},
