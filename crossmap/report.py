@@ -13,7 +13,8 @@ it appears whole or not at all)::
     frame_rms.png          per-frame RMS over time, flagged frames marked
     marker_rms.png         per-marker RMS
     visibility.png         the visibility pattern (markers x frames)
-    curves.png             the solved control curves
+    curves.png             the solved control curves (one panel per control when there are
+                           more than ten: no two curves share a colour)
     fitted_vs_captured.png the character posed with the fitted weights beside the captured points,
                            coloured by their error, at the worst, the median and the most
                            open-mouthed frames
@@ -34,6 +35,7 @@ import numpy as np
 
 from .errors import CrossmapError
 from .io.atomic import atomic_dir
+from .plotstyle import MAX_PER_PANEL, plot_curves
 from .validation import convert_units
 
 __all__ = ["summary", "chosen_frames", "write_report", "SUMMARY_FORMAT", "SUMMARY_VERSION"]
@@ -213,14 +215,10 @@ def _plots(result, folder: Path) -> None:
 
     w = result.curves.values
     active = [k for k in range(w.shape[1]) if np.ptp(w[:, k]) > 1e-6]
-    fig, ax = plt.subplots(figsize=(10, 3.6), dpi=110)
-    for k in active:
-        ax.plot(t, w[:, k], lw=0.9, label=result.curves.names[k])
-    ax.set_xlabel("time (s)")
-    ax.set_ylabel("weight")
-    ax.set_title("solved control curves")
-    if active:
-        ax.legend(fontsize=6, ncol=4, loc="upper right")
+    rows = 1 if len(active) <= MAX_PER_PANEL else -(-len(active) // 4)
+    fig = plt.figure(figsize=(10, 3.6 if rows == 1 else 1.5 * rows + 0.8), dpi=110)
+    plot_curves(fig, t, w[:, active], [result.curves.names[k] for k in active], title="solved control curves"
+                + ("" if len(active) == w.shape[1] else f" (the {w.shape[1] - len(active)} constant ones left out)"))
     fig.tight_layout()
     fig.savefig(folder / "curves.png")
     plt.close(fig)

@@ -1,8 +1,9 @@
 """Pictures: pyvista off-screen renders of rigs and deformations, and movies of takes.
 
 Everything renders off screen (no display needed); images are written atomically as PNG, movies
-(:func:`animate`) as H.264 ``.mp4`` (yuv420p, which browsers play) or ``.gif`` through
-imageio-ffmpeg's bundled ffmpeg.
+(:func:`animate`) as H.264 ``.mp4`` (yuv420p, which browsers play; with a recording's sound as AAC,
+:mod:`crossmap.soundtrack`) or ``.gif`` through imageio-ffmpeg's bundled ffmpeg. Lights, the skin and
+mouth-socket colours and the captions are :mod:`crossmap.scene`'s.
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ from .io.atomic import atomic_file, scratch_file
 from .io.gltf import rig_weights
 from .progress import track
 from .rig import Rig
+from .scene import FIT_BLUE, add_caption, add_face, fit_caption, light_kit, toward_eye
 from .validation import check_curves_not_empty, check_fps, convert_units
 
 __all__ = ["polydata", "render_shape_grid", "animate", "render_fit", "MOVIE_SUFFIXES"]
@@ -76,9 +78,10 @@ def render_shape_grid(rig: Rig, path: str | Path, *, title: str = "", cols: int 
         mesh["displacement"] = np.linalg.norm(V - rig.V, axis=1)
         plotter.add_mesh(mesh, scalars="displacement", cmap="YlOrRd", clim=(0, disp_max),
                          smooth_shading=True, show_scalar_bar=False, specular=0.15)
+        light_kit(plotter, centre, float(extent.max()))
         if i == 0 and title:
             label = f"{title}: {label}"
-        plotter.add_text(label, font_size=9, color="black", position=(8, panel[1] - 22))
+        add_caption(plotter, label, panel)
         eye = centre + np.array([0.9, 0.25, 2.6]) * extent.max()
         plotter.camera_position = [tuple(eye), tuple(centre), (0, 1, 0)]
         plotter.reset_camera()
@@ -142,8 +145,8 @@ def _movie_writer(path: str, suffix: str, size: tuple[int, int], fps: float):
 
 def animate(rig: Rig, curves: Curves, out: str | Path, *, captured=None, beside: bool = True,
             fps: float | None = None, size: tuple[int, int] = (640, 480), title: str = "", zoom: float = 1.3,
-            progress: bool = False) -> Path:
-    """Render the character posed by ``curves`` (and the captured markers) as a movie.
+            audio=None, offset: float | None = None, progress: bool = False) -> Path:
+    """Render the character posed by ``curves`` (and the captured markers) as a movie, with sound.
 
     One off-screen plotter renders every frame: only the mesh's points (and the markers') change,
     the scene, lights and camera stay, so frames are cheap and the view does not jump.
@@ -171,6 +174,12 @@ def animate(rig: Rig, curves: Curves, out: str | Path, *, captured=None, beside:
         Shown top left, above the running time.
     zoom : float
         Camera zoom over the framing of the whole take.
+    audio : path, optional
+        A recording (WAV, FLAC, OGG) to play with the movie (``.mp4`` only): muxed as AAC, cut to
+        the movie's length (silence where the recording does not reach).
+    offset : float, optional
+        With ``audio``: the second of the recording that plays with the first frame; default the
+        curves' ``start`` (curves synthesized from the recording are on its clock).
     progress : bool
         A progress bar over the frames.
 
@@ -185,6 +194,15 @@ def animate(rig: Rig, curves: Curves, out: str | Path, *, captured=None, beside:
     if suffix not in MOVIE_SUFFIXES:
         raise CrossmapError(f"{out}: animate writes {' or '.join(MOVIE_SUFFIXES)}, not {suffix or 'no suffix'!r}")
     size = _movie_size(size, suffix)
+    recording = None
+    if audio is not None:   # read (and refuse) the recording before the long render
+        from .soundtrack import read_recording
+
+        if suffix != ".mp4":
+            raise CrossmapError(f"{out}: a {suffix} movie has no sound; write an .mp4 to play the recording")
+        recording = read_recording(audio)
+    elif offset is not None:
+        raise CrossmapError("offset is the recording's time at the first frame: it needs audio=")
     fps = curves.fps if fps is None else check_fps(fps)
     X = None if captured is None else _captured_points(captured, curves, rig, beside)
     if fps == curves.fps:
@@ -203,8 +221,8 @@ def animate(rig: Rig, curves: Curves, out: str | Path, *, captured=None, beside:
     plotter = pv.Plotter(off_screen=True, window_size=size, theme=theme)
     try:
         plotter.set_background("white")
-        mesh = polydata(rig.V, rig.F)
-        plotter.add_mesh(mesh, color="#d9b8a0", smooth_shading=True, specular=0.25, specular_power=20)
+        mesh = polydata(rig.V.copy(), rig.F)   # its points are overwritten every frame: not the rig's own V
+        add_face(plotter, mesh, rig)
         corners = [rig.V.min(axis=0), rig.V.max(axis=0)]
         markers = None
         if X is not None:
@@ -217,8 +235,10 @@ def animate(rig: Rig, curves: Curves, out: str | Path, *, captured=None, beside:
         plotter.camera_position = [tuple(centre + np.array([0.25, 0.12, 2.8]) * extent), tuple(centre), (0, 1, 0)]
         plotter.reset_camera(bounds=np.column_stack([lo, hi]).ravel())
         plotter.camera.zoom(zoom)
-        lines = 2 if title else 1
-        label = plotter.add_text("", position=(10, size[1] - 8 - 18 * lines), font_size=10, color="black")
+        light_kit(plotter, centre, extent)
+        clock = f"{curves.start + curves.duration:6.2f} s"   # the widest time the label shows
+        label = add_caption(plotter, f"{title}\n{clock}" if title else clock, size, font_size=10)
+        heading = label.GetInput()[:-len(clock)]
         with scratch_file(suffix) as scratch:
             writer = _movie_writer(scratch, suffix, size, fps)
             try:
@@ -231,11 +251,18 @@ def animate(rig: Rig, curves: Curves, out: str | Path, *, captured=None, beside:
                         if markers is not None:
                             shown = X[f][np.isfinite(X[f]).all(axis=1)]
                             markers.copy_from(pv.PolyData(shown if len(shown) else np.empty((0, 3))))
-                        label.SetInput(f"{title}\n{curves.start + source[f] / curves.fps:6.2f} s".lstrip("\n"))
+                        label.SetInput(f"{heading}{curves.start + source[f] / curves.fps:6.2f} s")
                         plotter.render()
                         writer.send(np.ascontiguousarray(plotter.screenshot(return_img=True)[:, :, :3]))
             finally:
                 writer.close()
+            if recording is not None:
+                from .soundtrack import mux_audio
+
+                with scratch_file(suffix) as voiced:
+                    mux_audio(scratch, recording, curves.start if offset is None else float(offset), n_out / fps,
+                              voiced)
+                    shutil.move(voiced, scratch)
             with open(scratch, "rb") as movie, atomic_file(out, "wb") as f:
                 shutil.copyfileobj(movie, f)
     finally:
@@ -310,14 +337,16 @@ def render_fit(rig: Rig, result, frames: dict, path: str | Path, *, panel: tuple
     rows = len(frames)
     plotter = pv.Plotter(off_screen=True, shape=(rows, 2), window_size=(2 * panel[0], rows * panel[1]), border=False)
     tracks = None if vertex_tracks is None else np.asarray(vertex_tracks, dtype=np.int64)
-    point = max(6.0, panel[1] / 45)
+    point = max(8.0, panel[1] / 34)
     heat = dict(cmap="inferno_r", clim=(0, top), show_scalar_bar=False)
     try:
         for row, (label, f) in enumerate(frames.items()):
             seen = np.isfinite(errors[f])
             rms = np.sqrt(np.mean(errors[f][seen] ** 2)) if seen.any() else float("nan")
             # one colour bar per row: pyvista shares a bar between meshes whose titles are equal
-            bar = dict(title="error (mm)" + " " * row, n_labels=5, fmt="%.2f", color="black", vertical=True,
+            # its title is centred over the bar at the panel's right edge: the short one on a narrow panel
+            bar = dict(title=("error (mm)" if panel[0] >= 320 else "mm") + " " * row, n_labels=5, fmt="%.2f",
+                       color="black", vertical=True,
                        position_x=0.86, position_y=0.1, height=0.8, width=0.07, title_font_size=12,
                        label_font_size=11)
             # left: the character with the fitted weights (and the captured points' errors on it)
@@ -332,16 +361,16 @@ def render_fit(rig: Rig, result, frames: dict, path: str | Path, *, panel: tuple
                 mesh["error (mm)"] = per_vertex
                 plotter.add_mesh(mesh, scalars="error (mm)", nan_color="#d9b8a0", smooth_shading=True, **heat)
             else:
-                plotter.add_mesh(mesh, color="#d9b8a0", smooth_shading=True, specular=0.2)
+                add_face(plotter, mesh, rig)
                 if result.space == "character" and seen.any():
                     cloud = pv.PolyData(captured[f][seen])
                     cloud["error (mm)"] = errors[f][seen]
                     plotter.add_mesh(cloud, scalars="error (mm)", point_size=point, render_points_as_spheres=True,
                                      **heat)
             head = f"{title}: " if title and row == 0 else ""
-            plotter.add_text(f"{head}{label}: frame {f} ({result.curves.times[f]:.2f} s), fitted", font_size=9,
-                             color="black", position=(8, panel[1] - 24))
+            add_caption(plotter, f"{head}{label}: frame {f} ({result.curves.times[f]:.2f} s), fitted", panel)
             _front_camera(plotter, V, zoom=1.25)
+            light_kit(plotter, *_framing(V))
             # right: what was captured, coloured by its error
             plotter.subplot(row, 1)
             plotter.set_background("white")
@@ -361,23 +390,32 @@ def render_fit(rig: Rig, result, frames: dict, path: str | Path, *, panel: tuple
                 plotter.add_mesh(cloud, scalars="error (mm)", point_size=point / 2 if small else point,
                                  render_points_as_spheres=True, scalar_bar_args=bar,
                                  **{**heat, "show_scalar_bar": not (small and len(T))})
-                if not small:
-                    plotter.add_mesh(pv.PolyData(fitted[f][seen]), color="#1f6fb4", point_size=point / 2.5,
-                                     render_points_as_spheres=True)
-            plotter.add_text(f"captured ({result.space}): {int(seen.sum())} points, RMS {rms:.2f} mm"
-                             + ("" if tracks is not None else "; blue: fit"), font_size=9, color="black",
-                             position=(8, panel[1] - 24))
-            _front_camera(plotter, captured[f][seen] if seen.any() else V, zoom=1.1)
+            add_caption(plotter, f"captured ({result.space}): {int(seen.sum())} points, RMS {rms:.2f} mm"
+                        + ("" if tracks is not None else "; blue: fit"), (int(0.84 * panel[0]), panel[1]))  # left of the bar
+            _front_camera(plotter, captured[f][seen] if seen.any() else V, zoom=1.0)
+            light_kit(plotter, *_framing(captured[f][seen] if seen.any() else V))
+            if loose.any() and tracks is None:
+                # small unlit dots in front of the captured spheres: moved towards the eye along their
+                # line of sight (same pixels), or the spheres around them would hide them
+                dots = toward_eye(fitted[f][seen], plotter.camera, point, panel[1])
+                plotter.add_mesh(pv.PolyData(dots), color=FIT_BLUE, point_size=max(3.0, point / 2.2),
+                                 render_points_as_spheres=True, lighting=False, reset_camera=False)
         image = plotter.screenshot(return_img=True)
     finally:
         plotter.close()
     return _save_png(image, Path(path))
 
 
+def _framing(points: np.ndarray) -> tuple[np.ndarray, float]:
+    """The centre of the bounding box of ``points (n, 3)`` and its largest side (1 when flat)."""
+    lo, hi = points.min(axis=0), points.max(axis=0)
+    return (lo + hi) / 2, float(np.max(hi - lo)) or 1.0
+
+
 def _front_camera(plotter, points: np.ndarray, zoom: float) -> None:
     """A front view (y up, looking down -z) slightly from the character's right, framing ``points``."""
     lo, hi = points.min(axis=0), points.max(axis=0)
-    centre, extent = (lo + hi) / 2, float(np.max(hi - lo)) or 1.0
+    centre, extent = _framing(points)
     plotter.camera_position = [tuple(centre + np.array([0.35, 0.15, 2.8]) * extent), tuple(centre), (0, 1, 0)]
     plotter.reset_camera(bounds=np.column_stack([lo, hi]).ravel())
     plotter.camera.zoom(zoom)

@@ -15,6 +15,7 @@ from collections.abc import Mapping
 import numpy as np
 
 from crossmap.io.atomic import atomic_file
+from crossmap.plotstyle import LINESTYLES, curve_styles
 
 from .errors import DamError
 from .phones import BILABIALS, SIL
@@ -24,7 +25,8 @@ __all__ = ["plot_comparison", "plot_modes", "plot_dominance", "mode_counts", "se
 
 _STYLES = {"truth": dict(color="black", lw=2.2), "dam": dict(color="tab:red", lw=1.6),
            "cohen_massaro": dict(color="tab:blue", lw=1.3, ls="--"), "mmm": dict(color="tab:green", lw=1.3, ls="-.")}
-# one colour per phone occurrence, neighbours distinct (tab10 without its grey)
+# one colour per phone occurrence, neighbours distinct (tab10 without its grey); after nine phones
+# the line style changes (crossmap.plotstyle.curve_styles), so no two phones look alike
 _PHONE_COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown", "tab:pink",
                   "tab:olive", "tab:cyan")
 _LABELS = {"truth": "truth", "dam": "DAM", "cohen_massaro": "Cohen-Massaro", "mmm": "MMM"}
@@ -154,10 +156,12 @@ def plot_modes(model_or_estimator, phone: str, path: str | os.PathLike, *, contr
     n_rows = -(-(len(ks) + 1) // n_cols)
     fig = Figure(figsize=(4.1 * n_cols, 2.9 * n_rows))
     axes = [fig.add_subplot(n_rows, n_cols, i + 1) for i in range(len(ks) + 1)]
-    colours = [f"C{g}" for g in range(G)]
+    # one style per mode, then one per control of the dominance panel: no pair repeats
+    styles = curve_styles(G + len(ks))
     for ax, k, name in zip(axes, ks, controls):
         for g in range(G):
-            ax.plot(u, dm.animeme(u, model.coef[first + g, k], clamp=st["clamp"]), color=colours[g], lw=1.8)
+            ax.plot(u, dm.animeme(u, model.coef[first + g, k], clamp=st["clamp"]), color=styles[g]["color"],
+                    ls=styles[g]["ls"], lw=1.8)
         ax.set_title(name, fontsize=10)
         ax.set_xlim(0, 1)
         ax.set_xlabel("u = (t - s) / d  (phone start 0, end 1)", fontsize=8)
@@ -168,7 +172,7 @@ def plot_modes(model_or_estimator, phone: str, path: str | os.PathLike, *, contr
     for j, (k, name) in enumerate(zip(ks, controls)):
         sigma = model.sigma[p, k]
         D = np.exp(-np.abs(wide - st["centre"]) ** st["exponent"] / (sigma ** 2 + st["eps"]))
-        ax.plot(wide, D, lw=1.4, color=f"C{(G + j) % 10}", label=f"{name} (σ={sigma:.2f})")
+        ax.plot(wide, D, lw=1.4, color=styles[G + j]["color"], ls=styles[G + j]["ls"], label=f"{name} (σ={sigma:.2f})")
     ax.axvspan(0, 1, color="0.92", lw=0)
     ax.set_title("dominance D(u) (grey: the phone)", fontsize=10)
     ax.set_xlabel("u", fontsize=8)
@@ -268,29 +272,41 @@ def plot_dominance(model_or_estimator, alignment, path: str | os.PathLike, *, co
     modes = choose_modes(model, idx, alignment.labels, alignment.durations)
     units = model.unit_offset[idx] + modes
     curve = synthesize(model, alignment, fps, modes=modes)[control]
+    # the phones drawn: those the span shows, by their interval or their share of the control
+    shown = (at >= lo) & (at <= hi)
+    drawn = [j for j, p in enumerate(alignment.phones)
+             if (p.end > lo and p.start < hi) or (shown.any() and W[shown, j].max() > 1e-3)]
+    if len(drawn) > len(_PHONE_COLOURS) * len(LINESTYLES):
+        raise DamError(f"{len(drawn)} phones to draw, more than {len(_PHONE_COLOURS) * len(LINESTYLES)} "
+                       "can look different: draw a part of the sentence (span=(start, end))")
+    styles = dict(zip(drawn, curve_styles(len(drawn), _PHONE_COLOURS)))
     fig = Figure(figsize=(12, 7.2))
     ax_d, ax_w, ax_c = (fig.add_subplot(3, 1, i + 1) for i in range(3))
-    colours = [_PHONE_COLOURS[i % len(_PHONE_COLOURS)] for i in range(len(idx))]
-    for j, c in enumerate(colours):
-        ax_d.plot(at, D[:, j], color=c, lw=1.2)
-    ax_w.stackplot(at, W.T, colors=colours, lw=0)
+    for j in drawn:
+        ax_d.plot(at, D[:, j], color=styles[j]["color"], ls=styles[j]["ls"], lw=1.2)
+    fills = ax_w.stackplot(at, W[:, drawn].T, colors=[styles[j]["color"] for j in drawn], lw=0)
+    for j, fill in zip(drawn, fills):
+        fill.set_hatch(styles[j]["hatch"])
+        fill.set_edgecolor("white")   # the hatch's colour: the fill shows through it
     ax_c.plot(times, curve, color="black", lw=2.0, label=f"{control}: the blend (DAM synthesis)")
-    for j, (p, c) in enumerate(zip(alignment.phones, colours)):
+    for j in drawn:
+        p = alignment.phones[j]
         inside = (times >= p.start) & (times <= p.end)
         u = (times[inside] - p.start) / (p.end - p.start)
         ax_c.plot(times[inside], dm.animeme(u, model.coef[units[j], k], clamp=model.settings["clamp"]),
-                  color=c, lw=1.2, ls="--")
-    ax_c.plot([], [], color="0.4", lw=1.2, ls="--", label="each phone's animeme on its own interval")
+                  color=styles[j]["color"], ls=styles[j]["ls"], lw=1.0)
+    ax_c.plot([], [], color="0.4", lw=1.0, label="each phone's animeme on its own interval (the phone's colour)")
     for ax in (ax_d, ax_w, ax_c):
         for p in alignment.phones:
             ax.axvline(p.start, color="0.85", lw=0.6, zorder=0)
         ax.set_xlim(lo, min(hi, times[-1]))
     ax_d.set_ylim(0, 1.25)
-    for p, c in zip(alignment.phones, colours):
+    for j in drawn:
+        p = alignment.phones[j]
         if p.end <= lo or p.start >= hi:
             continue
-        ax_d.text(0.5 * (max(p.start, lo) + min(p.end, hi)), 1.08, p.label, ha="center", va="bottom", fontsize=7, color=c,
-                  rotation=90 if p.end - p.start < 0.025 * (hi - lo) else 0)
+        ax_d.text(0.5 * (max(p.start, lo) + min(p.end, hi)), 1.08, p.label, ha="center", va="bottom", fontsize=7,
+                  color=styles[j]["color"], rotation=90 if p.end - p.start < 0.025 * (hi - lo) else 0)
     ax_d.set_ylabel("dominance D")
     ax_w.set_ylabel("normalized D")
     ax_w.set_ylim(0, 1)

@@ -85,3 +85,59 @@ def ict():
     face = np.arange(manifest["regions"]["face"][0], manifest["regions"]["face"][1] + 1)
     lower = face[rig.V[face, 1] < np.percentile(rig.V[face, 1], 45)]
     return rig, lower, np.asarray(manifest["landmarks_68"])
+
+
+def assert_picture(path, *, min_share: float = 0.005) -> None:
+    """``path`` is a PNG that shows something: not one flat colour, and at least ``min_share`` of its
+    pixels away from the background (the most common colour)."""
+    from PIL import Image
+
+    path = Path(path)
+    assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", f"{path} is not a PNG"
+    img = np.asarray(Image.open(path).convert("RGB")).astype(np.int64)
+    flat = img.reshape(-1, 3)
+    codes, counts = np.unique(flat @ [65536, 256, 1], return_counts=True)
+    background = np.array([codes[np.argmax(counts)] // 65536, codes[np.argmax(counts)] // 256 % 256,
+                           codes[np.argmax(counts)] % 256])
+    off = (np.abs(flat - background).max(axis=1) > 24).mean()
+    assert img.std() > 5 and off >= min_share, f"{path} looks blank: std {img.std():.1f}, {off:.2%} drawn"
+
+
+def repeated_styles(fig) -> list:
+    """The (axes title, colour, style) of curves that share their colour and line style (or fill colour
+    and hatch) with another curve of the same panel; vertical or horizontal guide lines and empty
+    legend proxies are not curves."""
+    from matplotlib.colors import to_rgba
+
+    repeats = []
+    for ax in fig.axes:
+        seen = set()
+        for line in ax.lines:
+            x, y = np.asarray(line.get_xdata(), float), np.asarray(line.get_ydata(), float)
+            if len(x) < 3 or np.ptp(x) == 0 or np.ptp(y) == 0:
+                continue
+            key = (to_rgba(line.get_color()), line.get_linestyle(), line.get_marker())
+            repeats += [(ax.get_title(), *key)] if key in seen else []
+            seen.add(key)
+        for fill in ax.collections:
+            if not len(fill.get_facecolor()) or not hasattr(fill, "get_hatch"):
+                continue
+            key = (tuple(np.round(fill.get_facecolor()[0], 4)), fill.get_hatch())
+            repeats += [(ax.get_title(), *key)] if key in seen else []
+            seen.add(key)
+    return repeats
+
+
+@pytest.fixture
+def saved_figures(monkeypatch):
+    """Every matplotlib Figure saved while the test runs (Figure.savefig still writes)."""
+    from matplotlib.figure import Figure
+
+    figures, save = [], Figure.savefig
+
+    def recording(self, *args, **kwargs):
+        figures.append(self)
+        return save(self, *args, **kwargs)
+
+    monkeypatch.setattr(Figure, "savefig", recording)
+    return figures

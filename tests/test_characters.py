@@ -7,7 +7,7 @@ import crossmap
 from crossmap.characters import BASE_SHAPES, CHARACTERS, HEAD_RIGID_MARKERS, MARKER_SET, build_character
 from crossmap.rig import mirror_vertices
 
-from conftest import CHARACTER_NAMES, MESHES
+from conftest import CHARACTER_NAMES, MESHES, assert_picture
 
 FLIP = np.array([-1.0, 1.0, 1.0])
 
@@ -15,7 +15,7 @@ FLIP = np.array([-1.0, 1.0, 1.0])
 def test_meshes_folder_has_every_character():
     assert CHARACTER_NAMES == sorted(CHARACTERS)
     for name in CHARACTER_NAMES:
-        assert (MESHES / name / "preview.png").stat().st_size > 10_000
+        assert_picture(MESHES / name / "preview.png", min_share=0.2)
 
 
 @pytest.fixture(scope="module", params=CHARACTER_NAMES)

@@ -12,7 +12,7 @@ from dam.alignment import read_textgrid
 from dam.cli import main
 from dam.model import load_model
 
-from conftest import ROOT
+from conftest import ROOT, assert_picture
 
 SPEECH = ROOT / "tests" / "data" / "speech"
 
@@ -222,7 +222,7 @@ def test_compare_prints_the_table_and_plots_figure_4(capsys, corpus, tmp_path):
     code, out, err = _run(capsys, "compare", corpus, "--methods", "dam", "mmm", "--plot", plot, "--quiet")
     assert code == 0, err
     assert "DAM" in out and "MMM" in out and "Cohen" not in out
-    assert plot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert_picture(plot)
     code, out, err = _run(capsys, "compare", corpus, "--methods", "mmm", "--json", "--quiet")
     assert code == 0 and set(json.loads(out)["methods"]) == {"mmm"}
 

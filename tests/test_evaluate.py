@@ -9,6 +9,7 @@ from dam.evaluate import compare, cross_validate
 from dam.model import DAM
 
 from test_train import _known_dam
+from conftest import assert_picture
 
 
 @pytest.fixture(scope="module")
@@ -51,7 +52,7 @@ def test_compare_trains_every_method_on_the_same_takes(corpus, tmp_path):
     assert d["methods"]["dam"]["per_control"]["x"]["nrmse"] < 0.1
     out = tmp_path / "fig4.png"
     c.plot(out, take=1, control="x")
-    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert_picture(out)
     with pytest.raises(DamError, match="control 'jawOpen' is not in the curves"):
         c.plot(tmp_path / "no.png")
     assert not (tmp_path / "no.png").exists()

@@ -12,6 +12,8 @@ from dam.modes import CLASSES, context_costs
 from dam.phones import VISEME_CLASS
 from dam.plots import mode_counts, plot_dominance, plot_modes, sentence_dominance
 
+from conftest import assert_picture, repeated_styles
+
 PHONES = ("AA", "M", "SIL")
 CONTROLS = ("jawOpen", "mouthClose", "mouthPucker")
 
@@ -92,6 +94,34 @@ def test_sentence_dominance_is_the_pinned_formula_and_its_weights_share_one():
 
 
 # -- files ----------------------------------------------------------------------------------
+def _long_alignment(n_words: int):
+    """``n_words`` of "M AA" between silences: 2 * n_words + 2 phones."""
+    phones, t = [(0.0, 0.2, "SIL")], 0.2
+    for _ in range(n_words):
+        phones += [(t, t + 0.08, "M"), (t + 0.08, t + 0.22, "AA")]
+        t += 0.22
+    return Alignment(phones + [(t, t + 0.2, "SIL")])
+
+
+def test_a_span_with_more_phones_than_styles_is_refused(tmp_path):
+    with pytest.raises(DamError, match="42 phones to draw, more than 36 can look different: draw a part"):
+        plot_dominance(_model(), _long_alignment(20), tmp_path / "x.png")
+    assert not list(tmp_path.iterdir())
+
+
+def test_no_plot_repeats_a_colour_and_style_pair(tmp_path, saved_figures):
+    model = _model()
+    plot_dominance(model, _long_alignment(12), tmp_path / "many.png", span=None)   # 26 phones: three styles
+    plot_modes(model, "M", tmp_path / "modes.png")
+    assert len(saved_figures) == 2
+    for fig in saved_figures:
+        assert repeated_styles(fig) == [], repeated_styles(fig)
+    styles = {line.get_linestyle() for line in saved_figures[0].axes[0].lines if len(line.get_xdata()) > 2}
+    assert styles == {"-", "--", ":"}
+    for png in ("many.png", "modes.png"):
+        assert_picture(tmp_path / png)
+
+
 def test_pictures_are_written_for_a_model_and_an_estimator(tmp_path):
     model = _model()
     est = DAM()

@@ -18,6 +18,7 @@ from crossmap.report import SUMMARY_FORMAT, chosen_frames, summary, write_report
 from crossmap.viz import render_fit
 
 from capture_sim import record
+from conftest import assert_picture, repeated_styles
 
 
 @pytest.fixture(scope="module")
@@ -77,12 +78,19 @@ def test_chosen_frames(tilly, result):
     assert abs(rms[frames["median"]] - np.nanmedian(rms)) <= np.nanmax(np.abs(np.diff(np.sort(rms[np.isfinite(rms)]))))
 
 
-def test_report_folder(tilly, result, tmp_path):
+def test_report_folder(tilly, result, tmp_path, saved_figures):
     index = write_report(result, tilly, tmp_path / "report", route="geometric", capture="take.c3d")
     folder = index.parent
     names = {p.name for p in folder.iterdir()}
     assert {"index.html", "summary.json", "frames.csv", "markers.csv", "residuals.csv", "visibility.csv",
             "frame_rms.png", "marker_rms.png", "visibility.png", "curves.png", "fitted_vs_captured.png"} <= names
+    for png in folder.glob("*.png"):
+        assert_picture(png)
+    # more than ten controls move: one panel each, and no figure repeats a colour-and-style pair
+    moving = int((np.ptp(result.curves.values, axis=0) > 1e-6).sum())
+    curves = next(f for f in saved_figures if f.get_suptitle().startswith("solved control curves"))
+    assert moving > 10 and len([ax for ax in curves.axes if ax.get_visible()]) == moving
+    assert len(saved_figures) == 4 and all(repeated_styles(f) == [] for f in saved_figures)
     page = index.read_text()
     for name in names - {"index.html"}:
         assert f'href="{name}"' in page
@@ -114,3 +122,29 @@ def test_fitted_versus_captured_picture(tilly, result, tmp_path):
     # the colour bar (inferno_r: yellow to black) sits at the right of each captured panel
     bar = img[40:200, 2 * 300 - 36:2 * 300 - 24]
     assert bar.std() > 30
+
+
+def test_the_fitted_points_show_as_blue_dots_on_the_captured_ones(tilly, result, tmp_path):
+    from scipy import ndimage
+
+    from crossmap.scene import FIT_BLUE
+
+    path = render_fit(tilly, result, {"median": 100}, tmp_path / "fit.png", panel=(300, 240))
+    img = np.asarray(Image.open(path).convert("RGB")).astype(int)
+    blue = np.abs(img - FIT_BLUE).max(axis=2) <= 3
+    dots, n_dots = ndimage.label(blue[:, 300:])
+    seen = int(result.visible[100].sum())
+    assert n_dots >= 0.8 * seen and blue[:, 300:].sum() >= 4 * seen, (n_dots, seen)
+    assert not blue[:, :300].any()    # the fit is drawn beside the capture, not on the character
+
+
+def test_captions_stay_inside_their_panels(tilly, result, tmp_path):
+    path = render_fit(tilly, result, {"a long label for the worst frame": 10, "median": 100}, tmp_path / "fit.png",
+                      panel=(240, 190), title="a take with a name far too long for a narrow panel")
+    img = np.asarray(Image.open(path).convert("L")).astype(int)
+    for row in range(2):
+        top = img[row * 190:row * 190 + 45]
+        # the character's caption would run over the panel's edge into the captured points' panel
+        assert (top[:, 234:246] > 200).all(), f"row {row}: a caption crosses the panels' edge"
+        assert (top[:, 240 + 8:240 + 200] < 128).any(), f"row {row}: no caption on the captured panel"
+

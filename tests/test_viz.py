@@ -5,7 +5,7 @@ import pytest
 from PIL import Image
 
 from crossmap import Capture, Curves
-from crossmap.errors import CrossmapError
+from crossmap.errors import CrossmapError, FileAccessError, FormatError
 from crossmap.viz import animate, render_shape_grid
 
 from conftest import grid_rig
@@ -58,7 +58,9 @@ def test_animate_bad_input_writes_nothing(tmp_path):
 
 def test_animate_mp4_frames_follow_the_mouth(tmp_path):
     rig = grid_rig(3)
+    V = rig.V.copy()
     out = animate(rig, _ramp(), tmp_path / "m.mp4", size=(160, 120))
+    np.testing.assert_array_equal(rig.V, V)   # the rig is not left posed at the last frame
     meta, frames = _mp4_frames(out)
     assert meta["codec"] == "h264" and meta["pix_fmt"].startswith("yuv420p")
     assert frames.shape == (12, 120, 160, 3)
@@ -81,3 +83,112 @@ def test_animate_gif_resamples_and_draws_the_markers(tmp_path):
     assert a.shape[:3] == b.shape[:3] == (6, 120, 160)
     assert iio.immeta(plain)["duration"] == pytest.approx(1000 / 12, abs=10)
     assert np.abs(a[0].astype(float) - b[0]).mean() > 0.2  # markers beside the face
+
+
+# -- sound ------------------------------------------------------------------------------------
+def _recording(path, seconds=2.0, rate=16000):
+    """Tone bursts of rising loudness (a recognisable envelope), written as 16-bit WAV."""
+    import soundfile
+
+    t = np.arange(int(seconds * rate)) / rate
+    bursts = (np.sin(2 * np.pi * 3.0 * t) > 0.3) * (0.2 + 0.6 * t / seconds)
+    soundfile.write(path, (bursts * np.sin(2 * np.pi * 440 * t)).astype(np.float32), rate, subtype="PCM_16")
+    return path
+
+
+def _envelope(x, n=160):
+    m = len(x) // n
+    return np.sqrt((np.asarray(x[:m * n]).reshape(m, n) ** 2).mean(axis=1))
+
+
+def test_sound_bad_input_writes_nothing(tmp_path):
+    rig = grid_rig(3)
+    wav = _recording(tmp_path / "a.wav")
+    (tmp_path / "notes.wav").write_text("not a recording")
+    out = tmp_path / "out"
+    out.mkdir()
+    with pytest.raises(CrossmapError, match="a .gif movie has no sound; write an .mp4"):
+        animate(rig, _ramp(), out / "m.gif", audio=wav)
+    with pytest.raises(FileAccessError, match="missing.wav"):
+        animate(rig, _ramp(), out / "m.mp4", audio=tmp_path / "missing.wav")
+    with pytest.raises(FormatError, match="notes.wav: not a sound file libsndfile reads"):
+        animate(rig, _ramp(), out / "m.mp4", audio=tmp_path / "notes.wav")
+    with pytest.raises(CrossmapError, match="offset is the recording's time at the first frame: it needs audio="):
+        animate(rig, _ramp(), out / "m.mp4", offset=1.0)
+    with pytest.raises(CrossmapError, match="offset 5 s puts the 0.5 s movie outside the recording"):
+        animate(rig, _ramp(), out / "m.mp4", audio=wav, offset=5.0)
+    assert not any(out.iterdir())
+
+
+def test_the_movie_carries_the_recording_in_sync(tmp_path):
+    import soundfile
+
+    from crossmap.soundtrack import decode_audio, movie_streams
+
+    rig = grid_rig(3)
+    wav = _recording(tmp_path / "voice.wav")
+    curves = Curves(_ramp(n=24, fps=24.0).values, ["shape0", "shape2"], 24.0, start=0.5)
+    out = animate(rig, curves, tmp_path / "m.mp4", size=(160, 120), audio=wav)   # offset: the curves' start
+    video, audio = movie_streams(out)
+    assert (video.kind, video.codec, audio.kind, audio.codec) == ("video", "h264", "audio", "aac")
+    assert video.duration == pytest.approx(1.0) and abs(audio.duration - video.duration) <= 1 / 24
+    source, rate = soundfile.read(wav, dtype="float32")
+    heard = _envelope(decode_audio(out, rate))
+    played = _envelope(source[int(0.5 * rate):int(1.5 * rate)])
+    later = _envelope(source[int(0.8 * rate):int(1.8 * rate)])
+    assert np.corrcoef(heard, played)[0, 1] >= 0.9 > np.corrcoef(heard, later)[0, 1]
+    # an explicit offset; the recording's end is padded with silence so both streams end together
+    out = animate(rig, curves, tmp_path / "late.mp4", size=(160, 120), audio=wav, offset=1.5)
+    video, audio = movie_streams(out)
+    assert abs(audio.duration - video.duration) <= 1 / 24
+    tail = decode_audio(out, rate)
+    assert np.abs(tail[int(0.6 * rate):]).max() < 0.01 < np.abs(tail[:int(0.4 * rate)]).max()
+
+
+def test_a_silent_movie_has_one_stream(tmp_path):
+    from crossmap.soundtrack import movie_streams
+
+    out = animate(grid_rig(3), _ramp(), tmp_path / "m.mp4", size=(160, 120))
+    assert [s.kind for s in movie_streams(out)] == ["video"]
+
+
+# -- lights, materials, captions ----------------------------------------------------------------
+def test_three_lights_light_the_lower_face_and_the_mouth_socket_is_dark(tmp_path):
+    from crossmap.characters import load_character
+    from crossmap.scene import KIT
+
+    tilly = load_character("tilly")
+    out = animate(tilly, Curves(np.array([[1.0], [1.0]]), ["jawOpen"], 24.0), tmp_path / "open.mp4", size=(320, 240))
+    _, frames = _mp4_frames(out)
+    img = frames[0].astype(float)
+    background = img.min(axis=2) > 235
+    socket = ~background & (img[:, :, 0] > 1.6 * img[:, :, 1])     # dark red: SOCKET, however lit
+    skin = ~background & ~socket
+    rows = np.flatnonzero(~background.all(axis=1))
+    top, height = rows[0], rows[-1] - rows[0]
+
+    def lit(a, b):
+        band = slice(top + int(a * height), top + int(b * height))
+        return float(img[band][skin[band]].mean())
+
+    # VTK's default lights leave the jaw and chin at 0.66 of the forehead's brightness
+    assert lit(0.5, 0.8) >= 0.85 * lit(0.0, 0.3), (lit(0.5, 0.8), lit(0.0, 0.3))
+    assert socket.sum() > 300 and len(KIT) == 3
+
+
+def test_a_caption_is_fitted_to_its_panel():
+    from crossmap.scene import add_caption, _drawn_size
+    from crossmap.viz import _pyvista
+
+    pv = _pyvista()
+    plotter = pv.Plotter(off_screen=True, window_size=(200, 150))
+    try:
+        short = add_caption(plotter, "jawOpen", (200, 150))
+        long = add_caption(plotter, "captured (actor): 40 points, RMS 0.42 mm; blue: fit", (200, 150))
+        assert short.GetTextProperty().GetFontSize() == 18 and "\n" not in short.GetInput()
+        width, height = _drawn_size(long, plotter.renderer, long.GetInput())
+        assert width <= 200 - 16 and long.GetPosition()[1] + height <= 150 - 8 + 1e-9
+        assert "\n" in long.GetInput() and long.GetInput().replace("\n", " ") == \
+            "captured (actor): 40 points, RMS 0.42 mm; blue: fit"   # broken between clauses, nothing lost
+    finally:
+        plotter.close()
