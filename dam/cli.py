@@ -15,6 +15,7 @@ Examples::
     dam train studio/ --curves .retarget.csv --method mmm --out mmm.npz
     dam synth tilly.dam.npz --textgrid line.TextGrid --out line.anim --reduce 0.002
     dam synth tilly.dam.npz --audio line.wav --transcript line.txt --rig meshes/tilly --out line.glb
+    dam synth tilly.dam.npz --audio line.wav --transcript line.txt --rig ict --out line.csv --movie line.mp4
     dam eval tilly.dam.npz corpus --json                     # scores on the test takes
     dam compare corpus --plot figure4.png                    # DAM vs Cohen-Massaro vs MMM
 """
@@ -149,6 +150,8 @@ def _add_lipsync(sub) -> None:
     p.add_argument("--reduce", type=float, metavar="TOL", help="key reduction tolerance (.anim .json .glb .gltf)")
     p.add_argument("--out", required=True,
                    help="curves to write; the suffix picks the format (.csv .npz .anim .glb .json); - is CSV on stdout")
+    p.add_argument("--movie", metavar="OUT.mp4", help="also render the curves on --rig as a movie (.mp4, with the "
+                                                       "--audio recording's sound; or .gif)")
     p.add_argument("--json", action="store_true", help="print a JSON summary (not with --out -)")
     p.set_defaults(func=_cmd_synth)
 
@@ -274,6 +277,8 @@ def _cmd_synth(args) -> None:
         raise DamError("--text, --transcript and --lexicon go with --audio")
     if args.out == "-" and args.json:
         raise DamError("--json prints to stdout, where --out - writes the curves")
+    if args.movie is not None:
+        _check_movie(args.movie, args)
     rig = None if args.rig is None else load_character(args.rig)
     options = {} if args.out == "-" else curves_options(args.out, reduce=args.reduce, rig=rig)
     if args.out == "-" and args.reduce is not None:
@@ -299,8 +304,31 @@ def _cmd_synth(args) -> None:
     save(curves, args.out, **options)
     summary = {"out": str(args.out), "n_frames": curves.n_frames, "fps": curves.fps, "n_phones": len(alignment),
                "duration_s": round(alignment.end, 3), "controls": list(curves.names)}
+    if args.movie is not None:
+        from crossmap.viz import animate
+
+        # the alignment, and so the curves, keep the recording's clock: its sound plays from curves.start
+        animate(rig, curves, args.movie, audio=args.audio, title=Path(args.audio or args.textgrid).name,
+                progress=not args.json)
+        summary["movie"] = str(args.movie)
     print(json.dumps(summary) if args.json else
           f"synthesized {len(alignment)} phones, {curves.n_frames} frames at {curves.fps:g} fps -> {args.out}")
+
+
+def _check_movie(movie: str, args) -> None:
+    """``--movie`` is checked before the alignment and the synthesis, which take the time."""
+    from crossmap.viz import MOVIE_SUFFIXES
+
+    from .errors import DamError
+
+    suffix = Path(movie).suffix.lower()
+    if args.rig is None:
+        raise DamError("--movie renders the curves on a character: give --rig")
+    if suffix not in MOVIE_SUFFIXES:
+        raise DamError(f"--movie {movie}: write {' or '.join(MOVIE_SUFFIXES)}, not {suffix or 'no suffix'!r}")
+    if suffix == ".gif" and args.audio is not None:
+        raise DamError(f"--movie {movie}: a .gif has no sound; write an .mp4 to hear --audio")
+    _check_out_folder(movie)
 
 
 def _cmd_eval(args) -> None:

@@ -196,6 +196,46 @@ def test_synth_from_audio_aligns_first(capsys, model, tmp_path):
     assert json.loads(stdout)["n_phones"] > 20
 
 
+@pytest.mark.parametrize("argv, words", [
+    (["--textgrid", "TG", "--movie", "M.mp4"], ["--movie", "--rig"]),
+    (["--textgrid", "TG", "--rig", "tilly", "--movie", "M.avi"], ["M.avi", ".mp4 or .gif"]),
+    (["--audio", SPEECH / "dashwood.wav", "--rig", "tilly", "--movie", "M.gif"], ["M.gif", "no sound"]),
+    (["--textgrid", "TG", "--rig", "tilly", "--movie", "nowhere/M.mp4"], ["nowhere", "folder does not exist"]),
+])
+def test_synth_refuses_a_movie_it_cannot_make_before_any_work(capsys, corpus, model, tmp_path, argv, words):
+    tg = next((corpus / "takes").glob("*.TextGrid"))
+    argv = [tg if a == "TG" else tmp_path / a if str(a).startswith(("M.", "nowhere")) else a for a in argv]
+    code, _, err = _run(capsys, "synth", model, *argv, "--out", tmp_path / "x.csv")
+    _one_error_line(code, err, *words)
+    assert sorted(p.name for p in tmp_path.iterdir()) == []
+
+
+def test_synth_movie_plays_the_recording_with_the_curves(capsys, model, tmp_path):
+    """The first 1.1 s of the recording ("Mr. Dashwood"), aligned, synthesized and rendered on tilly."""
+    import soundfile
+
+    from crossmap.soundtrack import decode_audio, movie_streams
+
+    samples, rate = soundfile.read(SPEECH / "dashwood.wav", dtype="float32")
+    wav = tmp_path / "mister.wav"
+    soundfile.write(wav, samples[:int(1.1 * rate)], rate, subtype="PCM_16")
+    code, stdout, err = _run(capsys, "synth", model, "--audio", wav, "--text", "Mr. Dashwood", "--rig", "tilly",
+                             "--out", tmp_path / "m.csv", "--movie", tmp_path / "m.mp4", "--json")
+    assert code == 0, err
+    assert json.loads(stdout)["movie"] == str(tmp_path / "m.mp4")
+    curves = crossmap.load(tmp_path / "m.csv")
+    video, audio = movie_streams(tmp_path / "m.mp4")
+    assert video.duration == pytest.approx(curves.n_frames / curves.fps)
+    assert abs(audio.duration - video.duration) <= 1 / video.rate
+
+    def envelope(x, n=160):
+        return np.sqrt((x[:len(x) // n * n].reshape(-1, n) ** 2).mean(axis=1))
+
+    heard = envelope(decode_audio(tmp_path / "m.mp4", rate))
+    source = envelope(samples[:len(heard) * 160])
+    assert np.corrcoef(heard, source)[0, 1] >= 0.9
+
+
 # --- eval and compare -----------------------------------------------------------------------------
 
 def test_eval_scores_the_test_takes(capsys, corpus, model):
