@@ -1,19 +1,25 @@
-"""The demo's web page: pictures, tables, a movie, links to the files, and the ``.glb`` playing in a
-real WebGL viewer (model-viewer, from npm), all working offline from ``file://``.
+"""The demo's web page: pictures, tables, a movie, links to the files, and ``.glb`` files playing in
+a real WebGL viewer (model-viewer, from npm), all working offline from ``file://``.
 
 Browsers refuse ``fetch`` and module scripts on ``file://`` pages, so the page loads the viewer as
-a classic script copied beside it (model-viewer's UMD build, which bundles three.js) and the model
-as a ``data:`` URI defined by a classic script (``model.js``); images and the movie are plain
-relative links, which ``file://`` allows.
+a classic script copied beside it (model-viewer's UMD build, which bundles three.js) and the models
+as ``data:`` URIs defined by a classic script (``model.js``); images, the movie and the recording
+are plain relative links, which ``file://`` allows.
+
+With a recording (``Section.audio``) the viewers play in sync with it: the recording's own clock
+drives every viewer's animation (``currentTime`` set from the audio element's at every frame,
+after a seek and on pause), so sound and picture start, pause and seek together; one button plays
+and pauses. The movie keeps its sound and its controls.
 """
 
 from __future__ import annotations
 
 import base64
 import html
+import json
 import os
 import shutil
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -41,9 +47,14 @@ class Section:
     table : (header, rows), optional
     links : list of (label, relative path)
     video : str, optional
-        Relative path of an ``.mp4`` (H.264) or ``.gif``.
-    model : str, optional
-        ``"viewer"`` places the page's WebGL viewer in this section.
+        Relative path of an ``.mp4`` (H.264, with its sound) or ``.gif``.
+    model : str or list of str, optional
+        The ids of the page's WebGL viewers to place here, side by side (``write_page``'s
+        ``model`` names them; ``"viewer"`` for a single model).
+    captions : list of str, optional
+        One line under each viewer.
+    audio : str, optional
+        Relative path of a recording: an audio element and a play button that drive every viewer.
     """
 
     title: str
@@ -52,7 +63,13 @@ class Section:
     table: tuple | None = None
     links: list = field(default_factory=list)
     video: str | None = None
-    model: str | None = None
+    model: str | list | None = None
+    captions: list = field(default_factory=list)
+    audio: str | None = None
+
+    @property
+    def viewers(self) -> list[str]:
+        return [] if self.model is None else [self.model] if isinstance(self.model, str) else list(self.model)
 
 
 def find_model_viewer(path: str | os.PathLike | None = None) -> Path:
@@ -78,15 +95,27 @@ def _table(header: Sequence, rows: Sequence[Sequence]) -> str:
     return f"<table><thead><tr>{head}</tr></thead><tbody>\n{body}</tbody></table>\n"
 
 
-def _section(s: Section) -> str:
+def _viewer(viewer_id: str, caption: str, synced: bool) -> str:
+    # synced: no autoplay, the recording's clock moves the animation (see the module docstring)
+    play = "" if synced else " autoplay"
+    return (f'<figure class="viewer"><model-viewer id="{html.escape(viewer_id)}" camera-controls{play} '
+            'interaction-prompt="none" shadow-intensity="0.6" exposure="1.1" alt="the character speaking">'
+            f'</model-viewer><figcaption>{html.escape(caption)}</figcaption></figure>\n')
+
+
+def _section(s: Section, synced: bool) -> str:
     out = [f"<section><h2>{html.escape(s.title)}</h2>\n", _paragraphs(s.text)]
-    if s.model:
-        out.append('<model-viewer id="viewer" camera-controls autoplay interaction-prompt="none" '
-                   'shadow-intensity="0.6" exposure="1.1" alt="the character speaking"></model-viewer>\n')
+    if s.viewers:
+        captions = list(s.captions) + [""] * (len(s.viewers) - len(s.captions))
+        out.append('<div class="viewers">' + "".join(_viewer(v, c, synced) for v, c in zip(s.viewers, captions))
+                   + "</div>\n")
+    if s.audio:
+        out.append(f'<p class="player"><button id="play" type="button">play</button> '
+                   f'<audio id="voice" controls preload="auto" src="{html.escape(s.audio)}"></audio></p>\n')
     if s.video:
         kind = "gif" if s.video.lower().endswith(".gif") else "mp4"
         out.append(f'<img class="movie" src="{html.escape(s.video)}" alt="movie">\n' if kind == "gif" else
-                   f'<video controls loop muted autoplay playsinline src="{html.escape(s.video)}"></video>\n')
+                   f'<video controls playsinline preload="metadata" src="{html.escape(s.video)}"></video>\n')
     out += [f'<a href="{html.escape(p)}"><img src="{html.escape(p)}" alt="{html.escape(Path(p).stem)}"></a>\n'
             for p in s.images]
     if s.table:
@@ -103,22 +132,47 @@ body { font: 15px/1.45 system-ui, sans-serif; max-width: 1100px; margin: 2em aut
 h1 { font-size: 1.6em; } h2 { font-size: 1.2em; margin-top: 2em; border-bottom: 1px solid #ddd; }
 img { max-width: 100%; margin: 0.5em 0; border: 1px solid #eee; }
 video, .movie { max-width: 100%; display: block; margin: 0.5em 0; }
+.viewers { display: flex; gap: 0.5em; } .viewer { flex: 1; margin: 0; }
 model-viewer { width: 100%; height: 480px; background: #f3f3f3; }
+figcaption { text-align: center; font-size: 0.9em; color: #555; } .player audio { vertical-align: middle; }
 table { border-collapse: collapse; margin: 0.5em 0; } td, th { border: 1px solid #ccc; padding: 0.25em 0.6em; }
 th { background: #f6f6f6; } td { text-align: right; } td:first-child { text-align: left; }
 """
 
 
+#: drives every viewer's animation from the recording's clock (the ids are the page's own)
+_SYNC = """<script>
+(() => {
+  const voice = document.getElementById("voice"), button = document.getElementById("play");
+  const viewers = Array.from(document.querySelectorAll("model-viewer"));
+  // past its last key an animation holds its last pose (a looping clip would wrap round to its start)
+  const follow = () => {
+    for (const v of viewers) if (v.loaded && v.animationName) v.currentTime = Math.min(voice.currentTime, v.duration);
+  };
+  for (const v of viewers) v.addEventListener("load", () => {
+    v.animationName = v.availableAnimations[0];   // paused: it moves only when told the time
+    v.updateComplete.then(follow);
+  });
+  const tick = () => { follow(); if (!voice.paused) requestAnimationFrame(tick); };
+  voice.addEventListener("play", () => { button.textContent = "pause"; tick(); });
+  voice.addEventListener("pause", () => { button.textContent = "play"; follow(); });
+  for (const e of ["seeked", "seeking", "timeupdate", "ended"]) voice.addEventListener(e, follow);
+  button.addEventListener("click", () => { if (voice.paused) voice.play(); else voice.pause(); });
+})();
+</script>"""
+
+
 def write_page(folder: str | os.PathLike, *, title: str, intro: str, sections: Sequence[Section],
-               model: str | os.PathLike | None = None, viewer_js: str | os.PathLike | None = None) -> Path:
-    """Write ``folder/index.html`` (and, with a ``model`` .glb, ``model.js`` and the viewer script).
+               model=None, viewer_js: str | os.PathLike | None = None) -> Path:
+    """Write ``folder/index.html`` (and, with models, ``model.js`` and the viewer script).
 
     Parameters
     ----------
     folder : an existing folder holding the files the sections link to
     title, intro : str
-    sections : the page's blocks, in order; one may hold the viewer (``Section.model``)
-    model : path of a ``.glb`` to show in the viewer
+    sections : the page's blocks, in order; they place the viewers (``Section.model``) and at most
+        one recording (``Section.audio``), which then drives every viewer
+    model : path of a ``.glb`` (the viewer ``"viewer"``), or {viewer id: path of a .glb}
     viewer_js : model-viewer's UMD script (see :func:`find_model_viewer`)
 
     Returns
@@ -126,20 +180,32 @@ def write_page(folder: str | os.PathLike, *, title: str, intro: str, sections: S
     Path of ``index.html``.
     """
     folder = Path(folder)
+    models = {} if model is None else dict(model) if isinstance(model, Mapping) else {"viewer": model}
+    placed = [v for s in sections for v in s.viewers]
+    if sorted(placed) != sorted(models):
+        if models and not placed:
+            raise DamError("write_page got a model but no section places the viewer (Section.model)")
+        raise DamError(f"the sections place the viewers {placed or 'none'} but the models are for "
+                       f"{sorted(models) or 'none'}: each model needs one viewer")
+    recordings = [s.audio for s in sections if s.audio]
+    if len(recordings) > 1:
+        raise DamError(f"one recording drives the viewers, got {len(recordings)}: {', '.join(recordings)}")
     head = [f"<title>{html.escape(title)}</title>", f"<style>{_STYLE}</style>"]
     tail = []
-    if model is not None:
-        if not any(s.model for s in sections):
-            raise DamError("write_page got a model but no section places the viewer (Section.model)")
+    if models:
         viewer = find_model_viewer(viewer_js)
         with atomic_file(folder / "model-viewer.min.js", "wb") as f, open(viewer, "rb") as src:
             shutil.copyfileobj(src, f)
-        data = base64.b64encode(Path(model).read_bytes()).decode("ascii")
+        data = {v: "data:model/gltf-binary;base64," + base64.b64encode(Path(p).read_bytes()).decode("ascii")
+                for v, p in models.items()}
         with atomic_file(folder / "model.js", "w") as f:
-            f.write(f'window.DEMO_MODEL = "data:model/gltf-binary;base64,{data}";\n')
+            f.write(f"window.DEMO_MODELS = {json.dumps(data)};\n")
         head += ['<script src="model-viewer.min.js"></script>', '<script src="model.js"></script>']
-        tail.append('<script>document.getElementById("viewer").src = window.DEMO_MODEL;</script>')
-    body = "".join(_section(s) for s in sections)
+        tail.append('<script>for (const [id, uri] of Object.entries(window.DEMO_MODELS)) '
+                    'document.getElementById(id).src = uri;</script>')
+    if recordings:
+        tail.append(_SYNC)
+    body = "".join(_section(s, synced=bool(recordings)) for s in sections)
     page = ("<!doctype html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">\n" + "\n".join(head) +
             f"\n</head><body>\n<h1>{html.escape(title)}</h1>\n{_paragraphs(intro)}{body}" + "\n".join(tail) +
             "\n</body></html>\n")

@@ -159,3 +159,19 @@ def test_khronos_validator_accepts_our_files(tmp_path, suffix):
     assert r.returncode == 0, r.stderr
     report = json.loads(r.stdout)
     assert report["errors"] == 0 and report["warnings"] == 0, report["messages"]
+
+
+def test_the_mouth_socket_is_darker_in_vertex_colours(tmp_path):
+    import pygltflib
+
+    from crossmap.io.gltf import _read_accessor
+
+    moss = crossmap.load(MESHES / "moss")
+    crossmap.save(moss, tmp_path / "moss.glb")
+    gltf = pygltflib.GLTF2().load(str(tmp_path / "moss.glb"))
+    colours = _read_accessor(gltf, tmp_path / "moss.glb", gltf.meshes[0].primitives[0].attributes.COLOR_0, {})
+    socket = np.zeros(moss.n_verts, dtype=bool)
+    socket[moss.region("mouth_socket")] = True
+    assert (colours[~socket] == 1.0).all() and (colours[socket] < 0.2).all()
+    crossmap.save(grid_rig(2), tmp_path / "grid.glb")   # no socket: no colours
+    assert pygltflib.GLTF2().load(str(tmp_path / "grid.glb")).meshes[0].primitives[0].attributes.COLOR_0 is None

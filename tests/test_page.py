@@ -32,7 +32,7 @@ def open_in_chromium(page: Path, shots: Path) -> dict:
         pytest.skip("node or playwright-core (installed into .tools by make test) missing")
     script = Path(__file__).parent / "js" / "page_check.js"
     r = subprocess.run(["node", str(script), str(page.resolve()), str(shots / "page.png"), str(shots / "viewer.png"),
-                        CHROMIUM], capture_output=True, text=True, timeout=180,
+                        CHROMIUM], capture_output=True, text=True, timeout=400,
                        env={**os.environ, "NODE_PATH": str(TOOLS)})
     assert r.returncode == 0, r.stderr
     return json.loads(r.stdout.strip().splitlines()[-1])
@@ -73,3 +73,55 @@ def test_the_viewer_draws_the_character_offline_from_file_urls(tmp_path):
     report = open_in_chromium(page, tmp_path)
     assert report["loaded"] is True and report["errors"] == [], report
     assert_drawn(tmp_path / "viewer.png")
+
+
+def test_two_viewers_play_pause_and_seek_with_the_recording(tmp_path):
+    """Two characters and one recording: play, seek to the middle, pause; each viewer's animation
+    time is the recording's (within a frame at 30 fps), the movie keeps its sound and controls."""
+    if not VIEWER_JS.is_file():
+        pytest.skip("model-viewer (installed into .tools by make test) missing")
+    import soundfile
+
+    from crossmap import Curves
+    from crossmap.viz import animate
+
+    from conftest import grid_rig
+
+    t = np.arange(0, 8.0, 1 / 30)   # long enough to play on after the seek while the page is slow
+    for name in ("moss", "juniper"):
+        rig = crossmap.load(MESHES / name)
+        curves = Curves(np.column_stack([0.5 + 0.5 * np.sin(2 * np.pi * t), 0.3 * (1 + np.cos(3 * t))]),
+                        ["jawOpen", "mouthPucker"], 30.0)
+        crossmap.save(curves, tmp_path / f"{name}.glb", rig=rig)
+    rate = 16000
+    tone = np.sin(2 * np.pi * 220 * np.arange(int(8.0 * rate)) / rate).astype(np.float32)
+    soundfile.write(tmp_path / "voice.wav", 0.3 * tone, rate, subtype="PCM_16")
+    animate(grid_rig(2), Curves(np.zeros((6, 1)), ["shape0"], 30.0), tmp_path / "movie.mp4", size=(64, 48),
+            audio=tmp_path / "voice.wav")
+    page = write_page(tmp_path, title="two", intro="", viewer_js=VIEWER_JS,
+                      model={"stylized": tmp_path / "moss.glb", "other": tmp_path / "juniper.glb"},
+                      sections=[Section("Speaking", model=["stylized", "other"], captions=["moss", "juniper"],
+                                        audio="voice.wav"), Section("Movie", video="movie.mp4")])
+    html = page.read_text()
+    assert "autoplay" not in html and 'id="voice"' in html and 'id="play"' in html
+    report = open_in_chromium(page, tmp_path)
+    assert report["loaded"] is True and report["errors"] == [], report
+    sync = report["sync"]
+    assert sync["played"] > 0.1, sync                      # the button started the recording
+    assert sync["paused"] and sync["button"] == "play"      # and paused it
+    assert sync["middle"] + 0.1 < sync["audio"] < sync["duration"], sync   # sought, then played on
+    assert [v["id"] for v in sync["viewers"]] == ["stylized", "other"]
+    for viewer in sync["viewers"]:
+        shown = min(sync["audio"], viewer["duration"])   # the last key's pose holds to the recording's end
+        assert viewer["animation"] is not None and abs(viewer["time"] - shown) <= 1 / 30, sync
+    assert report["video"] == [{"src": "movie.mp4", "muted": False, "controls": True, "autoplay": False}]
+    for name in ("stylized", "other"):
+        assert_drawn(tmp_path / f"viewer-{name}.png")
+
+
+def test_viewers_and_models_must_match(tmp_path):
+    with pytest.raises(DamError, match=r"the sections place the viewers \['a'\] but the models are for \['b'\]"):
+        write_page(tmp_path, title="t", intro="", sections=[Section("s", model="a")], model={"b": tmp_path / "x.glb"})
+    with pytest.raises(DamError, match="one recording drives the viewers, got 2"):
+        write_page(tmp_path, title="t", intro="", sections=[Section("s", audio="a.wav"), Section("u", audio="b.wav")])
+    assert not list(tmp_path.iterdir())

@@ -13,7 +13,7 @@ import numpy as np
 from ..curves import Curves
 from ..errors import CurvesError
 
-__all__ = ["ARKIT_NAMES", "arkit_to_rig", "rig_to_arkit", "arkit_columns", "conform"]
+__all__ = ["ARKIT_NAMES", "arkit_to_rig", "rig_to_arkit", "arkit_columns", "conform", "transfer"]
 
 #: The 52 ARKit blend shapes, in Apple's (and Live Link Face's) column order.
 ARKIT_NAMES = (
@@ -70,6 +70,19 @@ def arkit_columns(curves: Curves) -> np.ndarray:
     return out
 
 
+def _column(have: dict, name: str):
+    """The curve that drives rig control ``name`` among ``have`` (name -> values), or None: the same
+    name, its ARKit spelling, or for a sideless control the mean of ARKit's two sides."""
+    sides = [name + "Left", name + "Right"]
+    if name in have:
+        return have[name]
+    if rig_to_arkit(name) in have:
+        return have[rig_to_arkit(name)]
+    if all(s in have for s in sides):
+        return 0.5 * (have[sides[0]] + have[sides[1]])
+    return None
+
+
 def conform(curves: Curves, names: Sequence[str]) -> Curves:
     """ARKit-named ``curves`` (as Live Link Face records them) renamed to a rig's ``names``.
 
@@ -77,19 +90,30 @@ def conform(curves: Curves, names: Sequence[str]) -> Curves:
     both sides (the inverse of :func:`arkit_columns`). A name with no ARKit curve is an error.
     """
     have = {n: curves.values[:, k] for k, n in enumerate(curves.names)}
-    cols, missing = [], []
-    for name in names:
-        arkit = rig_to_arkit(name)
-        sides = [name + "Left", name + "Right"]
-        if name in have:
-            cols.append(have[name])
-        elif arkit in have:
-            cols.append(have[arkit])
-        elif all(s in have for s in sides):
-            cols.append(0.5 * (have[sides[0]] + have[sides[1]]))
-        else:
-            missing.append(name)
+    cols = [_column(have, name) for name in names]
+    missing = [name for name, col in zip(names, cols) if col is None]
     if missing:
         raise CurvesError(f"no ARKit curve for control(s) {', '.join(missing)}")
     values = np.column_stack(cols) if cols else np.zeros((curves.n_frames, 0))
     return Curves(values, names, curves.fps, curves.start)
+
+
+def transfer(curves: Curves, names: Sequence[str]) -> Curves:
+    """Curves of one ARKit-named rig for the controls ``names`` of another, those it can drive.
+
+    A control reads the curve of its own name (or ARKit spelling), a one-sided control
+    (``mouthUpperUp_L``, as ICT-FaceKit splits them) the sideless curve (``mouthUpperUp``), a
+    sideless control the mean of both sides; the controls none of these reach are left out (a
+    rig's weights are 0 there). The curves of a stylized character play on a realistic face so.
+    """
+    have = {n: curves.values[:, k] for k, n in enumerate(curves.names)}
+    picked = {}
+    for name in names:
+        col = _column(have, name)
+        col = have.get(_sideless(name)) if col is None and _sideless(name) else col
+        if col is not None:
+            picked[name] = col
+    if not picked:
+        raise CurvesError(f"none of the curves ({', '.join(curves.names)}) drives a control of "
+                          f"{', '.join(names)}")
+    return Curves(np.column_stack(list(picked.values())), list(picked), curves.fps, curves.start)

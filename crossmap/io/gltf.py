@@ -1,7 +1,8 @@
 """glTF 2.0 rigs (``.glb`` binary, ``.gltf`` JSON) with morph targets, through pygltflib.
 
 Writing: one named mesh, one triangle primitive with ``POSITION`` and ``NORMAL`` (so viewers shade
-it smoothly) plus one target per control holding the ``POSITION`` and ``NORMAL`` displacements,
+it smoothly; and ``COLOR_0`` darkening the ``mouth_socket`` region when the rig has one, so an open
+mouth shows its inside) plus one target per control holding the ``POSITION`` and ``NORMAL`` displacements,
 target names in ``mesh.extras.targetNames`` (the convention three.js and Blender read). glTF is in
 metres, so positions are converted from the rig's units; crossmap's own extras
 (``mesh.extras.crossmap``: units, ranges, regions, sites, polygon size) make the round trip exact
@@ -230,6 +231,19 @@ def vertex_normals(V: np.ndarray, T: np.ndarray) -> np.ndarray:
     return np.where(length > 0, N / np.where(length > 0, length, 1.0), [0.0, 0.0, 1.0])
 
 
+def _socket_colours(rig: Rig) -> np.ndarray:
+    """(n_verts, 3) float32 ``COLOR_0``: 1 on the skin, the darker mouth socket of
+    :data:`crossmap.scene.SOCKET` on the ``mouth_socket`` region (glTF multiplies the material's
+    base colour by it, both linear)."""
+    from ..scene import SOCKET
+
+    srgb = np.asarray(SOCKET, dtype=np.float64) / 255.0
+    linear = np.where(srgb <= 0.04045, srgb / 12.92, ((srgb + 0.055) / 1.055) ** 2.4)
+    colours = np.ones((rig.n_verts, 3), dtype=np.float32)
+    colours[rig.regions["mouth_socket"]] = np.clip(linear / np.asarray(SKIN[:3]), 0.0, 1.0)
+    return colours
+
+
 def rig_to_gltf(rig: Rig, name: str = "face") -> pygltflib.GLTF2:
     """Build the glTF document (with its binary blob set) for ``rig``; ``name`` names the mesh
     and its node."""
@@ -251,7 +265,10 @@ def rig_to_gltf(rig: Rig, name: str = "face") -> pygltflib.GLTF2:
     # A matte skin tone: without a material viewers show flat white, which hides the shape.
     gltf.materials.append(pygltflib.Material(name="skin", pbrMetallicRoughness=pygltflib.PbrMetallicRoughness(
         baseColorFactor=SKIN, metallicFactor=0.0, roughnessFactor=0.65)))
-    prim = pygltflib.Primitive(attributes=pygltflib.Attributes(POSITION=i_pos, NORMAL=i_nrm), indices=i_idx,
+    attributes = pygltflib.Attributes(POSITION=i_pos, NORMAL=i_nrm)
+    if len(rig.regions.get("mouth_socket", ())):
+        attributes.COLOR_0 = blob.add(_socket_colours(rig), "VEC3", pygltflib.ARRAY_BUFFER)
+    prim = pygltflib.Primitive(attributes=attributes, indices=i_idx,
                                targets=targets, mode=pygltflib.TRIANGLES, material=0)
     gltf.meshes.append(pygltflib.Mesh(name=name, primitives=[prim], weights=[0.0] * rig.n_controls,
                                       extras={"targetNames": list(rig.names), "crossmap": ours}))
