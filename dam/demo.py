@@ -11,9 +11,13 @@
    them against the true curves of the test takes.
 4. **Synthesize** two held-out sentences with DAM: a test take from its TextGrid, and the
    project's recorded sentence (``tests/data/speech/dashwood.wav``) aligned by ``dam.aligner``;
-   each is exported as ``.anim``, animated ``.glb`` and ``.csv``.
-5. **Pictures**: Figure 4, a phone's modes, a sentence's dominance, the retarget fit, and a movie.
-6. **Page**: ``OUT/index.html`` with all of it and the ``.glb`` playing in model-viewer.
+   each is exported as ``.anim``, animated ``.glb`` and ``.csv``. The recorded one also plays on
+   the realistic ICT-FaceKit face (``meshes/ict``), its curves transferred control for control by
+   their ARKit names (:func:`crossmap.io.arkit.transfer`).
+5. **Pictures**: Figure 4, a phone's modes, a sentence's dominance, the retarget fit, and a movie
+   of each face speaking with the recording's sound.
+6. **Page**: ``OUT/index.html`` with all of it and both ``.glb`` playing in model-viewer, driven
+   by the recording's clock (one play button: sound and picture start, pause and seek together).
 
 Every file is written atomically, so a failed run leaves whole files only; a re-run reuses the corpus.
 """
@@ -120,6 +124,15 @@ def _export(curves, rig, stem: Path) -> dict:
     return files
 
 
+def _driven(rig, names):
+    """``rig`` with only the controls ``names``: the morph targets an animation of them moves."""
+    from crossmap.rig import Rig
+
+    keep = [rig.index(n) for n in names]
+    return Rig(rig.V, rig.F, rig.B[keep], [rig.names[k] for k in keep], ranges=rig.ranges[keep],
+               regions=rig.regions, sites=rig.sites, units=rig.units)
+
+
 def _single_threaded(func):
     """Run ``func`` with BLAS and OpenMP on one thread: the pipeline's linear algebra is many small
     products, which threads only slow down when the cores are shared (training DAM on 5 takes took
@@ -171,6 +184,8 @@ def run_demo(out, *, corpus=None, takes: int = 100, progress: bool = True, cm_ta
     """
     import crossmap
     from crossmap.characters import load_character
+    from crossmap.ictface import ICT_NAME
+    from crossmap.io.arkit import transfer
     from crossmap.mapper import CrossMapper
     from crossmap.progress import track
     from crossmap.report import chosen_frames
@@ -273,6 +288,11 @@ def run_demo(out, *, corpus=None, takes: int = 100, progress: bool = True, cm_ta
         files[name] = _export(curves, rig, out / "synth" / name)
         write_textgrid(al, out / "synth" / f"{name}.TextGrid")
         files[name]["TextGrid"] = out / "synth" / f"{name}.TextGrid"
+    # the realistic face speaks the same curves, control for control by their ARKit names
+    face = load_character(ICT_NAME)
+    on_face = transfer(synth["recorded"][0], face.names)
+    face = _driven(face, on_face.names)
+    files["recorded_ict"] = _export(on_face, face, out / "synth" / "recorded_ict")
     with atomic_file(out / "synth" / f"recorded{audio.suffix}", "wb") as f:
         f.write(audio.read_bytes())
     stage.done("synth", f"{held.id} ({alignment[held.id].end:.1f} s) and {audio.name} ({spoken.end:.1f} s, "
@@ -297,12 +317,13 @@ def run_demo(out, *, corpus=None, takes: int = 100, progress: bool = True, cm_ta
     stage.done("pictures", f"modes of {phone}")
 
     # 6. movie
-    stage(f"movie: the first {movie_seconds:g} s of the recorded sentence")
+    stage(f"movies: the first {movie_seconds:g} s of the recorded sentence on {character} and {ICT_NAME}, with its sound")
     rec = synth["recorded"][0]
     clip = rec.slice(rec.start, rec.start + movie_seconds)
-    animate(rig, clip, out / "movie.mp4", fps=30.0, size=tuple(movie_size), title=f"DAM, from {audio.name}",
-            progress=progress)
-    stage.done("movie", f"{clip.duration:.1f} s at 30 fps")
+    for movie, who in (("movie.mp4", rig), ("movie_ict.mp4", face)):
+        animate(who, transfer(clip, who.names), out / movie, fps=30.0, size=tuple(movie_size),
+                title=f"DAM, from {audio.name}", audio=audio, offset=clip.start, progress=progress)
+    stage.done("movie", f"{clip.duration:.1f} s at 30 fps, each")
 
     # 7. page
     stage("page")
@@ -310,7 +331,7 @@ def run_demo(out, *, corpus=None, takes: int = 100, progress: bool = True, cm_ta
                  character=character, n_controls=rig.n_controls, retarget=retarget, unsolved=unsolved,
                  held=held.id, phone=phone, transcript=transcript, audio=audio.name, n_train=len(train),
                  n_test=len(test), cm_takes=min(cm_takes, len(train)), cm_max_nfev=cm_max_nfev, params=params,
-                 modes_params=modes_params)
+                 modes_params=modes_params, face=ICT_NAME)
     page = _write_page(out, comparison, files, facts, viewer_js)
     summary = {"page": str(page), "corpus": str(corpus_dir), "corpus_reused": how == "reused",
                "retarget_rmse": retarget, "comparison": comparison.as_dict(),
@@ -356,7 +377,8 @@ def _write_page(out: Path, comparison, files: dict, f: dict, viewer_js) -> Path:
         verdict += (f" DAM closes the lips on {100 * closures['dam']:.1f}% of the bilabials, "
                     + ", ".join(f"{titles[m]} on {100 * r:.1f}%" for m, r in closures.items() if m != "dam") + ".")
     links = [(f"{label}: {kind}", _rel(out, p)) for label, key in (("held-out sentence", "heldout"),
-                                                                   ("recorded sentence", "recorded"))
+                                                                   ("recorded sentence", "recorded"),
+                                                                   ("recorded sentence on the ICT face", "recorded_ict"))
              for kind, p in files[key].items()]
     links += [("the recording", f"synth/recorded{Path(f['audio']).suffix}"),
               ("trained mapper (crossmap.load)", "retarget/mapper.npz"),
@@ -365,12 +387,19 @@ def _write_page(out: Path, comparison, files: dict, f: dict, viewer_js) -> Path:
               ("summary.json", "summary.json"), ("the corpus", f["corpus"])]
     unsolved = "".join(f" The route notes: {u}." for u in f["unsolved"])
     sections = [
-        Section("The character speaking", f"The recorded sentence “{f['transcript']}” ({f['audio']}), "
-                f"aligned to its transcript by pocketsphinx and synthesized by DAM, playing on "
-                f"{f['character']} in model-viewer (drag to turn it). The file is synth/recorded.glb: the "
-                "mesh, its morph targets and one weights animation.", model="viewer"),
-        Section("The movie", "The first seconds of the same synthesis, rendered off-screen by "
-                "crossmap.viz.animate (pyvista).", video="movie.mp4"),
+        Section("The characters speaking", f"The recorded sentence “{f['transcript']}” ({f['audio']}), "
+                f"aligned to its transcript by pocketsphinx and synthesized by DAM for {f['character']}, the "
+                f"stylized character the corpus was made for (left), and the same curves on ICT-FaceKit's "
+                f"realistic face (right; meshes/{f['face']}, MIT licence, USC Institute for Creative "
+                "Technologies), control for control by their ARKit names (a one-sided control such as "
+                "mouthUpperUp_L takes the sideless curve). Press play: the recording's clock drives both "
+                "animations, so sound and picture start, pause and seek together; drag a face to turn it. "
+                "The files are synth/recorded.glb and synth/recorded_ict.glb: the mesh, its morph targets "
+                "and one weights animation.", model=["viewer", "viewer_ict"],
+                captions=[f"{f['character']} (stylized)", f"{f['face']} (ICT-FaceKit)"], audio=f"synth/recorded{Path(f['audio']).suffix}"),
+        Section("The movies", "The first seconds of the same synthesis on each face, with the recording's "
+                "sound, rendered off-screen by crossmap.viz.animate (pyvista, three-point lighting).",
+                video=["movie.mp4", "movie_ict.mp4"]),
         Section("1. Retargeting the captures",
                 f"Every take's capture (the actor's {f['n_markers']} markers, head motion, noise and gaps) is "
                 f"retargeted onto {f['character']}'s {f['n_controls']} controls by the trained route: a "
@@ -415,4 +444,5 @@ def _write_page(out: Path, comparison, files: dict, f: dict, viewer_js) -> Path:
              "curves, and new speech (a held-out sentence, and a recording aligned by pocketsphinx) is "
              "synthesized and exported. Made by `make demo` (`dam demo --out out`).")
     return write_page(out, title="crossmap + dam: from capture to lip-sync", intro=intro, sections=sections,
-                      model=files["recorded"]["glb"], viewer_js=viewer_js)
+                      model={"viewer": files["recorded"]["glb"], "viewer_ict": files["recorded_ict"]["glb"]},
+                      viewer_js=viewer_js)

@@ -46,8 +46,8 @@ class Section:
         Paths relative to the page.
     table : (header, rows), optional
     links : list of (label, relative path)
-    video : str, optional
-        Relative path of an ``.mp4`` (H.264, with its sound) or ``.gif``.
+    video : str or list of str, optional
+        Relative paths of ``.mp4`` (H.264, with their sound) or ``.gif`` movies, side by side.
     model : str or list of str, optional
         The ids of the page's WebGL viewers to place here, side by side (``write_page``'s
         ``model`` names them; ``"viewer"`` for a single model).
@@ -62,14 +62,22 @@ class Section:
     images: list = field(default_factory=list)
     table: tuple | None = None
     links: list = field(default_factory=list)
-    video: str | None = None
+    video: str | list | None = None
     model: str | list | None = None
     captions: list = field(default_factory=list)
     audio: str | None = None
 
     @property
     def viewers(self) -> list[str]:
-        return [] if self.model is None else [self.model] if isinstance(self.model, str) else list(self.model)
+        return _listed(self.model)
+
+    @property
+    def videos(self) -> list[str]:
+        return _listed(self.video)
+
+
+def _listed(value) -> list:
+    return [] if value is None else [value] if isinstance(value, str) else list(value)
 
 
 def find_model_viewer(path: str | os.PathLike | None = None) -> Path:
@@ -112,10 +120,11 @@ def _section(s: Section, synced: bool) -> str:
     if s.audio:
         out.append(f'<p class="player"><button id="play" type="button">play</button> '
                    f'<audio id="voice" controls preload="auto" src="{html.escape(s.audio)}"></audio></p>\n')
-    if s.video:
-        kind = "gif" if s.video.lower().endswith(".gif") else "mp4"
-        out.append(f'<img class="movie" src="{html.escape(s.video)}" alt="movie">\n' if kind == "gif" else
-                   f'<video controls playsinline preload="metadata" src="{html.escape(s.video)}"></video>\n')
+    if s.videos:
+        out.append('<div class="movies">' + "".join(
+            f'<img class="movie" src="{html.escape(v)}" alt="movie">' if v.lower().endswith(".gif") else
+            f'<video controls playsinline preload="metadata" src="{html.escape(v)}"></video>' for v in s.videos)
+            + "</div>\n")
     out += [f'<a href="{html.escape(p)}"><img src="{html.escape(p)}" alt="{html.escape(Path(p).stem)}"></a>\n'
             for p in s.images]
     if s.table:
@@ -131,7 +140,8 @@ _STYLE = """
 body { font: 15px/1.45 system-ui, sans-serif; max-width: 1100px; margin: 2em auto; padding: 0 1em; color: #222; }
 h1 { font-size: 1.6em; } h2 { font-size: 1.2em; margin-top: 2em; border-bottom: 1px solid #ddd; }
 img { max-width: 100%; margin: 0.5em 0; border: 1px solid #eee; }
-video, .movie { max-width: 100%; display: block; margin: 0.5em 0; }
+video, .movie { max-width: 100%; min-width: 0; display: block; margin: 0.5em 0; }
+.movies { display: flex; gap: 0.5em; } .movies > * { flex: 1; }
 .viewers { display: flex; gap: 0.5em; } .viewer { flex: 1; margin: 0; }
 model-viewer { width: 100%; height: 480px; background: #f3f3f3; }
 figcaption { text-align: center; font-size: 0.9em; color: #555; } .player audio { vertical-align: middle; }
@@ -145,9 +155,9 @@ _SYNC = """<script>
 (() => {
   const voice = document.getElementById("voice"), button = document.getElementById("play");
   const viewers = Array.from(document.querySelectorAll("model-viewer"));
-  // past its last key an animation holds its last pose (a looping clip would wrap round to its start)
+  // past its last key an animation holds its last pose (at its duration a looping clip wraps round to 0)
   const follow = () => {
-    for (const v of viewers) if (v.loaded && v.animationName) v.currentTime = Math.min(voice.currentTime, v.duration);
+    for (const v of viewers) if (v.loaded && v.animationName) v.currentTime = Math.min(voice.currentTime, v.duration - 1e-3);
   };
   for (const v of viewers) v.addEventListener("load", () => {
     v.animationName = v.availableAnimations[0];   // paused: it moves only when told the time

@@ -20,6 +20,7 @@ from test_io_anim import read_anim
 from test_io_gltf import VALIDATOR
 from test_io_gltf_animation import read_animation
 from test_page import VIEWER_JS, assert_drawn, open_in_chromium
+from conftest import assert_picture
 
 # the smallest run that still has every stage: 6 takes (5 train, 1 test), one mode per phone and
 # few EM iterations, Cohen-Massaro on 2 takes, a one-second movie
@@ -70,11 +71,15 @@ def test_everything_the_page_links_to_is_there(demo):
     assert page == out / "index.html"
     html = page.read_text()
     for rel in ["pictures/figure4.png", "pictures/modes.png", "pictures/dominance.png", "pictures/retarget_fit.png",
-                "movie.mp4", "synth/heldout.anim", "synth/heldout.glb", "synth/heldout.csv", "synth/recorded.anim",
-                "synth/recorded.glb", "synth/recorded.csv", "models/dam.npz", "models/cohen_massaro.npz",
-                "models/mmm.npz", "models/dam_modes.npz", "retarget/mapper.npz", "summary.json"]:
+                "movie.mp4", "movie_ict.mp4", "synth/heldout.anim", "synth/heldout.glb", "synth/heldout.csv",
+                "synth/recorded.anim", "synth/recorded.glb", "synth/recorded.csv", "synth/recorded.wav",
+                "synth/recorded_ict.anim", "synth/recorded_ict.glb", "synth/recorded_ict.csv", "models/dam.npz",
+                "models/cohen_massaro.npz", "models/mmm.npz", "models/dam_modes.npz", "retarget/mapper.npz",
+                "summary.json"]:
         assert (out / rel).is_file() and (out / rel).stat().st_size > 0, rel
         assert f'"{rel}"' in html, rel
+    for png in (out / "pictures").glob("*.png"):
+        assert_picture(png)
     assert json.loads((out / "summary.json").read_text())["page"] == summary["page"]
     assert set(summary["comparison"]["methods"]) == {"dam", "dam_modes", "cohen_massaro", "mmm"}
     assert 0 < summary["retarget_rmse"]["test"] < 0.2
@@ -88,12 +93,60 @@ def test_only_a_corpus_made_with_the_same_settings_matches(demo):
     assert not _corpus_matches(out / "nowhere", 6)
 
 
-def test_the_page_loads_in_chromium_and_the_viewer_draws(demo, tmp_path):
+def test_the_page_plays_both_faces_in_sync_with_the_recording(demo, tmp_path):
+    """Headless Chromium: play, seek to the middle, pause; both animations are at the recording's time
+    (within a frame at 30 fps), with no console error; both faces drew; the movies have sound and controls."""
     out, summary = demo
     report = open_in_chromium(Path(summary["page"]), tmp_path)
     assert report["loaded"] is True and report["errors"] == [], report
-    assert_drawn(tmp_path / "viewer.png")
+    sync = report["sync"]
+    assert sync["played"] > 0.1 and sync["paused"] and sync["middle"] <= sync["audio"] < sync["duration"], sync
+    assert [v["id"] for v in sync["viewers"]] == ["viewer", "viewer_ict"]
+    for viewer in sync["viewers"]:
+        assert abs(viewer["time"] - min(sync["audio"], viewer["duration"])) <= 1 / 30, sync
+    assert [(v["src"], v["muted"], v["controls"]) for v in report["video"]] == [
+        ("movie.mp4", False, True), ("movie_ict.mp4", False, True)]
+    for face in ("viewer", "viewer_ict"):   # the stylized character and the realistic face
+        assert_drawn(tmp_path / f"viewer-{face}.png")
     shutil.copy(tmp_path / "page.png", out / "page_screenshot.png")   # kept beside the page, to look at
+
+
+@pytest.mark.parametrize("movie", ["movie.mp4", "movie_ict.mp4"])
+def test_the_movies_carry_the_recording(demo, movie):
+    """One video and one audio stream of the same length (within a frame), and the sound is the
+    recording's from the movie's start: the envelopes correlate."""
+    import soundfile
+
+    from crossmap.soundtrack import decode_audio, movie_streams
+
+    out, _ = demo
+    streams = movie_streams(out / movie)
+    assert [(s.kind, s.codec) for s in streams] == [("video", "h264"), ("audio", "aac")]
+    video, audio = streams
+    assert video.duration == pytest.approx(TINY["movie_seconds"], abs=1 / video.rate)
+    assert abs(audio.duration - video.duration) <= 1 / video.rate
+    source, rate = soundfile.read(out / "synth" / "recorded.wav", dtype="float32")
+    start = crossmap.load(out / "synth" / "recorded.csv").start
+
+    def envelope(x, n=160):
+        return np.sqrt((x[:len(x) // n * n].reshape(-1, n) ** 2).mean(axis=1))
+
+    heard = envelope(decode_audio(out / movie, rate))
+    played = envelope(source[int(round(start * rate)):][:len(heard) * 160])
+    assert np.corrcoef(heard, played)[0, 1] >= 0.9
+
+
+def test_the_realistic_face_speaks_the_same_curves(demo):
+    from crossmap.io.arkit import transfer
+
+    out, _ = demo
+    face = crossmap.load(out / "synth" / "recorded_ict.glb")
+    stylized = crossmap.load(out / "synth" / "recorded.csv")
+    spoken = crossmap.load(out / "synth" / "recorded_ict.csv")
+    expected = transfer(stylized, face.names)
+    assert spoken.names == expected.names == face.names and len(face.names) == 20
+    np.testing.assert_allclose(spoken.values, expected.values, atol=1e-6)
+    assert face.n_verts == 13294
 
 
 @pytest.mark.parametrize("name", ["heldout", "recorded"])
@@ -119,10 +172,11 @@ def test_exports_play_the_curves_the_saved_model_synthesizes(demo, name):
 
 @pytest.mark.skipif(shutil.which("node") is None or not VALIDATOR.is_dir(),
                     reason="node or the Khronos gltf-validator (installed by make test) missing")
-def test_the_khronos_validator_accepts_the_demo_glb(demo):
+@pytest.mark.parametrize("name", ["recorded", "recorded_ict"])
+def test_the_khronos_validator_accepts_the_demo_glb(demo, name):
     out, _ = demo
     script = Path(__file__).parent / "js" / "gltf_validate.js"
-    r = subprocess.run(["node", str(script), str(out / "synth" / "recorded.glb")], capture_output=True, text=True,
+    r = subprocess.run(["node", str(script), str(out / "synth" / f"{name}.glb")], capture_output=True, text=True,
                        timeout=120, env={**os.environ, "NODE_PATH": str(VALIDATOR.parent)})
     assert r.returncode == 0, r.stderr
     report = json.loads(r.stdout)

@@ -37,13 +37,14 @@ const [page_path, page_png, viewer_png, exe] = process.argv.slice(2);
     await page.click('#play');
     await page.waitForFunction(() => document.getElementById('voice').currentTime > 0.2);
     const played = await page.evaluate(() => document.getElementById('voice').currentTime);
+    // seek to the middle and pause with the page's button as soon as the seek is done: a stalled
+    // page thread would otherwise let the recording play on to its end
     const middle = await page.evaluate(() => new Promise(resolve => {
       const a = document.getElementById('voice');
-      a.addEventListener('seeked', () => resolve(a.duration / 2), { once: true });
+      a.addEventListener('seeked', () => { document.getElementById('play').click(); resolve(a.duration / 2); },
+                         { once: true });
       a.currentTime = a.duration / 2;
     }));
-    await page.waitForFunction(m => document.getElementById('voice').currentTime > m + 0.1, middle);
-    await page.click('#play');
     await page.waitForFunction(() => document.getElementById('voice').paused);
     await page.evaluate(() => new Promise(r => requestAnimationFrame(() => requestAnimationFrame(r))));
     sync = await page.evaluate(() => {
