@@ -28,8 +28,9 @@ direction. The six head-rigid sites take their absolute direction the same way a
 nearest ``head_rigid`` vertex, so they are rigid on this rig as on the others.
 
 ``crossmap characters --ict FOLDER`` writes ``meshes/ict`` (:func:`write_ict`): ``neutral.obj``,
-the deltas in float16 (:mod:`crossmap.io.deltas`, 2 MB instead of 20 MB of OBJ text), ``rig.json``,
-a preview, the licence and an attribution.
+the deltas in float16 (:mod:`crossmap.io.deltas`), ``rig.json``, a preview, the licence and an
+attribution: 3.0 MB, where one OBJ per expression would take 22.3 MB, and it loads 13x faster
+(``benchmarks/see_and_hear.py``).
 """
 
 from __future__ import annotations

@@ -21,7 +21,7 @@ from .io.atomic import atomic_file, scratch_file
 from .io.gltf import rig_weights
 from .progress import track
 from .rig import Rig
-from .scene import FIT_BLUE, add_caption, add_face, fit_caption, light_kit, toward_eye
+from .scene import FIT_BLUE, add_caption, add_face, light_kit, toward_eye
 from .validation import check_curves_not_empty, check_fps, convert_units
 
 __all__ = ["polydata", "render_shape_grid", "animate", "render_fit", "MOVIE_SUFFIXES"]

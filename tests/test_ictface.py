@@ -93,6 +93,24 @@ def test_regions_and_the_mouth(face):
     assert face.lip_aperture(face.weights(jawOpen=0.5, mouthClose=0.5)) < closed + 0.2 * (opened - closed)
 
 
+def test_the_stylized_characters_curves_play_on_the_face(face):
+    from crossmap import Curves
+    from crossmap.errors import CurvesError
+    from crossmap.io.arkit import transfer
+
+    tilly = load_character("tilly")
+    curves = Curves(np.random.default_rng(0).random((7, tilly.n_controls)), tilly.names, 30.0, start=0.5)
+    spoken = transfer(curves, face.names)
+    assert set(spoken.names) <= set(face.names) and spoken.start == 0.5 and len(spoken.names) == 20
+    for name in ("jawOpen", "mouthPucker", "cheekPuff_L", "mouthUpperUp_R", "mouthPress_L"):
+        source = name if name in tilly.names else name[:-2]   # one-sided controls take the sideless curve
+        np.testing.assert_array_equal(spoken[name], curves[source])
+    back = transfer(spoken, tilly.names)   # and back: a sideless control is the mean of both sides
+    np.testing.assert_allclose(back["mouthUpperUp"], curves["mouthUpperUp"])
+    with pytest.raises(CurvesError, match="none of the curves .browUp. drives a control"):
+        transfer(Curves(np.zeros((3, 1)), ["browUp"], 30.0), face.names)
+
+
 def test_rig_info_prints_the_sites_and_regions(capsys):
     from crossmap.cli import main
 

@@ -72,14 +72,14 @@ def arkit_columns(curves: Curves) -> np.ndarray:
 
 def _column(have: dict, name: str):
     """The curve that drives rig control ``name`` among ``have`` (name -> values), or None: the same
-    name, its ARKit spelling, or for a sideless control the mean of ARKit's two sides."""
-    sides = [name + "Left", name + "Right"]
+    name, its ARKit spelling, or for a sideless control the mean of its two sides (spelt either way)."""
     if name in have:
         return have[name]
     if rig_to_arkit(name) in have:
         return have[rig_to_arkit(name)]
-    if all(s in have for s in sides):
-        return 0.5 * (have[sides[0]] + have[sides[1]])
+    for sides in ((name + "Left", name + "Right"), (name + "_L", name + "_R")):
+        if all(s in have for s in sides):
+            return 0.5 * (have[sides[0]] + have[sides[1]])
     return None
 
 
