@@ -64,20 +64,21 @@ def test_page_text_is_escaped_and_links_are_relative(tmp_path):
 
 
 @pytest.mark.skipif(not VIEWER_JS.is_file(), reason="model-viewer (installed into .tools by make test) missing")
-def test_the_viewer_draws_the_character_offline_from_file_urls(tmp_path):
+def test_one_model_is_the_viewer_called_viewer(tmp_path):
     rig = crossmap.load(MESHES / "moss")
     crossmap.save(rig, tmp_path / "moss.glb")
-    Image.new("RGB", (64, 32), (200, 30, 30)).save(tmp_path / "pic.png")
-    page = write_page(tmp_path, title="moss", intro="A rig in the page.", model=tmp_path / "moss.glb",
-                      viewer_js=VIEWER_JS, sections=[Section("Character", "It turns.", model="viewer", images=["pic.png"])])
-    report = open_in_chromium(page, tmp_path)
-    assert report["loaded"] is True and report["errors"] == [], report
-    assert_drawn(tmp_path / "viewer.png")
+    page = write_page(tmp_path, title="moss", intro="", model=tmp_path / "moss.glb", viewer_js=VIEWER_JS,
+                      sections=[Section("Character", "It turns.", model="viewer")])
+    models = json.loads((tmp_path / "model.js").read_text().split("=", 1)[1].strip().rstrip(";"))
+    assert list(models) == ["viewer"] and models["viewer"].startswith("data:model/gltf-binary;base64,")
+    html = page.read_text()
+    assert 'id="viewer"' in html and " autoplay " in html and 'id="voice"' not in html   # no recording: it plays
 
 
 def test_two_viewers_play_pause_and_seek_with_the_recording(tmp_path):
-    """Two characters and one recording: play, seek to the middle, pause; each viewer's animation
-    time is the recording's (within a frame at 30 fps), the movie keeps its sound and controls."""
+    """Two characters offline from file URLs and one recording: both draw; play, seek to the middle,
+    pause; each viewer's animation time is the recording's (within a frame at 30 fps), the movie
+    keeps its sound and controls."""
     if not VIEWER_JS.is_file():
         pytest.skip("model-viewer (installed into .tools by make test) missing")
     import soundfile
@@ -98,10 +99,11 @@ def test_two_viewers_play_pause_and_seek_with_the_recording(tmp_path):
     soundfile.write(tmp_path / "voice.wav", 0.3 * tone, rate, subtype="PCM_16")
     animate(grid_rig(2), Curves(np.zeros((6, 1)), ["shape0"], 30.0), tmp_path / "movie.mp4", size=(64, 48),
             audio=tmp_path / "voice.wav")
+    Image.new("RGB", (64, 32), (200, 30, 30)).save(tmp_path / "pic.png")
     page = write_page(tmp_path, title="two", intro="", viewer_js=VIEWER_JS,
                       model={"stylized": tmp_path / "moss.glb", "other": tmp_path / "juniper.glb"},
                       sections=[Section("Speaking", model=["stylized", "other"], captions=["moss", "juniper"],
-                                        audio="voice.wav"), Section("Movie", video="movie.mp4")])
+                                        audio="voice.wav", images=["pic.png"]), Section("Movie", video="movie.mp4")])
     html = page.read_text()
     assert "autoplay" not in html and 'id="voice"' in html and 'id="play"' in html
     report = open_in_chromium(page, tmp_path)
