@@ -320,9 +320,9 @@ def run_demo(out, *, corpus=None, takes: int = 100, progress: bool = True, cm_ta
     stage(f"movies: the first {movie_seconds:g} s of the recorded sentence on {character} and {ICT_NAME}, with its sound")
     rec = synth["recorded"][0]
     clip = rec.slice(rec.start, rec.start + movie_seconds)
-    for movie, who in (("movie.mp4", rig), ("movie_ict.mp4", face)):
+    for movie, who, name in (("movie.mp4", rig, character), ("movie_ict.mp4", face, ICT_NAME)):
         animate(who, transfer(clip, who.names), out / movie, fps=30.0, size=tuple(movie_size),
-                title=f"DAM, from {audio.name}", audio=audio, offset=clip.start, progress=progress)
+                title=f"DAM on {name}, from {audio.name}", audio=audio, offset=clip.start, progress=progress)
     stage.done("movie", f"{clip.duration:.1f} s at 30 fps, each")
 
     # 7. page
