@@ -12,7 +12,6 @@ import crossmap
 from crossmap.characters import HEAD_RIGID_MARKERS, MARKER_SET, load_character
 from crossmap.errors import CrossmapError
 from crossmap.ictface import ICT_NAME, RIGID_TOLERANCE_MM, SPEECH_PREFIXES, build_ict, ict_character
-from crossmap.io.deltas import float16_error
 from crossmap.stabilize import head_rigid_sites
 
 from conftest import MESHES
@@ -142,13 +141,18 @@ def test_a_corpus_on_the_face_and_its_capture_retargeted_onto_it(tmp_path):
 
 
 # -- rebuilt from the shared copy -----------------------------------------------------------
-def test_rebuilding_from_ict_facekit_gives_what_is_committed(ict, face):
-    full, _, landmarks = ict
-    rebuilt = ict_character(full, landmarks)
-    assert rebuilt.names == face.names and rebuilt.sites.labels == face.sites.labels
-    np.testing.assert_array_equal(rebuilt.sites.faces, face.sites.faces)
-    np.testing.assert_allclose(rebuilt.sites.bary, face.sites.bary, atol=1e-12)
-    np.testing.assert_allclose(rebuilt.V, face.V, atol=1e-6)
-    assert (np.abs(rebuilt.B - face.B) <= float16_error(rebuilt.B)).all()
-    for k, v in rebuilt.regions.items():
-        np.testing.assert_array_equal(v, face.regions[k])
+def test_crossmap_characters_ict_rebuilds_what_is_committed(tmp_path, capsys):
+    from crossmap.cli import main
+
+    from conftest import ICT
+
+    if not (ICT / "manifest.json").is_file():
+        pytest.skip(f"ICT-FaceKit not found at {ICT}")
+    assert main(["characters", "--out", str(tmp_path), "--ict", str(ICT), "--no-preview"]) == 0
+    assert "ict: 13294 vertices, 13226 faces, 29 controls" in capsys.readouterr().out
+    built = tmp_path / ICT_NAME
+    assert sorted(p.name for p in built.iterdir()) == ["LICENSE", "README.md", "deltas.npz", "neutral.obj", "rig.json"]
+    for name in ("LICENSE", "README.md", "neutral.obj", "rig.json"):   # deterministic, to the byte
+        assert (built / name).read_bytes() == (FOLDER / name).read_bytes(), name
+    with np.load(built / "deltas.npz") as new, np.load(FOLDER / "deltas.npz") as old:
+        assert new.files == old.files and all(np.array_equal(new[k], old[k]) for k in new.files)
