@@ -15,7 +15,9 @@ The tree is the pipeline, each folder a stage, each module one concern::
     maths/       shared numerical pieces below the stages: rigid and similarity transforms,
                  robust fits, head poses, penalized smoothing and its roughness bands
     characters/  the procedural characters and the committed ones (meshes/)
-    viz.py       off-screen renders and movies;  batch.py  many takes, here or on dask
+    viz/         off-screen pictures and movies with sound: renders, the light kit and
+                 materials, soundtracks, curve plot styles
+    batch.py     many takes, here or on dask
     examples.py  example captures with known truth, for notebooks and tests
     cli.py       the ``crossmap`` command, thin over the library
 

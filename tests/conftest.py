@@ -1,5 +1,5 @@
-"""pytest fixtures over the shared helpers of :mod:`fixtures` (small rigs, the ICT-FaceKit rig), and the
-hypothesis profile."""
+"""pytest fixtures over the shared helpers of :mod:`fixtures` (small rigs, the ICT-FaceKit rig, the
+figures a test saves), and the hypothesis profile."""
 
 from __future__ import annotations
 
@@ -42,3 +42,18 @@ def ict():
     face = np.arange(manifest["regions"]["face"][0], manifest["regions"]["face"][1] + 1)
     lower = face[rig.V[face, 1] < np.percentile(rig.V[face, 1], 45)]
     return rig, lower, np.asarray(manifest["landmarks_68"])
+
+
+@pytest.fixture
+def saved_figures(monkeypatch):
+    """Every matplotlib Figure saved while the test runs (Figure.savefig still writes)."""
+    from matplotlib.figure import Figure
+
+    figures, save = [], Figure.savefig
+
+    def recording(self, *args, **kwargs):
+        figures.append(self)
+        return save(self, *args, **kwargs)
+
+    monkeypatch.setattr(Figure, "savefig", recording)
+    return figures
