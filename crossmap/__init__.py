@@ -17,7 +17,9 @@ The tree is the pipeline, each folder a stage, each module one concern::
     maths/       shared numerical pieces below the stages: rigid and similarity transforms,
                  robust fits, head poses, penalized smoothing and its roughness bands
     characters/  the procedural characters and the committed ones (meshes/)
-    viz.py       off-screen renders and movies;  batch.py  many takes, here or on dask
+    viz/         off-screen pictures and movies with sound: renders, the light kit and
+                 materials, soundtracks, curve plot styles
+    batch.py     many takes, here or on dask
     track.py     a video through MediaPipe Face Mesh, run in its own tool environment by
                  mediapipe_worker.py, into a landmark track; its audio for dam align
     data/        package data: the trackers' landmark tables, the default control prior

@@ -17,6 +17,7 @@ Examples::
     dam train studio/ --curves .retarget.csv --method mmm --out mmm.npz
     dam synth tilly.dam.npz --textgrid line.TextGrid --out line.anim --reduce 0.002
     dam synth tilly.dam.npz --audio line.wav --transcript line.txt --rig meshes/tilly --out line.glb
+    dam synth tilly.dam.npz --audio line.wav --transcript line.txt --rig ict --out line.csv --movie line.mp4
     dam eval tilly.dam.npz corpus --json                     # scores on the test takes
     dam compare corpus --plot figure4.png                    # DAM vs Cohen-Massaro vs MMM
     dam compare measured --curves .measured.csv --textgrid .aligned.TextGrid --truth .truth.csv

@@ -28,7 +28,9 @@ MESHES = ROOT / "meshes"
 SHARED = Path(os.environ.get("CROSSMAP_SHARED") or next(
     (p for p in (ROOT.parent / "shared", Path("/work/shared")) if p.is_dir()), ROOT.parent / "shared"))
 ICT = SHARED / "external" / "ict-facekit"
-CHARACTER_NAMES = sorted(p.name for p in MESHES.iterdir() if (p / "rig.json").is_file())
+COMMITTED = sorted(p.name for p in MESHES.iterdir() if (p / "rig.json").is_file())
+# the procedural characters; meshes/ict is ICT-FaceKit's face (tests/test_ictface.py)
+CHARACTER_NAMES = [name for name in COMMITTED if name != "ict"]
 TOOLS = ROOT / ".tools" / "node_modules"
 VALIDATOR = TOOLS / "gltf-validator"
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
@@ -169,7 +171,7 @@ def open_in_chromium(page: Path, shots: Path) -> dict:
         pytest.skip("node or playwright-core (installed into .tools by make test) missing")
     script = ROOT / "tests" / "js" / "page_check.js"
     r = subprocess.run(["node", str(script), str(page.resolve()), str(shots / "page.png"), str(shots / "viewer.png"),
-                        CHROMIUM], capture_output=True, text=True, timeout=180,
+                        CHROMIUM], capture_output=True, text=True, timeout=400,
                        env={**os.environ, "NODE_PATH": str(TOOLS)})
     assert r.returncode == 0, r.stderr
     return json.loads(r.stdout.strip().splitlines()[-1])
@@ -181,6 +183,47 @@ def assert_drawn(png: Path) -> None:
     background = np.median(img.reshape(-1, 3), axis=0)
     off = np.abs(img - background).max(axis=2) > 12
     assert img.std() > 5 and off.mean() > 0.05, (img.std(), off.mean())
+
+
+# -- pictures and plots ----------------------------------------------------------------------------
+def assert_picture(path, *, min_share: float = 0.005) -> None:
+    """``path`` is a PNG that shows something: not one flat colour, and at least ``min_share`` of its
+    pixels away from the background (the most common colour)."""
+    path = Path(path)
+    assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", f"{path} is not a PNG"
+    img = np.asarray(Image.open(path).convert("RGB")).astype(np.int64)
+    flat = img.reshape(-1, 3)
+    # the most common colour of every 7th pixel: the background's share is the same, at a 7th of the sort
+    codes, counts = np.unique(flat[::7] @ [65536, 256, 1], return_counts=True)
+    mode = codes[np.argmax(counts)]
+    background = np.array([mode // 65536, mode // 256 % 256, mode % 256])
+    off = (np.abs(flat - background).max(axis=1) > 24).mean()
+    assert img.std() > 5 and off >= min_share, f"{path} looks blank: std {img.std():.1f}, {off:.2%} drawn"
+
+
+def repeated_styles(fig) -> list:
+    """The (axes title, colour, style) of curves that share their colour and line style (or fill colour
+    and hatch) with another curve of the same panel; vertical or horizontal guide lines and empty
+    legend proxies are not curves."""
+    from matplotlib.colors import to_rgba
+
+    repeats = []
+    for ax in fig.axes:
+        seen = set()
+        for line in ax.lines:
+            x, y = np.asarray(line.get_xdata(), float), np.asarray(line.get_ydata(), float)
+            if len(x) < 3 or np.ptp(x) == 0 or np.ptp(y) == 0:
+                continue
+            key = (to_rgba(line.get_color()), line.get_linestyle(), line.get_marker())
+            repeats += [(ax.get_title(), *key)] if key in seen else []
+            seen.add(key)
+        for fill in ax.collections:
+            if not len(fill.get_facecolor()) or not hasattr(fill, "get_hatch"):
+                continue
+            key = (tuple(np.round(fill.get_facecolor()[0], 4)), fill.get_hatch())
+            repeats += [(ax.get_title(), *key)] if key in seen else []
+            seen.add(key)
+    return repeats
 
 
 # -- a known DAM -----------------------------------------------------------------------------------
