@@ -9,10 +9,20 @@ import sys
 
 from crossmap.errors import CrossmapError
 
-__all__ = ["UNIT_CHOICES", "add_units_option", "add_capture_options", "add_solve_options", "add_batch_options",
-           "add_labels_option", "add_writer_options", "check_outputs"]
+__all__ = ["UNIT_CHOICES", "check_out_folder", "add_units_option", "add_capture_options", "add_solve_options",
+           "add_batch_options", "add_labels_option", "add_writer_options", "check_outputs"]
 
 UNIT_CHOICES = ("mm", "cm", "m")
+
+
+def check_out_folder(out: str) -> None:
+    """Long work writes at the end: refuse an output whose folder is missing before doing it."""
+    import os
+
+    from crossmap.errors import FileAccessError
+
+    if out != "-" and not os.path.isdir(os.path.dirname(os.path.realpath(out))):
+        raise FileAccessError(out, "its folder does not exist")
 
 
 def add_units_option(parser: argparse.ArgumentParser, what: str) -> None:

@@ -17,9 +17,11 @@ Examples::
     dam train studio/ --curves .retarget.csv --method mmm --out mmm.npz
     dam synth tilly.dam.npz --textgrid line.TextGrid --out line.anim --reduce 0.002
     dam synth tilly.dam.npz --audio line.wav --transcript line.txt --rig meshes/tilly --out line.glb
+    dam synth tilly.dam.npz --audio line.wav --transcript line.txt --rig ict --out line.csv --movie line.mp4
     dam eval tilly.dam.npz corpus --json                     # scores on the test takes
     dam compare corpus --plot figure4.png                    # DAM vs Cohen-Massaro vs MMM
     dam compare measured --curves .measured.csv --textgrid .aligned.TextGrid --truth .truth.csv
+    dam live tilly.dam.npz --audio line.wav --transcript line.txt --realtime --out line.csv --json
 """
 
 from __future__ import annotations
@@ -147,6 +149,9 @@ def build_parser():
     p.set_defaults(func=_cmd_align_batch)
 
     add_lipsync(sub)
+    from dam.live.cli import add_live_parser  # the subcommand and its options live in dam/live/cli.py
+
+    add_live_parser(sub)
 
     p = sub.add_parser("demo", help="the whole pipeline on the bundled data, ending in OUT/index.html")
     p.add_argument("--out", default="out", help="output folder (default out/)")
@@ -169,10 +174,11 @@ def _cmd_align(args) -> None:
     from dam.speech.aligner import align, read_transcript
     from dam.phones.alignment import write_textgrid
 
-    check_outputs([args.out], [("the recording", args.audio), ("--transcript", args.transcript),
-                               ("--lexicon", args.lexicon)], prog="dam")
     text = read_transcript(args.transcript) if args.transcript is not None else args.text
     result = align(args.audio, text, lexicon=args.lexicon, sample_rate=args.rate)
+    # after the alignment, so a failed one says nothing about replacing its output
+    check_outputs([args.out], [("the recording", args.audio), ("--transcript", args.transcript),
+                               ("--lexicon", args.lexicon)], prog="dam")
     write_textgrid(result, args.out)
     info = result.info
     if args.json:

@@ -7,7 +7,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from crossmap.cli_options import add_writer_options, check_outputs
+from crossmap.cli_options import add_writer_options, check_out_folder, check_outputs
 
 __all__ = ["add_lipsync"]
 
@@ -62,6 +62,8 @@ def add_lipsync(sub) -> None:
     add_writer_options(p)
     p.add_argument("--out", required=True,
                    help="curves to write; the suffix picks the format (.csv .npz .anim .glb .json); - is CSV on stdout")
+    p.add_argument("--movie", metavar="OUT.mp4", help="also render the curves on --rig as a movie (.mp4, with the "
+                                                       "--audio recording's sound; or .gif)")
     p.add_argument("--json", action="store_true", help="print a JSON summary (not with --out -)")
     p.set_defaults(func=_cmd_synth)
 
@@ -135,14 +137,6 @@ def _corpus_rig(corpus, rig: str | None):
     return None
 
 
-def _check_out_folder(out: str) -> None:
-    """Long work writes at the end: refuse an output whose folder is missing before doing it."""
-    from crossmap.errors import FileAccessError
-
-    if out != "-" and not Path(out).resolve().parent.is_dir():
-        raise FileAccessError(out, "its folder does not exist")
-
-
 def _cmd_train(args) -> None:
     from dam.corpus import read_corpus
     from dam.errors import DamError
@@ -155,7 +149,7 @@ def _cmd_train(args) -> None:
         raise DamError("--degree, --max-modes and --params apply to --method dam")
     if Path(args.out).suffix.lower() != ".npz":
         raise DamError(f"--out {args.out}: a model file is .npz")
-    _check_out_folder(args.out)
+    check_out_folder(args.out)
     check_outputs([args.out], [("the corpus", args.corpus)], prog="dam")
     estimator = METHODS[method](**params)
     corpus = read_corpus(args.corpus, curves=args.curves, textgrid=args.textgrid)
@@ -192,12 +186,14 @@ def _cmd_synth(args) -> None:
         raise DamError("--text, --transcript and --lexicon go with --audio")
     if args.out == "-" and args.json:
         raise DamError("--json prints to stdout, where --out - writes the curves")
+    if args.movie is not None:
+        _check_movie(args.movie, args)
     rig = None if args.rig is None else load_character(args.rig)
     options = {} if args.out == "-" else curves_options(args.out, format=args.format, rig=rig, reduce=args.reduce,
                                                          time_unit=args.time_unit, node=args.node)
     if args.out == "-" and args.reduce is not None:
         raise DamError("--reduce applies to .anim .json .glb .gltf, not CSV on stdout")
-    _check_out_folder(args.out)
+    check_out_folder(args.out)
     check_outputs([args.out], [("the model", args.model), ("--textgrid", args.textgrid), ("--audio", args.audio),
                                ("--transcript", args.transcript), ("--lexicon", args.lexicon)], prog="dam")
     model = load_model(args.model)
@@ -225,8 +221,31 @@ def _cmd_synth(args) -> None:
     save(curves, args.out, **options)
     summary = {"out": str(args.out), "n_frames": curves.n_frames, "fps": curves.fps, "n_phones": len(alignment),
                "duration_s": round(alignment.end, 3), "controls": list(curves.controls)}
+    if args.movie is not None:
+        from crossmap.viz import animate
+
+        # the alignment, and so the curves, keep the recording's clock: its sound plays from curves.start
+        animate(rig, curves, args.movie, audio=args.audio, title=Path(args.audio or args.textgrid).name,
+                progress=not args.json)
+        summary["movie"] = str(args.movie)
     print(json.dumps(summary) if args.json else
           f"synthesized {len(alignment)} phones, {curves.n_frames} frames at {curves.fps:g} fps -> {args.out}")
+
+
+def _check_movie(movie: str, args) -> None:
+    """``--movie`` is checked before the alignment and the synthesis, which take the time."""
+    from crossmap.viz import MOVIE_SUFFIXES
+
+    from dam.errors import DamError
+
+    suffix = Path(movie).suffix.lower()
+    if args.rig is None:
+        raise DamError("--movie renders the curves on a character: give --rig")
+    if suffix not in MOVIE_SUFFIXES:
+        raise DamError(f"--movie {movie}: write {' or '.join(MOVIE_SUFFIXES)}, not {suffix or 'no suffix'!r}")
+    if suffix == ".gif" and args.audio is not None:
+        raise DamError(f"--movie {movie}: a .gif has no sound; write an .mp4 to hear --audio")
+    check_out_folder(movie)
 
 
 def _cmd_eval(args) -> None:
@@ -270,7 +289,7 @@ def _cmd_compare(args) -> None:
 
     params = _dam_params(args)
     if args.plot is not None:
-        _check_out_folder(args.plot)
+        check_out_folder(args.plot)
     corpus = read_corpus(args.corpus, curves=args.curves, textgrid=args.textgrid)
     rig = _corpus_rig(corpus, args.rig)
     train = corpus.pairs("train", progress=not args.quiet)

@@ -9,7 +9,7 @@ from dam.errors import DamError
 from dam.evaluate.compare import compare, cross_validate
 from dam.model.dam import DAM
 
-from fixtures import known_dam
+from fixtures import assert_picture, known_dam
 
 
 @pytest.fixture(scope="module")
@@ -54,7 +54,7 @@ def test_compare_trains_every_method_on_the_same_takes(corpus, tmp_path):
     assert d["methods"]["dam"]["per_control"]["x"]["nrmse"] < 0.1
     out = tmp_path / "fig4.png"
     c.plot(out, take=1, control="x")
-    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert_picture(out)
     with pytest.raises(DamError, match="control 'jawOpen' is not in the curves"):
         c.plot(tmp_path / "no.png")
     assert not (tmp_path / "no.png").exists()

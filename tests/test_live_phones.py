@@ -1,0 +1,56 @@
+"""Streaming phones (dam.live.phones): malformed chunks named, then the recognizer on the committed
+recording against the offline aligner (phones final once and never revised, the transcript's words heard)."""
+
+import numpy as np
+import pytest
+
+from dam.errors import DamError
+from dam.evaluate.metrics import phone_errors
+from dam.examples import recorded_sentence
+from dam.live.phones import ChunkError, RecognizedPhones, pcm_chunk
+from dam.live.session import file_chunks
+from dam.speech.aligner import Aligner
+
+WAV, TEXT = recorded_sentence()
+
+
+def test_bad_chunks_are_named():
+    with pytest.raises(ChunkError, match="3 bytes: 16-bit PCM needs an even byte count"):
+        pcm_chunk(b"abc")
+    with pytest.raises(ChunkError, match="NaN or infinite"):
+        pcm_chunk(np.array([0.0, np.nan]))
+    with pytest.raises(ChunkError, match=r"mono, got shape \(2, 2\)"):
+        pcm_chunk(np.zeros((2, 2)))
+    with pytest.raises(ChunkError, match="integers or floats, got <U1"):
+        pcm_chunk(np.array(["a"]))
+    assert pcm_chunk(np.array([0.5, -0.5])) == np.array([16384, -16384], "<i2").tobytes()
+    assert len(pcm_chunk(np.zeros(441), 44100)) == 2 * 160  # resampled to 16 kHz
+
+
+def test_a_transcript_without_words_is_an_error():
+    with pytest.raises(DamError, match="no words to follow"):
+        RecognizedPhones("[noise] ...")
+
+
+@pytest.fixture(scope="module")
+def dashwood_stream():
+    rp = RecognizedPhones(TEXT)
+    updates = [rp.feed(c) for c in file_chunks(WAV, 0.02)]
+    updates.append(rp.finish())
+    return rp, updates
+
+
+def test_recognized_phones_follow_the_transcript_and_are_never_revised(dashwood_stream):
+    rp, updates = dashwood_stream
+    final = [p for u in updates for p in u.final]
+    assert final == rp.final                           # reported once, never changed after
+    a = rp.alignment()                                 # contiguous from 0 to the end of the audio
+    assert a.phones[0].start == 0 and abs(a.end - 5.165) < 0.011
+    for u in updates[:-1]:
+        assert u.provisional and abs(u.provisional[-1].end - u.time) < 1e-9
+        assert abs(u.provisional[0].start - (u.final[-1].end if u.final else u.provisional[0].start)) < 1e-9
+    ref = Aligner().align(WAV, TEXT)
+    assert phone_errors(a.labels, ref.labels) / len(ref) <= 0.05
+    starts = np.abs(np.subtract.outer(a.starts, ref.starts)).min(axis=1)
+    assert np.median(starts) <= 0.015
+    assert rp.heard == list(ref.info.words)

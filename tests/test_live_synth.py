@@ -1,0 +1,100 @@
+"""Streaming DAM synthesis (dam.live.synth): bad arguments and updates, then streaming against
+offline synthesis: equal at unbounded lookahead, frames in order and once at the lookahead, early
+frames when dominance is narrow, the cost of a late recognizer."""
+
+import numpy as np
+import pytest
+
+from dam.errors import DamError
+from dam.live.phones import PhoneUpdate, ScriptedPhones
+from dam.live.synth import StreamingSynth
+from dam.phones.alignment import Alignment
+from dam.synthesis.synth import synthesize
+
+from fixtures import LIVE_LABELS, lip_model, random_alignment
+
+
+def collect(frames_list):
+    idx = np.concatenate([f.indices for f in frames_list])
+    return idx, np.concatenate([f.values for f in frames_list])
+
+
+def play(model, alignment, lookahead, step=0.01, reveal=0.0):
+    """Stream ``alignment`` by hand; returns (indices, values, audio time of each frame's emission)."""
+    source, synth = ScriptedPhones(alignment, reveal=reveal), StreamingSynth(model, lookahead=lookahead)
+    out, when = [], []
+    t = 0.0
+    while t < alignment.end - 1e-12:
+        t = min(t + step, alignment.end)
+        f = synth.push(source.advance(t))
+        out.append(f)
+        when += [t] * len(f)
+    for f in (synth.push(source.finish()), synth.finish()):
+        out.append(f)
+        when += [alignment.end] * len(f)
+    return (*collect(out), np.array(when))
+
+
+def test_bad_synthesis_arguments_and_updates():
+    m = lip_model()
+    with pytest.raises(DamError, match="lookahead must be >= 0 seconds"):
+        StreamingSynth(m, lookahead=-0.1)
+    with pytest.raises(DamError, match="fps must be a positive number"):
+        StreamingSynth(m, fps=0)
+    with pytest.raises(DamError, match="needs a DAM, got a str"):
+        StreamingSynth("model")
+    s = StreamingSynth(m)
+    s.push(PhoneUpdate(0.2, (Alignment([(0, 0.2, "AA")]).phones[0],)))
+    with pytest.raises(DamError, match="must move forward in time: 0.100s after 0.200s"):
+        s.push(PhoneUpdate(0.1))
+    with pytest.raises(DamError, match="final phone B starts at 0.300s, not where the last one ended"):
+        s.push(PhoneUpdate(0.4, (Alignment([(0.3, 0.4, "B")]).phones[0],)))
+    with pytest.raises(DamError, match="reveal must be >= 0"):
+        ScriptedPhones(Alignment([(0, 1, "SIL")]), reveal=-1)
+
+
+@pytest.mark.parametrize("n_modes", [None, [1, 2, 3] * 13 + [2]])
+def test_unbounded_lookahead_is_offline_synthesis(n_modes):
+    m = lip_model(1, n_modes=n_modes)
+    a = random_alignment(LIVE_LABELS, np.random.default_rng(2))
+    idx, values, _ = play(m, a, lookahead=1e9, step=0.013)
+    offline = synthesize(m, a).values
+    assert (idx == np.arange(len(offline))).all()     # every frame once, in order
+    np.testing.assert_allclose(values, offline, rtol=0, atol=1e-12)
+
+
+def test_frames_leave_at_the_lookahead_in_order_and_once():
+    m = lip_model(3)
+    a = random_alignment(LIVE_LABELS, np.random.default_rng(4))
+    for L in (0.0, 0.05, 0.12):
+        idx, values, when = play(m, a, lookahead=L, step=0.01)
+        t = idx / m.fps
+        assert (idx == np.arange(len(idx))).all() and len(idx) == int(np.floor(a.end * m.fps + 1e-9)) + 1
+        wait = when - t
+        body = when < a.end                           # frames let out at the end of the stream wait less
+        assert (wait[body] >= L - 1e-9).all() and (wait[body] <= L + 0.01 + 1e-9).all()
+    # a frame, once out, is what it was: shorter lookahead changes values, never the frames already sent
+    assert not np.allclose(values, synthesize(m, a).values)
+
+
+def test_narrow_dominance_lets_frames_out_before_the_lookahead():
+    """When no phone still to come can reach a frame, it leaves as soon as its phones are final,
+    and it is exactly the offline frame."""
+    m = lip_model(5)
+    m.sigma[:] = 0.05                                  # exp(-0.25 / (0.0025 + 1e-4)) < 1e-6
+    a = random_alignment(LIVE_LABELS, np.random.default_rng(6))
+    idx, values, when = play(m, a, lookahead=10.0)
+    np.testing.assert_allclose(values, synthesize(m, a).values, atol=1e-12)
+    early = when < a.end
+    assert early.mean() > 0.5 and (when[early] - idx[early] / m.fps < 0.5).all()
+
+
+def test_streaming_costs_little_on_a_delayed_recognizer():
+    """A 30 ms late recognizer at 100 ms lookahead stays near offline synthesis (random DAM)."""
+    m = lip_model(7)
+    a = random_alignment(LIVE_LABELS * 3, np.random.default_rng(8))
+    offline = synthesize(m, a).values
+    _, late, _ = play(m, a, lookahead=0.1, reveal=0.03)
+    _, none, _ = play(m, a, lookahead=0.0)
+    err = lambda v: np.sqrt(((v - offline) ** 2).mean()) / offline.std()  # noqa: E731
+    assert err(late) < 0.5 * err(none) and err(late) < 0.3
