@@ -78,6 +78,17 @@ def test_everything_the_page_links_to_is_there(demo):
         assert_picture(png)
     assert json.loads((out / "summary.json").read_text())["page"] == summary["page"]
     assert set(summary["comparison"]["methods"]) == {"dam", "dam_modes", "cohen_massaro", "mmm"}
+
+
+def test_the_table_says_how_every_row_was_trained(demo):
+    """Like with like: each row names its training takes and settings, and where Cohen-Massaro
+    learned from fewer takes than the others (TINY's cm_takes) the text says so."""
+    out, summary = demo
+    html = Path(summary["page"]).read_text()
+    assert "<th>trained on</th>" in html
+    assert "5 takes; max_modes=1, max_iter=8" in html and "5 takes; its default parameters" in html
+    assert "2 takes; max_nfev=5" in html and "from the first 2 of the 5 training takes only" in html
+    assert summary["cohen_massaro"] == {"train_takes": 2, "max_nfev": 5}
     assert 0 < summary["retarget_rmse"]["test"] < 0.2
     assert not list(out.rglob("*.tmp"))
 

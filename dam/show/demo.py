@@ -5,10 +5,10 @@
 2. **Retarget** every take's capture onto the character by the trained route (the most accurate
    of the three): fitted on the training takes' captures and true curves, applied to every take;
    its error against the truth is reported per split.
-3. **Train** DAM (the cross-validated parameters; and DESIGN.md's defaults, whose modes are
-   pictured), Cohen–Massaro and MMM on the *retargeted* curves of the training takes
-   (Cohen–Massaro on fewer takes and evaluations: its nonlinear fit is the slow one), and score
-   them against the true curves of the test takes.
+3. **Train** DAM (the cross-validated parameters; and the defaults with up to three modes per
+   phone, whose modes are pictured), Cohen–Massaro and MMM on the *retargeted* curves of the same
+   training takes, and score them against the true curves of the test takes; the table says how
+   each row was trained.
 4. **Synthesize** two held-out sentences with DAM: a test take from its TextGrid, and the
    project's recorded sentence (:func:`dam.examples.recorded_sentence`) aligned by ``dam.speech.aligner``;
    each is exported as ``.anim``, animated ``.glb`` and ``.csv``. The recorded one also plays on
@@ -40,8 +40,10 @@ from dam.errors import DamError
 
 __all__ = ["run_demo", "MODES_DAM", "CORPUS_SETTINGS"]
 
-#: The DAM whose modes the demo pictures (and scores beside the selected one): DESIGN.md's defaults.
-MODES_DAM: dict = {}
+#: The DAM whose modes the demo pictures (and scores beside the selected one): the defaults with up
+#: to DESIGN.md's three modes per phone, which its refitted cross-validation keeps only where they
+#: lower the held-out error.
+MODES_DAM: dict = {"max_modes": 3}
 #: What a corpus must have been made with to be reused (besides its number of takes).
 CORPUS_SETTINGS = {"seed": 0, "character": "tilly", "actor": "actor", "fps": 60.0, "label_swaps": 0.0}
 _LIPS = ("jawOpen", "mouthClose", "mouthPucker", "mouthFunnel")
@@ -129,8 +131,8 @@ def _driven(rig, controls):
 
 
 @one_blas_thread
-def run_demo(out, *, corpus=None, takes: int = 100, progress: bool = True, cm_takes: int = 20,
-             cm_max_nfev: int = 30, dam_params: dict | None = None, modes_params: dict | None = None,
+def run_demo(out, *, corpus=None, takes: int = 100, progress: bool = True, cm_takes: int | None = None,
+             cm_max_nfev: int | None = None, dam_params: dict | None = None, modes_params: dict | None = None,
              audio=None, transcript: str | None = None, movie_seconds: float = 5.0,
              movie_size: tuple[int, int] = (640, 480), panel: tuple[int, int] = (560, 440),
              viewer_js=None) -> dict:
@@ -143,8 +145,10 @@ def run_demo(out, *, corpus=None, takes: int = 100, progress: bool = True, cm_ta
         A given folder that exists is used as it is.
     takes : takes of a corpus it makes (80% train, 20% test)
     progress : a line per stage and progress bars on stderr
-    cm_takes : training takes for Cohen–Massaro (its fit is the slow one), the first of the split
-    cm_max_nfev : function evaluations per control for Cohen–Massaro's least squares
+    cm_takes : training takes for Cohen–Massaro, the first of the split (default: all of them, as
+        every other method; fewer make a quicker demo whose table says so)
+    cm_max_nfev : function evaluations per control for Cohen–Massaro's least squares (default:
+        :class:`~dam.baselines.cohen_massaro.CohenMassaro`'s)
     dam_params : parameters of the DAM that synthesizes (default :data:`dam.model.dam.CV_SELECTED`)
     modes_params : parameters of the DAM whose modes are pictured (default :data:`MODES_DAM`)
     audio, transcript : the recorded sentence (default the dashwood fixture and its ``.txt``)
@@ -182,7 +186,7 @@ def run_demo(out, *, corpus=None, takes: int = 100, progress: bool = True, cm_ta
     out = Path(out)
     if int(takes) != takes or takes < 5:
         raise DamError(f"takes must be an integer >= 5 (a test split needs one), got {takes!r}")
-    if not (int(cm_takes) == cm_takes and cm_takes >= 1):
+    if cm_takes is not None and not (int(cm_takes) == cm_takes and cm_takes >= 1):
         raise DamError(f"cm_takes must be a positive integer, got {cm_takes!r}")
     if audio is None:
         audio, transcript = recorded_sentence()
@@ -238,8 +242,10 @@ def run_demo(out, *, corpus=None, takes: int = 100, progress: bool = True, cm_ta
                            f"test {retarget['test']:.4f}")
 
     # 3. train and compare
+    cm_takes = len(train) if cm_takes is None else min(int(cm_takes), len(train))
+    cm_params = {} if cm_max_nfev is None else {"max_nfev": int(cm_max_nfev)}
     stage(f"training two DAMs and MMM on {len(train)} retargeted takes, Cohen-Massaro on "
-          f"{min(cm_takes, len(train))}; scoring on {len(test)} held-out takes")
+          f"{cm_takes}; scoring on {len(test)} held-out takes")
     train_pairs = [(alignment[t.id], results[t.id].curves.select(rig.controls)) for t in train]
     test_pairs = [(alignment[t.id], truth[t.id]) for t in test]
     params = CV_SELECTED if dam_params is None else dict(dam_params)
@@ -248,8 +254,8 @@ def run_demo(out, *, corpus=None, takes: int = 100, progress: bool = True, cm_ta
         warnings.simplefilter("ignore")       # unseen-phone and convergence notes: the table says how it went
         main = compare(train_pairs, test_pairs, methods={"dam": DAM(**params), "dam_modes": DAM(**modes_params),
                                                          "mmm": MMM()}, rig=rig, progress=progress)
-        cm = compare(train_pairs[:cm_takes], test_pairs, methods={"cohen_massaro": CohenMassaro(
-            max_nfev=cm_max_nfev)}, rig=rig, progress=progress)
+        cm = compare(train_pairs[:cm_takes], test_pairs, methods={"cohen_massaro": CohenMassaro(**cm_params)},
+                     rig=rig, progress=progress)
     comparison = _merge(main, cm)
     dam = comparison.estimators["dam"]
     for name, est in comparison.estimators.items():
@@ -310,12 +316,12 @@ def run_demo(out, *, corpus=None, takes: int = 100, progress: bool = True, cm_ta
     facts = dict(corpus=_rel(out, corpus_dir / "manifest.json"), n_markers=len(results[held.id].labels),
                  character=character, n_controls=rig.n_controls, retarget=retarget, unsolved=unsolved,
                  held=held.id, phone=phone, transcript=transcript, audio=audio.name, n_train=len(train),
-                 n_test=len(test), cm_takes=min(cm_takes, len(train)), cm_max_nfev=cm_max_nfev, params=params,
+                 n_test=len(test), cm_takes=cm_takes, cm_params=cm_params, params=params,
                  modes_params=modes_params, face=ICT_NAME)
     page = _write_page(out, comparison, files, facts, viewer_js)
     summary = {"page": str(page), "corpus": str(corpus_dir), "corpus_reused": how == "reused",
                "retarget_rmse": retarget, "comparison": comparison.as_dict(),
-               "cohen_massaro": {"train_takes": min(cm_takes, len(train)), "max_nfev": cm_max_nfev},
+               "cohen_massaro": {"train_takes": cm_takes, **cm_params},
                "dam_params": params, "modes_dam_params": modes_params, "modes_phone": phone,
                "files": {k: {s: str(p) for s, p in v.items()} for k, v in files.items()},
                "seconds": stage.seconds}
@@ -330,7 +336,7 @@ def _rel(out: Path, path: Path) -> str:
 
 
 def _params(params: dict) -> str:
-    return ", ".join(f"{k}={v}" for k, v in params.items()) or "the design's default parameters"
+    return ", ".join(f"{k}={v}" for k, v in params.items()) or "its default parameters"
 
 
 def _write_page(out: Path, comparison, files: dict, f: dict, viewer_js) -> Path:
@@ -341,10 +347,14 @@ def _write_page(out: Path, comparison, files: dict, f: dict, viewer_js) -> Path:
     titles = {**_TITLES, "dam_modes": "DAM (defaults, modes)"}
 
     scores = {m: s.mean() for m, s in comparison.scores.items()}
+    # how each row was trained, so the table compares like with like or says where it does not
+    settings = {"dam": _params(f["params"]), "dam_modes": _params(f["modes_params"]), "mmm": _params({}),
+                "cohen_massaro": _params(f["cm_params"])}
+    trained = {m: f"{f['cm_takes'] if m == 'cohen_massaro' else f['n_train']} takes; {settings.get(m, '')}"
+               for m in scores}
     rows = [[titles.get(m, m), s["nrmse"], s["correlation"], s["peak_error"],
              "-" if s["closure_rate"] is None else f"{100 * s['closure_rate']:.1f}%",
-             round(comparison.fit_seconds[m], 1), f["cm_takes"] if m == "cohen_massaro" else f["n_train"]]
-            for m, s in scores.items()]
+             round(comparison.fit_seconds[m], 1), trained[m]] for m, s in scores.items()]
     if comparison.truth.closure_rate is not None:
         rows.append(["(truth)", "", "", "", f"{100 * comparison.truth.closure_rate:.1f}%", "", ""])
     best = min(scores, key=lambda m: scores[m]["nrmse"])
@@ -407,13 +417,14 @@ def _write_page(out: Path, comparison, files: dict, f: dict, viewer_js) -> Path:
                 "at every instant how much each phone decides the control; the curve is the blend of the "
                 "phones' animemes with those weights, which is coarticulation.", images=["pictures/dominance.png"]),
         Section("3. DAM against Cohen-Massaro and MMM",
-                f"All the methods learn from the same retargeted training curves (Cohen-Massaro from the "
-                f"first {f['cm_takes']} training takes only, with at most {f['cm_max_nfev']} function "
-                f"evaluations per control: its nonlinear fit is the slow one, and the demo keeps it "
-                f"affordable), and are scored against the true curves of the {f['n_test']} held-out takes: "
+                f"All the methods learn from the same retargeted training curves"
+                + (f" (Cohen-Massaro from the first {f['cm_takes']} of the {f['n_train']} training takes "
+                   "only)" if f["cm_takes"] < f["n_train"] else "")
+                + f", each as the table's last column says, and are scored against the true curves of the "
+                f"{f['n_test']} held-out takes: "
                 f"NRMSE and peak error (lower is better), correlation (higher is better), and how often the "
                 f"lips close on bilabials (M, B, P). Fit time is CPU seconds.\n\n{verdict}",
-                table=(["method", "NRMSE", "corr", "peak err", "closure", "fit s", "train takes"], rows),
+                table=(["method", "NRMSE", "corr", "peak err", "closure", "fit s", "trained on"], rows),
                 images=["pictures/figure4.png", "pictures/figure4_mouthClose.png"]),
         Section("4. Files", "The synthesized curves, in the formats the tools read: Maya .anim (blendShape "
                 "weight curves), the animated glTF .glb, CSV (time and one column per control), and the "
