@@ -19,18 +19,16 @@ from numbers import Integral, Real
 import numpy as np
 from sklearn.base import BaseEstimator
 from sklearn.utils._param_validation import Interval
-from sklearn.utils.validation import check_is_fitted
 
 from crossmap.core.curves import Curves
 from crossmap.validation import check_params
 
-from dam.baselines.common import check_array, phone_stats
-from dam.checks import check_pairs, one_blas_thread, training_range
+from dam.baselines.common import check_array, learn_header, phone_stats, predict_request
+from dam.checks import check_pairs, one_blas_thread
 from dam.errors import DamError
 from dam.model import dominance as dm
 from dam.model.file import header, register_model
 from dam.model.stack import stack_takes
-from dam.synthesis.request import request
 
 __all__ = ["CohenMassaro", "cohen_massaro_curves"]
 
@@ -186,8 +184,7 @@ class CohenMassaro(BaseEstimator):
             params.append(x)
             errors.append(np.sqrt(sse / len(stack.times)))
         P = np.array(params)                                              # (K, 4L+1)
-        self.controls_, self.phones_, self.counts_, self.fps_ = tuple(curves[0].controls), phones, counts, curves[0].fps
-        self.training_range_ = training_range(curves, self.controls_)
+        learn_header(self, curves, phones, counts)
         self.exponent_ = np.exp(P[:, -1])
         self.target_, self.log_alpha_ = P[:, :L].T.copy(), P[:, L:2 * L].T.copy()
         self.log_theta_ant_ = -(P[:, 2 * L:3 * L] * self.exponent_[:, None]).T.copy()   # θ = τ₀^(−c)
@@ -197,10 +194,7 @@ class CohenMassaro(BaseEstimator):
 
     def predict(self, alignment, fps: float | None = None, *, rig=None, ranges=None) -> Curves:
         """Curves for ``alignment`` at ``fps`` (default: training fps), clipped to ``rig``/``ranges`` if given."""
-        check_is_fitted(self)
-        req = request(alignment, fps, trained_fps=self.fps_, controls=self.controls_, phones=self.phones_,
-                      counts=self.counts_, rig=rig, ranges=ranges,
-                      trained_range=getattr(self, "training_range_", None))
+        req = predict_request(self, alignment, fps, rig=rig, ranges=ranges)
         idx, s, d = req.phones, req.alignment.starts, req.alignment.durations
         values = np.column_stack([
             cohen_massaro_curves(req.times, s, d, self.target_[idx, k], self.log_alpha_[idx, k],

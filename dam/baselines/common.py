@@ -4,10 +4,27 @@ from __future__ import annotations
 
 import numpy as np
 
-from dam.checks import frame_phones
-from dam.errors import DamError
+from sklearn.utils.validation import check_is_fitted
 
-__all__ = ["phone_stats", "training_phones", "check_array"]
+from dam.checks import frame_phones, training_range
+from dam.errors import DamError
+from dam.synthesis.request import Request, request
+
+__all__ = ["phone_stats", "training_phones", "check_array", "learn_header", "predict_request"]
+
+
+def learn_header(est, curves, phones, counts) -> None:
+    """Set what every baseline learns beside its parameters: ``controls_``, ``phones_``,
+    ``counts_``, ``fps_`` and ``training_range_`` (what its synthesis stays inside)."""
+    est.controls_, est.phones_, est.counts_, est.fps_ = tuple(curves[0].controls), phones, counts, curves[0].fps
+    est.training_range_ = training_range(curves, est.controls_)
+
+
+def predict_request(est, alignment, fps, *, rig, ranges) -> Request:
+    """The fitted baseline ``est``'s prediction set-up for ``alignment`` (:func:`request`)."""
+    check_is_fitted(est)
+    return request(alignment, fps, trained_fps=est.fps_, controls=est.controls_, phones=est.phones_,
+                   counts=est.counts_, rig=rig, ranges=ranges, trained_range=getattr(est, "training_range_", None))
 
 
 def phone_stats(alignments, curves, phones):

@@ -19,17 +19,15 @@ from numbers import Integral, Real
 import numpy as np
 from sklearn.base import BaseEstimator
 from sklearn.utils._param_validation import Interval
-from sklearn.utils.validation import check_is_fitted
 
 from crossmap.core.curves import Curves
 from crossmap.maths.smoothing import difference_gram
 from crossmap.validation import check_params
 
-from dam.baselines.common import check_array, phone_stats, training_phones
-from dam.checks import check_pairs, frame_phones, one_blas_thread, training_range
+from dam.baselines.common import check_array, learn_header, phone_stats, predict_request, training_phones
+from dam.checks import check_pairs, frame_phones, one_blas_thread
 from dam.errors import DamError
 from dam.model.file import header, register_model
-from dam.synthesis.request import request
 
 __all__ = ["MMM", "mmm_curves"]
 
@@ -197,18 +195,14 @@ class MMM(BaseEstimator):
         if self.refine:
             G, b, _ = self._statistics(alignments, curves, index, mean0, var, lam, mean_dur, np.zeros(n, np.int64), 1)
             mean = np.column_stack([self._refined(G[0, k], b[0, k], mean0[:, k]) for k in range(K)])
-        self.controls_, self.phones_, self.counts_, self.fps_ = tuple(curves[0].controls), phones, counts, curves[0].fps
-        self.training_range_ = training_range(curves, self.controls_)
+        learn_header(self, curves, phones, counts)
         self.mean_, self.var_, self.lambda_, self.mean_duration_ = mean, var, lam, mean_dur
         self.validation_error_ = errors
         return self
 
     def predict(self, alignment, fps: float | None = None, *, rig=None, ranges=None) -> Curves:
         """Curves for ``alignment`` at ``fps`` (default: training fps), clipped to ``rig``/``ranges`` if given."""
-        check_is_fitted(self)
-        req = request(alignment, fps, trained_fps=self.fps_, controls=self.controls_, phones=self.phones_,
-                      counts=self.counts_, rig=rig, ranges=ranges,
-                      trained_range=getattr(self, "training_range_", None))
+        req = predict_request(self, alignment, fps, rig=rig, ranges=ranges)
         own = frame_phones(req.times, req.alignment.starts)
         values = self._synth(req.fps, req.phones[own], req.alignment.durations[own], self.mean_, self.var_,
                              self.lambda_, self.mean_duration_)

@@ -29,17 +29,15 @@ from numbers import Real
 import numpy as np
 from sklearn.base import BaseEstimator
 from sklearn.utils._param_validation import Interval, StrOptions
-from sklearn.utils.validation import check_is_fitted
 
 from crossmap.core.curves import Curves
 from crossmap.validation import check_params
 
-from dam.baselines.common import check_array, training_phones
+from dam.baselines.common import check_array, learn_header, predict_request, training_phones
 from dam.checks import check_pairs, frame_phones
 from dam.errors import DamError
 from dam.model.file import header, register_model
 from dam.phones.arpabet import VISEME_CLASS
-from dam.synthesis.request import request
 
 __all__ = ["PhoneMean", "WEIGHTINGS", "occurrence_frames", "phone_means"]
 
@@ -139,14 +137,12 @@ class PhoneMean(BaseEstimator):
         phones = training_phones(alignments)
         self.mean_, self.counts_, self.frames_ = phone_means(alignments, curves, phones, weighting=self.weighting,
                                                              prior=float(self.prior))
-        self.controls_, self.phones_, self.fps_ = tuple(curves[0].controls), phones, curves[0].fps
+        learn_header(self, curves, phones, self.counts_)
         return self
 
     def predict(self, alignment, fps: float | None = None, *, rig=None, ranges=None) -> Curves:
         """Curves for ``alignment`` at ``fps`` (default: training fps), clipped to ``rig``/``ranges`` if given."""
-        check_is_fitted(self)
-        req = request(alignment, fps, trained_fps=self.fps_, controls=self.controls_, phones=self.phones_,
-                      counts=self.counts_, rig=rig, ranges=ranges)
+        req = predict_request(self, alignment, fps, rig=rig, ranges=ranges)
         values = self.mean_[req.phones[frame_phones(req.times, req.alignment.starts)]].copy()
         return req.curves(values, self.controls_)
 
