@@ -69,7 +69,8 @@ def gram_blocks(g: int):
 
 
 @njit(cache=True)
-def concatenate_frames(indptr, label_of, unit_of, u, dist, near, inv_t, per_degree, clamp, log_cutoff, delta):
+def concatenate_frames(indptr, label_of, unit_of, u, dist, near, inv_t, log_mag, per_degree, clamp, log_cutoff,
+                       delta):
     """``C*`` of every frame and control: the fused loop of :func:`dam.model.dominance.concatenation`.
 
     A frame's entries ``indptr[i]:indptr[i+1]`` are the phones it sees; an entry whose dominance is
@@ -78,7 +79,8 @@ def concatenate_frames(indptr, label_of, unit_of, u, dist, near, inv_t, per_degr
     cut-off). Weights are relative to the strongest phone, so δ is too (as the module docstring of
     :mod:`dam.model.dominance` says).
 
-    inv_t : (n_labels, n_controls) ``1 / (σ² + ε)``; per_degree : (n_units, M+1, n_controls)
+    inv_t : (n_labels, n_controls) ``1 / (σ² + ε)``; log_mag : (n_labels, n_controls) ``log α``;
+    per_degree : (n_units, M+1, n_controls)
     """
     n, K, M1 = len(indptr) - 1, inv_t.shape[1], per_degree.shape[1]
     out = np.empty((n, K))
@@ -90,7 +92,7 @@ def concatenate_frames(indptr, label_of, unit_of, u, dist, near, inv_t, per_degr
         for e in range(e0, e1):
             l, de, ne = label_of[e], dist[e], near[e]
             for k in range(K):
-                v = -inv_t[l, k] * de
+                v = log_mag[l, k] - inv_t[l, k] * de
                 if v < log_cutoff and not ne:
                     v -= 1e30
                 logd[e - e0, k] = v

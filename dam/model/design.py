@@ -5,7 +5,8 @@ dominance widths.
 With σ and the modes fixed, the normalized dominances ``D̃_{j,k}(i)`` at every training frame are
 constants, so ``C*_k = X a`` (:func:`design_matrix`), solved by :func:`normal_equations` and
 :func:`solve_normal` (by EM and by the shrinkage's cross-validation, :mod:`dam.model.selection`);
-with ``a`` fixed, the Gauss–Newton step on ``log σ`` needs ``∂C*/∂log σ`` (:func:`sigma_jacobian`).
+with ``a`` fixed, the Gauss–Newton step on ``log σ`` needs ``∂C*/∂log σ`` (:func:`sigma_jacobian`), and
+on the log-magnitudes ``∂C*/∂log α`` (:func:`magnitude_jacobian`).
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ import numpy as np
 
 from dam.model.dominance import CLAMP, EPS, Dominance, animeme_powers
 
-__all__ = ["design_matrix", "normal_equations", "solve_normal", "sigma_jacobian"]
+__all__ = ["design_matrix", "normal_equations", "solve_normal", "sigma_jacobian", "magnitude_jacobian"]
 
 
 def design_matrix(dom: Dominance, units, n_units: int, degree: int, *, control: int = 0, clamp: float = CLAMP):
@@ -116,9 +117,23 @@ def sigma_jacobian(dom: Dominance, values, fit, sigma, labels, n_labels: int, *,
     -------
     J : (n_frames, n_labels) float64, dense (a phone set has a few dozen labels)
     """
-    rows, cols = dom.pattern.rows, dom.pattern.cols
     s2 = np.asarray(sigma, dtype=np.float64) ** 2
-    g = dom.dist * (2.0 * s2 / (s2 + eps) ** 2)[cols]
-    vals = dom.normalized[control] * g * (values - fit[rows])
+    g = dom.dist * (2.0 * s2 / (s2 + eps) ** 2)[dom.pattern.cols]
+    return _per_label(dom, g * (values - fit[dom.pattern.rows]), labels, n_labels, control)
+
+
+def magnitude_jacobian(dom: Dominance, values, fit, labels, n_labels: int, *, control: int = 0) -> np.ndarray:
+    """Jacobian of ``C*_k`` with respect to the log-magnitudes ``log α_{p,k}`` of one control
+    (``D_ij = α_{p_j} exp(−|t_ij − c|^e / (σ² + ε))``): :func:`sigma_jacobian` with ``g_ij = 1``,
+    ``∂C_i/∂log α_p = Σ_{j: p_j = p} D̃_ij (A_ij − C_i)``. Its rows sum to 0 where δ is negligible:
+    a common shift of every ``log α`` changes nothing. Parameters and result as :func:`sigma_jacobian`'s.
+    """
+    return _per_label(dom, values - fit[dom.pattern.rows], labels, n_labels, control)
+
+
+def _per_label(dom: Dominance, per_entry, labels, n_labels: int, control: int) -> np.ndarray:
+    """(n_frames, n_labels): ``Σ_{j: p_j = p} D̃_ij x_ij`` of the entries ``x (nnz,)``."""
+    rows, cols = dom.pattern.rows, dom.pattern.cols
     flat = rows * n_labels + np.asarray(labels)[cols]
-    return np.bincount(flat, vals, minlength=dom.pattern.n_frames * n_labels).reshape(-1, n_labels)
+    return np.bincount(flat, dom.normalized[control] * per_entry,
+                       minlength=dom.pattern.n_frames * n_labels).reshape(-1, n_labels)

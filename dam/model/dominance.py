@@ -4,7 +4,8 @@ Pinned formulas (DESIGN.md section 4), for phone occurrence ``j`` with start ``s
 ``d_j``, local time ``t_j = (t - s_j)/d_j`` and control ``k``:
 
 - animeme ``A(u) = Σ_m a_m u^m`` with ``u`` clamped to ``[-U, 1 + U]``;
-- dominance ``D_{j,k}(t) = exp(-|t_j - c|^e / (σ_{p_j,k}² + ε))``;
+- dominance ``D_{j,k}(t) = exp(-|t_j - c|^e / (σ_{p_j,k}² + ε))``, times a magnitude ``α_{p_j,k}``
+  where given (``log_magnitude``, Cohen–Massaro's α; 1 in DESIGN.md);
 - normalized concatenation ``C*_k(t) = Σ_j D_{j,k} A_{j,k}(t_j) / (Σ_j D_{j,k} + δ)``.
 
 A frame sees the phones whose dominance there is at least ``cutoff`` (1e-6), plus the phone it
@@ -103,13 +104,15 @@ def joint_derivatives(coef, *, clamp: float = CLAMP):
     return start, end
 
 
-def reach_radius(sigma, *, eps: float = EPS, exponent: float = EXPONENT, cutoff: float = CUTOFF) -> np.ndarray:
+def reach_radius(sigma, *, eps: float = EPS, exponent: float = EXPONENT, cutoff: float = CUTOFF,
+                 log_magnitude=0.0) -> np.ndarray:
     """Local-time radius ``r`` with ``D >= cutoff`` exactly where ``|t_j - c| <= r``.
 
-    ``exp(-r^e / (σ² + ε)) = cutoff``  ->  ``r = (-log(cutoff) (σ² + ε))^(1/e)``.
+    ``α exp(-r^e / (σ² + ε)) = cutoff``  ->  ``r = ((log α - log(cutoff)) (σ² + ε))^(1/e)``.
     """
     sigma = np.asarray(sigma, dtype=np.float64)
-    return (-log(cutoff) * (sigma * sigma + eps)) ** (1.0 / exponent)
+    base = np.maximum(np.asarray(log_magnitude, dtype=np.float64) - log(cutoff), 0.0)
+    return (base * (sigma * sigma + eps)) ** (1.0 / exponent)
 
 
 def phone_extents(starts, durations, radius, *, radius_after=None, centre: float = CENTRE, first=None,
@@ -262,12 +265,14 @@ class Dominance:
     dist: np.ndarray
 
 
-def _seen(times, starts, durations, sigma, *, eps, centre, exponent, cutoff, first, lo_edge, hi_edge):
+def _seen(times, starts, durations, sigma, *, eps, centre, exponent, cutoff, first, lo_edge, hi_edge,
+          log_magnitude=None):
     """The index work shared by every control: pattern, ``u``, ``|u − c|^e`` and the nearby flags."""
     t = np.asarray(times, dtype=np.float64)
     s = np.asarray(starts, dtype=np.float64)
     d = np.asarray(durations, dtype=np.float64)
-    r = reach_radius(np.max(sigma, axis=1), eps=eps, exponent=exponent, cutoff=cutoff)
+    lm = 0.0 if log_magnitude is None else log_magnitude
+    r = np.max(reach_radius(sigma, eps=eps, exponent=exponent, cutoff=cutoff, log_magnitude=lm), axis=1)
     pattern = frame_pattern(t, *phone_extents(s, d, r, centre=centre, first=first, lo_edge=lo_edge,
                                               hi_edge=hi_edge))
     u = (t[pattern.rows] - s[pattern.cols]) / d[pattern.cols]
@@ -276,7 +281,7 @@ def _seen(times, starts, durations, sigma, *, eps, centre, exponent, cutoff, fir
     return pattern, u, dist, nearby(pattern, t, s)
 
 
-def _log_values(inv_t, cols, rows, indptr, dist, near, cutoff: float, dtype):
+def _log_values(inv_t, cols, rows, indptr, dist, near, cutoff: float, dtype, log_magnitude=None):
     """(n_controls, nnz) log-dominances relative to each frame's strongest phone, and that strongest
     (n_controls, n_frames). Entries not seen are ``-inf``: those below the cut-off and not nearby,
     and those below the cut-off relative to the strongest (they change the normalized weights by
@@ -285,6 +290,8 @@ def _log_values(inv_t, cols, rows, indptr, dist, near, cutoff: float, dtype):
     lc = dtype(log(cutoff))
     logD = np.take(inv_t, cols, axis=1)
     logD *= -dist.astype(dtype)
+    if log_magnitude is not None:        # (n_controls, n_phones) log α
+        logD += np.take(log_magnitude.astype(dtype), cols, axis=1)
     unseen = logD < lc
     unseen &= ~near
     logD -= unseen * dtype(1e30)          # arithmetic, not a masked assignment: one fast pass
@@ -296,7 +303,7 @@ def _log_values(inv_t, cols, rows, indptr, dist, near, cutoff: float, dtype):
 
 def log_dominance(times, starts, durations, sigma, *, eps: float = EPS, centre: float = CENTRE,
                   exponent: float = EXPONENT, cutoff: float = CUTOFF, first=None, lo_edge=None, hi_edge=None,
-                  dtype=np.float64):
+                  dtype=np.float64, log_magnitude=None):
     """Log-dominances of the phones each frame sees (the module docstring says which).
 
     Parameters as :func:`dominance`. Returns ``(pattern, logD (n_controls, nnz), u (nnz,),
@@ -305,9 +312,11 @@ def log_dominance(times, starts, durations, sigma, *, eps: float = EPS, centre: 
     """
     sigma = np.asarray(sigma, dtype=np.float64)
     pattern, u, dist, near = _seen(times, starts, durations, sigma, eps=eps, centre=centre, exponent=exponent,
-                                   cutoff=cutoff, first=first, lo_edge=lo_edge, hi_edge=hi_edge)
+                                   cutoff=cutoff, first=first, lo_edge=lo_edge, hi_edge=hi_edge,
+                                   log_magnitude=log_magnitude)
     inv_t = np.ascontiguousarray((1.0 / (sigma * sigma + eps)).T, dtype=dtype)
-    logD, _ = _log_values(inv_t, pattern.cols, pattern.rows, pattern.indptr, dist, near, cutoff, dtype)
+    lm = None if log_magnitude is None else np.ascontiguousarray(np.asarray(log_magnitude, dtype=np.float64).T)
+    logD, _ = _log_values(inv_t, pattern.cols, pattern.rows, pattern.indptr, dist, near, cutoff, dtype, lm)
     keep = np.isfinite(logD).any(axis=0)
     if not keep.all():
         pattern, logD, u, dist = pattern.subset(keep), logD[:, keep], u[keep], dist[keep]
@@ -316,7 +325,7 @@ def log_dominance(times, starts, durations, sigma, *, eps: float = EPS, centre: 
 
 def dominance(times, starts, durations, sigma, *, eps: float = EPS, delta: float = DELTA, centre: float = CENTRE,
               exponent: float = EXPONENT, cutoff: float = CUTOFF, first=None, lo_edge=None, hi_edge=None,
-              dtype=np.float64) -> Dominance:
+              dtype=np.float64, log_magnitude=None) -> Dominance:
     """Normalized dominances of phones over frames.
 
     Parameters
@@ -324,6 +333,8 @@ def dominance(times, starts, durations, sigma, *, eps: float = EPS, delta: float
     times : (n_frames,) sorted seconds
     starts, durations : (n_phones,) s_j, d_j
     sigma : (n_phones, n_controls) σ of each occurrence's phone, per control
+    log_magnitude : (n_phones, n_controls), optional
+        ``log α`` of each occurrence's phone, per control (default 0: α = 1)
     eps, delta, centre, exponent, cutoff : float
         ε, δ, c, e and the cut-off of the module's formulas.
     first, lo_edge, hi_edge
@@ -336,14 +347,14 @@ def dominance(times, starts, durations, sigma, *, eps: float = EPS, delta: float
     """
     pattern, logD, u, dist = log_dominance(times, starts, durations, sigma, eps=eps, centre=centre,
                                            exponent=exponent, cutoff=cutoff, first=first, lo_edge=lo_edge,
-                                           hi_edge=hi_edge, dtype=dtype)
+                                           hi_edge=hi_edge, dtype=dtype, log_magnitude=log_magnitude)
     return Dominance(pattern, normalize(logD, pattern, delta, np.zeros((len(logD), pattern.n_frames), dtype)),
                      u, dist)
 
 
 def concatenation(times, starts, durations, sigma, coef, *, labels=None, units=None, eps: float = EPS,
                   delta: float = DELTA, centre: float = CENTRE, exponent: float = EXPONENT, cutoff: float = CUTOFF,
-                  clamp: float = CLAMP) -> np.ndarray:
+                  clamp: float = CLAMP, log_magnitude=None) -> np.ndarray:
     """``C*(t)`` of one sequence in one fused pass (synthesis): the sparse evaluation of
     :func:`concatenate_dense`, compiled (:func:`dam.model._kernels.concatenate_frames`), so no work
     array larger than a frame's phones is ever made.
@@ -356,6 +367,8 @@ def concatenation(times, starts, durations, sigma, coef, *, labels=None, units=N
     coef : (n_units, n_controls, M+1) animemes, row ``units[j]`` for occurrence ``j``
     labels, units : (n_phones,) int, optional
         Default: one row of ``sigma`` and ``coef`` per occurrence. Small tables keep the gathers in cache.
+    log_magnitude : (n_labels, n_controls), optional
+        ``log α``, rows as ``sigma``'s (default 0).
 
     Returns
     -------
@@ -366,14 +379,16 @@ def concatenation(times, starts, durations, sigma, coef, *, labels=None, units=N
     n_phones = len(starts)
     labels = np.arange(n_phones) if labels is None else np.asarray(labels)
     units = np.arange(n_phones) if units is None else np.asarray(units)
+    lm = np.zeros_like(sigma) if log_magnitude is None else np.asarray(log_magnitude, dtype=np.float64)
     pattern, u, dist, near = _seen(times, starts, durations, sigma[labels], eps=eps, centre=centre,
-                                   exponent=exponent, cutoff=cutoff, first=None, lo_edge=None, hi_edge=None)
+                                   exponent=exponent, cutoff=cutoff, first=None, lo_edge=None, hi_edge=None,
+                                   log_magnitude=lm[labels])
     from dam.model._kernels import concatenate_frames
 
     inv_t = 1.0 / (sigma * sigma + eps)                               # (n_labels, K)
     per_degree = np.ascontiguousarray(coef.transpose(0, 2, 1))       # (n_units, M+1, K)
     return concatenate_frames(pattern.indptr, labels[pattern.cols], units[pattern.cols], u, dist, near, inv_t,
-                              per_degree, float(clamp), log(cutoff), float(delta))
+                              np.ascontiguousarray(lm), per_degree, float(clamp), log(cutoff), float(delta))
 
 
 def _horner(u, coef, cols, clamp: float, dtype) -> np.ndarray:
@@ -410,7 +425,8 @@ def concatenate(dom: Dominance, values) -> np.ndarray:
 
 
 def concatenate_dense(times, starts, durations, sigma, coef, *, eps: float = EPS, delta: float = DELTA,
-                      centre: float = CENTRE, exponent: float = EXPONENT, clamp: float = CLAMP) -> np.ndarray:
+                      centre: float = CENTRE, exponent: float = EXPONENT, clamp: float = CLAMP,
+                      log_magnitude=None) -> np.ndarray:
     """The pinned formula evaluated literally on every (frame, phone) pair: the dense reference.
 
     Parameters
@@ -419,6 +435,7 @@ def concatenate_dense(times, starts, durations, sigma, coef, *, eps: float = EPS
     starts, durations : (n_phones,)
     sigma : (n_phones, n_controls)
     coef : (n_phones, n_controls, M+1) each occurrence's animeme coefficients
+    log_magnitude : (n_phones, n_controls), optional ``log α`` (default 0)
 
     Returns
     -------
@@ -426,6 +443,7 @@ def concatenate_dense(times, starts, durations, sigma, coef, *, eps: float = EPS
     """
     t = np.asarray(times, dtype=np.float64)[:, None]
     u = (t - starts) / durations                                      # (n_frames, n_phones)
-    D = np.exp(-np.abs(u - centre)[:, :, None] ** exponent / (sigma ** 2 + eps))
+    lm = 0.0 if log_magnitude is None else np.asarray(log_magnitude, dtype=np.float64)
+    D = np.exp(lm - np.abs(u - centre)[:, :, None] ** exponent / (sigma ** 2 + eps))
     A = animeme(u[:, :, None], coef[None], clamp=clamp)               # (n_frames, n_phones, K)
     return (D * A).sum(axis=1) / (D.sum(axis=1) + delta)

@@ -39,11 +39,13 @@ class Stack:
     frame_bounds: np.ndarray  # (n_takes + 1,) take b holds frames frame_bounds[b]:frame_bounds[b + 1]
     phone_bounds: np.ndarray  # (n_takes + 1,) and phones phone_bounds[b]:phone_bounds[b + 1]
 
-    def dominance(self, sigma, s: dict) -> dm.Dominance:
-        """Dominance of every occurrence with per-label widths ``sigma (n_labels, n)``."""
+    def dominance(self, sigma, s: dict, log_magnitude=None) -> dm.Dominance:
+        """Dominance of every occurrence with per-label widths ``sigma (n_labels, n)`` (and log-magnitudes,
+        the same shape, default 0)."""
+        lm = None if log_magnitude is None else log_magnitude[self.labels]
         return dm.dominance(self.times, self.starts, self.durations, sigma[self.labels], eps=s["eps"],
                             delta=s["delta"], centre=s["centre"], exponent=s["exponent"], cutoff=s["cutoff"],
-                            first=self.first, lo_edge=self.lo_edge, hi_edge=self.hi_edge)
+                            first=self.first, lo_edge=self.lo_edge, hi_edge=self.hi_edge, log_magnitude=lm)
 
 
 def stack_takes(alignments, curves, gap: float = 1.0) -> Stack:
