@@ -66,3 +66,63 @@ def test_concatenations_with_magnitudes_equal_the_dense_formula():
     plain = dm.concatenate_dense(t, s, d, sigma[labels], coef[labels])
     assert np.abs(plain - dense).max() > 1e-2
 
+
+# --- the estimator: bad input, recovery of a known DAM with magnitudes, model files ----------
+
+def _known_magnitudes(seed):
+    """Curves rendered by a DAM with known widths, animemes and log-magnitudes (centred per control)."""
+    from crossmap.core.curves import Curves
+
+    from fixtures import PHONES, known_dam
+
+    rng = np.random.default_rng(seed)
+    _, aligns, coef, sigma, _, _ = known_dam(rng, n_takes=10)
+    log_alpha = rng.normal(0.0, 0.7, sigma.shape)
+    log_alpha -= log_alpha.mean(axis=0)
+    curves = []
+    for a in aligns:
+        idx = np.array([PHONES.index(p) for p in a.labels])
+        t = np.arange(int(np.floor(a.end * 60.0)) + 1) / 60.0
+        dom = dm.dominance(t, a.starts, a.durations, sigma[idx], log_magnitude=log_alpha[idx])
+        curves.append(Curves(dm.concatenate(dom, dm.animeme_values(dom, coef[idx])), ["x", "y"], 60.0))
+    return aligns, curves, coef, sigma, log_alpha, PHONES
+
+
+def test_magnitude_must_be_a_bool():
+    from dam.errors import DamError
+    from dam.model.dam import DAM
+
+    aligns, curves, *_ = _known_magnitudes(3)
+    with pytest.raises(DamError, match="magnitude"):
+        DAM(magnitude="yes").fit(aligns, curves)
+
+
+def test_training_recovers_known_magnitudes_and_files_keep_them(tmp_path):
+    from dam.model.dam import DAM
+    from dam.model.file import load_model, save_model
+
+    aligns, curves, coef, sigma, log_alpha, phones = _known_magnitudes(11)
+    exact = dict(shrink_level=0.0, shrink_shape=0.0, sigma_prior=0.0, exponent=2.0, clamp=1.0, cutoff=1e-6)
+    est = DAM(magnitude=True, tol=1e-12, max_iter=400, **exact).fit(aligns, curves)
+    m = est.model_
+    order = [phones.index(p) for p in m.phones]
+    truth = log_alpha[order] - log_alpha[order].mean(axis=0)
+    assert m.training["relative_residual"] < 1e-6
+    np.testing.assert_allclose(np.log(m.magnitude).mean(axis=0), 0.0, atol=1e-9)     # anchored
+    np.testing.assert_allclose(np.log(m.magnitude), truth, atol=2e-2)
+    np.testing.assert_allclose(m.sigma, sigma[order], rtol=2e-2)
+    # without magnitudes the same data is fitted worse
+    plain = DAM(tol=1e-12, max_iter=400, **exact).fit(aligns, curves).model_
+    assert plain.training["relative_residual"] > 100 * m.training["relative_residual"]
+    # the file keeps them, and synthesis uses them
+    save_model(est, tmp_path / "m.npz")
+    with np.load(tmp_path / "m.npz") as z:
+        assert "magnitude" in z.files
+    back = load_model(tmp_path / "m.npz")
+    np.testing.assert_array_equal(back.model_.magnitude, m.magnitude)
+    np.testing.assert_array_equal(back.predict(aligns[0]).values, est.predict(aligns[0]).values)
+    # a file without them (every model before magnitudes) reads as α = 1
+    save_model(DAM(**exact, max_iter=5).fit(aligns[:3], curves[:3]), tmp_path / "old.npz")
+    with np.load(tmp_path / "old.npz") as z:
+        assert "magnitude" not in z.files
+    assert np.all(load_model(tmp_path / "old.npz").model_.magnitude == 1.0)

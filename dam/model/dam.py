@@ -79,6 +79,10 @@ class DAM(BaseEstimator):
         Weight of training frames in silence more than 0.1 s from speech.
     cv_folds : int >= 1
         Folds of the shrinkage's cross-validation.
+    magnitude : bool
+        Learn a dominance magnitude ``α_{p,k}`` per phone and control (Cohen–Massaro's; a phone can
+        then dominate its neighbours more than they dominate it), jointly with σ in the M-step, with
+        σ's prior toward ``α = 1``; False: DESIGN.md's dominance, every phone equally strong at its centre.
 
     DESIGN.md section 4's numbers are the starting points; four defaults differ, each measured on
     the virtual actor at 25 fps with 30 ms boundary error (benchmarks/RESULTS.md): one mode (modes
@@ -104,14 +108,14 @@ class DAM(BaseEstimator):
         "smoothing": [_POSITIVE], "backoff": [_POSITIVE], "n_samples": [_COUNT],
         "random_state": [Interval(Integral, 0, None, closed="left")], "shrink_level": [_NONNEGATIVE, None],
         "shrink_shape": [_NONNEGATIVE, None], "kappa": [_POSITIVE], "sigma_prior": [_NONNEGATIVE, None],
-        "silence_weight": [_NONNEGATIVE], "cv_folds": [_COUNT],
+        "silence_weight": [_NONNEGATIVE], "cv_folds": [_COUNT], "magnitude": ["boolean"],
     }
 
     def __init__(self, *, degree=3, max_modes=1, min_occurrences=10, eps=1e-4, delta=1e-12, centre=0.5,
                  exponent=1.0, clamp=0.0, cutoff=1e-3, w_c=1000.0, w_s=1.0, rho=1e-6, sigma_init=0.5,
                  sigma_min=0.05, sigma_max=3.0, tol=1e-4, max_iter=30, max_rounds=8, round_iter=3,
                  reassign_tol=0.025, smoothing=1.0, backoff=2.0, n_samples=5, random_state=0, shrink_level=None,
-                 shrink_shape=None, kappa=2.0, sigma_prior=None, silence_weight=1.0, cv_folds=5):
+                 shrink_shape=None, kappa=2.0, sigma_prior=None, silence_weight=1.0, cv_folds=5, magnitude=False):
         self.degree, self.max_modes, self.min_occurrences = degree, max_modes, min_occurrences
         self.eps, self.delta, self.centre, self.exponent = eps, delta, centre, exponent
         self.clamp, self.cutoff, self.w_c, self.w_s, self.rho = clamp, cutoff, w_c, w_s, rho
@@ -121,6 +125,7 @@ class DAM(BaseEstimator):
         self.smoothing, self.backoff, self.n_samples, self.random_state = smoothing, backoff, n_samples, random_state
         self.shrink_level, self.shrink_shape, self.kappa = shrink_level, shrink_shape, kappa
         self.sigma_prior, self.silence_weight, self.cv_folds = sigma_prior, silence_weight, cv_folds
+        self.magnitude = magnitude
 
     @one_blas_thread
     def fit(self, X, y, *, progress: bool = False) -> "DAM":
@@ -156,6 +161,8 @@ def _to_arrays(est: DAM):
             "settings": m.settings, "training": m.training}
     arrays = {"n_modes": m.n_modes, "coef": m.coef, "sigma": m.sigma, "context_cost": m.context_cost,
               "counts": m.counts}
+    if m.log_magnitude is not None:     # files without it are read as α = 1
+        arrays["magnitude"] = m.magnitude
     return meta, arrays
 
 
@@ -170,7 +177,8 @@ def _from_arrays(est: DAM, meta, a) -> DAM:
     settings = {**DAM().get_params(), **settings}
     est.model_ = DamModel(controls=header(meta, "controls"), phones=header(meta, "phones"), n_modes=a["n_modes"],
                           coef=a["coef"], sigma=a["sigma"], context_cost=a["context_cost"], counts=a["counts"],
-                          fps=header(meta, "fps"), settings=settings, training=meta.get("training", {}))
+                          fps=header(meta, "fps"), settings=settings, training=meta.get("training", {}),
+                          magnitude=a["magnitude"] if "magnitude" in a else None)
     est.controls_ = est.model_.controls
     return est
 
@@ -187,7 +195,7 @@ def _(est: DAM) -> dict:
     s = m.settings
     out = {"kind": "dam", "n_controls": len(m.controls), "n_phones": len(m.phones), "n_modes": m.n_units,
            "fps": m.fps, "degree": m.degree,
-           "dominance": {k: s[k] for k in ("exponent", "centre", "clamp", "sigma_prior", "cutoff")},
+           "dominance": {k: s[k] for k in ("exponent", "centre", "clamp", "sigma_prior", "cutoff", "magnitude")},
            "training": {k: m.training[k] for k in ("n_takes", "n_frames", "seconds") if k in m.training}}
     selection = m.training.get("selection")
     if selection:

@@ -106,10 +106,12 @@ def units_of(labels, modes, n_modes):
     return offset[labels] + modes, int(np.sum(n_modes))
 
 
-def mode_scores(stack, fits, values, modes, n_modes, coefs, log_sigmas, weights, s: dict) -> np.ndarray:
+def mode_scores(stack, fits, values, modes, n_modes, coefs, log_sigmas, weights, s: dict,
+                log_alphas=None) -> np.ndarray:
     """(n_phones, G): change of the weighted residual if occurrence ``j`` alone played mode ``g``
     (0 for its own mode, +inf for modes its phone lacks), over the frames it is seen in;
-    ``values (n_frames, n_controls)`` the training curves (gaps filled with the fit)."""
+    ``values (n_frames, n_controls)`` the training curves (gaps filled with the fit); ``log_alphas``
+    (K, n_labels) the dominance magnitudes, None for α = 1."""
     G = int(max(n_modes))
     offset = np.r_[0, np.cumsum(n_modes)[:-1]]
     valid = np.arange(G)[None, :] < np.asarray(n_modes)[:, None]
@@ -119,7 +121,7 @@ def mode_scores(stack, fits, values, modes, n_modes, coefs, log_sigmas, weights,
     for k in range(stack.values.shape[1]):
         if weights[k] == 0:
             continue
-        dom = stack.dominance(np.exp(log_sigmas[k])[:, None], s)
+        dom = stack.dominance(np.exp(log_sigmas[k])[:, None], s, None if log_alphas is None else log_alphas[k][:, None])
         cols, rows = dom.pattern.cols, dom.pattern.rows
         P = dm.animeme_powers(dom.u, s["degree"], clamp=s["clamp"])
         w = dom.normalized[0]

@@ -90,12 +90,12 @@ def cross_validate_penalties(G, b, cc, penalties) -> np.ndarray:
     return out
 
 
-def choose_shrinkage(stack, targets, sw, log_sigmas, levels, strength, s: dict, fps: float) -> list:
+def choose_shrinkage(stack, targets, sw, log_sigmas, levels, strength, s: dict, fps: float, log_alphas=None) -> list:
     """Per control, the (λ_l, λ_s) on :data:`SHRINK_GRID` with the lowest grouped cross-validated
     error at the current widths (:mod:`dam.model.selection`), by coordinate search (λ_s, then λ_l, then
     λ_s again, from ``strength``); writes them into ``strength (K, 2)`` and returns each control's
     choice and cross-validated RMSE (also unshrunk, and of the flat phone means: both strengths at
-    the grid's top)."""
+    the grid's top). ``log_alphas (K, n_labels)``: the dominance magnitudes, None for α = 1."""
     n_takes = len(stack.frame_bounds) - 1
     n_folds = min(s["cv_folds"], n_takes)
     if n_folds < 2:
@@ -105,7 +105,7 @@ def choose_shrinkage(stack, targets, sw, log_sigmas, levels, strength, s: dict, 
     top = SHRINK_GRID[-1]
     out = []
     for k in range(len(strength)):
-        dom = stack.dominance(np.exp(log_sigmas[k])[:, None], s)
+        dom = stack.dominance(np.exp(log_sigmas[k])[:, None], s, None if log_alphas is None else log_alphas[k][:, None])
         X = design_matrix(dom, stack.labels, len(stack.phones), deg, clamp=s["clamp"])
         X.data *= np.repeat(sw[:, k], np.diff(X.indptr))
         G, b, cc = fold_statistics(X, targets[:, k], stack.frame_bounds, folds, deg + 1)

@@ -20,7 +20,8 @@ Beyond DESIGN.md: the E-step's least squares is weighted per frame (0 at NaN gap
 masked, ``silence_weight`` in long silences: :func:`dam.model.shrinkage.frame_weights`) and
 penalized toward each phone's shrunk mean (:mod:`dam.model.shrinkage`), with strengths chosen per
 control by grouped cross-validation (:func:`dam.model.selection.choose_shrinkage`) when not given;
-the M-step's objective adds a log-normal prior on σ (:func:`_mstep`), whose strength (and whether
+the M-step's objective adds a log-normal prior on σ (:func:`_mstep`; with ``magnitude`` the M-step
+also learns each phone's log-magnitude ``log α``, with the same prior toward 0), whose strength (and whether
 modes pay for themselves) is chosen, when not given, by refitting folds of takes
 (:func:`dam.model.selection.choose_by_refits`).
 """
@@ -37,7 +38,7 @@ from crossmap.progress import track
 from dam.checks import check_pairs, frame_phones
 from dam.errors import DamError
 from dam.model import dominance as dm
-from dam.model.design import design_matrix, normal_equations, sigma_jacobian, solve_normal
+from dam.model.design import design_matrix, magnitude_jacobian, normal_equations, sigma_jacobian, solve_normal
 from dam.model.fitted import DamModel
 from dam.model.modes import (context_costs, initial_modes, merge_weak_modes, mode_scores, occurrence_features,
                              renumber, units_of)
@@ -46,6 +47,10 @@ from dam.model.shrinkage import control_weights, frame_weights, prior_means, uni
 from dam.model.stack import Stack, stack_takes
 
 __all__ = ["fit_dam", "estep"]
+
+#: |log α| at most (α within [0.018, 55]): the prior keeps it far inside; without one it keeps a
+#: phone whose frames all prefer one neighbour from running off
+MAGNITUDE_BOUND = 4.0
 
 
 def estep(dom: dm.Dominance, c, units, n_units: int, *, degree: int, clamp: float, rho: float = 0.0, sw=None,
@@ -93,14 +98,14 @@ def _objective(coef, fit, c, sw, penalty) -> float:
     return float(r @ r) + float(a @ penalty[0] @ a - 2 * penalty[1] @ a)
 
 
-def _forward(stack: Stack, log_sigma, coef, units, s: dict):
-    """Dominance and fit of one control. ``coef (n_units, M+1)``."""
-    dom = stack.dominance(np.exp(log_sigma)[:, None], s)
+def _forward(stack: Stack, log_sigma, coef, units, s: dict, log_alpha=None):
+    """Dominance and fit of one control. ``coef (n_units, M+1)``, ``log_alpha (n_labels,)`` or None."""
+    dom = stack.dominance(np.exp(log_sigma)[:, None], s, None if log_alpha is None else log_alpha[:, None])
     A = dm.animeme_values(dom, coef[units][:, None, :], clamp=s["clamp"])
     return dom, dm.concatenate(dom, A)[:, 0]
 
 
-def _mstep(stack: Stack, c, sw, coef, units, log_sigma, dom, fit, s: dict, prior: dict):
+def _mstep(stack: Stack, c, sw, coef, units, log_sigma, log_alpha, dom, fit, s: dict, prior: dict):
     """One Gauss–Newton step on ``log σ (n_labels,)`` with the coefficients fixed, halved until the
     objective decreases (so it never increases): the weighted residual ``Σ w (C − c)²`` plus the
     log-normal prior's ``(s²/v) Σ_p (log σ_p − m)²``, ``m`` the mean log width, ``s²`` the residual
@@ -108,7 +113,13 @@ def _mstep(stack: Stack, c, sw, coef, units, log_sigma, dom, fit, s: dict, prior
     ``prior["v"]``, estimated from the data (empirical Bayes: the EM update
     ``v = mean_p((log σ_p − m)² + 1/h_p)``, ``h_p`` the posterior precision), so widths that the
     data pins down follow it and the others back off to the control's typical width.
-    ``sw`` is √w, ``c`` the targets times √w. Returns (log σ, dom, fit, moved)."""
+    ``sw`` is √w, ``c`` the targets times √w.
+
+    With ``log_alpha (n_labels,)`` (``magnitude``; None without) the step is joint in ``log σ`` and
+    the log-magnitudes ``log α`` (:func:`dam.model.design.magnitude_jacobian`), whose prior is the
+    same with mean 0. A common shift of every ``log α`` changes no fit (the concatenation is
+    normalized), so the step is pinned in that direction and ``log α`` re-centred to mean 0 (the
+    prior only gains from it). Returns (log σ, log α, dom, fit, moved)."""
     from scipy import linalg
 
     n_labels = len(stack.phones)
@@ -121,28 +132,36 @@ def _mstep(stack: Stack, c, sw, coef, units, log_sigma, dom, fit, s: dict, prior
         v = 1.0 / prior["tau"] if prior["tau"] > 0 else np.inf
     tau = s2 / v
 
-    def objective(ls, f):
-        r = f * sw - c
-        return float(r @ r) + tau * float(((ls - centre) ** 2).sum())
+    magnitude = log_alpha is not None
+    anchor = np.r_[np.full(n_labels, centre), np.zeros(n_labels if magnitude else 0)]
+    params = np.r_[log_sigma, log_alpha] if magnitude else log_sigma
 
-    R = objective(log_sigma, fit)
+    def objective(x, f):
+        r = f * sw - c
+        return float(r @ r) + tau * float(((x - anchor) ** 2).sum())
+
+    R = objective(params, fit)
     A = dm.animeme_values(dom, coef[units][:, None, :], clamp=s["clamp"])[0]
     J = sigma_jacobian(dom, A, fit, np.exp(log_sigma)[stack.labels], stack.labels, n_labels, eps=s["eps"])
+    if magnitude:
+        J = np.hstack([J, magnitude_jacobian(dom, A, fit, stack.labels, n_labels)])
     J *= sw[:, None]
     JtJ = J.T @ J
-    scale = np.trace(JtJ) / n_labels
+    scale = np.trace(JtJ) / len(params)
     if not scale > 0:               # σ does not matter (a constant control): nothing to do
-        return log_sigma, dom, fit, False
+        return log_sigma, log_alpha, dom, fit, False
     # A width that no frame's fit depends on (its phone fully dominated by its neighbours) has a
     # zero column: it stays put (or, with a prior, follows it), and the step is solved for the others.
     if prior["tau"] is None:       # the empirical-Bayes update of v, for the next step
-        precision = np.diag(JtJ) / s2 + 1.0 / v
+        precision = np.diag(JtJ)[:n_labels] / s2 + 1.0 / v
         prior["v"] = max(float(np.mean((log_sigma - centre) ** 2 + 1.0 / precision)), 1e-4)
     live = (np.diag(JtJ) > 1e-12 * scale) | (tau > 0)
-    H = JtJ[np.ix_(live, live)]
-    H[np.diag_indices_from(H)] += 1e-9 * scale + tau
-    g = (J.T @ (fit * sw - c) + tau * (log_sigma - centre))[live]
-    step = np.zeros(n_labels)
+    H = JtJ + (1e-9 * scale + tau) * np.eye(len(params))
+    if magnitude:                   # the common shift of log α, which no fit sees
+        H[n_labels:, n_labels:] += scale / n_labels
+    H = H[np.ix_(live, live)]
+    g = (J.T @ (fit * sw - c) + tau * (params - anchor))[live]
+    step = np.zeros(len(params))
     with warnings.catch_warnings():
         warnings.simplefilter("error", linalg.LinAlgWarning)
         try:
@@ -151,22 +170,28 @@ def _mstep(stack: Stack, c, sw, coef, units, log_sigma, dom, fit, s: dict, prior
             step[live] = -linalg.lstsq(H, g, check_finite=False)[0]
     t = 1.0
     for _ in range(12):
-        trial = np.clip(log_sigma + t * step, np.log(s["sigma_min"]), np.log(s["sigma_max"]))
-        dom_t, fit_t = _forward(stack, trial, coef, units, s)
-        if objective(trial, fit_t) < R:
-            return trial, dom_t, fit_t, True
+        ls = np.clip(log_sigma + t * step[:n_labels], np.log(s["sigma_min"]), np.log(s["sigma_max"]))
+        la = None
+        if magnitude:
+            la = log_alpha + t * step[n_labels:]
+            la = np.clip(la - la.mean(), -MAGNITUDE_BOUND, MAGNITUDE_BOUND)
+        dom_t, fit_t = _forward(stack, ls, coef, units, s, la)
+        if objective(np.r_[ls, la] if magnitude else ls, fit_t) < R:
+            return ls, la, dom_t, fit_t, True
         t *= 0.5
-    return log_sigma, dom, fit, False
+    return log_sigma, log_alpha, dom, fit, False
 
 
-def _em_control(stack: Stack, c, sw, units, n_units: int, log_sigma, s: dict, max_iter: int, penalty, prior):
-    """EM of one control from widths ``log_sigma (n_labels,)``; ``sw`` √ of the frame weights,
+def _em_control(stack: Stack, c, sw, units, n_units: int, log_sigma, log_alpha, s: dict, max_iter: int, penalty,
+                prior):
+    """EM of one control from widths ``log_sigma (n_labels,)`` and log-magnitudes ``log_alpha``
+    (n_labels,) (None: α = 1, not learnt); ``sw`` √ of the frame weights,
     ``c`` the targets times ``sw``, ``penalty`` the E-step's ``(P, q)`` (:func:`unit_penalty`),
     ``prior`` the prior on log σ (:func:`_mstep`; updated in place).
 
-    Returns coef (n_units, M+1), log σ (n_labels,), fit (n_frames,), the last E-step's Gram matrix
-    and the objective after each E-step."""
-    dom = stack.dominance(np.exp(log_sigma)[:, None], s)
+    Returns coef (n_units, M+1), log σ (n_labels,), log α (n_labels,) or None, fit (n_frames,), the
+    last E-step's Gram matrix and the objective after each E-step."""
+    dom = stack.dominance(np.exp(log_sigma)[:, None], s, None if log_alpha is None else log_alpha[:, None])
     history = []
     stale = True  # no coefficients yet for the current σ
     for _ in range(max_iter):
@@ -176,14 +201,15 @@ def _em_control(stack: Stack, c, sw, units, n_units: int, log_sigma, s: dict, ma
         stale = False
         if len(history) > 1 and history[-2] - history[-1] <= s["tol"] * history[-2]:
             break
-        log_sigma, dom, fit, stale = _mstep(stack, c, sw, coef, units, log_sigma, dom, fit, s, prior)
+        log_sigma, log_alpha, dom, fit, stale = _mstep(stack, c, sw, coef, units, log_sigma, log_alpha, dom, fit, s,
+                                                       prior)
         if not stale:
             break  # σ cannot improve for these coefficients: converged
     if stale:  # the last M-step moved σ: coefficients for it
         coef, fit, G = estep(dom, c, units, n_units, degree=s["degree"], clamp=s["clamp"], rho=s["rho"], sw=sw,
                              penalty=penalty)
         history.append(_objective(coef, fit, c, sw, penalty))
-    return coef, log_sigma, fit, G, history
+    return coef, log_sigma, log_alpha, fit, G, history
 
 
 def _twins(values, threshold: float = 0.95) -> np.ndarray:
@@ -246,6 +272,7 @@ def fit_dam(alignments, curves_list, *, progress: bool = False, **settings):
                           SHRINK_START if s["shrink_shape"] is None else s["shrink_shape"]]] * K)
 
     log_sigmas = np.full((K, n_labels), np.log(s["sigma_init"]))
+    log_alphas = np.zeros((K, n_labels)) if s["magnitude"] else None
     twin = _twins(stack.values)
     coefs, grams = [None] * K, [None] * K
     histories = [[] for _ in range(K)]
@@ -259,9 +286,13 @@ def fit_dam(alignments, curves_list, *, progress: bool = False, **settings):
         for k in track(range(K), desc=desc, unit="control", enabled=progress):
             if from_twins and twin[k] >= 0:
                 log_sigmas[k] = log_sigmas[twin[k]]
-            coefs[k], log_sigmas[k], fits[:, k], grams[k], h = _em_control(
-                stack, targets[:, k], sw[:, k], units, n_units, log_sigmas[k], s, max_iter, penalty(k, n_modes),
-                priors[k])
+                if log_alphas is not None:
+                    log_alphas[k] = log_alphas[twin[k]]
+            coefs[k], log_sigmas[k], la, fits[:, k], grams[k], h = _em_control(
+                stack, targets[:, k], sw[:, k], units, n_units, log_sigmas[k],
+                None if log_alphas is None else log_alphas[k], s, max_iter, penalty(k, n_modes), priors[k])
+            if log_alphas is not None:
+                log_alphas[k] = la
             histories[k] += h
 
     # 1. One DAM per phone: to convergence, or, when modes or the choice of shrinkage follow (and a
@@ -273,7 +304,7 @@ def fit_dam(alignments, curves_list, *, progress: bool = False, **settings):
     em_all(modes, n_modes, 3 * s["round_iter"] if short else s["max_iter"], "EM", from_twins=True)
     selection = None
     if choose:
-        selection = choose_shrinkage(stack, targets, sw, log_sigmas, levels, strength, s, fps)
+        selection = choose_shrinkage(stack, targets, sw, log_sigmas, levels, strength, s, fps, log_alphas)
         if s["max_modes"] == 1:
             em_all(modes, n_modes, s["max_iter"], "EM")
     # 2. Modes where that DAM fails alike on many occurrences: cluster what it leaves unexplained.
@@ -296,7 +327,7 @@ def fit_dam(alignments, curves_list, *, progress: bool = False, **settings):
         if final:
             break
         masked = np.where(frame_w > 0, stack.values, fits)        # gaps leave the scores alone
-        score = mode_scores(stack, fits, masked, modes, n_modes, coefs, log_sigmas, weights, s)
+        score = mode_scores(stack, fits, masked, modes, n_modes, coefs, log_sigmas, weights, s, log_alphas)
         rss = float((((fits - masked) ** 2) * weights).sum())
         inverses = [solve_normal(G, np.eye(len(G))) for G in grams]
         score = merge_weak_modes(stack, score, modes, n_modes, coefs, inverses, weights, rss, s["degree"],
@@ -329,5 +360,6 @@ def fit_dam(alignments, curves_list, *, progress: bool = False, **settings):
                          smoothing=s["smoothing"], backoff=s["backoff"])
     coef = np.stack(coefs, axis=1)                                         # (n_units, K, M+1)
     return DamModel(controls=tuple(curves[0].controls), phones=stack.phones, n_modes=n_modes, coef=coef,
-                    sigma=np.exp(log_sigmas).T, context_cost=cost,
+                    sigma=np.exp(log_sigmas).T, magnitude=None if log_alphas is None else np.exp(log_alphas).T,
+                    context_cost=cost,
                     counts=np.bincount(stack.labels, minlength=n_labels), fps=fps, settings=s, training=training)

@@ -82,5 +82,5 @@ def synthesize(model, alignment, fps: float | None = None, *, rig=None, ranges=N
     st = model.settings
     values = dm.concatenation(req.times, s, d, model.sigma, model.coef, labels=idx, units=units, eps=st["eps"],
                               delta=st["delta"], centre=st["centre"], exponent=st["exponent"], cutoff=st["cutoff"],
-                              clamp=st["clamp"])
+                              clamp=st["clamp"], log_magnitude=model.log_magnitude)
     return req.curves(values, model.controls)
