@@ -103,7 +103,7 @@ def test_training_recovers_known_magnitudes_and_files_keep_them(tmp_path):
 
     aligns, curves, coef, sigma, log_alpha, phones = _known_magnitudes(11)
     exact = dict(shrink_level=0.0, shrink_shape=0.0, sigma_prior=0.0, exponent=2.0, clamp=1.0, cutoff=1e-6)
-    est = DAM(magnitude=True, tol=1e-12, max_iter=400, **exact).fit(aligns, curves)
+    est = DAM(magnitude=True, magnitude_prior=0.0, tol=1e-12, max_iter=400, **exact).fit(aligns, curves)
     m = est.model_
     order = [phones.index(p) for p in m.phones]
     truth = log_alpha[order] - log_alpha[order].mean(axis=0)
@@ -112,7 +112,7 @@ def test_training_recovers_known_magnitudes_and_files_keep_them(tmp_path):
     np.testing.assert_allclose(np.log(m.magnitude), truth, atol=2e-2)
     np.testing.assert_allclose(m.sigma, sigma[order], rtol=2e-2)
     # without magnitudes the same data is fitted worse
-    plain = DAM(tol=1e-12, max_iter=400, **exact).fit(aligns, curves).model_
+    plain = DAM(magnitude=False, tol=1e-12, max_iter=400, **exact).fit(aligns, curves).model_
     assert plain.training["relative_residual"] > 100 * m.training["relative_residual"]
     # the file keeps them, and synthesis uses them
     save_model(est, tmp_path / "m.npz")
@@ -122,7 +122,21 @@ def test_training_recovers_known_magnitudes_and_files_keep_them(tmp_path):
     np.testing.assert_array_equal(back.model_.magnitude, m.magnitude)
     np.testing.assert_array_equal(back.predict(aligns[0]).values, est.predict(aligns[0]).values)
     # a file without them (every model before magnitudes) reads as α = 1
-    save_model(DAM(**exact, max_iter=5).fit(aligns[:3], curves[:3]), tmp_path / "old.npz")
+    save_model(DAM(magnitude=False, **exact, max_iter=5).fit(aligns[:3], curves[:3]), tmp_path / "old.npz")
     with np.load(tmp_path / "old.npz") as z:
         assert "magnitude" not in z.files
     assert np.all(load_model(tmp_path / "old.npz").model_.magnitude == 1.0)
+
+
+def test_the_prior_on_magnitudes_is_chosen_by_refitted_folds():
+    from dam.model.dam import DAM
+    from dam.model.selection import MAGNITUDE_PRIORS
+
+    aligns, curves, *_ = _known_magnitudes(12)
+    exact = dict(shrink_level=0.0, shrink_shape=0.0, sigma_prior=0.0, exponent=2.0, clamp=1.0, cutoff=1e-6)
+    m = DAM(magnitude=True, magnitude_prior=None, **exact).fit(aligns, curves).model_
+    cv = m.training["refit_cv"]
+    assert set(cv) == {"sigma_prior 0", *(f"sigma_prior 0, magnitude_prior {a:g}" for a in MAGNITUDE_PRIORS[::2])}
+    # noiseless curves of a DAM whose magnitudes spread by a factor e^0.7: the weakest prior predicts best
+    assert m.settings["magnitude_prior"] == MAGNITUDE_PRIORS[0] and cv["sigma_prior 0"] > min(cv.values())
+    assert m.settings["sigma_prior"] == 0.0                                  # given, not chosen

@@ -82,7 +82,13 @@ class DAM(BaseEstimator):
     magnitude : bool
         Learn a dominance magnitude ``α_{p,k}`` per phone and control (Cohen–Massaro's; a phone can
         then dominate its neighbours more than they dominate it), jointly with σ in the M-step, with
-        σ's prior toward ``α = 1``; False: DESIGN.md's dominance, every phone equally strong at its centre.
+        a log-normal prior toward ``α = 1`` (``magnitude_prior``); False: DESIGN.md's dominance,
+        every phone equally strong at its centre. Default True: through the measurement channel
+        it lowered the DAM's NRMSE at every training size (benchmarks/RESULTS.md, issue 15).
+    magnitude_prior : float >= 0 or None
+        Strength (seconds of data) of the prior on ``log α`` toward 0; None: chosen by refitting folds
+        of takes (:func:`dam.model.selection.choose_by_refits`; it chose the default, 1, at 40 and 80
+        takes, and costs 2.5x the training time).
 
     DESIGN.md section 4's numbers are the starting points; four defaults differ, each measured on
     the virtual actor at 25 fps with 30 ms boundary error (benchmarks/RESULTS.md): one mode (modes
@@ -90,7 +96,8 @@ class DAM(BaseEstimator):
     cross-validation keeps them only where they lower the held-out error), the animeme on its own
     phone only (``clamp`` 0), ``exponent`` 1 (heavier tails, like the ones Cohen-Massaro fits),
     and a ``cutoff`` of 1e-3 that keeps those tails' reach, hence synthesis's cost, at exponent
-    2's; ``max_iter`` is 30.
+    2's; ``max_iter`` is 30. Beyond DESIGN.md, each phone's dominance has a magnitude ``α``
+    (``magnitude``; measured through the measurement channel at 30 fps).
 
     Attributes
     ----------
@@ -109,13 +116,15 @@ class DAM(BaseEstimator):
         "random_state": [Interval(Integral, 0, None, closed="left")], "shrink_level": [_NONNEGATIVE, None],
         "shrink_shape": [_NONNEGATIVE, None], "kappa": [_POSITIVE], "sigma_prior": [_NONNEGATIVE, None],
         "silence_weight": [_NONNEGATIVE], "cv_folds": [_COUNT], "magnitude": ["boolean"],
+        "magnitude_prior": [_NONNEGATIVE, None],
     }
 
     def __init__(self, *, degree=3, max_modes=1, min_occurrences=10, eps=1e-4, delta=1e-12, centre=0.5,
                  exponent=1.0, clamp=0.0, cutoff=1e-3, w_c=1000.0, w_s=1.0, rho=1e-6, sigma_init=0.5,
                  sigma_min=0.05, sigma_max=3.0, tol=1e-4, max_iter=30, max_rounds=8, round_iter=3,
                  reassign_tol=0.025, smoothing=1.0, backoff=2.0, n_samples=5, random_state=0, shrink_level=None,
-                 shrink_shape=None, kappa=2.0, sigma_prior=None, silence_weight=1.0, cv_folds=5, magnitude=False):
+                 shrink_shape=None, kappa=2.0, sigma_prior=None, silence_weight=1.0, cv_folds=5, magnitude=True,
+                 magnitude_prior=1.0):
         self.degree, self.max_modes, self.min_occurrences = degree, max_modes, min_occurrences
         self.eps, self.delta, self.centre, self.exponent = eps, delta, centre, exponent
         self.clamp, self.cutoff, self.w_c, self.w_s, self.rho = clamp, cutoff, w_c, w_s, rho
@@ -125,7 +134,7 @@ class DAM(BaseEstimator):
         self.smoothing, self.backoff, self.n_samples, self.random_state = smoothing, backoff, n_samples, random_state
         self.shrink_level, self.shrink_shape, self.kappa = shrink_level, shrink_shape, kappa
         self.sigma_prior, self.silence_weight, self.cv_folds = sigma_prior, silence_weight, cv_folds
-        self.magnitude = magnitude
+        self.magnitude, self.magnitude_prior = magnitude, magnitude_prior
 
     @one_blas_thread
     def fit(self, X, y, *, progress: bool = False) -> "DAM":

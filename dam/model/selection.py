@@ -21,7 +21,8 @@ from dam.model.design import design_matrix, normal_equations, solve_normal
 from dam.model.shrinkage import control_weights, unit_penalty
 
 __all__ = ["take_folds", "fold_statistics", "cross_validate_penalties", "choose_shrinkage", "choose_by_refits",
-           "SHRINK_GRID", "SHRINK_START", "SIGMA_PRIORS", "SIGMA_FOLDS", "SIGMA_ITER"]
+           "SHRINK_GRID", "SHRINK_START", "SIGMA_PRIORS", "SIGMA_FOLDS", "SIGMA_ITER",
+           "MAGNITUDE_PRIORS", "MAGNITUDE_START"]
 
 
 #: Candidate shrinkage strengths λ_l, λ_s (seconds of data; :mod:`dam.model.shrinkage`) for the cross-validation.
@@ -33,6 +34,9 @@ SIGMA_PRIORS = (1.0, 10.0, 100.0)
 #: Folds and EM iterations of that cross-validation (each fold refits the widths), which also
 #: decides whether modes pay for themselves.
 SIGMA_FOLDS, SIGMA_ITER = 3, 9
+#: Candidate strengths of the prior on the log-magnitudes (seconds of data), and the one the prior on
+#: σ is chosen with.
+MAGNITUDE_PRIORS, MAGNITUDE_START = (0.1, 1.0, 10.0), 1.0
 
 
 def take_folds(n_takes: int, n_folds: int, random_state: int = 0) -> np.ndarray:
@@ -136,32 +140,49 @@ def choose_shrinkage(stack, targets, sw, log_sigmas, levels, strength, s: dict, 
 
 
 def choose_by_refits(alignments, curves, s: dict, fit):
-    """The strength of the prior on log σ among :data:`SIGMA_PRIORS`, then (when ``max_modes > 1``)
-    whether modes lower the held-out error: grouped cross-validation over takes, each fold's
-    model refitted (σ and the modes are what small corpora overfit, so they cannot be held
+    """What is left to choose of the strength of the prior on log σ (among :data:`SIGMA_PRIORS`,
+    when ``sigma_prior`` is None; then, when ``max_modes > 1``, whether modes lower the held-out
+    error) and of the prior on the log-magnitudes (among :data:`MAGNITUDE_PRIORS`, when
+    ``magnitude`` and ``magnitude_prior`` is None; given the σ prior, itself chosen with the
+    magnitudes' at :data:`MAGNITUDE_START`): grouped cross-validation over takes, each fold's
+    model refitted (σ, α and the modes are what small corpora overfit, so they cannot be held
     fixed here as the shrinkage's cross-validation does). Short EM runs; the held-out error is
     summed over frames and controls, each control scaled by its variance, relative to the
     variance of the training curves. ``fit`` trains a model: ``fit(alignments, curves, **settings)``
     (:func:`dam.model.train.fit_dam`).
 
-    Returns (sigma_prior, max_modes, {candidate: relative held-out error})."""
+    Returns ({setting: chosen value}, {candidate: relative held-out error})."""
+    todo_alpha = s["magnitude"] and s["magnitude_prior"] is None
     n_folds = min(SIGMA_FOLDS, len(curves))
-    if n_folds < 2:
-        return SIGMA_PRIORS[-1], 1, {}
+    if n_folds < 2:         # nothing to validate on: the strongest priors, one mode
+        out = {"sigma_prior": SIGMA_PRIORS[-1], "max_modes": 1} if s["sigma_prior"] is None else {}
+        return {**out, **({"magnitude_prior": MAGNITUDE_PRIORS[-1]} if todo_alpha else {})}, {}
     folds = take_folds(len(curves), n_folds, s["random_state"])
     quick = {**s, "max_modes": 1, "max_iter": SIGMA_ITER, "shrink_level": SHRINK_START,
              "shrink_shape": SHRINK_START}
-    scores = {f"sigma_prior {p:g}": refit_error(alignments, curves, folds, {**quick, "sigma_prior": p}, fit)
-              for p in SIGMA_PRIORS}
-    prior = SIGMA_PRIORS[int(np.argmin(list(scores.values())))]
-    modes = 1
-    if s["max_modes"] > 1:
-        one = scores[f"sigma_prior {prior:g}"]
-        key = f"sigma_prior {prior:g}, max_modes {s['max_modes']}"
-        scores[key] = refit_error(alignments, curves, folds, {**quick, "sigma_prior": prior,
-                                                               "max_modes": s["max_modes"], "max_rounds": 2}, fit)
-        modes = s["max_modes"] if scores[key] < one else 1
-    return prior, modes, scores
+    if todo_alpha:
+        quick["magnitude_prior"] = MAGNITUDE_START
+    scores, out = {}, {}
+
+    def score(key, **change):
+        if key not in scores:
+            scores[key] = refit_error(alignments, curves, folds, {**quick, **change}, fit)
+        return scores[key]
+
+    prior = s["sigma_prior"]
+    if prior is None:
+        errors = [score(f"sigma_prior {p:g}", sigma_prior=p) for p in SIGMA_PRIORS]
+        prior = out["sigma_prior"] = SIGMA_PRIORS[int(np.argmin(errors))]
+        out["max_modes"] = 1
+        if s["max_modes"] > 1:
+            with_modes = score(f"sigma_prior {prior:g}, max_modes {s['max_modes']}", sigma_prior=prior,
+                               max_modes=s["max_modes"], max_rounds=2)
+            out["max_modes"] = s["max_modes"] if with_modes < min(errors) else 1
+    if todo_alpha:
+        errors = [score(f"sigma_prior {prior:g}" + ("" if a == MAGNITUDE_START else f", magnitude_prior {a:g}"),
+                        sigma_prior=prior, magnitude_prior=a) for a in MAGNITUDE_PRIORS]
+        out["magnitude_prior"] = MAGNITUDE_PRIORS[int(np.argmin(errors))]
+    return out, scores
 
 
 def refit_error(alignments, curves, folds, settings: dict, fit) -> float:

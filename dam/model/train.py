@@ -116,10 +116,10 @@ def _mstep(stack: Stack, c, sw, coef, units, log_sigma, log_alpha, dom, fit, s: 
     ``sw`` is √w, ``c`` the targets times √w.
 
     With ``log_alpha (n_labels,)`` (``magnitude``; None without) the step is joint in ``log σ`` and
-    the log-magnitudes ``log α`` (:func:`dam.model.design.magnitude_jacobian`), whose prior is the
-    same with mean 0. A common shift of every ``log α`` changes no fit (the concatenation is
-    normalized), so the step is pinned in that direction and ``log α`` re-centred to mean 0 (the
-    prior only gains from it). Returns (log σ, log α, dom, fit, moved)."""
+    the log-magnitudes ``log α`` (:func:`dam.model.design.magnitude_jacobian`), whose prior is alike
+    with mean 0 and variance ``1 / prior["tau_alpha"]``. A common shift of every ``log α`` changes
+    no fit (the concatenation is normalized), so the step is pinned in that direction and
+    ``log α`` re-centred to mean 0 (the prior only gains from it). Returns (log σ, log α, dom, fit, moved)."""
     from scipy import linalg
 
     n_labels = len(stack.phones)
@@ -130,15 +130,17 @@ def _mstep(stack: Stack, c, sw, coef, units, log_sigma, log_alpha, dom, fit, s: 
         v = prior["v"]
     else:
         v = 1.0 / prior["tau"] if prior["tau"] > 0 else np.inf
-    tau = s2 / v
+    tau = np.full(len(log_sigma), s2 / v)
 
     magnitude = log_alpha is not None
     anchor = np.r_[np.full(n_labels, centre), np.zeros(n_labels if magnitude else 0)]
     params = np.r_[log_sigma, log_alpha] if magnitude else log_sigma
+    if magnitude:                   # the magnitudes' prior, with its own strength
+        tau = np.r_[tau, np.full(n_labels, s2 * prior["tau_alpha"])]
 
     def objective(x, f):
         r = f * sw - c
-        return float(r @ r) + tau * float(((x - anchor) ** 2).sum())
+        return float(r @ r) + float(tau @ (x - anchor) ** 2)
 
     R = objective(params, fit)
     A = dm.animeme_values(dom, coef[units][:, None, :], clamp=s["clamp"])[0]
@@ -156,7 +158,7 @@ def _mstep(stack: Stack, c, sw, coef, units, log_sigma, log_alpha, dom, fit, s: 
         precision = np.diag(JtJ)[:n_labels] / s2 + 1.0 / v
         prior["v"] = max(float(np.mean((log_sigma - centre) ** 2 + 1.0 / precision)), 1e-4)
     live = (np.diag(JtJ) > 1e-12 * scale) | (tau > 0)
-    H = JtJ + (1e-9 * scale + tau) * np.eye(len(params))
+    H = JtJ + np.diag(1e-9 * scale + tau)
     if magnitude:                   # the common shift of log α, which no fit sees
         H[n_labels:, n_labels:] += scale / n_labels
     H = H[np.ix_(live, live)]
@@ -254,8 +256,9 @@ def fit_dam(alignments, curves_list, *, progress: bool = False, **settings):
                        f"resample them to one")
     t_start = time.perf_counter()
     sigma_scores = None
-    if s["sigma_prior"] is None:
-        s["sigma_prior"], s["max_modes"], sigma_scores = choose_by_refits(alignments, curves, s, fit_dam)
+    if s["sigma_prior"] is None or (s["magnitude"] and s["magnitude_prior"] is None):
+        chosen, sigma_scores = choose_by_refits(alignments, curves, s, fit_dam)
+        s.update(chosen)
     stack = stack_takes(alignments, curves)
     n_labels, K = len(stack.phones), stack.values.shape[1]
     fps = float(curves[0].fps)
@@ -266,7 +269,8 @@ def fit_dam(alignments, curves_list, *, progress: bool = False, **settings):
     n_live = int((weights > 0).sum())
     levels = prior_means(stack.values, frame_w, stack.labels[frame_phones(stack.times, stack.starts)], stack.phones,
                          s["kappa"], np.bincount(stack.labels, minlength=n_labels))
-    priors = [{"tau": s["sigma_prior"] * fps, "v": 1.0} for _ in range(K)]
+    tau_alpha = None if s["magnitude_prior"] is None else s["magnitude_prior"] * fps
+    priors = [{"tau": s["sigma_prior"] * fps, "v": 1.0, "tau_alpha": tau_alpha} for _ in range(K)]
     choose = s["shrink_level"] is None or s["shrink_shape"] is None
     strength = np.array([[SHRINK_START if s["shrink_level"] is None else s["shrink_level"],
                           SHRINK_START if s["shrink_shape"] is None else s["shrink_shape"]]] * K)
