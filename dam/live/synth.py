@@ -106,8 +106,10 @@ class StreamingSynth:
         self.bounds = clip_bounds(trained, target_ranges(model.controls, rig, ranges))
         st = model.settings
         sigma_max = float(model.sigma.max())
-        # can a phone not heard yet (local time < 0 at the frame) reach the cut-off there?
-        self._future_reaches = exp(-st["centre"] ** st["exponent"] / (sigma_max ** 2 + st["eps"])) >= st["cutoff"]
+        # can a phone not heard yet (local time < 0 at the frame) reach the cut-off there? (the
+        # strongest magnitude and the widest σ bound every phone's reach)
+        lm_max = 0.0 if model.log_magnitude is None else float(model.log_magnitude.max())
+        self._future_reaches = exp(lm_max - st["centre"] ** st["exponent"] / (sigma_max ** 2 + st["eps"])) >= st["cutoff"]
         self._phones: list[Interval] = []   # final phones still in the window
         self._modes: list[int] = []         # their settled modes
         self._tail: tuple = ()
@@ -129,8 +131,10 @@ class StreamingSynth:
         s = np.array([p.start for p in phones])
         d = np.array([p.end - p.start for p in phones])
         st = self.model.settings
+        # per phone the widest σ and the strongest magnitude of its controls: a bound on its reach
         r = dm.reach_radius(self.model.sigma[idx].max(axis=1), eps=st["eps"], exponent=st["exponent"],
-                            cutoff=st["cutoff"])
+                            cutoff=st["cutoff"], log_magnitude=0.0 if self.model.log_magnitude is None else
+                            self.model.log_magnitude[idx].max(axis=1))
         lo, hi = dm.phone_extents(s, d, r, centre=st["centre"])
         return idx, s, d, lo, hi
 

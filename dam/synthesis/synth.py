@@ -78,7 +78,8 @@ def blend(model, times, starts, durations, idx, modes) -> np.ndarray:
     st = model.settings
     values = dm.concatenation(times, starts, durations, model.sigma, model.coef, labels=idx,
                               units=model.unit_offset[idx] + modes, eps=st["eps"], delta=st["delta"],
-                              centre=st["centre"], exponent=st["exponent"], cutoff=st["cutoff"], clamp=st["clamp"])
+                              centre=st["centre"], exponent=st["exponent"], cutoff=st["cutoff"], clamp=st["clamp"],
+                              log_magnitude=model.log_magnitude)
     return values
 
 
