@@ -83,8 +83,11 @@ class DAM(BaseEstimator):
         Learn a dominance magnitude ``α_{p,k}`` per phone and control (Cohen–Massaro's; a phone can
         then dominate its neighbours more than they dominate it), jointly with σ in the M-step, with
         a log-normal prior toward ``α = 1`` (``magnitude_prior``); False: DESIGN.md's dominance,
-        every phone equally strong at its centre. Default True: through the measurement channel
-        it lowered the DAM's NRMSE at every training size (benchmarks/RESULTS.md, issue 15).
+        every phone equally strong at its centre (the default). Through the measurement channel
+        magnitudes lowered the DAM's NRMSE 1.2-2.6% at every training size (benchmarks/RESULTS.md,
+        issue 15), but they double the training time and make synthesis 1.7x slower (the wider
+        reach of strong phones), past the demo's and synthesis's budgets: off until the reach is
+        bounded.
     magnitude_prior : float >= 0 or None
         Strength (seconds of data) of the prior on ``log α`` toward 0; None: chosen by refitting folds
         of takes (:func:`dam.model.selection.choose_by_refits`; it chose the default, 1, at 40 and 80
@@ -96,8 +99,8 @@ class DAM(BaseEstimator):
     cross-validation keeps them only where they lower the held-out error), the animeme on its own
     phone only (``clamp`` 0), ``exponent`` 1 (heavier tails, like the ones Cohen-Massaro fits),
     and a ``cutoff`` of 1e-3 that keeps those tails' reach, hence synthesis's cost, at exponent
-    2's; ``max_iter`` is 30. Beyond DESIGN.md, each phone's dominance has a magnitude ``α``
-    (``magnitude``; measured through the measurement channel at 30 fps).
+    2's; ``max_iter`` is 30. Beyond DESIGN.md, each phone's dominance may have a magnitude ``α``
+    (``magnitude=True``; measured through the measurement channel at 30 fps).
 
     Attributes
     ----------
@@ -123,7 +126,7 @@ class DAM(BaseEstimator):
                  exponent=1.0, clamp=0.0, cutoff=1e-3, w_c=1000.0, w_s=1.0, rho=1e-6, sigma_init=0.5,
                  sigma_min=0.05, sigma_max=3.0, tol=1e-4, max_iter=30, max_rounds=8, round_iter=3,
                  reassign_tol=0.025, smoothing=1.0, backoff=2.0, n_samples=5, random_state=0, shrink_level=None,
-                 shrink_shape=None, kappa=2.0, sigma_prior=None, silence_weight=1.0, cv_folds=5, magnitude=True,
+                 shrink_shape=None, kappa=2.0, sigma_prior=None, silence_weight=1.0, cv_folds=5, magnitude=False,
                  magnitude_prior=1.0):
         self.degree, self.max_modes, self.min_occurrences = degree, max_modes, min_occurrences
         self.eps, self.delta, self.centre, self.exponent = eps, delta, centre, exponent

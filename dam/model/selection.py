@@ -187,6 +187,9 @@ def choose_by_refits(alignments, curves, s: dict, fit):
 
 def refit_error(alignments, curves, folds, settings: dict, fit) -> float:
     """Held-out error of ``fit`` with ``settings`` over the folds (see :func:`choose_by_refits`)."""
+    import warnings
+
+    from dam.checks import UnseenPhoneWarning
     from dam.synthesis.synth import synthesize
 
     values = np.vstack([c.values for c in curves])
@@ -197,6 +200,8 @@ def refit_error(alignments, curves, folds, settings: dict, fit) -> float:
         rest = [i for i in range(len(curves)) if folds[i] != f]
         m = fit([alignments[j] for j in rest], [curves[j] for j in rest], **settings)
         for j in np.flatnonzero(folds == f):
-            pred = synthesize(m, alignments[j], curves[j].fps).values[:curves[j].n_frames]
+            with warnings.catch_warnings():   # a fold's phones its training folds lack: the user's data is not at fault
+                warnings.simplefilter("ignore", UnseenPhoneWarning)
+                pred = synthesize(m, alignments[j], curves[j].fps).values[:curves[j].n_frames]
             error += float(np.nansum((pred - curves[j].values[:len(pred)]) ** 2 * weights))
     return error / max(total, 1e-300)
