@@ -32,8 +32,8 @@ import signal
 import sys
 import warnings
 
-from crossmap.cli_options import (add_batch_options, add_capture_options, add_labels_option, add_solve_options,
-                                  add_units_option, add_writer_options, check_outputs)
+from crossmap.cli_options import (UP_HELP, add_batch_options, add_capture_options, add_labels_option,
+                                  add_solve_options, add_units_option, add_writer_options, check_outputs)
 from crossmap.errors import CrossmapError, FileAccessError
 
 __all__ = ["main", "run", "parser_from_doc", "print_summary"]
@@ -292,7 +292,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print JSON")
     add_units_option(p, "capture")
     p.add_argument("--up", choices=("y", "z"), default="y",
-                   help="the capture volume's vertical axis (Vicon C3D files are z-up; default y)")
+                   help="the capture volume's vertical axis (Vicon C3D files are z-up; default y): "
+                        "the bounds are printed y-up")
     p.set_defaults(func=_cmd_capture_info)
     _add_retarget(sub)
     _add_train(sub)
@@ -378,7 +379,7 @@ def _add_keys(sub) -> None:
                                                                    "the most visible markers)")
     p.add_argument("--seed", type=int, default=0, help="k-means seed (default 0)")
     add_units_option(p, "capture")
-    p.add_argument("--up", choices=("y", "z"), default="y", help="the capture volume's vertical axis")
+    p.add_argument("--up", choices=("y", "z"), default="y", help=UP_HELP)
     add_labels_option(p)
     p.set_defaults(func=_cmd_keys)
 

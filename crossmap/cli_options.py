@@ -9,10 +9,15 @@ import sys
 
 from crossmap.errors import CrossmapError
 
-__all__ = ["UNIT_CHOICES", "check_out_folder", "add_units_option", "add_capture_options", "add_solve_options",
+__all__ = ["UNIT_CHOICES", "UP_HELP", "check_out_folder", "add_units_option", "add_capture_options", "add_solve_options",
            "add_batch_options", "add_labels_option", "add_writer_options", "check_outputs"]
 
 UNIT_CHOICES = ("mm", "cm", "m")
+#: what --up does, and where it changes nothing (a user who gives it on a z-up file asks why)
+UP_HELP = ("the capture volume's vertical axis (Vicon C3D files are z-up; default y). The geometric "
+           "route fits a similarity from the capture to the rig, which absorbs the axis: its curves are "
+           "the same either way. It matters where captures must share one frame: a mapper (--mapper) "
+           "applies to captures read with the --up it was trained with")
 
 
 def check_out_folder(out: str) -> None:
@@ -84,8 +89,7 @@ def check_outputs(outputs, inputs, *, skip_existing: bool = False, prog: str = "
 def add_capture_options(p) -> None:
     """How to read a capture: its units, up axis and labels, and the rig's units."""
     add_units_option(p, "capture")
-    p.add_argument("--up", choices=("y", "z"), default="y",
-                   help="the capture volume's vertical axis (Vicon C3D files are z-up; default y)")
+    p.add_argument("--up", choices=("y", "z"), default="y", help=UP_HELP)
     p.add_argument("--rig-units", choices=UNIT_CHOICES, help="the rig's units, overriding what its files say")
     add_labels_option(p)
 

@@ -247,6 +247,22 @@ def test_ctrl_c_in_a_batch_says_what_finished_and_how_to_continue(short, tmp_pat
            "--resume continues" in err
 
 
+def test_up_z_changes_nothing_on_the_geometric_route_and_help_says_why(short, solved, tmp_path, capsys):
+    """A z-up copy of the take gives the y-up take's curves with --up z and without it: the
+    route's similarity fit absorbs the axis, which is what --help says."""
+    cap = crossmap.load(short)
+    z_up = tmp_path / "z_up.c3d"
+    crossmap.save(Capture(cap.points[..., [0, 2, 1]] * np.array([1.0, -1.0, 1.0]), cap.labels, cap.fps, cap.units),
+                  z_up)
+    for flags in (["--up", "z"], []):
+        out = tmp_path / f"z{len(flags)}.npz"
+        assert main(["retarget", str(z_up), "--rig", TILLY, "--out", str(out), "--quiet", *flags]) == 0
+        assert np.abs(crossmap.load(out).values - solved.values).max() < 1e-6
+    with pytest.raises(SystemExit):
+        main(["retarget", "--help"])
+    assert "absorbs the axis" in " ".join(capsys.readouterr().out.split())
+
+
 def test_a_units_slip_names_the_file_and_the_flag(short, tmp_path, capsys):
     cap = crossmap.load(short)
     metres = tmp_path / "metres.c3d"
