@@ -89,6 +89,20 @@ def test_the_table_says_how_every_row_was_trained(demo):
     assert "5 takes; max_modes=1, max_iter=8" in html and "5 takes; its default parameters" in html
     assert "2 takes; max_nfev=5" in html and "from the first 2 of the 5 training takes only" in html
     assert summary["cohen_massaro"] == {"train_takes": 2, "max_nfev": 5}
+
+
+def test_the_page_says_how_many_modes_the_pictured_phone_kept(demo):
+    from html import unescape
+
+    from dam import load_model
+
+    out, summary = demo
+    html = " ".join(unescape(Path(summary["page"]).read_text()).split())
+    m = load_model(out / "models" / "dam_modes.npz").model_
+    phone = summary["modes_phone"]
+    n = int(m.n_modes[m.phones.index(phone)])
+    assert (f"the phone {phone} has the most modes in it ({n})" in html if n > 1 else
+            f"kept no second mode for any phone on this corpus" in html and f"shows {phone}'s one mode" in html)
     assert 0 < summary["retarget_rmse"]["test"] < 0.2
     assert not list(out.rglob("*.tmp"))
 

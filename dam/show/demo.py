@@ -292,6 +292,7 @@ def run_demo(out, *, corpus=None, takes: int = 100, progress: bool = True, cm_ta
     comparison.plot(pics / "figure4_mouthClose.png", take=0, control="mouthClose", methods=shown)
     with_modes = comparison.estimators["dam_modes"]
     phone = _modes_phone(with_modes.model_)
+    phone_modes = int(with_modes.model_.n_modes[with_modes.model_.phones.index(phone)])
     plot_modes(with_modes, phone, pics / "modes.png", controls=[n for n in _LIPS if n in dam.controls_] or None)
     heldout_al = alignment[held.id]
     plot_dominance(dam, heldout_al, pics / "dominance.png", control="jawOpen",
@@ -315,7 +316,7 @@ def run_demo(out, *, corpus=None, takes: int = 100, progress: bool = True, cm_ta
     stage("page")
     facts = dict(corpus=_rel(out, corpus_dir / "manifest.json"), n_markers=len(results[held.id].labels),
                  character=character, n_controls=rig.n_controls, retarget=retarget, unsolved=unsolved,
-                 held=held.id, phone=phone, transcript=transcript, audio=audio.name, n_train=len(train),
+                 held=held.id, phone=phone, phone_modes=phone_modes, transcript=transcript, audio=audio.name, n_train=len(train),
                  n_test=len(test), cm_takes=cm_takes, cm_params=cm_params, params=params,
                  modes_params=modes_params, face=ICT_NAME)
     page = _write_page(out, comparison, files, facts, viewer_js)
@@ -408,8 +409,11 @@ def _write_page(out: Path, comparison, files: dict, f: dict, viewer_js) -> Path:
                 f"benchmarks/dam_select.py chose by validation inside the training split "
                 f"({_params(f['params'])}); they keep one mode per phone, which the validation found best "
                 f"on this corpus (benchmarks/RESULTS.md says why). To show modes, a second DAM with "
-                f"{_params(f['modes_params'])} is trained on the same curves and scored in the table below; "
-                f"the phone {f['phone']} has the most modes in it:",
+                f"{_params(f['modes_params'])} is trained on the same curves and scored in the table below"
+                + (f"; the phone {f['phone']} has the most modes in it ({f['phone_modes']}):" if f["phone_modes"] > 1
+                   else f". Its refitted cross-validation kept no second mode for any phone on this corpus "
+                        f"(a mode stays only where it lowers the held-out error), so the picture shows "
+                        f"{f['phone']}'s one mode:"),
                 images=["pictures/modes.png"]),
         Section("Dominance: how neighbouring phones share the mouth",
                 "The synthesizing DAM on a held-out sentence. Each phone's dominance reaches past its own "
