@@ -54,7 +54,6 @@ def _(capture: Capture) -> dict:
     from crossmap.markers.trackers import TRACKERS, tracker_of
 
     seen = capture.visible
-    runs, longest = _gap_runs(seen)
     with np.errstate(invalid="ignore"):
         lo = np.nanmin(capture.points, axis=(0, 1)) if seen.any() else np.full(3, np.nan)
         hi = np.nanmax(capture.points, axis=(0, 1)) if seen.any() else np.full(3, np.nan)
@@ -64,14 +63,14 @@ def _(capture: Capture) -> dict:
         "labels": list(capture.labels),
         "gap_fraction": round(float((~seen).mean()), 4) if seen.size else 0.0,
         "bounds": {"min": [round(float(v), 3) for v in lo], "max": [round(float(v), 3) for v in hi]},
-        "markers": [{"label": label, "missing_frames": int((~seen[:, m]).sum()), "gaps": int(runs[m]),
-                     "longest_gap": int(longest[m])} for m, label in enumerate(capture.labels)],
     }
     tracker = tracker_of(capture.labels)
     if tracker:   # landmarks: a range instead of hundreds of labels, and the frames the face was lost in
         info["labels"] = f"{capture.labels[0]} ... {capture.labels[-1]}"
-        del info["markers"]
-        info = {"tracker": TRACKERS[tracker][2], **info, "frames_lost": int((~seen).all(axis=1).sum())}
+        return {"tracker": TRACKERS[tracker][2], **info, "frames_lost": int((~seen).all(axis=1).sum())}
+    runs, longest = _gap_runs(seen)
+    info["markers"] = [{"label": label, "missing_frames": int((~seen[:, m]).sum()), "gaps": int(runs[m]),
+                        "longest_gap": int(longest[m])} for m, label in enumerate(capture.labels)]
     return info
 
 
