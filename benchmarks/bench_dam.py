@@ -31,6 +31,7 @@ from threadpoolctl import threadpool_limits  # noqa: E402
 from crossmap.characters import load_character  # noqa: E402
 from dam.actor.takes import generate_takes  # noqa: E402
 from dam.model import dominance as dm  # noqa: E402
+from dam.model.animeme import animeme  # noqa: E402
 from dam.model.dam import CV_SELECTED as SELECTED  # noqa: E402  (benchmarks/dam_select.py's choice)
 from dam.model.dam import DAM  # noqa: E402
 from dam.model.design import design_matrix  # noqa: E402
@@ -45,7 +46,7 @@ PAPER_SYNTH_S_PER_PHONE = 0.8e-3
 TARGET_TRAIN_S = 90.0                     # issue 15: training with the cross-validated selection
 #: The DAM before issue 15 (DESIGN.md's starting point, unregularized), for the animemes' excursions.
 BEFORE = dict(max_modes=3, exponent=2.0, clamp=1.0, cutoff=1e-6, shrink_level=0.0, shrink_shape=0.0,
-              sigma_prior=0.0)
+              sigma_prior=0.0, magnitude=False, timebase=0.0)
 TARGET_SYNTH_S_PER_PHONE = 20e-6
 
 
@@ -53,7 +54,7 @@ def animeme_excursions(model, lo=-0.25, hi=1.25):
     """Fraction of (unit, control) animemes leaving [lo, hi] on their own phone (u in [0, 1]), and
     the extremes: compensating basis functions rather than mouth shapes, where they are many."""
     u = np.linspace(0.0, 1.0, 41)
-    A = dm.animeme(u[None, None, :], model.coef[:, :, None, :].repeat(len(u), axis=2), clamp=model.settings["clamp"])
+    A = animeme(u[None, None, :], model.coef[:, :, None, :].repeat(len(u), axis=2), clamp=model.settings["clamp"])
     return float(((A.min(axis=2) < lo) | (A.max(axis=2) > hi)).mean()), float(A.min()), float(A.max())
 
 
@@ -79,8 +80,9 @@ def long_alignment(takes, n_phones):
     return Alignment(phones)
 
 
-def dense_em_iteration(stack, k, units, n_units, sigma, s):
-    """One E-step of control k the plain way: each take's dense design matrix, dense normal equations."""
+def dense_em_iteration(stack, k, units, n_units, sigma, s, log_alpha=0.0):
+    """One E-step of control k the plain way: each take's dense design matrix, dense normal equations
+    (``sigma``, ``log_alpha``: per label)."""
     n1 = s["degree"] + 1
     G = np.zeros((n_units * n1, n_units * n1))
     b = np.zeros(n_units * n1)
@@ -88,7 +90,9 @@ def dense_em_iteration(stack, k, units, n_units, sigma, s):
                               stack.phone_bounds[1:]):
         t = stack.times[f0:f1]
         u = (t[:, None] - stack.starts[p0:p1]) / stack.durations[p0:p1]
-        D = np.exp(-np.abs(u - s["centre"]) ** s["exponent"] / (sigma[stack.labels[p0:p1]] ** 2 + s["eps"]))
+        x = np.abs(u - s["centre"]) * dm.time_scale(stack.durations[p0:p1], s["timebase"])
+        la = np.asarray(log_alpha)[stack.labels[p0:p1]] if np.ndim(log_alpha) else 0.0
+        D = np.exp(la - x ** s["exponent"] / (sigma[stack.labels[p0:p1]] ** 2 + s["eps"]))
         W = D / (D.sum(axis=1, keepdims=True) + s["delta"])
         P = np.clip(u, -s["clamp"], 1 + s["clamp"])[:, :, None] ** np.arange(n1)
         X = np.zeros((f1 - f0, n_units * n1))
@@ -130,16 +134,17 @@ def main():
         stack = stack_takes(aligns, curves)
         units = np.zeros(len(stack.labels), dtype=np.int64) + stack.labels
         sigma = m.sigma[:, 0]
+        log_alpha = np.log(m.magnitude[:, 0])
         s = m.settings
 
         def ours():
-            dom = stack.dominance(sigma[:, None], s)
+            dom = stack.dominance(np.log(sigma), s, log_alpha)
             X = design_matrix(dom, units, len(stack.phones), s["degree"], clamp=s["clamp"])
             return solve_normal(*normal_equations(X, stack.values[:, 0], 0.0, s["degree"] + 1))
 
         a_ours, cpu_o, _ = timed(ours, repeat=3)
         a_dense, cpu_d, _ = timed(dense_em_iteration, stack, 0, units, len(stack.phones), sigma,
-                                  {**s, "rho": 0.0}, repeat=1)
+                                  {**s, "rho": 0.0}, log_alpha, repeat=1)
         print(f"  one E-step (jawOpen, single mode): {cpu_o * 1e3:.0f} ms vs dense numpy {cpu_d * 1e3:.0f} ms "
               f"-> ratio {cpu_o / cpu_d:.3f}; max coefficient difference {np.abs(a_ours - a_dense).max():.1e}")
 
@@ -170,7 +175,8 @@ def main():
             u = m.unit_offset[idx_s] + modes
             dense, cpu_ds, _ = timed(dm.concatenate_dense, ours_s.times, short.starts, short.durations,
                                      m.sigma[idx_s], m.coef[u], eps=s["eps"], delta=s["delta"], centre=s["centre"],
-                                     exponent=s["exponent"], clamp=s["clamp"])
+                                     exponent=s["exponent"], clamp=s["clamp"], log_magnitude=np.log(m.magnitude[idx_s]),
+                                     timebase=s["timebase"], sigma_after=m.sigma_after[idx_s])
             # a bare model synthesizes unclipped; the difference left is the cut-off's truncation
             err = np.abs(dense - ours_s.values).max()
             print(f"  {n_short} phones: ours {cpu_os / n_short * 1e6:.1f} us/phoneme vs dense numpy "

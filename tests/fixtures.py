@@ -268,9 +268,10 @@ def phone_sequence(rng, n_phones=25, fps=60.0, lo=0.03, hi=0.3):
 
 
 def random_model(rng, phones=("SIL", "AA", "B", "IY", "S", "T"), n_modes=None, K=3, degree=3, controls=None,
-                 **settings):
+                 arrays=None, **settings):
     """A DAM with random animemes, widths and context costs (``K`` controls, named ``c0..`` unless
-    ``controls`` names them), DAM's default settings updated by ``settings``."""
+    ``controls`` names them), DAM's default settings updated by ``settings``; ``arrays`` are further
+    DamModel arrays (e.g. ``sigma_after``, ``magnitude``)."""
     from dam.model.dam import DAM
     from dam.model.fitted import DamModel
     from dam.model.modes import CLASSES
@@ -284,7 +285,7 @@ def random_model(rng, phones=("SIL", "AA", "B", "IY", "S", "T"), n_modes=None, K
                     coef=rng.normal(scale=0.4, size=(int(n_modes.sum()), K, degree + 1)),
                     sigma=rng.uniform(0.3, 0.9, (len(phones), K)), context_cost=cost,
                     counts=rng.integers(10, 100, len(phones)), fps=60.0,
-                    settings={**DAM().get_params(), **settings})
+                    settings={**DAM().get_params(), **settings}, **(arrays or {}))
 
 
 def random_alignment(labels, rng, start=0.0):

@@ -1,10 +1,10 @@
-"""Dominance, animemes and the sparse frame-phone pattern."""
+"""Dominance, the sparse frame-phone pattern and the normalized concatenation."""
 
 import numpy as np
 import pytest
-from numpy.polynomial import polynomial as npoly
 
 from dam.model import dominance as dm
+from dam.model.animeme import animeme
 
 from fixtures import phone_sequence
 
@@ -21,25 +21,7 @@ def test_pattern_rejects_extents_that_leave_a_frame_unseen():
         dm.frame_pattern(np.array([0.0, 1.0, 2.0]), np.array([0.0]), np.array([1.0]))
 
 
-def test_animeme_derivative_beyond_degree_is_zero():
-    assert np.all(dm.animeme(np.linspace(0, 1, 5), np.ones(3), order=3) == 0)
-
-
 # --- pure functions --------------------------------------------------------------------------
-
-def test_animeme_is_the_clamped_polynomial_and_its_derivatives():
-    rng = np.random.default_rng(0)
-    a = rng.normal(size=4)
-    u = np.linspace(-3, 4, 71)
-    uc = np.clip(u, -1, 2)
-    np.testing.assert_allclose(dm.animeme(u, a), npoly.polyval(uc, a), atol=1e-12)
-    inside = (u >= -1) & (u <= 2)
-    for r in (1, 2):
-        got = dm.animeme(u, a, order=r)
-        np.testing.assert_allclose(got[inside], npoly.polyval(u[inside], npoly.polyder(a, r)), atol=1e-10)
-        assert np.all(got[~inside] == 0)
-    np.testing.assert_allclose(dm.animeme_powers(u, 3) @ a, dm.animeme(u, a), atol=1e-12)
-
 
 def test_reach_radius_is_where_the_dominance_meets_the_cutoff():
     sigma = np.array([0.05, 0.3, 1.0, 2.5])
@@ -85,7 +67,7 @@ def test_far_from_every_centre_a_frame_keeps_its_own_phone():
     own = np.searchsorted(s, t, side="right") - 1
     u = (t - s[own]) / d[own]
     mid = np.abs(u - 0.5) < 0.4   # well inside a phone: the own phone's animeme alone
-    np.testing.assert_allclose(C[mid], dm.animeme(u[mid], coef[own[mid], 0]), atol=1e-9)
+    np.testing.assert_allclose(C[mid], animeme(u[mid], coef[own[mid], 0]), atol=1e-9)
     # the literal formula gives 0/δ there
     dense = dm.concatenate_dense(t, s, d, sigma, coef)[:, 0]
     assert np.any((dense == 0) & (np.abs(u - 0.5) > 0.45))

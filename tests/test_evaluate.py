@@ -20,7 +20,7 @@ def corpus():
 
 
 #: The DAM with the dominance shape the data was rendered with (DESIGN.md's exponent 2, U = 1).
-FAST = {"dam": DAM(max_modes=1, max_iter=10, exponent=2.0, clamp=1.0, cutoff=1e-6),
+FAST = {"dam": DAM(max_modes=1, max_iter=10, exponent=2.0, clamp=1.0, cutoff=1e-6, magnitude=False, timebase=0.0),
         "cohen_massaro": CohenMassaro(max_nfev=5),
         "mmm": MMM(lambdas=(1e-5, 1e-3))}
 

@@ -80,7 +80,7 @@ def test_frames_leave_at_the_lookahead_in_order_and_once():
 def test_narrow_dominance_lets_frames_out_before_the_lookahead():
     """When no phone still to come can reach a frame, it leaves as soon as its phones are final,
     and it is exactly the offline frame."""
-    m = lip_model(5)
+    m = lip_model(5, timebase=0.0)                     # in local time, an unheard phone's reach is known
     m.sigma[:] = 0.05                                  # exp(-0.25 / (0.0025 + 1e-4)) < 1e-6
     a = random_alignment(LIVE_LABELS, np.random.default_rng(6))
     idx, values, when = play(m, a, lookahead=10.0)

@@ -102,7 +102,8 @@ def test_training_recovers_known_magnitudes_and_files_keep_them(tmp_path):
     from dam.model.file import load_model, save_model
 
     aligns, curves, coef, sigma, log_alpha, phones = _known_magnitudes(11)
-    exact = dict(shrink_level=0.0, shrink_shape=0.0, sigma_prior=0.0, exponent=2.0, clamp=1.0, cutoff=1e-6)
+    exact = dict(shrink_level=0.0, shrink_shape=0.0, sigma_prior=0.0, exponent=2.0, clamp=1.0, cutoff=1e-6,
+                 timebase=0.0)
     est = DAM(magnitude=True, magnitude_prior=0.0, tol=1e-12, max_iter=400, **exact).fit(aligns, curves)
     m = est.model_
     order = [phones.index(p) for p in m.phones]
@@ -133,7 +134,8 @@ def test_the_prior_on_magnitudes_is_chosen_by_refitted_folds():
     from dam.model.selection import MAGNITUDE_PRIORS
 
     aligns, curves, *_ = _known_magnitudes(12)
-    exact = dict(shrink_level=0.0, shrink_shape=0.0, sigma_prior=0.0, exponent=2.0, clamp=1.0, cutoff=1e-6)
+    exact = dict(shrink_level=0.0, shrink_shape=0.0, sigma_prior=0.0, exponent=2.0, clamp=1.0, cutoff=1e-6,
+                 timebase=0.0)
     m = DAM(magnitude=True, magnitude_prior=None, **exact).fit(aligns, curves).model_
     cv = m.training["refit_cv"]
     assert set(cv) == {"sigma_prior 0", *(f"sigma_prior 0, magnitude_prior {a:g}" for a in MAGNITUDE_PRIORS[::2])}

@@ -19,7 +19,7 @@ CONTROLS = ("jawOpen", "mouthClose", "mouthPucker")
 
 
 #: DESIGN.md section 4's dominance shape (exponent 2, U = 1, cut-off 1e-6): the formula the tests pin.
-DESIGN_SHAPE = {"exponent": 2.0, "clamp": 1.0, "cutoff": 1e-6}
+DESIGN_SHAPE = {"exponent": 2.0, "clamp": 1.0, "cutoff": 1e-6, "timebase": 0.0}
 
 
 def _model(seed=0) -> DamModel:

@@ -7,7 +7,7 @@ import pytest
 from numpy.polynomial import polynomial as npoly
 
 from dam.synthesis.search import astar, node_costs, select_modes, viterbi
-from dam.model.dominance import joint_derivatives
+from dam.model.animeme import joint_derivatives
 
 
 def _random_graph(rng):

@@ -108,7 +108,7 @@ def test_strong_shrinkage_gives_constant_animemes_at_the_prior_means():
 def test_selection_prefers_shrinkage_on_noise_and_little_on_a_clean_dam():
     rng = np.random.default_rng(6)
     clean, aligns, *_ = known_dam(rng, n_takes=8)
-    m = _fit(aligns, clean, sigma_prior=0.0, max_iter=10)
+    m = _fit(aligns, clean, sigma_prior=0.0, max_iter=10, timebase=0.0, magnitude=False)   # the data's shape
     for v in m.training["selection"].values():        # noiseless DAM data: the unshrunk fit is best
         assert v["shrink_shape"] <= 0.01 and v["cv_rmse"] < 0.5 * v["cv_rmse_flat_means"]
     noise = [Curves(rng.normal(size=c.values.shape), c.controls, c.fps) for c in clean]

@@ -65,7 +65,8 @@ def test_synthesis_equals_the_dense_reference_and_spans_the_alignment():
     assert out.n_frames == int(np.floor(a.end * 50)) + 1
     idx = np.array([m.phones.index(p) for p in labels])
     dense = dm.concatenate_dense(out.times, a.starts, a.durations, m.sigma[idx], m.coef[m.unit_offset[idx]],
-                                 clamp=m.settings["clamp"], exponent=m.settings["exponent"])
+                                 clamp=m.settings["clamp"], exponent=m.settings["exponent"],
+                                 timebase=m.settings["timebase"])
     np.testing.assert_allclose(out.values, dense, atol=1e-4)
 
 

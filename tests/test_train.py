@@ -5,6 +5,7 @@ import pytest
 
 from crossmap.core.curves import Curves
 from dam.model import dominance as dm
+from dam.model.animeme import animeme
 from dam.errors import DamError
 from dam.model.modes import CLASSES, context_costs, initial_modes
 from dam.model.dam import DAM
@@ -13,7 +14,9 @@ from fixtures import known_dam, PHONES
 
 #: The unregularized model (no shrinkage, no prior on σ) with the dominance shape :func:`known_dam`
 #: renders (dam.model.dominance's pinned defaults): what exact recovery of a known DAM needs.
-EXACT = dict(shrink_level=0.0, shrink_shape=0.0, sigma_prior=0.0, exponent=2.0, clamp=1.0, cutoff=1e-6)
+#: DESIGN.md's DAM, which the known DAMs of the fixtures render
+EXACT = dict(shrink_level=0.0, shrink_shape=0.0, sigma_prior=0.0, exponent=2.0, clamp=1.0, cutoff=1e-6,
+             magnitude=False, timebase=0.0)
 
 
 def _fit(aligns, curves, **params):
@@ -156,8 +159,8 @@ def test_training_recovers_a_multi_mode_dam():
         assert sorted(perm) == list(range(G))
         # with noise the high-order coefficients trade off; the animemes themselves must match
         u = np.linspace(0, 1, 21)
-        np.testing.assert_allclose(dm.animeme(u[None, None, :], fitted[..., None, :].repeat(21, -2)),
-                                   dm.animeme(u[None, None, :], true[perm][..., None, :].repeat(21, -2)), atol=0.02)
+        np.testing.assert_allclose(animeme(u[None, None, :], fitted[..., None, :].repeat(21, -2)),
+                                   animeme(u[None, None, :], true[perm][..., None, :].repeat(21, -2)), atol=0.02)
         np.testing.assert_allclose(fitted, true[perm], atol=0.1)
     order = [PHONES.index(p) for p in m.phones]
     np.testing.assert_allclose(m.sigma, sigma[order], rtol=0.02)

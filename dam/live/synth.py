@@ -105,11 +105,13 @@ class StreamingSynth:
         self.lookahead = float(lookahead)
         self.bounds = clip_bounds(trained, target_ranges(model.controls, rig, ranges))
         st = model.settings
-        sigma_max = float(model.sigma.max())
+        sigma_max = float(model.sigma.max())       # the widths before the centres: anticipation
         # can a phone not heard yet (local time < 0 at the frame) reach the cut-off there? (the
-        # strongest magnitude and the widest σ bound every phone's reach)
+        # strongest magnitude and the widest σ bound every phone's reach; with a fall-off measured
+        # partly in seconds, an unheard phone's duration, hence its reach, is unknown: assume it can)
         lm_max = 0.0 if model.log_magnitude is None else float(model.log_magnitude.max())
-        self._future_reaches = exp(lm_max - st["centre"] ** st["exponent"] / (sigma_max ** 2 + st["eps"])) >= st["cutoff"]
+        self._future_reaches = bool(st["timebase"]) or exp(
+            lm_max - st["centre"] ** st["exponent"] / (sigma_max ** 2 + st["eps"])) >= st["cutoff"]
         self._phones: list[Interval] = []   # final phones still in the window
         self._modes: list[int] = []         # their settled modes
         self._tail: tuple = ()
@@ -132,9 +134,10 @@ class StreamingSynth:
         d = np.array([p.end - p.start for p in phones])
         st = self.model.settings
         # per phone the widest σ and the strongest magnitude of its controls: a bound on its reach
-        r = dm.reach_radius(self.model.sigma[idx].max(axis=1), eps=st["eps"], exponent=st["exponent"],
-                            cutoff=st["cutoff"], log_magnitude=0.0 if self.model.log_magnitude is None else
-                            self.model.log_magnitude[idx].max(axis=1))
+        widest = np.maximum(self.model.sigma, self.model.sigma_after)[idx].max(axis=1)
+        r = dm.reach_radius(widest, eps=st["eps"], exponent=st["exponent"], cutoff=st["cutoff"],
+                            log_magnitude=0.0 if self.model.log_magnitude is None else
+                            self.model.log_magnitude[idx].max(axis=1)) / dm.time_scale(d, st["timebase"])
         lo, hi = dm.phone_extents(s, d, r, centre=st["centre"])
         return idx, s, d, lo, hi
 

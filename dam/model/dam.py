@@ -83,24 +83,31 @@ class DAM(BaseEstimator):
         Learn a dominance magnitude ``α_{p,k}`` per phone and control (Cohen–Massaro's; a phone can
         then dominate its neighbours more than they dominate it), jointly with σ in the M-step, with
         a log-normal prior toward ``α = 1`` (``magnitude_prior``); False: DESIGN.md's dominance,
-        every phone equally strong at its centre (the default). Through the measurement channel
-        magnitudes lowered the DAM's NRMSE 1.2-2.6% at every training size (benchmarks/RESULTS.md,
-        issue 15), but they double the training time and make synthesis 1.7x slower (the wider
-        reach of strong phones), past the demo's and synthesis's budgets: off until the reach is
-        bounded.
+        every phone equally strong at its centre.
     magnitude_prior : float >= 0 or None
         Strength (seconds of data) of the prior on ``log α`` toward 0; None: chosen by refitting folds
         of takes (:func:`dam.model.selection.choose_by_refits`; it chose the default, 1, at 40 and 80
         takes, and costs 2.5x the training time).
+    timebase : float in [0, 1]
+        Where the dominance's fall-off is measured: 0 in the phone's own duration (the paper's local
+        time), 1 in seconds (as Cohen–Massaro's), between them ``|t_j − c| (d_j / 0.1 s)^timebase``
+        (:func:`dam.model.dominance.time_scale`). In local time a short phone's reach shrinks with
+        its duration, so an aligner's boundary error moves it most where it is shortest.
+    asymmetric : bool
+        Different widths before and after each phone's centre (anticipation and carry-over, as
+        Cohen–Massaro's ``θ←, θ→``), both under the prior on σ; off by default: on the virtual
+        actor it did not lower the held-out error (benchmarks/RESULTS.md).
 
-    DESIGN.md section 4's numbers are the starting points; four defaults differ, each measured on
-    the virtual actor at 25 fps with 30 ms boundary error (benchmarks/RESULTS.md): one mode (modes
-    drawn independently of the context cannot be predicted; with ``max_modes > 1`` the refitted
-    cross-validation keeps them only where they lower the held-out error), the animeme on its own
-    phone only (``clamp`` 0), ``exponent`` 1 (heavier tails, like the ones Cohen-Massaro fits),
-    and a ``cutoff`` of 1e-3 that keeps those tails' reach, hence synthesis's cost, at exponent
-    2's; ``max_iter`` is 30. Beyond DESIGN.md, each phone's dominance may have a magnitude ``α``
-    (``magnitude=True``; measured through the measurement channel at 30 fps).
+    DESIGN.md section 4's numbers are the starting points; these defaults differ, each measured on
+    the virtual actor (benchmarks/RESULTS.md, issue 15): one mode (modes drawn independently of the
+    context cannot be predicted; with ``max_modes > 1`` the refitted cross-validation keeps them
+    only where they lower the held-out error), the animeme on its own phone only (``clamp`` 0),
+    ``exponent`` 1 (heavier tails, like the ones Cohen-Massaro fits), ``max_iter`` 30 (at 25 fps
+    with 30 ms boundary error); and, through the measurement channel at 30 fps, a magnitude ``α``
+    per phone and control, the fall-off measured halfway between local time and seconds
+    (``timebase`` 0.5), and a ``cutoff`` of 1e-2, which bounds the reach that strong phones and
+    heavy tails would otherwise have (at 40 takes it cost 0.05% NRMSE against 1e-3 and saved a
+    third of the training time).
 
     Attributes
     ----------
@@ -119,15 +126,16 @@ class DAM(BaseEstimator):
         "random_state": [Interval(Integral, 0, None, closed="left")], "shrink_level": [_NONNEGATIVE, None],
         "shrink_shape": [_NONNEGATIVE, None], "kappa": [_POSITIVE], "sigma_prior": [_NONNEGATIVE, None],
         "silence_weight": [_NONNEGATIVE], "cv_folds": [_COUNT], "magnitude": ["boolean"],
-        "magnitude_prior": [_NONNEGATIVE, None],
+        "magnitude_prior": [_NONNEGATIVE, None], "timebase": [Interval(Real, 0, 1, closed="both")],
+        "asymmetric": ["boolean"],
     }
 
     def __init__(self, *, degree=3, max_modes=1, min_occurrences=10, eps=1e-4, delta=1e-12, centre=0.5,
-                 exponent=1.0, clamp=0.0, cutoff=1e-3, w_c=1000.0, w_s=1.0, rho=1e-6, sigma_init=0.5,
+                 exponent=1.0, clamp=0.0, cutoff=1e-2, w_c=1000.0, w_s=1.0, rho=1e-6, sigma_init=0.5,
                  sigma_min=0.05, sigma_max=3.0, tol=1e-4, max_iter=30, max_rounds=8, round_iter=3,
                  reassign_tol=0.025, smoothing=1.0, backoff=2.0, n_samples=5, random_state=0, shrink_level=None,
-                 shrink_shape=None, kappa=2.0, sigma_prior=None, silence_weight=1.0, cv_folds=5, magnitude=False,
-                 magnitude_prior=1.0):
+                 shrink_shape=None, kappa=2.0, sigma_prior=None, silence_weight=1.0, cv_folds=5, magnitude=True,
+                 magnitude_prior=1.0, timebase=0.5, asymmetric=False):
         self.degree, self.max_modes, self.min_occurrences = degree, max_modes, min_occurrences
         self.eps, self.delta, self.centre, self.exponent = eps, delta, centre, exponent
         self.clamp, self.cutoff, self.w_c, self.w_s, self.rho = clamp, cutoff, w_c, w_s, rho
@@ -137,7 +145,8 @@ class DAM(BaseEstimator):
         self.smoothing, self.backoff, self.n_samples, self.random_state = smoothing, backoff, n_samples, random_state
         self.shrink_level, self.shrink_shape, self.kappa = shrink_level, shrink_shape, kappa
         self.sigma_prior, self.silence_weight, self.cv_folds = sigma_prior, silence_weight, cv_folds
-        self.magnitude, self.magnitude_prior = magnitude, magnitude_prior
+        self.magnitude, self.magnitude_prior, self.timebase = magnitude, magnitude_prior, timebase
+        self.asymmetric = asymmetric
 
     @one_blas_thread
     def fit(self, X, y, *, progress: bool = False) -> "DAM":
@@ -175,6 +184,8 @@ def _to_arrays(est: DAM):
               "counts": m.counts}
     if m.log_magnitude is not None:     # files without it are read as α = 1
         arrays["magnitude"] = m.magnitude
+    if m.widths_after is not None:      # files without it are read as one width
+        arrays["sigma_after"] = m.sigma_after
     return meta, arrays
 
 
@@ -186,11 +197,14 @@ def _from_arrays(est: DAM, meta, a) -> DAM:
     settings = dict(meta.get("settings", {}))
     if meta.get("model_format_version") == 1:
         settings = {"shrink_level": 0.0, "shrink_shape": 0.0, "sigma_prior": 0.0, **settings}
-    settings = {**DAM().get_params(), **settings}
+    # settings a file predates: what the DAM then did (one width, the fall-off in local time)
+    settings = {**DAM().get_params(), "timebase": 0.0, "asymmetric": False, **settings}
+    est.set_params(timebase=settings["timebase"], asymmetric=settings["asymmetric"])
     est.model_ = DamModel(controls=header(meta, "controls"), phones=header(meta, "phones"), n_modes=a["n_modes"],
                           coef=a["coef"], sigma=a["sigma"], context_cost=a["context_cost"], counts=a["counts"],
                           fps=header(meta, "fps"), settings=settings, training=meta.get("training", {}),
-                          magnitude=a["magnitude"] if "magnitude" in a else None)
+                          magnitude=a["magnitude"] if "magnitude" in a else None,
+                          sigma_after=a["sigma_after"] if "sigma_after" in a else None)
     est.controls_ = est.model_.controls
     return est
 
@@ -207,7 +221,8 @@ def _(est: DAM) -> dict:
     s = m.settings
     out = {"kind": "dam", "n_controls": len(m.controls), "n_phones": len(m.phones), "n_modes": m.n_units,
            "fps": m.fps, "degree": m.degree,
-           "dominance": {k: s[k] for k in ("exponent", "centre", "clamp", "sigma_prior", "cutoff", "magnitude")},
+           "dominance": {k: s[k] for k in ("exponent", "centre", "clamp", "sigma_prior", "cutoff", "magnitude",
+                                           "timebase", "asymmetric")},
            "training": {k: m.training[k] for k in ("n_takes", "n_frames", "seconds") if k in m.training}}
     selection = m.training.get("selection")
     if selection:

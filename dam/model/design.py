@@ -13,7 +13,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from dam.model.dominance import CLAMP, EPS, Dominance, animeme_powers
+from dam.model.animeme import CLAMP, animeme_powers
+from dam.model.dominance import EPS, Dominance
 
 __all__ = ["design_matrix", "normal_equations", "solve_normal", "sigma_jacobian", "magnitude_jacobian"]
 
@@ -97,7 +98,7 @@ def solve_normal(G, b) -> np.ndarray:
 
 
 def sigma_jacobian(dom: Dominance, values, fit, sigma, labels, n_labels: int, *, control: int = 0,
-                   eps: float = EPS) -> np.ndarray:
+                   eps: float = EPS, sigma_after=None) -> np.ndarray:
     """Jacobian of ``C*_k`` (hence of the residual) with respect to ``log σ_{p,k}`` of one control.
 
     ``∂C_i/∂log σ_p = Σ_{j: p_j = p} D̃_ij g_ij (A_ij − C_i)``,
@@ -112,28 +113,38 @@ def sigma_jacobian(dom: Dominance, values, fit, sigma, labels, n_labels: int, *,
     sigma : (n_phones,) σ of each occurrence, this control
     labels : (n_phones,) int phone label of each occurrence
     n_labels : int
+    sigma_after : (n_phones,), optional
+        The widths after the centres, when ``dom`` has two sides (``dom.after``).
 
     Returns
     -------
-    J : (n_frames, n_labels) float64, dense (a phone set has a few dozen labels)
+    J : (n_frames, n_labels) float64, dense (a phone set has a few dozen labels); with two sides
+        (n_frames, 2 n_labels), the widths before the centres first.
     """
-    s2 = np.asarray(sigma, dtype=np.float64) ** 2
-    g = dom.dist * (2.0 * s2 / (s2 + eps) ** 2)[dom.pattern.cols]
-    return _per_label(dom, g * (values - fit[dom.pattern.rows]), labels, n_labels, control)
+    cols = dom.pattern.cols
+    s = np.asarray(sigma, dtype=np.float64)[cols]
+    entry_labels, n_out = np.asarray(labels)[cols], n_labels
+    if dom.after is not None:
+        s = np.where(dom.after, np.asarray(sigma_after, dtype=np.float64)[cols], s)
+        entry_labels, n_out = entry_labels + n_labels * dom.after, 2 * n_labels
+    s2 = s * s
+    g = dom.dist * (2.0 * s2 / (s2 + eps) ** 2)
+    return _per_label(dom, g * (values - fit[dom.pattern.rows]), entry_labels, n_out, control)
 
 
 def magnitude_jacobian(dom: Dominance, values, fit, labels, n_labels: int, *, control: int = 0) -> np.ndarray:
     """Jacobian of ``C*_k`` with respect to the log-magnitudes ``log α_{p,k}`` of one control
     (``D_ij = α_{p_j} exp(−|t_ij − c|^e / (σ² + ε))``): :func:`sigma_jacobian` with ``g_ij = 1``,
     ``∂C_i/∂log α_p = Σ_{j: p_j = p} D̃_ij (A_ij − C_i)``. Its rows sum to 0 where δ is negligible:
-    a common shift of every ``log α`` changes nothing. Parameters and result as :func:`sigma_jacobian`'s.
+    a common shift of every ``log α`` changes nothing. Parameters and result as :func:`sigma_jacobian`'s
+    (one magnitude on both sides of a phone).
     """
-    return _per_label(dom, values - fit[dom.pattern.rows], labels, n_labels, control)
+    return _per_label(dom, values - fit[dom.pattern.rows], np.asarray(labels)[dom.pattern.cols], n_labels, control)
 
 
-def _per_label(dom: Dominance, per_entry, labels, n_labels: int, control: int) -> np.ndarray:
-    """(n_frames, n_labels): ``Σ_{j: p_j = p} D̃_ij x_ij`` of the entries ``x (nnz,)``."""
-    rows, cols = dom.pattern.rows, dom.pattern.cols
-    flat = rows * n_labels + np.asarray(labels)[cols]
+def _per_label(dom: Dominance, per_entry, entry_labels, n_labels: int, control: int) -> np.ndarray:
+    """(n_frames, n_labels): ``Σ_{entries of label p} D̃_ij x_ij`` of the entries ``x (nnz,)``,
+    ``entry_labels (nnz,)`` the label of each."""
+    flat = dom.pattern.rows * n_labels + entry_labels
     return np.bincount(flat, dom.normalized[control] * per_entry,
                        minlength=dom.pattern.n_frames * n_labels).reshape(-1, n_labels)

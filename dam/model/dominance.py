@@ -1,11 +1,15 @@
-"""Dominance and animeme functions of the DAM, and the sparse frame–phone structure they share.
+"""Dominance functions of the DAM, the sparse frame–phone structure they share, and the
+normalized concatenation of animemes (:mod:`dam.model.animeme`) they weight.
 
 Pinned formulas (DESIGN.md section 4), for phone occurrence ``j`` with start ``s_j``, duration
 ``d_j``, local time ``t_j = (t - s_j)/d_j`` and control ``k``:
 
 - animeme ``A(u) = Σ_m a_m u^m`` with ``u`` clamped to ``[-U, 1 + U]``;
 - dominance ``D_{j,k}(t) = exp(-|t_j - c|^e / (σ_{p_j,k}² + ε))``, times a magnitude ``α_{p_j,k}``
-  where given (``log_magnitude``, Cohen–Massaro's α; 1 in DESIGN.md);
+  where given (``log_magnitude``, Cohen–Massaro's α; 1 in DESIGN.md). Beyond DESIGN.md, as
+  Cohen–Massaro's: the width may differ before and after the centre (``sigma_after``:
+  anticipation and carry-over), and the distance may be measured partly in seconds,
+  ``|t_j − c| (d_j / d_0)^b`` (``timebase`` ``b``, :func:`time_scale`; 0 in DESIGN.md);
 - normalized concatenation ``C*_k(t) = Σ_j D_{j,k} A_{j,k}(t_j) / (Σ_j D_{j,k} + δ)``.
 
 A frame sees the phones whose dominance there is at least ``cutoff`` (1e-6), plus the phone it
@@ -30,78 +34,18 @@ from math import log
 
 import numpy as np
 
-__all__ = ["CUTOFF", "EPS", "DELTA", "CENTRE", "EXPONENT", "CLAMP", "animeme", "animeme_powers", "reach_radius",
+from dam.model.animeme import CLAMP, animeme
+
+__all__ = ["CUTOFF", "EPS", "DELTA", "CENTRE", "EXPONENT", "TIME_UNIT", "time_scale", "reach_radius",
            "phone_extents", "Pattern", "frame_pattern", "nearby", "normalize", "Dominance", "log_dominance",
-           "dominance", "animeme_values", "concatenate", "concatenation", "concatenate_dense", "joint_derivatives"]
+           "dominance", "animeme_values", "concatenate", "concatenation", "concatenate_dense"]
 
 CUTOFF = 1e-6     # dominance below which a phone is ignored at a frame
 EPS = 1e-4        # ε: keeps the dominance finite for σ -> 0
 DELTA = 1e-12     # δ: keeps the normalization finite
 CENTRE = 0.5      # c: dominance peaks at the middle of the phone
 EXPONENT = 2.0    # e: Gaussian fall-off
-CLAMP = 1.0       # U: the animeme is evaluated on [-U, 1 + U] only
-
-
-def animeme(u, coef, *, clamp: float = CLAMP, order: int = 0) -> np.ndarray:
-    """Animeme ``A(u) = Σ_m a_m u^m`` or its ``order``-th derivative in ``u``, ``u`` clamped.
-
-    Parameters
-    ----------
-    u : (...,) float
-        Local times ``t_j``.
-    coef : (..., M+1) float
-        Coefficients ``a_0 .. a_M`` (ascending, as numpy.polynomial), broadcast against ``u``.
-    clamp : float
-        ``U``: ``u`` is clamped to ``[-U, 1 + U]``; outside, the derivatives are 0.
-    order : int
-        Derivative order ``r >= 0`` with respect to ``u``.
-
-    Returns
-    -------
-    (...,) float64
-    """
-    u = np.asarray(u, dtype=np.float64)
-    coef = np.asarray(coef, dtype=np.float64)
-    M = coef.shape[-1] - 1
-    uc = np.clip(u, -clamp, 1.0 + clamp)
-    if order > M:
-        return np.zeros(np.broadcast_shapes(u.shape, coef.shape[:-1]))
-    m = np.arange(order, M + 1)
-    falling = np.prod(m[:, None] - np.arange(order)[None, :], axis=1) if order else np.ones(len(m))
-    c = coef[..., order:] * falling
-    out = c[..., -1] * np.ones_like(uc)
-    for i in range(c.shape[-1] - 2, -1, -1):
-        out = out * uc + c[..., i]
-    if order:
-        out = np.where((u >= -clamp) & (u <= 1.0 + clamp), out, 0.0)
-    return out
-
-
-def animeme_powers(u, degree: int, *, clamp: float = CLAMP) -> np.ndarray:
-    """(n, degree+1) ``ũ^m`` for ``m = 0..degree``, ``ũ`` the clamped local time: the animeme's basis."""
-    uc = np.clip(np.asarray(u, dtype=np.float64), -clamp, 1.0 + clamp)
-    out = np.empty((len(uc), degree + 1))
-    out[:, 0] = 1.0
-    for m in range(1, degree + 1):
-        np.multiply(out[:, m - 1], uc, out=out[:, m])
-    return out
-
-
-def joint_derivatives(coef, *, clamp: float = CLAMP):
-    """Animeme values and first two derivatives (in ``u``) at its start and end.
-
-    Parameters
-    ----------
-    coef : (n_units, n_controls, M+1)
-
-    Returns
-    -------
-    start, end : (n_units, 3, n_controls) ``d^r A/du^r`` at ``u = 0`` and ``u = 1``, ``r = 0, 1, 2``
-    """
-    coef = np.asarray(coef, dtype=np.float64)
-    start = np.stack([animeme(np.zeros(coef.shape[:2]), coef, clamp=clamp, order=r) for r in range(3)], axis=1)
-    end = np.stack([animeme(np.ones(coef.shape[:2]), coef, clamp=clamp, order=r) for r in range(3)], axis=1)
-    return start, end
+TIME_UNIT = 0.1   # d_0, s: a typical phone's duration, the unit of a dominance measured in seconds
 
 
 def reach_radius(sigma, *, eps: float = EPS, exponent: float = EXPONENT, cutoff: float = CUTOFF,
@@ -113,6 +57,17 @@ def reach_radius(sigma, *, eps: float = EPS, exponent: float = EXPONENT, cutoff:
     sigma = np.asarray(sigma, dtype=np.float64)
     base = np.maximum(np.asarray(log_magnitude, dtype=np.float64) - log(cutoff), 0.0)
     return (base * (sigma * sigma + eps)) ** (1.0 / exponent)
+
+
+def time_scale(durations, timebase: float = 0.0) -> np.ndarray:
+    """(n_phones,) ``(d_j / d_0)^b``: the dominance's distance is ``|t_j − c|`` times this.
+
+    ``timebase`` ``b = 0`` measures the fall-off in the phone's own duration (the paper's local
+    time), ``b = 1`` in seconds (units of ``d_0`` = :data:`TIME_UNIT`), as Cohen–Massaro's does: a
+    boundary misplaced by an aligner then moves a short phone's reach no more than a long one's.
+    """
+    d = np.asarray(durations, dtype=np.float64)
+    return np.ones_like(d) if not timebase else (d / TIME_UNIT) ** timebase
 
 
 def phone_extents(starts, durations, radius, *, radius_after=None, centre: float = CENTRE, first=None,
@@ -256,39 +211,58 @@ class Dominance:
     pattern : Pattern
     normalized : (n_controls, nnz) ``D̃_{ij,k} = D_{ij,k} / (Σ_j D_{ij,k} + δ)`` (scaled as the module says)
     u : (nnz,) local time ``t_ij = (t_i - s_j) / d_j`` (not clamped)
-    dist : (nnz,) ``|t_ij - c|^e``
+    dist : (nnz,) ``|t_ij - c|^e`` (times the phone's :func:`time_scale` to the ``e``)
+    after : (nnz,) bool, the entry lies after its phone's centre (where the width after the centre
+        applies), or None: one width on both sides
     """
 
     pattern: Pattern
     normalized: np.ndarray
     u: np.ndarray
     dist: np.ndarray
+    after: np.ndarray | None = None
 
 
 def _seen(times, starts, durations, sigma, *, eps, centre, exponent, cutoff, first, lo_edge, hi_edge,
-          log_magnitude=None):
-    """The index work shared by every control: pattern, ``u``, ``|u − c|^e`` and the nearby flags."""
+          log_magnitude=None, timebase=0.0, sigma_after=None):
+    """The index work shared by every control: pattern, ``u``, ``|u − c|^e``, the nearby flags and
+    which entries lie after their phone's centre (None without ``sigma_after``)."""
     t = np.asarray(times, dtype=np.float64)
     s = np.asarray(starts, dtype=np.float64)
     d = np.asarray(durations, dtype=np.float64)
     lm = 0.0 if log_magnitude is None else log_magnitude
-    r = np.max(reach_radius(sigma, eps=eps, exponent=exponent, cutoff=cutoff, log_magnitude=lm), axis=1)
-    pattern = frame_pattern(t, *phone_extents(s, d, r, centre=centre, first=first, lo_edge=lo_edge,
-                                              hi_edge=hi_edge))
+    scale = time_scale(d, timebase)
+    r = np.max(reach_radius(sigma, eps=eps, exponent=exponent, cutoff=cutoff, log_magnitude=lm), axis=1) / scale
+    r_after = None if sigma_after is None else np.max(
+        reach_radius(sigma_after, eps=eps, exponent=exponent, cutoff=cutoff, log_magnitude=lm), axis=1) / scale
+    pattern = frame_pattern(t, *phone_extents(s, d, r, radius_after=r_after, centre=centre, first=first,
+                                              lo_edge=lo_edge, hi_edge=hi_edge))
     u = (t[pattern.rows] - s[pattern.cols]) / d[pattern.cols]
     x = np.abs(u - centre)
+    if timebase:
+        x *= scale[pattern.cols]
+    after = None if sigma_after is None else u > centre
     dist = x * x if exponent == 2.0 else x if exponent == 1.0 else x ** exponent
-    return pattern, u, dist, nearby(pattern, t, s)
+    return pattern, u, dist, nearby(pattern, t, s), after
 
 
-def _log_values(inv_t, cols, rows, indptr, dist, near, cutoff: float, dtype, log_magnitude=None):
+def _sided(table_before, table_after, cols, after, n: int):
+    """A width table over both sides of each phone, ``(before; after)`` stacked on the phone axis
+    (axis 0 of ``(n, ...)`` tables), and each entry's row in it (``cols`` or ``cols + n`` after the centre)."""
+    if after is None:
+        return table_before, cols
+    return np.concatenate([table_before, table_after]), cols + n * after
+
+
+def _log_values(inv_t, width_rows, cols, rows, indptr, dist, near, cutoff: float, dtype, log_magnitude=None):
     """(n_controls, nnz) log-dominances relative to each frame's strongest phone, and that strongest
-    (n_controls, n_frames). Entries not seen are ``-inf``: those below the cut-off and not nearby,
+    (n_controls, n_frames); ``inv_t`` per width row (``width_rows`` of each entry: its phone, or its
+    phone's side, :func:`_sided`), ``log_magnitude`` per phone. Entries not seen are ``-inf``: those below the cut-off and not nearby,
     and those below the cut-off relative to the strongest (they change the normalized weights by
     less than the cut-off; the synthesis kernel drops them alike).
     """
     lc = dtype(log(cutoff))
-    logD = np.take(inv_t, cols, axis=1)
+    logD = np.take(inv_t, width_rows, axis=1)
     logD *= -dist.astype(dtype)
     if log_magnitude is not None:        # (n_controls, n_phones) log α
         logD += np.take(log_magnitude.astype(dtype), cols, axis=1)
@@ -303,7 +277,7 @@ def _log_values(inv_t, cols, rows, indptr, dist, near, cutoff: float, dtype, log
 
 def log_dominance(times, starts, durations, sigma, *, eps: float = EPS, centre: float = CENTRE,
                   exponent: float = EXPONENT, cutoff: float = CUTOFF, first=None, lo_edge=None, hi_edge=None,
-                  dtype=np.float64, log_magnitude=None):
+                  dtype=np.float64, log_magnitude=None, timebase: float = 0.0, sigma_after=None):
     """Log-dominances of the phones each frame sees (the module docstring says which).
 
     Parameters as :func:`dominance`. Returns ``(pattern, logD (n_controls, nnz), u (nnz,),
@@ -311,21 +285,25 @@ def log_dominance(times, starts, durations, sigma, *, eps: float = EPS, centre: 
     ``-inf`` marks a phone not seen in one control); frames' entries seen in no control are dropped.
     """
     sigma = np.asarray(sigma, dtype=np.float64)
-    pattern, u, dist, near = _seen(times, starts, durations, sigma, eps=eps, centre=centre, exponent=exponent,
-                                   cutoff=cutoff, first=first, lo_edge=lo_edge, hi_edge=hi_edge,
-                                   log_magnitude=log_magnitude)
-    inv_t = np.ascontiguousarray((1.0 / (sigma * sigma + eps)).T, dtype=dtype)
+    sa = None if sigma_after is None else np.asarray(sigma_after, dtype=np.float64)
+    pattern, u, dist, near, after = _seen(times, starts, durations, sigma, eps=eps, centre=centre,
+                                          exponent=exponent, cutoff=cutoff, first=first, lo_edge=lo_edge,
+                                          hi_edge=hi_edge, log_magnitude=log_magnitude, timebase=timebase,
+                                          sigma_after=sa)
+    widths, rows_of = _sided(sigma, sa, pattern.cols, after, len(sigma))
+    inv_t = np.ascontiguousarray((1.0 / (widths * widths + eps)).T, dtype=dtype)
     lm = None if log_magnitude is None else np.ascontiguousarray(np.asarray(log_magnitude, dtype=np.float64).T)
-    logD, _ = _log_values(inv_t, pattern.cols, pattern.rows, pattern.indptr, dist, near, cutoff, dtype, lm)
+    logD, _ = _log_values(inv_t, rows_of, pattern.cols, pattern.rows, pattern.indptr, dist, near, cutoff, dtype, lm)
     keep = np.isfinite(logD).any(axis=0)
     if not keep.all():
         pattern, logD, u, dist = pattern.subset(keep), logD[:, keep], u[keep], dist[keep]
-    return pattern, logD, u, dist
+        after = None if after is None else after[keep]
+    return pattern, logD, u, dist, after
 
 
 def dominance(times, starts, durations, sigma, *, eps: float = EPS, delta: float = DELTA, centre: float = CENTRE,
               exponent: float = EXPONENT, cutoff: float = CUTOFF, first=None, lo_edge=None, hi_edge=None,
-              dtype=np.float64, log_magnitude=None) -> Dominance:
+              dtype=np.float64, log_magnitude=None, timebase: float = 0.0, sigma_after=None) -> Dominance:
     """Normalized dominances of phones over frames.
 
     Parameters
@@ -335,6 +313,11 @@ def dominance(times, starts, durations, sigma, *, eps: float = EPS, delta: float
     sigma : (n_phones, n_controls) σ of each occurrence's phone, per control
     log_magnitude : (n_phones, n_controls), optional
         ``log α`` of each occurrence's phone, per control (default 0: α = 1)
+    timebase : float in [0, 1]
+        Whether the fall-off is measured in the phone's duration (0) or in seconds (1), :func:`time_scale`.
+    sigma_after : (n_phones, n_controls), optional
+        The widths after each phone's centre (carry-over), ``sigma`` then the ones before it
+        (anticipation); default: ``sigma`` on both sides.
     eps, delta, centre, exponent, cutoff : float
         ε, δ, c, e and the cut-off of the module's formulas.
     first, lo_edge, hi_edge
@@ -345,16 +328,17 @@ def dominance(times, starts, durations, sigma, *, eps: float = EPS, delta: float
     -------
     Dominance
     """
-    pattern, logD, u, dist = log_dominance(times, starts, durations, sigma, eps=eps, centre=centre,
-                                           exponent=exponent, cutoff=cutoff, first=first, lo_edge=lo_edge,
-                                           hi_edge=hi_edge, dtype=dtype, log_magnitude=log_magnitude)
+    pattern, logD, u, dist, after = log_dominance(
+        times, starts, durations, sigma, eps=eps, centre=centre, exponent=exponent, cutoff=cutoff, first=first,
+        lo_edge=lo_edge, hi_edge=hi_edge, dtype=dtype, log_magnitude=log_magnitude, timebase=timebase,
+        sigma_after=sigma_after)
     return Dominance(pattern, normalize(logD, pattern, delta, np.zeros((len(logD), pattern.n_frames), dtype)),
-                     u, dist)
+                     u, dist, after)
 
 
 def concatenation(times, starts, durations, sigma, coef, *, labels=None, units=None, eps: float = EPS,
                   delta: float = DELTA, centre: float = CENTRE, exponent: float = EXPONENT, cutoff: float = CUTOFF,
-                  clamp: float = CLAMP, log_magnitude=None) -> np.ndarray:
+                  clamp: float = CLAMP, log_magnitude=None, timebase: float = 0.0, sigma_after=None) -> np.ndarray:
     """``C*(t)`` of one sequence in one fused pass (synthesis): the sparse evaluation of
     :func:`concatenate_dense`, compiled (:func:`dam.model._kernels.concatenate_frames`), so no work
     array larger than a frame's phones is ever made.
@@ -369,6 +353,8 @@ def concatenation(times, starts, durations, sigma, coef, *, labels=None, units=N
         Default: one row of ``sigma`` and ``coef`` per occurrence. Small tables keep the gathers in cache.
     log_magnitude : (n_labels, n_controls), optional
         ``log α``, rows as ``sigma``'s (default 0).
+    timebase, sigma_after
+        As in :func:`dominance` (``sigma_after`` with rows as ``sigma``'s).
 
     Returns
     -------
@@ -380,14 +366,20 @@ def concatenation(times, starts, durations, sigma, coef, *, labels=None, units=N
     labels = np.arange(n_phones) if labels is None else np.asarray(labels)
     units = np.arange(n_phones) if units is None else np.asarray(units)
     lm = np.zeros_like(sigma) if log_magnitude is None else np.asarray(log_magnitude, dtype=np.float64)
-    pattern, u, dist, near = _seen(times, starts, durations, sigma[labels], eps=eps, centre=centre,
-                                   exponent=exponent, cutoff=cutoff, first=None, lo_edge=None, hi_edge=None,
-                                   log_magnitude=lm[labels])
+    sa = None if sigma_after is None else np.asarray(sigma_after, dtype=np.float64)
+    pattern, u, dist, near, after = _seen(times, starts, durations, sigma[labels], eps=eps, centre=centre,
+                                          exponent=exponent, cutoff=cutoff, first=None, lo_edge=None, hi_edge=None,
+                                          log_magnitude=lm[labels], timebase=timebase,
+                                          sigma_after=None if sa is None else sa[labels])
     from dam.model._kernels import concatenate_frames
 
-    inv_t = 1.0 / (sigma * sigma + eps)                               # (n_labels, K)
+    # each side of a phone its own row of the width and magnitude tables (the kernel sees labels)
+    widths, label_of = _sided(sigma, sa, labels[pattern.cols], after, len(sigma))
+    if after is not None:
+        lm = np.concatenate([lm, lm])
+    inv_t = 1.0 / (widths * widths + eps)                             # (n_labels or 2 n_labels, K)
     per_degree = np.ascontiguousarray(coef.transpose(0, 2, 1))       # (n_units, M+1, K)
-    return concatenate_frames(pattern.indptr, labels[pattern.cols], units[pattern.cols], u, dist, near, inv_t,
+    return concatenate_frames(pattern.indptr, label_of, units[pattern.cols], u, dist, near, inv_t,
                               np.ascontiguousarray(lm), per_degree, float(clamp), log(cutoff), float(delta))
 
 
@@ -426,7 +418,7 @@ def concatenate(dom: Dominance, values) -> np.ndarray:
 
 def concatenate_dense(times, starts, durations, sigma, coef, *, eps: float = EPS, delta: float = DELTA,
                       centre: float = CENTRE, exponent: float = EXPONENT, clamp: float = CLAMP,
-                      log_magnitude=None) -> np.ndarray:
+                      log_magnitude=None, timebase: float = 0.0, sigma_after=None) -> np.ndarray:
     """The pinned formula evaluated literally on every (frame, phone) pair: the dense reference.
 
     Parameters
@@ -436,6 +428,8 @@ def concatenate_dense(times, starts, durations, sigma, coef, *, eps: float = EPS
     sigma : (n_phones, n_controls)
     coef : (n_phones, n_controls, M+1) each occurrence's animeme coefficients
     log_magnitude : (n_phones, n_controls), optional ``log α`` (default 0)
+    timebase : float, the fall-off's time (:func:`time_scale`)
+    sigma_after : (n_phones, n_controls), optional, the widths after each centre (default ``sigma``)
 
     Returns
     -------
@@ -444,6 +438,9 @@ def concatenate_dense(times, starts, durations, sigma, coef, *, eps: float = EPS
     t = np.asarray(times, dtype=np.float64)[:, None]
     u = (t - starts) / durations                                      # (n_frames, n_phones)
     lm = 0.0 if log_magnitude is None else np.asarray(log_magnitude, dtype=np.float64)
-    D = np.exp(lm - np.abs(u - centre)[:, :, None] ** exponent / (sigma ** 2 + eps))
+    sa = sigma if sigma_after is None else sigma_after
+    x = (np.abs(u - centre) * time_scale(durations, timebase))[:, :, None]
+    width = np.where((u > centre)[:, :, None], sa, sigma)
+    D = np.exp(lm - x ** exponent / (width ** 2 + eps))
     A = animeme(u[:, :, None], coef[None], clamp=clamp)               # (n_frames, n_phones, K)
     return (D * A).sum(axis=1) / (D.sum(axis=1) + delta)

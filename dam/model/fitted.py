@@ -5,7 +5,8 @@ name          shape                               meaning
 ============  ==================================  =============================================
 n_modes       (n_phones,) int64                   modes of each trained phone
 coef          (n_units, n_controls, degree+1)     animeme coefficients, unit = phone-major mode
-sigma         (n_phones, n_controls)              dominance width σ per phone and control
+sigma         (n_phones, n_controls)              dominance width σ per phone and control (before the centre)
+sigma_after   (n_phones, n_controls)              the width after the centre (``sigma``: one width)
 magnitude     (n_phones, n_controls)              dominance magnitude α per phone and control (1: none)
 context_cost  (n_phones, n_classes, n_classes, G)  ``E_c = −log P(g | p, prev, next)``, inf = no mode
 counts        (n_phones,) int64                   training occurrences of each phone
@@ -19,7 +20,7 @@ from collections.abc import Mapping
 import numpy as np
 
 from dam.errors import DamError
-from dam.model.dominance import joint_derivatives
+from dam.model.animeme import joint_derivatives
 from dam.model.modes import CLASSES
 from dam.phones.arpabet import PHONES
 
@@ -35,19 +36,21 @@ class DamModel:
     phones : sequence of str, n_phones, the trained phones
     n_modes, coef, sigma, context_cost, counts : arrays, see the module docstring
     magnitude : (n_phones, n_controls), optional; default all 1 (DESIGN.md's dominance)
+    sigma_after : (n_phones, n_controls), optional; default ``sigma`` (DESIGN.md's symmetric dominance)
     fps : float, training frame rate
     settings : dict, the training settings: every parameter of :class:`dam.DAM`
     training : dict, training statistics (error per control, iterations, time, cross-validated choices)
     """
 
     def __init__(self, *, controls, phones, n_modes, coef, sigma, context_cost, counts, fps: float,
-                 settings: Mapping, training: Mapping | None = None, magnitude=None):
+                 settings: Mapping, training: Mapping | None = None, magnitude=None, sigma_after=None):
         self.controls = tuple(str(c) for c in controls)
         self.phones = tuple(str(p) for p in phones)
         self.n_modes = np.asarray(n_modes, dtype=np.int64)
         self.coef = np.asarray(coef, dtype=np.float64)
         self.sigma = np.asarray(sigma, dtype=np.float64)
         self.magnitude = np.ones_like(self.sigma) if magnitude is None else np.asarray(magnitude, dtype=np.float64)
+        self._sigma_after = None if sigma_after is None else np.asarray(sigma_after, dtype=np.float64)
         self.context_cost = np.asarray(context_cost, dtype=np.float64)
         self.counts = np.asarray(counts, dtype=np.int64)
         self.fps = float(fps)
@@ -69,17 +72,19 @@ class DamModel:
             raise DamError(f"n_modes must be ({P},) positive, got shape {self.n_modes.shape}")
         n_units, G = int(self.n_modes.sum()), int(self.n_modes.max())
         expect = {"coef": (self.coef, (n_units, K, None)), "sigma": (self.sigma, (P, K)),
-                  "magnitude": (self.magnitude, (P, K)),
+                  "magnitude": (self.magnitude, (P, K)), "sigma_after": (self.sigma_after, (P, K)),
                   "context_cost": (self.context_cost, (P, len(CLASSES), len(CLASSES), G)),
                   "counts": (self.counts, (P,))}
         for name, (a, shape) in expect.items():
             if a.ndim != len(shape) or any(n is not None and n != m for n, m in zip(shape, a.shape)):
                 raise DamError(f"{name} must have shape {tuple('*' if n is None else n for n in shape)}, "
                                f"got {a.shape}")
-        if not (np.isfinite(self.coef).all() and np.isfinite(self.sigma).all() and (self.sigma > 0).all()):
-            raise DamError("coef and sigma must be finite, sigma > 0")
-        if not (np.isfinite(self.magnitude).all() and (self.magnitude > 0).all()):
-            raise DamError("magnitude must be finite and > 0")
+        if not np.isfinite(self.coef).all():
+            raise DamError("coef must be finite")
+        for name in ("sigma", "sigma_after", "magnitude"):
+            a = getattr(self, name)
+            if not (np.isfinite(a).all() and (a > 0).all()):
+                raise DamError(f"{name} must be finite and {name} > 0")
         if np.isnan(self.context_cost).any():
             raise DamError("context_cost contains NaN")
         if not (np.isfinite(self.fps) and self.fps > 0):
@@ -89,6 +94,16 @@ class DamModel:
     def log_magnitude(self):
         """(n_phones, n_controls) ``log α``, or None where every α is 1 (the DAM without magnitudes)."""
         return None if np.all(self.magnitude == 1.0) else np.log(self.magnitude)
+
+    @property
+    def sigma_after(self) -> np.ndarray:
+        """(n_phones, n_controls) the widths after the centres (``sigma`` itself where there is one width)."""
+        return self.sigma if self._sigma_after is None else self._sigma_after
+
+    @property
+    def widths_after(self):
+        """(n_phones, n_controls) the widths after the centres, or None where they equal ``sigma``'s (one width)."""
+        return None if self._sigma_after is None or np.array_equal(self._sigma_after, self.sigma) else self._sigma_after
 
     @property
     def degree(self) -> int:

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from dam.model import dominance as dm
+from dam.model.animeme import animeme_powers
 from dam.phones.arpabet import VISEME_CLASS
 
 __all__ = ["CLASSES", "occurrence_features", "initial_modes", "units_of", "mode_scores", "merge_weak_modes",
@@ -121,9 +121,9 @@ def mode_scores(stack, fits, values, modes, n_modes, coefs, log_sigmas, weights,
     for k in range(stack.values.shape[1]):
         if weights[k] == 0:
             continue
-        dom = stack.dominance(np.exp(log_sigmas[k])[:, None], s, None if log_alphas is None else log_alphas[k][:, None])
+        dom = stack.dominance(log_sigmas[k], s, None if log_alphas is None else log_alphas[k])
         cols, rows = dom.pattern.cols, dom.pattern.rows
-        P = dm.animeme_powers(dom.u, s["degree"], clamp=s["clamp"])
+        P = animeme_powers(dom.u, s["degree"], clamp=s["clamp"])
         w = dom.normalized[0]
         current = np.einsum("em,em->e", P, coefs[k][units[cols]])
         r = (fits[:, k] - values[:, k])[rows]

@@ -109,7 +109,7 @@ def choose_shrinkage(stack, targets, sw, log_sigmas, levels, strength, s: dict, 
     top = SHRINK_GRID[-1]
     out = []
     for k in range(len(strength)):
-        dom = stack.dominance(np.exp(log_sigmas[k])[:, None], s, None if log_alphas is None else log_alphas[k][:, None])
+        dom = stack.dominance(log_sigmas[k], s, None if log_alphas is None else log_alphas[k])
         X = design_matrix(dom, stack.labels, len(stack.phones), deg, clamp=s["clamp"])
         X.data *= np.repeat(sw[:, k], np.diff(X.indptr))
         G, b, cc = fold_statistics(X, targets[:, k], stack.frame_bounds, folds, deg + 1)

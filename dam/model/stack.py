@@ -39,13 +39,18 @@ class Stack:
     frame_bounds: np.ndarray  # (n_takes + 1,) take b holds frames frame_bounds[b]:frame_bounds[b + 1]
     phone_bounds: np.ndarray  # (n_takes + 1,) and phones phone_bounds[b]:phone_bounds[b + 1]
 
-    def dominance(self, sigma, s: dict, log_magnitude=None) -> dm.Dominance:
-        """Dominance of every occurrence with per-label widths ``sigma (n_labels, n)`` (and log-magnitudes,
-        the same shape, default 0)."""
-        lm = None if log_magnitude is None else log_magnitude[self.labels]
-        return dm.dominance(self.times, self.starts, self.durations, sigma[self.labels], eps=s["eps"],
+    def dominance(self, log_sigma, s: dict, log_alpha=None) -> dm.Dominance:
+        """Dominance of every occurrence, one control: ``log_sigma`` the per-label log widths, (n_labels,),
+        or (2 n_labels,) with the widths before the centres, then after (``s["asymmetric"]``);
+        ``log_alpha (n_labels,)`` the log-magnitudes (default 0)."""
+        n = len(self.phones)
+        sigma = np.exp(np.asarray(log_sigma, dtype=np.float64))
+        before, after = sigma[:n], (sigma[n:] if len(sigma) == 2 * n else None)
+        return dm.dominance(self.times, self.starts, self.durations, before[self.labels][:, None], eps=s["eps"],
                             delta=s["delta"], centre=s["centre"], exponent=s["exponent"], cutoff=s["cutoff"],
-                            first=self.first, lo_edge=self.lo_edge, hi_edge=self.hi_edge, log_magnitude=lm)
+                            first=self.first, lo_edge=self.lo_edge, hi_edge=self.hi_edge,
+                            log_magnitude=None if log_alpha is None else np.asarray(log_alpha)[self.labels][:, None],
+                            timebase=s["timebase"], sigma_after=None if after is None else after[self.labels][:, None])
 
 
 def stack_takes(alignments, curves, gap: float = 1.0) -> Stack:

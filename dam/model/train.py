@@ -99,8 +99,9 @@ def _objective(coef, fit, c, sw, penalty) -> float:
 
 
 def _forward(stack: Stack, log_sigma, coef, units, s: dict, log_alpha=None):
-    """Dominance and fit of one control. ``coef (n_units, M+1)``, ``log_alpha (n_labels,)`` or None."""
-    dom = stack.dominance(np.exp(log_sigma)[:, None], s, None if log_alpha is None else log_alpha[:, None])
+    """Dominance and fit of one control. ``log_sigma`` as :meth:`Stack.dominance` takes it,
+    ``coef (n_units, M+1)``, ``log_alpha (n_labels,)`` or None."""
+    dom = stack.dominance(log_sigma, s, log_alpha)
     A = dm.animeme_values(dom, coef[units][:, None, :], clamp=s["clamp"])
     return dom, dm.concatenate(dom, A)[:, 0]
 
@@ -122,7 +123,7 @@ def _mstep(stack: Stack, c, sw, coef, units, log_sigma, log_alpha, dom, fit, s: 
     ``log α`` re-centred to mean 0 (the prior only gains from it). Returns (log σ, log α, dom, fit, moved)."""
     from scipy import linalg
 
-    n_labels = len(stack.phones)
+    n_labels, n_sig = len(stack.phones), len(log_sigma)     # n_sig: 2 n_labels with two sides
     centre = float(np.mean(log_sigma))
     r0 = fit * sw - c
     s2 = max(float(r0 @ r0) / max(float(sw @ sw), 1.0), 1e-300)
@@ -133,7 +134,7 @@ def _mstep(stack: Stack, c, sw, coef, units, log_sigma, log_alpha, dom, fit, s: 
     tau = np.full(len(log_sigma), s2 / v)
 
     magnitude = log_alpha is not None
-    anchor = np.r_[np.full(n_labels, centre), np.zeros(n_labels if magnitude else 0)]
+    anchor = np.r_[np.full(n_sig, centre), np.zeros(n_labels if magnitude else 0)]
     params = np.r_[log_sigma, log_alpha] if magnitude else log_sigma
     if magnitude:                   # the magnitudes' prior, with its own strength
         tau = np.r_[tau, np.full(n_labels, s2 * prior["tau_alpha"])]
@@ -144,7 +145,9 @@ def _mstep(stack: Stack, c, sw, coef, units, log_sigma, log_alpha, dom, fit, s: 
 
     R = objective(params, fit)
     A = dm.animeme_values(dom, coef[units][:, None, :], clamp=s["clamp"])[0]
-    J = sigma_jacobian(dom, A, fit, np.exp(log_sigma)[stack.labels], stack.labels, n_labels, eps=s["eps"])
+    sigma = np.exp(log_sigma)
+    J = sigma_jacobian(dom, A, fit, sigma[:n_labels][stack.labels], stack.labels, n_labels, eps=s["eps"],
+                       sigma_after=sigma[n_labels:][stack.labels] if n_sig > n_labels else None)
     if magnitude:
         J = np.hstack([J, magnitude_jacobian(dom, A, fit, stack.labels, n_labels)])
     J *= sw[:, None]
@@ -155,12 +158,12 @@ def _mstep(stack: Stack, c, sw, coef, units, log_sigma, log_alpha, dom, fit, s: 
     # A width that no frame's fit depends on (its phone fully dominated by its neighbours) has a
     # zero column: it stays put (or, with a prior, follows it), and the step is solved for the others.
     if prior["tau"] is None:       # the empirical-Bayes update of v, for the next step
-        precision = np.diag(JtJ)[:n_labels] / s2 + 1.0 / v
+        precision = np.diag(JtJ)[:n_sig] / s2 + 1.0 / v
         prior["v"] = max(float(np.mean((log_sigma - centre) ** 2 + 1.0 / precision)), 1e-4)
     live = (np.diag(JtJ) > 1e-12 * scale) | (tau > 0)
     H = JtJ + np.diag(1e-9 * scale + tau)
     if magnitude:                   # the common shift of log α, which no fit sees
-        H[n_labels:, n_labels:] += scale / n_labels
+        H[n_sig:, n_sig:] += scale / n_labels
     H = H[np.ix_(live, live)]
     g = (J.T @ (fit * sw - c) + tau * (params - anchor))[live]
     step = np.zeros(len(params))
@@ -172,10 +175,10 @@ def _mstep(stack: Stack, c, sw, coef, units, log_sigma, log_alpha, dom, fit, s: 
             step[live] = -linalg.lstsq(H, g, check_finite=False)[0]
     t = 1.0
     for _ in range(12):
-        ls = np.clip(log_sigma + t * step[:n_labels], np.log(s["sigma_min"]), np.log(s["sigma_max"]))
+        ls = np.clip(log_sigma + t * step[:n_sig], np.log(s["sigma_min"]), np.log(s["sigma_max"]))
         la = None
         if magnitude:
-            la = log_alpha + t * step[n_labels:]
+            la = log_alpha + t * step[n_sig:]
             la = np.clip(la - la.mean(), -MAGNITUDE_BOUND, MAGNITUDE_BOUND)
         dom_t, fit_t = _forward(stack, ls, coef, units, s, la)
         if objective(np.r_[ls, la] if magnitude else ls, fit_t) < R:
@@ -193,7 +196,7 @@ def _em_control(stack: Stack, c, sw, units, n_units: int, log_sigma, log_alpha, 
 
     Returns coef (n_units, M+1), log σ (n_labels,), log α (n_labels,) or None, fit (n_frames,), the
     last E-step's Gram matrix and the objective after each E-step."""
-    dom = stack.dominance(np.exp(log_sigma)[:, None], s, None if log_alpha is None else log_alpha[:, None])
+    dom = stack.dominance(log_sigma, s, log_alpha)
     history = []
     stale = True  # no coefficients yet for the current σ
     for _ in range(max_iter):
@@ -275,7 +278,8 @@ def fit_dam(alignments, curves_list, *, progress: bool = False, **settings):
     strength = np.array([[SHRINK_START if s["shrink_level"] is None else s["shrink_level"],
                           SHRINK_START if s["shrink_shape"] is None else s["shrink_shape"]]] * K)
 
-    log_sigmas = np.full((K, n_labels), np.log(s["sigma_init"]))
+    # per control the log widths of every label, before the centres and, with two sides, after them
+    log_sigmas = np.full((K, 2 * n_labels if s["asymmetric"] else n_labels), np.log(s["sigma_init"]))
     log_alphas = np.zeros((K, n_labels)) if s["magnitude"] else None
     twin = _twins(stack.values)
     coefs, grams = [None] * K, [None] * K
@@ -364,6 +368,8 @@ def fit_dam(alignments, curves_list, *, progress: bool = False, **settings):
                          smoothing=s["smoothing"], backoff=s["backoff"])
     coef = np.stack(coefs, axis=1)                                         # (n_units, K, M+1)
     return DamModel(controls=tuple(curves[0].controls), phones=stack.phones, n_modes=n_modes, coef=coef,
-                    sigma=np.exp(log_sigmas).T, magnitude=None if log_alphas is None else np.exp(log_alphas).T,
+                    sigma=np.exp(log_sigmas[:, :n_labels]).T,
+                    sigma_after=np.exp(log_sigmas[:, n_labels:]).T if s["asymmetric"] else None,
+                    magnitude=None if log_alphas is None else np.exp(log_alphas).T,
                     context_cost=cost,
                     counts=np.bincount(stack.labels, minlength=n_labels), fps=fps, settings=s, training=training)

@@ -137,6 +137,7 @@ def plot_modes(model_or_estimator, phone: str, path: str | os.PathLike, *, contr
     from matplotlib.figure import Figure
 
     from dam.model import dominance as dm
+    from dam.model.animeme import animeme
 
     model = _dam_model(model_or_estimator)
     if phone not in model.phones:
@@ -160,7 +161,7 @@ def plot_modes(model_or_estimator, phone: str, path: str | os.PathLike, *, contr
     styles = curve_styles(G + len(ks))
     for ax, k, name in zip(axes, ks, controls):
         for g in range(G):
-            ax.plot(u, dm.animeme(u, model.coef[first + g, k], clamp=st["clamp"]), color=styles[g]["color"],
+            ax.plot(u, animeme(u, model.coef[first + g, k], clamp=st["clamp"]), color=styles[g]["color"],
                     ls=styles[g]["ls"], lw=1.8)
         ax.set_title(name, fontsize=10)
         ax.set_xlim(0, 1)
@@ -170,13 +171,16 @@ def plot_modes(model_or_estimator, phone: str, path: str | os.PathLike, *, contr
     ax = axes[len(ks)]
     wide = np.linspace(-1.0, 2.0, 301)
     for j, (k, name) in enumerate(zip(ks, controls)):
-        sigma = model.sigma[p, k]
-        D = np.exp(-np.abs(wide - st["centre"]) ** st["exponent"] / (sigma ** 2 + st["eps"]))
-        ax.plot(wide, D, lw=1.4, color=styles[G + j]["color"], ls=styles[G + j]["ls"], label=f"{name} (σ={sigma:.2f})")
+        sigma, after = model.sigma[p, k], model.sigma_after[p, k]
+        width = np.where(wide > st["centre"], after, sigma)
+        D = model.magnitude[p, k] * np.exp(-np.abs(wide - st["centre"]) ** st["exponent"] / (width ** 2 + st["eps"]))
+        widths = f"σ={sigma:.2f}" if after == sigma else f"σ={sigma:.2f}/{after:.2f}"
+        ax.plot(wide, D, lw=1.4, color=styles[G + j]["color"], ls=styles[G + j]["ls"], label=f"{name} ({widths})")
     ax.axvspan(0, 1, color="0.92", lw=0)
-    ax.set_title("dominance D(u) (grey: the phone)", fontsize=10)
+    typical = f", a {1000 * dm.TIME_UNIT:.0f} ms phone" if st["timebase"] else ""
+    ax.set_title(f"dominance D(u) (grey: the phone{typical})", fontsize=10)
     ax.set_xlabel("u", fontsize=8)
-    ax.set_ylim(0, 1.05)
+    ax.set_ylim(0, None)
     ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0)   # beside: keeps the tails visible
     for ax in axes[len(ks) + 1:]:
         ax.set_visible(False)
@@ -212,14 +216,18 @@ def sentence_dominance(model, alignment, times, control: str):
     k = _control_index(model, control)
     idx, _ = phone_indices(model.phones, model.counts, alignment.labels)
     st = model.settings
-    sigma = model.sigma[idx][:, [k]]
+    sigma, sigma_after = model.sigma[idx][:, [k]], model.sigma_after[idx][:, [k]]
+    lm = np.log(model.magnitude[idx][:, [k]])
     s, d = alignment.starts, alignment.durations
     dom = dm.dominance(times, s, d, sigma, eps=st["eps"], delta=st["delta"], centre=st["centre"],
-                       exponent=st["exponent"], cutoff=st["cutoff"])
+                       exponent=st["exponent"], cutoff=st["cutoff"], log_magnitude=lm, timebase=st["timebase"],
+                       sigma_after=None if model.widths_after is None else sigma_after)
     W = np.zeros((len(times), len(s)))
     W[dom.pattern.rows, dom.pattern.cols] = dom.normalized[0]
     u = (np.asarray(times)[:, None] - s) / d
-    D = np.exp(-np.abs(u - st["centre"]) ** st["exponent"] / (sigma[:, 0] ** 2 + st["eps"]))
+    width = np.where(u > st["centre"], sigma_after[:, 0], sigma[:, 0])
+    x = np.abs(u - st["centre"]) * dm.time_scale(d, st["timebase"])
+    D = np.exp(lm[:, 0] - x ** st["exponent"] / (width ** 2 + st["eps"]))
     return D, W
 
 
@@ -247,7 +255,7 @@ def plot_dominance(model_or_estimator, alignment, path: str | os.PathLike, *, co
     """
     from matplotlib.figure import Figure
 
-    from dam.model import dominance as dm
+    from dam.model.animeme import animeme
     from dam.checks import as_alignment, frame_times
     from dam.synthesis.synth import choose_modes, synthesize
     from dam.synthesis.request import phone_indices
@@ -294,7 +302,7 @@ def plot_dominance(model_or_estimator, alignment, path: str | os.PathLike, *, co
         p = alignment.phones[j]
         inside = (times >= p.start) & (times <= p.end)
         u = (times[inside] - p.start) / (p.end - p.start)
-        ax_c.plot(times[inside], dm.animeme(u, model.coef[units[j], k], clamp=model.settings["clamp"]),
+        ax_c.plot(times[inside], animeme(u, model.coef[units[j], k], clamp=model.settings["clamp"]),
                   color=styles[j]["color"], ls=styles[j]["ls"], lw=1.0)
     ax_c.plot([], [], color="0.4", lw=1.0, label="each phone's animeme on its own interval (the phone's colour)")
     for ax in (ax_d, ax_w, ax_c):

@@ -39,7 +39,7 @@ def node_costs(unit_table, context_cost, durations, start, end, *, w_c: float = 
     context_cost : (n_phones, G) float
         ``E_c`` of each occurrence's modes; +inf where the mode does not exist.
     durations : (n_phones,) d_j in seconds
-    start, end : (n_units, 3, n_controls) from :func:`dam.model.dominance.joint_derivatives`
+    start, end : (n_units, 3, n_controls) from :func:`dam.model.animeme.joint_derivatives`
     w_c, w_s : float
     time_unit : float
         Seconds per unit of absolute time in the derivatives; synthesis uses the model's training

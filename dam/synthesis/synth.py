@@ -79,7 +79,8 @@ def blend(model, times, starts, durations, idx, modes) -> np.ndarray:
     values = dm.concatenation(times, starts, durations, model.sigma, model.coef, labels=idx,
                               units=model.unit_offset[idx] + modes, eps=st["eps"], delta=st["delta"],
                               centre=st["centre"], exponent=st["exponent"], cutoff=st["cutoff"], clamp=st["clamp"],
-                              log_magnitude=model.log_magnitude)
+                              log_magnitude=model.log_magnitude, timebase=st["timebase"],
+                              sigma_after=model.widths_after)
     return values
 
 
