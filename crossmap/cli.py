@@ -32,27 +32,13 @@ import signal
 import sys
 import warnings
 
+from crossmap.cli_assets import add_capture_commands, add_rig_commands
 from crossmap.cli_options import (UP_HELP, add_batch_options, add_capture_options, add_labels_option,
-                                  add_solve_options, add_units_option, add_writer_options, check_outputs)
+                                  add_solve_options, add_units_option, add_writer_options, check_outputs,
+                                  print_summary)
 from crossmap.errors import CrossmapError, FileAccessError
 
 __all__ = ["main", "run", "parser_from_doc", "print_summary"]
-
-def print_summary(info: dict, as_json: bool, title: str) -> None:
-    """Print a :func:`crossmap.describe.describe` summary as JSON or as aligned text."""
-    if as_json:
-        print(json.dumps(info, indent=1))
-        return
-    print(title)
-    for key, value in info.items():
-        if key == "controls" and value and isinstance(value[0], dict):
-            value = ", ".join(f"{c['name']}[{c['range'][0]:g},{c['range'][1]:g}]" for c in value)
-        elif isinstance(value, list):
-            value = ", ".join(map(str, value))
-        elif isinstance(value, dict):
-            value = "  ".join(f"{k}={', '.join(map(str, v)) if isinstance(v, list) else v}" for k, v in value.items())
-        print(f"  {key:18s} {value}")
-
 
 def _cmd_characters(args) -> None:
     from crossmap.characters import build_all
@@ -66,46 +52,6 @@ def _cmd_characters(args) -> None:
     for name, rig in built.items():
         print(f"{name}: {rig.n_verts} vertices, {len(rig.F)} faces, {rig.n_controls} controls "
               f"-> {os.path.join(args.out, name)}")
-
-
-def _cmd_rig_info(args) -> None:
-    from crossmap.describe import describe
-    from crossmap.io import load_rig
-
-    print_summary(describe(load_rig(args.path, **_units(args))), args.json, f"rig {args.path}")
-
-
-def _cmd_rig_convert(args) -> None:
-    from crossmap.io import load_rig, save
-
-    check_outputs([args.output], [("the input rig", args.input)])
-    save(load_rig(args.input, **_units(args)), args.output, **({"format": args.format} if args.format else {}))
-    if args.output != "-":
-        print(f"wrote {args.output}", file=sys.stderr)
-
-
-def _cmd_capture_info(args) -> None:
-    from crossmap.core.capture import Capture
-    from crossmap.core.curves import Curves
-    from crossmap.describe import describe
-    from crossmap.io import load_as
-
-    obj = load_as(args.path, Capture, Curves, what="capture or curves", **_units(args))
-    if args.up != "y":
-        if not isinstance(obj, Capture):
-            raise CrossmapError(f"{args.path}: --up applies to marker captures, not curves")
-        obj = obj.to_y_up(args.up)
-    info = describe(obj)
-    if args.json or not isinstance(obj, Capture):
-        print_summary(info, args.json, f"{type(obj).__name__.lower()} {args.path}")
-        return
-    markers = info.pop("markers")
-    print_summary(info, False, f"capture {args.path}")
-    gappy = [m for m in markers if m["missing_frames"]]
-    print(f"  {'gaps':18s} " + ("none: every marker seen in every frame" if not gappy else
-                                f"{len(gappy)} of {len(markers)} markers (missing frames, gaps, longest gap):"))
-    for m in gappy:
-        print(f"    {m['label']:20s} {m['missing_frames']:6d} {m['gaps']:5d} {m['longest_gap']:6d}")
 
 
 def _overrides(args) -> tuple:
@@ -242,11 +188,6 @@ def _cmd_track(args) -> int:
     return 0
 
 
-def _units(args) -> dict:
-    """The ``units=`` option for the readers, when ``--units`` was given."""
-    return {"units": args.units} if getattr(args, "units", None) else {}
-
-
 def parser_from_doc(prog: str, doc: str, version: str) -> tuple[argparse.ArgumentParser, argparse._SubParsersAction]:
     """A parser whose description is the module docstring's first line and whose epilog is its
     ``Examples::`` block (when it has one), with ``--version``, and its sub-command group."""
@@ -272,29 +213,8 @@ def build_parser() -> argparse.ArgumentParser:
                                                    "face: its speech expressions, the 40 marker sites)")
     p.set_defaults(func=_cmd_characters)
 
-    rig = sub.add_parser("rig", help="inspect and convert rigs").add_subparsers(dest="rig_command", required=True)
-    p = rig.add_parser("info", help="counts, controls, ranges, bounds, sites of a rig")
-    p.add_argument("path", help="OBJ rig folder, .glb/.gltf or .npz")
-    p.add_argument("--json", action="store_true", help="print JSON")
-    add_units_option(p, "rig")
-    p.set_defaults(func=_cmd_rig_info)
-    p = rig.add_parser("convert", help="write a rig in another format (OBJ folder, .glb, .gltf, .npz)")
-    p.add_argument("input", help="OBJ rig folder, .glb/.gltf or .npz")
-    p.add_argument("output", help="output path; no suffix writes an OBJ folder, - writes to stdout (with --format)")
-    p.add_argument("--format", help="format name when the suffix does not say (glb, gltf, npz)")
-    add_units_option(p, "input rig")
-    p.set_defaults(func=_cmd_rig_convert)
-
-    cap = sub.add_parser("capture", help="inspect capture files").add_subparsers(
-        dest="capture_command", required=True)
-    p = cap.add_parser("info", help="frames, markers, rate, units, gaps of a capture file")
-    p.add_argument("path", help=".c3d, .trc, .csv (Live Link Face, curves or OpenFace), .npz or .json (MediaPipe)")
-    p.add_argument("--json", action="store_true", help="print JSON")
-    add_units_option(p, "capture")
-    p.add_argument("--up", choices=("y", "z"), default="y",
-                   help="the capture volume's vertical axis (Vicon C3D files are z-up; default y): "
-                        "the bounds are printed y-up")
-    p.set_defaults(func=_cmd_capture_info)
+    add_rig_commands(sub)
+    add_capture_commands(sub)
     _add_retarget(sub)
     _add_train(sub)
     _add_keys(sub)

@@ -1,16 +1,17 @@
 """Command-line options and checks the ``crossmap`` and ``dam`` commands share: units, batches,
-the label map, the writer options (``--format``, ``--reduce``, ``--time-unit``, ``--node``), and
-the rule that no command writes over one of its own inputs."""
+the label map, the writer options (``--format``, ``--reduce``, ``--time-unit``, ``--node``), the
+rule that no command writes over one of its own inputs, and how an ``info`` summary prints."""
 
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 
 from crossmap.errors import CrossmapError
 
 __all__ = ["UNIT_CHOICES", "UP_HELP", "check_out_folder", "add_units_option", "add_capture_options", "add_solve_options",
-           "add_batch_options", "add_labels_option", "add_writer_options", "check_outputs"]
+           "add_batch_options", "add_labels_option", "add_writer_options", "check_outputs", "print_summary"]
 
 UNIT_CHOICES = ("mm", "cm", "m")
 #: what --up does, and where it changes nothing (a user who gives it on a z-up file asks why)
@@ -103,3 +104,19 @@ def add_solve_options(p) -> None:
     p.add_argument("--smooth", type=float, metavar="X",
                    help="second-difference weight of the whole-take solve, relative; 0 solves frame by frame "
                         "(default: chosen from the data by generalized cross-validation)")
+
+
+def print_summary(info: dict, as_json: bool, title: str) -> None:
+    """Print a :func:`crossmap.describe.describe` summary as JSON or as aligned text."""
+    if as_json:
+        print(json.dumps(info, indent=1))
+        return
+    print(title)
+    for key, value in info.items():
+        if key == "controls" and value and isinstance(value[0], dict):
+            value = ", ".join(f"{c['name']}[{c['range'][0]:g},{c['range'][1]:g}]" for c in value)
+        elif isinstance(value, list):
+            value = ", ".join(map(str, value))
+        elif isinstance(value, dict):
+            value = "  ".join(f"{k}={', '.join(map(str, v)) if isinstance(v, list) else v}" for k, v in value.items())
+        print(f"  {key:18s} {value}")
