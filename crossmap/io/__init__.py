@@ -32,7 +32,7 @@ from crossmap.io.atomic import atomic_dir, atomic_file
 from crossmap.io.registry import FORMATS, Format, register_format
 
 __all__ = ["Format", "register_format", "formats", "available_formats", "readable_suffixes", "load", "load_as",
-           "load_rig", "save", "writer_options", "curves_options"]
+           "load_rig", "save", "writer_options", "output_format", "curves_options"]
 
 
 def formats() -> list[Format]:
@@ -213,6 +213,47 @@ def _saver_params(fmt: Format, obj) -> dict:
             if p.kind in (p.KEYWORD_ONLY, p.POSITIONAL_OR_KEYWORD)}
 
 
+def output_format(kind: type, out, *, format: str | None = None) -> Format:
+    """The format :func:`save` would write a ``kind`` (``Curves``, ``Capture``, ``Rig``) in at
+    ``out``, checked before any work.
+
+    Parameters
+    ----------
+    kind : type
+    out : path or ``"-"`` (a stream, which needs ``format``)
+    format : str, optional
+        A format name: the writer, whatever the suffix says, unless the suffix is another
+        format's (``x.c3d`` with ``format="trc"`` is refused).
+
+    Raises
+    ------
+    CrossmapError
+        An unknown suffix or format name, or one that cannot hold a ``kind``: the message names
+        ``out`` and what writes a ``kind`` (suffixes and format names).
+    """
+    path = None if os.fspath(out) == "-" else Path(out)
+    noun = "curves" if kind is Curves else f"a {kind.__name__.lower()}"
+    writers = [f for f in FORMATS.values() if f.saver(kind) is not None]
+    names = {s: [f.name for f in writers if s in f.suffixes] for s in sorted({s for f in writers for s in f.suffixes})}
+    writable = "writable: " + ", ".join(f"{s or 'a folder'} ({', '.join(n)})" for s, n in names.items())
+    if format is not None and (format not in FORMATS or FORMATS[format].saver(kind) is None):
+        raise CrossmapError(f"{out}: no format {format!r} writes {noun}; {writable}")
+    if format is None and path is None:
+        raise CrossmapError(f"{out}: writing {noun} to a stream needs a format name; {writable}")
+    try:
+        fmt = _format_for_save(kind, path, format)
+    except CrossmapError:
+        raise CrossmapError(f"{out}: cannot write {noun} as "
+                            f"{repr(path.suffix) if path.suffix else 'a file without a suffix'}; {writable}") from None
+    if format is not None and path is not None and path.suffix:
+        theirs = {f.name for f in FORMATS.values() if path.suffix.lower() in f.suffixes}
+        ours = {s.rsplit(".", 1)[-1] for s in fmt.suffixes if s}
+        if theirs and path.suffix.lower().lstrip(".") not in ours:
+            raise CrossmapError(f"{out}: a {path.suffix} file is {' or '.join(sorted(theirs))}, not the {fmt.name} "
+                                f"format; name it {', '.join(s for s in fmt.suffixes if s) or 'without a suffix'}")
+    return fmt
+
+
 def curves_options(out, *, format: str | None = None, rig=None, **flags) -> dict:
     """Writer options for curves at ``out`` from a command's flags, checked before any work.
 
@@ -234,20 +275,7 @@ def curves_options(out, *, format: str | None = None, rig=None, **flags) -> dict
         Keyword arguments for :func:`save` (``format`` included when given).
     """
     path = None if os.fspath(out) == "-" else Path(out)
-    try:
-        fmt = _format_for_save(Curves, path, format)
-    except CrossmapError as e:
-        if format is not None:
-            raise
-        writable = [s for s in available_formats().get("save Curves", []) if s]
-        raise CrossmapError(f"{out}: cannot write curves as {Path(out).suffix or 'no suffix'!r}; "
-                            f"writable: {', '.join(writable)}") from None
-    if format is not None and path is not None and path.suffix:
-        theirs = {f.name for f in FORMATS.values() if path.suffix.lower() in f.suffixes}
-        ours = {s.rsplit(".", 1)[-1] for s in fmt.suffixes if s}
-        if theirs and path.suffix.lower().lstrip(".") not in ours:
-            raise CrossmapError(f"{out}: a {path.suffix} file is {' or '.join(sorted(theirs))}, not the {fmt.name} "
-                                f"format; name it {', '.join(s for s in fmt.suffixes if s) or 'without a suffix'}")
+    fmt = output_format(Curves, out, format=format)
     params = _saver_params(fmt, Curves)
     what = Path(out).suffix if path is not None and format is None else f"the {fmt.name} format"
     options = {} if format is None else {"format": format}
