@@ -1,5 +1,6 @@
-"""Helpers the tests share (data paths, small rigs, readers that check exported files by their
-grammar, the browser harness, known and random DAMs, the live tests' model), imported by the test modules and by conftest's fixtures."""
+"""Helpers the tests share (data paths, small rigs, tracker captures, readers that check exported
+files by their grammar, the browser harness, known and random DAMs, the live tests' model),
+imported by the test modules and by conftest's fixtures."""
 
 from __future__ import annotations
 
@@ -15,9 +16,12 @@ import pygltflib
 import pytest
 from PIL import Image
 
+from crossmap.core.capture import Capture
 from crossmap.core.curves import Curves
 from crossmap.core.rig import Rig, Sites
 from crossmap.io.anim import TANGENTS, TIME_UNITS
+from crossmap.io.mediapipe import FACE_WIDTH_CM, WIDTH_LANDMARKS
+from crossmap.io.openface import N_OPENFACE
 from dam.model import dominance as dm
 from dam.phones.alignment import Alignment
 from dam.show.page import MODEL_VIEWER_JS
@@ -35,6 +39,33 @@ TOOLS = ROOT / ".tools" / "node_modules"
 VALIDATOR = TOOLS / "gltf-validator"
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 VIEWER_JS = ROOT / MODEL_VIEWER_JS
+
+
+# -- tracker captures ------------------------------------------------------------------------------
+def face_capture(n_landmarks=478, n_frames=12, seed=0, lost=(3,)):
+    """A MediaPipe landmark capture in cm: a rigid head turning and moving, a few landmarks moving
+    on it, the face FACE_WIDTH_CM wide; ``lost`` frames NaN."""
+    from scipy.spatial.transform import Rotation
+
+    rng = np.random.default_rng(seed)
+    P = rng.normal(size=(n_landmarks, 3)) * [5.0, 6.0, 3.0]
+    a, b = WIDTH_LANDMARKS
+    P[a], P[b] = [-6.0, 0.5, -1.0], [6.0, 0.5, -1.0]
+    P *= FACE_WIDTH_CM / np.linalg.norm(P[a] - P[b])
+    X = np.repeat(P[None], n_frames, axis=0)
+    X[:, 13:20] += rng.normal(scale=0.3, size=(n_frames, 7, 3))      # lips, not among the rigid landmarks
+    R = Rotation.from_euler("YX", rng.uniform(-10, 10, size=(n_frames, 2)), degrees=True).as_matrix()
+    X = np.einsum("nij,nmj->nmi", R, X) + rng.uniform(-2, 2, size=(n_frames, 1, 3))
+    X[list(lost)] = np.nan
+    return Capture(X, [f"mp{i}" for i in range(n_landmarks)], 25.0, "cm")
+
+
+def of_capture(n_frames=4, seed=0, lost=(2,)):
+    """An OpenFace capture of 68 landmarks in cm, in front of the camera; ``lost`` frames NaN."""
+    rng = np.random.default_rng(seed)
+    X = rng.normal(size=(n_frames, N_OPENFACE, 3)) * 3 + [0.0, 0.0, -50.0]
+    X[list(lost)] = np.nan
+    return Capture(X, [f"of{j}" for j in range(N_OPENFACE)], 30.0, "cm")
 
 
 # -- rigs ------------------------------------------------------------------------------------------

@@ -6,7 +6,6 @@ import json
 import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
-from scipy.spatial.transform import Rotation
 
 import crossmap
 from crossmap import Capture, Curves
@@ -14,21 +13,7 @@ from crossmap.errors import FormatError
 from crossmap.io.mediapipe import FACE_WIDTH_CM, WIDTH_LANDMARKS, write_landmarks_json, write_landmarks_npz
 from crossmap.io.openface import N_OPENFACE
 
-
-def face_capture(n_landmarks=478, n_frames=12, seed=0, lost=(3,)):
-    """A landmark capture in cm: a rigid head turning and moving, a few landmarks moving on it,
-    the face FACE_WIDTH_CM wide; ``lost`` frames NaN."""
-    rng = np.random.default_rng(seed)
-    P = rng.normal(size=(n_landmarks, 3)) * [5.0, 6.0, 3.0]
-    a, b = WIDTH_LANDMARKS
-    P[a], P[b] = [-6.0, 0.5, -1.0], [6.0, 0.5, -1.0]
-    P *= FACE_WIDTH_CM / np.linalg.norm(P[a] - P[b])
-    X = np.repeat(P[None], n_frames, axis=0)
-    X[:, 13:20] += rng.normal(scale=0.3, size=(n_frames, 7, 3))      # lips, not among the rigid landmarks
-    R = Rotation.from_euler("YX", rng.uniform(-10, 10, size=(n_frames, 2)), degrees=True).as_matrix()
-    X = np.einsum("nij,nmj->nmi", R, X) + rng.uniform(-2, 2, size=(n_frames, 1, 3))
-    X[list(lost)] = np.nan
-    return Capture(X, [f"mp{i}" for i in range(n_landmarks)], 25.0, "cm")
+from fixtures import face_capture, of_capture
 
 
 def normalized(n_frames=5, n_landmarks=478, seed=0):
@@ -173,13 +158,6 @@ def test_mediapipe_round_trip(tmp_path, fmt, suffix, n_landmarks):
     assert back.labels == cap.labels and back.fps == cap.fps and back.units == "cm"
     assert np.isnan(back.points[3]).all() and np.isfinite(np.delete(back.points, 3, axis=0)).all()
     assert np.allclose(back.points, cap.points, atol=1e-9, equal_nan=True)
-
-
-def of_capture(n_frames=4, seed=0, lost=(2,)):
-    rng = np.random.default_rng(seed)
-    X = rng.normal(size=(n_frames, N_OPENFACE, 3)) * 3 + [0.0, 0.0, -50.0]
-    X[list(lost)] = np.nan
-    return Capture(X, [f"of{j}" for j in range(N_OPENFACE)], 30.0, "cm")
 
 
 def test_openface_round_trip_and_gaps(tmp_path):
