@@ -13,6 +13,8 @@ Examples::
     crossmap rig info blender_export/ --units m
     crossmap capture info take.c3d --up z
     crossmap capture info clip.npz
+    crossmap capture convert vicon.c3d take.trc --up z
+    crossmap capture convert take.csv take.livelink.csv
     crossmap retarget clip.npz --rig meshes/actor --out clip.csv
     crossmap retarget webcam.csv --rig meshes/tilly --prior my_curves/*.csv --out webcam.anim
     crossmap retarget take.c3d --rig meshes/tilly --out take.csv --report take-report

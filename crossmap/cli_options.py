@@ -53,13 +53,14 @@ def add_labels_option(p) -> None:
                         "are matched without one)")
 
 
-def add_writer_options(p) -> None:
-    """``--format``, ``--time-unit``, ``--node``, ``--reduce``: which writer, and its options."""
+def add_writer_options(p, format_help: str = "") -> None:
+    """``--format``, ``--time-unit``, ``--node``, ``--reduce``: which writer, and its options
+    (``format_help``: what ``--format`` names besides the curves formats)."""
     from crossmap.io.anim import TIME_UNITS
 
     p.add_argument("--format", metavar="NAME",
-                   help="output format by name, whatever the suffix says (livelink: Live Link Face CSV; "
-                        "csv, npz, json, anim, glb, gltf); t.livelink.csv is Live Link Face already")
+                   help=f"output format by name, whatever the suffix says ({format_help}livelink (Live Link Face "
+                        "CSV), curves-csv, npz, curves-json, anim, glb, gltf); t.livelink.csv is Live Link Face already")
     p.add_argument("--reduce", type=float, metavar="TOL", help="keyframe reduction tolerance (.anim .json .glb .gltf)")
     p.add_argument("--time-unit", choices=sorted(TIME_UNITS), metavar="UNIT",
                    help=".anim: Maya time unit of the keys (default: the one of the curves' rate, "

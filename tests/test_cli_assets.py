@@ -1,17 +1,39 @@
 """`crossmap rig` and `crossmap capture` (crossmap/cli_assets.py): rig info and convert, capture
-info; bad input first (exit 2, one line, nothing written)."""
+info and convert; bad input first (exit 2, one line, nothing written), then every capture format
+through `capture convert` and back, and curves files."""
 
 import json
 import subprocess
 import sys
 
+import numpy as np
+import pytest
+
+import crossmap
+from crossmap import Capture, Curves
 from crossmap.cli import main
 
-from fixtures import MESHES
+from fixtures import MESHES, face_capture, of_capture, read_anim
 
 
 def _run(*args, **kw):
     return subprocess.run([sys.executable, "-m", *args], capture_output=True, text=True, **kw)
+
+
+def cli(capsys, *argv):
+    code = main([str(a) for a in argv])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def markers(n=20, m=5, seed=0, units="mm") -> Capture:
+    """Marker tracks with gaps (marker 1 in frames 5-11, the last marker in the last 3 frames), in
+    float32 numbers so that C3D holds them exactly."""
+    rng = np.random.default_rng(seed)
+    X = (rng.normal(size=(n, m, 3)) * 100).astype(np.float32).astype(np.float64)
+    X[5:12, 1] = np.nan
+    X[-3:, m - 1] = np.nan
+    return Capture(X, ["ULip_C", "LLip_C", "Corner_L", "Corner_R", "Sub:Nose"][:m], 120.0, units)
 
 
 def test_capture_info_on_a_rig_says_so(capsys):
@@ -28,6 +50,54 @@ def test_rig_convert_never_writes_over_its_input(tmp_path, capsys):
     assert main(["rig", "convert", str(glb), str(glb)]) == 2
     assert "moss.glb: is the input rig this command reads" in capsys.readouterr().err
     assert glb.read_bytes() == before
+
+
+def test_capture_convert_bad_input_exits_2_with_one_line_and_writes_nothing(tmp_path, capsys):
+    take = tmp_path / "take.c3d"
+    crossmap.save(markers(), take)
+    curves = tmp_path / "c.csv"
+    crossmap.save(Curves(np.zeros((3, 1)), ["jawOpen"], 30.0), curves)
+    (tmp_path / "empty.trc").write_bytes(b"")
+    (tmp_path / "folder").mkdir()
+    cases = [([take, tmp_path / "t.xyz"], "t.xyz: cannot write a capture as '.xyz'; writable: .c3d (c3d), "
+                                          ".csv (openface), .json (mediapipe-json), .npz (npz, mediapipe-npz), .trc (trc)"),
+             ([take, tmp_path / "t.npz", "--format", "teapot"], "t.npz: no format 'teapot' writes a capture"),
+             ([take, tmp_path / "t.npz", "--format", "anim"], "no format 'anim' writes a capture"),
+             ([take, take], "take.c3d: is the input file this command reads"),
+             ([take, tmp_path / "folder"], "folder: is a folder; give the file to write"),
+             ([tmp_path / "empty.trc", tmp_path / "t.c3d"], "empty.trc: the file is empty (0 bytes)"),
+             ([take, tmp_path / "t.trc", "--format", "c3d"], "t.trc: a .trc file is trc, not the c3d format"),
+             ([take, "-"], "-: writing a capture to a stream needs a format name"),
+             ([take, tmp_path / "t.trc", "--reduce", "0.1"], "--reduce applies to curves files, not a capture"),
+             ([curves, tmp_path / "c.anim", "--up", "z"], "c.csv: --up applies to marker captures, not curves"),
+             ([curves, tmp_path / "c.trc"], "c.trc: cannot write curves as '.trc'; writable: .anim (anim)"),
+             ([curves, tmp_path / "c.glb"], "c.glb: writing .glb needs the rig"),
+             ([MESHES / "moss", tmp_path / "m.c3d"], "moss: a folder is not a capture or curves"),
+             # a capture a format cannot hold: the writer's own words, naming the output
+             ([take, tmp_path / "of.csv"], "of.csv: an OpenFace file holds landmarks of0 ... of67 in order; "
+                                           "the capture has 5 markers"),
+             ([take, tmp_path / "mp.npz", "--format", "mediapipe-npz"],
+              "mp.npz: a MediaPipe file holds landmarks mp0 ... mp467 (or mp477) in order")]
+    before = sorted(p.name for p in tmp_path.iterdir())
+    for argv, message in cases:
+        code, out, err = cli(capsys, "capture", "convert", *argv)
+        assert code == 2 and err.count("\n") == 1 and err.startswith("crossmap: error: ") and message in err, \
+            (argv, err)
+    assert sorted(p.name for p in tmp_path.iterdir()) == before and crossmap.load(take).n_frames == 20
+
+
+def test_convert_puts_no_binary_file_on_a_terminal(tmp_path, capsys, monkeypatch):
+    take = tmp_path / "take.c3d"
+    crossmap.save(markers(), take)
+    monkeypatch.setattr(sys.stdout, "isatty", lambda: True)
+    code, out, err = cli(capsys, "capture", "convert", take, "-", "--format", "c3d")
+    assert code == 2 and out == "" and "-: the c3d format is binary; redirect stdout" in err
+    code, out, err = cli(capsys, "rig", "convert", MESHES / "moss", "-", "--format", "npz")
+    assert code == 2 and out == "" and "-: the npz format is binary" in err
+    code, _, err = cli(capsys, "rig", "convert", MESHES / "moss", tmp_path / "moss.xyz")
+    assert code == 2 and "moss.xyz: cannot write a rig as '.xyz'; writable: a folder (obj-folder), .glb (glb)" in err
+    code, out, _ = cli(capsys, "capture", "convert", take, "-", "--format", "trc")  # text is fine
+    assert code == 0 and out.startswith("PathFileType")
 
 
 def test_rig_info_text_and_json(capsys):
@@ -84,3 +154,80 @@ def test_capture_info_up_axis(tmp_path, capsys):
     np.testing.assert_allclose(up.points[0, 1], [0, 100, 0], atol=1e-9)
     assert main(["capture", "info", str(tmp_path / "z.c3d"), "--up", "z", "--units", "cm", "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["units"] == "cm"
+
+
+# -- capture convert: every format the registry writes captures in, read back ------------------
+@pytest.mark.parametrize("suffix, fmt", [(".c3d", None), (".trc", None), (".npz", None), (".npz", "npz")])
+def test_marker_formats_round_trip_exactly_with_their_gaps(tmp_path, capsys, suffix, fmt):
+    cap = markers()
+    src = tmp_path / "in.trc" if suffix != ".trc" else tmp_path / "in.c3d"
+    crossmap.save(cap, src)
+    out = tmp_path / f"out{suffix}"
+    code, _, err = cli(capsys, "capture", "convert", src, out, *(["--format", fmt] if fmt else []))
+    assert code == 0 and err == f"wrote {out}\n"
+    back = crossmap.load(out)
+    assert back.labels == cap.labels and back.fps == cap.fps and back.units == cap.units
+    np.testing.assert_array_equal(back.points, cap.points)  # NaN gaps compare equal
+
+
+@pytest.mark.parametrize("suffix, fmt", [(".npz", "mediapipe-npz"), (".json", None)])
+def test_mediapipe_round_trip_keeps_the_lost_frame(tmp_path, capsys, suffix, fmt):
+    cap = face_capture(468)
+    src = tmp_path / "landmarks.npz"
+    crossmap.save(cap, src)  # crossmap's own NPZ: any capture
+    out = tmp_path / f"clip{suffix}"
+    assert cli(capsys, "capture", "convert", src, out, *(["--format", fmt] if fmt else []))[0] == 0
+    back = crossmap.load(out)  # recognized by content as MediaPipe's
+    assert back.labels == cap.labels and back.fps == cap.fps and back.units == "cm"
+    assert np.isnan(back.points[3]).all() and np.isfinite(np.delete(back.points, 3, axis=0)).all()
+    np.testing.assert_allclose(back.points, cap.points, atol=1e-9)
+    # and the other way: 468 landmarks into a marker format
+    c3d = tmp_path / "clip.c3d"
+    assert cli(capsys, "capture", "convert", out, c3d)[0] == 0
+    np.testing.assert_allclose(crossmap.load(c3d).points, cap.points, atol=1e-5)  # C3D's float32
+    assert crossmap.load(c3d).labels == cap.labels
+
+
+def test_openface_round_trip_keeps_the_lost_frame(tmp_path, capsys):
+    cap = of_capture()
+    src = tmp_path / "of.trc"
+    crossmap.save(cap, src)
+    out = tmp_path / "of.csv"
+    assert cli(capsys, "capture", "convert", src, out)[0] == 0
+    back = crossmap.load(out)
+    assert back.labels == cap.labels and back.fps == cap.fps
+    np.testing.assert_allclose(back.points, cap.points, atol=1e-12)  # NaN in the same places
+    assert out.read_text().splitlines()[3].split(", ")[4] == "0"      # written as OpenFace writes a lost face
+
+
+def test_stdout_up_axis_and_units(tmp_path, capsys):
+    cap = markers()
+    src = tmp_path / "z_up.c3d"
+    crossmap.save(cap, src)
+    code, out, err = cli(capsys, "capture", "convert", src, "-", "--format", "trc", "--up", "z", "--units", "cm")
+    assert code == 0 and err == ""
+    (tmp_path / "back.trc").write_text(out)
+    back = crossmap.load(tmp_path / "back.trc")
+    assert back.units == "cm" and back.labels == cap.labels
+    np.testing.assert_array_equal(back.points, cap.to_y_up("z").points)  # the same numbers, y-up, said to be cm
+    assert cli(capsys, "capture", "convert", src, tmp_path / "back.trc")[2] == \
+        f"crossmap: replacing {tmp_path / 'back.trc'}\nwrote {tmp_path / 'back.trc'}\n"
+
+
+def test_curves_files_convert_too(tmp_path, capsys):
+    rng = np.random.default_rng(1)
+    cv = Curves(rng.uniform(0, 1, size=(30, 2)), ["jawOpen", "mouthClose"], 30.0)
+    src = tmp_path / "c.csv"
+    crossmap.save(cv, src)
+    for name, flags in [("c.livelink.csv", []), ("c.npz", []), ("c.json", []), ("c.anim", ["--node", "face_bs"]),
+                        ("c.glb", ["--rig", MESHES / "moss"])]:
+        code, _, err = cli(capsys, "capture", "convert", src, tmp_path / name, *flags)
+        assert code == 0 and err == f"wrote {tmp_path / name}\n", (name, err)
+    for name in ("c.npz", "c.json"):
+        back = crossmap.load(tmp_path / name)
+        assert back.controls == cv.controls and back.fps == 30.0
+        np.testing.assert_allclose(back.values, cv.values, atol=1e-12)
+    back = crossmap.load(tmp_path / "c.livelink.csv", fps=30.0, names=cv.controls)
+    np.testing.assert_allclose(back.values, cv.values, atol=1e-6)
+    doc = read_anim((tmp_path / "c.anim").read_text())
+    assert doc["header"]["timeUnit"] == "ntsc" and "face_bs" in (tmp_path / "c.anim").read_text()
