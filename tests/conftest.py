@@ -1,5 +1,5 @@
-"""pytest fixtures over the shared helpers of :mod:`fixtures` (small rigs, the ICT-FaceKit rig, the
-figures a test saves), and the hypothesis profile."""
+"""pytest fixtures over the shared helpers of :mod:`fixtures` (small rigs, the ICT-FaceKit rig, a
+short take of tilly, the figures a test saves), and the hypothesis profile."""
 
 from __future__ import annotations
 
@@ -9,7 +9,9 @@ import numpy as np
 import pytest
 from hypothesis import settings
 
-from fixtures import ICT, grid_rig
+import crossmap
+
+from fixtures import ICT, MESHES, grid_rig
 
 # CI runs the same hypothesis examples every time (a red build is reproducible); local runs explore.
 settings.register_profile("ci", derandomize=True, print_blob=True)
@@ -57,3 +59,20 @@ def saved_figures(monkeypatch):
 
     monkeypatch.setattr(Figure, "savefig", recording)
     return figures
+
+
+@pytest.fixture(scope="session")
+def short_take(tmp_path_factory):
+    """A 60-frame take (1 s at 60 fps) of tilly's own marker sites moved by smooth random
+    weights inside her ranges, with a little noise: labelled as the rig's sites."""
+    rig = crossmap.load(MESHES / "tilly")
+    rng = np.random.default_rng(19)
+    t = np.linspace(0, 1, 60)[:, None]
+    lo, hi = rig.ranges[:, 0], rig.ranges[:, 1]
+    w = lo + (hi - lo) * 0.5 * (1 + np.sin(2 * np.pi * (t * rng.uniform(0.5, 2, rig.n_controls)
+                                                          + rng.uniform(0, 1, rig.n_controls))))
+    w *= rng.uniform(0, 0.6, rig.n_controls)
+    X = rig.site_positions(w) + rng.normal(0, 1e-3 * rig.diagonal, (60, len(rig.sites), 3))
+    path = tmp_path_factory.mktemp("first") / "short.c3d"
+    crossmap.save(crossmap.Capture(X, rig.sites.labels, 60.0, rig.units), path)
+    return path

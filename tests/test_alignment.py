@@ -90,3 +90,9 @@ def test_real_alignments_with_rounded_boundaries_write_and_read_back(tmp_path, p
     b = read_textgrid(tmp_path / "a.TextGrid")
     assert b.labels == a.labels and [w.label for w in b.words] == [w.label for w in a.words]
     assert np.abs(b.starts - a.starts).max() < 1e-6 and abs(b.end - a.end) < 1e-6
+
+
+def test_an_empty_textgrid_says_so(tmp_path):
+    (tmp_path / "s.TextGrid").write_text("")
+    with pytest.raises(FormatError, match=r"s.TextGrid: the file is empty \(0 bytes\)"):
+        read_textgrid(tmp_path / "s.TextGrid")

@@ -156,6 +156,21 @@ def test_capture_info_up_axis(tmp_path, capsys):
     assert json.loads(capsys.readouterr().out)["units"] == "cm"
 
 
+def test_capture_info_says_what_is_wrong_and_rounds(short_take, tmp_path, capsys):
+    (tmp_path / "empty.c3d").write_bytes(b"")
+    cases = [(["capture", "info", tmp_path / "empty.c3d"], "empty.c3d: the file is empty"),
+             (["capture", "info", MESHES / "tilly"], "a folder is not a capture or curves")]
+    for argv, message in cases:
+        code, _, err = cli(capsys, *argv)
+        assert code == 2 and err.count("\n") == 1 and message in err, (argv, err)
+    code, out, _ = cli(capsys, "capture", "info", short_take)
+    assert code == 0 and "  duration_s         1.0\n" in out
+    assert "gaps" in out and "bounds" in out
+    info = json.loads(cli(capsys, "capture", "info", short_take, "--json")[1])
+    assert info["markers"][0].keys() >= {"label", "missing_frames", "gaps", "longest_gap"}
+    assert len(info["bounds"]["min"]) == 3
+
+
 # -- capture convert: every format the registry writes captures in, read back ------------------
 @pytest.mark.parametrize("suffix, fmt", [(".c3d", None), (".trc", None), (".npz", None), (".npz", "npz")])
 def test_marker_formats_round_trip_exactly_with_their_gaps(tmp_path, capsys, suffix, fmt):

@@ -13,7 +13,7 @@ from crossmap.errors import CrossmapError, FileAccessError
 from crossmap.io import available_formats, register_format
 from crossmap.io.registry import FORMATS
 
-from fixtures import grid_rig
+from fixtures import grid_rig, read_anim
 
 
 def _curves():
@@ -155,3 +155,15 @@ def test_permission_errors_as_any_user(tmp_path, monkeypatch):
     monkeypatch.setattr(Path, "iterdir", refuse)
     with pytest.raises(FileAccessError, match="rig: cannot read: Permission denied"):
         crossmap.load(tmp_path / "rig")
+
+
+def test_format_time_unit_and_node_reach_every_writer(tmp_path):
+    from crossmap.io import curves_options
+
+    assert curves_options(tmp_path / "t.csv", format="livelink") == {"format": "livelink"}
+    with pytest.raises(crossmap.CrossmapError, match="the node option applies to .anim, not .csv"):
+        curves_options(tmp_path / "t.csv", node="face")
+    c = Curves(np.linspace(0, 1, 60)[:, None], ["jawOpen"], 30.0)
+    crossmap.save(c, tmp_path / "t.anim", **curves_options(tmp_path / "t.anim", time_unit="film", node="face_bs"))
+    doc = read_anim((tmp_path / "t.anim").read_text())
+    assert doc["header"]["timeUnit"] == "film" and "face_bs" in (tmp_path / "t.anim").read_text()

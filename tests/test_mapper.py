@@ -23,7 +23,7 @@ from crossmap.core.rig import head_rigid_vertices
 
 from crossmap.examples import drive_curves, record
 
-from fixtures import grid_rig
+from fixtures import MESHES, grid_rig
 
 NOISE_MM = 0.2
 
@@ -342,3 +342,18 @@ def test_mapper_file_round_trip_and_refusal(tmp_path, rigs, takes, keys):
     back2 = load_mapper(tmp_path / "v2.npz", tilly)
     assert back2.prior == "auto" and not hasattr(back2, "prior_P_")
     np.testing.assert_array_equal(quiet(back2.transform, takes[0].capture).values, a.values)
+
+
+def test_geometric_route_warns_of_missing_sites_once_and_leaks_no_numpy_warning(short_take):
+    cap = crossmap.load(short_take)
+    keep = [m for m, label in enumerate(cap.labels) if label not in ("Corner_L", "Corner_R", "LLip_C", "ULip_C")]
+    lacking = Capture(cap.points[:, keep], [cap.labels[m] for m in keep], cap.fps, cap.units)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        mapper = CrossMapper(rig=crossmap.load(MESHES / "tilly")).fit(lacking)
+        mapper.retarget(lacking)
+    messages = [str(w.message) for w in caught]
+    missing = [m for m in messages if "missing from the capture" in m]
+    assert len(missing) == 1 and missing[0].startswith("4 of the 40 marker sites the rig knows"), messages
+    assert all(w.category is CorrespondenceWarning for w in caught), messages  # no "Mean of empty slice"
+    assert not any("mapper does not know" in m for m in messages)
