@@ -79,7 +79,7 @@ def _cmd_capture_convert(args) -> None:
     from crossmap.core.capture import Capture
     from crossmap.core.curves import Curves
     from crossmap.errors import CaptureError
-    from crossmap.io import curves_options, load_as, load_rig, output_format, save
+    from crossmap.io import curves_options, load_as, load_rig, output_format, save, writer_options
 
     if args.output != "-" and os.path.isdir(args.output):
         example = os.path.join(args.output, os.path.basename(args.input))
@@ -89,12 +89,16 @@ def _cmd_capture_convert(args) -> None:
         if args.up != "y":
             raise CrossmapError(f"{args.input}: --up applies to marker captures, not curves")
         fmt = output_format(Curves, args.output, format=args.format)
+        if args.rig and "rig" not in writer_options(Curves, args.output, format=args.format)[0]:
+            raise CrossmapError(f"{args.output}: --rig applies to curves written as .glb or .gltf, not the {fmt.name} "
+                                "format")
         options = curves_options(args.output, format=args.format, rig=load_rig(args.rig) if args.rig else None,
                                  reduce=args.reduce, time_unit=args.time_unit, node=args.node)
     else:
         given = [f"--{k.replace('_', '-')}" for k in _CURVES_FLAGS if getattr(args, k) is not None]
         if given:
-            raise CrossmapError(f"{args.input}: {', '.join(given)} applies to curves files, not a capture")
+            raise CrossmapError(f"{args.input}: {', '.join(given)} appl{'ies' if len(given) == 1 else 'y'} to curves "
+                                "files, not a capture")
         fmt = output_format(Capture, args.output, format=args.format)
         obj, options = obj.to_y_up(args.up), {} if args.format is None else {"format": args.format}
     _check_stdout(args.output, fmt)

@@ -72,6 +72,9 @@ def test_capture_convert_bad_input_exits_2_with_one_line_and_writes_nothing(tmp_
              ([curves, tmp_path / "c.anim", "--up", "z"], "c.csv: --up applies to marker captures, not curves"),
              ([curves, tmp_path / "c.trc"], "c.trc: cannot write curves as '.trc'; writable: .anim (anim)"),
              ([curves, tmp_path / "c.glb"], "c.glb: writing .glb needs the rig"),
+             ([curves, tmp_path / "c.anim", "--rig", MESHES / "moss"], "c.anim: --rig applies to curves written as "
+                                                                        ".glb or .gltf, not the anim format"),
+             ([take, tmp_path / "t.trc", "--node", "bs", "--rig", MESHES / "moss"], "--node, --rig apply to curves"),
              ([MESHES / "moss", tmp_path / "m.c3d"], "moss: a folder is not a capture or curves"),
              # a capture a format cannot hold: the writer's own words, naming the output
              ([take, tmp_path / "of.csv"], "of.csv: an OpenFace file holds landmarks of0 ... of67 in order; "
