@@ -1,16 +1,17 @@
 """Command-line options and checks the ``crossmap`` and ``dam`` commands share: units, batches,
-the label map, the writer options (``--format``, ``--reduce``, ``--time-unit``, ``--node``), and
-the rule that no command writes over one of its own inputs."""
+the label map, the writer options (``--format``, ``--reduce``, ``--time-unit``, ``--node``), the
+rule that no command writes over one of its own inputs, and how an ``info`` summary prints."""
 
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 
 from crossmap.errors import CrossmapError
 
 __all__ = ["UNIT_CHOICES", "UP_HELP", "check_out_folder", "add_units_option", "add_capture_options", "add_solve_options",
-           "add_batch_options", "add_labels_option", "add_writer_options", "check_outputs"]
+           "add_batch_options", "add_labels_option", "add_writer_options", "check_outputs", "print_summary"]
 
 UNIT_CHOICES = ("mm", "cm", "m")
 #: what --up does, and where it changes nothing (a user who gives it on a z-up file asks why)
@@ -52,13 +53,14 @@ def add_labels_option(p) -> None:
                         "are matched without one)")
 
 
-def add_writer_options(p) -> None:
-    """``--format``, ``--time-unit``, ``--node``, ``--reduce``: which writer, and its options."""
+def add_writer_options(p, format_help: str = "") -> None:
+    """``--format``, ``--time-unit``, ``--node``, ``--reduce``: which writer, and its options
+    (``format_help``: what ``--format`` names besides the curves formats)."""
     from crossmap.io.anim import TIME_UNITS
 
     p.add_argument("--format", metavar="NAME",
-                   help="output format by name, whatever the suffix says (livelink: Live Link Face CSV; "
-                        "csv, npz, json, anim, glb, gltf); t.livelink.csv is Live Link Face already")
+                   help=f"output format by name, whatever the suffix says ({format_help}livelink (Live Link Face "
+                        "CSV), curves-csv, npz, curves-json, anim, glb, gltf); t.livelink.csv is Live Link Face already")
     p.add_argument("--reduce", type=float, metavar="TOL", help="keyframe reduction tolerance (.anim .json .glb .gltf)")
     p.add_argument("--time-unit", choices=sorted(TIME_UNITS), metavar="UNIT",
                    help=".anim: Maya time unit of the keys (default: the one of the curves' rate, "
@@ -103,3 +105,19 @@ def add_solve_options(p) -> None:
     p.add_argument("--smooth", type=float, metavar="X",
                    help="second-difference weight of the whole-take solve, relative; 0 solves frame by frame "
                         "(default: chosen from the data by generalized cross-validation)")
+
+
+def print_summary(info: dict, as_json: bool, title: str) -> None:
+    """Print a :func:`crossmap.describe.describe` summary as JSON or as aligned text."""
+    if as_json:
+        print(json.dumps(info, indent=1))
+        return
+    print(title)
+    for key, value in info.items():
+        if key == "controls" and value and isinstance(value[0], dict):
+            value = ", ".join(f"{c['name']}[{c['range'][0]:g},{c['range'][1]:g}]" for c in value)
+        elif isinstance(value, list):
+            value = ", ".join(map(str, value))
+        elif isinstance(value, dict):
+            value = "  ".join(f"{k}={', '.join(map(str, v)) if isinstance(v, list) else v}" for k, v in value.items())
+        print(f"  {key:18s} {value}")
