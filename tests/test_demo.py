@@ -102,7 +102,7 @@ def test_the_page_says_how_many_modes_the_pictured_phone_kept(demo):
     phone = summary["modes_phone"]
     n = int(m.n_modes[m.phones.index(phone)])
     assert (f"the phone {phone} has the most modes in it ({n})" in html if n > 1 else
-            f"kept no second mode for any phone on this corpus" in html and f"shows {phone}'s one mode" in html)
+            f"found no second mode for any phone on this corpus" in html and f"shows {phone}'s one mode" in html)
     assert 0 < summary["retarget_rmse"]["test"] < 0.2
     assert not list(out.rglob("*.tmp"))
 

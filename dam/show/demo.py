@@ -40,9 +40,9 @@ from dam.errors import DamError
 
 __all__ = ["run_demo", "MODES_DAM", "CORPUS_SETTINGS"]
 
-#: The DAM whose modes the demo pictures (and scores beside the selected one): the defaults with up
-#: to DESIGN.md's three modes per phone, which its refitted cross-validation keeps only where they
-#: lower the held-out error.
+#: The DAM whose modes the demo pictures (and scores beside the default one): the defaults with up
+#: to DESIGN.md's three modes per phone and the prior on σ the default DAM chose (so its modes are
+#: not cross-validated: the refits that would check them would double the demo's training stage).
 MODES_DAM: dict = {"max_modes": 3}
 #: What a corpus must have been made with to be reused (besides its number of takes).
 CORPUS_SETTINGS = {"seed": 0, "character": "tilly", "actor": "actor", "fps": 60.0, "label_swaps": 0.0}
@@ -149,8 +149,10 @@ def run_demo(out, *, corpus=None, takes: int = 100, progress: bool = True, cm_ta
         every other method; fewer make a quicker demo whose table says so)
     cm_max_nfev : function evaluations per control for Cohen–Massaro's least squares (default:
         :class:`~dam.baselines.cohen_massaro.CohenMassaro`'s)
-    dam_params : parameters of the DAM that synthesizes (default :data:`dam.model.dam.CV_SELECTED`)
-    modes_params : parameters of the DAM whose modes are pictured (default :data:`MODES_DAM`)
+    dam_params : parameters of the DAM that synthesizes (default: none, the DAM's defaults, which
+        choose their complexity from the training takes)
+    modes_params : parameters of the DAM whose modes are pictured (default :data:`MODES_DAM`, with
+        the synthesizing DAM's prior on σ)
     audio, transcript : the recorded sentence (default the dashwood fixture and its ``.txt``)
     movie_seconds : length of the movie (the start of the recorded sentence)
     movie_size, panel : pixels of the movie and of one panel of the retarget picture
@@ -178,7 +180,7 @@ def run_demo(out, *, corpus=None, takes: int = 100, progress: bool = True, cm_ta
     from dam.corpus import read_corpus
     from dam.evaluate.compare import compare
     from dam.examples import recorded_sentence
-    from dam.model.dam import CV_SELECTED, DAM
+    from dam.model.dam import DAM
     from dam.model.file import save_model
     from dam.show.page import find_model_viewer
     from dam.show.plots import plot_dominance, plot_modes
@@ -248,15 +250,18 @@ def run_demo(out, *, corpus=None, takes: int = 100, progress: bool = True, cm_ta
           f"{cm_takes}; scoring on {len(test)} held-out takes")
     train_pairs = [(alignment[t.id], results[t.id].curves.select(rig.controls)) for t in train]
     test_pairs = [(alignment[t.id], truth[t.id]) for t in test]
-    params = CV_SELECTED if dam_params is None else dict(dam_params)
-    modes_params = MODES_DAM if modes_params is None else dict(modes_params)
+    params = {} if dam_params is None else dict(dam_params)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")       # unseen-phone and convergence notes: the table says how it went
-        main = compare(train_pairs, test_pairs, methods={"dam": DAM(**params), "dam_modes": DAM(**modes_params),
-                                                         "mmm": MMM()}, rig=rig, progress=progress)
+        main = compare(train_pairs, test_pairs, methods={"dam": DAM(**params), "mmm": MMM()}, rig=rig,
+                       progress=progress)
+        chosen = main.estimators["dam"].model_.settings["sigma_prior"]
+        modes_params = {**MODES_DAM, "sigma_prior": chosen} if modes_params is None else dict(modes_params)
+        modes = compare(train_pairs, test_pairs, methods={"dam_modes": DAM(**modes_params)}, rig=rig,
+                        progress=progress)
         cm = compare(train_pairs[:cm_takes], test_pairs, methods={"cohen_massaro": CohenMassaro(**cm_params)},
                      rig=rig, progress=progress)
-    comparison = _merge(main, cm)
+    comparison = _merge(main, modes, cm)
     dam = comparison.estimators["dam"]
     for name, est in comparison.estimators.items():
         save_model(est, out / "models" / f"{name}.npz")
@@ -405,14 +410,15 @@ def _write_page(out: Path, comparison, files: dict, f: dict, viewer_js) -> Path:
         Section("2. What DAM learned",
                 f"DAM is trained on the retargeted curves of the training takes, not on the truth: what a "
                 f"studio would have. Each phone has one or more modes, each mode an animeme (a cubic in the "
-                f"phone's local time u) per control. The DAM that synthesizes here uses the parameters "
-                f"benchmarks/dam_select.py chose by validation inside the training split "
-                f"({_params(f['params'])}); they keep one mode per phone, which the validation found best "
-                f"on this corpus (benchmarks/RESULTS.md says why). To show modes, a second DAM with "
-                f"{_params(f['modes_params'])} is trained on the same curves and scored in the table below"
+                f"phone's local time u) per control. The DAM that synthesizes here has "
+                f"{_params(f['params'])}: it chooses its complexity from the training takes by "
+                f"cross-validation (the shrinkage of its animemes, its prior on the dominance widths, one "
+                f"mode per phone unless more lower the held-out error; `dam info out/models/dam.npz` "
+                f"prints the choices). To show modes, a second DAM with {_params(f['modes_params'])} is "
+                f"trained on the same curves, its modes not cross-validated, and scored in the table below "
+                f"(what the modes cost or buy on held-out takes)"
                 + (f"; the phone {f['phone']} has the most modes in it ({f['phone_modes']}):" if f["phone_modes"] > 1
-                   else f". Its refitted cross-validation kept no second mode for any phone on this corpus "
-                        f"(a mode stays only where it lowers the held-out error), so the picture shows "
+                   else f". It found no second mode for any phone on this corpus, so the picture shows "
                         f"{f['phone']}'s one mode:"),
                 images=["pictures/modes.png"]),
         Section("Dominance: how neighbouring phones share the mouth",
