@@ -83,6 +83,33 @@ def test_rest_frame_is_a_still_closed_mouth(tmp_path, rigs, take):
     assert take.truth.values[f].max() < 0.1       # silence, not a bilabial held for a moment
 
 
+def test_rest_frames_see_through_tracker_jitter(tmp_path, rigs):
+    """Jitter of 1.5 px (about 2 mm at the face, MediaPipe's on rendered faces) makes some held
+    bilabial look stiller than silence frame by frame; the smoothed shape finds the silence. The
+    unsmoothed rule found it in 8 of these 12 tracks, the smoothed one in 10."""
+    from dam.actor.landmarks import Jitter, film, landmark_points, to_mediapipe
+    from dam.actor.takes import generate_takes
+    from crossmap.markers.trackers import rest_frames
+
+    actor, tilly = rigs
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        takes = [t for t, _ in generate_takes(3, 0, tilly, actor, fps=25.0)]
+    at_rest = 0
+    for k, take in enumerate(takes):
+        P = landmark_points(actor, "actor", take.actor.values)
+        for seed in range(4):
+            uvz, centre = film(P, 25.0, np.random.default_rng(seed), jitter=Jitter(white_px=1.5, drift_px=0.4))
+            with open(tmp_path / "j.npz", "wb") as f:
+                write_landmarks_npz(f, to_mediapipe(uvz, centre), 25.0, (640, 480))
+            cap = crossmap.load(tmp_path / "j.npz")
+            frames = rest_frames(cap)    # the rest frame, then the rest of its 0.4 s where the face was found
+            assert frames[0] == rest_frame(cap) and len(set(frames)) == len(frames) and 5 <= len(frames) <= 10
+            assert np.ptp(frames) < 10 and np.isfinite(cap.points[frames, 0, 0]).all()
+            at_rest += take.actor.values[frames[0]].max() < 0.1
+    assert at_rest >= 10
+
+
 # -- landmarks meet rigs --------------------------------------------------------------------------
 def test_landmark_rig_routes(tmp_path, rigs, take):
     actor, tilly = rigs

@@ -24,7 +24,7 @@ from crossmap.errors import CaptureError, CorrespondenceWarning
 from crossmap.headframe.take import stabilize_take
 from crossmap.mapper.basis import Basis
 from crossmap.markers.correspond import correspond
-from crossmap.markers.trackers import landmark_rig, rest_frame, tracker_of
+from crossmap.markers.trackers import landmark_rig, rest_frames, tracker_of
 from crossmap.markers.transfer import region_scales
 from crossmap.maths.rigid import similarity_transform
 
@@ -60,10 +60,13 @@ def fit_geometric(capture, rig, *, neutral: int | None = None, correspondence: s
     """The geometric route's basis for ``capture`` on ``rig`` (parameters as :class:`CrossMapper`'s;
     ``neutral`` the checked neutral frame or None)."""
     frame = int(np.argmax(capture.visible.sum(axis=1))) if neutral is None else neutral
+    rest = [frame]   # the frames whose mean (stabilized) shape displacements are taken from
     if tracker_of(capture.labels) is not None:
         # video landmarks: the rig with sites named by them, the tracker's head-rigid landmarks,
-        # displacements from a rest frame (every frame shows every landmark), never "same face"
-        frame = rest_frame(capture) if neutral is None else neutral
+        # displacements from the rest frames (every frame shows every landmark), never "same face"
+        if neutral is None:
+            rest = rest_frames(capture)
+            frame = int(rest[0])
         setup = landmark_rig(rig, capture, neutral=frame)
         rig, capture = setup.rig, capture.select(setup.labels)
         head_markers = setup.head if head_markers is None else head_markers
@@ -86,7 +89,10 @@ def fit_geometric(capture, rig, *, neutral: int | None = None, correspondence: s
     else:
         X = capture.points[:, emb.markers] * emb.unit_factor
         stab = stabilize_take(X, rigid, frame=frame, smooth_head=smooth_head)
-        reference, neutral_ = stab.reference, stab.X[frame]
+        reference = stab.reference
+        with warnings.catch_warnings():   # a marker unseen in every rest frame stays NaN: left out below
+            warnings.simplefilter("ignore", RuntimeWarning)
+            neutral_ = np.nanmean(stab.X[rest], axis=0)
         keep = np.flatnonzero(np.isfinite(neutral_[:, 0]))
         if len(keep) < len(labels):
             warnings.warn(f"markers missing from the neutral frame {frame} are left out: "

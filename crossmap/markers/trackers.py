@@ -36,7 +36,7 @@ from crossmap.maths.rigid import similarity_transform
 from crossmap.validation import convert_units
 
 __all__ = ["TRACKERS", "MOUTH", "tracker_of", "tables", "LandmarkSetup", "landmark_rig", "used_landmarks",
-           "rest_frame", "mouth_measures"]
+           "rest_frame", "rest_frames", "mouth_measures"]
 
 #: tracker -> (label prefix, landmark counts, description)
 TRACKERS = {"mediapipe": ("mp", (468, 478), "MediaPipe Face Mesh"), "openface": ("of", (68,), "OpenFace 2.x (iBUG-68)")}
@@ -46,8 +46,9 @@ _MIN_SITES, _MIN_RIGID = 6, 3
 #: per tracker: the lips' outer centres (upper, lower), the mouth corners and a nose-bridge landmark
 #: (the outer contour: trackers place the inner one worst, where the lips meet)
 MOUTH = {"mediapipe": ("mp0", "mp17", "mp61", "mp291", "mp168"), "openface": ("of51", "of57", "of48", "of54", "of27")}
-#: the rest frame: lips this closed (a quantile of the aperture), and the stillest over this long
-_CLOSED, _STILL_S = 0.3, 0.4
+#: the rest frame: lips this closed (a quantile of the aperture), and the stillest over this long,
+#: of the mouth's shape smoothed over this long
+_CLOSED, _STILL_S, _SMOOTH_S = 0.3, 0.4, 0.2
 
 
 def tracker_of(labels) -> str | None:
@@ -162,28 +163,50 @@ def mouth_measures(capture: Capture) -> tuple[np.ndarray, np.ndarray]:
     return np.linalg.norm(X[:, upper] - X[:, lower], axis=1), np.linalg.norm(X[:, left] - X[:, right], axis=1)
 
 
-def rest_frame(capture: Capture) -> int:
-    """The frame of a tracker capture that best shows the face at rest, to measure from.
+def rest_frames(capture: Capture) -> np.ndarray:
+    """The frames of a tracker capture that best show the face at rest, to measure from.
 
     Every frame of a tracker capture shows every landmark, so "the fullest frame" says nothing,
     and the first frame may be mid-word. At rest the lips are closed and the mouth holds still
     (silence before, between and after phrases), while a bilabial closes the lips only for a
     moment: of the frames whose lip aperture is in the lowest ``_CLOSED`` fraction, the one
     whose mouth moves least over ``_STILL_S`` seconds around it. The mouth's shape is measured
-    by the distances of the lip landmarks to the nose bridge, which head motion does not change.
+    by the distances of the lip landmarks to the nose bridge, which head motion does not change,
+    smoothed over ``_SMOOTH_S`` first: a tracker's jitter (MediaPipe's on rendered faces moves
+    the lips 1-3 mm from frame to frame) would otherwise rule the speed, and the stillest frame
+    would be where the jitter happens to be small rather than where the face rests.
+
+    Returns
+    -------
+    frames : (m,) int
+        The rest frame first, then the other frames of its still window where the face was found:
+        their mean is the rest shape with the tracker's jitter averaged down.
     """
     from scipy.ndimage import uniform_filter1d
 
     aperture, _ = mouth_measures(capture)
-    ok = np.isfinite(aperture)
-    if not ok.any():
-        raise CaptureError("the tracker lost the face in every frame")
     *lips, bridge = (capture.index(m) for m in MOUTH[tracker_of(capture.labels)])
     X = capture.points
     shape = np.linalg.norm(X[:, lips] - X[:, [bridge]], axis=2)            # (n_frames, 4)
-    speed = np.r_[np.inf, np.linalg.norm(np.diff(shape, axis=0), axis=1)]
-    speed[~np.isfinite(speed)] = np.inf                                    # lost frames and their neighbours
+    ok = np.isfinite(aperture) & np.isfinite(shape).all(axis=1)
+    if not ok.any():
+        raise CaptureError("the tracker lost the face in every frame")
+    # lost frames take their neighbours' shape for the smoothing, and count as moving below
+    filled = np.column_stack([np.interp(np.arange(len(X)), np.flatnonzero(ok), s[ok]) for s in (aperture, *shape.T)])
+    filled = uniform_filter1d(filled, max(1, int(round(_SMOOTH_S * capture.fps))), axis=0, mode="nearest")
+    aperture = np.where(ok, filled[:, 0], np.nan)
+    step = np.linalg.norm(np.diff(filled[:, 1:], axis=0), axis=1)
+    speed = np.r_[step[:1], step] if len(step) else np.zeros(1)
+    speed[~ok] = np.inf
     window = max(1, int(round(_STILL_S * capture.fps)))
     moving = uniform_filter1d(np.minimum(speed, 1e6), window, mode="nearest")
     closed = ok & (aperture <= np.quantile(aperture[ok], _CLOSED))
-    return int(np.flatnonzero(closed)[np.argmin(moving[closed])])
+    rest = int(np.flatnonzero(closed)[np.argmin(moving[closed])])
+    start = min(max(0, rest - window // 2), max(0, len(X) - window))   # the window kept inside the take
+    around = np.arange(start, min(len(X), start + window))
+    return np.r_[rest, [f for f in around if f != rest and ok[f]]].astype(int)
+
+
+def rest_frame(capture: Capture) -> int:
+    """The frame of a tracker capture that best shows the face at rest (the first of :func:`rest_frames`)."""
+    return int(rest_frames(capture)[0])
