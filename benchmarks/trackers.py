@@ -15,6 +15,10 @@
 3. MediaPipe on rendered takes: the actor's face rendered with pyvista (head motion, 25 fps),
    tracked by MediaPipe itself (``make mediapipe``), retargeted onto ``meshes/actor`` with the
    defaults as ``crossmap retarget CLIP.npz --rig meshes/actor`` does, and onto tilly.
+4. The prior's shape, per setting in one table: on section 3's MediaPipe tracks (``--cache`` of a
+   section-3 run) the lip aperture and width correlation with MediaPipe's (pooled over the takes
+   and the mean per take), and on section 1's synthetic tracks the weight RMSE, both for actor =
+   character and actor != character.
 
     .venv/bin/python benchmarks/trackers.py [--takes 20] [--rendered 4]
 """
@@ -276,11 +280,56 @@ def section3(tilly, actor, takes, cache=None):
                   f"{corr(ap, a):.3f} | {corr(width, wd):.3f} | {t_on:.2f}, {t_pair:.1%} |", flush=True)
 
 
+#: section 4's settings: none, the plain MAP prior (the default before), the default, weaker ones
+MOTION = [("no prior", {"prior": "off"}), ("prior along every direction (MAP; the default before)", {"prior_relative": None}),
+          ("default: prior where the data see less than it (relative 1)", {}),
+          ("default + antagonists 1", {"antagonists": 1.0}),
+          ("prior weight 0.3, every direction", {"prior_weight": 0.3, "prior_relative": None}),
+          ("prior weight 0.1, every direction", {"prior_weight": 0.1, "prior_relative": None}),
+          ("prior weight 0.1, every direction, antagonists 1", {"prior_weight": 0.1, "prior_relative": None,
+                                                                "antagonists": 1.0})]
+
+
+def section4(tilly, actor, takes, cache):
+    """Motion against plausibility per solve setting: section 3's MediaPipe tracks and section 1's synthetic ones."""
+    rendered = sorted(Path(cache).glob("rendered*.npz"), key=lambda f: int(f.stem[8:]))
+    caps = [crossmap.load(f) for f in rendered]
+    synthetic = {who: [mediapipe_file(landmark_points(rig, who, (t.truth if who == "tilly" else t.actor).values),
+                                      np.random.default_rng(1000 + i), name=f"{who}{i}") for i, t in enumerate(takes)]
+                 for who, rig in (("actor", actor), ("tilly", tilly))}
+    truth = np.concatenate([t.truth.values for t in takes])
+    print(f"\n### 4. The prior's shape ({len(caps)} MediaPipe-tracked rendered takes retargeted onto the actor; "
+          f"{len(takes)} synthetic takes onto tilly)\n")
+    print("| solve | aperture corr, pooled / per take | width corr, pooled / per take | antagonistic pair > 0.4 | "
+          "controls > 0.15 | synthetic RMSE, actor != character (vs no prior) | pairs, controls | "
+          "synthetic RMSE, actor = character (vs no prior) |")
+    print("|---|---|---|---|---|---|---|---|")
+    base = {}
+    for label, kw in MOTION:
+        solve = lambda c, rig: quiet(lambda: CrossMapper(rig=rig, **kw).fit(c).transform(c)).values  # noqa: E731
+        W = [solve(c, actor) for c in caps]
+        ap, wd = zip(*(mouth(actor, w) for w in W))
+        mp = [np.linalg.norm(c.points[:, 13] - c.points[:, 14], axis=1) for c in caps]
+        mw = [np.linalg.norm(c.points[:, 78] - c.points[:, 308], axis=1) for c in caps]
+        n_on, pair = stats(np.concatenate(W), actor.controls)
+        cells = [f"{corr(np.concatenate(x), np.concatenate(y)):.3f} / {np.mean([corr(a, b) for a, b in zip(x, y)]):.3f}"
+                 for x, y in ((ap, mp), (wd, mw))]
+        syn = {}
+        for who in ("actor", "tilly"):
+            Wc = np.concatenate([solve(c, tilly) for c in synthetic[who]])
+            syn[who] = (float(np.sqrt(((Wc - truth) ** 2).mean())), *stats(Wc, tilly.controls))
+            base.setdefault(who, syn[who][0])
+        rel = {who: f"{syn[who][0]:.4f} ({1 - syn[who][0] / base[who]:.0%} below)" if label != "no prior"
+               else f"{syn[who][0]:.4f}" for who in syn}
+        print(f"| {label} | {cells[0]} | {cells[1]} | {pair:.1%} | {n_on:.2f} | {rel['actor']} | "
+              f"{syn['actor'][2]:.1%}, {syn['actor'][1]:.2f} | {rel['tilly']} |", flush=True)
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--takes", type=int, default=20)
     ap.add_argument("--rendered", type=int, default=4)
-    ap.add_argument("--skip", nargs="*", default=[], help="sections to skip (0 1 2 3)")
+    ap.add_argument("--skip", nargs="*", default=[], help="sections to skip (0 1 2 3 4)")
     ap.add_argument("--only-noisy", action="store_true", help="section 1: only the noisier tracks")
     ap.add_argument("--cache", help="section 3: a folder keeping MediaPipe's tracks of the renders between runs")
     args = ap.parse_args()
@@ -298,6 +347,8 @@ def main():
         section2(tilly, test)
     if "3" not in args.skip:
         section3(tilly, actor, test[:args.rendered], args.cache)
+    if "4" not in args.skip and args.cache:
+        section4(tilly, actor, test, args.cache)
 
 
 if __name__ == "__main__":

@@ -18,7 +18,7 @@ from crossmap import solve as S
 from crossmap.characters import HEAD_RIGID_MARKERS, load_character
 from crossmap.errors import CorrespondenceWarning
 from crossmap.io.keys import KeyFaces
-from crossmap.mapper import CrossMapper, load_mapper, rig_fingerprint
+from crossmap.mapper import MAPPER_VERSION, CrossMapper, load_mapper, rig_fingerprint
 from crossmap.core.rig import head_rigid_vertices
 
 from crossmap.examples import drive_curves, record
@@ -314,7 +314,7 @@ def test_mapper_file_round_trip_and_refusal(tmp_path, rigs, takes, keys):
     crossmap.save(mapper, path)
     with np.load(path, allow_pickle=False) as z:                   # no pickle anywhere
         meta = json.loads(str(z["meta"]))
-    assert meta["kind"] == "mapper" and meta["route"] == "key-face" and meta["mapper_version"] == 3
+    assert meta["kind"] == "mapper" and meta["route"] == "key-face" and meta["mapper_version"] == MAPPER_VERSION == 4
     assert meta["controls_"] == list(tilly.controls) and meta["labels_"] == list(mapper.labels_)
     assert meta["rig_fingerprint_"] == rig_fingerprint(tilly) and meta["params"]["l1"] == 0.01
     back = load_mapper(path, tilly)
@@ -341,4 +341,8 @@ def test_mapper_file_round_trip_and_refusal(tmp_path, rigs, takes, keys):
     np.savez(tmp_path / "v2.npz", meta=np.array(json.dumps(v2)), **arrays)
     back2 = load_mapper(tmp_path / "v2.npz", tilly)
     assert back2.prior == "auto" and not hasattr(back2, "prior_P_")
+    # a version-3 file had the prior along every direction: read so
+    v3 = {**meta, "params": {k: v for k, v in meta["params"].items() if k != "prior_relative"}, "mapper_version": 3}
+    np.savez(tmp_path / "v3.npz", meta=np.array(json.dumps(v3)), **arrays)
+    assert load_mapper(tmp_path / "v3.npz", tilly).prior_relative is None and back.prior_relative == 1.0
     np.testing.assert_array_equal(quiet(back2.transform, takes[0].capture).values, a.values)

@@ -9,8 +9,8 @@ from crossmap.characters import load_character
 from crossmap.core.curves import Curves
 from crossmap.errors import CrossmapError, CurvesError
 from crossmap.mapper import CrossMapper
-from crossmap.solve.prior import (ANTAGONISTS, ControlPrior, antagonist_rows, default_prior, fit_prior,
-                                  noise_variance, prior_rows, with_prior)
+from crossmap.solve.prior import (ANTAGONISTS, ControlPrior, antagonist_rows, default_prior, determined_rows, fit_prior,
+                                  determined_rows, noise_variance, prior_rows, with_prior)
 
 
 def test_prior_bad_input():
@@ -59,15 +59,39 @@ def test_with_prior_adds_rows_weighted_by_the_noise_variance():
     data = S.precompute(A, np.zeros(3), np.ones(3))
     P, p = np.eye(3)[:2], np.array([0.5, 0.1])
     R = np.array([[1.0, 0.0, 1.0]])
-    A2, Y2 = with_prior(data, A, Y, [(P, p, 2.0), (R, np.zeros(1), 0.5)])
+    A2, Y2 = with_prior(data, A, Y, [(P, p, 2.0, None), (R, np.zeros(1), 0.5, None)])
     var = noise_variance(S.solve_frames(data, Y).w @ A.T - Y, 3)
     assert A2.shape == (15, 3) and Y2.shape == (5, 15)          # 3 rows padded to one marker
     np.testing.assert_allclose(A2[12:14], np.sqrt(2.0 * var) * P)
     np.testing.assert_allclose(A2[14], np.sqrt(0.5 * var) * R[0])
     np.testing.assert_allclose(Y2[:, 12:14], np.tile(np.sqrt(2.0 * var) * p, (5, 1)))
     assert np.all(Y2[:, 14] == 0)
-    A4, _ = with_prior(data, A, Y, [(np.eye(3)[:1], np.zeros(1), 1.0)])
+    A4, _ = with_prior(data, A, Y, [(np.eye(3)[:1], np.zeros(1), 1.0, None)])
     assert np.all(A4[13:] == 0) and len(A4) == 15
+
+
+def test_determined_rows_leave_well_seen_directions_to_the_data():
+    """Checked against the generalized eigenproblem solved by hand (Cholesky whitening): the kept
+    rows are the term on the span of the directions whose data curvature is below the limit."""
+    rng = np.random.default_rng(2)
+    A = rng.normal(size=(12, 4)) * [3.0, 1.0, 0.3, 0.05]      # a strong, two middling and a blind direction
+    L = rng.normal(size=(4, 4)) + 3 * np.eye(4)
+    P, mu = np.linalg.inv(L), rng.uniform(0, 1, 4)               # prior precision (L Lt)^-1
+    p = P @ mu
+    everything, _ = determined_rows(P, p, A, np.inf)
+    assert np.allclose(everything.T @ everything, P.T @ P)        # no limit: the whole term
+    assert len(determined_rows(P, p, A, 0.0)[0]) == 0              # limit 0: the data alone
+    # by hand: in the prior's whitened coordinates w = L z the pencil is L' A'A L
+    g, U = np.linalg.eigh(L.T @ A.T @ A @ L)
+    limit = float(np.sqrt(g[1] * g[2]))                           # between the second and third
+    M, m = determined_rows(P, p, A, limit)
+    assert len(M) == 2
+    kept = L @ U[:, :2]                                           # the two least determined directions
+    np.testing.assert_allclose(M.T @ M, P.T @ P @ kept @ kept.T @ P.T @ P, rtol=1e-6, atol=1e-8)
+    np.testing.assert_allclose(M @ mu, m)
+    w = rng.uniform(0, 1, 4)
+    seen = L @ U[:, 3]                                            # moving along the best-seen one costs nothing
+    assert np.sum((M @ (w + seen) - m) ** 2) == pytest.approx(np.sum((M @ w - m) ** 2))
 
 
 def test_default_prior_is_the_virtual_actors():

@@ -199,6 +199,10 @@ class CrossMapper(BaseEstimator):
         any capture; a :class:`~crossmap.solve.prior.ControlPrior`: that one.
     prior_weight : float >= 0
         Multiplies the prior's weight, the data term's estimated noise variance.
+    prior_relative : float > 0 or None
+        The prior acts only along the directions of the controls whose data curvature is below
+        this multiple of the prior's (:func:`crossmap.solve.prior.determined_rows`): what the
+        markers see well keeps its motion. None: along every direction (the plain MAP estimate).
     antagonists : float >= 0
         Geometric route: weight (relative as ``prior_weight``) of ``(w_i + w_j)²`` over the
         antagonistic pairs of :data:`crossmap.solve.prior.ANTAGONISTS` (0: none).
@@ -223,13 +227,14 @@ class CrossMapper(BaseEstimator):
         "progress": ["boolean"],
         "prior": [StrOptions(set(PRIORS)), ControlPrior],
         "prior_weight": [Interval(Real, 0, None, closed="left")],
+        "prior_relative": [Interval(Real, 0, None, closed="neither"), None],
         "antagonists": [Interval(Real, 0, None, closed="left")],
     }
 
     def __init__(self, *, rig=None, route="geometric", l1=0.0, l2=0.0, smooth=None, neutral_frame=None,
                  correspondence="auto", landmarks=None, region=None, face="auto", region_scale=False,
                  head_markers=None, smooth_head=True, alphas=None, cv=5, progress=False, prior="auto",
-                 prior_weight=1.0, antagonists=0.0):
+                 prior_weight=1.0, prior_relative=1.0, antagonists=0.0):
         self.rig = rig
         self.route = route
         self.l1 = l1
@@ -248,6 +253,7 @@ class CrossMapper(BaseEstimator):
         self.progress = progress
         self.prior = prior
         self.prior_weight = prior_weight
+        self.prior_relative = prior_relative
         self.antagonists = antagonists
 
     # -- parameters ---------------------------------------------------------------------------
@@ -357,10 +363,11 @@ class CrossMapper(BaseEstimator):
             self.antagonist_R_ = R
 
     def _prior_terms(self) -> list:
-        """The solve's extra terms ``(P, p, weight)`` learned by :meth:`_fit_prior`."""
-        terms = [(self.prior_P_, self.prior_p_, self.prior_weight)] if hasattr(self, "prior_P_") else []
+        """The solve's extra terms ``(P, p, weight, relative)`` learned by :meth:`_fit_prior`."""
+        terms = ([(self.prior_P_, self.prior_p_, self.prior_weight, self.prior_relative)]
+                 if hasattr(self, "prior_P_") else [])
         if hasattr(self, "antagonist_R_"):
-            terms.append((self.antagonist_R_, np.zeros(len(self.antagonist_R_)), self.antagonists))
+            terms.append((self.antagonist_R_, np.zeros(len(self.antagonist_R_)), self.antagonists, None))
         return terms
 
     def _trained(self) -> TrainedMap | None:

@@ -25,8 +25,10 @@ __all__ = ["load_mapper", "MAPPER_VERSION"]
 #: 2: the rig's control names are ``controls_`` (version 1 called them ``names_``; still read).
 #: 3: the control prior (parameters ``prior``, ``prior_weight``, ``antagonists``; a custom prior's
 #: mean and covariance in the header; its rows ``prior_P_``, ``prior_p_``, ``antagonist_R_``) and
-#: ``tracker_``; versions 1 and 2 have none and are read with the defaults, which add no prior rows
-MAPPER_VERSION = 3
+#: ``tracker_``; versions 1 and 2 have none and are read with the defaults, which add no prior rows.
+#: 4: ``prior_relative`` (the prior only along the directions the data determine less well); version
+#: 3 files had the prior along every direction and are read so (``prior_relative=None``)
+MAPPER_VERSION = 4
 
 _ARRAYS = ("rigid_", "reference_", "neutral_", "rotation_", "scales_", "offset_", "basis_", "solved_", "base_",
            "lo_", "hi_")
@@ -68,6 +70,8 @@ def _mapper_from_arrays(meta, arrays) -> CrossMapper:
     if int(meta.get("mapper_version", 0)) > MAPPER_VERSION:
         raise CrossmapError(f"mapper_version {meta['mapper_version']} is newer than this reader ({MAPPER_VERSION})")
     params = dict(meta["params"])
+    if int(meta.get("mapper_version", 0)) == 3:
+        params.setdefault("prior_relative", None)
     if isinstance(params.get("prior"), dict):
         params["prior"] = ControlPrior.from_dict(params["prior"])
     try:

@@ -15,7 +15,10 @@ extra rows of the basis (``L`` with ``LᵀL = Σ⁻¹``, targets ``L μ``) that 
 antagonist penalty ``w_i w_j`` would not be convex, while the prior's covariance carries which
 controls go together and which do not. ``λ`` is the noise variance the data term leaves
 (:func:`noise_variance`: the residual of the solve without the prior per degree of freedom),
-so clean data is hardly pulled and a poor correspondence is pulled hard.
+so clean data is hardly pulled and a poor correspondence is pulled hard. By default the prior acts
+only along the directions the data determine less well than it does (:func:`determined_rows`): a
+poor correspondence's motion along well-seen directions (the jaw opening, the mouth widening) is
+kept, its implausible mixtures of controls are not.
 
 Covariances are shrunk (Ledoit–Wolf, scikit-learn), and controls the curves never move are
 left out of the prior (it says nothing about them). Curves are matched to a rig by name;
@@ -43,7 +46,7 @@ from crossmap.solve.frames import solve_frames
 from crossmap.solve.system import SolverData, UnderdeterminedWarning
 
 __all__ = ["ControlPrior", "fit_prior", "default_prior", "prior_rows", "antagonist_rows", "noise_variance",
-           "with_prior", "PRIOR_FORMAT", "ANTAGONISTS"]
+           "with_prior", "determined_rows", "PRIOR_FORMAT", "ANTAGONISTS"]
 
 PRIOR_FORMAT = "crossmap-prior"
 #: Controls that work against each other (an open jaw and closed or pressed lips; spread and
@@ -191,12 +194,48 @@ def noise_variance(residuals: np.ndarray, n_controls: int) -> float:
     return float(np.nansum(r ** 2) / dof)
 
 
+def determined_rows(P: np.ndarray, p: np.ndarray, A: np.ndarray, limit: float) -> tuple[np.ndarray, np.ndarray]:
+    """A quadratic term's rows restricted to the directions the data determine less than ``limit`` times.
+
+    Along a generalized eigenvector ``v`` of ``(AᵀA, PᵀP)`` (``vᵀ PᵀP v = 1``) the data's curvature is
+    ``γ = vᵀ AᵀA v`` and the term's 1. Where ``γ ≥ limit`` the data settle the direction themselves (a
+    jaw opening, a mouth widening the markers see well) and a prior would only damp the motion there;
+    where ``γ < limit`` (the combinations the markers barely tell apart: an open jaw against closed
+    lips) the term stays as it was. With ``V`` the kept eigenvectors, ``‖Vᵀ PᵀP (w − μ)‖²`` is the term
+    on their span (``μ`` any solution of ``P μ = p``).
+
+    Parameters
+    ----------
+    P : (m, K) float64
+    p : (m,) float64
+    A : (3·n_markers, K) float64
+    limit : float
+        The data curvature, in units of the term's, from which a direction is left to the data.
+
+    Returns
+    -------
+    P : (m', K) float64
+    p : (m',) float64
+    """
+    from scipy.linalg import eigh
+
+    Q = P.T @ P
+    # controls the term does not know have no curvature of it: a tiny ridge keeps the pencil definite
+    # and sends them to gamma -> inf (left to the data, as they were)
+    gamma, V = eigh(A.T @ A, Q + 1e-9 * max(np.trace(Q), 1.0) / len(Q) * np.eye(len(Q)))
+    M = V[:, gamma < limit].T @ Q
+    mu = np.linalg.lstsq(P, p, rcond=None)[0]
+    return M, M @ mu
+
+
 def with_prior(data: SolverData, A: np.ndarray, Y: np.ndarray, terms) -> tuple[np.ndarray, np.ndarray]:
     """The basis and targets of a solve with extra rows every frame sees.
 
-    Each term ``(P, p, weight)`` adds ``weight · σ² · ‖P w − p‖²``, where ``σ²`` is the noise
+    Each term ``(P, p, weight, relative)`` adds ``weight · σ² · ‖P w − p‖²``, where ``σ²`` is the noise
     variance the solve without them leaves (:func:`noise_variance` of :func:`solve_frames` on
-    ``data``): clean data is hardly pulled, a poor correspondence hard.
+    ``data``): clean data is hardly pulled, a poor correspondence hard. A ``relative`` that is not
+    None keeps the term only along the directions whose data curvature is below ``relative`` times
+    the term's (:func:`determined_rows`).
 
     Parameters
     ----------
@@ -204,7 +243,7 @@ def with_prior(data: SolverData, A: np.ndarray, Y: np.ndarray, terms) -> tuple[n
         The solve without the terms (:func:`crossmap.solve.precompute` of ``A``).
     A : (3·n_markers, K) float64
     Y : (n_frames, 3·n_markers) float64, NaN where unseen
-    terms : sequence of ((m, K) float64, (m,) float64, float)
+    terms : sequence of ((m, K) float64, (m,) float64, float, float or None)
 
     Returns
     -------
@@ -216,8 +255,13 @@ def with_prior(data: SolverData, A: np.ndarray, Y: np.ndarray, terms) -> tuple[n
         warnings.simplefilter("ignore", UnderdeterminedWarning)
         w = solve_frames(data, Y).w
     var = noise_variance(w @ A.T - Y, A.shape[1])
-    P = np.vstack([np.sqrt(weight * var) * R for R, _, weight in terms])
-    p = np.concatenate([np.sqrt(weight * var) * r for _, r, weight in terms])
+    rows, targets = [], []
+    for R, r, weight, relative in terms:
+        if relative is not None:
+            R, r = determined_rows(R, r, A, relative * weight * var)
+        rows.append(np.sqrt(weight * var) * R)
+        targets.append(np.sqrt(weight * var) * r)
+    P, p = np.vstack(rows), np.concatenate(targets)
     pad = (-len(P)) % 3
     A = np.vstack([A, P, np.zeros((pad, A.shape[1]))])
     Y = np.hstack([Y, np.tile(np.concatenate([p, np.zeros(pad)]), (len(Y), 1))])
