@@ -304,6 +304,21 @@ def test_stabilize_treats_nearly_collinear_markers_as_too_few():
     assert error.max() < 1.0 and np.degrees(rotation_angle(fitted, R_true[20:25] @ R_true[0].T)).max() > 2 * error.max()
 
 
+def test_stabilize_holds_many_rigid_markers_in_a_narrow_band():
+    """A tracker's head-rigid landmarks: a dozen in a band 8 mm across (second principal extent),
+    1 mm of noise per coordinate, so 5.7 residual scales: too few for three markers, but twelve pin
+    the roll twice as well (the test at three markers rejected every frame here)."""
+    rng = np.random.default_rng(5)
+    ref = np.column_stack([rng.uniform(-40, 40, 12), rng.uniform(-14, 14, 12), rng.uniform(-3, 3, 12)])
+    n = 60
+    R_true, t_true = moving_head(rng, n, ref)
+    X = np.einsum("fij,nj->fni", R_true, ref) + t_true[:, None] + rng.normal(scale=1.0, size=(n, 12, 3))
+    _, poses, diag = stabilize(X, 0, np.arange(12))
+    assert not diag.interpolated.any()
+    error = np.degrees(rotation_angle(poses.R, R_true @ R_true[0].T))
+    assert np.median(error) < 2.5        # the roll's standard error, sigma / (extent sqrt(n)), is 2.9 deg
+
+
 def test_stabilize_fills_reference_markers_missing_in_the_reference_frame():
     rng = np.random.default_rng(13)
     ref = head_markers(rng, 6)

@@ -24,7 +24,9 @@ __all__ = ["NEAR_COLLINEAR", "StabilizeDiagnostics", "stabilize", "choose_refere
 
 
 #: :func:`stabilize` treats a frame's rigid markers as collinear when their second principal
-#: extent is below this many residual scales: the head's roll about their line would be noise.
+#: extent is below this many residual scales (for three markers; ``n`` markers pin the roll
+#: ``sqrt(n / 3)`` times better, its standard error being ``σ / (extent · sqrt(n))``): the head's
+#: roll about their line would be noise.
 NEAR_COLLINEAR = 10.0
 
 
@@ -129,8 +131,9 @@ def _check_capture(X, rigid_idx):
 def _fit_poses(X_rigid, ref_rigid, confidence, options):
     """Robust poses, and which frames have them: ``ok`` False where the markers the fit used
     are fewer than three or nearly collinear (their second principal extent, RMS about the
-    centroid, below ``NEAR_COLLINEAR`` residual scales: the roll about their line is then
-    noise)."""
+    centroid, below ``NEAR_COLLINEAR · sqrt(3 / n)`` residual scales for ``n`` markers: the roll
+    about their line is then noise; a tracker's dozen head-rigid landmarks span only 1.5 cm, and at
+    about 1 mm of jitter the test without the ``sqrt(n / 3)`` rejected every frame)."""
     fit = robust_rigid_transform(ref_rigid, X_rigid, confidence, pooled=True, **options)
     used = np.where(fit.confidence > 0, 1.0, 0.0)
     n = np.maximum(used.sum(axis=1), 1.0)[:, None, None]
@@ -138,7 +141,7 @@ def _fit_poses(X_rigid, ref_rigid, confidence, options):
     centre = (used @ P)[:, None] / n
     Pc = (P[None] - centre) * used[..., None]
     extent = np.sqrt(np.clip(np.linalg.eigvalsh(Pc.swapaxes(1, 2) @ Pc / n)[:, 1], 0.0, None))
-    ok = ~np.isnan(fit.R[:, 0, 0]) & (extent >= NEAR_COLLINEAR * np.nan_to_num(fit.sigma))
+    ok = ~np.isnan(fit.R[:, 0, 0]) & (extent * np.sqrt(n[:, 0, 0] / 3) >= NEAR_COLLINEAR * np.nan_to_num(fit.sigma))
     if not ok.any():
         raise CaptureError("no frame has 3 non-collinear visible head-rigid markers")
     return fit, ok
