@@ -283,6 +283,8 @@ def section3(tilly, actor, takes, cache=None):
 #: section 4's settings: none, the plain MAP prior (the default before), the default, weaker ones
 MOTION = [("no prior", {"prior": "off"}), ("prior along every direction (MAP; the default before)", {"prior_relative": None}),
           ("default: prior where the data see less than it (relative 1)", {}),
+          ("prior where the data see less than 0.3 times it", {"prior_relative": 0.3}),
+          ("prior where the data see less than 3 times it", {"prior_relative": 3.0}),
           ("default + antagonists 1", {"antagonists": 1.0}),
           ("prior weight 0.3, every direction", {"prior_weight": 0.3, "prior_relative": None}),
           ("prior weight 0.1, every direction", {"prior_weight": 0.1, "prior_relative": None}),
