@@ -46,6 +46,12 @@ def rmse(curves, truth):
     return float(np.sqrt(((curves.values - truth.values) ** 2).mean()))
 
 
+def mouth_of(rig, W):
+    """(n,) lip aperture and mouth width (between the corners) of ``rig`` at ``W``."""
+    corners = rig.region_positions("mouth_corners", W)
+    return rig.lip_aperture(W), np.linalg.norm(corners[:, 0] - corners[:, 1], axis=1)
+
+
 def pairs_above(curves, level):
     """Frames with some antagonistic pair both above ``level``."""
     ix = {n: k for k, n in enumerate(curves.controls)}
@@ -156,6 +162,13 @@ def test_prior_recovers_the_truth_from_video_landmarks(tmp_path, rigs, take):
     assert not hasattr(with_prior, "antagonist_R_")
     assert with_prior.face_ == "other" and with_prior.tracker_ == "mediapipe"
     assert e_prior <= 0.7 * e_none and e_prior < 0.2
+    # the prior acts where the landmarks see less than it: the lips' motion stays the solve's
+    assert with_prior.prior_relative == 1.0
+    truth_mouth = mouth_of(tilly, take.truth.values)
+    for i in range(2):    # aperture, width
+        kept = [np.corrcoef(mouth_of(tilly, m.transform(cap).values)[i], truth_mouth[i])[0, 1]
+                for m in (with_prior, without)]
+        assert kept[0] >= kept[1] - 0.03
 
 
 def test_openface_track_retargets(tmp_path, rigs, take):
