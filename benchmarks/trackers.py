@@ -46,6 +46,7 @@ from crossmap.characters import load_character  # noqa: E402
 from crossmap.examples import record  # noqa: E402
 from crossmap.io.mediapipe import write_landmarks_npz  # noqa: E402
 from crossmap.mapper import CrossMapper  # noqa: E402
+from crossmap.markers.trackers import rest_frame  # noqa: E402
 from crossmap.solve.prior import fit_prior  # noqa: E402
 from dam.actor.landmarks import Camera, Jitter, film, ibug_from_mediapipe, landmark_points, to_mediapipe, to_openface  # noqa: E402
 
@@ -300,12 +301,19 @@ def section4(tilly, actor, takes, cache):
                                       np.random.default_rng(1000 + i), name=f"{who}{i}") for i, t in enumerate(takes)]
                  for who, rig in (("actor", actor), ("tilly", tilly))}
     truth = np.concatenate([t.truth.values for t in takes])
+    rests = []
+    for c, t in zip(caps, takes):   # the frame displacements are measured from, and the truth there
+        f = rest_frame(c)
+        k = int(np.argmax(t.actor.values[f]))
+        rests.append(f"{f} ({actor.controls[k]} {t.actor.values[f, k]:.2f})")
     print(f"\n### 4. The prior's shape ({len(caps)} MediaPipe-tracked rendered takes retargeted onto the actor; "
           f"{len(takes)} synthetic takes onto tilly)\n")
-    print("| solve | aperture corr, pooled / per take | width corr, pooled / per take | antagonistic pair > 0.4 | "
-          "controls > 0.15 | synthetic RMSE, actor != character (vs no prior) | pairs, controls | "
-          "synthetic RMSE, actor = character (vs no prior) |")
-    print("|---|---|---|---|---|---|---|---|")
+    print(f"Rest frames of the rendered takes (the truth's largest weight there): {'; '.join(rests)}\n")
+    rendered_truth = mouth(actor, np.concatenate([t.actor.values for t in takes[:len(caps)]]))
+    print("| solve | aperture corr, pooled / per take | width corr, pooled / per take | aperture, width corr with "
+          "the rendered face's | antagonistic pair > 0.4 | controls > 0.15 | synthetic RMSE, actor != character (vs "
+          "no prior) | pairs, controls | synthetic RMSE, actor = character (vs no prior) |")
+    print("|---|---|---|---|---|---|---|---|---|")
     base = {}
     for label, kw in MOTION:
         solve = lambda c, rig: quiet(lambda: CrossMapper(rig=rig, **kw).fit(c).transform(c)).values  # noqa: E731
@@ -316,6 +324,7 @@ def section4(tilly, actor, takes, cache):
         n_on, pair = stats(np.concatenate(W), actor.controls)
         cells = [f"{corr(np.concatenate(x), np.concatenate(y)):.3f} / {np.mean([corr(a, b) for a, b in zip(x, y)]):.3f}"
                  for x, y in ((ap, mp), (wd, mw))]
+        cells += [f"{corr(np.concatenate(x), y):.3f}" for x, y in zip((ap, wd), rendered_truth)]
         syn = {}
         for who in ("actor", "tilly"):
             Wc = np.concatenate([solve(c, tilly) for c in synthetic[who]])
@@ -323,7 +332,7 @@ def section4(tilly, actor, takes, cache):
             base.setdefault(who, syn[who][0])
         rel = {who: f"{syn[who][0]:.4f} ({1 - syn[who][0] / base[who]:.0%} below)" if label != "no prior"
                else f"{syn[who][0]:.4f}" for who in syn}
-        print(f"| {label} | {cells[0]} | {cells[1]} | {pair:.1%} | {n_on:.2f} | {rel['actor']} | "
+        print(f"| {label} | {cells[0]} | {cells[1]} | {cells[2]}, {cells[3]} | {pair:.1%} | {n_on:.2f} | {rel['actor']} | "
               f"{syn['actor'][2]:.1%}, {syn['actor'][1]:.2f} | {rel['tilly']} |", flush=True)
 
 
