@@ -46,6 +46,12 @@ def rmse(curves, truth):
     return float(np.sqrt(((curves.values - truth.values) ** 2).mean()))
 
 
+def mouth_of(rig, W):
+    """(n,) lip aperture and mouth width (between the corners) of ``rig`` at ``W``."""
+    corners = rig.region_positions("mouth_corners", W)
+    return rig.lip_aperture(W), np.linalg.norm(corners[:, 0] - corners[:, 1], axis=1)
+
+
 def pairs_above(curves, level):
     """Frames with some antagonistic pair both above ``level``."""
     ix = {n: k for k, n in enumerate(curves.controls)}
@@ -81,6 +87,33 @@ def test_rest_frame_is_a_still_closed_mouth(tmp_path, rigs, take):
     cap = mediapipe_capture(tmp_path, tilly, "tilly", take.truth.values)
     f = rest_frame(cap)
     assert take.truth.values[f].max() < 0.1       # silence, not a bilabial held for a moment
+
+
+def test_rest_frames_see_through_tracker_jitter(tmp_path, rigs):
+    """Jitter of 1.5 px (about 2 mm at the face, MediaPipe's on rendered faces) makes some held
+    bilabial look stiller than silence frame by frame; the smoothed shape finds the silence. The
+    unsmoothed rule found it in 8 of these 12 tracks, the smoothed one in 10."""
+    from dam.actor.landmarks import Jitter, film, landmark_points, to_mediapipe
+    from dam.actor.takes import generate_takes
+    from crossmap.markers.trackers import rest_frames
+
+    actor, tilly = rigs
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        takes = [t for t, _ in generate_takes(3, 0, tilly, actor, fps=25.0)]
+    at_rest = 0
+    for k, take in enumerate(takes):
+        P = landmark_points(actor, "actor", take.actor.values)
+        for seed in range(4):
+            uvz, centre = film(P, 25.0, np.random.default_rng(seed), jitter=Jitter(white_px=1.5, drift_px=0.4))
+            with open(tmp_path / "j.npz", "wb") as f:
+                write_landmarks_npz(f, to_mediapipe(uvz, centre), 25.0, (640, 480))
+            cap = crossmap.load(tmp_path / "j.npz")
+            frames = rest_frames(cap)    # the rest frame, then the rest of its 0.4 s where the face was found
+            assert frames[0] == rest_frame(cap) and len(set(frames)) == len(frames) and 5 <= len(frames) <= 10
+            assert np.ptp(frames) < 10 and np.isfinite(cap.points[frames, 0, 0]).all()
+            at_rest += take.actor.values[frames[0]].max() < 0.1
+    assert at_rest >= 10
 
 
 # -- landmarks meet rigs --------------------------------------------------------------------------
@@ -129,6 +162,13 @@ def test_prior_recovers_the_truth_from_video_landmarks(tmp_path, rigs, take):
     assert not hasattr(with_prior, "antagonist_R_")
     assert with_prior.face_ == "other" and with_prior.tracker_ == "mediapipe"
     assert e_prior <= 0.7 * e_none and e_prior < 0.2
+    # the prior acts where the landmarks see less than it: the lips' motion stays the solve's
+    assert with_prior.prior_relative == 1.0
+    truth_mouth = mouth_of(tilly, take.truth.values)
+    for i in range(2):    # aperture, width
+        kept = [np.corrcoef(mouth_of(tilly, m.transform(cap).values)[i], truth_mouth[i])[0, 1]
+                for m in (with_prior, without)]
+        assert kept[0] >= kept[1] - 0.03
 
 
 def test_openface_track_retargets(tmp_path, rigs, take):
