@@ -99,4 +99,17 @@ def save_model(estimator, path: str | os.PathLike) -> None:
 
 def load_model(path: str | os.PathLike):
     """Read a model file written by :func:`save_model` (or ``crossmap.save``)."""
+    _register_every_kind()
     return load_as(path, *MODEL_KINDS.values(), what="lip-sync model")  # a folder is refused as one
+
+
+def _register_every_kind() -> None:
+    """Import the module of every NPZ kind (the entry points of ``crossmap.io.npz.KIND_MODULES``),
+    so that :data:`MODEL_KINDS` knows every estimator before any was imported."""
+    from importlib import import_module
+    from importlib.metadata import entry_points
+
+    from crossmap.io.npz import KIND_MODULES
+
+    for entry in entry_points(group=KIND_MODULES):
+        import_module(entry.value)

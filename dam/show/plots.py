@@ -309,12 +309,13 @@ def plot_dominance(model_or_estimator, alignment, path: str | os.PathLike, *, co
         for p in alignment.phones:
             ax.axvline(p.start, color="0.85", lw=0.6, zorder=0)
         ax.set_xlim(lo, min(hi, times[-1]))
-    ax_d.set_ylim(0, 1.25)
+    peak = max(1.0, float(D[shown][:, drawn].max()) if shown.any() else 1.0)   # magnitudes lift peaks past 1
+    ax_d.set_ylim(0, 1.25 * peak)
     for j in drawn:
         p = alignment.phones[j]
         if p.end <= lo or p.start >= hi:
             continue
-        ax_d.text(0.5 * (max(p.start, lo) + min(p.end, hi)), 1.08, p.label, ha="center", va="bottom", fontsize=7,
+        ax_d.text(0.5 * (max(p.start, lo) + min(p.end, hi)), 1.08 * peak, p.label, ha="center", va="bottom", fontsize=7,
                   color=styles[j]["color"], rotation=90 if p.end - p.start < 0.025 * (hi - lo) else 0)
     ax_d.set_ylabel("dominance D")
     ax_w.set_ylabel("normalized D")
