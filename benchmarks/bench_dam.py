@@ -124,7 +124,7 @@ def main():
               f"(speed-up {PAPER_TRAIN_S_PER_CONTROL * K / cpu:,.0f}x)")
         print(f"  vs the 90 s target (selection included): {cpu / TARGET_TRAIN_S:.2f}; chosen prior on sigma "
               f"{m.settings['sigma_prior']:g} s, modes {m.settings['max_modes']}")
-        before, cpu_b, _ = timed(DAM(**BEFORE).fit, curves, aligns)
+        before, cpu_b, _ = timed(DAM(**BEFORE).fit, aligns, curves)
         for name, model in (("default", m), ("before issue 15", before.model_)):
             frac, lo, hi = animeme_excursions(model)
             print(f"  {name} DAM: {100 * frac:.1f}% of the animemes leave [-0.25, 1.25] on their own phone "

@@ -7,7 +7,8 @@ Measured in one run, on one CPU (the process pins itself to CPU 0, one BLAS thre
    at several lookaheads, scored against the truth (NRMSE on speech frames, :func:`dam.evaluate.metrics.score`)
    beside offline synthesis of the same TextGrid; the ratio streaming / offline is the cost. Two
    DAMs trained on the corpus's train takes: the selected one (``dam.CV_SELECTED``) and
-   DESIGN.md's defaults (modes), at the corpus's 60 fps and, from the same models, at 25 fps.
+   the DAM's defaults (which choose their complexity from the takes), at the corpus's 60 fps and,
+   from the same models, at 25 fps.
 2. Recorded speech with transcripts (the shared pocketsphinx recordings and the committed
    fixture): streamed in 20 ms chunks as fast as it goes, for every lookahead: the audio-time
    latency from each speech phone's end to its last frame's emission (p50, p95, max), and the
