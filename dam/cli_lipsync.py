@@ -41,6 +41,8 @@ def add_lipsync(sub) -> None:
                    help="dam (default), cohen-massaro, mmm or phone-mean (each frame its phone's mean: the floor)")
     p.add_argument("--degree", type=int, help="DAM: animeme polynomial degree (default 3)")
     p.add_argument("--max-modes", type=int, help="DAM: most modes per phone (default 1)")
+    p.add_argument("--jobs", type=int, help="DAM: processes for the refits of its cross-validation (default 1; "
+                                            "the model is the same whatever their number)")
     _params_option(p)
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--json", action="store_true", help="print a JSON summary")
@@ -100,7 +102,7 @@ def _params_option(p) -> None:
 
 
 def _dam_params(args) -> dict:
-    """The DAM parameters of --params, --degree and --max-modes, checked against the estimator's."""
+    """The DAM parameters of --params, --degree, --max-modes and --jobs, checked against the estimator's."""
     from dam.errors import DamError
     from dam.model.dam import DAM
 
@@ -112,8 +114,11 @@ def _dam_params(args) -> dict:
             raise DamError(f"--params is not JSON ({e.msg} at character {e.pos})") from None
         if not isinstance(params, dict):
             raise DamError('--params must be a JSON object {"name": value, ...}')
+    if getattr(args, "jobs", None) is not None and args.jobs < 1:
+        raise DamError(f"--jobs must be >= 1, got {args.jobs}")
     params.update({k: v for k, v in (("degree", getattr(args, "degree", None)),
-                                     ("max_modes", getattr(args, "max_modes", None))) if v is not None})
+                                     ("max_modes", getattr(args, "max_modes", None)),
+                                     ("n_jobs", getattr(args, "jobs", None))) if v is not None})
     unknown = sorted(set(params) - set(DAM().get_params()))
     if unknown:
         raise DamError(f"--params: DAM has no parameter(s) {', '.join(unknown)}; "
@@ -146,7 +151,7 @@ def _cmd_train(args) -> None:
     method = _METHODS[args.method]
     params = _dam_params(args)
     if params and method != "dam":
-        raise DamError("--degree, --max-modes and --params apply to --method dam")
+        raise DamError("--degree, --max-modes, --jobs and --params apply to --method dam")
     if Path(args.out).suffix.lower() != ".npz":
         raise DamError(f"--out {args.out}: a model file is .npz")
     check_out_folder(args.out)

@@ -70,6 +70,11 @@ def test_train_refuses_dam_options_for_a_baseline(capsys, corpus, tmp_path):
     _one_error_line(code, err, "--degree")
 
 
+def test_train_refuses_fewer_than_one_job(capsys, corpus, tmp_path):
+    code, _, err = _run(capsys, "train", corpus, "--out", tmp_path / "m.npz", "--jobs", "0")
+    _one_error_line(code, err, "--jobs must be >= 1, got 0")
+
+
 def test_train_checks_the_output_folder_before_training(capsys, corpus, tmp_path):
     code, _, err = _run(capsys, "train", corpus, "--out", tmp_path / "missing" / "m.npz", "--quiet")
     _one_error_line(code, err, "missing")

@@ -127,3 +127,12 @@ def test_modes_are_kept_only_where_held_out_error_drops():
     with_modes = cv[f"sigma_prior {chosen:g}, max_modes 3"]
     assert with_modes >= cv[f"sigma_prior {chosen:g}"]
     assert list(m.n_modes) == [1] * len(PHONES) and m.settings["max_modes"] == 1
+
+
+def test_refits_in_two_processes_give_the_model_of_one():
+    """The selection's refits run as n_jobs processes (joblib); the scores and the model do not change."""
+    curves, aligns, *_ = known_dam(np.random.default_rng(3), n_takes=6, noise=0.02)
+    one, two = (_fit(aligns, curves, max_iter=5, n_jobs=n) for n in (None, 2))
+    assert one.training["refit_cv"] == two.training["refit_cv"] and len(one.training["refit_cv"]) == 3
+    np.testing.assert_array_equal(one.coef, two.coef)
+    np.testing.assert_array_equal(one.sigma, two.sigma)

@@ -97,6 +97,9 @@ class DAM(BaseEstimator):
         Different widths before and after each phone's centre (anticipation and carry-over, as
         Cohen–Massaro's ``θ←, θ→``), both under the prior on σ; off by default: on the virtual
         actor it did not lower the held-out error (benchmarks/RESULTS.md).
+    n_jobs : int >= 1 or None
+        Processes for the refits of the selection (:func:`dam.model.selection.choose_by_refits`;
+        None: 1); the model is the same whatever their number.
 
     DESIGN.md section 4's numbers are the starting points; these defaults differ, each measured on
     the virtual actor (benchmarks/RESULTS.md, issue 15): one mode (modes drawn independently of the
@@ -127,7 +130,7 @@ class DAM(BaseEstimator):
         "shrink_shape": [_NONNEGATIVE, None], "kappa": [_POSITIVE], "sigma_prior": [_NONNEGATIVE, None],
         "silence_weight": [_NONNEGATIVE], "cv_folds": [_COUNT], "magnitude": ["boolean"],
         "magnitude_prior": [_NONNEGATIVE, None], "timebase": [Interval(Real, 0, 1, closed="both")],
-        "asymmetric": ["boolean"],
+        "asymmetric": ["boolean"], "n_jobs": [Interval(Integral, 1, None, closed="left"), None],
     }
 
     def __init__(self, *, degree=3, max_modes=1, min_occurrences=10, eps=1e-4, delta=1e-12, centre=0.5,
@@ -135,7 +138,7 @@ class DAM(BaseEstimator):
                  sigma_min=0.05, sigma_max=3.0, tol=1e-4, max_iter=30, max_rounds=8, round_iter=3,
                  reassign_tol=0.025, smoothing=1.0, backoff=2.0, n_samples=5, random_state=0, shrink_level=None,
                  shrink_shape=None, kappa=2.0, sigma_prior=None, silence_weight=1.0, cv_folds=5, magnitude=True,
-                 magnitude_prior=1.0, timebase=0.5, asymmetric=False):
+                 magnitude_prior=1.0, timebase=0.5, asymmetric=False, n_jobs=None):
         self.degree, self.max_modes, self.min_occurrences = degree, max_modes, min_occurrences
         self.eps, self.delta, self.centre, self.exponent = eps, delta, centre, exponent
         self.clamp, self.cutoff, self.w_c, self.w_s, self.rho = clamp, cutoff, w_c, w_s, rho
@@ -146,7 +149,7 @@ class DAM(BaseEstimator):
         self.shrink_level, self.shrink_shape, self.kappa = shrink_level, shrink_shape, kappa
         self.sigma_prior, self.silence_weight, self.cv_folds = sigma_prior, silence_weight, cv_folds
         self.magnitude, self.magnitude_prior, self.timebase = magnitude, magnitude_prior, timebase
-        self.asymmetric = asymmetric
+        self.asymmetric, self.n_jobs = asymmetric, n_jobs
 
     @one_blas_thread
     def fit(self, X, y, *, progress: bool = False) -> "DAM":

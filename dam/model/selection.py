@@ -149,7 +149,8 @@ def choose_by_refits(alignments, curves, s: dict, fit):
     fixed here as the shrinkage's cross-validation does). Short EM runs; the held-out error is
     summed over frames and controls, each control scaled by its variance, relative to the
     variance of the training curves. ``fit`` trains a model: ``fit(alignments, curves, **settings)``
-    (:func:`dam.model.train.fit_dam`).
+    (:func:`dam.model.train.fit_dam`). The refits of one round of candidates run as ``s["n_jobs"]``
+    processes (joblib), with the same result as one.
 
     Returns ({setting: chosen value}, {candidate: relative held-out error})."""
     todo_alpha = s["magnitude"] and s["magnitude_prior"] is None
@@ -159,49 +160,64 @@ def choose_by_refits(alignments, curves, s: dict, fit):
         return {**out, **({"magnitude_prior": MAGNITUDE_PRIORS[-1]} if todo_alpha else {})}, {}
     folds = take_folds(len(curves), n_folds, s["random_state"])
     quick = {**s, "max_modes": 1, "max_iter": SIGMA_ITER, "shrink_level": SHRINK_START,
-             "shrink_shape": SHRINK_START}
+             "shrink_shape": SHRINK_START, "n_jobs": 1}
     if todo_alpha:
         quick["magnitude_prior"] = MAGNITUDE_START
     scores, out = {}, {}
 
-    def score(key, **change):
-        if key not in scores:
-            scores[key] = refit_error(alignments, curves, folds, {**quick, **change}, fit)
-        return scores[key]
+    def score(candidates: dict) -> list:
+        """Relative held-out errors of ``{key: settings change}``, the new ones refitted in one round."""
+        todo = {key: {**quick, **change} for key, change in candidates.items() if key not in scores}
+        scores.update(refit_errors(alignments, curves, folds, todo, fit, s.get("n_jobs")))
+        return [scores[key] for key in candidates]
 
     prior = s["sigma_prior"]
     if prior is None:
-        errors = [score(f"sigma_prior {p:g}", sigma_prior=p) for p in SIGMA_PRIORS]
+        errors = score({f"sigma_prior {p:g}": {"sigma_prior": p} for p in SIGMA_PRIORS})
         prior = out["sigma_prior"] = SIGMA_PRIORS[int(np.argmin(errors))]
         out["max_modes"] = 1
         if s["max_modes"] > 1:
-            with_modes = score(f"sigma_prior {prior:g}, max_modes {s['max_modes']}", sigma_prior=prior,
-                               max_modes=s["max_modes"], max_rounds=2)
+            [with_modes] = score({f"sigma_prior {prior:g}, max_modes {s['max_modes']}": {
+                "sigma_prior": prior, "max_modes": s["max_modes"], "max_rounds": 2}})
             out["max_modes"] = s["max_modes"] if with_modes < min(errors) else 1
     if todo_alpha:
-        errors = [score(f"sigma_prior {prior:g}" + ("" if a == MAGNITUDE_START else f", magnitude_prior {a:g}"),
-                        sigma_prior=prior, magnitude_prior=a) for a in MAGNITUDE_PRIORS]
+        errors = score({f"sigma_prior {prior:g}" + ("" if a == MAGNITUDE_START else f", magnitude_prior {a:g}"):
+                        {"sigma_prior": prior, "magnitude_prior": a} for a in MAGNITUDE_PRIORS})
         out["magnitude_prior"] = MAGNITUDE_PRIORS[int(np.argmin(errors))]
     return out, scores
 
 
-def refit_error(alignments, curves, folds, settings: dict, fit) -> float:
-    """Held-out error of ``fit`` with ``settings`` over the folds (see :func:`choose_by_refits`)."""
+def refit_errors(alignments, curves, folds, candidates: dict, fit, n_jobs=None) -> dict:
+    """``{key: held-out error}`` of ``fit`` with each candidate's settings over the folds (see
+    :func:`choose_by_refits`): every (candidate, fold) refit is one task, run by ``n_jobs``
+    processes (None or 1: in this one), summed in fold order, so the result does not depend on them."""
+    from joblib import Parallel, delayed
+
+    values = np.vstack([c.values for c in curves])
+    weights = control_weights(values)
+    total = max(float(np.nansum((values - np.nanmean(values, axis=0)) ** 2 * weights)), 1e-300)
+    tasks = [(key, f) for key in candidates for f in range(int(folds.max()) + 1)]
+    errors = Parallel(n_jobs=n_jobs)(delayed(fold_error)(alignments, curves, folds, f, candidates[key], fit, weights)
+                                     for key, f in tasks)
+    out = dict.fromkeys(candidates, 0.0)
+    for (key, _), e in zip(tasks, errors):
+        out[key] += e
+    return {key: e / total for key, e in out.items()}
+
+
+def fold_error(alignments, curves, folds, f: int, settings: dict, fit, weights) -> float:
+    """Weighted squared error on fold ``f``'s takes of ``fit`` trained with ``settings`` on the others."""
     import warnings
 
     from dam.checks import UnseenPhoneWarning
     from dam.synthesis.synth import synthesize
 
-    values = np.vstack([c.values for c in curves])
-    weights = control_weights(values)
-    total = float(np.nansum((values - np.nanmean(values, axis=0)) ** 2 * weights))
+    rest = [i for i in range(len(curves)) if folds[i] != f]
+    m = fit([alignments[j] for j in rest], [curves[j] for j in rest], **settings)
     error = 0.0
-    for f in range(int(folds.max()) + 1):
-        rest = [i for i in range(len(curves)) if folds[i] != f]
-        m = fit([alignments[j] for j in rest], [curves[j] for j in rest], **settings)
-        for j in np.flatnonzero(folds == f):
-            with warnings.catch_warnings():   # a fold's phones its training folds lack: the user's data is not at fault
-                warnings.simplefilter("ignore", UnseenPhoneWarning)
-                pred = synthesize(m, alignments[j], curves[j].fps).values[:curves[j].n_frames]
-            error += float(np.nansum((pred - curves[j].values[:len(pred)]) ** 2 * weights))
-    return error / max(total, 1e-300)
+    for j in np.flatnonzero(folds == f):
+        with warnings.catch_warnings():   # a fold's phones its training folds lack: the user's data is not at fault
+            warnings.simplefilter("ignore", UnseenPhoneWarning)
+            pred = synthesize(m, alignments[j], curves[j].fps).values[:curves[j].n_frames]
+        error += float(np.nansum((pred - curves[j].values[:len(pred)]) ** 2 * weights))
+    return error
