@@ -30,7 +30,7 @@ def add_live_parser(sub) -> None:
                                                         "without one, phones are recognized freely")
     p.add_argument("--lexicon", metavar="FILE", help="user pronunciations, CMUdict format")
     p.add_argument("--lookahead", type=float, metavar="MS",
-                   help="most milliseconds a frame waits for the audio after its time (default 100)")
+                   help="most milliseconds a frame waits for the audio after its time (default 150)")
     p.add_argument("--fps", type=float, help="frame rate of the curves (default: the model's training rate)")
     p.add_argument("--rig", help="character (name or path): clips to its ranges; the page shows it "
                                  "(default with --serve: the first committed character with the model's controls)")

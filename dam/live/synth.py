@@ -38,10 +38,11 @@ from dam.synthesis.synth import blend, mode_costs
 
 __all__ = ["DEFAULT_LOOKAHEAD", "Frames", "StreamingSynth"]
 
-#: Seconds of audio after a frame's time before it is emitted anyway: the longest lookahead
-#: measured whose p95 latency stays under 150 ms (benchmarks/bench_live.py: p95 118-121 ms wall
-#: clock at 100 ms; 150 ms gives 160 ms in audio time alone, for +0.01-0.04 lip correlation).
-DEFAULT_LOOKAHEAD = 0.1
+#: Seconds of audio after a frame's time before it is emitted anyway (benchmarks/bench_live.py,
+#: the default DAM of issue 15, whose magnitudes and heavier tails reach further ahead: 150 ms gives
+#: a p95 latency of 160 ms in audio time, inside the 250 ms bar, and lip correlations with offline
+#: of 0.78-0.91 against 0.72-0.89 at 100 ms, whose p95 is 110 ms).
+DEFAULT_LOOKAHEAD = 0.15
 #: A provisional speech phone is taken to last at least the mean of the last TYPICAL_OF final
 #: speech phones' durations (TYPICAL_DURATION before there are any): cut at the audio reached, its
 #: dominance would peak too early (virtual-actor NRMSE against the truth at 100 ms, DESIGN.md's
