@@ -124,6 +124,11 @@ def main():
               f"(speed-up {PAPER_TRAIN_S_PER_CONTROL * K / cpu:,.0f}x)")
         print(f"  vs the 90 s target (selection included): {cpu / TARGET_TRAIN_S:.2f}; chosen prior on sigma "
               f"{m.settings['sigma_prior']:g} s, modes {m.settings['max_modes']}")
+        # the target is on 2 cores: the selection's refits in two processes (the same model)
+        two, _, wall2 = timed(DAM(n_jobs=2).fit, aligns, curves)
+        same = np.array_equal(two.model_.coef, m.coef)
+        print(f"  n_jobs=2: {wall2:.1f} s wall (one process: {wall:.1f} s; ratio {wall2 / wall:.2f}); vs the 90 s "
+              f"target: {wall2 / TARGET_TRAIN_S:.2f}; same model: {same}")
         before, cpu_b, _ = timed(DAM(**BEFORE).fit, aligns, curves)
         for name, model in (("default", m), ("before issue 15", before.model_)):
             frac, lo, hi = animeme_excursions(model)
