@@ -41,8 +41,7 @@ def add_lipsync(sub) -> None:
                    help="dam (default), cohen-massaro, mmm or phone-mean (each frame its phone's mean: the floor)")
     p.add_argument("--degree", type=int, help="DAM: animeme polynomial degree (default 3)")
     p.add_argument("--max-modes", type=int, help="DAM: most modes per phone (default 1)")
-    p.add_argument("--jobs", type=int, help="DAM: processes for the refits of its cross-validation (default 1; "
-                                            "the model is the same whatever their number)")
+    _jobs_option(p)
     _params_option(p)
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--json", action="store_true", help="print a JSON summary")
@@ -85,12 +84,18 @@ def add_lipsync(sub) -> None:
                    help="methods to compare (default all four)")
     truth_option(p)
     rig_option(p, "for the closure rate and clipping")
+    _jobs_option(p)
     _params_option(p)
     p.add_argument("--plot", metavar="OUT.png", help="write the paper's Figure 4 for the first test take")
     p.add_argument("--control", default="jawOpen", help="control of the plot (default jawOpen)")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.add_argument("--json", action="store_true", help="print JSON")
     p.set_defaults(func=_cmd_compare)
+
+
+def _jobs_option(p) -> None:
+    p.add_argument("--jobs", type=int, help="DAM: processes for the refits of its cross-validation (default 1; "
+                                            "the model is the same whatever their number)")
 
 
 def _params_option(p) -> None:

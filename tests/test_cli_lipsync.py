@@ -70,8 +70,10 @@ def test_train_refuses_dam_options_for_a_baseline(capsys, corpus, tmp_path):
     _one_error_line(code, err, "--degree")
 
 
-def test_train_refuses_fewer_than_one_job(capsys, corpus, tmp_path):
-    code, _, err = _run(capsys, "train", corpus, "--out", tmp_path / "m.npz", "--jobs", "0")
+@pytest.mark.parametrize("command", ["train", "compare"])
+def test_train_and_compare_refuse_fewer_than_one_job(capsys, corpus, tmp_path, command):
+    out = ["--out", tmp_path / "m.npz"] if command == "train" else []
+    code, _, err = _run(capsys, command, corpus, *out, "--jobs", "0")
     _one_error_line(code, err, "--jobs must be >= 1, got 0")
 
 
