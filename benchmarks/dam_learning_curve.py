@@ -224,7 +224,7 @@ def plot(rows, floors, path: Path) -> None:
     import matplotlib.pyplot as plt
 
     conditions = [c for c in CONDITIONS if any(r["condition"] == c for r in rows)]
-    fig, axes = plt.subplots(1, len(conditions), figsize=(6 * len(conditions), 4.5), squeeze=False, sharey=True)
+    fig, axes = plt.subplots(1, len(conditions), figsize=(6 * len(conditions) + 3, 4.5), squeeze=False, sharey=True)
     for ax, cond in zip(axes[0], conditions):
         mine = [r for r in rows if r["condition"] == cond and "error" not in r and r["takes"] > 0]
         for r in rows:
@@ -241,7 +241,8 @@ def plot(rows, floors, path: Path) -> None:
                      "with the measurement channel (measured curves, aligned phones)")
         ax.grid(True, which="both", alpha=0.3)
     axes[0][0].set_ylabel("test NRMSE against the truth (lower is better)")
-    axes[0][-1].legend(fontsize=8)
+    # beside the axes: inside, it hid the lines it names (the measured curves' level sits low)
+    axes[0][-1].legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0)
     fig.tight_layout()
     from crossmap.io.atomic import atomic_file
 
