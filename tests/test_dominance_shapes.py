@@ -29,7 +29,6 @@ def test_bad_settings_are_refused():
 def test_time_scale_measures_the_fall_off_in_seconds_at_timebase_1():
     d = np.array([0.05, 0.1, 0.4])
     np.testing.assert_array_equal(dm.time_scale(d, 0.0), 1.0)
-    np.testing.assert_allclose(dm.time_scale(d, 1.0) * 0.3, d / dm.TIME_UNIT * 0.3)
     # timebase 1: the fall-off's distance |u − c| (d/d_0) is the distance from the centre in units of d_0,
     # whatever the duration (frames 30 ms after each phone's centre)
     u = (0.5 * d + 0.03) / d

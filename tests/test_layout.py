@@ -130,12 +130,13 @@ def test_every_file_kind_loads_in_a_fresh_interpreter(kind_files, kind, first):
     assert out.stdout.strip() == _TYPE[kind]
 
 
-@pytest.mark.parametrize("kind", ["dam", "cohen_massaro", "mmm", "phone_mean"])
-def test_every_lip_sync_model_loads_through_dam_load_model_in_a_fresh_interpreter(kind_files, kind):
-    """`import dam; dam.load_model(path)`, before any estimator module is imported, reads every model kind."""
-    code = f"import dam\nprint(type(dam.load_model({str(kind_files[kind])!r})).__name__)"
+def test_every_lip_sync_model_loads_through_dam_load_model_in_a_fresh_interpreter(kind_files):
+    """`import dam; dam.load_model(path)`, before any estimator module is imported, reads every model kind
+    (one interpreter: the first load finds nothing registered, each later one its own kind)."""
+    kinds = ["dam", "cohen_massaro", "mmm", "phone_mean"]
+    code = "import dam\n" + "".join(f"print(type(dam.load_model({str(kind_files[k])!r})).__name__)\n" for k in kinds)
     out = subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, text=True)
-    assert out.stdout.strip() == _TYPE[kind]
+    assert out.stdout.split() == [_TYPE[k] for k in kinds]
 
 
 _TYPE = {"mapper": "CrossMapper", "dam": "DAM", "cohen_massaro": "CohenMassaro", "mmm": "MMM",

@@ -281,7 +281,7 @@ def log_dominance(times, starts, durations, sigma, *, eps: float = EPS, centre: 
     """Log-dominances of the phones each frame sees (the module docstring says which).
 
     Parameters as :func:`dominance`. Returns ``(pattern, logD (n_controls, nnz), u (nnz,),
-    dist (nnz,))``: ``logD`` is relative to each frame's strongest phone (so at most 0, and
+    dist (nnz,), after (nnz,) or None)`` (``after`` as :class:`Dominance`'s): ``logD`` is relative to each frame's strongest phone (so at most 0, and
     ``-inf`` marks a phone not seen in one control); frames' entries seen in no control are dropped.
     """
     sigma = np.asarray(sigma, dtype=np.float64)

@@ -102,8 +102,8 @@ class DamModel:
 
     @property
     def widths_after(self):
-        """(n_phones, n_controls) the widths after the centres, or None where they equal ``sigma``'s (one width)."""
-        return None if self._sigma_after is None or np.array_equal(self._sigma_after, self.sigma) else self._sigma_after
+        """(n_phones, n_controls) the widths after the centres, or None: one width (``sigma``) on both sides."""
+        return self._sigma_after
 
     @property
     def degree(self) -> int:

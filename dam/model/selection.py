@@ -168,7 +168,7 @@ def choose_by_refits(alignments, curves, s: dict, fit):
     def score(candidates: dict) -> list:
         """Relative held-out errors of ``{key: settings change}``, the new ones refitted in one round."""
         todo = {key: {**quick, **change} for key, change in candidates.items() if key not in scores}
-        scores.update(refit_errors(alignments, curves, folds, todo, fit, s.get("n_jobs")))
+        scores.update(refit_errors(alignments, curves, folds, todo, fit, s["n_jobs"]))
         return [scores[key] for key in candidates]
 
     prior = s["sigma_prior"]

@@ -41,7 +41,7 @@ class Stack:
 
     def dominance(self, log_sigma, s: dict, log_alpha=None) -> dm.Dominance:
         """Dominance of every occurrence, one control: ``log_sigma`` the per-label log widths, (n_labels,),
-        or (2 n_labels,) with the widths before the centres, then after (``s["asymmetric"]``);
+        or (2 n_labels,) with the widths before the centres, then after (a DAM with ``asymmetric``);
         ``log_alpha (n_labels,)`` the log-magnitudes (default 0)."""
         n = len(self.phones)
         sigma = np.exp(np.asarray(log_sigma, dtype=np.float64))
