@@ -19,8 +19,10 @@ def corpus():
     return pairs[:6], pairs[6:]
 
 
-#: The DAM with the dominance shape the data was rendered with (DESIGN.md's exponent 2, U = 1).
-FAST = {"dam": DAM(max_modes=1, max_iter=10, exponent=2.0, clamp=1.0, cutoff=1e-6, magnitude=False, timebase=0.0),
+#: The DAM with the dominance shape the data was rendered with (DESIGN.md's exponent 2, U = 1), and
+#: without the bilabial closure: the rendered curves are a DAM's, whose "bilabials" close nothing.
+FAST = {"dam": DAM(max_modes=1, max_iter=10, exponent=2.0, clamp=1.0, cutoff=1e-6, magnitude=False, timebase=0.0,
+                   closure=False),
         "cohen_massaro": CohenMassaro(max_nfev=5),
         "mmm": MMM(lambdas=(1e-5, 1e-3))}
 

@@ -20,7 +20,7 @@ from crossmap.validation import check_params
 from dam.checks import one_blas_thread, training_range
 from dam.errors import DamError
 from dam.model.file import header, register_model
-from dam.model.fitted import DamModel
+from dam.model.fitted import CLOSURE_ARRAYS, DamModel
 from dam.model.modes import CLASSES
 from dam.model.train import fit_dam
 
@@ -97,6 +97,10 @@ class DAM(BaseEstimator):
         Different widths before and after each phone's centre (anticipation and carry-over, as
         Cohen–Massaro's ``θ←, θ→``), both under the prior on σ; off by default: on the virtual
         actor it did not lower the held-out error (benchmarks/RESULTS.md).
+    closure : bool
+        Every bilabial's synthesized curves close at least as far as nearly all of its training
+        occurrences do (:mod:`dam.model.closure`); False: the paper's DAM. Trained on an
+        aligner's phones, least squares blurs the closures away.
     n_jobs : int >= 1 or None
         Processes for the refits of the selection (:func:`dam.model.selection.choose_by_refits`;
         None: 1); the model is the same whatever their number.
@@ -110,7 +114,9 @@ class DAM(BaseEstimator):
     per phone and control, the fall-off measured halfway between local time and seconds
     (``timebase`` 0.5), and a ``cutoff`` of 1e-2, which bounds the reach that strong phones and
     heavy tails would otherwise have (at 40 takes it cost 0.05% NRMSE against 1e-3 and saved a
-    third of the training time).
+    third of the training time); and the bilabial ``closure``, which through the channel closes
+    65-93% of the bilabials against 22-67% without it at the same NRMSE (clean: 97-100% against
+    96-97%, NRMSE up to 1.2% higher).
 
     Attributes
     ----------
@@ -130,7 +136,8 @@ class DAM(BaseEstimator):
         "shrink_shape": [_NONNEGATIVE, None], "kappa": [_POSITIVE], "sigma_prior": [_NONNEGATIVE, None],
         "silence_weight": [_NONNEGATIVE], "cv_folds": [_COUNT], "magnitude": ["boolean"],
         "magnitude_prior": [_NONNEGATIVE, None], "timebase": [Interval(Real, 0, 1, closed="both")],
-        "asymmetric": ["boolean"], "n_jobs": [Interval(Integral, 1, None, closed="left"), None],
+        "asymmetric": ["boolean"], "closure": ["boolean"],
+        "n_jobs": [Interval(Integral, 1, None, closed="left"), None],
     }
 
     def __init__(self, *, degree=3, max_modes=1, min_occurrences=10, eps=1e-4, delta=1e-12, centre=0.5,
@@ -138,7 +145,7 @@ class DAM(BaseEstimator):
                  sigma_min=0.05, sigma_max=3.0, tol=1e-4, max_iter=30, max_rounds=8, round_iter=3,
                  reassign_tol=0.025, smoothing=1.0, backoff=2.0, n_samples=5, random_state=0, shrink_level=None,
                  shrink_shape=None, kappa=2.0, sigma_prior=None, silence_weight=1.0, cv_folds=5, magnitude=True,
-                 magnitude_prior=1.0, timebase=0.5, asymmetric=False, n_jobs=None):
+                 magnitude_prior=1.0, timebase=0.5, asymmetric=False, closure=True, n_jobs=None):
         self.degree, self.max_modes, self.min_occurrences = degree, max_modes, min_occurrences
         self.eps, self.delta, self.centre, self.exponent = eps, delta, centre, exponent
         self.clamp, self.cutoff, self.w_c, self.w_s, self.rho = clamp, cutoff, w_c, w_s, rho
@@ -149,7 +156,7 @@ class DAM(BaseEstimator):
         self.shrink_level, self.shrink_shape, self.kappa = shrink_level, shrink_shape, kappa
         self.sigma_prior, self.silence_weight, self.cv_folds = sigma_prior, silence_weight, cv_folds
         self.magnitude, self.magnitude_prior, self.timebase = magnitude, magnitude_prior, timebase
-        self.asymmetric, self.n_jobs = asymmetric, n_jobs
+        self.asymmetric, self.closure, self.n_jobs = asymmetric, closure, n_jobs
 
     @one_blas_thread
     def fit(self, X, y, *, progress: bool = False) -> "DAM":
@@ -189,6 +196,8 @@ def _to_arrays(est: DAM):
         arrays["magnitude"] = m.magnitude
     if m.widths_after is not None:      # files without it are read as one width
         arrays["sigma_after"] = m.sigma_after
+    if m.closure is not None:           # files without it synthesize without the closure
+        arrays.update(zip(CLOSURE_ARRAYS, m.closure))
     return meta, arrays
 
 
@@ -201,13 +210,14 @@ def _from_arrays(est: DAM, meta, a) -> DAM:
     if meta.get("model_format_version") == 1:
         settings = {"shrink_level": 0.0, "shrink_shape": 0.0, "sigma_prior": 0.0, **settings}
     # settings a file predates: what the DAM then did (one width, the fall-off in local time)
-    settings = {**DAM().get_params(), "timebase": 0.0, "asymmetric": False, **settings}
-    est.set_params(timebase=settings["timebase"], asymmetric=settings["asymmetric"])
+    settings = {**DAM().get_params(), "timebase": 0.0, "asymmetric": False, "closure": False, **settings}
+    est.set_params(timebase=settings["timebase"], asymmetric=settings["asymmetric"], closure=settings["closure"])
     est.model_ = DamModel(controls=header(meta, "controls"), phones=header(meta, "phones"), n_modes=a["n_modes"],
                           coef=a["coef"], sigma=a["sigma"], context_cost=a["context_cost"], counts=a["counts"],
                           fps=header(meta, "fps"), settings=settings, training=meta.get("training", {}),
                           magnitude=a["magnitude"] if "magnitude" in a else None,
-                          sigma_after=a["sigma_after"] if "sigma_after" in a else None)
+                          sigma_after=a["sigma_after"] if "sigma_after" in a else None,
+                          closure=tuple(a[n] for n in CLOSURE_ARRAYS) if CLOSURE_ARRAYS[0] in a else None)
     est.controls_ = est.model_.controls
     return est
 
@@ -225,7 +235,7 @@ def _(est: DAM) -> dict:
     out = {"kind": "dam", "n_controls": len(m.controls), "n_phones": len(m.phones), "n_modes": m.n_units,
            "fps": m.fps, "degree": m.degree,
            "dominance": {k: s[k] for k in ("exponent", "centre", "clamp", "sigma_prior", "cutoff", "magnitude",
-                                           "timebase", "asymmetric")},
+                                           "timebase", "asymmetric", "closure")},
            "training": {k: m.training[k] for k in ("n_takes", "n_frames", "seconds") if k in m.training}}
     selection = m.training.get("selection")
     if selection:

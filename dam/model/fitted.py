@@ -27,6 +27,10 @@ from dam.phones.arpabet import PHONES
 __all__ = ["DamModel"]
 
 
+#: The names of the closure's arrays in a model file (:mod:`dam.model.closure`)
+CLOSURE_ARRAYS = ("closure_key", "closure_axis", "closure_hold")
+
+
 class DamModel:
     """Trained Dominated Animeme Models of every phone (the arrays of the module's table).
 
@@ -37,13 +41,17 @@ class DamModel:
     n_modes, coef, sigma, context_cost, counts : arrays, see the module docstring
     magnitude : (n_phones, n_controls), optional; default all 1 (DESIGN.md's dominance)
     sigma_after : (n_phones, n_controls), optional; default ``sigma`` (DESIGN.md's symmetric dominance)
+    closure : (key, axis, hold), optional
+        The bilabials' closure (:func:`dam.model.closure.closure_keys`: ``(n_phones, n_controls)``
+        twice, ``(n_phones,)``); None: synthesis does not enforce it.
     fps : float, training frame rate
     settings : dict, the training settings: every parameter of :class:`dam.DAM`
     training : dict, training statistics (error per control, iterations, time, cross-validated choices)
     """
 
     def __init__(self, *, controls, phones, n_modes, coef, sigma, context_cost, counts, fps: float,
-                 settings: Mapping, training: Mapping | None = None, magnitude=None, sigma_after=None):
+                 settings: Mapping, training: Mapping | None = None, magnitude=None, sigma_after=None,
+                 closure=None):
         self.controls = tuple(str(c) for c in controls)
         self.phones = tuple(str(p) for p in phones)
         self.n_modes = np.asarray(n_modes, dtype=np.int64)
@@ -52,6 +60,7 @@ class DamModel:
         self.magnitude = np.ones_like(self.sigma) if magnitude is None else np.asarray(magnitude, dtype=np.float64)
         self._sigma_after = None if sigma_after is None else np.asarray(sigma_after, dtype=np.float64)
         self.context_cost = np.asarray(context_cost, dtype=np.float64)
+        self.closure = None if closure is None else tuple(np.asarray(a, dtype=np.float64) for a in closure)
         self.counts = np.asarray(counts, dtype=np.int64)
         self.fps = float(fps)
         self.settings = dict(settings)
@@ -85,6 +94,17 @@ class DamModel:
             a = getattr(self, name)
             if not (np.isfinite(a).all() and (a > 0).all()):
                 raise DamError(f"{name} must be finite and {name} > 0")
+        if self.closure is not None:
+            if len(self.closure) != 3:
+                raise DamError(f"closure must be (key, axis, hold), got {len(self.closure)} arrays")
+            for name, a, shape in zip(CLOSURE_ARRAYS, self.closure, ((P, K), (P, K), (P,))):
+                if a.shape != shape:
+                    raise DamError(f"{name} must have shape {shape}, got {a.shape}")
+            key, axis, hold = self.closure
+            keyed = np.isfinite(key).all(axis=1)
+            if (np.isfinite(key).any(axis=1) != keyed).any() or not (
+                    np.isfinite(axis).all() and np.isfinite(hold).all() and (hold >= 0).all()):
+                raise DamError("closure_key rows must be finite or all NaN, closure_axis finite, closure_hold >= 0")
         if np.isnan(self.context_cost).any():
             raise DamError("context_cost contains NaN")
         if not (np.isfinite(self.fps) and self.fps > 0):

@@ -159,8 +159,9 @@ def choose_by_refits(alignments, curves, s: dict, fit):
         out = {"sigma_prior": SIGMA_PRIORS[-1], "max_modes": 1} if s["sigma_prior"] is None else {}
         return {**out, **({"magnitude_prior": MAGNITUDE_PRIORS[-1]} if todo_alpha else {})}, {}
     folds = take_folds(len(curves), n_folds, s["random_state"])
+    # the candidates differ in their dominances: the closure, a step after them, is left out
     quick = {**s, "max_modes": 1, "max_iter": SIGMA_ITER, "shrink_level": SHRINK_START,
-             "shrink_shape": SHRINK_START, "n_jobs": 1}
+             "shrink_shape": SHRINK_START, "closure": False, "n_jobs": 1}
     if todo_alpha:
         quick["magnitude_prior"] = MAGNITUDE_START
     scores, out = {}, {}

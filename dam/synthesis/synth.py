@@ -14,6 +14,7 @@ from crossmap.core.curves import Curves
 
 from dam.errors import DamError
 from dam.model import dominance as dm
+from dam.model.closure import close_lips
 from dam.phones.arpabet import SIL, VISEME_CLASS
 from dam.synthesis.request import request
 from dam.synthesis.search import node_costs, select_modes
@@ -60,7 +61,8 @@ def choose_modes(model, idx, labels, durations) -> np.ndarray:
 
 def blend(model, times, starts, durations, idx, modes) -> np.ndarray:
     """The normalized concatenation of the model's animemes at ``times``
-    (:func:`dam.model.dominance.concatenation` with the model's settings), unclipped (the
+    (:func:`dam.model.dominance.concatenation` with the model's settings), the bilabials closed
+    (:func:`dam.model.closure.close_lips`, where the model learned their closure), unclipped (the
     caller's :class:`~dam.synthesis.request.Request` clips to the training and target ranges).
 
     Parameters
@@ -81,6 +83,8 @@ def blend(model, times, starts, durations, idx, modes) -> np.ndarray:
                               centre=st["centre"], exponent=st["exponent"], cutoff=st["cutoff"], clamp=st["clamp"],
                               log_magnitude=model.log_magnitude, timebase=st["timebase"],
                               sigma_after=model.widths_after)
+    if model.closure is not None:
+        close_lips(values, times, starts, durations, idx, *model.closure)
     return values
 
 

@@ -1,0 +1,152 @@
+"""dam.model.closure: bilabial closure keys learned from the curves, and synthesis that reaches them."""
+
+import numpy as np
+import pytest
+
+from crossmap.core.curves import Curves
+
+from dam.errors import DamError
+from dam.model.closure import close_lips, closure_keys
+from dam.model.stack import stack_takes
+from dam.phones.alignment import Alignment
+
+from fixtures import LIVE_LABELS, lip_model, random_alignment
+
+FPS = 30.0
+LABELS = ["SIL", "AA", "M", "IY", "B", "AA", "P", "IY", "SIL"]
+
+
+def _takes(rng, n_takes, shift=0.0):
+    """Curves whose control 0 is 1 exactly during the true bilabials (lips shut) and control 1 a
+    vowel's opening; the alignments returned have every inner boundary of a take moved by
+    ``shift`` one way or the other (an audio-visual offset) plus jitter, as an aligner's (the
+    truth's are returned too)."""
+    truths, shifted, curves = [], [], []
+    for _ in range(n_takes):
+        d = rng.uniform(0.07, 0.14, len(LABELS))
+        edges = np.r_[0.0, np.cumsum(d)]
+        t = np.arange(int(edges[-1] * FPS)) / FPS
+        X = np.zeros((len(t), 2))
+        for (s, e, p) in zip(edges[:-1], edges[1:], LABELS):
+            inside = (t >= s) & (t < e)
+            X[inside, 0] = p in ("M", "B", "P")
+            X[inside, 1] = 0.8 if p in ("AA", "IY") else 0.0
+        curves.append(Curves(X, ("mouthClose", "jawOpen"), FPS))
+        truths.append(Alignment(list(zip(edges[:-1], edges[1:], LABELS))))
+        moved = edges.copy()
+        moved[1:-1] += rng.choice([-shift, shift]) + rng.uniform(-0.01, 0.01, len(edges) - 2)
+        moved[-1] = len(t) / FPS
+        shifted.append(Alignment(list(zip(moved[:-1], moved[1:], LABELS))))
+    return truths, shifted, curves
+
+
+def test_bad_closure_settings_and_arrays_are_refused():
+    from dam.model.dam import DAM
+
+    truths, _, curves = _takes(np.random.default_rng(0), 2)
+    with pytest.raises(DamError, match="closure"):
+        DAM(closure=0.5).fit(truths, curves)
+    m = lip_model()
+    P, K = len(m.phones), len(m.controls)
+    key, axis, zero = np.full((P, K), np.nan), np.zeros((P, K)), np.zeros(P)
+    for closure, what in [((key, axis), "closure must be"),
+                          ((key[:, :2], axis, zero), "closure_key must have shape"),
+                          ((key, axis, -np.ones(P)), "closure_hold >= 0")]:
+        with pytest.raises(DamError, match=what):
+            lip_model(arrays={"closure": closure})
+    half = key.copy()
+    half[0, 0] = 1.0
+    with pytest.raises(DamError, match="finite or all NaN"):
+        lip_model(arrays={"closure": (half, axis, zero)})
+
+
+def test_keys_find_the_closure_where_the_aligner_missed_it():
+    truths, shifted, curves = _takes(np.random.default_rng(1), 6, shift=0.035)
+    stack = stack_takes(shifted, curves)
+    key, axis, hold = closure_keys(stack)
+    for label in ("M", "B", "P"):
+        p = stack.phones.index(label)
+        # 35 ms off, a bilabial's own frames are partly open; the searched window finds them shut
+        np.testing.assert_allclose(key[p], [1.0, 0.0], atol=1e-12)
+        mean = np.nanmean(stack.values, axis=0)
+        assert axis[p] @ (mean - key[p]) == pytest.approx(-1.0)      # the score: -1 at the mean frame
+        durations = [q.duration for a in shifted for q in a.phones if q.label == label]
+        assert hold[p] == pytest.approx(np.median(durations))
+    for label in ("SIL", "AA", "IY"):
+        p = stack.phones.index(label)
+        assert np.isnan(key[p]).all() and not axis[p].any() and hold[p] == 0
+
+
+def test_close_lips_takes_the_key_where_no_frame_closes_and_leaves_closed_lips_alone():
+    times = np.arange(30) / FPS
+    key, axis, hold = np.array([[1.0, 0.0]]), np.array([[1.0, 0.0]]), np.array([0.1])
+    idx, s, d = np.array([0]), np.array([0.3]), np.array([0.06])
+    open_ = np.tile([0.0, 0.5], (30, 1))                       # score -1: the mean mouth
+
+    def close(values, hold=hold, s=s, d=d):
+        return close_lips(values.copy(), times, s, d, idx, key, axis, hold)
+
+    out = close(open_)
+    window = (times >= 0.33 - 0.05 - 1e-9) & (times <= 0.33 + 0.05 + 1e-9)   # max(d, hold) / 2 each side
+    np.testing.assert_allclose(out[window], key[0].repeat(window.sum()).reshape(2, -1).T)
+    np.testing.assert_array_equal(out[~window], open_[~window])
+    shut = open_.copy()
+    shut[10, 0] = 1.0                                          # one frame as closed as the key
+    np.testing.assert_array_equal(close(shut), shut)
+    shut[10, 0] = 0.99
+    np.testing.assert_allclose(close(shut)[window], out[window])
+    # a phone between two frames, with no hold: the nearer frame closes
+    short = close(open_, hold=np.array([0.0]), s=np.array([0.341]), d=np.array([0.004]))
+    assert np.flatnonzero((short != open_).any(axis=1)).tolist() == [10]
+
+
+def test_a_dam_trained_on_late_phones_still_closes_every_bilabial(tmp_path):
+    from dam.model.dam import DAM
+    from dam.model.file import load_model, save_model
+
+    rng = np.random.default_rng(2)
+    _, shifted, curves = _takes(rng, 10, shift=0.04)
+    truths, test_shifted, test_curves = _takes(rng, 4, shift=0.04)
+    fast = dict(shrink_level=0.1, shrink_shape=0.1, sigma_prior=1.0, max_iter=10)
+    plain = DAM(closure=False, **fast).fit(shifted, curves)
+    closing = DAM(**fast).fit(shifted, curves)
+    assert plain.model_.closure is None and closing.model_.closure is not None
+
+    def shut(est):
+        """Fraction of the test bilabials in whose true interval mouthClose reaches 0.9."""
+        hits = []
+        for truth, aligned in zip(truths, test_shifted):
+            pred = est.predict(aligned, FPS)
+            for p in truth.phones:
+                if p.label in ("M", "B", "P"):
+                    inside = (pred.times >= p.start) & (pred.times < p.end)
+                    hits.append(pred.values[inside, 0].max() >= 0.9)
+        return np.mean(hits)
+
+    assert shut(plain) < 0.5 and shut(closing) == 1.0
+    save_model(closing, tmp_path / "m.npz")
+    loaded = load_model(tmp_path / "m.npz")
+    for a, b in zip(loaded.model_.closure, closing.model_.closure):
+        np.testing.assert_array_equal(a, b)
+    np.testing.assert_array_equal(loaded.predict(test_shifted[0]).values, closing.predict(test_shifted[0]).values)
+    save_model(plain, tmp_path / "plain.npz")      # no closure arrays: synthesized as the paper's DAM
+    assert load_model(tmp_path / "plain.npz").model_.closure is None
+
+
+def test_streaming_closes_the_lips_as_offline_synthesis_does():
+    from dam.synthesis.synth import synthesize
+
+    from test_live_synth import play
+
+    base = lip_model(4)
+    P, K = len(base.phones), len(base.controls)
+    key, axis, hold = np.full((P, K), np.nan), np.zeros((P, K)), np.zeros(P)
+    b = base.phones.index("B")
+    key[b], axis[b, 1], hold[b] = 0.0, 1.0, 0.12
+    key[b, 1] = 2.0                                  # far beyond what the animemes reach: always moved
+    m = lip_model(4, arrays={"closure": (key, axis, hold)})
+    a = random_alignment(LIVE_LABELS, np.random.default_rng(6))
+    idx, values, _ = play(m, a, lookahead=1e9, step=0.013)
+    offline = synthesize(m, a).values
+    np.testing.assert_allclose(values, offline, rtol=0, atol=1e-12)
+    assert np.abs(offline - synthesize(base, a).values).max() > 0.5
