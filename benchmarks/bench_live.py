@@ -3,8 +3,8 @@
 Measured in one run, on one CPU (the process pins itself to CPU 0, one BLAS thread):
 
 1. Virtual actor, no recognition: each test take's TextGrid streamed phone by phone
-   (``stream_alignment``, 10 ms steps; ``reveal`` 0 and 30 ms, a perfect and a delayed recognizer)
-   at several lookaheads, scored against the truth (NRMSE on speech frames, :func:`dam.evaluate.metrics.score`)
+   (``stream_alignment``, 10 ms steps; ``reveal`` 0 and 30 ms, a perfect and a delayed recognizer;
+   without and with the transcript's next phones told ahead, ``upcoming``) at several lookaheads, scored against the truth (NRMSE on speech frames, :func:`dam.evaluate.metrics.score`)
    beside offline synthesis of the same TextGrid; the ratio streaming / offline is the cost. Two
    DAMs trained on the corpus's train takes: the selected one (``dam.CV_SELECTED``) and
    the DAM's defaults (which choose their complexity from the takes), at the corpus's 60 fps and,
@@ -75,6 +75,7 @@ def virtual_actor(corpus: Path, dams) -> dict:
     from dam.corpus import read_corpus
     from dam.evaluate.metrics import score
     from dam.live.outputs import CurvesRecorder
+    from dam.live.phones import UPCOMING
     from dam.live.session import stream_alignment
     from dam.synthesis.synth import synthesize
 
@@ -89,16 +90,16 @@ def virtual_actor(corpus: Path, dams) -> dict:
             off = [_frames(o, t.n_frames) for o, t in zip(off, truths)]
             offline = score(truths, off, alignments).mean()["nrmse"]
             row = {"offline": offline}
-            for reveal in (0.0, 0.03):
+            for reveal, upcoming in ((0.0, 0), (0.03, 0), (0.0, UPCOMING), (0.03, UPCOMING)):
                 for L in LOOKAHEADS:
                     outs = []
                     for a in alignments:
                         rec = CurvesRecorder(m.controls, fps)
-                        stream_alignment(m, a, lookahead=L, reveal=reveal, fps=fps, outputs=[rec])
+                        stream_alignment(m, a, lookahead=L, reveal=reveal, upcoming=upcoming, fps=fps, outputs=[rec])
                         outs.append(rec.curves())
                     s = score(truths, [_frames(o, t.n_frames) for o, t in zip(outs, truths)],
                               alignments).mean()["nrmse"]
-                    row[f"reveal={reveal * 1000:g}ms L={L * 1000:g}ms"] = s
+                    row[f"reveal={reveal * 1000:g}ms L={L * 1000:g}ms" + (f" ahead={upcoming}" if upcoming else "")] = s
             result[f"{name} {fps:g}fps"] = row
             print(f"{name} DAM {fps:g} fps, {len(pairs)} test takes: offline NRMSE {offline:.4f}", flush=True)
             for key, v in row.items():
@@ -147,7 +148,7 @@ def lip_scores(S, O) -> tuple[dict, float]:
 
 def speech(dams, recs, realtime_only=False) -> dict:
     from dam.live.outputs import CurvesRecorder
-    from dam.live.phones import RecognizedPhones
+    from dam.live.phones import UPCOMING, RecognizedPhones
     from dam.live.session import file_chunks, stream_audio
     from dam.live.synth import DEFAULT_LOOKAHEAD
     from dam.synthesis.synth import synthesize
@@ -157,12 +158,15 @@ def speech(dams, recs, realtime_only=False) -> dict:
         offline = offline_audio(est, recs)
         m = est.model_
         sweep = [] if realtime_only else list(LOOKAHEADS)
-        for L, realtime, transcript in [(L, False, True) for L in sweep] + [(DEFAULT_LOOKAHEAD, True, True),
-                                                                          (DEFAULT_LOOKAHEAD, True, False)]:
+        runs = [(L, False, True, UPCOMING) for L in sweep] + [(DEFAULT_LOOKAHEAD, True, True, UPCOMING),
+                                                              (DEFAULT_LOOKAHEAD, True, False, UPCOMING)]
+        if sweep:       # what the transcript's next phones buy
+            runs.append((DEFAULT_LOOKAHEAD, False, True, 0))
+        for L, realtime, transcript, upcoming in runs:
             lat, per, cpu, dur, S, O, each, R, RO = [], [], 0.0, 0.0, [], [], [], [], []
             for (wav, text), (a_off, c_off) in zip(recs, offline):
                 rec = CurvesRecorder(m.controls, m.fps)
-                recognizer = RecognizedPhones(text if transcript else None)
+                recognizer = RecognizedPhones(text if transcript else None, upcoming=upcoming)
                 with warnings.catch_warnings():
                     warnings.simplefilter("ignore")
                     report = stream_audio(est, file_chunks(wav), recognizer=recognizer, lookahead=L, outputs=[rec],
@@ -188,7 +192,7 @@ def speech(dams, recs, realtime_only=False) -> dict:
             lat = np.concatenate(lat) * 1000
             corr, nrmse = lip_scores(np.vstack(S), np.vstack(O))
             key = (f"{name} L={L * 1000:g}ms {'realtime' if realtime else 'fast'} "
-                   f"{'transcript' if transcript else 'no transcript'}")
+                   f"{'transcript' if transcript else 'no transcript'}{'' if upcoming else ', no phones ahead'}")
             row = {"latency_ms": {"p50": float(np.percentile(lat, 50)), "p95": float(np.percentile(lat, 95)),
                                   "max": float(lat.max()), "clock": "wall" if realtime else "audio"},
                    "rtf": cpu / dur, "corr": corr, "corr_min_recording": {c: min(e[c] for e in each) for c in LIPS},

@@ -7,7 +7,7 @@ import pytest
 from dam.errors import DamError
 from dam.evaluate.metrics import phone_errors
 from dam.examples import recorded_sentence
-from dam.live.phones import ChunkError, RecognizedPhones, pcm_chunk
+from dam.live.phones import UPCOMING, ChunkError, RecognizedPhones, pcm_chunk
 from dam.live.session import file_chunks
 from dam.speech.aligner import Aligner
 
@@ -54,3 +54,23 @@ def test_recognized_phones_follow_the_transcript_and_are_never_revised(dashwood_
     starts = np.abs(np.subtract.outer(a.starts, ref.starts)).min(axis=1)
     assert np.median(starts) <= 0.015
     assert rp.heard == list(ref.info.words)
+
+
+def test_with_a_transcript_the_next_phones_are_told_ahead(dashwood_stream):
+    """While speech goes on, each update names the transcript's next phones: those the recognizer
+    then reports (most of the time: a pronunciation or a pause can differ), never during a pause."""
+    rp, updates = dashwood_stream
+    speech = [p for p in rp.final if p.label != "SIL"]
+    told = hits = 0
+    for u in updates[:-1]:
+        if not u.upcoming:
+            continue
+        assert len(u.upcoming) <= UPCOMING
+        # the phones after the last one the tail has heard, as recognized in the end
+        heard = [p for p in u.provisional if p.label != "SIL"][-1:] or [p for p in rp.final if p.end <= u.time][-1:]
+        after = [p.label for p in speech if p.start >= heard[0].start + 1e-9]
+        told += 1
+        hits += tuple(after[:len(u.upcoming)]) == u.upcoming
+    assert told > 0.3 * len(updates) and hits / told >= 0.8
+    with pytest.raises(DamError, match="upcoming must be a count of phones >= 0"):
+        RecognizedPhones(TEXT, upcoming=-1)

@@ -19,9 +19,10 @@ def collect(frames_list):
     return idx, np.concatenate([f.values for f in frames_list])
 
 
-def play(model, alignment, lookahead, step=0.01, reveal=0.0):
+def play(model, alignment, lookahead, step=0.01, reveal=0.0, upcoming=0):
     """Stream ``alignment`` by hand; returns (indices, values, audio time of each frame's emission)."""
-    source, synth = ScriptedPhones(alignment, reveal=reveal), StreamingSynth(model, lookahead=lookahead)
+    source = ScriptedPhones(alignment, reveal=reveal, upcoming=upcoming)
+    synth = StreamingSynth(model, lookahead=lookahead)
     out, when = [], []
     t = 0.0
     while t < alignment.end - 1e-12:
@@ -51,6 +52,19 @@ def test_bad_synthesis_arguments_and_updates():
         s.push(PhoneUpdate(0.4, (Alignment([(0.3, 0.4, "B")]).phones[0],)))
     with pytest.raises(DamError, match="reveal must be >= 0"):
         ScriptedPhones(Alignment([(0, 1, "SIL")]), reveal=-1)
+    for bad in (-1, 1.5):
+        with pytest.raises(DamError, match="upcoming must be a count of phones >= 0"):
+            ScriptedPhones(Alignment([(0, 1, "SIL")]), upcoming=bad)
+
+
+def test_a_transcript_tells_the_next_phones_but_not_the_pauses():
+    a = Alignment([(0, 0.1, "SIL"), (0.1, 0.2, "B"), (0.2, 0.3, "IY"), (0.3, 0.5, "SIL"), (0.5, 0.6, "S"),
+                   (0.6, 0.7, "T"), (0.7, 0.8, "SIL")])
+    source = ScriptedPhones(a, upcoming=3)
+    assert source.advance(0.05).upcoming == ("B", "IY", "S")       # in the silence, the words to come
+    update = source.advance(0.25)
+    assert [p.label for p in update.provisional] == ["IY"] and update.upcoming == ("S", "T")
+    assert ScriptedPhones(a).advance(0.25).upcoming == ()
 
 
 @pytest.mark.parametrize("n_modes", [None, [1, 2, 3] * 13 + [2]])
@@ -98,3 +112,17 @@ def test_streaming_costs_little_on_a_delayed_recognizer():
     _, none, _ = play(m, a, lookahead=0.0)
     err = lambda v: np.sqrt(((v - offline) ** 2).mean()) / offline.std()  # noqa: E731
     assert err(late) < 0.5 * err(none) and err(late) < 0.3
+
+
+def test_expected_phones_bring_streaming_closer_to_offline_and_change_no_frame_once_sent():
+    m = lip_model(9)
+    speech = [p for p in LIVE_LABELS if p != "SIL"]
+    a = random_alignment(["SIL"] + speech * 3 + ["SIL"], np.random.default_rng(10))   # a phrase: no pause to guess
+    offline = synthesize(m, a).values
+    err = lambda v: np.sqrt(((v - offline) ** 2).mean()) / offline.std()  # noqa: E731
+    _, unheard, _ = play(m, a, lookahead=0.1)
+    idx, expected, when = play(m, a, lookahead=0.1, upcoming=3)
+    assert (idx == np.arange(len(offline))).all()
+    assert err(expected) < 0.8 * err(unheard)
+    _, everything, _ = play(m, a, lookahead=1e9, upcoming=3)      # once heard, the guesses are gone
+    np.testing.assert_allclose(everything, offline, rtol=0, atol=1e-12)

@@ -19,7 +19,9 @@ Two sources give the same :class:`PhoneUpdate` stream:
 
 Each update carries the phones that became final since the last one (contiguous, never changed
 again) and the provisional tail after them, whose last phone ends, provisionally, at the audio
-time reached.
+time reached; with a transcript, also the labels of the phones expected next (``upcoming``: the
+rest of the word being spoken and the words after it, silence skipped, since a transcript does not
+say where the pauses fall), so the synthesis can anticipate what it has not heard yet.
 """
 
 from __future__ import annotations
@@ -36,9 +38,13 @@ from dam.speech.audio import SAMPLE_RATE, pcm16k
 from dam.speech.decoding import FRAME_RATE, is_filler
 from dam.speech.transcript import normalize_transcript
 
-__all__ = ["PhoneUpdate", "ChunkError", "ScriptedPhones", "RecognizedPhones", "pcm_chunk"]
+__all__ = ["PhoneUpdate", "ChunkError", "ScriptedPhones", "RecognizedPhones", "pcm_chunk", "UPCOMING"]
 
 FRAME = 1.0 / FRAME_RATE  # pocketsphinx and VAD frame: 10 ms
+#: Phones of the transcript a recognizer reports ahead (``PhoneUpdate.upcoming``): five phones of
+#: 80 ms reach 400 ms past the audio (benchmarks/RESULTS.md: on the virtual actor at 150 ms
+#: lookahead, streamed/offline NRMSE 1.127 without, 1.074 with 3, 1.059 with 5, 1.049 with 8).
+UPCOMING = 5
 _VAD_BYTES = int(SAMPLE_RATE * FRAME) * 2
 
 
@@ -58,11 +64,15 @@ class PhoneUpdate:
         Phones that became final with this update, following the earlier final ones without a gap.
     provisional : tuple of Interval
         The phones after every final one, up to ``time``; they replace the previous update's tail.
+    upcoming : tuple of str
+        Labels of the phones expected after the provisional ones, nearest first (from a
+        transcript; empty without one): when they start is not known.
     """
 
     time: float
     final: tuple = ()
     provisional: tuple = ()
+    upcoming: tuple = ()
 
 
 def pcm_chunk(chunk, sample_rate: int = SAMPLE_RATE) -> bytes:
@@ -108,12 +118,17 @@ class ScriptedPhones:
     alignment : Alignment
     reveal : float
         Seconds after a boundary at which it becomes known (0: at once, a perfect recognizer).
+    upcoming : int
+        Labels of the next phones to report ahead, silence skipped (what a transcript tells a
+        recognizer, :data:`UPCOMING`); 0: none, as without a transcript.
     """
 
-    def __init__(self, alignment: Alignment, *, reveal: float = 0.0):
+    def __init__(self, alignment: Alignment, *, reveal: float = 0.0, upcoming: int = 0):
         if not reveal >= 0:
             raise DamError(f"reveal must be >= 0 seconds, got {reveal!r}")
-        self.alignment, self.reveal = alignment, float(reveal)
+        if not (isinstance(upcoming, (int, np.integer)) and upcoming >= 0):
+            raise DamError(f"upcoming must be a count of phones >= 0, got {upcoming!r}")
+        self.alignment, self.reveal, self.upcoming = alignment, float(reveal), int(upcoming)
         self._sent = 0
 
     @property
@@ -132,7 +147,8 @@ class ScriptedPhones:
         tail = ()
         if n_final < len(phones) and phones[n_final].start <= known + 1e-9 and time > phones[n_final].start:
             tail = (Interval(phones[n_final].start, time, phones[n_final].label),)  # in progress: end unknown
-        return PhoneUpdate(time, final, tail)
+        after = [p.label for p in phones[n_final + len(tail):] if p.label != SIL]
+        return PhoneUpdate(time, final, tail, tuple(after[:self.upcoming]))
 
     def finish(self) -> PhoneUpdate:
         """Everything left, final."""
@@ -210,16 +226,22 @@ class RecognizedPhones:
         WebRTC aggressiveness, 0 (loose) to 3 (strict).
     cmn_every : float
         Seconds of speech between updates of the cepstral mean from the utterance so far.
+    upcoming : int
+        Phones of the transcript reported ahead of the hypothesis (``PhoneUpdate.upcoming``).
     """
 
     def __init__(self, transcript: str | None = None, *, lexicon=None, stable: float = 0.03,
-                 min_pause: float = 0.3, preroll: float = 0.1, vad_mode: int = 0, cmn_every: float = 0.5):
+                 min_pause: float = 0.3, preroll: float = 0.1, vad_mode: int = 0, cmn_every: float = 0.5,
+                 upcoming: int = UPCOMING):
         from pocketsphinx import Vad, get_model_path
 
         from dam.speech.aligner import Aligner
 
         self.transcript, self.stable, self.min_pause, self.preroll = transcript, stable, min_pause, preroll
         self.cmn_every = cmn_every
+        if not (isinstance(upcoming, (int, np.integer)) and upcoming >= 0):
+            raise DamError(f"upcoming must be a count of phones >= 0, got {upcoming!r}")
+        self.upcoming = int(upcoming)
         aligner = Aligner(lexicon=lexicon)  # user lexicon, possessives and G2P, as offline alignment
         self._decoder = aligner.new_decoder(lm=None, cmn="live", fsgusefiller=False)
         self._decoder.add_allphone_file("phones", get_model_path("en-us/en-us-phone.lm.bin"))
@@ -242,6 +264,7 @@ class RecognizedPhones:
         self._next_word = 0
         self._final_end = 0.0            # end of the last final phone
         self._agreed: list = []          # the open utterance's hypothesis, with the time each phone was first seen
+        self._ahead: tuple = ()          # transcript phones expected after the hypothesis
         self.final: list[Interval] = []  # every final phone so far
         self.heard: list[str] = []       # transcript words completed, in order
 
@@ -359,11 +382,13 @@ class RecognizedPhones:
                 self._decoder.get_cmn(True)
                 self._cmn_at = self._decoder.n_frames()
             final += self._settle()
-        return PhoneUpdate(self.time, tuple(final), self._tail())
+        return PhoneUpdate(self.time, tuple(final), self._tail(), self._ahead if self._utt_start is not None else ())
 
     def _settle(self) -> list[Interval]:
         """Phones of the open utterance that the hypotheses agreed on for ``stable`` seconds."""
-        hyp = [(s, e, lab) for s, e, lab, _ in self._hypothesis()]
+        full = self._hypothesis()
+        self._ahead = self._expected(full)
+        hyp = [(s, e, lab) for s, e, lab, _ in full]
         now = self.time
         agreed = []
         for k, p in enumerate(hyp):
@@ -377,6 +402,26 @@ class RecognizedPhones:
         while n < len(agreed) - 1 and now - agreed[n][1] >= self.stable - 1e-9:
             n += 1
         return self._finalize([p for p, _ in agreed[:n]])
+
+    def _expected(self, hypothesis) -> tuple:
+        """The transcript's next ``upcoming`` phones after ``hypothesis`` (ending in speech):
+        the rest of its last word, by the pronunciation its phones so far begin, then the words
+        after it (their first pronunciations). None after a silence: how long it lasts is unknown."""
+        if self.searching != "transcript" or not self.upcoming or not hypothesis or hypothesis[-1][3] is None:
+            return ()
+        word = hypothesis[-1][3]
+        said = []
+        for *_, label, w in reversed(hypothesis):
+            if w != word:
+                break
+            said.insert(0, label)
+        prons = [pr for pr in self._grammar.prons[word] if pr[:len(said)] == said] or [said]
+        ahead = list(prons[0][len(said):])
+        for w in range(word + 1, len(self.words)):
+            if len(ahead) >= self.upcoming:
+                break
+            ahead += self._grammar.prons[w][0]
+        return tuple(ahead[:self.upcoming])
 
     def _tail(self) -> tuple:
         """The provisional phones after the final ones, the last one ending at the time reached."""

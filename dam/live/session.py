@@ -174,12 +174,12 @@ def stream_audio(model, chunks, *, transcript: str | None = None, lexicon=None, 
                       list(phones.heard))
 
 
-def stream_alignment(model, alignment: Alignment, *, step: float = 0.01, reveal: float = 0.0,
+def stream_alignment(model, alignment: Alignment, *, step: float = 0.01, reveal: float = 0.0, upcoming: int = 0,
                      lookahead: float = DEFAULT_LOOKAHEAD, fps: float | None = None, rig=None, outputs=(),
                      realtime: bool = False) -> LiveReport:
     """Play a known alignment phone by phone (every ``step`` seconds of audio) through the
-    streaming synthesis; see :class:`ScriptedPhones` for ``reveal``."""
-    source = ScriptedPhones(alignment, reveal=reveal)
+    streaming synthesis; see :class:`ScriptedPhones` for ``reveal`` and ``upcoming``."""
+    source = ScriptedPhones(alignment, reveal=reveal, upcoming=upcoming)
     run = _Run(StreamingSynth(model, fps, lookahead=lookahead, rig=rig), outputs)
     cpu0, start = time.process_time(), time.perf_counter()
     for k in range(1, int(np.ceil(alignment.end / step - 1e-9)) + 1):

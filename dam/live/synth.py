@@ -12,9 +12,12 @@ and the provisional tail. Frame ``i`` (time ``t_i = i / fps``) is emitted as soo
 whichever comes first. It is the offline concatenation (:func:`dam.synthesis.synth.blend`, the
 same kernel, the same parameters) over the phones known when it is emitted: the phones after
 the audio reached are missing from its sums, and the last phone ends, provisionally, where the
-audio does (a speech phone just begun: after this speaker's typical phone duration). Only a
-window of phones is kept: those whose extent (:func:`dam.model.dominance.phone_extents`) can still reach
-an unemitted frame.
+audio does (a speech phone just begun: after this speaker's typical phone duration). Phones the
+source expects next (``PhoneUpdate.upcoming``, from a transcript) follow it in the sums, each as
+long as this speaker's typical phone, so a frame anticipates the mouth shapes it has not heard
+(benchmarks/RESULTS.md: on the virtual actor at 150 ms lookahead the streamed error against
+offline fell from 1.13x to ...). Only a window of phones is kept: those whose extent
+(:func:`dam.model.dominance.phone_extents`) can still reach an unemitted frame.
 
 Modes: a phone's mode is settled when the phone becomes final, by the cheapest path
 (:func:`dam.synthesis.search.select_modes`) over the phones not yet settled, the last settled one's mode
@@ -116,6 +119,7 @@ class StreamingSynth:
         self._phones: list[Interval] = []   # final phones still in the window
         self._modes: list[int] = []         # their settled modes
         self._tail: tuple = ()
+        self._upcoming: tuple = ()          # labels expected after the tail
         self._time = 0.0
         self._next = 0                      # index of the next frame to emit
         self._unseen: dict[str, str] = {}
@@ -142,9 +146,9 @@ class StreamingSynth:
         lo, hi = dm.phone_extents(s, d, r, centre=st["centre"])
         return idx, s, d, lo, hi
 
-    def _settle_modes(self, n_new: int) -> np.ndarray:
-        """Modes of the window's phones: settled ones kept, the new final ones settled now."""
-        phones = self._phones + list(self._tail)
+    def _settle_modes(self, n_new: int, phones) -> np.ndarray:
+        """Modes of ``phones`` (the window's, then the provisional and expected ones): settled
+        ones kept, the new final ones settled now."""
         idx, _ = phone_indices(self.model.phones, self.model.counts, [p.label for p in phones])
         n_settled = len(self._modes)
         if self.model.n_modes[idx].max() == 1:
@@ -176,11 +180,12 @@ class StreamingSynth:
         self._durations += [p.end - p.start for p in update.final if p.label != SIL]
         del self._durations[:-TYPICAL_OF]
         self._tail = tuple(update.provisional)
+        self._upcoming = tuple(update.upcoming)
         return self._emit(len(update.final), self._due(), self._time)
 
     def finish(self, end: float | None = None) -> Frames:
         """All frames left, through ``end`` (default: the last phone's end), the phones all final."""
-        self._tail = ()
+        self._tail = self._upcoming = ()
         last = self._phones[-1].end if self._phones else self._time
         end = last if end is None else end
         return self._emit(0, int(np.floor(end * self.fps + 1e-9)), max(self._time, end))
@@ -199,17 +204,27 @@ class StreamingSynth:
                 due = max(due, int(np.ceil(settled * self.fps - 1e-9)) - 1)
         return due
 
+    def _ahead(self) -> list[Interval]:
+        """The provisional phones, a speech phone just begun lasting as long as this speaker's
+        phones do, then the expected ones, each that long."""
+        ahead = list(self._tail)
+        typical = self._typical
+        if ahead and ahead[-1].label != SIL and ahead[-1].end - ahead[-1].start < typical:
+            ahead[-1] = Interval(ahead[-1].start, ahead[-1].start + typical, ahead[-1].label)
+        t = ahead[-1].end if ahead else (self._phones[-1].end if self._phones else self._time)
+        for label in self._upcoming:
+            ahead.append(Interval(t, t + typical, label))
+            t += typical
+        return ahead
+
     def _emit(self, n_new: int, last: int, audio_time: float) -> Frames:
-        phones = self._phones + list(self._tail)
+        phones = self._phones + self._ahead()
         K = len(self.model.controls)
         if last < self._next or not phones:
             if n_new:
-                self._settle_modes(n_new)
+                self._settle_modes(n_new, phones)
             return Frames(self._next, np.zeros((0, K)), audio_time)
-        modes = self._settle_modes(n_new)
-        if self._tail and phones[-1].label != SIL and phones[-1].end - phones[-1].start < self._typical:
-            # a phone just begun lasts, provisionally, as long as this speaker's phones do
-            phones[-1] = Interval(phones[-1].start, phones[-1].start + self._typical, phones[-1].label)
+        modes = self._settle_modes(n_new, phones)
         idx, s, d, lo, hi = self._extents(phones)
         times = np.arange(self._next, last + 1) / self.fps
         values = blend(self.model, times, s, d, idx, modes)
