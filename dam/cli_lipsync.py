@@ -95,7 +95,8 @@ def add_lipsync(sub) -> None:
 
 def _jobs_option(p) -> None:
     p.add_argument("--jobs", type=int, help="DAM: processes for the refits of its cross-validation (default 1; "
-                                            "the model is the same whatever their number)")
+                                            "the model is the same whatever their number); dam compare also fits "
+                                            "the other methods in another process meanwhile")
 
 
 def _params_option(p) -> None:
@@ -305,7 +306,7 @@ def _cmd_compare(args) -> None:
     train = corpus.pairs("train", progress=not args.quiet)
     test, truth = _scoring_pairs(args, corpus, "test")
     methods = {_METHODS[m]: METHODS[_METHODS[m]](**(params if m == "dam" else {})) for m in args.methods}
-    result = compare(train, test, methods=methods, rig=rig, truth=truth, progress=not args.quiet)
+    result = compare(train, test, methods=methods, rig=rig, truth=truth, progress=not args.quiet, n_jobs=args.jobs)
     if args.plot is not None:
         result.plot(args.plot, control=args.control)
     if args.json:

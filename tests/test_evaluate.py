@@ -37,6 +37,16 @@ def test_bad_input(corpus):
         compare(train, test, methods=["dam", "rhubarb"])
     with pytest.raises(DamError, match="n_splits must be between 2 and the number of takes"):
         cross_validate(FAST["dam"], train, n_splits=1)
+    with pytest.raises(DamError, match="n_jobs must be a count of processes >= 1, got 0"):
+        compare(train, test, methods=FAST, n_jobs=0)
+
+
+def test_methods_fitted_side_by_side_are_the_same_models(corpus):
+    train, test = corpus
+    one, two = compare(train, test, methods=FAST), compare(train, test, methods=FAST, n_jobs=2)
+    for m in FAST:
+        for a, b in zip(one.predictions[m], two.predictions[m]):
+            np.testing.assert_array_equal(a.values, b.values)
 
 
 def test_compare_trains_every_method_on_the_same_takes(corpus, tmp_path):

@@ -101,8 +101,15 @@ def format_table(scores: Mapping[str, Scores], truth: Scores | None = None, fit_
     return "\n".join(lines)
 
 
+def _fit(est, alignments, curves, progress: bool = False):
+    """``est`` fitted, and the CPU seconds its fit took in this process."""
+    t0 = time.process_time()
+    est.fit(alignments, curves, progress=progress)
+    return est, time.process_time() - t0
+
+
 def compare(train: Sequence, test: Sequence, *, methods=None, rig=None, truth: Sequence | None = None,
-            progress: bool = False) -> Comparison:
+            progress: bool = False, n_jobs: int | None = None) -> Comparison:
     """Fit every method on ``train`` and score it on ``test``.
 
     Parameters
@@ -116,12 +123,18 @@ def compare(train: Sequence, test: Sequence, *, methods=None, rig=None, truth: S
         What to score against, one per test take (default ``test`` itself): e.g. the ground truth
         and the true phones, while ``test`` holds what a user measured and aligned.
     progress : bool
-        Progress bars while fitting.
+        Progress bars while fitting (of the methods fitted in this process).
+    n_jobs : int, optional
+        Above 1, the methods after the first are fitted in another process while the first (the
+        DAM, whose refits take ``n_jobs`` processes of their own when it is given ``n_jobs``) fits
+        here; the same models as one after the other.
 
     Returns
     -------
     Comparison
     """
+    if n_jobs is not None and not (isinstance(n_jobs, (int, np.integer)) and n_jobs >= 1):
+        raise DamError(f"n_jobs must be a count of processes >= 1, got {n_jobs!r}")
     tr_a, tr_c = _split_pairs(train, "train")
     te_a, te_c = _split_pairs(test, "test")
     sc_a, sc_c = (te_a, te_c) if truth is None else _split_pairs(truth, "truth")
@@ -134,12 +147,22 @@ def compare(train: Sequence, test: Sequence, *, methods=None, rig=None, truth: S
         if unknown:
             raise DamError(f"unknown methods {', '.join(unknown)}; known: {', '.join(METHODS)}")
         methods = {m: METHODS[m]() for m in methods}
+    names = list(methods)
+    fitted = {}
+    if (n_jobs or 1) > 1 and len(names) > 1:
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor
+
+        # a fresh interpreter (spawn): forking a process that runs threads (progress bars) is unsafe
+        with ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn")) as pool:
+            rest = [pool.submit(_fit, clone(methods[n]), tr_a, tr_c) for n in names[1:]]
+            fitted[names[0]] = _fit(clone(methods[names[0]]), tr_a, tr_c, progress)
+            fitted.update(zip(names[1:], (f.result() for f in rest)))
+    else:
+        fitted = {n: _fit(clone(methods[n]), tr_a, tr_c, progress) for n in names}
     estimators, scores, predictions, seconds = {}, {}, {}, {}
-    for name, est in methods.items():
-        est = clone(est)
-        t0 = time.process_time()
-        est.fit(tr_a, tr_c, progress=progress)
-        seconds[name] = time.process_time() - t0
+    for name in names:
+        est, seconds[name] = fitted[name]
         pred = [est.predict(a, c.fps, rig=rig) for a, c in zip(te_a, sc_c)]
         estimators[name], predictions[name] = est, pred
         scores[name] = score(sc_c, pred, sc_a, rig=rig)
