@@ -133,20 +133,54 @@ def test_a_dam_trained_on_late_phones_still_closes_every_bilabial(tmp_path):
     assert load_model(tmp_path / "plain.npz").model_.closure is None
 
 
+def _closing_model(seed, **settings):
+    """A random lip DAM whose B has a closure key far beyond what its animemes reach (so a window
+    that takes it is plain to see)."""
+    base = lip_model(seed, **settings)
+    P, K = len(base.phones), len(base.controls)
+    key, axis, hold = np.full((P, K), np.nan), np.zeros((P, K)), np.zeros(P)
+    b = base.phones.index("B")
+    key[b], axis[b, 1], hold[b] = 0.0, 1.0, 0.12
+    key[b, 1] = 2.0
+    return base, lip_model(seed, arrays={"closure": (key, axis, hold)}, **settings), key[b]
+
+
 def test_streaming_closes_the_lips_as_offline_synthesis_does():
     from dam.synthesis.synth import synthesize
 
     from test_live_synth import play
 
-    base = lip_model(4)
-    P, K = len(base.phones), len(base.controls)
-    key, axis, hold = np.full((P, K), np.nan), np.zeros((P, K)), np.zeros(P)
-    b = base.phones.index("B")
-    key[b], axis[b, 1], hold[b] = 0.0, 1.0, 0.12
-    key[b, 1] = 2.0                                  # far beyond what the animemes reach: always moved
-    m = lip_model(4, arrays={"closure": (key, axis, hold)})
+    base, m, key = _closing_model(4)
     a = random_alignment(LIVE_LABELS, np.random.default_rng(6))
     idx, values, _ = play(m, a, lookahead=1e9, step=0.013)
     offline = synthesize(m, a).values
     np.testing.assert_allclose(values, offline, rtol=0, atol=1e-12)
     assert np.abs(offline - synthesize(base, a).values).max() > 0.5
+    # at a bounded lookahead, with phones expected ahead: every frame with the key lies in a B's
+    # hold window, and each window is closed whole or not at all, though it leaves in parts
+    t = np.arange(len(offline)) / m.fps
+    windows = [(p.start + p.duration / 2 - h, p.start + p.duration / 2 + h)
+               for p in a.phones if p.label == "B" for h in [max(p.duration, 0.12) / 2]]
+    for upcoming in (0, 3):
+        idx, values, _ = play(m, a, lookahead=0.15, step=0.01, upcoming=upcoming)
+        keyed = np.all(values == key, axis=1)
+        assert keyed.any()
+        inside = np.zeros(len(t), bool)
+        for lo, hi in windows:
+            w = (t >= lo - 1e-9) & (t <= hi + 1e-9)
+            inside |= w
+            assert keyed[w].all() or not keyed[w].any()
+        assert not keyed[~inside].any()
+
+
+def test_streaming_with_narrow_dominance_and_closure_is_exactly_offline():
+    from dam.synthesis.synth import synthesize
+
+    from test_live_synth import play
+
+    _, m, _ = _closing_model(5, timebase=0.0)
+    m.sigma[:] = 0.05                                  # frames may leave before the lookahead
+    a = random_alignment(LIVE_LABELS, np.random.default_rng(6))
+    idx, values, when = play(m, a, lookahead=10.0)
+    np.testing.assert_allclose(values, synthesize(m, a).values, atol=1e-12)
+    assert (when < a.end).mean() > 0.3

@@ -61,7 +61,8 @@ def test_a_transcript_tells_the_next_phones_but_not_the_pauses():
     a = Alignment([(0, 0.1, "SIL"), (0.1, 0.2, "B"), (0.2, 0.3, "IY"), (0.3, 0.5, "SIL"), (0.5, 0.6, "S"),
                    (0.6, 0.7, "T"), (0.7, 0.8, "SIL")])
     source = ScriptedPhones(a, upcoming=3)
-    assert source.advance(0.05).upcoming == ("B", "IY", "S")       # in the silence, the words to come
+    assert source.advance(0.05).upcoming == ()                      # in a pause: its length is unknown
+    assert source.advance(0.15).upcoming == ("IY", "S", "T")        # the words to come, pauses skipped
     update = source.advance(0.25)
     assert [p.label for p in update.provisional] == ["IY"] and update.upcoming == ("S", "T")
     assert ScriptedPhones(a).advance(0.25).upcoming == ()
@@ -114,7 +115,7 @@ def test_streaming_costs_little_on_a_delayed_recognizer():
     assert err(late) < 0.5 * err(none) and err(late) < 0.3
 
 
-def test_expected_phones_bring_streaming_closer_to_offline_and_change_no_frame_once_sent():
+def test_expected_phones_bring_streaming_closer_to_offline_and_frames_stay_in_order():
     m = lip_model(9)
     speech = [p for p in LIVE_LABELS if p != "SIL"]
     a = random_alignment(["SIL"] + speech * 3 + ["SIL"], np.random.default_rng(10))   # a phrase: no pause to guess

@@ -125,9 +125,10 @@ def compare(train: Sequence, test: Sequence, *, methods=None, rig=None, truth: S
     progress : bool
         Progress bars while fitting (of the methods fitted in this process).
     n_jobs : int, optional
-        Above 1, the methods after the first are fitted in another process while the first (the
-        DAM, whose refits take ``n_jobs`` processes of their own when it is given ``n_jobs``) fits
-        here; the same models as one after the other.
+        Above 1, the other methods are fitted in another process while the DAM (or the first
+        method, without one; its refits take ``n_jobs`` processes of their own when it is given
+        ``n_jobs``) fits here: the same models as one after the other. The process is a fresh
+        interpreter, so a script that calls this needs the ``if __name__ == "__main__":`` guard.
 
     Returns
     -------
@@ -153,11 +154,16 @@ def compare(train: Sequence, test: Sequence, *, methods=None, rig=None, truth: S
         import multiprocessing
         from concurrent.futures import ProcessPoolExecutor
 
+        here = next((n for n in names if isinstance(methods[n], DAM)), names[0])
         # a fresh interpreter (spawn): forking a process that runs threads (progress bars) is unsafe
         with ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn")) as pool:
-            rest = [pool.submit(_fit, clone(methods[n]), tr_a, tr_c) for n in names[1:]]
-            fitted[names[0]] = _fit(clone(methods[names[0]]), tr_a, tr_c, progress)
-            fitted.update(zip(names[1:], (f.result() for f in rest)))
+            rest = {n: pool.submit(_fit, clone(methods[n]), tr_a, tr_c) for n in names if n != here}
+            try:
+                fitted[here] = _fit(clone(methods[here]), tr_a, tr_c, progress)
+            except BaseException:
+                pool.shutdown(cancel_futures=True)
+                raise
+            fitted.update({n: f.result() for n, f in rest.items()})
     else:
         fitted = {n: _fit(clone(methods[n]), tr_a, tr_c, progress) for n in names}
     estimators, scores, predictions, seconds = {}, {}, {}, {}

@@ -119,8 +119,9 @@ class ScriptedPhones:
     reveal : float
         Seconds after a boundary at which it becomes known (0: at once, a perfect recognizer).
     upcoming : int
-        Labels of the next phones to report ahead, silence skipped (what a transcript tells a
-        recognizer, :data:`UPCOMING`); 0: none, as without a transcript.
+        Labels of the next phones to report ahead while a speech phone is heard, silence skipped
+        (what a transcript tells :class:`RecognizedPhones`, :data:`UPCOMING`); 0: none, as
+        without a transcript.
     """
 
     def __init__(self, alignment: Alignment, *, reveal: float = 0.0, upcoming: int = 0):
@@ -147,7 +148,9 @@ class ScriptedPhones:
         tail = ()
         if n_final < len(phones) and phones[n_final].start <= known + 1e-9 and time > phones[n_final].start:
             tail = (Interval(phones[n_final].start, time, phones[n_final].label),)  # in progress: end unknown
-        after = [p.label for p in phones[n_final + len(tail):] if p.label != SIL]
+        # as a transcript tells a recognizer: nothing in a pause (how long it lasts is unknown)
+        speaking = tail and tail[0].label != SIL
+        after = [p.label for p in phones[n_final + len(tail):] if p.label != SIL] if speaking else []
         return PhoneUpdate(time, final, tail, tuple(after[:self.upcoming]))
 
     def finish(self) -> PhoneUpdate:

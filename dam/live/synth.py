@@ -33,6 +33,7 @@ import numpy as np
 from dam.checks import clip_bounds, target_ranges, warn_unseen
 from dam.errors import DamError
 from dam.model import dominance as dm
+from dam.model.closure import hold_windows
 from dam.phones.alignment import Interval
 from dam.phones.arpabet import SIL
 from dam.synthesis.request import phone_indices
@@ -124,6 +125,7 @@ class StreamingSynth:
         self._next = 0                      # index of the next frame to emit
         self._unseen: dict[str, str] = {}
         self._durations: list[float] = []   # of the last final speech phones
+        self._closed: dict = {}             # bilabial start -> whether its hold window was closed
 
     @property
     def _typical(self) -> float:
@@ -200,6 +202,14 @@ class StreamingSynth:
             if self._tail:
                 lo = self._extents(self._phones + list(self._tail))[3]
                 settled = min(settled, float(lo[len(self._phones):].min()))
+            if self.model.closure is not None:
+                # a hold window is judged whole: none may start leaving before its end is settled
+                phones = self._phones + list(self._tail)
+                idx, s, d = self._extents(phones)[:3]
+                _, t_lo, t_hi = hold_windows(s, d, idx, self.model.closure[0], self.model.closure[2])
+                open_ = t_hi > settled
+                if open_.any():
+                    settled = min(settled, float(t_lo[open_].min()))
             if np.isfinite(settled):
                 due = max(due, int(np.ceil(settled * self.fps - 1e-9)) - 1)
         return due
@@ -226,14 +236,24 @@ class StreamingSynth:
             return Frames(self._next, np.zeros((0, K)), audio_time)
         modes = self._settle_modes(n_new, phones)
         idx, s, d, lo, hi = self._extents(phones)
-        times = np.arange(self._next, last + 1) / self.fps
-        values = blend(self.model, times, s, d, idx, modes)
+        values = blend(self.model, np.arange(self._next, self._through(last, s, d, idx) + 1) / self.fps, s, d, idx,
+                       modes, decisions=self._closed)[:last + 1 - self._next]
         if self.bounds is not None:
             np.clip(values, self.bounds[:, 0], self.bounds[:, 1], out=values)
         frames = Frames(self._next, values, audio_time)
         self._next = last + 1
         self._forget(hi)
         return frames
+
+    def _through(self, last: int, s, d, idx) -> int:
+        """The last frame to synthesize for frames ``_next..last``: through the end of every
+        bilabial hold window they reach, so that a window is judged whole (and once)."""
+        if self.model.closure is None:
+            return last
+        key, _, hold = self.model.closure
+        _, t_lo, t_hi = hold_windows(s, d, idx, key, hold)
+        reach = (t_lo <= (last + 1) / self.fps) & (t_hi >= (self._next - 1) / self.fps)
+        return max(last, int(np.floor(t_hi[reach].max() * self.fps + 1e-9)) + 1) if reach.any() else last
 
     def _forget(self, hi) -> None:
         """Drop the final phones that no frame still to come can see (the last settled one stays:
@@ -243,3 +263,5 @@ class StreamingSynth:
         if keep > 0:
             del self._phones[:keep]
             del self._modes[:keep]
+            first = self._phones[0].start
+            self._closed = {t: c for t, c in self._closed.items() if t >= first}

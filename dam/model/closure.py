@@ -16,8 +16,8 @@ reach it.
   the *hold* the phone's median training duration. The axis is scaled so that a frame's *score*
   ``axis · (x − key)`` is 0 at the key and −1 at the mean frame.
 - **Applied** (:func:`close_lips`): an occurrence none of whose frames in its *hold window*,
-  ``max(d_j, hold) / 2`` each side of its middle, scores 0 (as closed as the key) takes the key
-  over that window; an occurrence that closes already is left alone. A looser bar (the score
+  ``max(d_j, hold) / 2`` each side of its middle, scores 0 (as closed as the key) takes the key,
+  every control of it, over that window; an occurrence that closes already is left alone. A looser bar (the score
   that 90% or 50% of the training closures reach) kept most blurred closures open
   (benchmarks/RESULTS.md, "Bilabial closure"). No rig is needed: the key is in the model's
   controls.
@@ -29,14 +29,18 @@ import numpy as np
 
 from dam.phones.arpabet import BILABIALS
 
-__all__ = ["SEARCH", "closure_keys", "close_lips"]
+__all__ = ["SEARCH", "MIN_COUNT", "closure_keys", "hold_windows", "close_lips"]
 
 #: Seconds around an occurrence in which its closure is looked for: twice the measurement
 #: channel's 25 ms mean absolute boundary error, so an aligner's typical error still finds it.
 SEARCH = 0.05
+#: Occurrences a bilabial needs before its closure is learned: one or two would make a key of
+#: whatever those few frames held (the 5-take corpora of benchmarks/dam_learning_curve.py have
+#: 10-30 of each).
+MIN_COUNT = 3
 
 
-def closure_keys(stack, *, search: float = SEARCH):
+def closure_keys(stack, *, search: float = SEARCH, min_count: int = MIN_COUNT):
     """Closure key, axis and hold of every bilabial of the training takes.
 
     Parameters
@@ -45,6 +49,8 @@ def closure_keys(stack, *, search: float = SEARCH):
         The training takes (NaN gaps are skipped).
     search : float
         Seconds before and after each occurrence searched for its closure.
+    min_count : int
+        Occurrences a phone needs for a key.
 
     Returns
     -------
@@ -56,6 +62,8 @@ def closure_keys(stack, *, search: float = SEARCH):
     P, K = len(stack.phones), X.shape[1]
     key, axis, hold = np.full((P, K), np.nan), np.zeros((P, K)), np.zeros(P)
     observed = np.isfinite(X).all(axis=1)
+    if not observed.any():      # every frame has a gap somewhere: no closure to learn
+        return key, axis, hold
     mean = X[observed].mean(axis=0)
     spread = X[observed].std(axis=0)
     spread = np.where(spread > 0, spread, 1.0)
@@ -64,6 +72,8 @@ def closure_keys(stack, *, search: float = SEARCH):
         if label not in BILABIALS:
             continue
         occ = np.flatnonzero(stack.labels == p)
+        if len(occ) < min_count:
+            continue
         windows = []
         for j in occ:
             f0, f1 = stack.frame_bounds[take[j]], stack.frame_bounds[take[j] + 1]
@@ -89,34 +99,78 @@ def closure_keys(stack, *, search: float = SEARCH):
     return key, axis, hold
 
 
-def close_lips(values, times, starts, durations, idx, key, axis, hold):
+def hold_windows(starts, durations, idx, key, hold):
+    """The bilabials among the phones and their hold windows, in seconds.
+
+    Parameters
+    ----------
+    starts, durations : (n_phones,) s_j, d_j
+    idx : (n_phones,) index into the model's phones
+    key, hold : the model's (:func:`closure_keys`)
+
+    Returns
+    -------
+    which : (n,) positions in the phone sequence of the phones with a closure key
+    lo, hi : (n,) seconds: each window, ``max(d_j, hold) / 2`` each side of the phone's middle
+    """
+    which = np.flatnonzero(np.isfinite(key[idx, 0]))
+    middle = starts[which] + 0.5 * durations[which]
+    half = 0.5 * np.maximum(durations[which], hold[idx[which]])
+    return which, middle - half, middle + half
+
+
+def close_lips(values, times, starts, durations, idx, key, axis, hold, decisions=None):
     """Close every bilabial that does not (in place): its hold window takes the closure key.
 
     Parameters
     ----------
     values : (n_frames, n_controls) float64
-        Synthesized curves at ``times``; changed in place.
+        Synthesized curves at ``times`` (increasing); changed in place.
     times : (n_frames,) seconds
     starts, durations : (n_phones,) s_j, d_j
     idx : (n_phones,) index into the model's phones
     key, axis, hold : the model's (:func:`closure_keys`)
+    decisions : dict, optional
+        ``{s_j: closes}`` of occurrences decided before: streaming synthesis sends a window's
+        frames in parts, and each part must follow the decision the first was sent with. Windows
+        wholly inside ``times`` and not in it yet are added.
 
     Returns
     -------
     values
     """
-    if len(times) == 0:
+    which, t_lo, t_hi = hold_windows(starts, durations, idx, key, hold)
+    n = len(times)
+    if not len(which) or not n:
         return values
-    for j in np.flatnonzero(np.isfinite(key[idx, 0])):
-        p = idx[j]
-        middle = starts[j] + 0.5 * durations[j]
-        half = 0.5 * max(durations[j], hold[p])
-        lo, hi = np.searchsorted(times, [middle - half - 1e-9, middle + half + 1e-9])
-        if lo == hi:            # a window between two frames: the nearer one
-            lo = min(lo, len(times) - 1)
-            if lo > 0 and middle - times[lo - 1] < times[lo] - middle:
-                lo -= 1
-            hi = lo + 1
-        if ((values[lo:hi] - key[p]) @ axis[p]).max() < 0:
-            values[lo:hi] = key[p]
+    lo = np.searchsorted(times, t_lo - 1e-9)
+    hi = np.searchsorted(times, t_hi + 1e-9)
+    # a window between two of the frames: the nearer one; a window before or after them all: none
+    inside = (lo < hi) | ((lo > 0) & (lo < n))
+    which, lo, hi = which[inside], lo[inside], hi[inside]
+    if not len(which):
+        return values
+    middle = starts[which] + 0.5 * durations[which]
+    between = lo == hi
+    earlier = between & (middle - times[np.maximum(lo - 1, 0)] < times[np.minimum(lo, n - 1)] - middle)
+    lo = np.where(between, lo - earlier, lo)
+    hi = np.where(between, lo + 1, hi)
+    p = idx[which]
+    # the best score in each window: per bilabial label, every frame's score, then a max per window
+    best = np.empty(len(which))
+    for label in np.unique(p):
+        mine = p == label
+        score = np.r_[(values - key[label]) @ axis[label], -np.inf]
+        best[mine] = np.maximum.reduceat(score, np.ravel([lo[mine], hi[mine]], order="F"))[::2]
+    shut = best < 0
+    if decisions is not None:
+        whole = (t_lo[inside] >= times[0] - 1e-9) & (t_hi[inside] <= times[-1] + 1e-9)
+        for k, j in enumerate(which):
+            key_j = float(starts[j])
+            if key_j in decisions:
+                shut[k] = decisions[key_j]
+            elif whole[k]:
+                decisions[key_j] = bool(shut[k])
+    for k in np.flatnonzero(shut):
+        values[lo[k]:hi[k]] = key[p[k]]
     return values

@@ -98,9 +98,10 @@ class DAM(BaseEstimator):
         Cohen–Massaro's ``θ←, θ→``), both under the prior on σ; off by default: on the virtual
         actor it did not lower the held-out error (benchmarks/RESULTS.md).
     closure : bool
-        Every bilabial's synthesized curves close at least as far as nearly all of its training
-        occurrences do (:mod:`dam.model.closure`); False: the paper's DAM. Trained on an
-        aligner's phones, least squares blurs the closures away.
+        Every bilabial's synthesized curves close at least as far as the mean of its training
+        occurrences' closures, every control held at that key over a window where they do not
+        (:mod:`dam.model.closure`); False: the paper's DAM. Trained on an aligner's phones,
+        least squares blurs the closures away.
     n_jobs : int >= 1 or None
         Processes for the refits of the selection (:func:`dam.model.selection.choose_by_refits`;
         None: 1); the model is the same whatever their number.

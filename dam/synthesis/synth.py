@@ -59,7 +59,7 @@ def choose_modes(model, idx, labels, durations) -> np.ndarray:
     return select_modes(*mode_costs(model, idx, labels, durations))[0]
 
 
-def blend(model, times, starts, durations, idx, modes) -> np.ndarray:
+def blend(model, times, starts, durations, idx, modes, decisions=None) -> np.ndarray:
     """The normalized concatenation of the model's animemes at ``times``
     (:func:`dam.model.dominance.concatenation` with the model's settings), the bilabials closed
     (:func:`dam.model.closure.close_lips`, where the model learned their closure), unclipped (the
@@ -72,6 +72,8 @@ def blend(model, times, starts, durations, idx, modes) -> np.ndarray:
     starts, durations : (n_phones,) s_j, d_j
     idx : (n_phones,) index into ``model.phones``
     modes : (n_phones,) each occurrence's mode
+    decisions : dict, optional
+        The closures decided before (streaming, :func:`dam.model.closure.close_lips`).
 
     Returns
     -------
@@ -84,7 +86,7 @@ def blend(model, times, starts, durations, idx, modes) -> np.ndarray:
                               log_magnitude=model.log_magnitude, timebase=st["timebase"],
                               sigma_after=model.widths_after)
     if model.closure is not None:
-        close_lips(values, times, starts, durations, idx, *model.closure)
+        close_lips(values, times, starts, durations, idx, *model.closure, decisions=decisions)
     return values
 
 
