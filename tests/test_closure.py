@@ -105,8 +105,8 @@ def test_a_dam_trained_on_late_phones_still_closes_every_bilabial(tmp_path):
     from dam.model.file import load_model, save_model
 
     rng = np.random.default_rng(2)
-    _, shifted, curves = _takes(rng, 10, shift=0.04)
-    truths, test_shifted, test_curves = _takes(rng, 4, shift=0.04)
+    train_truths, shifted, curves = _takes(rng, 10, shift=0.04)
+    truths, test_shifted, _ = _takes(rng, 4, shift=0.04)
     fast = dict(shrink_level=0.1, shrink_shape=0.1, sigma_prior=1.0, max_iter=10)
     plain = DAM(closure=False, **fast).fit(shifted, curves)
     closing = DAM(**fast).fit(shifted, curves)
@@ -124,6 +124,9 @@ def test_a_dam_trained_on_late_phones_still_closes_every_bilabial(tmp_path):
         return np.mean(hits)
 
     assert shut(plain) < 0.5 and shut(closing) == 1.0
+    # trained on the true phones the DAM closes by itself: it learns no key, and nothing is held
+    exact = DAM(**fast).fit(train_truths, curves)
+    assert not np.isfinite(exact.model_.closure[0]).any()
     save_model(closing, tmp_path / "m.npz")
     loaded = load_model(tmp_path / "m.npz")
     for a, b in zip(loaded.model_.closure, closing.model_.closure):

@@ -14,7 +14,10 @@ reach it.
   frames; in each occurrence the frame farthest along it within ``search`` seconds of the phone
   is the closure, wherever the aligner put the phone; the *key* is the mean of those frames, and
   the *hold* the phone's median training duration. The axis is scaled so that a frame's *score*
-  ``axis · (x − key)`` is 0 at the key and −1 at the mean frame.
+  ``axis · (x − key)`` is 0 at the key and −1 at the mean frame. A bilabial whose occurrences the
+  trained model fits to the key's score in the median (its training phones were timed well
+  enough) gets no key: on the clean corpora the DAM closes 96-97% by itself, and holding keys
+  there cost up to 1.2% NRMSE (benchmarks/RESULTS.md).
 - **Applied** (:func:`close_lips`): an occurrence none of whose frames in its *hold window*,
   ``max(d_j, hold) / 2`` each side of its middle, scores 0 (as closed as the key) takes the key,
   every control of it, over that window; an occurrence that closes already is left alone. A looser bar (the score
@@ -40,13 +43,16 @@ SEARCH = 0.05
 MIN_COUNT = 3
 
 
-def closure_keys(stack, *, search: float = SEARCH, min_count: int = MIN_COUNT):
-    """Closure key, axis and hold of every bilabial of the training takes.
+def closure_keys(stack, fits=None, *, search: float = SEARCH, min_count: int = MIN_COUNT):
+    """Closure key, axis and hold of every bilabial of the training takes that needs them.
 
     Parameters
     ----------
     stack : dam.model.stack.Stack
         The training takes (NaN gaps are skipped).
+    fits : (n_frames, n_controls) float64, optional
+        The trained model's curves of the same frames: a bilabial whose fitted occurrences
+        reach its key in the median gets none (the model closes it already).
     search : float
         Seconds before and after each occurrence searched for its closure.
     min_count : int
@@ -96,6 +102,14 @@ def closure_keys(stack, *, search: float = SEARCH, min_count: int = MIN_COUNT):
             continue
         axis[p] = direction / spread / reach
         hold[p] = float(np.median(stack.durations[occ]))
+        if fits is not None:
+            which, t_lo, t_hi = hold_windows(stack.starts[occ], stack.durations[occ], np.full(len(occ), p), key,
+                                             hold)
+            first = np.searchsorted(stack.times, t_lo - 1e-9)
+            last = np.searchsorted(stack.times, t_hi + 1e-9, side="right")
+            best = [((fits[a:b] - key[p]) @ axis[p]).max(initial=-np.inf) for a, b in zip(first, last)]
+            if np.median(best) >= 0:
+                key[p], axis[p], hold[p] = np.nan, 0.0, 0.0
     return key, axis, hold
 
 

@@ -100,8 +100,8 @@ class DAM(BaseEstimator):
     closure : bool
         Every bilabial's synthesized curves close at least as far as the mean of its training
         occurrences' closures, every control held at that key over a window where they do not
-        (:mod:`dam.model.closure`); False: the paper's DAM. Trained on an aligner's phones,
-        least squares blurs the closures away.
+        (:mod:`dam.model.closure`), for the bilabials the trained model does not close by itself
+        (least squares on an aligner's phones blurs the closures away); False: the paper's DAM.
     n_jobs : int >= 1 or None
         Processes for the refits of the selection (:func:`dam.model.selection.choose_by_refits`;
         None: 1); the model is the same whatever their number.

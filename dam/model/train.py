@@ -372,5 +372,5 @@ def fit_dam(alignments, curves_list, *, progress: bool = False, **settings):
                     sigma=np.exp(log_sigmas[:, :n_labels]).T,
                     sigma_after=np.exp(log_sigmas[:, n_labels:]).T if s["asymmetric"] else None,
                     magnitude=None if log_alphas is None else np.exp(log_alphas).T,
-                    context_cost=cost, closure=closure_keys(stack) if s["closure"] else None,
+                    context_cost=cost, closure=closure_keys(stack, fits) if s["closure"] else None,
                     counts=np.bincount(stack.labels, minlength=n_labels), fps=fps, settings=s, training=training)
