@@ -16,7 +16,7 @@ audio does (a speech phone just begun: after this speaker's typical phone durati
 source expects next (``PhoneUpdate.upcoming``, from a transcript) follow it in the sums, each as
 long as this speaker's typical phone, so a frame anticipates the mouth shapes it has not heard
 (benchmarks/RESULTS.md: on the virtual actor at 150 ms lookahead the streamed error against
-offline fell from 1.13x to ...). Only a window of phones is kept: those whose extent
+offline fell from 1.127x to 1.059x with five phones ahead). Only a window of phones is kept: those whose extent
 (:func:`dam.model.dominance.phone_extents`) can still reach an unemitted frame.
 
 Modes: a phone's mode is settled when the phone becomes final, by the cheapest path
