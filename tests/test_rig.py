@@ -32,6 +32,8 @@ def test_rejects_bad_shapes_and_values(rig):
         Rig(V, F, badB, rig.controls)
     with pytest.raises(RigError, match="ranges"):
         Rig(V, F, B, rig.controls, ranges=[[1, 0]] * 3)
+    with pytest.raises(RigError, match="ranges must be a regular array of numbers"):   # a rig.json typo
+        Rig(V, F, B, rig.controls, ranges=[[0.0, 1.0], [0.0, 1, 0], [0.0, 1.0]])
     with pytest.raises(RigError, match="units"):
         Rig(V, F, B, rig.controls, units="inch")
 
@@ -44,6 +46,8 @@ def test_rejects_bad_sites_and_regions(rig):
         Rig(*args, sites=Sites(("a",), [len(rig.F)], [[1, 0, 0]]))
     with pytest.raises(RigError, match="region 'x'"):
         Rig(*args, regions={"x": [len(rig.V)]})
+    with pytest.raises(RigError, match="region 'x' must be a regular array of numbers"):
+        Rig(*args, regions={"x": [0, "one"]})
     with pytest.raises(RigError, match="paired"):
         Rig(*args, regions={"lips_upper": [0, 1], "lips_lower": [2]})
     with pytest.raises(RigError, match=r"w must be \(3,\)"):

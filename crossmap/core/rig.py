@@ -89,6 +89,15 @@ def triangulate(F: np.ndarray) -> np.ndarray:
     return np.stack(tris, axis=1).reshape(-1, 3)
 
 
+def _regular(value, dtype, what: str) -> np.ndarray:
+    """``value`` as an array of ``dtype``, or a RigError naming ``what`` (a rig file's lists may be
+    ragged or hold text)."""
+    try:
+        return np.asarray(value, dtype=dtype)
+    except (TypeError, ValueError):
+        raise RigError(f"{what} must be a regular array of numbers, got {str(value)[:60]}") from None
+
+
 class Rig:
     """A linear blend-shape rig.
 
@@ -129,12 +138,12 @@ class Rig:
         for label, arr in (("V", V), ("B", B)):
             if not np.isfinite(arr).all():
                 raise RigError(f"{label} contains NaN or infinite values")
-        ranges = np.tile([0.0, 1.0], (len(B), 1)) if ranges is None else np.asarray(ranges, np.float64)
+        ranges = np.tile([0.0, 1.0], (len(B), 1)) if ranges is None else _regular(ranges, np.float64, "ranges")
         if ranges.shape != (len(B), 2) or not (ranges[:, 0] < ranges[:, 1]).all():
             raise RigError(f"ranges must be (n_controls, 2) with lo < hi, got shape {ranges.shape}")
         self.regions = {}
         for key, idx in (regions or {}).items():
-            idx = np.asarray(idx, dtype=np.int64).reshape(-1)
+            idx = _regular(idx, np.int64, f"region {key!r}").reshape(-1)
             if idx.size and (idx.min() < 0 or idx.max() >= len(V)):
                 raise RigError(f"region {key!r} indexes vertices outside [0, {len(V)})")
             self.regions[str(key)] = idx
