@@ -13,9 +13,11 @@ import crossmap
 
 from fixtures import ICT, MESHES, grid_rig
 
-# CI runs the same hypothesis examples every time (a red build is reproducible); local runs explore.
+# The suite runs the same hypothesis examples every time, so it cannot pass or fail by chance (a
+# red build is reproducible; CI may not set CI=1); HYPOTHESIS_EXPLORE=1 draws new ones, as a
+# local run that hunts for bugs should (one found a ragged range in a rig.json: test_rig.py).
 settings.register_profile("ci", derandomize=True, print_blob=True)
-if os.environ.get("CI"):
+if not os.environ.get("HYPOTHESIS_EXPLORE"):
     settings.load_profile("ci")
 
 
