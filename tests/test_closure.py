@@ -75,6 +75,8 @@ def test_keys_find_the_closure_where_the_aligner_missed_it():
     for label in ("SIL", "AA", "IY"):
         p = stack.phones.index(label)
         assert np.isnan(key[p]).all() and not axis[p].any() and hold[p] == 0
+    stack.values[:, 0] = np.nan                      # a gap in every frame: nothing to learn from
+    assert closure_keys(stack) is None
 
 
 def test_close_lips_takes_the_key_where_no_frame_closes_and_leaves_closed_lips_alone():
@@ -126,7 +128,7 @@ def test_a_dam_trained_on_late_phones_still_closes_every_bilabial(tmp_path):
     assert shut(plain) < 0.5 and shut(closing) == 1.0
     # trained on the true phones the DAM closes by itself: it learns no key, and nothing is held
     exact = DAM(**fast).fit(train_truths, curves)
-    assert not np.isfinite(exact.model_.closure[0]).any()
+    assert exact.model_.closure is None
     save_model(closing, tmp_path / "m.npz")
     loaded = load_model(tmp_path / "m.npz")
     for a, b in zip(loaded.model_.closure, closing.model_.closure):

@@ -149,12 +149,12 @@ def compare(train: Sequence, test: Sequence, *, methods=None, rig=None, truth: S
             raise DamError(f"unknown methods {', '.join(unknown)}; known: {', '.join(METHODS)}")
         methods = {m: METHODS[m]() for m in methods}
     names = list(methods)
-    fitted = {}
     if (n_jobs or 1) > 1 and len(names) > 1:
         import multiprocessing
         from concurrent.futures import ProcessPoolExecutor
 
         here = next((n for n in names if isinstance(methods[n], DAM)), names[0])
+        fitted = {}
         # a fresh interpreter (spawn): forking a process that runs threads (progress bars) is unsafe
         with ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn")) as pool:
             rest = {n: pool.submit(_fit, clone(methods[n]), tr_a, tr_c) for n in names if n != here}

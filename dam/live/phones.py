@@ -77,6 +77,13 @@ class PhoneUpdate:
     upcoming: tuple = ()
 
 
+def _phone_count(upcoming) -> int:
+    """``upcoming`` checked: a count of phones to report ahead."""
+    if not (isinstance(upcoming, (int, np.integer)) and upcoming >= 0):
+        raise DamError(f"upcoming must be a count of phones >= 0, got {upcoming!r}")
+    return int(upcoming)
+
+
 def pcm_chunk(chunk, sample_rate: int = SAMPLE_RATE) -> bytes:
     """16 kHz 16-bit PCM bytes from a chunk: such bytes, or samples ``(n,)`` (int16, or float in
     [-1, 1]) at ``sample_rate``. Raises :class:`ChunkError` for what cannot be audio."""
@@ -129,9 +136,7 @@ class ScriptedPhones:
     def __init__(self, alignment: Alignment, *, reveal: float = 0.0, upcoming: int = 0):
         if not reveal >= 0:
             raise DamError(f"reveal must be >= 0 seconds, got {reveal!r}")
-        if not (isinstance(upcoming, (int, np.integer)) and upcoming >= 0):
-            raise DamError(f"upcoming must be a count of phones >= 0, got {upcoming!r}")
-        self.alignment, self.reveal, self.upcoming = alignment, float(reveal), int(upcoming)
+        self.alignment, self.reveal, self.upcoming = alignment, float(reveal), _phone_count(upcoming)
         self._sent = 0
 
     @property
@@ -244,9 +249,7 @@ class RecognizedPhones:
 
         self.transcript, self.stable, self.min_pause, self.preroll = transcript, stable, min_pause, preroll
         self.cmn_every = cmn_every
-        if not (isinstance(upcoming, (int, np.integer)) and upcoming >= 0):
-            raise DamError(f"upcoming must be a count of phones >= 0, got {upcoming!r}")
-        self.upcoming = int(upcoming)
+        self.upcoming = _phone_count(upcoming)
         aligner = Aligner(lexicon=lexicon)  # user lexicon, possessives and G2P, as offline alignment
         self._decoder = aligner.new_decoder(lm=None, cmn="live", fsgusefiller=False)
         self._decoder.add_allphone_file("phones", get_model_path("en-us/en-us-phone.lm.bin"))

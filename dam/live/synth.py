@@ -199,13 +199,11 @@ class StreamingSynth:
             # frames before the last final phone (which sees its next neighbour) and before the
             # provisional phones' reach depend on final phones only
             settled = self._phones[-1].start
+            idx, s, d, lo, _ = self._extents(self._phones + list(self._tail))
             if self._tail:
-                lo = self._extents(self._phones + list(self._tail))[3]
                 settled = min(settled, float(lo[len(self._phones):].min()))
             if self.model.closure is not None:
                 # a hold window is judged whole: none may start leaving before its end is settled
-                phones = self._phones + list(self._tail)
-                idx, s, d = self._extents(phones)[:3]
                 _, t_lo, t_hi = hold_windows(s, d, idx, self.model.closure[0], self.model.closure[2])
                 open_ = t_hi > settled
                 if open_.any():

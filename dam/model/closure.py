@@ -60,6 +60,7 @@ def closure_keys(stack, fits=None, *, search: float = SEARCH, min_count: int = M
 
     Returns
     -------
+    (key, axis, hold), or None where no bilabial gets a key (nothing for synthesis to do):
     key : (n_phones, n_controls) float64, NaN rows for the phones without one
     axis : (n_phones, n_controls) float64, 0 rows for them
     hold : (n_phones,) seconds, 0 for them
@@ -69,7 +70,7 @@ def closure_keys(stack, fits=None, *, search: float = SEARCH, min_count: int = M
     key, axis, hold = np.full((P, K), np.nan), np.zeros((P, K)), np.zeros(P)
     observed = np.isfinite(X).all(axis=1)
     if not observed.any():      # every frame has a gap somewhere: no closure to learn
-        return key, axis, hold
+        return None
     mean = X[observed].mean(axis=0)
     spread = X[observed].std(axis=0)
     spread = np.where(spread > 0, spread, 1.0)
@@ -103,14 +104,11 @@ def closure_keys(stack, fits=None, *, search: float = SEARCH, min_count: int = M
         axis[p] = direction / spread / reach
         hold[p] = float(np.median(stack.durations[occ]))
         if fits is not None:
-            which, t_lo, t_hi = hold_windows(stack.starts[occ], stack.durations[occ], np.full(len(occ), p), key,
-                                             hold)
-            first = np.searchsorted(stack.times, t_lo - 1e-9)
-            last = np.searchsorted(stack.times, t_hi + 1e-9, side="right")
-            best = [((fits[a:b] - key[p]) @ axis[p]).max(initial=-np.inf) for a, b in zip(first, last)]
-            if np.median(best) >= 0:
+            _, t_lo, t_hi = hold_windows(stack.starts[occ], stack.durations[occ], np.full(len(occ), p), key, hold)
+            inside, lo, hi = _frame_ranges(stack.times, t_lo, t_hi)
+            if np.median(_best_scores(fits, lo, hi, key[p], axis[p])) >= 0:
                 key[p], axis[p], hold[p] = np.nan, 0.0, 0.0
-    return key, axis, hold
+    return (key, axis, hold) if np.isfinite(key[:, 0]).any() else None
 
 
 def hold_windows(starts, durations, idx, key, hold):
@@ -131,6 +129,32 @@ def hold_windows(starts, durations, idx, key, hold):
     middle = starts[which] + 0.5 * durations[which]
     half = 0.5 * np.maximum(durations[which], hold[idx[which]])
     return which, middle - half, middle + half
+
+
+def _frame_ranges(times, t_lo, t_hi):
+    """Frames ``lo:hi`` of each window ``[t_lo, t_hi]`` over ``times`` (increasing); a window
+    between two frames takes the nearer one, and a window before or after them all none.
+
+    Returns
+    -------
+    inside : (n_windows,) bool, the windows that have frames
+    lo, hi : (n_inside,) int
+    """
+    n = len(times)
+    lo = np.searchsorted(times, t_lo - 1e-9)
+    hi = np.searchsorted(times, t_hi + 1e-9)
+    inside = (lo < hi) | ((lo > 0) & (lo < n))
+    lo, hi, middle = lo[inside], hi[inside], 0.5 * (t_lo + t_hi)[inside]
+    between = lo == hi
+    earlier = between & (middle - times[np.maximum(lo - 1, 0)] < times[np.minimum(lo, n - 1)] - middle)
+    lo = np.where(between, lo - earlier, lo)
+    return inside, lo, np.where(between, lo + 1, hi)
+
+
+def _best_scores(values, lo, hi, key, axis):
+    """Each window's highest score ``axis · (x − key)`` over its frames ``values[lo:hi]`` (non-empty)."""
+    score = np.r_[(values - key) @ axis, -np.inf]
+    return np.maximum.reduceat(score, np.ravel([lo, hi], order="F"))[::2]
 
 
 def close_lips(values, times, starts, durations, idx, key, axis, hold, decisions=None):
@@ -154,28 +178,15 @@ def close_lips(values, times, starts, durations, idx, key, axis, hold, decisions
     values
     """
     which, t_lo, t_hi = hold_windows(starts, durations, idx, key, hold)
-    n = len(times)
-    if not len(which) or not n:
-        return values
-    lo = np.searchsorted(times, t_lo - 1e-9)
-    hi = np.searchsorted(times, t_hi + 1e-9)
-    # a window between two of the frames: the nearer one; a window before or after them all: none
-    inside = (lo < hi) | ((lo > 0) & (lo < n))
-    which, lo, hi = which[inside], lo[inside], hi[inside]
+    inside, lo, hi = _frame_ranges(times, t_lo, t_hi)
+    which = which[inside]
     if not len(which):
         return values
-    middle = starts[which] + 0.5 * durations[which]
-    between = lo == hi
-    earlier = between & (middle - times[np.maximum(lo - 1, 0)] < times[np.minimum(lo, n - 1)] - middle)
-    lo = np.where(between, lo - earlier, lo)
-    hi = np.where(between, lo + 1, hi)
     p = idx[which]
-    # the best score in each window: per bilabial label, every frame's score, then a max per window
     best = np.empty(len(which))
     for label in np.unique(p):
         mine = p == label
-        score = np.r_[(values - key[label]) @ axis[label], -np.inf]
-        best[mine] = np.maximum.reduceat(score, np.ravel([lo[mine], hi[mine]], order="F"))[::2]
+        best[mine] = _best_scores(values, lo[mine], hi[mine], key[label], axis[label])
     shut = best < 0
     if decisions is not None:
         whole = (t_lo[inside] >= times[0] - 1e-9) & (t_hi[inside] <= times[-1] + 1e-9)

@@ -172,8 +172,9 @@ def plot_modes(model_or_estimator, phone: str, path: str | os.PathLike, *, contr
     wide = np.linspace(-1.0, 2.0, 301)
     for j, (k, name) in enumerate(zip(ks, controls)):
         sigma, after = model.sigma[p, k], model.sigma_after[p, k]
-        width = np.where(wide > st["centre"], after, sigma)
-        D = model.magnitude[p, k] * np.exp(-np.abs(wide - st["centre"]) ** st["exponent"] / (width ** 2 + st["eps"]))
+        # for a phone of TIME_UNIT, whose time scale is 1 at any timebase
+        D = dm.dense_dominance(wide, dm.TIME_UNIT, sigma, eps=st["eps"], centre=st["centre"], exponent=st["exponent"],
+                               log_magnitude=np.log(model.magnitude[p, k]), timebase=st["timebase"], sigma_after=after)
         widths = f"σ={sigma:.2f}" if after == sigma else f"σ={sigma:.2f}/{after:.2f}"
         ax.plot(wide, D, lw=1.4, color=styles[G + j]["color"], ls=styles[G + j]["ls"], label=f"{name} ({widths})")
     ax.axvspan(0, 1, color="0.92", lw=0)
@@ -225,9 +226,8 @@ def sentence_dominance(model, alignment, times, control: str):
     W = np.zeros((len(times), len(s)))
     W[dom.pattern.rows, dom.pattern.cols] = dom.normalized[0]
     u = (np.asarray(times)[:, None] - s) / d
-    width = np.where(u > st["centre"], sigma_after[:, 0], sigma[:, 0])
-    x = np.abs(u - st["centre"]) * dm.time_scale(d, st["timebase"])
-    D = np.exp(lm[:, 0] - x ** st["exponent"] / (width ** 2 + st["eps"]))
+    D = dm.dense_dominance(u, d, sigma[:, 0], eps=st["eps"], centre=st["centre"], exponent=st["exponent"],
+                           log_magnitude=lm[:, 0], timebase=st["timebase"], sigma_after=sigma_after[:, 0])
     return D, W
 
 
