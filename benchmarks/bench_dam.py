@@ -6,7 +6,7 @@
   phone of its take).
 - Synthesis: seconds per phoneme, A* included, at 60 fps for all 16 controls, on a 10,000-phone
   sequence, against the paper's 0.8 ms, the issue's 20 µs, and the dense numpy evaluation of the
-  same sum (``dam.model.dominance.concatenate_dense``) on a shorter sequence (dense cost per phoneme
+  same sum (``dam.model.dense.concatenate_dense``) on a shorter sequence (dense cost per phoneme
   grows with the sequence's length).
 
 One core: BLAS is pinned to one thread before numpy loads. Times are CPU seconds of this process
@@ -34,6 +34,7 @@ from dam.model import dominance as dm  # noqa: E402
 from dam.model.animeme import animeme  # noqa: E402
 from dam.model.dam import CV_SELECTED as SELECTED  # noqa: E402  (benchmarks/dam_select.py's choice)
 from dam.model.dam import DAM  # noqa: E402
+from dam.model.dense import concatenate_dense  # noqa: E402
 from dam.model.design import design_matrix  # noqa: E402
 from dam.model.stack import stack_takes  # noqa: E402
 from dam.model.train import normal_equations, solve_normal  # noqa: E402
@@ -178,7 +179,7 @@ def main():
                 idx_s, _ = phone_indices(m.phones, m.counts, short.labels)
                 modes = choose_modes(m, idx_s, short.labels, short.durations)
             u = m.unit_offset[idx_s] + modes
-            dense, cpu_ds, _ = timed(dm.concatenate_dense, ours_s.times, short.starts, short.durations,
+            dense, cpu_ds, _ = timed(concatenate_dense, ours_s.times, short.starts, short.durations,
                                      m.sigma[idx_s], m.coef[u], eps=s["eps"], delta=s["delta"], centre=s["centre"],
                                      exponent=s["exponent"], clamp=s["clamp"], log_magnitude=np.log(m.magnitude[idx_s]),
                                      timebase=s["timebase"], sigma_after=m.sigma_after[idx_s])

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from dam.model import dominance as dm
+from dam.model.dense import concatenate_dense
 from dam.model.animeme import animeme
 
 from fixtures import phone_sequence
@@ -35,7 +36,7 @@ def test_sparse_concatenation_equals_the_dense_pinned_formula():
     t, s, d = phone_sequence(rng)
     sigma = rng.uniform(0.25, 1.2, (len(s), 3))
     coef = rng.normal(size=(len(s), 3, 4))
-    dense = dm.concatenate_dense(t, s, d, sigma, coef)
+    dense = concatenate_dense(t, s, d, sigma, coef)
     sparse = _sparse_fit(t, s, d, sigma, coef)
     # the dropped phones all have dominance < 1e-6 where the kept ones sum to O(1)
     np.testing.assert_allclose(sparse, dense, atol=1e-4 * np.abs(coef).sum(-1).max())
@@ -51,7 +52,7 @@ def test_other_exponents_and_centres(exponent):
     coef = rng.normal(size=(len(s), 2, 3))
     kw = dict(exponent=exponent, centre=0.3)
     np.testing.assert_allclose(_sparse_fit(t, s, d, sigma, coef, **kw),
-                               dm.concatenate_dense(t, s, d, sigma, coef, **kw), atol=1e-4)
+                               concatenate_dense(t, s, d, sigma, coef, **kw), atol=1e-4)
 
 
 def test_far_from_every_centre_a_frame_keeps_its_own_phone():
@@ -69,7 +70,7 @@ def test_far_from_every_centre_a_frame_keeps_its_own_phone():
     mid = np.abs(u - 0.5) < 0.4   # well inside a phone: the own phone's animeme alone
     np.testing.assert_allclose(C[mid], animeme(u[mid], coef[own[mid], 0]), atol=1e-9)
     # the literal formula gives 0/δ there
-    dense = dm.concatenate_dense(t, s, d, sigma, coef)[:, 0]
+    dense = concatenate_dense(t, s, d, sigma, coef)[:, 0]
     assert np.any((dense == 0) & (np.abs(u - 0.5) > 0.45))
 
 

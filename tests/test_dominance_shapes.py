@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from dam.model import dominance as dm
+from dam.model.dense import concatenate_dense
 from dam.model.design import sigma_jacobian
 
 from fixtures import LIVE_LABELS, PHONES, lip_model, phone_sequence, random_alignment
@@ -77,7 +78,7 @@ def test_concatenations_with_both_shapes_equal_the_dense_formula(timebase):
     log_alpha = rng.normal(0, 0.5, (6, K))
     coef = rng.normal(size=(6, K, 4))
     shape = dict(log_magnitude=log_alpha[labels], timebase=timebase)
-    dense = dm.concatenate_dense(t, s, d, sigma[labels], coef[labels], sigma_after=after[labels], **shape)
+    dense = concatenate_dense(t, s, d, sigma[labels], coef[labels], sigma_after=after[labels], **shape)
     fused = dm.concatenation(t, s, d, sigma, coef, labels=labels, units=labels, cutoff=1e-12, log_magnitude=log_alpha,
                              timebase=timebase, sigma_after=after)
     dom = dm.dominance(t, s, d, sigma[labels], cutoff=1e-12, sigma_after=after[labels], **shape)
@@ -85,7 +86,7 @@ def test_concatenations_with_both_shapes_equal_the_dense_formula(timebase):
     np.testing.assert_allclose(fused, dense, atol=1e-9)
     np.testing.assert_allclose(sparse, dense, atol=1e-9)
     # and the second width changes the curves (both paths see it)
-    one = dm.concatenate_dense(t, s, d, sigma[labels], coef[labels], **shape)
+    one = concatenate_dense(t, s, d, sigma[labels], coef[labels], **shape)
     assert np.abs(one - dense).max() > 1e-2
 
 

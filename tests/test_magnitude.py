@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from dam.model import dominance as dm
+from dam.model.dense import concatenate_dense
 from dam.model.design import magnitude_jacobian, sigma_jacobian
 
 from fixtures import phone_sequence
@@ -55,7 +56,7 @@ def test_concatenations_with_magnitudes_equal_the_dense_formula():
     sigma = np.exp(np.log(sig)[:, None] + rng.normal(0, 0.2, (6, K)))
     log_alpha = la[:, None] + rng.normal(0, 0.5, (6, K))
     coef = rng.normal(size=(6, K, 4))
-    dense = dm.concatenate_dense(t, s, d, sigma[labels], coef[labels], log_magnitude=log_alpha[labels])
+    dense = concatenate_dense(t, s, d, sigma[labels], coef[labels], log_magnitude=log_alpha[labels])
     fused = dm.concatenation(t, s, d, sigma, coef, labels=labels, units=labels, cutoff=1e-12,
                              log_magnitude=log_alpha)
     dom = dm.dominance(t, s, d, sigma[labels], cutoff=1e-12, log_magnitude=log_alpha[labels])
@@ -63,7 +64,7 @@ def test_concatenations_with_magnitudes_equal_the_dense_formula():
     np.testing.assert_allclose(fused, dense, atol=1e-9)
     np.testing.assert_allclose(sparse, dense, atol=1e-9)
     # and they differ from the concatenation without magnitudes
-    plain = dm.concatenate_dense(t, s, d, sigma[labels], coef[labels])
+    plain = concatenate_dense(t, s, d, sigma[labels], coef[labels])
     assert np.abs(plain - dense).max() > 1e-2
 
 

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from crossmap.core.curves import Curves
-from dam.model import dominance as dm
+from dam.model.dense import concatenate_dense
 from dam.phones.alignment import Alignment
 from dam.checks import UnseenPhoneWarning
 from dam.errors import DamError
@@ -64,7 +64,7 @@ def test_synthesis_equals_the_dense_reference_and_spans_the_alignment():
     assert isinstance(out, Curves) and out.controls == m.controls and out.fps == 50 and out.start == 0
     assert out.n_frames == int(np.floor(a.end * 50)) + 1
     idx = np.array([m.phones.index(p) for p in labels])
-    dense = dm.concatenate_dense(out.times, a.starts, a.durations, m.sigma[idx], m.coef[m.unit_offset[idx]],
+    dense = concatenate_dense(out.times, a.starts, a.durations, m.sigma[idx], m.coef[m.unit_offset[idx]],
                                  clamp=m.settings["clamp"], exponent=m.settings["exponent"],
                                  timebase=m.settings["timebase"])
     np.testing.assert_allclose(out.values, dense, atol=1e-4)

@@ -41,11 +41,10 @@ from dam.speech.transcript import normalize_transcript
 __all__ = ["PhoneUpdate", "ChunkError", "ScriptedPhones", "RecognizedPhones", "pcm_chunk", "UPCOMING"]
 
 FRAME = 1.0 / FRAME_RATE  # pocketsphinx and VAD frame: 10 ms
-#: Phones of the transcript a recognizer reports ahead (``PhoneUpdate.upcoming``): five phones of
-#: 80 ms reach 400 ms past the audio (benchmarks/RESULTS.md, "Live lip-sync with the transcript's
-#: next phones": on the virtual actor at 150 ms lookahead, streamed/offline NRMSE 1.127 without,
-#: 1.059 with five; a first scan, which also told phones during pauses, gave 1.074 with three and
-#: 1.049 with eight).
+#: Phones of the transcript a recognizer reports ahead (``PhoneUpdate.upcoming``): five of 80 ms reach
+#: 400 ms past the audio (benchmarks/RESULTS.md, "Live lip-sync with the transcript's next phones":
+#: virtual actor at 150 ms lookahead, streamed/offline NRMSE 1.127 without, 1.059 with five; a first
+#: scan, which also told phones in pauses, gave 1.074 with three and 1.049 with eight).
 UPCOMING = 5
 _VAD_BYTES = int(SAMPLE_RATE * FRAME) * 2
 

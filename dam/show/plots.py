@@ -137,6 +137,7 @@ def plot_modes(model_or_estimator, phone: str, path: str | os.PathLike, *, contr
     from matplotlib.figure import Figure
 
     from dam.model import dominance as dm
+    from dam.model.dense import dense_dominance
     from dam.model.animeme import animeme
 
     model = _dam_model(model_or_estimator)
@@ -173,7 +174,7 @@ def plot_modes(model_or_estimator, phone: str, path: str | os.PathLike, *, contr
     for j, (k, name) in enumerate(zip(ks, controls)):
         sigma, after = model.sigma[p, k], model.sigma_after[p, k]
         # for a phone of TIME_UNIT, whose time scale is 1 at any timebase
-        D = dm.dense_dominance(wide, dm.TIME_UNIT, sigma, eps=st["eps"], centre=st["centre"], exponent=st["exponent"],
+        D = dense_dominance(wide, dm.TIME_UNIT, sigma, eps=st["eps"], centre=st["centre"], exponent=st["exponent"],
                                log_magnitude=np.log(model.magnitude[p, k]), timebase=st["timebase"], sigma_after=after)
         widths = f"σ={sigma:.2f}" if after == sigma else f"σ={sigma:.2f}/{after:.2f}"
         ax.plot(wide, D, lw=1.4, color=styles[G + j]["color"], ls=styles[G + j]["ls"], label=f"{name} ({widths})")
@@ -212,6 +213,7 @@ def sentence_dominance(model, alignment, times, control: str):
         (:func:`dam.model.dominance.dominance`, its cut-off included; each row sums to 1)
     """
     from dam.model import dominance as dm
+    from dam.model.dense import dense_dominance
     from dam.synthesis.request import phone_indices
 
     k = _control_index(model, control)
@@ -226,7 +228,7 @@ def sentence_dominance(model, alignment, times, control: str):
     W = np.zeros((len(times), len(s)))
     W[dom.pattern.rows, dom.pattern.cols] = dom.normalized[0]
     u = (np.asarray(times)[:, None] - s) / d
-    D = dm.dense_dominance(u, d, sigma[:, 0], eps=st["eps"], centre=st["centre"], exponent=st["exponent"],
+    D = dense_dominance(u, d, sigma[:, 0], eps=st["eps"], centre=st["centre"], exponent=st["exponent"],
                            log_magnitude=lm[:, 0], timebase=st["timebase"], sigma_after=sigma_after[:, 0])
     return D, W
 
