@@ -11,7 +11,11 @@ from dam.live.phones import UPCOMING, ChunkError, RecognizedPhones, pcm_chunk
 from dam.live.session import file_chunks
 from dam.speech.aligner import Aligner
 
+from fixtures import SHARED
+
 WAV, TEXT = recorded_sentence()
+_REF = SHARED / "external" / "speech" / "pocketsphinx"   # the aligner tests' recordings, when present
+RECORDINGS = [WAV] + sorted(_REF.glob("*.wav"))
 
 
 def test_bad_chunks_are_named():
@@ -54,6 +58,35 @@ def test_recognized_phones_follow_the_transcript_and_are_never_revised(dashwood_
     starts = np.abs(np.subtract.outer(a.starts, ref.starts)).min(axis=1)
     assert np.median(starts) <= 0.015
     assert rp.heard == list(ref.info.words)
+
+
+def _within(labels, prons) -> bool:
+    """Whether ``labels`` are the words' phones in order, one pronunciation each, with some of
+    them left out (a phone the hypotheses squeezed to nothing) but none added."""
+    reach = {0}                                        # positions in labels after words 0..w-1
+    for word in prons:
+        after = set()
+        for pr in word:
+            at = set(reach)
+            for ph in pr:                              # each phone heard next, or left out
+                at |= {i + 1 for i in at if i < len(labels) and labels[i] == ph}
+            after |= at
+        reach = after
+    return len(labels) in reach
+
+
+@pytest.mark.parametrize("wav", RECORDINGS, ids=lambda w: w.stem)
+def test_recognized_speech_phones_are_the_transcripts_phones_once_each(wav):
+    """A later hypothesis moves the end of a phone already final; what it puts after must not
+    repeat the phone's overhang (the last words of a shared recording once streamed as
+    ``... OW Z D Z D``), and a gap shorter than pocketsphinx's shortest segment (30 ms) between two
+    phones is no pause."""
+    rp = RecognizedPhones(wav.with_suffix(".txt").read_text())
+    for c in file_chunks(wav):
+        rp.feed(c)
+    rp.finish()
+    assert _within([p.label for p in rp.final if p.label != "SIL"], rp._grammar.prons)
+    assert all(p.duration >= 0.03 - 1e-9 for p in rp.final if p.label == "SIL")
 
 
 def test_with_a_transcript_the_next_phones_are_told_ahead(dashwood_stream):

@@ -3,17 +3,16 @@
 Two sources give the same :class:`PhoneUpdate` stream:
 
 - :class:`RecognizedPhones` decodes with pocketsphinx as the audio arrives (``process_raw`` per
-  chunk). With a transcript it follows a finite-state grammar of the transcript's phones: every
-  phone is a dictionary "word" tagged with its word's index (``AE@3``), chained word after word
-  through every pronunciation, with optional silence at word boundaries, so the partial
-  hypothesis is already a phone segmentation (no second, state-level pass, which cannot run
-  incrementally). Without a transcript, or once it is used up, pocketsphinx's phone loop
+  chunk). With a transcript it follows a grammar of the transcript's phones
+  (:class:`dam.live.grammar.PhoneGrammar`), so the partial hypothesis is already a phone
+  segmentation. Without a transcript, or once it is used up, pocketsphinx's phone loop
   (``allphone`` search with ``en-us-phone.lm.bin``) recognizes phones.
   WebRTC voice activity detection (pocketsphinx's ``Vad``) splits the stream into utterances:
   after ``min_pause`` of non-speech the utterance ends, its phones become final, and the pause is
   ``SIL`` (the mouth closes) until speech returns; the decoder restarts with a short pre-roll so
   the onset is not lost. A phone becomes final once the partial hypotheses have agreed on it
-  (label, start and end) for ``stable`` seconds of audio and a later phone exists.
+  (label, start and end) for ``stable`` seconds of audio and a later phone exists; later
+  hypotheses may still move its end, and what they put after it follows it by position.
 - :class:`ScriptedPhones` plays a known :class:`~dam.phones.alignment.Alignment` (a TextGrid) as if it
   were being recognized: at audio time ``τ`` the boundaries up to ``τ − reveal`` are known.
 
@@ -32,6 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from dam.errors import DamError
+from dam.live.grammar import PhoneGrammar
 from dam.phones.alignment import Alignment, Interval
 from dam.phones.arpabet import ARPABET, SIL
 from dam.speech.audio import SAMPLE_RATE, pcm16k
@@ -46,6 +46,10 @@ FRAME = 1.0 / FRAME_RATE  # pocketsphinx and VAD frame: 10 ms
 #: virtual actor at 150 ms lookahead, streamed/offline NRMSE 1.127 without, 1.059 with five; a first
 #: scan, which also told phones in pauses, gave 1.074 with three and 1.049 with eight).
 UPCOMING = 5
+#: pocketsphinx's shortest segment (three HMM states, no skips): a shorter gap between a final phone
+#: and the next is the hypotheses moving a boundary, not a pause (as a silence phone it cost the
+#: mouthPucker correlation with offline synthesis 0.998 -> 0.972 on one recording).
+_SHORTEST = 3 * FRAME
 _VAD_BYTES = int(SAMPLE_RATE * FRAME) * 2
 
 
@@ -166,55 +170,6 @@ class ScriptedPhones:
         return update
 
 
-class _Grammar:
-    """The transcript as a phone grammar: phone-words ``PH@i`` for word ``i``, one FSG per utterance
-    over the words not yet spoken, ending at any word boundary."""
-
-    def __init__(self, decoder, words: list[str]):
-        self.decoder, self.words, self.active = decoder, words, False
-        self.prons = [self._prons(w) for w in words]
-        names = sorted({f"{p}@{i}" for i, prs in enumerate(self.prons) for pr in prs for p in pr})
-        for k, name in enumerate(names):
-            decoder.add_word(name, name.split("@")[0], k == len(names) - 1)
-
-    def _prons(self, word: str) -> list[list[str]]:
-        out, k = [], 1
-        while (p := self.decoder.lookup_word(word if k == 1 else f"{word}({k})")) is not None:
-            out.append(p.split())
-            k += 1
-        return out
-
-    def activate(self, first: int) -> None:
-        """Search the words ``first..`` (each boundary may end the utterance)."""
-        arcs, cur, n = [], 0, 0
-        bounds = [0]
-        for i in range(first, len(self.words)):
-            n += 1
-            end = n
-            for pr in self.prons[i]:
-                s = cur
-                for k, ph in enumerate(pr):
-                    if k == len(pr) - 1:
-                        t = end
-                    else:
-                        n += 1
-                        t = n
-                    arcs.append((s, t, 1.0, f"{ph}@{i}"))
-                    s = t
-            bounds.append(end)
-            cur = end
-        final = n + 1
-        arcs += [(b, b, 0.5, "<sil>") for b in bounds] + [(b, b, 0.1, "[NOISE]") for b in bounds]
-        arcs += [(b, final, 1.0) for b in bounds[1:]]  # null arcs: an utterance may end after any word
-        fsg = self.decoder.create_fsg("transcript", 0, final, arcs)
-        if self.active:
-            self.decoder.activate_search("phones")     # the previous utterance's grammar goes
-            self.decoder.remove_search("transcript")
-        self.decoder.add_fsg("transcript", fsg)
-        self.decoder.activate_search("transcript")
-        self.active = True
-
-
 class RecognizedPhones:
     """Phones recognized by pocketsphinx from audio fed in chunks.
 
@@ -260,7 +215,7 @@ class RecognizedPhones:
             if not self.words:
                 raise DamError(f"the transcript has no words to follow ({transcript[:60]!r})")
             aligner.pronunciations(self.words, decoder=self._decoder)
-            self._grammar = _Grammar(self._decoder, self.words)
+            self._grammar = PhoneGrammar(self._decoder, self.words)
         self._vad = Vad(vad_mode, SAMPLE_RATE, FRAME)
         self._pending = b""              # bytes short of a whole VAD frame
         self._samples = 0                # 16 kHz samples consumed (whole VAD frames)
@@ -271,6 +226,7 @@ class RecognizedPhones:
         self._next_word = 0
         self._final_end = 0.0            # end of the last final phone
         self._agreed: list = []          # the open utterance's hypothesis, with the time each phone was first seen
+        self._settled: list = []         # labels of the open utterance's hypothesis phones already final
         self._ahead: tuple = ()          # transcript phones expected after the hypothesis
         self.final: list[Interval] = []  # every final phone so far
         self.heard: list[str] = []       # transcript words completed, in order
@@ -294,7 +250,7 @@ class RecognizedPhones:
         self._utt_start = onset
         self._cmn_at = 0
         self._decoder.start_utt()
-        self._agreed = []
+        self._agreed, self._settled = [], []
 
     def _hypothesis(self) -> list:
         """The open utterance's phones (absolute seconds), from its start to the last frame decoded."""
@@ -322,19 +278,33 @@ class RecognizedPhones:
             self.heard += self.words[self._next_word:last + 1]
             self._next_word = last + 1
         self._utt_start = None
-        self._agreed = []
-        return self._finalize([(s, e, lab) for s, e, lab, _ in phones])
+        rest = self._unsettled([(s, e, lab) for s, e, lab, _ in phones])
+        self._agreed, self._settled = [], []
+        return self._finalize(rest)
+
+    def _unsettled(self, hypothesis) -> list:
+        """The phones of ``hypothesis`` (the open utterance's, from its start) after those already
+        final. A later hypothesis may move a final phone's end or its silences (the last one, at
+        the utterance's end, segments the whole utterance anew): clipped by time, such an overhang
+        came out a second time (``Z D Z D``). So while its speech phones begin with the final
+        ones', the rest starts after them; else every phone, clipped by time to the last final end."""
+        said = [lab for lab in self._settled if lab != SIL]
+        speech = [i for i, p in enumerate(hypothesis) if p[2] != SIL][:len(said)]
+        if said and [hypothesis[i][2] for i in speech] == said:
+            return hypothesis[speech[-1] + 1:]
+        return hypothesis
 
     def _contiguous(self, phones, until: float | None = None) -> list:
         """``phones`` from the last final end on: clipped to start there, gaps filled with SIL
-        (so is the time up to ``until``), adjacent SILs merged."""
+        (so is the time up to ``until``) or, shorter than a segment can be, by the next phone;
+        adjacent SILs merged."""
         out, t = [], self._final_end
         for s, e, lab in phones:
             if e <= t + 1e-9:
                 continue
-            if s > t + 1e-9:
+            if s > t + _SHORTEST - 1e-9:
                 out.append((t, s, SIL))
-            out.append((t if s < t else s, e, lab))
+            out.append((t if s < t + _SHORTEST - 1e-9 else s, e, lab))
             t = e
         if until is not None and until > t + 1e-9:
             out.append((t, until, SIL))
@@ -408,32 +378,23 @@ class RecognizedPhones:
         n = 0
         while n < len(agreed) - 1 and now - agreed[n][1] >= self.stable - 1e-9:
             n += 1
-        return self._finalize([p for p, _ in agreed[:n]])
+        if n <= len(self._settled):
+            return []
+        new = self._unsettled([p for p, _ in agreed[:n]])
+        self._settled = [p[2] for p, _ in agreed[:n]]
+        return self._finalize(new)
 
     def _expected(self, hypothesis) -> tuple:
-        """The transcript's next ``upcoming`` phones after ``hypothesis`` (ending in speech):
-        the rest of its last word, by the pronunciation its phones so far begin, then the words
-        after it (their first pronunciations). None after a silence: how long it lasts is unknown."""
+        """The transcript's next ``upcoming`` phones after ``hypothesis``; none after a silence
+        (how long it lasts is unknown) or without a transcript."""
         if self.searching != "transcript" or not self.upcoming or not hypothesis or hypothesis[-1][3] is None:
             return ()
-        word = hypothesis[-1][3]
-        said = []
-        for *_, label, w in reversed(hypothesis):
-            if w != word:
-                break
-            said.insert(0, label)
-        prons = [pr for pr in self._grammar.prons[word] if pr[:len(said)] == said] or [said]
-        ahead = list(prons[0][len(said):])
-        for w in range(word + 1, len(self.words)):
-            if len(ahead) >= self.upcoming:
-                break
-            ahead += self._grammar.prons[w][0]
-        return tuple(ahead[:self.upcoming])
+        return self._grammar.expected(hypothesis, self.upcoming)
 
     def _tail(self) -> tuple:
         """The provisional phones after the final ones, the last one ending at the time reached."""
         now = self.time
-        rest = self._contiguous([p for p, _ in self._agreed], now)
+        rest = self._contiguous(self._unsettled([p for p, _ in self._agreed]), now)
         if rest:
             rest[-1] = (rest[-1][0], max(rest[-1][1], now), rest[-1][2])
         return tuple(Interval(s, e, lab) for s, e, lab in rest)
