@@ -7,7 +7,7 @@ import pytest
 from dam.errors import DamError
 from dam.evaluate.metrics import phone_errors
 from dam.examples import recorded_sentence
-from dam.live.phones import UPCOMING, ChunkError, RecognizedPhones, pcm_chunk
+from dam.live.phones import UPCOMING, ChunkError, RecognizedPhones, _after_final, _contiguous, pcm_chunk
 from dam.live.session import file_chunks
 from dam.speech.aligner import Aligner
 
@@ -36,6 +36,26 @@ def test_a_transcript_without_words_is_an_error():
         RecognizedPhones("[noise] ...")
 
 
+def test_a_later_hypothesis_continues_after_the_final_phones_by_position():
+    """A hypothesis that moved a final phone's end, later or earlier, or dropped a silence among
+    the final phones, goes on right after them: no overhang repeated, no gap made a pause."""
+    final_end, settled = 1.0, ["SIL", "AA", "SIL", "T"]
+    later = [(0.0, 0.1, "SIL"), (0.1, 0.5, "AA"), (0.5, 0.6, "SIL"), (0.6, 1.05, "T"), (1.05, 1.2, "AH")]
+    earlier = later[:3] + [(0.6, 0.95, "T"), (0.95, 1.2, "AH")]
+    resegmented = [(0.0, 0.1, "SIL"), (0.1, 0.55, "AA"), (0.55, 1.04, "T"), (1.04, 1.1, "SIL"), (1.1, 1.2, "AH")]
+    for hyp in (later, earlier):
+        assert _contiguous(_after_final(hyp, settled, final_end), final_end) == [(1.0, 1.2, "AH")]
+    assert _contiguous(_after_final(resegmented, settled, final_end), final_end) == [(1.0, 1.1, "SIL"),
+                                                                                     (1.1, 1.2, "AH")]
+    # by time (the old way) the first two would stream T again, or a 50 ms pause before AH
+    assert _contiguous(later, final_end) == [(1.0, 1.05, "T"), (1.05, 1.2, "AH")]
+    # labels that disagree with the final ones: left to be clipped by time
+    other = later[:3] + [(0.6, 1.05, "D"), (1.05, 1.2, "AH")]
+    assert _after_final(other, settled, final_end) == other
+    # a gap is a pause, and silence fills up to the time reached
+    assert _contiguous([(1.2, 1.3, "M")], 1.0, until=1.5) == [(1.0, 1.2, "SIL"), (1.2, 1.3, "M"), (1.3, 1.5, "SIL")]
+
+
 @pytest.fixture(scope="module")
 def dashwood_stream():
     rp = RecognizedPhones(TEXT)
@@ -60,33 +80,37 @@ def test_recognized_phones_follow_the_transcript_and_are_never_revised(dashwood_
     assert rp.heard == list(ref.info.words)
 
 
-def _within(labels, prons) -> bool:
-    """Whether ``labels`` are the words' phones in order, one pronunciation each, with some of
-    them left out (a phone the hypotheses squeezed to nothing) but none added."""
-    reach = {0}                                        # positions in labels after words 0..w-1
+def _left_out(labels, prons) -> float:
+    """How few of the words' phones (in order, one pronunciation each) ``labels`` leave out, with
+    none added (inf: not so); a phone the hypotheses squeezed to nothing is left out."""
+    best = {0: 0}                                      # position in labels -> fewest left out so far
     for word in prons:
-        after = set()
+        after = {}
         for pr in word:
-            at = set(reach)
+            at = dict(best)
             for ph in pr:                              # each phone heard next, or left out
-                at |= {i + 1 for i in at if i < len(labels) and labels[i] == ph}
-            after |= at
-        reach = after
-    return len(labels) in reach
+                step = {i: n + 1 for i, n in at.items()}
+                for i, n in at.items():
+                    if i < len(labels) and labels[i] == ph:
+                        step[i + 1] = min(step.get(i + 1, n), n)
+                at = step
+            for i, n in at.items():
+                after[i] = min(after.get(i, n), n)
+        best = after
+    return best.get(len(labels), float("inf"))
 
 
 @pytest.mark.parametrize("wav", RECORDINGS, ids=lambda w: w.stem)
 def test_recognized_speech_phones_are_the_transcripts_phones_once_each(wav):
-    """A later hypothesis moves the end of a phone already final; what it puts after must not
-    repeat the phone's overhang (the last words of a shared recording once streamed as
-    ``... OW Z D Z D``), and a gap shorter than pocketsphinx's shortest segment (30 ms) between two
-    phones is no pause."""
+    """On real speech the streamed speech phones are the transcript's, in order, none added and
+    at most 5% left out (three of the shared recordings once streamed a final phone's overhang
+    again, ``... OW Z D Z D``; this stays a guard only where the shared recordings are)."""
     rp = RecognizedPhones(wav.with_suffix(".txt").read_text())
     for c in file_chunks(wav):
         rp.feed(c)
     rp.finish()
-    assert _within([p.label for p in rp.final if p.label != "SIL"], rp._grammar.prons)
-    assert all(p.duration >= 0.03 - 1e-9 for p in rp.final if p.label == "SIL")
+    speech = [p.label for p in rp.final if p.label != "SIL"]
+    assert _left_out(speech, rp._grammar.prons) <= 0.05 * len(speech)
 
 
 def test_with_a_transcript_the_next_phones_are_told_ahead(dashwood_stream):

@@ -46,10 +46,6 @@ FRAME = 1.0 / FRAME_RATE  # pocketsphinx and VAD frame: 10 ms
 #: virtual actor at 150 ms lookahead, streamed/offline NRMSE 1.127 without, 1.059 with five; a first
 #: scan, which also told phones in pauses, gave 1.074 with three and 1.049 with eight).
 UPCOMING = 5
-#: pocketsphinx's shortest segment (three HMM states, no skips): a shorter gap between a final phone
-#: and the next is the hypotheses moving a boundary, not a pause (as a silence phone it cost the
-#: mouthPucker correlation with offline synthesis 0.998 -> 0.972 on one recording).
-_SHORTEST = 3 * FRAME
 _VAD_BYTES = int(SAMPLE_RATE * FRAME) * 2
 
 
@@ -120,6 +116,42 @@ def _merge(phones):
         else:
             out.append((s, e, lab))
     return out
+
+
+def _after_final(hypothesis, settled, final_end: float) -> list:
+    """The phones of ``hypothesis`` (an utterance's ``(start, end, label)``, from its start) after
+    those already final, which an earlier hypothesis ``settled`` (their labels) gave.
+
+    A later hypothesis may move a final phone's end, or its silences (the last one, at the
+    utterance's end, segments it anew): clipped by time at ``final_end``, an overhang came out a
+    second time (``... OW Z D Z D``) and a moved boundary as a short pause. So while the speech
+    phones begin with the final ones', the rest follows them at once; else every phone is left to
+    be clipped by time.
+    """
+    said = [lab for lab in settled if lab != SIL]
+    speech = [i for i, p in enumerate(hypothesis) if p[2] != SIL][:len(said)]
+    if not (said and [hypothesis[i][2] for i in speech] == said):
+        return list(hypothesis)
+    rest = list(hypothesis[speech[-1] + 1:])
+    if rest:
+        rest[0] = (min(rest[0][0], final_end), *rest[0][1:])
+    return rest
+
+
+def _contiguous(phones, start: float, until: float | None = None) -> list:
+    """``phones`` from ``start`` on: clipped to begin there, gaps filled with SIL (so is the time
+    up to ``until``), adjacent SILs merged."""
+    out, t = [], start
+    for s, e, lab in phones:
+        if e <= t + 1e-9:
+            continue
+        if s > t + 1e-9:
+            out.append((t, s, SIL))
+        out.append((max(s, t), e, lab))
+        t = e
+    if until is not None and until > t + 1e-9:
+        out.append((t, until, SIL))
+    return _merge(out)
 
 
 class ScriptedPhones:
@@ -226,7 +258,7 @@ class RecognizedPhones:
         self._next_word = 0
         self._final_end = 0.0            # end of the last final phone
         self._agreed: list = []          # the open utterance's hypothesis, with the time each phone was first seen
-        self._settled: list = []         # labels of the open utterance's hypothesis phones already final
+        self._settled: list = []         # labels of the hypothesis that made the utterance's last phones final
         self._ahead: tuple = ()          # transcript phones expected after the hypothesis
         self.final: list[Interval] = []  # every final phone so far
         self.heard: list[str] = []       # transcript words completed, in order
@@ -278,43 +310,15 @@ class RecognizedPhones:
             self.heard += self.words[self._next_word:last + 1]
             self._next_word = last + 1
         self._utt_start = None
-        rest = self._unsettled([(s, e, lab) for s, e, lab, _ in phones])
+        rest = _after_final([(s, e, lab) for s, e, lab, _ in phones], self._settled, self._final_end)
         self._agreed, self._settled = [], []
         return self._finalize(rest)
-
-    def _unsettled(self, hypothesis) -> list:
-        """The phones of ``hypothesis`` (the open utterance's, from its start) after those already
-        final. A later hypothesis may move a final phone's end or its silences (the last one, at
-        the utterance's end, segments the whole utterance anew): clipped by time, such an overhang
-        came out a second time (``Z D Z D``). So while its speech phones begin with the final
-        ones', the rest starts after them; else every phone, clipped by time to the last final end."""
-        said = [lab for lab in self._settled if lab != SIL]
-        speech = [i for i, p in enumerate(hypothesis) if p[2] != SIL][:len(said)]
-        if said and [hypothesis[i][2] for i in speech] == said:
-            return hypothesis[speech[-1] + 1:]
-        return hypothesis
-
-    def _contiguous(self, phones, until: float | None = None) -> list:
-        """``phones`` from the last final end on: clipped to start there, gaps filled with SIL
-        (so is the time up to ``until``) or, shorter than a segment can be, by the next phone;
-        adjacent SILs merged."""
-        out, t = [], self._final_end
-        for s, e, lab in phones:
-            if e <= t + 1e-9:
-                continue
-            if s > t + _SHORTEST - 1e-9:
-                out.append((t, s, SIL))
-            out.append((t if s < t + _SHORTEST - 1e-9 else s, e, lab))
-            t = e
-        if until is not None and until > t + 1e-9:
-            out.append((t, until, SIL))
-        return _merge(out)
 
     def _finalize(self, phones, until: float | None = None) -> list[Interval]:
         """Make ``phones`` final. Without ``until`` a trailing silence is held back (it lasts until
         speech resumes, and two silences in a row would be one phone offline); with it, silence
         fills up to ``until`` and everything is final."""
-        out = self._contiguous(phones, until)
+        out = _contiguous(phones, self._final_end, until)
         while until is None and out and out[-1][2] == SIL:
             out.pop()
         new = [Interval(s, e, lab) for s, e, lab in out]
@@ -378,11 +382,10 @@ class RecognizedPhones:
         n = 0
         while n < len(agreed) - 1 and now - agreed[n][1] >= self.stable - 1e-9:
             n += 1
-        if n <= len(self._settled):
-            return []
-        new = self._unsettled([p for p, _ in agreed[:n]])
-        self._settled = [p[2] for p, _ in agreed[:n]]
-        return self._finalize(new)
+        new = self._finalize(_after_final([p for p, _ in agreed[:n]], self._settled, self._final_end))
+        if new:
+            self._settled = [p[2] for p, _ in agreed[:n]]
+        return new
 
     def _expected(self, hypothesis) -> tuple:
         """The transcript's next ``upcoming`` phones after ``hypothesis``; none after a silence
@@ -394,7 +397,8 @@ class RecognizedPhones:
     def _tail(self) -> tuple:
         """The provisional phones after the final ones, the last one ending at the time reached."""
         now = self.time
-        rest = self._contiguous(self._unsettled([p for p, _ in self._agreed]), now)
+        rest = _contiguous(_after_final([p for p, _ in self._agreed], self._settled, self._final_end),
+                           self._final_end, now)
         if rest:
             rest[-1] = (rest[-1][0], max(rest[-1][1], now), rest[-1][2])
         return tuple(Interval(s, e, lab) for s, e, lab in rest)
