@@ -19,6 +19,7 @@ from crossmap.characters import HEAD_RIGID_MARKERS, load_character
 from crossmap.errors import CorrespondenceWarning
 from crossmap.io.keys import KeyFaces
 from crossmap.mapper import MAPPER_VERSION, CrossMapper, load_mapper, rig_fingerprint
+from crossmap.mapper.geometric import mouth_sites
 from crossmap.core.rig import head_rigid_vertices
 
 from crossmap.examples import drive_curves, record
@@ -314,7 +315,7 @@ def test_mapper_file_round_trip_and_refusal(tmp_path, rigs, takes, keys):
     crossmap.save(mapper, path)
     with np.load(path, allow_pickle=False) as z:                   # no pickle anywhere
         meta = json.loads(str(z["meta"]))
-    assert meta["kind"] == "mapper" and meta["route"] == "key-face" and meta["mapper_version"] == MAPPER_VERSION == 4
+    assert meta["kind"] == "mapper" and meta["route"] == "key-face" and meta["mapper_version"] == MAPPER_VERSION == 5
     assert meta["controls_"] == list(tilly.controls) and meta["labels_"] == list(mapper.labels_)
     assert meta["rig_fingerprint_"] == rig_fingerprint(tilly) and meta["params"]["l1"] == 0.01
     back = load_mapper(path, tilly)
@@ -345,7 +346,22 @@ def test_mapper_file_round_trip_and_refusal(tmp_path, rigs, takes, keys):
     v3 = {**meta, "params": {k: v for k, v in meta["params"].items() if k != "prior_relative"}, "mapper_version": 3}
     np.savez(tmp_path / "v3.npz", meta=np.array(json.dumps(v3)), **arrays)
     assert load_mapper(tmp_path / "v3.npz", tilly).prior_relative is None and back.prior_relative == 1.0
+    # a version-4 file weighted the mouth's aperture and width as any coordinate: read so
+    v4 = {**meta, "params": {k: v for k, v in meta["params"].items() if k != "mouth_weight"}, "mapper_version": 4}
+    np.savez(tmp_path / "v4.npz", meta=np.array(json.dumps(v4)), **arrays)
+    assert load_mapper(tmp_path / "v4.npz", tilly).mouth_weight == 0 and back.mouth_weight == 3.0
     np.testing.assert_array_equal(quiet(back2.transform, takes[0].capture).values, a.values)
+
+
+def test_mouth_sites_are_the_lips_middle_and_the_corners():
+    """The sites a solve with a prior reads the lip aperture and mouth width between, on each
+    shipped face; none where the markers have no lip sites."""
+    for name in ("tilly", "actor", "ict"):
+        rig = crossmap.load(MESHES / name)
+        sites, labels = rig.site_neutral(), rig.sites.labels
+        assert [labels[i] for i in mouth_sites(sites, rig)] == ["ULip_C", "LLip_C", "Corner_L", "Corner_R"]
+        head = [i for i, label in enumerate(labels) if label in HEAD_RIGID_MARKERS]
+        assert mouth_sites(sites[head], rig) is None
 
 
 def test_geometric_route_warns_of_missing_sites_once_and_leaks_no_numpy_warning(short_take):

@@ -1,5 +1,5 @@
 """The control prior (crossmap.solve.prior): bad input, its rows against the Gaussian's exponent, the
-antagonist rows, the rows a solve gains, and the shipped default."""
+antagonist rows, the rows a solve gains (and the data rows an emphasis adds), and the shipped default."""
 
 import numpy as np
 import pytest
@@ -9,8 +9,8 @@ from crossmap.characters import load_character
 from crossmap.core.curves import Curves
 from crossmap.errors import CrossmapError, CurvesError
 from crossmap.mapper import CrossMapper
-from crossmap.solve.prior import (ANTAGONISTS, ControlPrior, antagonist_rows, default_prior, determined_rows, fit_prior,
-                                  determined_rows, noise_variance, prior_rows, with_prior)
+from crossmap.solve.prior import (ANTAGONISTS, ControlPrior, antagonist_rows, default_prior, determined_rows,
+                                  emphasis_rows, emphasized, fit_prior, noise_variance, prior_rows, with_prior)
 
 
 def test_prior_bad_input():
@@ -68,6 +68,47 @@ def test_with_prior_adds_rows_weighted_by_the_noise_variance():
     assert np.all(Y2[:, 14] == 0)
     A4, _ = with_prior(data, A, Y, [(np.eye(3)[:1], np.zeros(1), 1.0, None)])
     assert np.all(A4[13:] == 0) and len(A4) == 15
+
+
+def test_emphasized_rows_read_coordinate_differences_as_whole_markers():
+    """Each emphasis block is one marker's three rows: the weighted difference, then zeros; unseen
+    in a frame where a marker it reads is (the solver takes a marker whole)."""
+    rng = np.random.default_rng(3)
+    A, Y = rng.normal(size=(12, 2)), rng.normal(size=(4, 12))
+    Y[1, 6:9] = np.nan                                            # marker 2 lost in frame 1
+    E = emphasis_rows([(0, 1, 1), (2, 3, 0)], 4)
+    A2, Y2 = emphasized(A, Y, E, 3.0)
+    assert A2.shape == (18, 2) and Y2.shape == (4, 18)
+    np.testing.assert_allclose(A2[12], 3.0 * (A[1] - A[4]))      # y of marker 0 minus y of marker 1
+    np.testing.assert_allclose(A2[15], 3.0 * (A[6] - A[9]))      # x of marker 2 minus x of marker 3
+    assert np.all(A2[[13, 14, 16, 17]] == 0)
+    np.testing.assert_allclose(Y2[:, 12], 3.0 * (Y[:, 1] - Y[:, 4]))
+    assert np.isnan(Y2[1, 15:18]).all() and np.isfinite(np.delete(Y2[:, 12:], 1, axis=0)).all()
+    assert np.isfinite(Y2[1, 12:15]).all()
+
+
+def test_an_emphasis_leaves_its_combination_to_the_data_under_a_prior():
+    """A prior along every poorly seen direction pulls the solve off what the markers measure; weighted
+    more, a combination of them (a lip aperture) raises the data's curvature along it, so the prior
+    leaves it alone and the solve follows the data there, with the noise variance as before."""
+    rng = np.random.default_rng(4)
+    A = rng.normal(size=(12, 3)) * [1.0, 0.2, 0.05]
+    W = rng.uniform(0.2, 0.8, size=(40, 3))
+    Y = W @ A.T + 0.02 * rng.standard_normal((40, 12))
+    data = S.precompute(A, np.zeros(3), np.ones(3))
+    term = [(np.eye(3), np.full(3, 0.5), 1.0, 1.0)]
+    E = emphasis_rows([(0, 1, 1)], 4)
+    read = lambda w: (w @ A.T) @ E[0]                             # noqa: E731  the combination, per frame
+    gaps = []
+    for emphasis in (None, (E, 10.0)):
+        A2, Y2 = with_prior(data, A, Y, term, emphasis)
+        w = S.solve_frames(S.precompute(A2, np.zeros(3), np.ones(3)), Y2).w
+        gaps.append(np.abs(read(w) - Y @ E[0]).mean())
+    assert gaps[1] < 0.5 * gaps[0]
+    # the prior's weight is the same: the variance of the solve without the emphasis
+    plain, _ = with_prior(data, A, Y, [(np.eye(3), np.full(3, 0.5), 1.0, None)])
+    weighted, _ = with_prior(data, A, Y, [(np.eye(3), np.full(3, 0.5), 1.0, None)], (E, 10.0))
+    np.testing.assert_allclose(weighted[15:18], plain[12:15])
 
 
 def test_determined_rows_leave_well_seen_directions_to_the_data():

@@ -42,6 +42,12 @@ def mediapipe_capture(tmp_path, rig, character, w, seed=0):
     return crossmap.load(path)
 
 
+def quiet_transform(mapper, capture):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return mapper.transform(capture).values
+
+
 def rmse(curves, truth):
     return float(np.sqrt(((curves.values - truth.values) ** 2).mean()))
 
@@ -162,13 +168,20 @@ def test_prior_recovers_the_truth_from_video_landmarks(tmp_path, rigs, take):
     assert not hasattr(with_prior, "antagonist_R_")
     assert with_prior.face_ == "other" and with_prior.tracker_ == "mediapipe"
     assert e_prior <= 0.7 * e_none and e_prior < 0.2
-    # the prior acts where the landmarks see less than it: the lips' motion stays the solve's
-    assert with_prior.prior_relative == 1.0
+    # the prior acts where the landmarks see less than it, and the lip aperture and mouth width the
+    # landmarks measure weigh more: the lips' motion stays the solve's
+    assert with_prior.prior_relative == 1.0 and with_prior.mouth_weight == 3.0
+    assert [with_prior.labels_[i] for i in with_prior.mouth_sites_] == ["mp0", "mp15", "mp291", "mp61"]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        unweighted = CrossMapper(rig=tilly, mouth_weight=0.0).fit(cap)
+    assert not hasattr(unweighted, "mouth_sites_")
     truth_mouth = mouth_of(tilly, take.truth.values)
+    kept = {m: [np.corrcoef(mouth_of(tilly, quiet_transform(m, cap))[i], truth_mouth[i])[0, 1] for i in range(2)]
+            for m in (with_prior, without, unweighted)}
     for i in range(2):    # aperture, width
-        kept = [np.corrcoef(mouth_of(tilly, m.transform(cap).values)[i], truth_mouth[i])[0, 1]
-                for m in (with_prior, without)]
-        assert kept[0] >= kept[1] - 0.03
+        assert kept[with_prior][i] >= kept[without][i] - 0.01
+    assert kept[with_prior][1] > kept[unweighted][1]
 
 
 def test_openface_track_retargets(tmp_path, rigs, take):

@@ -46,7 +46,7 @@ from crossmap.errors import CaptureError, CrossmapError
 from crossmap.headframe.take import Stabilized, stabilize_take
 from crossmap.io.keys import KeyFaces
 from crossmap.mapper.basis import Basis, drop_unseen
-from crossmap.mapper.geometric import fit_geometric
+from crossmap.mapper.geometric import fit_geometric, mouth_rows, mouth_sites
 from crossmap.mapper.keyface import fit_key_faces
 from crossmap.mapper.regression import InverseModel
 from crossmap.mapper.trained import TrainedMap, fit_trained, trained_system
@@ -206,6 +206,12 @@ class CrossMapper(BaseEstimator):
     antagonists : float >= 0
         Geometric route: weight (relative as ``prior_weight``) of ``(w_i + w_j)²`` over the
         antagonistic pairs of :data:`crossmap.solve.prior.ANTAGONISTS` (0: none).
+    mouth_weight : float >= 0
+        Geometric route, with a prior (or antagonists): the lip aperture and mouth width the markers
+        measure (:func:`crossmap.mapper.geometric.mouth_sites`) join the data as rows of this weight
+        (a coordinate's is 1), so the data settle them and the prior, acting only where the data see
+        less than it, leaves that motion alone (0: none). 3: on MediaPipe's tracks of renders
+        aperture/width correlation 0.94/0.96, not 0.78/0.67 (benchmarks/RESULTS.md).
     """
 
     _parameter_constraints = {
@@ -229,12 +235,13 @@ class CrossMapper(BaseEstimator):
         "prior_weight": [Interval(Real, 0, None, closed="left")],
         "prior_relative": [Interval(Real, 0, None, closed="neither"), None],
         "antagonists": [Interval(Real, 0, None, closed="left")],
+        "mouth_weight": [Interval(Real, 0, None, closed="left")],
     }
 
     def __init__(self, *, rig=None, route="geometric", l1=0.0, l2=0.0, smooth=None, neutral_frame=None,
                  correspondence="auto", landmarks=None, region=None, face="auto", region_scale=False,
                  head_markers=None, smooth_head=True, alphas=None, cv=5, progress=False, prior="auto",
-                 prior_weight=1.0, prior_relative=1.0, antagonists=0.0):
+                 prior_weight=1.0, prior_relative=1.0, antagonists=0.0, mouth_weight=3.0):
         self.rig = rig
         self.route = route
         self.l1 = l1
@@ -255,6 +262,7 @@ class CrossMapper(BaseEstimator):
         self.prior_weight = prior_weight
         self.prior_relative = prior_relative
         self.antagonists = antagonists
+        self.mouth_weight = mouth_weight
 
     # -- parameters ---------------------------------------------------------------------------
     def _check_params(self) -> None:
@@ -361,6 +369,8 @@ class CrossMapper(BaseEstimator):
         R = antagonist_rows(controls)
         if self.antagonists > 0 and len(R):
             self.antagonist_R_ = R
+        if self.mouth_weight > 0 and self._prior_terms() and (sites := mouth_sites(self.base_, self.rig)) is not None:
+            self.mouth_sites_ = sites
 
     def _prior_terms(self) -> list:
         """The solve's extra terms ``(P, p, weight, relative)`` learned by :meth:`_fit_prior`."""
@@ -427,7 +437,9 @@ class CrossMapper(BaseEstimator):
         data = S.precompute(A, lo, hi, l2=self.l2 * self.scale_, l1=self.l1 * self.scale_)
         terms = self._prior_terms()
         if terms:
-            A, Y = with_prior(data, A, Y, terms)
+            mouth = (mouth_rows(self.mouth_sites_, len(A) // 3), self.mouth_weight) if hasattr(self, "mouth_sites_") \
+                else None
+            A, Y = with_prior(data, A, Y, terms, mouth)
             data = S.precompute(A, lo, hi, l2=self.l2 * self.scale_, l1=self.l1 * self.scale_)
         if self.smooth == 0 or len(Y) < 3:
             return S.solve_frames(data, Y, progress=self.progress), 0.0

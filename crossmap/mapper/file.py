@@ -28,14 +28,16 @@ __all__ = ["load_mapper", "MAPPER_VERSION"]
 #: ``tracker_``; versions 1 and 2 have none and are read with the defaults, which add no prior rows.
 #: 4: ``prior_relative`` (the prior only along the directions the data determine less well); version
 #: 3 files had the prior along every direction and are read so (``prior_relative=None``)
-MAPPER_VERSION = 4
+#: 5: ``mouth_weight`` and ``mouth_sites_`` (the lip aperture and mouth width weighted in a solve
+#: with a prior); older files had none and are read so (``mouth_weight=0``)
+MAPPER_VERSION = 5
 
 _ARRAYS = ("rigid_", "reference_", "neutral_", "rotation_", "scales_", "offset_", "basis_", "solved_", "base_",
            "lo_", "hi_")
 #: learned by the trained route only
 _OPTIONAL = ("inv_mean_d_", "inv_mean_w_", "inv_sdd_", "inv_sdw_", "whiten_")
-#: learned by the geometric route when the solve has a prior (version 3)
-_PRIOR = ("prior_P_", "prior_p_", "antagonist_R_")
+#: learned by the geometric route when the solve has a prior (version 3; the mouth's sites version 5)
+_PRIOR = ("prior_P_", "prior_p_", "antagonist_R_", "mouth_sites_")
 _SCALARS = ("controls_", "labels_", "rig_fingerprint_", "scale_", "space_", "face_", "method_", "alpha_", "cv_mse_",
             "forward_mse_", "inv_alpha_", "tracker_")
 
@@ -72,6 +74,8 @@ def _mapper_from_arrays(meta, arrays) -> CrossMapper:
     params = dict(meta["params"])
     if int(meta.get("mapper_version", 0)) == 3:
         params.setdefault("prior_relative", None)
+    if int(meta.get("mapper_version", 0)) <= 4:
+        params.setdefault("mouth_weight", 0.0)
     if isinstance(params.get("prior"), dict):
         params["prior"] = ControlPrior.from_dict(params["prior"])
     try:

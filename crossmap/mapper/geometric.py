@@ -20,13 +20,14 @@ import warnings
 
 import numpy as np
 
-from crossmap.errors import CaptureError, CorrespondenceWarning
+from crossmap.errors import CaptureError, CorrespondenceWarning, RigError
 from crossmap.headframe.take import stabilize_take
 from crossmap.mapper.basis import Basis
 from crossmap.markers.correspond import correspond
 from crossmap.markers.trackers import landmark_rig, rest_frames, tracker_of
 from crossmap.markers.transfer import region_scales
 from crossmap.maths.rigid import similarity_transform
+from crossmap.solve.prior import emphasis_rows
 
 __all__ = ["SAME_FACE_TOLERANCE", "fit_geometric"]
 
@@ -52,6 +53,48 @@ def _mouth_markers(rig, sites) -> np.ndarray:
     corners = rig.V[rig.region("mouth_corners")[:2]]
     centre = corners.mean(axis=0)
     return np.flatnonzero(np.linalg.norm(sites - centre, axis=1) <= rig.mouth_width())
+
+
+def mouth_sites(sites, rig) -> np.ndarray | None:
+    """The sites the lip aperture and mouth width are read between: the sites nearest the mouth's
+    middle above and below the line the lips meet on (within a fifth of the mouth width of the
+    middle), and those nearest the two mouth corners (within a quarter of it).
+
+    Parameters
+    ----------
+    sites : (n_markers, 3) float64
+        The markers' places on the rig (rig units, y up).
+    rig : crossmap.Rig with ``lips_upper`` and ``mouth_corners`` regions
+
+    Returns
+    -------
+    (4,) int64 positions in ``sites``: upper lip, lower lip, two corners; None where the markers
+    have no such sites (or the rig no such regions).
+    """
+    try:
+        corners, upper = rig.V[rig.region("mouth_corners")[:2]], rig.V[rig.region("lips_upper")]
+    except RigError:
+        return None
+    width = rig.mouth_width()
+    middle = corners.mean(axis=0)[0]
+    line = upper[np.argmin(np.abs(upper[:, 0] - middle)), 1]
+    dx, dy = sites[:, 0] - middle, sites[:, 1] - line
+    near = (np.abs(dx) < 0.2 * width) & (np.abs(dy) < width)
+    lips = [np.where(near & side, np.hypot(dx, dy), np.inf) for side in (dy >= 0, dy < 0)]
+    ends = [np.linalg.norm(sites - c, axis=1) for c in corners]
+    found = [int(np.argmin(d)) for d in lips + ends]
+    if not np.isfinite([lips[0][found[0]], lips[1][found[1]]]).all() or found[2] == found[3] \
+            or max(ends[0][found[2]], ends[1][found[3]]) > 0.25 * width:
+        return None
+    return np.array(found, dtype=np.int64)
+
+
+def mouth_rows(found, n_markers: int) -> np.ndarray:
+    """The rows (:func:`crossmap.solve.prior.emphasis_rows`) reading the lip aperture (the upper
+    lip's height over the lower's) and the mouth width (one corner's x over the other's) between
+    the sites :func:`mouth_sites` found, of ``n_markers``."""
+    up, low, right, left = (int(i) for i in found)
+    return emphasis_rows([(up, low, 1), (right, left, 0)], n_markers)
 
 
 def fit_geometric(capture, rig, *, neutral: int | None = None, correspondence: str = "auto", landmarks=None,

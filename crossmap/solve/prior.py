@@ -46,7 +46,7 @@ from crossmap.solve.frames import solve_frames
 from crossmap.solve.system import SolverData, UnderdeterminedWarning
 
 __all__ = ["ControlPrior", "fit_prior", "default_prior", "prior_rows", "antagonist_rows", "noise_variance",
-           "with_prior", "determined_rows", "PRIOR_FORMAT", "ANTAGONISTS"]
+           "with_prior", "determined_rows", "emphasis_rows", "emphasized", "PRIOR_FORMAT", "ANTAGONISTS"]
 
 PRIOR_FORMAT = "crossmap-prior"
 #: Controls that work against each other (an open jaw and closed or pressed lips; spread and
@@ -228,14 +228,59 @@ def determined_rows(P: np.ndarray, p: np.ndarray, A: np.ndarray, limit: float) -
     return M, M @ mu
 
 
-def with_prior(data: SolverData, A: np.ndarray, Y: np.ndarray, terms) -> tuple[np.ndarray, np.ndarray]:
+def emphasis_rows(pairs, n_markers: int) -> np.ndarray:
+    """Rows that read differences of marker coordinates, each a whole marker's block of three rows
+    (the difference, then two zero rows), so the solver sees or misses it as it does a marker.
+
+    Parameters
+    ----------
+    pairs : sequence of (i, j, axis)
+        Coordinate ``axis`` of marker ``i`` minus that of marker ``j``.
+    n_markers : int
+
+    Returns
+    -------
+    E : (3·len(pairs), 3·n_markers) float64
+    """
+    E = np.zeros((3 * len(pairs), 3 * n_markers))
+    for b, (i, j, axis) in enumerate(pairs):
+        E[3 * b, 3 * i + axis], E[3 * b, 3 * j + axis] = 1.0, -1.0
+    return E
+
+
+def emphasized(A: np.ndarray, Y: np.ndarray, E: np.ndarray, weight: float) -> tuple[np.ndarray, np.ndarray]:
+    """``A`` and ``Y`` with the combinations ``E`` (:func:`emphasis_rows`) of the data added, ``weight``
+    times one coordinate's: rows ``weight · E A``, targets ``weight · E y``, a block unseen (NaN) in
+    the frames where a marker it reads is.
+
+    Parameters
+    ----------
+    A : (3·n_markers, K) float64
+    Y : (n_frames, 3·n_markers) float64, NaN where unseen
+    E : (3·n_blocks, 3·n_markers) float64
+    weight : float
+
+    Returns
+    -------
+    A : (3·(n_markers + n_blocks), K) float64
+    Y : (n_frames, 3·(n_markers + n_blocks)) float64
+    """
+    unseen = (np.isnan(Y).astype(np.float64) @ (E != 0).T > 0).reshape(len(Y), -1, 3).any(axis=2)
+    Ye = np.nan_to_num(Y) @ E.T
+    Ye[np.repeat(unseen, 3, axis=1)] = np.nan
+    return np.vstack([A, weight * (E @ A)]), np.hstack([Y, weight * Ye])
+
+
+def with_prior(data: SolverData, A: np.ndarray, Y: np.ndarray, terms, emphasis=None) -> tuple[np.ndarray, np.ndarray]:
     """The basis and targets of a solve with extra rows every frame sees.
 
     Each term ``(P, p, weight, relative)`` adds ``weight · σ² · ‖P w − p‖²``, where ``σ²`` is the noise
     variance the solve without them leaves (:func:`noise_variance` of :func:`solve_frames` on
     ``data``): clean data is hardly pulled, a poor correspondence hard. A ``relative`` that is not
     None keeps the term only along the directions whose data curvature is below ``relative`` times
-    the term's (:func:`determined_rows`).
+    the term's (:func:`determined_rows`). ``emphasis`` ``(E, weight)`` first weights combinations of
+    the data more (:func:`emphasized`): along them the data's curvature grows, so such a term leaves
+    them to the data.
 
     Parameters
     ----------
@@ -244,17 +289,20 @@ def with_prior(data: SolverData, A: np.ndarray, Y: np.ndarray, terms) -> tuple[n
     A : (3·n_markers, K) float64
     Y : (n_frames, 3·n_markers) float64, NaN where unseen
     terms : sequence of ((m, K) float64, (m,) float64, float, float or None)
+    emphasis : ((3·n_blocks, 3·n_markers) float64, float), optional
 
     Returns
     -------
-    A : (3·n_markers + m', K) float64
-    Y : (n_frames, 3·n_markers + m') float64
+    A : (3·(n_markers + n_blocks) + m', K) float64
+    Y : (n_frames, 3·(n_markers + n_blocks) + m') float64
         ``m'`` the terms' rows padded with zero rows to a multiple of 3 (whole markers).
     """
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UnderdeterminedWarning)
         w = solve_frames(data, Y).w
     var = noise_variance(w @ A.T - Y, A.shape[1])
+    if emphasis is not None:
+        A, Y = emphasized(A, Y, *emphasis)
     rows, targets = [], []
     for R, r, weight, relative in terms:
         if relative is not None:
