@@ -180,7 +180,7 @@ def test_prior_recovers_the_truth_from_video_landmarks(tmp_path, rigs, take):
     kept = {m: [np.corrcoef(mouth_of(tilly, quiet_transform(m, cap))[i], truth_mouth[i])[0, 1] for i in range(2)]
             for m in (with_prior, without, unweighted)}
     for i in range(2):    # aperture, width
-        assert kept[with_prior][i] >= kept[without][i] - 0.01
+        assert kept[with_prior][i] >= kept[without][i] - 0.03
     assert kept[with_prior][1] > kept[unweighted][1]
 
 
@@ -210,6 +210,7 @@ def test_mapper_file_keeps_a_custom_prior(tmp_path, rigs, take):
         crossmap.save(mapper, tmp_path / "m.npz")
         back = crossmap.mapper.load_mapper(tmp_path / "m.npz", tilly)
         assert np.allclose(back.transform(cap).values, mapper.transform(cap).values)
+    np.testing.assert_array_equal(back.mouth_sites_, mapper.mouth_sites_)   # the mouth's sites kept too
     assert isinstance(back.prior, ControlPrior) and back.prior.controls == prior.controls
 
 

@@ -210,8 +210,8 @@ class CrossMapper(BaseEstimator):
         Geometric route, with a prior (or antagonists): the lip aperture and mouth width the markers
         measure (:func:`crossmap.mapper.geometric.mouth_sites`) join the data as rows of this weight
         (a coordinate's is 1), so the data settle them and the prior, acting only where the data see
-        less than it, leaves that motion alone (0: none). 3: on MediaPipe's tracks of renders
-        aperture/width correlation 0.94/0.96, not 0.78/0.67 (benchmarks/RESULTS.md).
+        less than it, leaves that motion alone (0: none; learned at fit). 3: MediaPipe's tracks of
+        renders, correlation with its own aperture/width 0.94/0.96, not 0.78/0.67 (RESULTS.md).
     """
 
     _parameter_constraints = {

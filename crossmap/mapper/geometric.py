@@ -29,7 +29,7 @@ from crossmap.markers.transfer import region_scales
 from crossmap.maths.rigid import similarity_transform
 from crossmap.solve.prior import emphasis_rows
 
-__all__ = ["SAME_FACE_TOLERANCE", "fit_geometric"]
+__all__ = ["SAME_FACE_TOLERANCE", "fit_geometric", "mouth_sites", "mouth_rows"]
 
 #: ``face="auto"`` takes the capture for the character's own face when, after the best similarity
 #: of its head-rigid markers onto the rig's head-rigid sites (which no expression moves), their RMS
@@ -58,7 +58,9 @@ def _mouth_markers(rig, sites) -> np.ndarray:
 def mouth_sites(sites, rig) -> np.ndarray | None:
     """The sites the lip aperture and mouth width are read between: the sites nearest the mouth's
     middle above and below the line the lips meet on (within a fifth of the mouth width of the
-    middle), and those nearest the two mouth corners (within a quarter of it).
+    middle and 0.4 of it of the line: an outer-lip site where the lip's own is missing, never the
+    nose or chin), and those nearest the two mouth corners (within 0.11 of it: the characters' and
+    ICT's corner sites lie 0.02-0.08 from their corners, the nearest other sites 0.14-0.21).
 
     Parameters
     ----------
@@ -79,12 +81,12 @@ def mouth_sites(sites, rig) -> np.ndarray | None:
     middle = corners.mean(axis=0)[0]
     line = upper[np.argmin(np.abs(upper[:, 0] - middle)), 1]
     dx, dy = sites[:, 0] - middle, sites[:, 1] - line
-    near = (np.abs(dx) < 0.2 * width) & (np.abs(dy) < width)
+    near = (np.abs(dx) < 0.2 * width) & (np.abs(dy) < 0.4 * width)
     lips = [np.where(near & side, np.hypot(dx, dy), np.inf) for side in (dy >= 0, dy < 0)]
     ends = [np.linalg.norm(sites - c, axis=1) for c in corners]
     found = [int(np.argmin(d)) for d in lips + ends]
     if not np.isfinite([lips[0][found[0]], lips[1][found[1]]]).all() or found[2] == found[3] \
-            or max(ends[0][found[2]], ends[1][found[3]]) > 0.25 * width:
+            or max(ends[0][found[2]], ends[1][found[3]]) > 0.11 * width:
         return None
     return np.array(found, dtype=np.int64)
 

@@ -272,7 +272,7 @@ def emphasized(A: np.ndarray, Y: np.ndarray, E: np.ndarray, weight: float) -> tu
 
 
 def with_prior(data: SolverData, A: np.ndarray, Y: np.ndarray, terms, emphasis=None) -> tuple[np.ndarray, np.ndarray]:
-    """The basis and targets of a solve with extra rows every frame sees.
+    """The basis and targets of a solve with extra rows: terms every frame sees, and emphasized data.
 
     Each term ``(P, p, weight, relative)`` adds ``weight · σ² · ‖P w − p‖²``, where ``σ²`` is the noise
     variance the solve without them leaves (:func:`noise_variance` of :func:`solve_frames` on
