@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from crossmap.errors import FileAccessError
-from dam.phones.alignment import Alignment, read_textgrid, snap_boundaries, write_textgrid
+from dam.phones.alignment import Alignment, read_textgrid, snap_boundaries, without_short_pauses, write_textgrid
 from dam.errors import DamError, FormatError
 
 from fixtures import SHARED
@@ -72,6 +72,20 @@ def _reference_alignment(path):
     words = [w for w in ref["w"] if not w["t"].startswith("<")]
     phones = [(p["b"], p["b"] + p["d"], p["t"]) for w in ref["w"] for p in w["w"]]
     return Alignment(phones, [(w["b"], w["b"] + w["d"], w["t"]) for w in words])
+
+
+def test_short_pauses_between_speech_go_to_their_neighbours():
+    """A pause between two speech phones shorter than the bar is split between them at its middle;
+    the first and last phones, pauses beside pauses and longer ones stay; words are untouched."""
+    a = Alignment([(0, 0.05, "SIL"), (0.05, 0.3, "AA"), (0.3, 0.36, "SIL"), (0.36, 0.5, "M"), (0.5, 0.8, "SIL"),
+                   (0.8, 0.9, "B"), (0.9, 0.95, "SIL"), (0.95, 1.0, "SIL"), (1.0, 1.1, "IY"), (1.1, 1.15, "SIL")],
+                  [(0.05, 0.5, "am"), (0.8, 1.1, "be")])
+    b = without_short_pauses(a, 0.1)
+    assert [(round(p.start, 3), round(p.end, 3), p.label) for p in b.phones] == [
+        (0, 0.05, "SIL"), (0.05, 0.33, "AA"), (0.33, 0.5, "M"), (0.5, 0.8, "SIL"), (0.8, 0.9, "B"),
+        (0.9, 0.95, "SIL"), (0.95, 1.0, "SIL"), (1.0, 1.1, "IY"), (1.1, 1.15, "SIL")]
+    assert b.words == a.words and b.end == a.end
+    assert without_short_pauses(a, 0.05) is a and without_short_pauses(a, 0.0) is a     # nothing that short
 
 
 def test_snap_boundaries_makes_shared_boundaries_one_number():

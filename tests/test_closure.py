@@ -8,7 +8,7 @@ from crossmap.core.curves import Curves
 from dam.errors import DamError
 from dam.model.closure import close_lips, closure_keys
 from dam.model.stack import stack_takes
-from dam.phones.alignment import Alignment
+from dam.phones.alignment import Alignment, without_short_pauses
 
 from fixtures import LIVE_LABELS, lip_model, random_alignment
 
@@ -164,8 +164,9 @@ def test_streaming_closes_the_lips_as_offline_synthesis_does():
     # at a bounded lookahead, with phones expected ahead: every frame with the key lies in a B's
     # hold window, and each window is closed whole or not at all, though it leaves in parts
     t = np.arange(len(offline)) / m.fps
-    windows = [(p.start + p.duration / 2 - h, p.start + p.duration / 2 + h)
-               for p in a.phones if p.label == "B" for h in [max(p.duration, 0.12) / 2]]
+    windows = [(p.start + p.duration / 2 - h, p.start + p.duration / 2 + h)       # as synthesized: short pauses given away
+               for p in without_short_pauses(a, m.settings["short_pause"]).phones if p.label == "B"
+               for h in [max(p.duration, 0.12) / 2]]
     for upcoming in (0, 3):
         idx, values, _ = play(m, a, lookahead=0.15, step=0.01, upcoming=upcoming)
         keyed = np.all(values == key, axis=1)

@@ -147,14 +147,15 @@ def test_files_written_before_these_settings_read_as_one_width_in_local_time(tmp
     with np.load(tmp_path / "m.npz") as z:
         arrays = {k: z[k] for k in z.files}
     meta = json.loads(str(arrays["meta"]))
-    for key in ("timebase", "asymmetric"):
+    for key in ("timebase", "asymmetric", "short_pause"):
         meta["settings"].pop(key)
         meta["params"].pop(key)
     arrays["meta"] = np.array(json.dumps(meta))
     np.savez(tmp_path / "old.npz", **arrays)
     old = load_model(tmp_path / "old.npz")
     assert old.model_.settings["timebase"] == 0.0 and old.model_.settings["asymmetric"] is False
-    assert old.timebase == 0.0 and old.asymmetric is False        # the estimator says what it holds
+    assert old.model_.settings["short_pause"] == 0.0                # its pauses were phones, however short
+    assert old.timebase == 0.0 and old.asymmetric is False and old.short_pause == 0.0  # the estimator says so
     assert old.model_.widths_after is None
 
 

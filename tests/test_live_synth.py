@@ -8,7 +8,7 @@ import pytest
 from dam.errors import DamError
 from dam.live.phones import PhoneUpdate, ScriptedPhones
 from dam.live.synth import StreamingSynth
-from dam.phones.alignment import Alignment
+from dam.phones.alignment import Alignment, without_short_pauses
 from dam.synthesis.synth import synthesize
 
 from fixtures import LIVE_LABELS, lip_model, random_alignment
@@ -71,7 +71,8 @@ def test_a_transcript_tells_the_next_phones_but_not_the_pauses():
 @pytest.mark.parametrize("n_modes", [None, [1, 2, 3] * 13 + [2]])
 def test_unbounded_lookahead_is_offline_synthesis(n_modes):
     m = lip_model(1, n_modes=n_modes)
-    a = random_alignment(LIVE_LABELS, np.random.default_rng(2))
+    a = random_alignment(LIVE_LABELS * 2, np.random.default_rng(2))
+    assert len(without_short_pauses(a, m.settings["short_pause"])) < len(a)      # short pauses given away too
     idx, values, _ = play(m, a, lookahead=1e9, step=0.013)
     offline = synthesize(m, a).values
     assert (idx == np.arange(len(offline))).all()     # every frame once, in order

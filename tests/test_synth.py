@@ -105,3 +105,29 @@ def test_modes_come_from_the_search_unless_given():
     assert not np.allclose(searched.values, synthesize(m, a, modes=[0] * 7).values)   # ... and they matter
     with pytest.raises(DamError, match="one of its modes"):
         synthesize(m, a, modes=[0, 3, 0, 0, 0, 0, 0])
+
+
+def test_a_dam_gives_short_pauses_to_their_neighbours_in_training_and_synthesis():
+    """``short_pause``: a pause between words shorter than it is no pause of the mouth, for the
+    trained model as for synthesis; 0 keeps every pause a phone (as files before it)."""
+    from dam import DAM
+    from dam.phones.alignment import without_short_pauses
+
+    from fixtures import known_dam
+
+    curves, aligns, *_ = known_dam(np.random.default_rng(3), n_takes=4)
+    # a short pause between two speech phones of each take (its neighbours' time split)
+    split = [Alignment([(p.start, p.end, p.label) for p in a.phones[:3]]
+                       + [(a.phones[3].start, a.phones[3].start + 0.04, "SIL"), (a.phones[3].start + 0.04,
+                                                                                 a.phones[3].end, a.phones[3].label)]
+                       + [(p.start, p.end, p.label) for p in a.phones[4:]]) for a in aligns]
+    kw = dict(max_iter=3, shrink_level=0.0, shrink_shape=0.0, sigma_prior=0.0)
+    folded = DAM(**kw).fit(split, curves)
+    np.testing.assert_allclose(folded.model_.coef, DAM(**kw).fit([without_short_pauses(a, 0.1) for a in split],
+                                                                 curves).model_.coef)
+    np.testing.assert_allclose(synthesize(folded.model_, split[0]).values,
+                               synthesize(folded.model_, without_short_pauses(split[0], 0.1)).values)
+    kept = DAM(short_pause=0.0, **kw).fit(split, curves)
+    assert not np.allclose(kept.model_.coef, folded.model_.coef)
+    with pytest.raises(DamError, match="short_pause"):
+        DAM(short_pause=-1).fit(split, curves)

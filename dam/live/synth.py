@@ -126,6 +126,7 @@ class StreamingSynth:
         self._unseen: dict[str, str] = {}
         self._durations: list[float] = []   # of the last final speech phones
         self._closed: dict = {}             # bilabial start -> whether its hold window was closed
+        self._resume = None                 # (start, end, middle) of a short pause given away: the next phone starts at middle
 
     @property
     def _typical(self) -> float:
@@ -171,23 +172,52 @@ class StreamingSynth:
         """Take a :class:`~dam.live.phones.PhoneUpdate`; returns the frames it lets out (maybe none)."""
         if update.time < self._time - 1e-9:
             raise DamError(f"phone updates must move forward in time: {update.time:.3f}s after {self._time:.3f}s")
-        end = self._phones[-1].end if self._phones else 0.0
+        end = self._resume[1] if self._resume is not None else self._phones[-1].end if self._phones else 0.0
         for p in update.final:
             if abs(p.start - end) > 1e-6:
                 raise DamError(f"final phone {p.label} starts at {p.start:.3f}s, not where the last one ended "
                                f"({end:.3f}s)")
             end = p.end
         self._time = update.time
-        self._phones += list(update.final)
+        n_before = len(self._phones)
+        for p in update.final:
+            self._append(p)
         self._durations += [p.end - p.start for p in update.final if p.label != SIL]
         del self._durations[:-TYPICAL_OF]
         self._tail = tuple(update.provisional)
         self._upcoming = tuple(update.upcoming)
-        return self._emit(len(update.final), self._due(), self._time)
+        return self._emit(len(self._phones) - n_before, self._due(), self._time)
+
+    def _append(self, p) -> None:
+        """A final phone into the window. A pause after a speech phone shorter than the model's
+        ``short_pause`` goes to its neighbours, as offline (:func:`dam.phones.alignment.without_short_pauses`):
+        the phone before it ends at its middle at once, the next one will start there (frames
+        already sent saw the pause, the rest do not); a stream that ends in it keeps it."""
+        ph = self._phones
+        if self._resume is not None and p.label == SIL:  # a pause after the pause: it stays one
+            self._keep_pause()
+        elif self._resume is not None:                   # the phone after a pause given away
+            p = Interval(self._resume[2], p.end, p.label)
+            self._resume = None
+        if p.label == SIL and ph and ph[-1].label != SIL and p.duration < self.model.settings.get("short_pause", 0.0):
+            middle = 0.5 * (p.start + p.end)
+            ph[-1] = Interval(ph[-1].start, middle, ph[-1].label)
+            self._resume = (p.start, p.end, middle)
+            return
+        ph.append(p)
+
+    def _keep_pause(self) -> None:
+        """The pause given away is a phone again (no speech phone came after it)."""
+        start, end, _ = self._resume
+        self._phones[-1] = Interval(self._phones[-1].start, start, self._phones[-1].label)
+        self._phones.append(Interval(start, end, SIL))
+        self._resume = None
 
     def finish(self, end: float | None = None) -> Frames:
         """All frames left, through ``end`` (default: the last phone's end), the phones all final."""
         self._tail = self._upcoming = ()
+        if self._resume is not None:                     # the stream ended in the pause: it stays one
+            self._keep_pause()
         last = self._phones[-1].end if self._phones else self._time
         end = last if end is None else end
         return self._emit(0, int(np.floor(end * self.fps + 1e-9)), max(self._time, end))
@@ -197,11 +227,18 @@ class StreamingSynth:
         due = int(np.floor((self._time - self.lookahead) * self.fps + 1e-9))
         if not self._future_reaches and self._phones:
             # frames before the last final phone (which sees its next neighbour) and before the
-            # provisional phones' reach depend on final phones only
+            # provisional phones' reach depend on final phones only; a pause after speech that may
+            # still end short (or that did, with the stream not over) lengthens the phone before
+            # it, whose reach then counts as provisional
             settled = self._phones[-1].start
-            idx, s, d, lo, _ = self._extents(self._phones + list(self._tail))
-            if self._tail:
-                settled = min(settled, float(lo[len(self._phones):].min()))
+            idx, s, d, lo, _ = self._extents(self._phones + self._provisional)
+            short = self.model.settings.get("short_pause", 0.0)
+            pausing = (self._resume is not None and not self._tail) or (
+                self._tail and self._tail[0].label == SIL and self._phones[-1].label != SIL
+                and self._tail[0].duration < short)
+            first = len(self._phones) - 1 if pausing else len(self._phones)
+            if first < len(lo):
+                settled = min(settled, float(lo[first:].min()))
             if self.model.closure is not None:
                 # a hold window is judged whole: none may start leaving before its end is settled
                 _, t_lo, t_hi = hold_windows(s, d, idx, self.model.closure[0], self.model.closure[2])
@@ -212,10 +249,18 @@ class StreamingSynth:
                 due = max(due, int(np.ceil(settled * self.fps - 1e-9)) - 1)
         return due
 
+    @property
+    def _provisional(self) -> list[Interval]:
+        """The provisional phones, the first starting where a pause given away left off."""
+        tail = list(self._tail)
+        if tail and self._resume is not None and abs(tail[0].start - self._resume[1]) < 1e-6:
+            tail[0] = Interval(self._resume[2], tail[0].end, tail[0].label)
+        return tail
+
     def _ahead(self) -> list[Interval]:
         """The provisional phones, a speech phone just begun lasting as long as this speaker's
         phones do, then the expected ones, each that long."""
-        ahead = list(self._tail)
+        ahead = self._provisional
         typical = self._typical
         if ahead and ahead[-1].label != SIL and ahead[-1].end - ahead[-1].start < typical:
             ahead[-1] = Interval(ahead[-1].start, ahead[-1].start + typical, ahead[-1].label)

@@ -77,6 +77,12 @@ class DAM(BaseEstimator):
         (:func:`dam.model.selection.choose_by_refits`).
     silence_weight : float >= 0
         Weight of training frames in silence more than 0.1 s from speech.
+    short_pause : float >= 0
+        Seconds: a pause between two speech phones shorter than this is given to them, half each,
+        in training and synthesis (:func:`dam.phones.alignment.without_short_pauses`): a forced
+        aligner splits such pauses out between words where the mouth does not rest, and as
+        silence they pull it toward rest (through the measurement channel NRMSE 0.4-1.4% lower at
+        5-80 takes; no such pause in the clean corpora; benchmarks/RESULTS.md). 0: every pause kept.
     cv_folds : int >= 1
         Folds of the shrinkage's cross-validation.
     magnitude : bool
@@ -135,7 +141,7 @@ class DAM(BaseEstimator):
         "smoothing": [_POSITIVE], "backoff": [_POSITIVE], "n_samples": [_COUNT],
         "random_state": [Interval(Integral, 0, None, closed="left")], "shrink_level": [_NONNEGATIVE, None],
         "shrink_shape": [_NONNEGATIVE, None], "kappa": [_POSITIVE], "sigma_prior": [_NONNEGATIVE, None],
-        "silence_weight": [_NONNEGATIVE], "cv_folds": [_COUNT], "magnitude": ["boolean"],
+        "silence_weight": [_NONNEGATIVE], "short_pause": [_NONNEGATIVE], "cv_folds": [_COUNT], "magnitude": ["boolean"],
         "magnitude_prior": [_NONNEGATIVE, None], "timebase": [Interval(Real, 0, 1, closed="both")],
         "asymmetric": ["boolean"], "closure": ["boolean"],
         "n_jobs": [Interval(Integral, 1, None, closed="left"), None],
@@ -145,8 +151,8 @@ class DAM(BaseEstimator):
                  exponent=1.0, clamp=0.0, cutoff=1e-2, w_c=1000.0, w_s=1.0, rho=1e-6, sigma_init=0.5,
                  sigma_min=0.05, sigma_max=3.0, tol=1e-4, max_iter=30, max_rounds=8, round_iter=3,
                  reassign_tol=0.025, smoothing=1.0, backoff=2.0, n_samples=5, random_state=0, shrink_level=None,
-                 shrink_shape=None, kappa=2.0, sigma_prior=None, silence_weight=1.0, cv_folds=5, magnitude=True,
-                 magnitude_prior=1.0, timebase=0.5, asymmetric=False, closure=True, n_jobs=None):
+                 shrink_shape=None, kappa=2.0, sigma_prior=None, silence_weight=1.0, short_pause=0.1, cv_folds=5,
+                 magnitude=True, magnitude_prior=1.0, timebase=0.5, asymmetric=False, closure=True, n_jobs=None):
         self.degree, self.max_modes, self.min_occurrences = degree, max_modes, min_occurrences
         self.eps, self.delta, self.centre, self.exponent = eps, delta, centre, exponent
         self.clamp, self.cutoff, self.w_c, self.w_s, self.rho = clamp, cutoff, w_c, w_s, rho
@@ -156,6 +162,7 @@ class DAM(BaseEstimator):
         self.smoothing, self.backoff, self.n_samples, self.random_state = smoothing, backoff, n_samples, random_state
         self.shrink_level, self.shrink_shape, self.kappa = shrink_level, shrink_shape, kappa
         self.sigma_prior, self.silence_weight, self.cv_folds = sigma_prior, silence_weight, cv_folds
+        self.short_pause = short_pause
         self.magnitude, self.magnitude_prior, self.timebase = magnitude, magnitude_prior, timebase
         self.asymmetric, self.closure, self.n_jobs = asymmetric, closure, n_jobs
 
@@ -211,8 +218,9 @@ def _from_arrays(est: DAM, meta, a) -> DAM:
     if meta.get("model_format_version") == 1:
         settings = {"shrink_level": 0.0, "shrink_shape": 0.0, "sigma_prior": 0.0, **settings}
     # settings a file predates: what the DAM then did (one width, the fall-off in local time)
-    settings = {**DAM().get_params(), "timebase": 0.0, "asymmetric": False, "closure": False, **settings}
-    est.set_params(timebase=settings["timebase"], asymmetric=settings["asymmetric"], closure=settings["closure"])
+    settings = {**DAM().get_params(), "timebase": 0.0, "asymmetric": False, "closure": False, "short_pause": 0.0,
+                **settings}
+    est.set_params(**{k: settings[k] for k in ("timebase", "asymmetric", "closure", "short_pause")})
     est.model_ = DamModel(controls=header(meta, "controls"), phones=header(meta, "phones"), n_modes=a["n_modes"],
                           coef=a["coef"], sigma=a["sigma"], context_cost=a["context_cost"], counts=a["counts"],
                           fps=header(meta, "fps"), settings=settings, training=meta.get("training", {}),
@@ -237,6 +245,7 @@ def _(est: DAM) -> dict:
            "fps": m.fps, "degree": m.degree,
            "dominance": {k: s[k] for k in ("exponent", "centre", "clamp", "sigma_prior", "cutoff", "magnitude",
                                            "timebase", "asymmetric", "closure")},
+           "pauses": {"short_pause": s.get("short_pause", 0.0), "silence_weight": s["silence_weight"]},
            "training": {k: m.training[k] for k in ("n_takes", "n_frames", "seconds") if k in m.training}}
     selection = m.training.get("selection")
     if selection:

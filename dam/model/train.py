@@ -46,6 +46,7 @@ from dam.model.modes import (context_costs, initial_modes, merge_weak_modes, mod
 from dam.model.selection import SHRINK_START, choose_by_refits, choose_shrinkage
 from dam.model.shrinkage import control_weights, frame_weights, prior_means, unit_penalty
 from dam.model.stack import Stack, stack_takes
+from dam.phones.alignment import without_short_pauses
 
 __all__ = ["fit_dam", "estep"]
 
@@ -254,6 +255,7 @@ def fit_dam(alignments, curves_list, *, progress: bool = False, **settings):
     """
     s = dict(settings)
     alignments, curves = check_pairs(alignments, curves_list)
+    alignments = [without_short_pauses(a, s["short_pause"]) for a in alignments]
     fps = {c.fps for c in curves}
     if len(fps) > 1:
         raise DamError(f"curves_list: takes have different frame rates ({', '.join(f'{f:g}' for f in sorted(fps))}); "

@@ -25,7 +25,8 @@ from crossmap.validation import reading
 from dam.errors import DamError, FormatError
 from dam.phones.arpabet import SIL, normalize_phone
 
-__all__ = ["Interval", "Alignment", "read_textgrid", "write_textgrid", "save_textgrid", "snap_boundaries"]
+__all__ = ["Interval", "Alignment", "read_textgrid", "write_textgrid", "save_textgrid", "snap_boundaries",
+           "without_short_pauses"]
 
 #: Boundaries closer than this (seconds) are one boundary written twice with rounding error.
 SNAP = 1e-6
@@ -90,6 +91,26 @@ class Alignment:
 
     def __repr__(self) -> str:
         return f"Alignment({len(self.phones)} phones, {len(self.words)} words, {self.end:.2f}s)"
+
+
+def without_short_pauses(alignment: Alignment, shortest: float) -> Alignment:
+    """``alignment`` with every pause between two speech phones shorter than ``shortest`` seconds
+    given to them, half each: a forced aligner splits such pauses out between words where the
+    mouth does not rest (pocketsphinx's silence lasts 30 ms at least). The words are unchanged."""
+    ph = alignment.phones
+    short = [0 < k < len(ph) - 1 and p.label == SIL and p.duration < shortest
+             and ph[k - 1].label != SIL and ph[k + 1].label != SIL for k, p in enumerate(ph)]
+    if not any(short):
+        return alignment
+    out, start = [], None
+    for p, give in zip(ph, short):
+        if give:
+            start = 0.5 * (p.start + p.end)
+            out[-1] = (out[-1][0], start, out[-1][2])
+            continue
+        out.append((p.start if start is None else start, p.end, p.label))
+        start = None
+    return Alignment(out, [(w.start, w.end, w.label) for w in alignment.words])
 
 
 def _fill_silence(intervals, t0: float, t1: float):

@@ -12,9 +12,11 @@ import numpy as np
 
 from crossmap.core.curves import Curves
 
+from dam.checks import as_alignment
 from dam.errors import DamError
 from dam.model import dominance as dm
 from dam.model.closure import close_lips
+from dam.phones.alignment import without_short_pauses
 from dam.phones.arpabet import SIL, VISEME_CLASS
 from dam.synthesis.request import request
 from dam.synthesis.search import node_costs, select_modes
@@ -104,7 +106,8 @@ def synthesize(model, alignment, fps: float | None = None, *, rig=None, ranges=N
     ranges : {control: (lo, hi)}, optional
         Clip to these ranges instead.
     modes : (n_phones,) int, optional
-        Use these modes instead of searching (e.g. a training take's own assignment).
+        Use these modes instead of searching (e.g. a training take's own assignment), one per phone
+        once the short pauses are given away (:func:`dam.phones.alignment.without_short_pauses`).
     trained_range : (n_controls, 2) float, optional
         Each control's training range: the output stays inside it (and inside ``rig``'s or ``ranges``).
 
@@ -112,6 +115,7 @@ def synthesize(model, alignment, fps: float | None = None, *, rig=None, ranges=N
     -------
     crossmap.Curves with the model's controls
     """
+    alignment = without_short_pauses(as_alignment(alignment), model.settings.get("short_pause", 0.0))
     req = request(alignment, fps, trained_fps=model.fps, controls=model.controls, phones=model.phones,
                   counts=model.counts, rig=rig, ranges=ranges, trained_range=trained_range)
     idx, labels = req.phones, req.alignment.labels
@@ -121,5 +125,6 @@ def synthesize(model, alignment, fps: float | None = None, *, rig=None, ranges=N
     else:
         modes = np.asarray(modes, dtype=np.int64)
         if modes.shape != idx.shape or (modes < 0).any() or (modes >= model.n_modes[idx]).any():
-            raise DamError(f"modes must give each of the {len(idx)} phones one of its modes")
+            raise DamError(f"modes must give each of the {len(idx)} phones (short pauses given to their "
+                           f"neighbours) one of its modes")
     return req.curves(blend(model, req.times, s, d, idx, modes), model.controls)
