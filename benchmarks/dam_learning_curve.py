@@ -54,6 +54,10 @@ def parse_args(argv=None):
                    help="a further DAM configuration (a row of its own); repeatable")
     p.add_argument("--cm-max-nfev", type=int, default=None,
                    help="Cohen-Massaro's function evaluations per control (default: the estimator's, 100)")
+    p.add_argument("--fold-pauses", type=float, default=0.0, metavar="S",
+                   help="every method's training and test phones with the pauses between speech phones "
+                        "shorter than S seconds given to their neighbours (the DAM's short_pause, as a "
+                        "front-end for all; rows labelled so; default 0: the phones as they are)")
     p.add_argument("--fps", type=float, default=30.0, help="corpus frame rate (default 30)")
     p.add_argument("--seed", type=int, default=0, help="corpus seed (default 0)")
     p.add_argument("--styles", choices=("random", "context"), default="random", help="the actor's styles")
@@ -144,6 +148,11 @@ def run_condition(name: str, folder: Path, args, rig) -> list[dict]:
                          textgrid=".aligned.TextGrid" if measured else ".TextGrid")
     train = corpus.pairs("train")
     test_in = corpus.pairs("test")                       # what the methods synthesize from
+    if args.fold_pauses:
+        from dam.phones.alignment import without_short_pauses
+
+        train, test_in = ([(without_short_pauses(a, args.fold_pauses), c) for a, c in pairs]
+                          for pairs in (train, test_in))
     truth = read_corpus(folder).pairs("test")            # what they are scored against
     duration = {e["id"]: e["duration_s"] for e in corpus.manifest["takes"]}
     minutes_at = {n: round(sum(duration[i] for i in corpus.train[:n]) / 60, 3) for n in args.sizes}
@@ -156,6 +165,8 @@ def run_condition(name: str, folder: Path, args, rig) -> list[dict]:
         alignments, curves = zip(*train[:n])
         for label, est in estimators(args).items():
             est = clone(est)
+            if args.fold_pauses:
+                label += f" (pauses < {args.fold_pauses:g} s folded for all)"
             t0 = time.process_time()
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")

@@ -19,14 +19,15 @@ def collect(frames_list):
     return idx, np.concatenate([f.values for f in frames_list])
 
 
-def play(model, alignment, lookahead, step=0.01, reveal=0.0, upcoming=0):
-    """Stream ``alignment`` by hand; returns (indices, values, audio time of each frame's emission)."""
+def play(model, alignment, lookahead, step=0.01, reveal=0.0, upcoming=0, times=None):
+    """Stream ``alignment`` by hand, an update every ``step`` seconds (or at the audio ``times``);
+    returns (indices, values, audio time of each frame's emission)."""
     source = ScriptedPhones(alignment, reveal=reveal, upcoming=upcoming)
     synth = StreamingSynth(model, lookahead=lookahead)
     out, when = [], []
-    t = 0.0
-    while t < alignment.end - 1e-12:
-        t = min(t + step, alignment.end)
+    if times is None:
+        times = np.minimum(np.arange(1, int(np.ceil(alignment.end / step - 1e-9)) + 1) * step, alignment.end)
+    for t in times:
         f = synth.push(source.advance(t))
         out.append(f)
         when += [t] * len(f)
@@ -103,6 +104,26 @@ def test_narrow_dominance_lets_frames_out_before_the_lookahead():
     np.testing.assert_allclose(values, synthesize(m, a).values, atol=1e-12)
     early = when < a.end
     assert early.mean() > 0.5 and (when[early] - idx[early] / m.fps < 0.5).all()
+
+
+def test_short_pauses_stream_exactly_as_offline_with_narrow_dominance():
+    """A pause given to its neighbours moves the end of the speech phone before it: no frame that
+    phone reaches leaves while that may still happen (an update exactly at a boundary, before the
+    pause is heard; a short pause then a long one, which keeps it)."""
+    m = lip_model(5, timebase=0.0)
+    m.sigma[:] = 0.2                                   # narrow enough to let frames out early, not to ignore the next phone
+
+    def phones(*spec):
+        ends = np.cumsum([d for _, d in spec])
+        return Alignment([(e - d, e, label) for (label, d), e in zip(spec, ends)])
+
+    at_boundary = phones(("SIL", .25), ("AA", .25), ("IY", .25), ("SIL", .0625), ("B", .25), ("IY", .25), ("SIL", .25))
+    short_long = phones(("SIL", .25), ("AA", .25), ("IY", .25), ("SIL", .0625), ("SIL", .5), ("B", .25), ("IY", .25))
+    for a, times in ((at_boundary, [0.25, 0.5, 0.75, 0.8125, 1.0625, 1.3125, 1.5625]), (short_long, None)):
+        idx, values, when = play(m, a, lookahead=1e9, times=times)
+        np.testing.assert_allclose(values, synthesize(m, a).values, rtol=0, atol=1e-12)
+        assert (when < a.end).any()                    # some frames did leave early
+    assert len(without_short_pauses(at_boundary, m.settings["short_pause"])) < len(at_boundary)
 
 
 def test_streaming_costs_little_on_a_delayed_recognizer():

@@ -395,10 +395,18 @@ class RecognizedPhones:
         return self._grammar.expected(hypothesis, self.upcoming)
 
     def _tail(self) -> tuple:
-        """The provisional phones after the final ones, the last one ending at the time reached."""
+        """The provisional phones after the final ones, the last one ending at the time reached.
+
+        The decoder's hypothesis ends a few frames behind the audio (about 50 ms); while the voice
+        goes on, the phone heard last is taken to go on over them, not a pause (with the DAM's
+        short pauses given away, a pause there cost the streamed mouthPucker 0.820 -> 0.783 and
+        the lip NRMSE against offline synthesis 0.524 -> 0.646, benchmarks/RESULTS.md)."""
         now = self.time
-        rest = _contiguous(_after_final([p for p, _ in self._agreed], self._settled, self._final_end),
-                           self._final_end, now)
+        heard = _after_final([p for p, _ in self._agreed], self._settled, self._final_end)
+        rest = _contiguous(heard, self._final_end, now)
+        if len(rest) >= 2 and heard and heard[-1][2] != SIL and rest[-1][2] == SIL and self._utt_start is not None \
+                and self._silence_run * FRAME < rest[-1][1] - rest[-1][0] - 1e-9:
+            rest[-2:] = [(rest[-2][0], now, rest[-2][2])]
         if rest:
             rest[-1] = (rest[-1][0], max(rest[-1][1], now), rest[-1][2])
         return tuple(Interval(s, e, lab) for s, e, lab in rest)

@@ -19,6 +19,11 @@ long as this speaker's typical phone, so a frame anticipates the mouth shapes it
 offline fell from 1.127x to 1.059x with five phones ahead). Only a window of phones is kept: those whose extent
 (:func:`dam.model.dominance.phone_extents`) can still reach an unemitted frame.
 
+Short pauses (the model's ``short_pause``): a pause between speech phones shorter than it goes to
+its neighbours as offline (:func:`dam.phones.alignment.without_short_pauses`) once it is final;
+frames already sent saw it, and frames the speech phone before it reaches wait while its end may
+still move.
+
 Modes: a phone's mode is settled when the phone becomes final, by the cheapest path
 (:func:`dam.synthesis.search.select_modes`) over the phones not yet settled, the last settled one's mode
 fixed: a short-horizon search whose horizon is the provisional tail.
@@ -126,7 +131,7 @@ class StreamingSynth:
         self._unseen: dict[str, str] = {}
         self._durations: list[float] = []   # of the last final speech phones
         self._closed: dict = {}             # bilabial start -> whether its hold window was closed
-        self._resume = None                 # (start, end, middle) of a short pause given away: the next phone starts at middle
+        self._resume = None                 # (start, end, middle) of a short pause given away
 
     @property
     def _typical(self) -> float:
@@ -222,21 +227,28 @@ class StreamingSynth:
         end = last if end is None else end
         return self._emit(0, int(np.floor(end * self.fps + 1e-9)), max(self._time, end))
 
+    def _end_may_move(self) -> bool:
+        """Whether the last final phone, speech, may still end elsewhere: a short pause may follow
+        it (nothing heard after it yet, or a pause still short), or one given away may become a
+        phone again (nothing after it yet, or another pause)."""
+        short = self.model.settings.get("short_pause", 0.0)
+        if not (short > 0 and self._phones and self._phones[-1].label != SIL):
+            return False
+        nxt = self._tail[0] if self._tail else None
+        if self._resume is not None:
+            return nxt is None or nxt.label == SIL
+        return nxt is None or (nxt.label == SIL and nxt.duration < short)
+
     def _due(self) -> int:
         """Index of the last frame that may leave now."""
         due = int(np.floor((self._time - self.lookahead) * self.fps + 1e-9))
         if not self._future_reaches and self._phones:
             # frames before the last final phone (which sees its next neighbour) and before the
-            # provisional phones' reach depend on final phones only; a pause after speech that may
-            # still end short (or that did, with the stream not over) lengthens the phone before
-            # it, whose reach then counts as provisional
+            # provisional phones' reach depend on final phones only; a speech phone whose end a
+            # short pause may still move counts as provisional
             settled = self._phones[-1].start
             idx, s, d, lo, _ = self._extents(self._phones + self._provisional)
-            short = self.model.settings.get("short_pause", 0.0)
-            pausing = (self._resume is not None and not self._tail) or (
-                self._tail and self._tail[0].label == SIL and self._phones[-1].label != SIL
-                and self._tail[0].duration < short)
-            first = len(self._phones) - 1 if pausing else len(self._phones)
+            first = len(self._phones) - 1 if self._end_may_move() else len(self._phones)
             if first < len(lo):
                 settled = min(settled, float(lo[first:].min()))
             if self.model.closure is not None:
@@ -253,7 +265,7 @@ class StreamingSynth:
     def _provisional(self) -> list[Interval]:
         """The provisional phones, the first starting where a pause given away left off."""
         tail = list(self._tail)
-        if tail and self._resume is not None and abs(tail[0].start - self._resume[1]) < 1e-6:
+        if tail and self._resume is not None and tail[0].label != SIL and abs(tail[0].start - self._resume[1]) < 1e-6:
             tail[0] = Interval(self._resume[2], tail[0].end, tail[0].label)
         return tail
 
