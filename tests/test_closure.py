@@ -6,7 +6,7 @@ import pytest
 from crossmap.core.curves import Curves
 
 from dam.errors import DamError
-from dam.model.closure import close_lips, closure_keys
+from dam.model.closure import OPEN_SHARE, close_lips, closure_keys
 from dam.model.stack import stack_takes
 from dam.phones.alignment import Alignment, without_short_pauses
 
@@ -77,6 +77,20 @@ def test_keys_find_the_closure_where_the_aligner_missed_it():
         assert np.isnan(key[p]).all() and not axis[p].any() and hold[p] == 0
     stack.values[:, 0] = np.nan                      # a gap in every frame: nothing to learn from
     assert closure_keys(stack) is None
+
+
+def test_a_key_leaves_out_the_occurrences_an_aligner_put_on_an_open_mouth():
+    """Where no closed frame is there to find (two of eight B occurrences: their lips never meet
+    within the search), the pick is an open frame; the key is the mean of the more closed ones
+    (OPEN_SHARE left out), so it is shut where most of them are, not pulled open."""
+    truths, shifted, curves = _takes(np.random.default_rng(2), 8, shift=0.035)
+    for c, a in zip(curves[:2], truths[:2]):
+        b = next(q for q in a.phones if q.label == "B")
+        c.values[(c.times >= b.start) & (c.times < b.end), 0] = 0.0
+    stack = stack_takes(shifted, curves)
+    b = stack.phones.index("B")
+    assert OPEN_SHARE >= 2 / 8
+    assert closure_keys(stack)[0][b][0] == pytest.approx(1.0)       # the mean of all would be 0.75
 
 
 def test_close_lips_takes_the_key_where_no_frame_closes_and_leaves_closed_lips_alone():

@@ -12,11 +12,12 @@ reach it.
 - **Learned** (:func:`closure_keys`): the *axis* of a bilabial is the direction, in units of each
   control's spread, from the mean frame of the training curves to the mean of the bilabial's
   frames; in each occurrence the frame farthest along it within ``search`` seconds of the phone
-  is the closure, wherever the aligner put the phone; the *key* is the mean of those frames, and
-  the *hold* the phone's median training duration. The axis is scaled so that a frame's *score*
+  is the closure, wherever the aligner put the phone; the *key* is the mean of those frames (the
+  least closed quarter left out, :data:`OPEN_SHARE`), and the *hold* the phone's median training
+  duration. The axis is scaled so that a frame's *score*
   ``axis · (x − key)`` is 0 at the key and −1 at the mean frame. A bilabial whose occurrences the
-  trained model fits to the key's score in the median (its training phones were timed well
-  enough) gets no key: on the clean corpora the DAM closes 96-97% by itself, and holding keys
+  trained model fits to the score of all the closures' mean in the median (its training phones
+  were timed well enough) gets no key: on the clean corpora the DAM closes 96-97% by itself, and holding keys
   there cost up to 1.2% NRMSE (benchmarks/RESULTS.md).
 - **Applied** (:func:`close_lips`): an occurrence none of whose frames in its *hold window*,
   ``max(d_j, hold) / 2`` each side of its middle, scores 0 (as closed as the key) takes the key,
@@ -32,7 +33,7 @@ import numpy as np
 
 from dam.phones.arpabet import BILABIALS
 
-__all__ = ["SEARCH", "MIN_COUNT", "closure_keys", "hold_windows", "close_lips"]
+__all__ = ["SEARCH", "MIN_COUNT", "OPEN_SHARE", "closure_keys", "hold_windows", "close_lips"]
 
 #: Seconds around an occurrence in which its closure is looked for: twice the measurement
 #: channel's 25 ms mean absolute boundary error, so an aligner's typical error still finds it.
@@ -41,6 +42,13 @@ SEARCH = 0.05
 #: whatever those few frames held (the 5-take corpora of benchmarks/dam_learning_curve.py have
 #: 10-30 of each).
 MIN_COUNT = 3
+#: Share of the occurrences' closures left out of the key, the least closed: an aligner's error
+#: leaves some occurrences no closed frame to find (at 5 takes through the channel two of M's seven
+#: picks were open mouths, the key's aperture above every test take's closure threshold). With a
+#: quarter left out the DAM closed 93-97% of the bilabials through the channel at 5-80 takes
+#: (65-97% with the mean of all) at 0.1-0.4% lower NRMSE; clean, where keys stay on at 10-20 takes,
+#: NRMSE 0.6-1.0% higher (benchmarks/RESULTS.md).
+OPEN_SHARE = 0.25
 
 
 def closure_keys(stack, fits=None, *, search: float = SEARCH, min_count: int = MIN_COUNT):
@@ -108,6 +116,11 @@ def closure_keys(stack, fits=None, *, search: float = SEARCH, min_count: int = M
             inside, lo, hi = _frame_ranges(stack.times, t_lo, t_hi)
             if np.median(_best_scores(fits, lo, hi, key[p], axis[p])) >= 0:
                 key[p], axis[p], hold[p] = np.nan, 0.0, 0.0
+                continue
+        # what synthesis holds: the closures without their least closed share
+        closed = (closures - key[p]) @ axis[p] >= np.quantile((closures - key[p]) @ axis[p], OPEN_SHARE)
+        key[p] = closures[closed].mean(axis=0)
+        axis[p] = direction / spread / ((key[p] - mean) @ (direction / spread))
     return (key, axis, hold) if np.isfinite(key[:, 0]).any() else None
 
 
