@@ -282,7 +282,8 @@ def section3(tilly, actor, takes, cache=None):
 
 
 #: section 4's settings: none, the plain MAP prior (the default before), the default, weaker ones
-MOTION = [("no prior", {"prior": "off"}), ("prior along every direction (MAP), mouth weight 3", {"prior_relative": None}),
+MOTION = [("no prior", {"prior": "off"}),
+          ("prior along every direction (MAP), mouth weight 3", {"prior_relative": None}),
           ("default: prior where the data see less than it (relative 1), mouth weight 3", {}),
           ("the same without the mouth's weight (mouth_weight 0: the default before)", {"mouth_weight": 0.0}),
           ("mouth weight 1", {"mouth_weight": 1.0}), ("mouth weight 10", {"mouth_weight": 10.0}),

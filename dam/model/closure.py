@@ -14,15 +14,15 @@ reach it.
   frames; in each occurrence the frame farthest along it within ``search`` seconds of the phone
   is the closure, wherever the aligner put the phone; the *key* is the mean of those frames (the
   least closed quarter left out, :data:`OPEN_SHARE`), and the *hold* the phone's median training
-  duration. The axis is scaled so that a frame's *score*
-  ``axis · (x − key)`` is 0 at the key and −1 at the mean frame. A bilabial whose occurrences the
-  trained model fits to the score of all the closures' mean in the median (its training phones
-  were timed well enough) gets no key: on the clean corpora the DAM closes 96-97% by itself, and holding keys
-  there cost up to 1.2% NRMSE (benchmarks/RESULTS.md).
+  duration. The axis is scaled so that a frame's *score* ``axis · (x − key)`` is 0 at the key and
+  −1 at the mean frame. A bilabial whose occurrences the trained model fits to the score of all
+  the closures' mean in the median (its training phones were timed well enough) gets no key: on
+  the clean corpora the DAM closes 96-97% by itself, and holding keys there cost up to 1.2% NRMSE
+  (benchmarks/RESULTS.md).
 - **Applied** (:func:`close_lips`): an occurrence none of whose frames in its *hold window*,
   ``max(d_j, hold) / 2`` each side of its middle, scores 0 (as closed as the key) takes the key,
-  every control of it, over that window; an occurrence that closes already is left alone. A looser bar (the score
-  that 90% or 50% of the training closures reach) kept most blurred closures open
+  every control of it, over that window; an occurrence that closes already is left alone. A
+  looser bar (the score that 90% or 50% of the training closures reach) kept most blurred closures open
   (benchmarks/RESULTS.md, "Bilabial closure"). No rig is needed: the key is in the model's
   controls.
 """
@@ -46,8 +46,8 @@ MIN_COUNT = 3
 #: leaves some occurrences no closed frame to find (at 5 takes through the channel two of M's seven
 #: picks were open mouths, the key's aperture above every test take's closure threshold). With a
 #: quarter left out the DAM closed 93-97% of the bilabials through the channel at 5-80 takes
-#: (65-97% with the mean of all) at 0.1-0.4% lower NRMSE; clean, where keys stay on at 10-20 takes,
-#: NRMSE 0.6-1.0% higher (benchmarks/RESULTS.md).
+#: (65-97% with the mean of all) at 0.1-0.5% lower NRMSE; clean, where keys stay on at 10-20 takes,
+#: NRMSE 0.8-1.0% higher (benchmarks/RESULTS.md).
 OPEN_SHARE = 0.25
 
 
@@ -113,13 +113,13 @@ def closure_keys(stack, fits=None, *, search: float = SEARCH, min_count: int = M
         hold[p] = float(np.median(stack.durations[occ]))
         if fits is not None:
             _, t_lo, t_hi = hold_windows(stack.starts[occ], stack.durations[occ], np.full(len(occ), p), key, hold)
-            inside, lo, hi = _frame_ranges(stack.times, t_lo, t_hi)
+            _, lo, hi = _frame_ranges(stack.times, t_lo, t_hi)
             if np.median(_best_scores(fits, lo, hi, key[p], axis[p])) >= 0:
                 key[p], axis[p], hold[p] = np.nan, 0.0, 0.0
                 continue
         # what synthesis holds: the closures without their least closed share
-        closed = (closures - key[p]) @ axis[p] >= np.quantile((closures - key[p]) @ axis[p], OPEN_SHARE)
-        key[p] = closures[closed].mean(axis=0)
+        scores = (closures - key[p]) @ axis[p]
+        key[p] = closures[scores >= np.quantile(scores, OPEN_SHARE)].mean(axis=0)
         axis[p] = direction / spread / ((key[p] - mean) @ (direction / spread))
     return (key, axis, hold) if np.isfinite(key[:, 0]).any() else None
 

@@ -175,7 +175,7 @@ def plot_modes(model_or_estimator, phone: str, path: str | os.PathLike, *, contr
         sigma, after = model.sigma[p, k], model.sigma_after[p, k]
         # for a phone of TIME_UNIT, whose time scale is 1 at any timebase
         D = dense_dominance(wide, dm.TIME_UNIT, sigma, eps=st["eps"], centre=st["centre"], exponent=st["exponent"],
-                               log_magnitude=np.log(model.magnitude[p, k]), timebase=st["timebase"], sigma_after=after)
+                            log_magnitude=np.log(model.magnitude[p, k]), timebase=st["timebase"], sigma_after=after)
         widths = f"σ={sigma:.2f}" if after == sigma else f"σ={sigma:.2f}/{after:.2f}"
         ax.plot(wide, D, lw=1.4, color=styles[G + j]["color"], ls=styles[G + j]["ls"], label=f"{name} ({widths})")
     ax.axvspan(0, 1, color="0.92", lw=0)
@@ -229,7 +229,7 @@ def sentence_dominance(model, alignment, times, control: str):
     W[dom.pattern.rows, dom.pattern.cols] = dom.normalized[0]
     u = (np.asarray(times)[:, None] - s) / d
     D = dense_dominance(u, d, sigma[:, 0], eps=st["eps"], centre=st["centre"], exponent=st["exponent"],
-                           log_magnitude=lm[:, 0], timebase=st["timebase"], sigma_after=sigma_after[:, 0])
+                        log_magnitude=lm[:, 0], timebase=st["timebase"], sigma_after=sigma_after[:, 0])
     return D, W
 
 
