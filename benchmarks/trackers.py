@@ -31,6 +31,8 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
 import argparse  # noqa: E402
+import atexit  # noqa: E402
+import shutil  # noqa: E402
 import sys  # noqa: E402
 import tempfile  # noqa: E402
 import warnings  # noqa: E402
@@ -54,6 +56,7 @@ PAIRS = [("jawOpen", "mouthClose"), ("jawOpen", "mouthPress"), ("mouthSmile_L", 
          ("mouthSmile_R", "mouthPucker"), ("mouthFunnel", "mouthPress"), ("mouthUpperUp", "mouthPress"),
          ("mouthLowerDown", "mouthPress"), ("mouthStretch_L", "mouthPucker"), ("mouthStretch_R", "mouthPucker")]
 TMP = Path(tempfile.mkdtemp())
+atexit.register(shutil.rmtree, TMP, ignore_errors=True)
 #: section 3's solves: the default, the prior weaker, none, and antagonists alone
 SOLVES = [("default (prior)", {}), ("prior weight 0.1", {"prior_weight": 0.1}),
           ("prior weight 0.3", {"prior_weight": 0.3}), ("no prior", {"prior": "off"}),

@@ -2,6 +2,8 @@
 
 import io
 import json
+import tempfile
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -178,18 +180,11 @@ def test_openface_round_trip_property(values, fps):
     cap = Capture(np.concatenate([X, X + 1.0]), [f"of{j}" for j in range(N_OPENFACE)], fps, "cm")
     out = io.StringIO()
     crossmap.save(cap, out, format="openface")
-    path = _tmp_text(out.getvalue())
-    back = crossmap.load(path, fps=fps)
+    with tempfile.TemporaryDirectory() as folder:     # hypothesis runs the body many times per fixture
+        path = Path(folder) / "of.csv"
+        path.write_text(out.getvalue())
+        back = crossmap.load(path, fps=fps)
     assert np.allclose(back.points, cap.points, rtol=1e-12, atol=1e-12)
-
-
-def _tmp_text(text):
-    import tempfile
-    from pathlib import Path
-
-    path = Path(tempfile.mkdtemp()) / "of.csv"
-    path.write_text(text)
-    return path
 
 
 def test_openface_real_layout(tmp_path):
