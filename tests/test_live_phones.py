@@ -114,8 +114,9 @@ def test_recognized_speech_phones_are_the_transcripts_phones_once_each(wav):
 
 
 def test_with_a_transcript_the_next_phones_are_told_ahead(dashwood_stream):
-    """While speech goes on, each update names the transcript's next phones: those the recognizer
-    then reports (most of the time: a pronunciation or a pause can differ), never during a pause."""
+    """While speech goes on, each update names the transcript's next phones, then the pause after
+    its last word: those the recognizer then reports (most of the time: a pronunciation or a pause
+    can differ), never during a pause."""
     rp, updates = dashwood_stream
     speech = [p for p in rp.final if p.label != "SIL"]
     told = hits = 0
@@ -125,9 +126,10 @@ def test_with_a_transcript_the_next_phones_are_told_ahead(dashwood_stream):
         assert len(u.upcoming) <= UPCOMING
         # the phones after the last one the tail has heard, as recognized in the end
         heard = [p for p in u.provisional if p.label != "SIL"][-1:] or [p for p in rp.final if p.end <= u.time][-1:]
-        after = [p.label for p in speech if p.start >= heard[0].start + 1e-9]
+        after = [p.label for p in speech if p.start >= heard[0].start + 1e-9] + ["SIL"]
         told += 1
         hits += tuple(after[:len(u.upcoming)]) == u.upcoming
     assert told > 0.3 * len(updates) and hits / told >= 0.8
+    assert any(u.upcoming[-1:] == ("SIL",) for u in updates[:-1])     # the end was told ahead
     with pytest.raises(DamError, match="upcoming must be a count of phones >= 0"):
         RecognizedPhones(TEXT, upcoming=-1)

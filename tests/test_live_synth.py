@@ -58,14 +58,14 @@ def test_bad_synthesis_arguments_and_updates():
             ScriptedPhones(Alignment([(0, 1, "SIL")]), upcoming=bad)
 
 
-def test_a_transcript_tells_the_next_phones_but_not_the_pauses():
+def test_a_transcript_tells_the_next_phones_but_not_the_pauses_between_words():
     a = Alignment([(0, 0.1, "SIL"), (0.1, 0.2, "B"), (0.2, 0.3, "IY"), (0.3, 0.5, "SIL"), (0.5, 0.6, "S"),
                    (0.6, 0.7, "T"), (0.7, 0.8, "SIL")])
     source = ScriptedPhones(a, upcoming=3)
     assert source.advance(0.05).upcoming == ()                      # in a pause: its length is unknown
     assert source.advance(0.15).upcoming == ("IY", "S", "T")        # the words to come, pauses skipped
     update = source.advance(0.25)
-    assert [p.label for p in update.provisional] == ["IY"] and update.upcoming == ("S", "T")
+    assert [p.label for p in update.provisional] == ["IY"] and update.upcoming == ("S", "T", "SIL")  # then it ends
     assert ScriptedPhones(a).advance(0.25).upcoming == ()
 
 
@@ -149,3 +149,20 @@ def test_expected_phones_bring_streaming_closer_to_offline_and_frames_stay_in_or
     assert err(expected) < 0.8 * err(unheard)
     _, everything, _ = play(m, a, lookahead=1e9, upcoming=3)      # once heard, the guesses are gone
     np.testing.assert_allclose(everything, offline, rtol=0, atol=1e-12)
+
+
+def test_a_provisional_short_pause_that_speech_has_ended_is_given_away():
+    """The recognizer has seen a short pause end (speech after it) before the pause is final: the
+    frames let out then are those of the same phones with the pause's halves in its neighbours,
+    as offline; with ``short_pause`` 0 the pause shows."""
+    m = lip_model(11)
+    pause = PhoneUpdate(0.75, Alignment([(0, 0.25, "SIL"), (0.25, 0.5, "AA")]).phones,
+                        Alignment([(0.5, 0.5625, "SIL"), (0.5625, 0.75, "B")]).phones)
+    given = PhoneUpdate(0.75, Alignment([(0, 0.25, "SIL"), (0.25, 0.53125, "AA")]).phones,
+                        Alignment([(0.53125, 0.75, "B")]).phones)
+    assert 0.0625 < m.settings["short_pause"]
+    streamed, reference = StreamingSynth(m, lookahead=0.15).push(pause), StreamingSynth(m, lookahead=0.15).push(given)
+    assert streamed.indices[-1] / m.fps > 0.5         # frames in the pause left
+    np.testing.assert_allclose(streamed.values, reference.values, rtol=0, atol=1e-12)
+    m.settings["short_pause"] = 0.0
+    assert not np.allclose(StreamingSynth(m, lookahead=0.15).push(pause).values, reference.values)

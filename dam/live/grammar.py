@@ -9,6 +9,8 @@ spoken and may end at any word boundary.
 
 from __future__ import annotations
 
+from dam.phones.arpabet import SIL
+
 __all__ = ["PhoneGrammar"]
 
 
@@ -75,7 +77,9 @@ class PhoneGrammar:
     def expected(self, hypothesis, count: int) -> tuple:
         """The next ``count`` phones after ``hypothesis`` (``(start, end, label, word)`` ending in a
         phone of word ``word``): the rest of that word, by the pronunciation its phones so far
-        begin, then the words after it (their first pronunciations)."""
+        begin, then the words after it (their first pronunciations), then ``SIL``: the speaker stops
+        after the last word (anticipated, the mouth closes into it as offline; bench_live.py:
+        streamed mouthPucker against offline 0.866 -> 0.900 at 150 ms, benchmarks/RESULTS.md)."""
         word = hypothesis[-1][3]
         said = []
         for *_, label, w in reversed(hypothesis):
@@ -88,4 +92,6 @@ class PhoneGrammar:
             if len(ahead) >= count:
                 break
             ahead += self.prons[w][0]
+        else:
+            ahead.append(SIL)
         return tuple(ahead[:count])

@@ -20,7 +20,8 @@ Each update carries the phones that became final since the last one (contiguous,
 again) and the provisional tail after them, whose last phone ends, provisionally, at the audio
 time reached; with a transcript, also the labels of the phones expected next (``upcoming``: the
 rest of the word being spoken and the words after it, silence skipped, since a transcript does not
-say where the pauses fall), so the synthesis can anticipate what it has not heard yet.
+say where the pauses fall, but for the one after its last word), so the synthesis can anticipate
+what it has not heard yet.
 """
 
 from __future__ import annotations
@@ -67,7 +68,8 @@ class PhoneUpdate:
         The phones after every final one, up to ``time``; they replace the previous update's tail.
     upcoming : tuple of str
         Labels of the phones expected after the provisional ones, nearest first (from a
-        transcript; empty without one): when they start is not known.
+        transcript; empty without one), ending in ``SIL`` where the transcript does: when they
+        start is not known.
     """
 
     time: float
@@ -164,8 +166,8 @@ class ScriptedPhones:
         Seconds after a boundary at which it becomes known (0: at once, a perfect recognizer).
     upcoming : int
         Labels of the next phones to report ahead while a speech phone is heard, silence skipped
-        (what a transcript tells :class:`RecognizedPhones`, :data:`UPCOMING`); 0: none, as
-        without a transcript.
+        but for the alignment's last phone (what a transcript tells :class:`RecognizedPhones`,
+        :data:`UPCOMING`); 0: none, as without a transcript.
     """
 
     def __init__(self, alignment: Alignment, *, reveal: float = 0.0, upcoming: int = 0):
@@ -190,9 +192,11 @@ class ScriptedPhones:
         tail = ()
         if n_final < len(phones) and phones[n_final].start <= known + 1e-9 and time > phones[n_final].start:
             tail = (Interval(phones[n_final].start, time, phones[n_final].label),)  # in progress: end unknown
-        # as a transcript tells a recognizer: nothing in a pause (how long it lasts is unknown)
+        # as a transcript tells a recognizer: nothing in a pause (how long it lasts is unknown), the
+        # pauses between words skipped, the one after the last word told
         speaking = tail and tail[0].label != SIL
-        after = [p.label for p in phones[n_final + len(tail):] if p.label != SIL] if speaking else []
+        rest = phones[n_final + len(tail):] if speaking else []
+        after = [p.label for p in rest if p.label != SIL] + ([SIL] if rest and rest[-1].label == SIL else [])
         return PhoneUpdate(time, final, tail, tuple(after[:self.upcoming]))
 
     def finish(self) -> PhoneUpdate:

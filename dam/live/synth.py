@@ -20,7 +20,10 @@ offline fell from 1.127x to 1.059x with five phones ahead). Only a window of pho
 (:func:`dam.model.dominance.phone_extents`) can still reach an unemitted frame.
 
 Short pauses (the model's ``short_pause``): a pause between speech phones shorter than it goes to
-its neighbours as offline (:func:`dam.phones.alignment.without_short_pauses`) once it is final;
+its neighbours as offline (:func:`dam.phones.alignment.without_short_pauses`) once it is final,
+and already while it is provisional once speech follows it (the recognizer lags the audio, so a
+pause of 80 ms was still growing in the tail when its frames were due: shown, it closed the lips
+for them; benchmarks/RESULTS.md, streamed mouthPucker against offline 0.820 -> 0.866 at 150 ms);
 frames already sent saw it, and frames the speech phone before it reaches wait while its end may
 still move.
 
@@ -39,7 +42,7 @@ from dam.checks import clip_bounds, target_ranges, warn_unseen
 from dam.errors import DamError
 from dam.model import dominance as dm
 from dam.model.closure import hold_windows
-from dam.phones.alignment import Interval
+from dam.phones.alignment import Interval, fold_short_pauses
 from dam.phones.arpabet import SIL
 from dam.synthesis.request import phone_indices
 from dam.synthesis.search import select_modes
@@ -47,10 +50,10 @@ from dam.synthesis.synth import blend, mode_costs
 
 __all__ = ["DEFAULT_LOOKAHEAD", "Frames", "StreamingSynth"]
 
-#: Seconds of audio after a frame's time before it is emitted anyway (benchmarks/bench_live.py,
-#: the default DAM of issue 15, whose magnitudes and heavier tails reach further ahead: 150 ms gives
-#: a p95 latency of 160 ms in audio time, inside the 250 ms bar, and lip correlations with offline
-#: of 0.78-0.91 against 0.72-0.89 at 100 ms, whose p95 is 110 ms).
+#: Seconds of audio after a frame's time before it is emitted anyway (benchmarks/bench_live.py on
+#: the shared recordings, the default DAM: 150 ms gives a p95 latency of 163 ms wall, inside the
+#: 250 ms bar, and lip correlations with offline synthesis of 0.88-0.93; at 100 ms, p95 110 ms,
+#: mouthClose falls to 0.84, below the 0.85 bar; at 200 ms 0.90-0.93).
 DEFAULT_LOOKAHEAD = 0.15
 #: A provisional speech phone is taken to last at least the mean of the last TYPICAL_OF final
 #: speech phones' durations (TYPICAL_DURATION before there are any): cut at the audio reached, its
@@ -247,7 +250,7 @@ class StreamingSynth:
             # provisional phones' reach depend on final phones only; a speech phone whose end a
             # short pause may still move counts as provisional
             settled = self._phones[-1].start
-            idx, s, d, lo, _ = self._extents(self._phones + self._provisional)
+            idx, s, d, lo, _ = self._extents(self._known(self._provisional))
             first = len(self._phones) - 1 if self._end_may_move() else len(self._phones)
             if first < len(lo):
                 settled = min(settled, float(lo[first:].min()))
@@ -282,8 +285,19 @@ class StreamingSynth:
             t += typical
         return ahead
 
+    def _known(self, ahead) -> list[Interval]:
+        """The window's final phones, then ``ahead``; a pause in ``ahead`` between speech phones
+        shorter than the model's ``short_pause`` given to its neighbours as offline: the recognizer
+        has seen it end, though it is not final yet (the last final phone may then end earlier
+        here)."""
+        short = self.model.settings.get("short_pause", 0.0)
+        if not (short > 0 and ahead):
+            return self._phones + ahead
+        folded = fold_short_pauses(self._phones[-1:] + ahead, short)
+        return self._phones[:-1] + [Interval(*p) for p in folded]
+
     def _emit(self, n_new: int, last: int, audio_time: float) -> Frames:
-        phones = self._phones + self._ahead()
+        phones = self._known(self._ahead())
         K = len(self.model.controls)
         if last < self._next or not phones:
             if n_new:

@@ -26,7 +26,7 @@ from dam.errors import DamError, FormatError
 from dam.phones.arpabet import SIL, normalize_phone
 
 __all__ = ["Interval", "Alignment", "read_textgrid", "write_textgrid", "save_textgrid", "snap_boundaries",
-           "without_short_pauses"]
+           "fold_short_pauses", "without_short_pauses"]
 
 #: Boundaries closer than this (seconds) are one boundary written twice with rounding error.
 SNAP = 1e-6
@@ -93,24 +93,35 @@ class Alignment:
         return f"Alignment({len(self.phones)} phones, {len(self.words)} words, {self.end:.2f}s)"
 
 
-def without_short_pauses(alignment: Alignment, shortest: float) -> Alignment:
-    """``alignment`` with every pause between two speech phones shorter than ``shortest`` seconds
-    given to them, half each: a forced aligner splits such pauses out between words where the
-    mouth does not rest (pocketsphinx's silence lasts 30 ms at least). The words are unchanged."""
-    ph = alignment.phones
-    short = [0 < k < len(ph) - 1 and p.label == SIL and p.duration < shortest
-             and ph[k - 1].label != SIL and ph[k + 1].label != SIL for k, p in enumerate(ph)]
+def fold_short_pauses(phones, shortest: float) -> list:
+    """``phones`` (``(start, end, label)`` triples or :class:`Interval`) with every pause between
+    two speech phones shorter than ``shortest`` seconds given to them, half each; ``(start, end,
+    label)`` triples out. A pause at either end is kept: what comes beyond it is not known."""
+    ph = [(p.start, p.end, p.label) if isinstance(p, Interval) else tuple(p) for p in phones]
+    short = [0 < k < len(ph) - 1 and lab == SIL and e - s < shortest
+             and ph[k - 1][2] != SIL and ph[k + 1][2] != SIL for k, (s, e, lab) in enumerate(ph)]
     if not any(short):
-        return alignment
+        return ph
     out, start = [], None
-    for p, give in zip(ph, short):
+    for (s, e, lab), give in zip(ph, short):
         if give:
-            start = 0.5 * (p.start + p.end)
+            start = 0.5 * (s + e)
             out[-1] = (out[-1][0], start, out[-1][2])
             continue
-        out.append((p.start if start is None else start, p.end, p.label))
+        out.append((s if start is None else start, e, lab))
         start = None
-    return Alignment(out, [(w.start, w.end, w.label) for w in alignment.words])
+    return out
+
+
+def without_short_pauses(alignment: Alignment, shortest: float) -> Alignment:
+    """``alignment`` with every pause between two speech phones shorter than ``shortest`` seconds
+    given to them, half each (:func:`fold_short_pauses`): a forced aligner splits such pauses out
+    between words where the mouth does not rest (pocketsphinx's silence lasts 30 ms at least). The
+    words are unchanged."""
+    folded = fold_short_pauses(alignment.phones, shortest)
+    if len(folded) == len(alignment.phones):
+        return alignment
+    return Alignment(folded, [(w.start, w.end, w.label) for w in alignment.words])
 
 
 def _fill_silence(intervals, t0: float, t1: float):
