@@ -86,7 +86,8 @@ def test_short_pauses_between_speech_go_to_their_neighbours():
         (0, 0.05, "SIL"), (0.05, 0.33, "AA"), (0.33, 0.5, "M"), (0.5, 0.8, "SIL"), (0.8, 0.9, "B"),
         (0.9, 0.95, "SIL"), (0.95, 1.0, "SIL"), (1.0, 1.1, "IY"), (1.1, 1.15, "SIL")]
     assert b.words == a.words and b.end == a.end
-    assert fold_short_pauses(a.phones, 0.1) == [(p.start, p.end, p.label) for p in b.phones]   # the same rule on a list
+    triples = [(p.start, p.end, p.label) for p in a.phones]
+    assert fold_short_pauses(triples, 0.1) == [(p.start, p.end, p.label) for p in b.phones]   # plain triples too
     assert without_short_pauses(a, 0.05) is a and without_short_pauses(a, 0.0) is a     # nothing that short
 
 

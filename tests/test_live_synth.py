@@ -67,6 +67,8 @@ def test_a_transcript_tells_the_next_phones_but_not_the_pauses_between_words():
     update = source.advance(0.25)
     assert [p.label for p in update.provisional] == ["IY"] and update.upcoming == ("S", "T", "SIL")  # then it ends
     assert ScriptedPhones(a).advance(0.25).upcoming == ()
+    spoken_to_the_end = Alignment([(0, 0.1, "SIL"), (0.1, 0.2, "B"), (0.2, 0.3, "IY")])
+    assert ScriptedPhones(spoken_to_the_end, upcoming=3).advance(0.15).upcoming == ("IY",)   # no pause after it
 
 
 @pytest.mark.parametrize("n_modes", [None, [1, 2, 3] * 13 + [2]])
@@ -156,13 +158,16 @@ def test_a_provisional_short_pause_that_speech_has_ended_is_given_away():
     frames let out then are those of the same phones with the pause's halves in its neighbours,
     as offline; with ``short_pause`` 0 the pause shows."""
     m = lip_model(11)
-    pause = PhoneUpdate(0.75, Alignment([(0, 0.25, "SIL"), (0.25, 0.5, "AA")]).phones,
-                        Alignment([(0.5, 0.5625, "SIL"), (0.5625, 0.75, "B")]).phones)
-    given = PhoneUpdate(0.75, Alignment([(0, 0.25, "SIL"), (0.25, 0.53125, "AA")]).phones,
-                        Alignment([(0.53125, 0.75, "B")]).phones)
+    pause = PhoneUpdate(0.9, Alignment([(0, 0.25, "SIL"), (0.25, 0.5, "AA")]).phones,   # B longer than the
+                        Alignment([(0.5, 0.5625, "SIL"), (0.5625, 0.9, "B")]).phones)  # typical phone: as heard
+    given = PhoneUpdate(0.9, Alignment([(0, 0.25, "SIL"), (0.25, 0.53125, "AA")]).phones,
+                        Alignment([(0.53125, 0.9, "B")]).phones)
     assert 0.0625 < m.settings["short_pause"]
     streamed, reference = StreamingSynth(m, lookahead=0.15).push(pause), StreamingSynth(m, lookahead=0.15).push(given)
     assert streamed.indices[-1] / m.fps > 0.5         # frames in the pause left
     np.testing.assert_allclose(streamed.values, reference.values, rtol=0, atol=1e-12)
+    going_on = PhoneUpdate(0.56, pause.final, Alignment([(0.5, 0.56, "SIL")]).phones, ("B", "IY"))
+    kept = StreamingSynth(m, lookahead=0.15).push(going_on)   # a pause not yet ended stays, phones expected or not
     m.settings["short_pause"] = 0.0
     assert not np.allclose(StreamingSynth(m, lookahead=0.15).push(pause).values, reference.values)
+    np.testing.assert_allclose(StreamingSynth(m, lookahead=0.15).push(going_on).values, kept.values, rtol=0, atol=1e-12)

@@ -79,7 +79,7 @@ class PhoneGrammar:
         phone of word ``word``): the rest of that word, by the pronunciation its phones so far
         begin, then the words after it (their first pronunciations), then ``SIL``: the speaker stops
         after the last word (anticipated, the mouth closes into it as offline; bench_live.py:
-        streamed mouthPucker against offline 0.866 -> 0.900 at 150 ms, benchmarks/RESULTS.md)."""
+        streamed mouthPucker against offline 0.866 -> 0.902 at 150 ms, benchmarks/RESULTS.md)."""
         word = hypothesis[-1][3]
         said = []
         for *_, label, w in reversed(hypothesis):

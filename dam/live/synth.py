@@ -29,7 +29,8 @@ still move.
 
 Modes: a phone's mode is settled when the phone becomes final, by the cheapest path
 (:func:`dam.synthesis.search.select_modes`) over the phones not yet settled, the last settled one's mode
-fixed: a short-horizon search whose horizon is the provisional tail.
+fixed: a short-horizon search whose horizon is the provisional tail (a short pause in it already
+given away), so a mode can differ from offline's where the recognizer later changes its mind.
 """
 
 from __future__ import annotations
@@ -272,32 +273,34 @@ class StreamingSynth:
             tail[0] = Interval(self._resume[2], tail[0].end, tail[0].label)
         return tail
 
-    def _ahead(self) -> list[Interval]:
-        """The provisional phones, a speech phone just begun lasting as long as this speaker's
-        phones do, then the expected ones, each that long."""
-        ahead = self._provisional
+    def _sums(self) -> list[Interval]:
+        """Every phone in the sums: the window's final ones and the provisional ones
+        (:meth:`_known`), a speech phone just begun lasting as long as this speaker's phones do,
+        then the expected ones, each that long."""
+        phones = self._known(self._provisional)
         typical = self._typical
-        if ahead and ahead[-1].label != SIL and ahead[-1].end - ahead[-1].start < typical:
-            ahead[-1] = Interval(ahead[-1].start, ahead[-1].start + typical, ahead[-1].label)
-        t = ahead[-1].end if ahead else (self._phones[-1].end if self._phones else self._time)
+        if len(phones) > len(self._phones) and phones[-1].label != SIL and phones[-1].duration < typical:
+            phones[-1] = Interval(phones[-1].start, phones[-1].start + typical, phones[-1].label)
+        t = phones[-1].end if phones else self._time
         for label in self._upcoming:
-            ahead.append(Interval(t, t + typical, label))
+            phones.append(Interval(t, t + typical, label))
             t += typical
-        return ahead
+        return phones
 
-    def _known(self, ahead) -> list[Interval]:
-        """The window's final phones, then ``ahead``; a pause in ``ahead`` between speech phones
+    def _known(self, provisional) -> list[Interval]:
+        """The window's final phones, then ``provisional``; a pause among them between speech phones
         shorter than the model's ``short_pause`` given to its neighbours as offline: the recognizer
-        has seen it end, though it is not final yet (the last final phone may then end earlier
-        here)."""
+        has seen it end, though it is not final yet (the last final phone may then end later here,
+        at the pause's middle). A pause still going on at the tail's end is kept, whatever phones
+        are expected after it."""
         short = self.model.settings.get("short_pause", 0.0)
-        if not (short > 0 and ahead):
-            return self._phones + ahead
-        folded = fold_short_pauses(self._phones[-1:] + ahead, short)
+        if not (short > 0 and provisional):
+            return self._phones + list(provisional)
+        folded = fold_short_pauses(self._phones[-1:] + list(provisional), short)
         return self._phones[:-1] + [Interval(*p) for p in folded]
 
     def _emit(self, n_new: int, last: int, audio_time: float) -> Frames:
-        phones = self._known(self._ahead())
+        phones = self._sums()
         K = len(self.model.controls)
         if last < self._next or not phones:
             if n_new:
