@@ -40,6 +40,12 @@ def _takes(rng, n_takes, shift=0.0):
     return truths, shifted, curves
 
 
+def _shut(truths, curves, label):
+    """Seconds the lips are shut in each true occurrence of ``label`` (its frames, 1/FPS each)."""
+    return [np.count_nonzero((c.times >= q.start) & (c.times < q.end)) / FPS
+            for a, c in zip(truths, curves) for q in a.phones if q.label == label]
+
+
 def test_bad_closure_settings_and_arrays_are_refused():
     from dam.model.dam import DAM
 
@@ -71,12 +77,33 @@ def test_keys_find_the_closure_where_the_aligner_missed_it():
         mean = np.nanmean(stack.values, axis=0)
         assert axis[p] @ (mean - key[p]) == pytest.approx(-1.0)      # the score: -1 at the mean frame
         durations = [q.duration for a in shifted for q in a.phones if q.label == label]
-        assert hold[p] == pytest.approx(np.median(durations))
+        assert hold[p] == pytest.approx(max(np.median(durations), np.median(_shut(truths, curves, label))))
     for label in ("SIL", "AA", "IY"):
         p = stack.phones.index(label)
         assert np.isnan(key[p]).all() and not axis[p].any() and hold[p] == 0
     stack.values[:, 0] = np.nan                      # a gap in every frame: nothing to learn from
     assert closure_keys(stack) is None
+
+
+def test_the_hold_is_how_long_the_lips_stay_shut_not_how_long_the_aligner_made_the_phone():
+    """An aligner that gives bilabials 30 ms (pocketsphinx's shortest phone): the hold is the
+    closures' own width in the curves, not the 30 ms that would reach a frame at most."""
+    truths, _, curves = _takes(np.random.default_rng(2), 8)
+    short = []
+    for a in truths:
+        phones = [(q.start, q.end, q.label) for q in a.phones]
+        for k, (s, e, label) in enumerate(phones):
+            if label in ("M", "B", "P"):      # 30 ms about the middle, the neighbours take the rest
+                mid = 0.5 * (s + e)
+                phones[k - 1] = (phones[k - 1][0], mid - 0.015, phones[k - 1][2])
+                phones[k + 1] = (mid + 0.015, phones[k + 1][1], phones[k + 1][2])
+                phones[k] = (mid - 0.015, mid + 0.015, label)
+        short.append(Alignment(phones))
+    key, axis, hold = closure_keys(stack_takes(short, curves))
+    labels = stack_takes(short, curves).phones
+    for label in ("M", "B", "P"):
+        assert hold[labels.index(label)] == pytest.approx(np.median(_shut(truths, curves, label)))
+        assert hold[labels.index(label)] > 0.06
 
 
 def test_a_key_leaves_out_the_occurrences_an_aligner_put_on_an_open_mouth():

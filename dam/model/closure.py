@@ -13,9 +13,14 @@ reach it.
   control's spread, from the mean frame of the training curves to the mean of the bilabial's
   frames; in each occurrence the frame farthest along it within ``search`` seconds of the phone
   is the closure, wherever the aligner put the phone; the *key* is the mean of those frames (the
-  least closed quarter left out, :data:`OPEN_SHARE`), and the *hold* the phone's median training
-  duration. The axis is scaled so that a frame's *score* ``axis · (x − key)`` is 0 at the key and
-  −1 at the mean frame. A bilabial whose occurrences the trained model fits to the score of all
+  least closed quarter left out, :data:`OPEN_SHARE`), and the *hold* how long the lips stay shut:
+  the median width of the closures in the curves (the frames about each that score at least
+  halfway from it to the mean frame) or the phone's median training duration, whichever is longer.
+  An aligner gives a bilabial as little as 30 ms; held that long, a closure reached one frame at
+  most, and a test phone placed a frame beside its closure stayed open (through the channel at 5-20
+  takes 93.1% closed with the median duration, 98.6% with the widths; benchmarks/RESULTS.md).
+  The axis is scaled so that a frame's *score* ``axis · (x − key)`` is 0 at the key and −1 at the
+  mean frame. A bilabial whose occurrences the trained model fits to the score of all
   the closures' mean in the median (its training phones were timed well enough) gets no key: on
   the clean corpora the DAM closes 96-97% by itself, and holding keys there cost up to 1.2% NRMSE
   (benchmarks/RESULTS.md).
@@ -45,9 +50,9 @@ MIN_COUNT = 3
 #: Share of the occurrences' closures left out of the key, the least closed: an aligner's error
 #: leaves some occurrences no closed frame to find (at 5 takes through the channel two of M's seven
 #: picks were open mouths, the key's aperture above every test take's closure threshold). With a
-#: quarter left out the DAM closed 93-97% of the bilabials through the channel at 5-80 takes
-#: (65-97% with the mean of all) at 0.1-0.5% lower NRMSE; clean, where keys stay on at 10-20 takes,
-#: NRMSE 0.8-1.0% higher (benchmarks/RESULTS.md).
+#: quarter left out the DAM closed 93-97% of the bilabials through the channel at 5-80 takes (65-97%
+#: with the mean of all; both before the hold became the closures' width) at 0.1-0.5% lower NRMSE;
+#: clean, where keys stay on at 10-20 takes, NRMSE 0.8-1.0% higher (benchmarks/RESULTS.md).
 OPEN_SHARE = 0.25
 
 
@@ -89,28 +94,31 @@ def closure_keys(stack, fits=None, *, search: float = SEARCH, min_count: int = M
         occ = np.flatnonzero(stack.labels == p)
         if len(occ) < min_count:
             continue
-        windows = []
+        windows = []           # per occurrence: its take's frames f0:f1, its own frames and those searched
         for j in occ:
             f0, f1 = stack.frame_bounds[take[j]], stack.frame_bounds[take[j] + 1]
             t = stack.times[f0:f1]
             s, e = stack.starts[j], stack.starts[j] + stack.durations[j]
-            inside = observed[f0:f1] & (t >= s) & (t < e)
-            near = observed[f0:f1] & (t >= s - search) & (t < e + search)
-            windows.append((X[f0:f1][inside], X[f0:f1][near]))
-        frames = [w for w, _ in windows if len(w)]
+            windows.append((f0, f1, f0 + np.flatnonzero(observed[f0:f1] & (t >= s) & (t < e)),
+                            f0 + np.flatnonzero(observed[f0:f1] & (t >= s - search) & (t < e + search))))
+        frames = [X[own] for *_, own, _ in windows if len(own)]
         if not frames:
             continue
         direction = (np.vstack(frames).mean(axis=0) - mean) / spread
         if not np.linalg.norm(direction) > 0:
             continue
-        closures = np.array([near[np.argmax((near - mean) / spread @ direction)] for _, near in windows if len(near)])
+        picks = [(f0, f1, near[np.argmax((X[near] - mean) / spread @ direction)]) for f0, f1, _, near in windows
+                 if len(near)]
+        closures = X[[i for *_, i in picks]]
         key[p] = closures.mean(axis=0)
         reach = (key[p] - mean) @ (direction / spread)
         if not reach > 0:      # the closures are not farther out than the mean frame: nothing to reach
             key[p] = np.nan
             continue
         axis[p] = direction / spread / reach
-        hold[p] = float(np.median(stack.durations[occ]))
+        widths = [_closed_width(np.where(observed[f0:f1], (X[f0:f1] - key[p]) @ axis[p], -np.inf), i - f0,
+                                _period(stack.times[f0:f1])) for f0, f1, i in picks]
+        hold[p] = max(float(np.median(stack.durations[occ])), float(np.median(widths)))
         if fits is not None:
             _, t_lo, t_hi = hold_windows(stack.starts[occ], stack.durations[occ], np.full(len(occ), p), key, hold)
             _, lo, hi = _frame_ranges(stack.times, t_lo, t_hi)
@@ -122,6 +130,24 @@ def closure_keys(stack, fits=None, *, search: float = SEARCH, min_count: int = M
         key[p] = closures[scores >= np.quantile(scores, OPEN_SHARE)].mean(axis=0)
         axis[p] = direction / spread / ((key[p] - mean) @ (direction / spread))
     return (key, axis, hold) if np.isfinite(key[:, 0]).any() else None
+
+
+def _closed_width(scores, pick: int, period: float) -> float:
+    """Seconds the lips stay closed around frame ``pick`` of a take's ``scores``: the frames next
+    to it that score at least halfway from its own score down to the mean frame's (−1), each one
+    ``period`` long."""
+    level = 0.5 * (scores[pick] - 1.0)
+    a = b = pick
+    while a > 0 and scores[a - 1] >= level:
+        a -= 1
+    while b < len(scores) - 1 and scores[b + 1] >= level:
+        b += 1
+    return (b - a + 1) * period
+
+
+def _period(times) -> float:
+    """A take's frame period (seconds; 0 for a single frame)."""
+    return float(np.median(np.diff(times))) if len(times) > 1 else 0.0
 
 
 def hold_windows(starts, durations, idx, key, hold):

@@ -121,8 +121,8 @@ class DAM(BaseEstimator):
     per phone and control, the fall-off measured halfway between local time and seconds
     (``timebase`` 0.5), and a ``cutoff`` of 1e-2, which bounds the reach that strong phones and
     heavy tails would otherwise have (at 40 takes it cost 0.05% NRMSE against 1e-3 and saved a
-    third of the training time); the bilabial ``closure``, which through the channel closes 93-97%
-    of the bilabials against 22-67% without it at a slightly lower NRMSE (clean: 97-99% against
+    third of the training time); the bilabial ``closure``, which through the channel closes 98.6%
+    of the bilabials at every size against 22-67% without it at a slightly lower NRMSE (clean: 97-99% against
     96-97%, NRMSE up to 1.0% higher where keys stay on); and ``short_pause``.
 
     Attributes
