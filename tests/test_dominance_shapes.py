@@ -90,6 +90,24 @@ def test_concatenations_with_both_shapes_equal_the_dense_formula(timebase):
     assert np.abs(one - dense).max() > 1e-2
 
 
+@pytest.mark.parametrize("timebase, two_sided", [(0.0, False), (0.5, True), (1.0, False)])
+def test_blocks_of_frames_give_exactly_the_one_pass_values(monkeypatch, timebase, two_sided):
+    """Synthesis passes over a long sequence block by block (``dm.BLOCK`` frames) for the cache:
+    each block sees the phones one pass would, so the values are the same to the bit."""
+    t, s, d, labels, _, _ = _setup(11, n_phones=200, n_labels=6)
+    rng = np.random.default_rng(2)
+    K = 3
+    sigma, after = rng.uniform(0.2, 1.5, (6, K)), rng.uniform(0.2, 1.5, (6, K))
+    kw = dict(labels=labels, units=labels, log_magnitude=rng.normal(0, 0.5, (6, K)), timebase=timebase,
+              sigma_after=after if two_sided else None, cutoff=1e-2)
+    coef = rng.normal(size=(6, K, 4))
+    monkeypatch.setattr(dm, "BLOCK", 10 ** 9)
+    whole = dm.concatenation(t, s, d, sigma, coef, **kw)
+    for block in (1, 7, 100, len(t) - 1):
+        monkeypatch.setattr(dm, "BLOCK", block)
+        np.testing.assert_array_equal(dm.concatenation(t, s, d, sigma, coef, **kw), whole)
+
+
 def _known_two_sided(seed, fps=60.0):
     """Curves rendered by a DAM with known animemes and different widths before and after each centre."""
     from crossmap.core.curves import Curves

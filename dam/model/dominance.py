@@ -46,6 +46,9 @@ DELTA = 1e-12     # δ: keeps the normalization finite
 CENTRE = 0.5      # c: dominance peaks at the middle of the phone
 EXPONENT = 2.0    # e: Gaussian fall-off
 TIME_UNIT = 0.1   # d_0, s: a typical phone's duration, the unit of a dominance measured in seconds
+#: Frames per pass of :func:`concatenation`: a block's work arrays (about ten phones a frame) stay
+#: in the cache, which one pass over a long sequence's outgrows.
+BLOCK = 8192
 
 
 def reach_radius(sigma, *, eps: float = EPS, exponent: float = EXPONENT, cutoff: float = CUTOFF,
@@ -223,6 +226,19 @@ class Dominance:
     after: np.ndarray | None = None
 
 
+def _extents(starts, durations, sigma, *, eps, centre, exponent, cutoff, first=None, lo_edge=None, hi_edge=None,
+             log_magnitude=None, timebase=0.0, sigma_after=None):
+    """:func:`phone_extents` of phones whose widths (and magnitudes) are ``sigma`` (``log_magnitude``)
+    per occurrence: each reaches as far as its widest control."""
+    lm = 0.0 if log_magnitude is None else log_magnitude
+    scale = time_scale(durations, timebase)
+    r = np.max(reach_radius(sigma, eps=eps, exponent=exponent, cutoff=cutoff, log_magnitude=lm), axis=1) / scale
+    r_after = None if sigma_after is None else np.max(
+        reach_radius(sigma_after, eps=eps, exponent=exponent, cutoff=cutoff, log_magnitude=lm), axis=1) / scale
+    return phone_extents(starts, durations, r, radius_after=r_after, centre=centre, first=first, lo_edge=lo_edge,
+                         hi_edge=hi_edge)
+
+
 def _seen(times, starts, durations, sigma, *, eps, centre, exponent, cutoff, first, lo_edge, hi_edge,
           log_magnitude=None, timebase=0.0, sigma_after=None):
     """The index work shared by every control: pattern, ``u``, ``|u − c|^e``, the nearby flags and
@@ -230,13 +246,10 @@ def _seen(times, starts, durations, sigma, *, eps, centre, exponent, cutoff, fir
     t = np.asarray(times, dtype=np.float64)
     s = np.asarray(starts, dtype=np.float64)
     d = np.asarray(durations, dtype=np.float64)
-    lm = 0.0 if log_magnitude is None else log_magnitude
     scale = time_scale(d, timebase)
-    r = np.max(reach_radius(sigma, eps=eps, exponent=exponent, cutoff=cutoff, log_magnitude=lm), axis=1) / scale
-    r_after = None if sigma_after is None else np.max(
-        reach_radius(sigma_after, eps=eps, exponent=exponent, cutoff=cutoff, log_magnitude=lm), axis=1) / scale
-    pattern = frame_pattern(t, *phone_extents(s, d, r, radius_after=r_after, centre=centre, first=first,
-                                              lo_edge=lo_edge, hi_edge=hi_edge))
+    pattern = frame_pattern(t, *_extents(s, d, sigma, eps=eps, centre=centre, exponent=exponent, cutoff=cutoff,
+                                         first=first, lo_edge=lo_edge, hi_edge=hi_edge,
+                                         log_magnitude=log_magnitude, timebase=timebase, sigma_after=sigma_after))
     u = (t[pattern.rows] - s[pattern.cols]) / d[pattern.cols]
     x = np.abs(u - centre)
     if timebase:
@@ -339,9 +352,10 @@ def dominance(times, starts, durations, sigma, *, eps: float = EPS, delta: float
 def concatenation(times, starts, durations, sigma, coef, *, labels=None, units=None, eps: float = EPS,
                   delta: float = DELTA, centre: float = CENTRE, exponent: float = EXPONENT, cutoff: float = CUTOFF,
                   clamp: float = CLAMP, log_magnitude=None, timebase: float = 0.0, sigma_after=None) -> np.ndarray:
-    """``C*(t)`` of one sequence in one fused pass (synthesis): the sparse evaluation of
+    """``C*(t)`` of one sequence in fused passes (synthesis): the sparse evaluation of
     :func:`dam.model.dense.concatenate_dense`, compiled (:func:`dam.model._kernels.concatenate_frames`), so no work
-    array larger than a frame's phones is ever made.
+    array larger than a frame's phones is ever made, over :data:`BLOCK` frames at a time (the same
+    values as one pass; 10,000 phones 12-19% faster, benchmarks/RESULTS.md).
 
     Parameters
     ----------
@@ -362,11 +376,30 @@ def concatenation(times, starts, durations, sigma, coef, *, labels=None, units=N
     """
     sigma = np.asarray(sigma, dtype=np.float64)
     coef = np.asarray(coef, dtype=np.float64)
-    n_phones = len(starts)
-    labels = np.arange(n_phones) if labels is None else np.asarray(labels)
-    units = np.arange(n_phones) if units is None else np.asarray(units)
+    t = np.asarray(times, dtype=np.float64)
+    s, d = np.asarray(starts, dtype=np.float64), np.asarray(durations, dtype=np.float64)
+    labels = np.arange(len(s)) if labels is None else np.asarray(labels)
+    units = np.arange(len(s)) if units is None else np.asarray(units)
     lm = np.zeros_like(sigma) if log_magnitude is None else np.asarray(log_magnitude, dtype=np.float64)
     sa = None if sigma_after is None else np.asarray(sigma_after, dtype=np.float64)
+    kw = dict(eps=eps, delta=delta, centre=centre, exponent=exponent, cutoff=cutoff, clamp=clamp, timebase=timebase)
+    if len(t) <= BLOCK:
+        return _concatenation_block(t, s, d, sigma, coef, labels, units, lm, sa, **kw)
+    # a block of frames sees the same phones (and so gives the same values) as in one pass over all
+    lo, hi = _extents(s, d, sigma[labels], eps=eps, centre=centre, exponent=exponent, cutoff=cutoff,
+                      log_magnitude=lm[labels], timebase=timebase, sigma_after=None if sa is None else sa[labels])
+    out = np.empty((len(t), coef.shape[1]))
+    for i0 in range(0, len(t), BLOCK):
+        i1 = min(i0 + BLOCK, len(t))
+        reach = np.flatnonzero((lo <= t[i1 - 1]) & (hi >= t[i0]))
+        j = slice(reach[0], reach[-1] + 1)
+        out[i0:i1] = _concatenation_block(t[i0:i1], s[j], d[j], sigma, coef, labels[j], units[j], lm, sa, **kw)
+    return out
+
+
+def _concatenation_block(times, starts, durations, sigma, coef, labels, units, lm, sa, *, eps, delta, centre,
+                         exponent, cutoff, clamp, timebase):
+    """:func:`concatenation` of ``times`` in one pass, every table given."""
     pattern, u, dist, near, after = _seen(times, starts, durations, sigma[labels], eps=eps, centre=centre,
                                           exponent=exponent, cutoff=cutoff, first=None, lo_edge=None, hi_edge=None,
                                           log_magnitude=lm[labels], timebase=timebase,
