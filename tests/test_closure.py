@@ -99,8 +99,9 @@ def test_the_hold_is_how_long_the_lips_stay_shut_not_how_long_the_aligner_made_t
                 phones[k + 1] = (mid + 0.015, phones[k + 1][1], phones[k + 1][2])
                 phones[k] = (mid - 0.015, mid + 0.015, label)
         short.append(Alignment(phones))
-    key, axis, hold = closure_keys(stack_takes(short, curves))
-    labels = stack_takes(short, curves).phones
+    stack = stack_takes(short, curves)
+    key, axis, hold = closure_keys(stack)
+    labels = stack.phones
     for label in ("M", "B", "P"):
         assert hold[labels.index(label)] == pytest.approx(np.median(_shut(truths, curves, label)))
         assert hold[labels.index(label)] > 0.06

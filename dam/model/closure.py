@@ -88,36 +88,37 @@ def closure_keys(stack, fits=None, *, search: float = SEARCH, min_count: int = M
     spread = X[observed].std(axis=0)
     spread = np.where(spread > 0, spread, 1.0)
     take = np.searchsorted(stack.phone_bounds, np.arange(len(stack.labels)), side="right") - 1
+    bounds = list(zip(stack.frame_bounds[:-1], stack.frame_bounds[1:]))
+    period = [float(np.median(np.diff(stack.times[f0:f1]))) if f1 - f0 > 1 else 0.0 for f0, f1 in bounds]
     for p, label in enumerate(stack.phones):
         if label not in BILABIALS:
             continue
         occ = np.flatnonzero(stack.labels == p)
         if len(occ) < min_count:
             continue
-        windows = []           # per occurrence: its take's frames f0:f1, its own frames and those searched
+        windows = []           # per occurrence: its take, its own frames and those searched
         for j in occ:
-            f0, f1 = stack.frame_bounds[take[j]], stack.frame_bounds[take[j] + 1]
+            f0, f1 = bounds[take[j]]
             t = stack.times[f0:f1]
             s, e = stack.starts[j], stack.starts[j] + stack.durations[j]
-            windows.append((f0, f1, f0 + np.flatnonzero(observed[f0:f1] & (t >= s) & (t < e)),
+            windows.append((take[j], f0 + np.flatnonzero(observed[f0:f1] & (t >= s) & (t < e)),
                             f0 + np.flatnonzero(observed[f0:f1] & (t >= s - search) & (t < e + search))))
-        frames = [X[own] for *_, own, _ in windows if len(own)]
+        frames = [X[own] for _, own, _ in windows if len(own)]
         if not frames:
             continue
         direction = (np.vstack(frames).mean(axis=0) - mean) / spread
         if not np.linalg.norm(direction) > 0:
             continue
-        picks = [(f0, f1, near[np.argmax((X[near] - mean) / spread @ direction)]) for f0, f1, _, near in windows
-                 if len(near)]
-        closures = X[[i for *_, i in picks]]
+        picks = [(b, near[np.argmax((X[near] - mean) / spread @ direction)]) for b, _, near in windows if len(near)]
+        closures = X[[i for _, i in picks]]
         key[p] = closures.mean(axis=0)
         reach = (key[p] - mean) @ (direction / spread)
         if not reach > 0:      # the closures are not farther out than the mean frame: nothing to reach
             key[p] = np.nan
             continue
         axis[p] = direction / spread / reach
-        widths = [_closed_width(np.where(observed[f0:f1], (X[f0:f1] - key[p]) @ axis[p], -np.inf), i - f0,
-                                _period(stack.times[f0:f1])) for f0, f1, i in picks]
+        score = np.where(observed, (np.nan_to_num(X) - key[p]) @ axis[p], -np.inf)
+        widths = [_closed_width(score, i, *bounds[b]) * period[b] for b, i in picks]
         hold[p] = max(float(np.median(stack.durations[occ])), float(np.median(widths)))
         if fits is not None:
             _, t_lo, t_hi = hold_windows(stack.starts[occ], stack.durations[occ], np.full(len(occ), p), key, hold)
@@ -132,22 +133,16 @@ def closure_keys(stack, fits=None, *, search: float = SEARCH, min_count: int = M
     return (key, axis, hold) if np.isfinite(key[:, 0]).any() else None
 
 
-def _closed_width(scores, pick: int, period: float) -> float:
-    """Seconds the lips stay closed around frame ``pick`` of a take's ``scores``: the frames next
-    to it that score at least halfway from its own score down to the mean frame's (−1), each one
-    ``period`` long."""
+def _closed_width(scores, pick: int, f0: int, f1: int) -> int:
+    """Frames the lips stay closed around frame ``pick`` of the take ``f0:f1`` of ``scores``: those
+    next to it that score at least halfway from its own score down to the mean frame's (−1)."""
     level = 0.5 * (scores[pick] - 1.0)
     a = b = pick
-    while a > 0 and scores[a - 1] >= level:
+    while a > f0 and scores[a - 1] >= level:
         a -= 1
-    while b < len(scores) - 1 and scores[b + 1] >= level:
+    while b < f1 - 1 and scores[b + 1] >= level:
         b += 1
-    return (b - a + 1) * period
-
-
-def _period(times) -> float:
-    """A take's frame period (seconds; 0 for a single frame)."""
-    return float(np.median(np.diff(times))) if len(times) > 1 else 0.0
+    return b - a + 1
 
 
 def hold_windows(starts, durations, idx, key, hold):
