@@ -14,8 +14,11 @@ do. Each test take is rendered ``--renders`` times with its phones and timing fi
 styles, target jitter and tremor (:func:`dam.actor.takes.articulation_frames`); the mean of
 the renders is that best predictor, and its NRMSE against single renders (variance made unbiased,
 ``R / (R − 1)``) is the floor. Rendered again with each take's own styles kept, the floor shrinks
-by the share of its error variance the styles cause. With the channel, a method sees aligned phones and measured curves
-and the floor (computed with the true timing) is a bound it cannot reach.
+by the share of its error variance the styles cause. With the channel, a method sees aligned phones and
+measured curves; its floor renders each test take with timing drawn given its aligned phones (the
+channel's boundary error and offset drawn anew about them) and scores the renders' mean against
+the truth: a predictor that knows the actor and the aligner's errors, so its NRMSE bounds from
+above what any model of the aligned phones can reach (the true-timing floor bounds it from below).
 
 Examples::
 
@@ -42,14 +45,25 @@ import numpy as np  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
 METHOD_NAMES = {"dam": "dam", "cohen-massaro": "cohen_massaro", "mmm": "mmm", "phone-mean": "phone_mean"}
-CONDITIONS = ("clean", "channel")
+#: condition -> (training curves, training phones, test phones): what every method trains on and
+#: synthesizes from. ``test-timing`` and ``measured-curves`` split the channel's cost by cause: the
+#: aligner's test phones alone, then the measured training curves too (still the true training phones).
+CONDITIONS = {"clean": (".truth.csv", ".TextGrid", ".TextGrid"),
+              "test-timing": (".truth.csv", ".TextGrid", ".aligned.TextGrid"),
+              "measured-curves": (".measured.csv", ".TextGrid", ".aligned.TextGrid"),
+              "channel": (".measured.csv", ".aligned.TextGrid", ".aligned.TextGrid")}
+TITLES = {"clean": "clean (truth curves, true phones)",
+          "test-timing": "truth curves and phones; aligned test phones",
+          "measured-curves": "measured curves, true training phones; aligned test phones",
+          "channel": "with the measurement channel (measured curves, aligned phones)"}
 
 
 def parse_args(argv=None):
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--sizes", type=int, nargs="+", default=[5, 10, 20, 40, 80], help="training takes per run")
     p.add_argument("--methods", nargs="+", choices=list(METHOD_NAMES), default=list(METHOD_NAMES))
-    p.add_argument("--conditions", nargs="+", choices=CONDITIONS, default=list(CONDITIONS))
+    p.add_argument("--conditions", nargs="+", choices=list(CONDITIONS), default=["clean", "channel"],
+                   help="what the methods train on and synthesize from (default: clean channel)")
     p.add_argument("--dam-params", action="append", default=[], metavar="JSON",
                    help="a further DAM configuration (a row of its own); repeatable")
     p.add_argument("--cm-max-nfev", type=int, default=None,
@@ -103,15 +117,25 @@ def estimators(args) -> dict:
     return out
 
 
-def floor(corpus, args, rig, *, keep_styles: bool = False) -> dict:
+def floor(corpus, args, rig, *, keep_styles: bool = False, aligned=None, channel=None, shrinkage=None) -> dict:
     """The phone-and-timing floor of the test takes (see the module docstring); ``keep_styles``
     renders every take with the styles it was drawn with (only jitter and tremor anew), which
-    leaves out the share of the floor the styles cause."""
+    leaves out the share of the floor the styles cause. ``aligned`` (the test takes' aligned
+    Alignments) and ``channel``: the floor through the channel, each render timed by a draw of the
+    truth's timing given the aligned phones (:func:`dam.actor.channel.timing_given`), the renders'
+    mean scored against the truth (its NRMSE corrected for the renders' finite number); the draw
+    leaves the durations' prior out, so this mean is a predictor, not the best one, and its NRMSE
+    bounds that floor from above. ``shrinkage`` ((n_controls,) slope and intercept of the measured
+    curves on the truth, :func:`retargeting_shrinkage`): that mean is also scored through them
+    (``nrmse_shrunk``), an estimate of the best a model trained on the measured curves can learn."""
     from crossmap.core.curves import Curves
 
     from dam.actor.articulation import CHARACTER_PROFILE, to_weights
+    from dam.actor.channel import timing_given
     from dam.actor.takes import articulation_frames
     from dam.evaluate.metrics import score
+    from dam.model.dam import DAM
+    from dam.phones.alignment import without_short_pauses
     from dam.phones.lexicon import Lexicon
 
     lexicon, R = Lexicon(), args.renders
@@ -121,20 +145,53 @@ def floor(corpus, args, rig, *, keep_styles: bool = False) -> dict:
     for k, take in enumerate(takes):
         sentence, alignment, controls = (take.path(".txt").read_text().strip(), take.alignment, take.curves.controls)
         styles = drawn[take.id] if keep_styles else args.styles
+        given = None if aligned is None else without_short_pauses(aligned[k], DAM().short_pause)
         rs = []
         for r in range(R):
-            X, P, _ = articulation_frames(sentence, alignment, args.fps, np.random.default_rng([args.seed, 7, k, r]),
-                                          lexicon=lexicon, styles=styles)
+            rng = np.random.default_rng([args.seed, 7, k, r])
+            timing = alignment if given is None else timing_given(given, channel, rng)
+            X, P, _ = articulation_frames(sentence, timing, args.fps, rng, lexicon=lexicon, styles=styles)
             rs.append(Curves(to_weights(X, P, controls, CHARACTER_PROFILE), controls, args.fps))
         renders.append(rs)
     means = [Curves(np.mean([c.values for c in rs], axis=0), rs[0].controls, args.fps) for rs in renders]
     alignments = [t.alignment for t in takes]
+    if aligned is not None:
+        halves = [Curves(np.mean([c.values for c in rs[:R // 2]], axis=0), rs[0].controls, args.fps) for rs in renders]
+        truth = [t.curves for t in takes]
+
+        def corrected(transform):
+            # the mean of R renders errs by its own spread / R more than the renders' expectation would:
+            # from the squared NRMSE of the means of all R and of the first R/2 renders, 2·e_R − e_{R/2}
+            s, h = (score(truth, [Curves(transform(c.values), c.controls, c.fps) for c in m], alignments, rig=rig)
+                    for m in (means, halves))
+            with np.errstate(invalid="ignore"):
+                return float(np.nanmean(np.sqrt(np.maximum(2 * s.nrmse ** 2 - h.nrmse ** 2, 0.0)))), s
+
+        nrmse, s = corrected(lambda values: values)
+        out = {"nrmse": nrmse, "nrmse_mean_of_renders": float(s.mean()["nrmse"]),
+               **{k: float(v) for k, v in s.mean().items() if k != "nrmse"}, "renders": R, "timing": "aligned"}
+        if shrinkage is not None:
+            slope, intercept = shrinkage
+            out["nrmse_shrunk"] = corrected(lambda values: values * slope + intercept)[0]
+        return out
     per = [score([rs[r] for rs in renders], means, alignments, rig=rig).mean() for r in range(R)]
     unbias = np.sqrt(R / (R - 1))
     return {"nrmse": float(np.mean([s["nrmse"] for s in per]) * unbias),
             "correlation": float(np.mean([s["correlation"] for s in per])),
             "peak_error": float(np.mean([s["peak_error"] for s in per]) * unbias),
-            "closure_rate": float(np.mean([s["closure_rate"] for s in per])), "renders": R}
+            "closure_rate": float(np.mean([s["closure_rate"] for s in per])), "renders": R, "timing": "true"}
+
+
+def retargeting_shrinkage(folder: Path):
+    """Per control, the slope and intercept of the measured training curves regressed on the truth:
+    the retargeting's systematic error to first order ((n_controls,) each)."""
+    from dam.corpus import read_corpus
+
+    pairs = zip(read_corpus(folder, curves=".measured.csv").pairs("train"), read_corpus(folder).pairs("train"))
+    measured, truth = (np.vstack(v) for v in zip(*((m.values, t.values[:len(m.values)]) for (_, m), (_, t) in pairs)))
+    fits = [np.polyfit(truth[:, k], measured[:, k], 1) if np.ptp(truth[:, k]) > 0 else (1.0, 0.0)
+            for k in range(truth.shape[1])]
+    return np.array([f[0] for f in fits]), np.array([f[1] for f in fits])
 
 
 def run_condition(name: str, folder: Path, args, rig) -> list[dict]:
@@ -143,11 +200,10 @@ def run_condition(name: str, folder: Path, args, rig) -> list[dict]:
     from dam.corpus import read_corpus
     from dam.evaluate.metrics import score
 
-    measured = name == "channel"
-    corpus = read_corpus(folder, curves=".measured.csv" if measured else ".truth.csv",
-                         textgrid=".aligned.TextGrid" if measured else ".TextGrid")
+    curves, train_phones, test_phones = CONDITIONS[name]
+    corpus = read_corpus(folder, curves=curves, textgrid=train_phones)
     train = corpus.pairs("train")
-    test_in = corpus.pairs("test")                       # what the methods synthesize from
+    test_in = read_corpus(folder, curves=curves, textgrid=test_phones).pairs("test")   # what they synthesize from
     if args.fold_pauses:
         from dam.phones.alignment import without_short_pauses
 
@@ -157,7 +213,7 @@ def run_condition(name: str, folder: Path, args, rig) -> list[dict]:
     duration = {e["id"]: e["duration_s"] for e in corpus.manifest["takes"]}
     minutes_at = {n: round(sum(duration[i] for i in corpus.train[:n]) / 60, 3) for n in args.sizes}
     rows = []
-    if measured:   # what the channel costs by itself: the measured test curves against the truth
+    if name == "channel":   # what the channel costs by itself: the measured test curves against the truth
         s = score([c for _, c in truth], [c for _, c in test_in], [a for a, _ in truth], rig=rig).mean()
         rows.append({"condition": name, "takes": 0, "minutes": 0.0, "method": "(the measured test curves)",
                      **{k: (None if v is None else float(v)) for k, v in s.items()}, "fit_s": 0.0})
@@ -217,8 +273,13 @@ def table(rows, floors) -> str:
             out.append(f"{r['condition']}: {r['method']} against the truth: NRMSE {r['nrmse']:.3f}, correlation "
                        f"{r['correlation']:.3f}, peak error {r['peak_error']:.4f}, closure {r['closure_rate']:.1%}")
     for f in ({json.dumps(f, sort_keys=True): f for f in floors.values()}).values():
-        out.append(f"floor ({f['renders']} renders per test take): NRMSE {f['nrmse']:.3f}, correlation "
+        timing = ("true timing" if f.get("timing", "true") == "true" else
+                  "through the channel, timing drawn given the aligned phones, an upper bound")
+        out.append(f"floor ({f['renders']} renders per test take, {timing}): NRMSE {f['nrmse']:.3f}, correlation "
                    f"{f['correlation']:.3f}, peak error {f['peak_error']:.4f}, closure {f['closure_rate']:.1%}")
+        if "nrmse_shrunk" in f:
+            out.append(f"that floor through the retargeting's shrinkage (measured = slope x truth + intercept per "
+                       f"control, on the training takes): NRMSE {f['nrmse_shrunk']:.3f}")
         if "styles_share" in f:
             out.append(f"floor with each take's own styles kept (jitter and tremor anew): NRMSE "
                        f"{f['nrmse_styles_kept']:.3f}, so the styles cause {f['styles_share']:.1%} of the floor's "
@@ -245,11 +306,11 @@ def plot(rows, floors, path: Path) -> None:
             pts = sorted((r["minutes"], r["nrmse"]) for r in mine if r["method"] == method)
             ax.plot(*zip(*pts), marker="o", label=method)
         if cond in floors:
-            ax.axhline(floors[cond]["nrmse"], color="k", ls="--", lw=1, label="floor (phones + timing)")
+            ax.axhline(floors[cond]["nrmse"], color="k", ls="--", lw=1,
+                       label="floor (phones + timing)" if cond == "clean" else "floor (aligned phones, upper bound)")
         ax.set_xscale("log")
         ax.set_xlabel("minutes of training speech")
-        ax.set_title("clean (truth curves, true phones)" if cond == "clean" else
-                     "with the measurement channel (measured curves, aligned phones)")
+        ax.set_title(TITLES[cond])
         ax.grid(True, which="both", alpha=0.3)
     axes[0][0].set_ylabel("test NRMSE against the truth (lower is better)")
     # beside the axes: inside, it hid the lines it names (the measured curves' level sits low)
@@ -275,7 +336,7 @@ def main(argv=None) -> int:
         root = args.corpus_dir or Path(scratch)
         # one corpus holds both conditions: the channel's files sit beside the untouched truth
         tag = f"lc-seed{args.seed}-{args.fps:g}fps-{args.styles}-{args.character}"
-        needs_channel = "channel" in args.conditions
+        needs_channel = any(c != "clean" for c in args.conditions)
         folder = make_corpus(root / (tag + ("-channel" if needs_channel else "")), args,
                              REALISTIC if needs_channel else Channel())
         print(f"corpus {folder} ready after {time.time() - t_start:.0f} s", flush=True)
@@ -291,7 +352,14 @@ def main(argv=None) -> int:
             # the share of the floor's error variance the styles cause
             f["styles_share"] = float(1 - (kept["nrmse"] / f["nrmse"]) ** 2)
             f["nrmse_styles_kept"] = kept["nrmse"]
-            floors = {cond: f for cond in args.conditions}
+            floors = {"clean": f}
+            if needs_channel:     # the conditions whose methods synthesize from the aligned phones
+                from dam.actor.channel import Channel
+
+                aligned = [t.alignment for t in read_corpus(folder, textgrid=".aligned.TextGrid").split("test")]
+                through = floor(corpus, args, rig, aligned=aligned, channel=Channel(**corpus.manifest["channel"]),
+                                shrinkage=retargeting_shrinkage(folder))
+                floors.update({c: through for c in args.conditions if CONDITIONS[c][2] != ".TextGrid"})
     runs = [{"argv": sys.argv[1:], "date": time.strftime("%Y-%m-%d"), "wall_s": round(time.time() - t_start, 1),
              "load_average": os.getloadavg()}]
     if args.append and args.out.with_suffix(".json").exists():

@@ -154,6 +154,25 @@ def test_short_pauses_and_offset():
     np.testing.assert_allclose(shifted.starts[1:-1], np.round((truth.starts[1:-1] + offset) / 0.01) * 0.01, atol=1e-6)
 
 
+def test_timing_given_the_aligned_phones_spreads_about_them_as_the_aligner_errs():
+    aligned, _ = ch.align(_speech(), ch.Channel(aligner_error=25.0), np.random.default_rng(1))
+    assert ch.timing_given(aligned, ch.Channel(), np.random.default_rng(0)).starts.tolist() == aligned.starts.tolist()
+    channel = ch.Channel(aligner_error=25.0, av_offset=20.0)
+    moves, offsets = [], []
+    for seed in range(40):
+        drawn = ch.timing_given(aligned, channel, np.random.default_rng(seed))
+        assert drawn.labels == aligned.labels and drawn.end == aligned.end and drawn.phones[0].start == 0.0
+        assert drawn.durations.min() >= ch.ALIGNER_MIN_PHONE - 1e-9
+        assert [w.label for w in drawn.words] == [w.label for w in aligned.words]
+        assert all(w.start in drawn.starts for w in drawn.words)      # words still span whole phones
+        move = drawn.starts[1:] - aligned.starts[1:]
+        moves.append(move)
+        offsets.append(np.median(move))
+    moves = np.concatenate(moves) - np.repeat(offsets, len(aligned) - 1)
+    assert 18 < np.abs(moves).mean() * 1000 < 32      # the aligner's own error, as in align's test
+    assert abs(np.mean(offsets)) * 1000 < 8 and 12 < np.std(offsets) * 1000 < 28    # about the aligned phones
+
+
 # -- the corpus with the channel ----------------------------------------------------------------
 
 def test_channel_corpus_keeps_the_truth_and_adds_the_measured_files(measured):

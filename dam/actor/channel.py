@@ -61,7 +61,7 @@ from dam.errors import DamError
 from dam.phones.alignment import Alignment
 from dam.phones.arpabet import SIL
 
-__all__ = ["Channel", "REALISTIC", "MEASURES", "track", "lost_frames", "align", "runs",
+__all__ = ["Channel", "REALISTIC", "MEASURES", "track", "lost_frames", "align", "timing_given", "runs",
            "TRACKER_TAU", "LOST_RUN_S", "ALIGNER_FRAME", "ALIGNER_MIN_PHONE", "PAUSE_S", "STOPS"]
 
 TRACKER_TAU = 0.1                 # s, correlation time of the tracker's jitter
@@ -218,12 +218,7 @@ def align(alignment: Alignment, channel: Channel, rng) -> tuple[Alignment, float
     word = np.asarray(word)
     edges = np.array([phones[0][0]] + [p[1] for p in phones])
     moved = _jitter_boundaries(edges, channel.aligner_error / 1000.0, offset, rng)
-    # a word spans its phones wherever their boundaries moved
-    words = []
-    for k, w in enumerate(alignment.words):
-        mine = np.flatnonzero(word == k)
-        if len(mine):
-            words.append((moved[mine[0]], moved[mine[-1] + 1], w.label))
+    words = _words_over(alignment.words, word, moved)
     merged = []
     for s, e, lab in zip(moved[:-1], moved[1:], (p[2] for p in phones)):
         if merged and lab == SIL and merged[-1][2] == SIL:
@@ -231,6 +226,31 @@ def align(alignment: Alignment, channel: Channel, rng) -> tuple[Alignment, float
         else:
             merged.append((s, e, lab))
     return Alignment(merged, words), offset
+
+
+def timing_given(aligned: Alignment, channel: Channel, rng) -> Alignment:
+    """A draw of the true timing given an aligner's: ``aligned``'s interior boundaries moved by a
+    fresh draw of the channel's boundary error and offset, on the aligner's grid as :func:`align`
+    puts them. Both errors are symmetric, so under a flat prior on the boundaries this is their
+    posterior (the prior the phones' typical durations put on them is left out). The short pauses
+    :func:`align` splits out must be given back first
+    (:func:`dam.phones.alignment.without_short_pauses`): the truth has none."""
+    offset = float(rng.normal(0.0, channel.av_offset / 1000.0)) if channel.av_offset > 0 else 0.0
+    edges = np.array([aligned.phones[0].start] + [p.end for p in aligned.phones])
+    moved = _jitter_boundaries(edges, channel.aligner_error / 1000.0, offset, rng)
+    words = _words_over(aligned.words, _word_of_phone(aligned), moved)
+    return Alignment(list(zip(moved[:-1], moved[1:], aligned.labels)), words)
+
+
+def _words_over(words, word: np.ndarray, moved: np.ndarray) -> list:
+    """``(start, end, word)`` of each word spanning its phones (``word``: each phone's word index)
+    wherever their boundaries ``moved``; a word without phones is left out."""
+    out = []
+    for k, w in enumerate(words):
+        mine = np.flatnonzero(word == k)
+        if len(mine):
+            out.append((moved[mine[0]], moved[mine[-1] + 1], w.label))
+    return out
 
 
 def runs(mask: np.ndarray) -> list[list[int]]:
