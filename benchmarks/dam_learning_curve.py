@@ -117,63 +117,54 @@ def estimators(args) -> dict:
     return out
 
 
-def floor(corpus, args, rig, *, keep_styles: bool = False, aligned=None, channel=None, shrinkage=None) -> dict:
-    """The phone-and-timing floor of the test takes (see the module docstring); ``keep_styles``
-    renders every take with the styles it was drawn with (only jitter and tremor anew), which
-    leaves out the share of the floor the styles cause. ``aligned`` (the test takes' aligned
-    Alignments) and ``channel``: the floor through the channel, each render timed by a draw of the
-    truth's timing given the aligned phones (:func:`dam.actor.channel.timing_given`), the renders'
-    mean scored against the truth (its NRMSE corrected for the renders' finite number); the draw
-    leaves the durations' prior out, so this mean is a predictor, not the best one, and its NRMSE
-    bounds that floor from above. ``shrinkage`` ((n_controls,) slope and intercept of the measured
-    curves on the truth, :func:`retargeting_shrinkage`): that mean is also scored through them
-    (``nrmse_shrunk``), an estimate of the best a model trained on the measured curves can learn."""
+#: Pauses between speech phones shorter than this (s) are given back to their neighbours before the
+#: floor through the channel draws the truth's timing: the channel splits out pauses of 40-70 ms
+#: (``dam.actor.channel.PAUSE_S``, stretched by its boundary error), the truth's inner ones last >= 0.15 s.
+FLOOR_SHORT_PAUSE = 0.1
+
+
+def _renders(corpus, args, timing_of, styles_of):
+    """The test takes and ``args.renders`` renders of each (:func:`dam.actor.takes.articulation_frames`),
+    render ``r`` of take ``k`` timed by ``timing_of(k, take, rng)`` with the styles ``styles_of(take)``.
+
+    Returns takes, renders ([take][r] Curves) and their means (per take Curves)."""
     from crossmap.core.curves import Curves
 
     from dam.actor.articulation import CHARACTER_PROFILE, to_weights
-    from dam.actor.channel import timing_given
     from dam.actor.takes import articulation_frames
-    from dam.evaluate.metrics import score
-    from dam.model.dam import DAM
-    from dam.phones.alignment import without_short_pauses
     from dam.phones.lexicon import Lexicon
 
-    lexicon, R = Lexicon(), args.renders
+    lexicon = Lexicon()
     takes = corpus.split("test")
-    drawn = {e["id"]: e["styles"] for e in corpus.manifest["takes"]}
-    renders = []           # [take][r] Curves
+    renders = []
     for k, take in enumerate(takes):
-        sentence, alignment, controls = (take.path(".txt").read_text().strip(), take.alignment, take.curves.controls)
-        styles = drawn[take.id] if keep_styles else args.styles
-        given = None if aligned is None else without_short_pauses(aligned[k], DAM().short_pause)
+        sentence, controls = take.path(".txt").read_text().strip(), take.curves.controls
         rs = []
-        for r in range(R):
+        for r in range(args.renders):
             rng = np.random.default_rng([args.seed, 7, k, r])
-            timing = alignment if given is None else timing_given(given, channel, rng)
-            X, P, _ = articulation_frames(sentence, timing, args.fps, rng, lexicon=lexicon, styles=styles)
+            X, P, _ = articulation_frames(sentence, timing_of(k, take, rng), args.fps, rng, lexicon=lexicon,
+                                          styles=styles_of(take))
             rs.append(Curves(to_weights(X, P, controls, CHARACTER_PROFILE), controls, args.fps))
         renders.append(rs)
-    means = [Curves(np.mean([c.values for c in rs], axis=0), rs[0].controls, args.fps) for rs in renders]
-    alignments = [t.alignment for t in takes]
-    if aligned is not None:
-        halves = [Curves(np.mean([c.values for c in rs[:R // 2]], axis=0), rs[0].controls, args.fps) for rs in renders]
-        truth = [t.curves for t in takes]
+    return takes, renders, [_mean(rs) for rs in renders]
 
-        def corrected(transform):
-            # the mean of R renders errs by its own spread / R more than the renders' expectation would:
-            # from the squared NRMSE of the means of all R and of the first R/2 renders, 2·e_R − e_{R/2}
-            s, h = (score(truth, [Curves(transform(c.values), c.controls, c.fps) for c in m], alignments, rig=rig)
-                    for m in (means, halves))
-            with np.errstate(invalid="ignore"):
-                return float(np.nanmean(np.sqrt(np.maximum(2 * s.nrmse ** 2 - h.nrmse ** 2, 0.0)))), s
 
-        nrmse, s = corrected(lambda values: values)
-        out = {"nrmse": nrmse, "nrmse_mean_of_renders": float(s.mean()["nrmse"]),
-               **{k: float(v) for k, v in s.mean().items() if k != "nrmse"}, "renders": R, "timing": "aligned"}
-        if shrinkage is not None:
-            slope, intercept = shrinkage
-            out["nrmse_shrunk"] = corrected(lambda values: values * slope + intercept)[0]
-        return out
+def _mean(curves):
+    from crossmap.core.curves import Curves
+
+    return Curves(np.mean([c.values for c in curves], axis=0), curves[0].controls, curves[0].fps)
+
+
+def floor(corpus, args, rig, *, keep_styles: bool = False) -> dict:
+    """The phone-and-timing floor of the test takes (see the module docstring); ``keep_styles``
+    renders every take with the styles it was drawn with (only jitter and tremor anew), which
+    leaves out the share of the floor the styles cause."""
+    from dam.evaluate.metrics import score
+
+    drawn = {e["id"]: e["styles"] for e in corpus.manifest["takes"]}
+    takes, renders, means = _renders(corpus, args, lambda k, take, rng: take.alignment,
+                                     lambda take: drawn[take.id] if keep_styles else args.styles)
+    alignments, R = [t.alignment for t in takes], args.renders
     per = [score([rs[r] for rs in renders], means, alignments, rig=rig).mean() for r in range(R)]
     unbias = np.sqrt(R / (R - 1))
     return {"nrmse": float(np.mean([s["nrmse"] for s in per]) * unbias),
@@ -182,14 +173,54 @@ def floor(corpus, args, rig, *, keep_styles: bool = False, aligned=None, channel
             "closure_rate": float(np.mean([s["closure_rate"] for s in per])), "renders": R, "timing": "true"}
 
 
+def floor_through_channel(corpus, args, rig, aligned, channel, shrinkage) -> dict:
+    """The floor of a model that synthesizes from the aligned phones (see the module docstring): each
+    render of a test take timed by a draw of the truth's timing given its ``aligned`` phones
+    (:func:`dam.actor.channel.timing_given` with the corpus's ``channel``), the renders' mean scored
+    against the truth, its NRMSE corrected for the renders' finite number. The draw leaves the
+    durations' prior out, so this mean is a predictor, not the best one: its NRMSE bounds that floor
+    from above (its correlation, peak error and closure are the mean's own). ``shrinkage``
+    ((n_controls,) slope and intercept of the measured curves on the truth,
+    :func:`retargeting_shrinkage`): the mean is also scored through them (``nrmse_shrunk``), an
+    estimate of the best a model trained on the measured curves can learn."""
+    from crossmap.core.curves import Curves
+
+    from dam.actor.channel import timing_given
+    from dam.evaluate.metrics import score
+    from dam.phones.alignment import without_short_pauses
+
+    given = [without_short_pauses(a, FLOOR_SHORT_PAUSE) for a in aligned]
+    takes, renders, means = _renders(corpus, args, lambda k, take, rng: timing_given(given[k], channel, rng),
+                                     lambda take: args.styles)
+    R, h = args.renders, args.renders // 2
+    firsts = [_mean(rs[:h]) for rs in renders]
+    truth, alignments = [t.curves for t in takes], [t.alignment for t in takes]
+
+    def corrected(transform):
+        # the mean of R renders errs by their spread / R more than their expectation would, so from the
+        # squared NRMSE of the means of all R and of the first h renders: (R·e_R − h·e_h) / (R − h)
+        e_R, e_h = (score(truth, [Curves(transform(c.values), c.controls, c.fps) for c in m], alignments, rig=rig)
+                    for m in (means, firsts))
+        with np.errstate(invalid="ignore"):
+            e = (R * e_R.nrmse ** 2 - h * e_h.nrmse ** 2) / (R - h)
+        return float(np.nanmean(np.sqrt(np.maximum(e, 0.0)))), e_R
+
+    nrmse, s = corrected(lambda values: values)
+    slope, intercept = shrinkage
+    return {"nrmse": nrmse, "nrmse_mean_of_renders": float(s.mean()["nrmse"]),
+            "nrmse_shrunk": corrected(lambda values: values * slope + intercept)[0],
+            **{k: float(v) for k, v in s.mean().items() if k != "nrmse"}, "renders": R, "timing": "aligned"}
+
+
 def retargeting_shrinkage(folder: Path):
     """Per control, the slope and intercept of the measured training curves regressed on the truth:
-    the retargeting's systematic error to first order ((n_controls,) each)."""
+    the retargeting's systematic error to first order ((n_controls,) each; a control constant in
+    the truth: slope 0, the measured curves' mean)."""
     from dam.corpus import read_corpus
 
     pairs = zip(read_corpus(folder, curves=".measured.csv").pairs("train"), read_corpus(folder).pairs("train"))
     measured, truth = (np.vstack(v) for v in zip(*((m.values, t.values[:len(m.values)]) for (_, m), (_, t) in pairs)))
-    fits = [np.polyfit(truth[:, k], measured[:, k], 1) if np.ptp(truth[:, k]) > 0 else (1.0, 0.0)
+    fits = [np.polyfit(truth[:, k], measured[:, k], 1) if np.std(truth[:, k]) > 1e-12 else (0.0, measured[:, k].mean())
             for k in range(truth.shape[1])]
     return np.array([f[0] for f in fits]), np.array([f[1] for f in fits])
 
@@ -273,10 +304,14 @@ def table(rows, floors) -> str:
             out.append(f"{r['condition']}: {r['method']} against the truth: NRMSE {r['nrmse']:.3f}, correlation "
                        f"{r['correlation']:.3f}, peak error {r['peak_error']:.4f}, closure {r['closure_rate']:.1%}")
     for f in ({json.dumps(f, sort_keys=True): f for f in floors.values()}).values():
-        timing = ("true timing" if f.get("timing", "true") == "true" else
-                  "through the channel, timing drawn given the aligned phones, an upper bound")
-        out.append(f"floor ({f['renders']} renders per test take, {timing}): NRMSE {f['nrmse']:.3f}, correlation "
-                   f"{f['correlation']:.3f}, peak error {f['peak_error']:.4f}, closure {f['closure_rate']:.1%}")
+        if f.get("timing", "true") == "true":
+            out.append(f"floor ({f['renders']} renders per test take, true timing): NRMSE {f['nrmse']:.3f}, "
+                       f"correlation {f['correlation']:.3f}, peak error {f['peak_error']:.4f}, "
+                       f"closure {f['closure_rate']:.1%}")
+        else:
+            out.append(f"floor through the channel ({f['renders']} renders per test take, timing drawn given the "
+                       f"aligned phones): NRMSE at most {f['nrmse']:.3f}; the renders' mean: correlation "
+                       f"{f['correlation']:.3f}, peak error {f['peak_error']:.4f}, closure {f['closure_rate']:.1%}")
         if "nrmse_shrunk" in f:
             out.append(f"that floor through the retargeting's shrinkage (measured = slope x truth + intercept per "
                        f"control, on the training takes): NRMSE {f['nrmse_shrunk']:.3f}")
@@ -353,12 +388,13 @@ def main(argv=None) -> int:
             f["styles_share"] = float(1 - (kept["nrmse"] / f["nrmse"]) ** 2)
             f["nrmse_styles_kept"] = kept["nrmse"]
             floors = {"clean": f}
-            if needs_channel:     # the conditions whose methods synthesize from the aligned phones
-                from dam.actor.channel import Channel
-
+            if needs_channel and args.styles == "context":
+                # context styles are drawn from the sentence's phones, which an aligner's pauses change
+                print("the floor through the channel is rendered with random styles only: not computed", flush=True)
+            elif needs_channel:     # the conditions whose methods synthesize from the aligned phones
                 aligned = [t.alignment for t in read_corpus(folder, textgrid=".aligned.TextGrid").split("test")]
-                through = floor(corpus, args, rig, aligned=aligned, channel=Channel(**corpus.manifest["channel"]),
-                                shrinkage=retargeting_shrinkage(folder))
+                through = floor_through_channel(corpus, args, rig, aligned, Channel(**corpus.manifest["channel"]),
+                                                retargeting_shrinkage(folder))
                 floors.update({c: through for c in args.conditions if CONDITIONS[c][2] != ".TextGrid"})
     runs = [{"argv": sys.argv[1:], "date": time.strftime("%Y-%m-%d"), "wall_s": round(time.time() - t_start, 1),
              "load_average": os.getloadavg()}]

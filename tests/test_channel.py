@@ -18,7 +18,7 @@ from dam.actor.takes import generate_takes, write_corpus
 from dam.cli import main as dam_main
 from dam.corpus import read_corpus
 from dam.errors import DamError
-from dam.phones.alignment import Alignment, read_textgrid
+from dam.phones.alignment import Alignment, read_textgrid, without_short_pauses
 from dam.phones.arpabet import SIL, VOWELS
 from dam.phones.lexicon import Lexicon
 
@@ -171,6 +171,18 @@ def test_timing_given_the_aligned_phones_spreads_about_them_as_the_aligner_errs(
     moves = np.concatenate(moves) - np.repeat(offsets, len(aligned) - 1)
     assert 18 < np.abs(moves).mean() * 1000 < 32      # the aligner's own error, as in align's test
     assert abs(np.mean(offsets)) * 1000 < 8 and 12 < np.std(offsets) * 1000 < 28    # about the aligned phones
+
+
+def test_timing_given_phones_whose_pauses_were_given_back_keeps_every_word_whole():
+    paused, _ = ch.align(_speech(), ch.Channel(aligner_error=25.0, short_pauses=0.5), np.random.default_rng(2))
+    folded = without_short_pauses(paused, 0.1)
+    assert len(folded) < len(paused)
+    drawn = ch.timing_given(folded, ch.Channel(aligner_error=25.0), np.random.default_rng(0))
+    assert [w.label for w in drawn.words] == [w.label for w in paused.words]
+    edges = set(drawn.starts) | {drawn.end}
+    assert all(w.start in edges and w.end in edges for w in drawn.words)
+    inside = [any(w.start <= p.start and p.end <= w.end for w in drawn.words) for p in drawn.phones]
+    assert all(inside[k] for k, p in enumerate(drawn.phones) if p.label != SIL)
 
 
 # -- the corpus with the channel ----------------------------------------------------------------

@@ -158,12 +158,13 @@ def track(capture: Capture, channel: Channel, rng) -> tuple[Capture, np.ndarray]
 
 
 def _word_of_phone(alignment: Alignment) -> np.ndarray:
-    """(n_phones,) index of the word each phone lies in, -1 for phones outside words."""
-    mid = alignment.starts + 0.5 * alignment.durations
-    out = np.full(len(alignment), -1)
-    for k, w in enumerate(alignment.words):
-        out[(mid > w.start) & (mid < w.end)] = k
-    return out
+    """(n_phones,) index of the word each phone overlaps most, -1 for phones outside words (an
+    aligner's pause given back to its neighbours can push a phone's middle past its word's edge)."""
+    starts, ends = alignment.starts, alignment.starts + alignment.durations
+    overlap = np.array([np.minimum(ends, w.end) - np.maximum(starts, w.start) for w in alignment.words])
+    if not len(overlap):
+        return np.full(len(alignment), -1)
+    return np.where(overlap.max(axis=0) > 1e-9, overlap.argmax(axis=0), -1)
 
 
 def _split_pauses(phones: list, word: np.ndarray, probability: float, rng) -> tuple[list, list]:
@@ -231,8 +232,9 @@ def align(alignment: Alignment, channel: Channel, rng) -> tuple[Alignment, float
 def timing_given(aligned: Alignment, channel: Channel, rng) -> Alignment:
     """A draw of the true timing given an aligner's: ``aligned``'s interior boundaries moved by a
     fresh draw of the channel's boundary error and offset, on the aligner's grid as :func:`align`
-    puts them. Both errors are symmetric, so under a flat prior on the boundaries this is their
-    posterior (the prior the phones' typical durations put on them is left out). The short pauses
+    puts them. Both errors are symmetric, so under a flat prior on the boundaries this is about
+    their posterior (the grid, the shortest phone and the prior the phones' typical durations put
+    on the boundaries are not symmetric about them, and are left out). The short pauses
     :func:`align` splits out must be given back first
     (:func:`dam.phones.alignment.without_short_pauses`): the truth has none."""
     offset = float(rng.normal(0.0, channel.av_offset / 1000.0)) if channel.av_offset > 0 else 0.0
