@@ -104,7 +104,8 @@ def _params_option(p) -> None:
                    help="DAM: any training parameters as a JSON object, e.g. "
                         "'{\"exponent\": 0.6, \"shrink_level\": 0.1, \"sigma_prior\": 10}'; without it the "
                         "shrinkage and the prior on the dominance widths are chosen by cross-validation "
-                        "over the takes (dam info MODEL.npz shows the choices)")
+                        "over the takes (dam info MODEL.npz shows the choices; '{\"timebase\": null}' "
+                        "chooses the timebase too)")
 
 
 def _dam_params(args) -> dict:

@@ -192,3 +192,44 @@ def test_streaming_with_both_shapes_is_offline_synthesis_at_unbounded_lookahead(
     assert (idx == np.arange(len(offline))).all()
     np.testing.assert_allclose(values, offline, rtol=0, atol=1e-12)
     assert np.abs(offline - synthesize(base, a).values).max() > 1e-2
+
+
+@pytest.mark.parametrize("timebase", [0.5, 1.0])
+def test_the_timebase_is_chosen_by_refitted_folds_as_the_data_were_made(timebase, tmp_path):
+    """Curves of a DAM whose fall-off is measured with one of the candidate timebases, over phones
+    of 40-300 ms (the two differ most where durations do): the refitted cross-validation picks that one."""
+    from crossmap.core.curves import Curves
+
+    from dam.model.dam import DAM
+    from dam.model.selection import TIMEBASES
+    from dam.phones.alignment import Alignment
+
+    from fixtures import known_dam
+
+    rng = np.random.default_rng(11)
+    _, _, coef, sigma, _, _ = known_dam(rng, n_takes=1)
+    aligns, curves = [], []
+    for _ in range(9):
+        labels = ["SIL"] + list(rng.choice(PHONES[1:], 18)) + ["SIL"]
+        edges = np.r_[0.0, np.cumsum(rng.uniform(0.04, 0.3, len(labels)))]
+        a = Alignment(list(zip(edges[:-1], edges[1:], labels)))
+        idx = np.array([PHONES.index(p) for p in a.labels])
+        t = np.arange(int(np.floor(a.end * 60.0)) + 1) / 60.0
+        dom = dm.dominance(t, a.starts, a.durations, sigma[idx], timebase=timebase)
+        values = dm.concatenate(dom, dm.animeme_values(dom, coef[idx]))
+        curves.append(Curves(values + 0.01 * rng.standard_normal(values.shape), ["x", "y"], 60.0))
+        aligns.append(a)
+    est = DAM(timebase=None, sigma_prior=0.0, magnitude=False, closure=False, exponent=2.0, clamp=1.0,
+              cutoff=1e-6, max_iter=8).fit(aligns, curves)
+    m = est.model_
+    cv = m.training["refit_cv"]
+    assert set(cv) == {"sigma_prior 0", "sigma_prior 0, timebase 1"}
+    assert m.settings["timebase"] == timebase and timebase in TIMEBASES
+    assert cv["sigma_prior 0"] != cv["sigma_prior 0, timebase 1"]
+    # the file keeps the choice in the model and the request among the parameters
+    from dam.model.file import load_model, save_model
+
+    save_model(est, tmp_path / "m.npz")
+    back = load_model(tmp_path / "m.npz")
+    assert back.timebase is None and back.model_.settings["timebase"] == timebase
+    np.testing.assert_array_equal(back.predict(aligns[0]).values, est.predict(aligns[0]).values)

@@ -94,11 +94,15 @@ class DAM(BaseEstimator):
         Strength (seconds of data) of the prior on ``log α`` toward 0; None: chosen by refitting folds
         of takes (:func:`dam.model.selection.choose_by_refits`; it chose the default, 1, at 40 and 80
         takes, and costs 2.5x the training time).
-    timebase : float in [0, 1]
+    timebase : float in [0, 1] or None
         Where the dominance's fall-off is measured: 0 in the phone's own duration (the paper's local
         time), 1 in seconds (as Cohen–Massaro's), between them ``|t_j − c| (d_j / 0.1 s)^timebase``
         (:func:`dam.model.dominance.time_scale`). In local time a short phone's reach shrinks with
-        its duration, so an aligner's boundary error moves it most where it is shortest.
+        its duration, so an aligner's boundary error moves it most where it is shortest. None:
+        chosen among 0.5 and 1 by refitting folds of takes with the prior on σ
+        (:func:`dam.model.selection.choose_by_refits`): on the virtual actor it keeps 0.5 with true
+        phones and takes 1 from 20 takes of aligned ones, 0.6-0.9% lower NRMSE there; not the
+        default, for time (at 80 takes the extra refits take training on 2 cores from 77 s to 119 s).
     asymmetric : bool
         Different widths before and after each phone's centre (anticipation and carry-over, as
         Cohen–Massaro's ``θ←, θ→``), both under the prior on σ; off by default: on the virtual
@@ -142,7 +146,7 @@ class DAM(BaseEstimator):
         "random_state": [Interval(Integral, 0, None, closed="left")], "shrink_level": [_NONNEGATIVE, None],
         "shrink_shape": [_NONNEGATIVE, None], "kappa": [_POSITIVE], "sigma_prior": [_NONNEGATIVE, None],
         "silence_weight": [_NONNEGATIVE], "short_pause": [_NONNEGATIVE], "cv_folds": [_COUNT], "magnitude": ["boolean"],
-        "magnitude_prior": [_NONNEGATIVE, None], "timebase": [Interval(Real, 0, 1, closed="both")],
+        "magnitude_prior": [_NONNEGATIVE, None], "timebase": [Interval(Real, 0, 1, closed="both"), None],
         "asymmetric": ["boolean"], "closure": ["boolean"],
         "n_jobs": [Interval(Integral, 1, None, closed="left"), None],
     }
@@ -220,7 +224,8 @@ def _from_arrays(est: DAM, meta, a) -> DAM:
     # settings a file predates: what the DAM then did (one width, the fall-off in local time)
     settings = {**DAM().get_params(), "timebase": 0.0, "asymmetric": False, "closure": False, "short_pause": 0.0,
                 **settings}
-    est.set_params(**{k: settings[k] for k in ("timebase", "asymmetric", "closure", "short_pause")})
+    est.set_params(**{k: settings[k] for k in ("timebase", "asymmetric", "closure", "short_pause")
+                      if k not in meta.get("params", {})})         # a chosen timebase stays None among the params
     est.model_ = DamModel(controls=header(meta, "controls"), phones=header(meta, "phones"), n_modes=a["n_modes"],
                           coef=a["coef"], sigma=a["sigma"], context_cost=a["context_cost"], counts=a["counts"],
                           fps=header(meta, "fps"), settings=settings, training=meta.get("training", {}),
@@ -236,8 +241,8 @@ register_model("dam", DAM, _to_arrays, _from_arrays)
 
 @describe.register
 def _(est: DAM) -> dict:
-    """What ``dam info MODEL.npz`` prints: the model's size, its settings, and per control the
-    cross-validated shrinkage and its score."""
+    """What ``dam info MODEL.npz`` prints: the model's size, its settings, per control the
+    cross-validated shrinkage and its score, and the refitted folds' errors of the candidates."""
     check_is_fitted(est)
     m = est.model_
     s = m.settings
@@ -255,4 +260,7 @@ def _(est: DAM) -> dict:
                                f"{v.get('cv_rmse_flat_means', float('nan')):.4g})" for c, v in selection.items()}
     else:
         out["shrinkage"] = {"level": s["shrink_level"], "shape": s["shrink_shape"]}
+    refits = m.training.get("refit_cv")
+    if refits:       # the refitted folds' held-out errors, relative to the curves' variance
+        out["refit_cv"] = {candidate: round(float(e), 5) for candidate, e in refits.items()}
     return out

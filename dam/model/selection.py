@@ -22,7 +22,7 @@ from dam.model.shrinkage import control_weights, unit_penalty
 
 __all__ = ["take_folds", "fold_statistics", "cross_validate_penalties", "choose_shrinkage", "choose_by_refits",
            "SHRINK_GRID", "SHRINK_START", "SIGMA_PRIORS", "SIGMA_FOLDS", "SIGMA_ITER",
-           "MAGNITUDE_PRIORS", "MAGNITUDE_START"]
+           "MAGNITUDE_PRIORS", "MAGNITUDE_START", "TIMEBASES"]
 
 
 #: Candidate shrinkage strengths λ_l, λ_s (seconds of data; :mod:`dam.model.shrinkage`) for the cross-validation.
@@ -37,6 +37,10 @@ SIGMA_FOLDS, SIGMA_ITER = 3, 9
 #: Candidate strengths of the prior on the log-magnitudes (seconds of data), and the one the prior on
 #: σ is chosen with.
 MAGNITUDE_PRIORS, MAGNITUDE_START = (0.1, 1.0, 10.0), 1.0
+#: Candidate timebases (:func:`dam.model.dominance.time_scale`), the first the one the prior on σ is
+#: chosen with: the fall-off halfway between local time and seconds, or in seconds, which a forced
+#: aligner's duration errors move less (benchmarks/RESULTS.md, "Where the channel's cost lies").
+TIMEBASES = (0.5, 1.0)
 
 
 def take_folds(n_takes: int, n_folds: int, random_state: int = 0) -> np.ndarray:
@@ -142,11 +146,13 @@ def choose_shrinkage(stack, targets, sw, log_sigmas, levels, strength, s: dict, 
 def choose_by_refits(alignments, curves, s: dict, fit):
     """What is left to choose of the strength of the prior on log σ (among :data:`SIGMA_PRIORS`,
     when ``sigma_prior`` is None; then, when ``max_modes > 1``, whether modes lower the held-out
-    error) and of the prior on the log-magnitudes (among :data:`MAGNITUDE_PRIORS`, when
-    ``magnitude`` and ``magnitude_prior`` is None; given the σ prior, itself chosen with the
-    magnitudes' at :data:`MAGNITUDE_START`): grouped cross-validation over takes, each fold's
-    model refitted (σ, α and the modes are what small corpora overfit, so they cannot be held
-    fixed here as the shrinkage's cross-validation does). Short EM runs; the held-out error is
+    error), of the timebase (among :data:`TIMEBASES`, when ``timebase`` is None: compared at the
+    middle prior, in the same round of refits as the priors, which are compared at the first
+    timebase) and of the prior on the log-magnitudes (among :data:`MAGNITUDE_PRIORS`, when
+    ``magnitude`` and ``magnitude_prior`` is None; given the σ prior and the timebase, themselves
+    chosen with the magnitudes' at :data:`MAGNITUDE_START`): grouped cross-validation over takes,
+    each fold's model refitted (σ, α and the modes are what small corpora overfit, so they cannot be
+    held fixed here as the shrinkage's cross-validation does). Short EM runs; the held-out error is
     summed over frames and controls, each control scaled by its variance, relative to the
     variance of the training curves. ``fit`` trains a model: ``fit(alignments, curves, **settings)``
     (:func:`dam.model.train.fit_dam`). The refits of one round of candidates run as ``s["n_jobs"]``
@@ -155,8 +161,9 @@ def choose_by_refits(alignments, curves, s: dict, fit):
     Returns ({setting: chosen value}, {candidate: relative held-out error})."""
     todo_alpha = s["magnitude"] and s["magnitude_prior"] is None
     n_folds = min(SIGMA_FOLDS, len(curves))
-    if n_folds < 2:         # nothing to validate on: the strongest priors, one mode
+    if n_folds < 2:         # nothing to validate on: the strongest priors, one mode, the first timebase
         out = {"sigma_prior": SIGMA_PRIORS[-1], "max_modes": 1} if s["sigma_prior"] is None else {}
+        out.update({"timebase": TIMEBASES[0]} if s["timebase"] is None else {})
         return {**out, **({"magnitude_prior": MAGNITUDE_PRIORS[-1]} if todo_alpha else {})}, {}
     folds = take_folds(len(curves), n_folds, s["random_state"])
     # the candidates differ in their dominances: the closure, a step after them, is left out
@@ -172,18 +179,33 @@ def choose_by_refits(alignments, curves, s: dict, fit):
         scores.update(refit_errors(alignments, curves, folds, todo, fit, s["n_jobs"]))
         return [scores[key] for key in candidates]
 
-    prior = s["sigma_prior"]
-    if prior is None:
-        errors = score({f"sigma_prior {p:g}": {"sigma_prior": p} for p in SIGMA_PRIORS})
-        prior = out["sigma_prior"] = SIGMA_PRIORS[int(np.argmin(errors))]
-        out["max_modes"] = 1
-        if s["max_modes"] > 1:
-            [with_modes] = score({f"sigma_prior {prior:g}, max_modes {s['max_modes']}": {
-                "sigma_prior": prior, "max_modes": s["max_modes"], "max_rounds": 2}})
-            out["max_modes"] = s["max_modes"] if with_modes < min(errors) else 1
+    priors = SIGMA_PRIORS if s["sigma_prior"] is None else (s["sigma_prior"],)
+    bases = TIMEBASES if s["timebase"] is None else (s["timebase"],)
+
+    def config(prior, base) -> tuple:
+        return (f"sigma_prior {prior:g}" + ("" if base == bases[0] else f", timebase {base:g}"),
+                {"sigma_prior": prior, "timebase": base})
+
+    prior, base = priors[0], bases[0]
+    if len(priors) > 1 or len(bases) > 1:
+        middle = priors[len(priors) // 2]
+        score(dict([config(p, bases[0]) for p in priors] + [config(middle, b) for b in bases[1:]]))
+        prior = min(priors, key=lambda p: scores[config(p, bases[0])[0]])
+        base = min(bases, key=lambda b: scores[config(middle, b)[0]])
+        [best] = score(dict([config(prior, base)]))      # refitted only if that pair was not in the round
+        out.update({"sigma_prior": prior} if len(priors) > 1 else {})
+        out.update({"timebase": base} if len(bases) > 1 else {})
+        if len(priors) > 1:
+            out["max_modes"] = 1
+            if s["max_modes"] > 1:
+                key, change = config(prior, base)
+                [with_modes] = score({f"{key}, max_modes {s['max_modes']}": {
+                    **change, "max_modes": s["max_modes"], "max_rounds": 2}})
+                out["max_modes"] = s["max_modes"] if with_modes < best else 1
     if todo_alpha:
-        errors = score({f"sigma_prior {prior:g}" + ("" if a == MAGNITUDE_START else f", magnitude_prior {a:g}"):
-                        {"sigma_prior": prior, "magnitude_prior": a} for a in MAGNITUDE_PRIORS})
+        key = config(prior, base)[0]
+        errors = score({key + ("" if a == MAGNITUDE_START else f", magnitude_prior {a:g}"):
+                        {"sigma_prior": prior, "timebase": base, "magnitude_prior": a} for a in MAGNITUDE_PRIORS})
         out["magnitude_prior"] = MAGNITUDE_PRIORS[int(np.argmin(errors))]
     return out, scores
 

@@ -262,7 +262,7 @@ def fit_dam(alignments, curves_list, *, progress: bool = False, **settings):
                        f"resample them to one")
     t_start = time.perf_counter()
     sigma_scores = None
-    if s["sigma_prior"] is None or (s["magnitude"] and s["magnitude_prior"] is None):
+    if s["sigma_prior"] is None or s["timebase"] is None or (s["magnitude"] and s["magnitude_prior"] is None):
         chosen, sigma_scores = choose_by_refits(alignments, curves, s, fit_dam)
         s.update(chosen)
     stack = stack_takes(alignments, curves)
