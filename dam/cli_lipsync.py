@@ -103,9 +103,8 @@ def _params_option(p) -> None:
     p.add_argument("--params", metavar="JSON",
                    help="DAM: any training parameters as a JSON object, e.g. "
                         "'{\"exponent\": 0.6, \"shrink_level\": 0.1, \"sigma_prior\": 10}'; without it the "
-                        "shrinkage and the prior on the dominance widths are chosen by cross-validation "
-                        "over the takes (dam info MODEL.npz shows the choices; '{\"timebase\": null}' "
-                        "chooses the timebase too)")
+                        "shrinkage, the prior on the dominance widths and the timebase are chosen by "
+                        "cross-validation over the takes (dam info MODEL.npz shows the choices)")
 
 
 def _dam_params(args) -> dict:

@@ -98,11 +98,10 @@ class DAM(BaseEstimator):
         Where the dominance's fall-off is measured: 0 in the phone's own duration (the paper's local
         time), 1 in seconds (as Cohen–Massaro's), between them ``|t_j − c| (d_j / 0.1 s)^timebase``
         (:func:`dam.model.dominance.time_scale`). In local time a short phone's reach shrinks with
-        its duration, so an aligner's boundary error moves it most where it is shortest. None:
-        chosen among 0.5 and 1 by refitting folds of takes with the prior on σ
+        its duration, so an aligner's boundary error moves it most where it is shortest. None (the
+        default): chosen among 0.5 and 1 by refitting folds of takes with the prior on σ
         (:func:`dam.model.selection.choose_by_refits`): on the virtual actor it keeps 0.5 with true
-        phones and takes 1 from 20 takes of aligned ones, 0.6-0.9% lower NRMSE there; not the
-        default, for time (at 80 takes the extra refits take training on 2 cores from 77 s to 119 s).
+        phones and takes 1 from 20 takes of aligned ones, 0.6-0.9% lower NRMSE there (benchmarks/RESULTS.md).
     asymmetric : bool
         Different widths before and after each phone's centre (anticipation and carry-over, as
         Cohen–Massaro's ``θ←, θ→``), both under the prior on σ; off by default: on the virtual
@@ -122,8 +121,8 @@ class DAM(BaseEstimator):
     only where they lower the held-out error), the animeme on its own phone only (``clamp`` 0),
     ``exponent`` 1 (heavier tails, like the ones Cohen-Massaro fits), ``max_iter`` 30 (at 25 fps
     with 30 ms boundary error); and, through the measurement channel at 30 fps, a magnitude ``α``
-    per phone and control, the fall-off measured halfway between local time and seconds
-    (``timebase`` 0.5), and a ``cutoff`` of 1e-2, which bounds the reach that strong phones and
+    per phone and control, the fall-off measured halfway between local time and seconds or in
+    seconds (``timebase`` chosen by the refitted cross-validation), and a ``cutoff`` of 1e-2, which bounds the reach that strong phones and
     heavy tails would otherwise have (at 40 takes it cost 0.05% NRMSE against 1e-3 and saved a
     third of the training time); the bilabial ``closure``, which through the channel closes 98.6%
     of the bilabials at every size against 22-67% without it at a slightly lower NRMSE (clean: 97-99% against
@@ -156,7 +155,7 @@ class DAM(BaseEstimator):
                  sigma_min=0.05, sigma_max=3.0, tol=1e-4, max_iter=30, max_rounds=8, round_iter=3,
                  reassign_tol=0.025, smoothing=1.0, backoff=2.0, n_samples=5, random_state=0, shrink_level=None,
                  shrink_shape=None, kappa=2.0, sigma_prior=None, silence_weight=1.0, short_pause=0.1, cv_folds=5,
-                 magnitude=True, magnitude_prior=1.0, timebase=0.5, asymmetric=False, closure=True, n_jobs=None):
+                 magnitude=True, magnitude_prior=1.0, timebase=None, asymmetric=False, closure=True, n_jobs=None):
         self.degree, self.max_modes, self.min_occurrences = degree, max_modes, min_occurrences
         self.eps, self.delta, self.centre, self.exponent = eps, delta, centre, exponent
         self.clamp, self.cutoff, self.w_c, self.w_s, self.rho = clamp, cutoff, w_c, w_s, rho

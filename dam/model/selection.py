@@ -29,8 +29,11 @@ __all__ = ["take_folds", "fold_statistics", "cross_validate_penalties", "choose_
 SHRINK_GRID = (0.0, 0.003, 0.01, 0.03, 0.1, 0.3, 1.0, 3.0, 10.0)
 #: The strengths of the first EM when they are to be chosen (mid-grid: σ is fitted again after the choice).
 SHRINK_START = 0.1
-#: Candidate strengths of the prior on log σ (seconds of data; :func:`dam.model.train._mstep`).
-SIGMA_PRIORS = (1.0, 10.0, 100.0)
+#: Candidate strengths of the prior on log σ (seconds of data; :func:`dam.model.train._mstep`); the
+#: timebases are compared at the first. 1 s was one too until its refits, the slowest, made room for
+#: the timebase's: it never won on the virtual actor (30 s to 9 min of speech, clean or through the
+#: measurement channel; benchmarks/RESULTS.md).
+SIGMA_PRIORS = (10.0, 100.0)
 #: Folds and EM iterations of that cross-validation (each fold refits the widths), which also
 #: decides whether modes pay for themselves.
 SIGMA_FOLDS, SIGMA_ITER = 3, 9
@@ -147,7 +150,7 @@ def choose_by_refits(alignments, curves, s: dict, fit):
     """What is left to choose of the strength of the prior on log σ (among :data:`SIGMA_PRIORS`,
     when ``sigma_prior`` is None; then, when ``max_modes > 1``, whether modes lower the held-out
     error), of the timebase (among :data:`TIMEBASES`, when ``timebase`` is None: compared at the
-    middle prior, in the same round of refits as the priors, which are compared at the first
+    first prior, in the same round of refits as the priors, which are compared at the first
     timebase) and of the prior on the log-magnitudes (among :data:`MAGNITUDE_PRIORS`, when
     ``magnitude`` and ``magnitude_prior`` is None; given the σ prior and the timebase, themselves
     chosen with the magnitudes' at :data:`MAGNITUDE_START`): grouped cross-validation over takes,
@@ -188,10 +191,9 @@ def choose_by_refits(alignments, curves, s: dict, fit):
 
     prior, base = priors[0], bases[0]
     if len(priors) > 1 or len(bases) > 1:
-        middle = priors[len(priors) // 2]
-        score(dict([config(p, bases[0]) for p in priors] + [config(middle, b) for b in bases[1:]]))
+        score(dict([config(p, bases[0]) for p in priors] + [config(priors[0], b) for b in bases[1:]]))
         prior = min(priors, key=lambda p: scores[config(p, bases[0])[0]])
-        base = min(bases, key=lambda b: scores[config(middle, b)[0]])
+        base = min(bases, key=lambda b: scores[config(priors[0], b)[0]])
         [best] = score(dict([config(prior, base)]))      # refitted only if that pair was not in the round
         out.update({"sigma_prior": prior} if len(priors) > 1 else {})
         out.update({"timebase": base} if len(bases) > 1 else {})
