@@ -122,11 +122,12 @@ class DAM(BaseEstimator):
     ``exponent`` 1 (heavier tails, like the ones Cohen-Massaro fits), ``max_iter`` 30 (at 25 fps
     with 30 ms boundary error); and, through the measurement channel at 30 fps, a magnitude ``α``
     per phone and control, the fall-off measured halfway between local time and seconds or in
-    seconds (``timebase`` chosen by the refitted cross-validation), and a ``cutoff`` of 1e-2, which bounds the reach that strong phones and
-    heavy tails would otherwise have (at 40 takes it cost 0.05% NRMSE against 1e-3 and saved a
-    third of the training time); the bilabial ``closure``, which through the channel closes 98.6%
-    of the bilabials at every size against 22-67% without it at a slightly lower NRMSE (clean: 97-99% against
-    96-97%, NRMSE up to 1.0% higher where keys stay on); and ``short_pause``.
+    seconds (``timebase`` chosen by the refitted cross-validation), and a ``cutoff`` of 1e-2,
+    which bounds the reach that strong phones and heavy tails would otherwise have (at 40 takes it cost
+    0.05% NRMSE against 1e-3 and saved a third of the training time); the bilabial ``closure``, which
+    through the channel closes 98.6% of the bilabials at every size against 22-67% without it at a
+    slightly lower NRMSE (clean: 97-99% against 96-97%, NRMSE up to 1.0% higher where keys stay on); and
+    ``short_pause``.
 
     Attributes
     ----------
