@@ -354,7 +354,7 @@ def plot(rows, floors, path: Path) -> None:
     from crossmap.io.atomic import atomic_file
 
     with atomic_file(path) as f:
-        fig.savefig(f, dpi=110, format="png")
+        fig.savefig(f, dpi=110, format="png", bbox_inches="tight")   # the titles and the legend whole
     plt.close(fig)
 
 
