@@ -20,8 +20,8 @@ import numpy as np
 from dam.model.design import design_matrix, normal_equations, solve_normal
 from dam.model.shrinkage import control_weights, unit_penalty
 
-__all__ = ["take_folds", "fold_statistics", "cross_validate_penalties", "choose_shrinkage", "choose_by_refits",
-           "SHRINK_GRID", "SHRINK_START", "SIGMA_PRIORS", "SIGMA_FOLDS", "SIGMA_ITER",
+__all__ = ["take_folds", "fold_statistics", "cross_validate_penalties", "choose_shrinkage", "refits_needed",
+           "choose_by_refits", "SHRINK_GRID", "SHRINK_START", "SIGMA_PRIORS", "SIGMA_FOLDS", "SIGMA_ITER",
            "MAGNITUDE_PRIORS", "MAGNITUDE_START", "TIMEBASES"]
 
 
@@ -144,6 +144,11 @@ def choose_shrinkage(stack, targets, sw, log_sigmas, levels, strength, s: dict, 
                     "cv_rmse": rmse[(level, shape)], "cv_rmse_unshrunk": rmse[(0.0, 0.0)],
                     "cv_rmse_flat_means": rmse[(top, top)]})
     return out
+
+
+def refits_needed(s: dict) -> bool:
+    """Whether the settings ``s`` leave anything to :func:`choose_by_refits`."""
+    return s["sigma_prior"] is None or s["timebase"] is None or (s["magnitude"] and s["magnitude_prior"] is None)
 
 
 def choose_by_refits(alignments, curves, s: dict, fit):

@@ -43,7 +43,7 @@ from dam.model.closure import closure_keys
 from dam.model.fitted import DamModel
 from dam.model.modes import (context_costs, initial_modes, merge_weak_modes, mode_scores, occurrence_features,
                              renumber, units_of)
-from dam.model.selection import SHRINK_START, choose_by_refits, choose_shrinkage
+from dam.model.selection import SHRINK_START, choose_by_refits, choose_shrinkage, refits_needed
 from dam.model.shrinkage import control_weights, frame_weights, prior_means, unit_penalty
 from dam.model.stack import Stack, stack_takes
 from dam.phones.alignment import without_short_pauses
@@ -262,7 +262,7 @@ def fit_dam(alignments, curves_list, *, progress: bool = False, **settings):
                        f"resample them to one")
     t_start = time.perf_counter()
     sigma_scores = None
-    if s["sigma_prior"] is None or s["timebase"] is None or (s["magnitude"] and s["magnitude_prior"] is None):
+    if refits_needed(s):
         chosen, sigma_scores = choose_by_refits(alignments, curves, s, fit_dam)
         s.update(chosen)
     stack = stack_takes(alignments, curves)
