@@ -341,15 +341,21 @@ def plot(rows, floors, path: Path) -> None:
             pts = sorted((r["minutes"], r["nrmse"]) for r in mine if r["method"] == method)
             ax.plot(*zip(*pts), marker="o", label=method)
         if cond in floors:
-            ax.axhline(floors[cond]["nrmse"], color="k", ls="--", lw=1,
-                       label="floor (phones + timing)" if cond == "clean" else "floor (aligned phones, upper bound)")
+            true_timing = floors[cond].get("timing", "true") == "true"
+            ax.axhline(floors[cond]["nrmse"], color="k", ls="--" if true_timing else "-.", lw=1,
+                       label="floor (phones + timing)" if true_timing else "floor (aligned phones, upper bound)")
         ax.set_xscale("log")
         ax.set_xlabel("minutes of training speech")
         ax.set_title(TITLES[cond])
         ax.grid(True, which="both", alpha=0.3)
     axes[0][0].set_ylabel("test NRMSE against the truth (lower is better)")
     # beside the axes: inside, it hid the lines it names (the measured curves' level sits low)
-    axes[0][-1].legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0)
+    named = {}       # every panel's lines once each: the floors differ between panels
+    for ax in axes[0]:
+        for handle, label in zip(*ax.get_legend_handles_labels()):
+            named.setdefault(label, handle)
+    axes[0][-1].legend(named.values(), named.keys(), fontsize=8, loc="upper left", bbox_to_anchor=(1.02, 1.0),
+                       borderaxespad=0)
     fig.tight_layout()
     from crossmap.io.atomic import atomic_file
 
