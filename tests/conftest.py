@@ -20,6 +20,19 @@ settings.register_profile("ci", derandomize=True, print_blob=True)
 if not os.environ.get("HYPOTHESIS_EXPLORE"):
     settings.load_profile("ci")
 
+#: The files whose tests take longest, slowest first (a demo run and headless Chromium, the CLI's
+#: training runs, notebooks, fresh interpreters; `pytest -n 0 --durations=0`, benchmarks/RESULTS.md).
+#: `make test` hands whole files to its workers in collection order (--dist loadfile
+#: --no-loadscope-reorder): these go first, so the workers finish together instead of one starting a
+#: minute-long file as the other runs out of work.
+SLOWEST_FILES = ("test_demo.py", "test_cli_lipsync.py", "test_page.py", "test_notebooks.py", "test_layout.py",
+                 "test_cli_retarget.py", "test_live_page.py", "test_aligner.py", "test_takes.py", "test_io_objdir.py")
+
+
+def pytest_collection_modifyitems(items):
+    rank = {name: i for i, name in enumerate(SLOWEST_FILES)}
+    items.sort(key=lambda item: rank.get(item.path.name, len(SLOWEST_FILES)))   # stable: files stay whole
+
 
 @pytest.fixture
 def rig():
