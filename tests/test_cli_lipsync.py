@@ -16,8 +16,9 @@ from fixtures import ROOT, assert_picture
 
 
 SPEECH = ROOT / "dam" / "data" / "speech"
-#: DAM parameters that skip the refitted cross-validation of the prior on sigma (seconds of CPU each)
-FAST = '{"sigma_prior": 10}'
+#: DAM parameters that skip the refitted cross-validation of the prior on sigma and the timebase
+#: (seconds of CPU each)
+FAST = '{"sigma_prior": 10, "timebase": 0.5}'
 
 
 def _run(capsys, *argv):
@@ -37,7 +38,8 @@ def corpus(tmp_path_factory):
 @pytest.fixture(scope="module")
 def model(corpus):
     """A one-mode DAM trained by the command line (fast enough for the default suite: the prior on
-    sigma given, so no refitted cross-validation; test_model and test_shrinkage cover that)."""
+    sigma and the timebase given, so no refitted cross-validation; test_model and test_shrinkage
+    cover that)."""
     path = corpus.parent / "tilly.dam.npz"
     assert main(["train", str(corpus), "--out", str(path), "--max-modes", "1", "--params", FAST, "--quiet"]) == 0
     return path
@@ -339,7 +341,8 @@ def test_train_refuses_bad_params(capsys, corpus, tmp_path, params, words):
 def test_train_takes_any_dam_parameter(capsys, corpus, tmp_path):
     out = tmp_path / "m.npz"
     code, _, err = _run(capsys, "train", corpus, "--out", out, "--quiet",
-                        "--params", '{"exponent": 0.6, "clamp": 0.0, "max_modes": 1, "max_iter": 2, "sigma_prior": 0}')
+                        "--params", '{"exponent": 0.6, "clamp": 0.0, "max_modes": 1, "max_iter": 2, "sigma_prior": 0, '
+                                    '"timebase": 0.5}')
     assert code == 0, err
     settings = load_model(out).model_.settings
     assert (settings["exponent"], settings["clamp"], settings["max_modes"], settings["max_iter"]) == (0.6, 0.0, 1, 2)

@@ -151,7 +151,7 @@ def test_a_dam_trained_on_late_phones_still_closes_every_bilabial(tmp_path):
     rng = np.random.default_rng(2)
     train_truths, shifted, curves = _takes(rng, 10, shift=0.04)
     truths, test_shifted, _ = _takes(rng, 4, shift=0.04)
-    fast = dict(shrink_level=0.1, shrink_shape=0.1, sigma_prior=1.0, max_iter=10)
+    fast = dict(shrink_level=0.1, shrink_shape=0.1, sigma_prior=1.0, timebase=0.5, max_iter=10)
     plain = DAM(closure=False, **fast).fit(shifted, curves)
     closing = DAM(**fast).fit(shifted, curves)
     assert plain.model_.closure is None and closing.model_.closure is not None

@@ -19,9 +19,12 @@ from dam.model.file import load_model
 from fixtures import assert_drawn, assert_picture, open_in_chromium, read_anim, read_animation, VALIDATOR, VIEWER_JS
 
 # the smallest run that still has every stage: 6 takes (5 train, 1 test), one mode per phone and
-# few EM iterations, Cohen-Massaro on 2 takes, a one-second movie
-TINY = dict(takes=6, progress=False, cm_takes=2, cm_max_nfev=5, dam_params={"max_modes": 1, "max_iter": 8},
-            modes_params={"max_modes": 2, "min_occurrences": 5, "max_iter": 8, "max_rounds": 2},
+# few EM iterations, the prior on σ and the timebase given (their refitted folds, half of the run's
+# time, are tested in test_shrinkage.py and test_dominance_shapes.py), Cohen-Massaro on 2 takes, a
+# one-second movie
+GIVEN = {"max_iter": 8, "sigma_prior": 10.0, "timebase": 0.5}
+TINY = dict(takes=6, progress=False, cm_takes=2, cm_max_nfev=5, dam_params={"max_modes": 1, **GIVEN},
+            modes_params={"max_modes": 2, "min_occurrences": 5, "max_rounds": 2, **GIVEN},
             movie_seconds=1.0, movie_size=(240, 180), panel=(240, 190))
 
 
@@ -86,7 +89,8 @@ def test_the_table_says_how_every_row_was_trained(demo):
     out, summary = demo
     html = Path(summary["page"]).read_text()
     assert "<th>trained on</th>" in html
-    assert "5 takes; max_modes=1, max_iter=8" in html and "5 takes; its default parameters" in html
+    assert "5 takes; max_modes=1, max_iter=8, sigma_prior=10.0, timebase=0.5" in html
+    assert "5 takes; its default parameters" in html
     assert "2 takes; max_nfev=5" in html and "from the first 2 of the 5 training takes only" in html
     assert summary["cohen_massaro"] == {"train_takes": 2, "max_nfev": 5}
 

@@ -160,7 +160,7 @@ def test_files_written_before_these_settings_read_as_one_width_in_local_time(tmp
     from fixtures import known_dam
 
     curves, aligns, *_ = known_dam(np.random.default_rng(5), n_takes=3)
-    est = DAM(max_iter=3, shrink_level=0.0, shrink_shape=0.0, sigma_prior=0.0).fit(aligns, curves)
+    est = DAM(max_iter=3, shrink_level=0.0, shrink_shape=0.0, sigma_prior=0.0, timebase=0.5).fit(aligns, curves)
     save_model(est, tmp_path / "m.npz")
     with np.load(tmp_path / "m.npz") as z:
         arrays = {k: z[k] for k in z.files}

@@ -94,7 +94,7 @@ def test_closed_form_cross_validation_equals_refitting_each_fold():
 def test_strong_shrinkage_gives_constant_animemes_at_the_prior_means():
     """The limit the model backs off to: every animeme flat at its phone's (shrunk) mean."""
     curves, aligns, *_ = known_dam(np.random.default_rng(5), n_takes=3, noise=0.05)
-    m = _fit(aligns, curves, shrink_level=1e6, shrink_shape=1e6, sigma_prior=0.0, max_iter=5)
+    m = _fit(aligns, curves, shrink_level=1e6, shrink_shape=1e6, sigma_prior=0.0, timebase=0.5, max_iter=5)
     assert np.abs(m.coef[:, :, 1:]).max() < 1e-3
     stack = stack_takes(aligns, curves)
     own = stack.labels[frame_phones(stack.times, stack.starts)]
@@ -112,7 +112,7 @@ def test_selection_prefers_shrinkage_on_noise_and_little_on_a_clean_dam():
     for v in m.training["selection"].values():        # noiseless DAM data: the unshrunk fit is best
         assert v["shrink_shape"] <= 0.01 and v["cv_rmse"] < 0.5 * v["cv_rmse_flat_means"]
     noise = [Curves(rng.normal(size=c.values.shape), c.controls, c.fps) for c in clean]
-    m = _fit(aligns, noise, sigma_prior=0.0, max_iter=10)
+    m = _fit(aligns, noise, sigma_prior=0.0, timebase=0.5, max_iter=10)
     for v in m.training["selection"].values():        # pure noise: flat means beat any shape
         assert v["shrink_shape"] >= 1.0 and v["cv_rmse"] <= v["cv_rmse_unshrunk"]
 

@@ -121,7 +121,7 @@ def test_a_dam_gives_short_pauses_to_their_neighbours_in_training_and_synthesis(
                        + [(a.phones[3].start, a.phones[3].start + 0.04, "SIL"), (a.phones[3].start + 0.04,
                                                                                  a.phones[3].end, a.phones[3].label)]
                        + [(p.start, p.end, p.label) for p in a.phones[4:]]) for a in aligns]
-    kw = dict(max_iter=3, shrink_level=0.0, shrink_shape=0.0, sigma_prior=0.0)
+    kw = dict(max_iter=3, shrink_level=0.0, shrink_shape=0.0, sigma_prior=0.0, timebase=0.5)
     folded = DAM(**kw).fit(split, curves)
     np.testing.assert_allclose(folded.model_.coef, DAM(**kw).fit([without_short_pauses(a, 0.1) for a in split],
                                                                  curves).model_.coef)
