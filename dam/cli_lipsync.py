@@ -94,9 +94,9 @@ def add_lipsync(sub) -> None:
 
 
 def _jobs_option(p) -> None:
-    p.add_argument("--jobs", type=int, help="DAM: processes for the refits of its cross-validation (default 1; "
-                                            "the model is the same whatever their number); dam compare also fits "
-                                            "the other methods in another process meanwhile")
+    p.add_argument("--jobs", type=int, help="DAM: processes for the refits of its cross-validation and the EM of "
+                                            "its controls (default 1; the model is the same whatever their number); "
+                                            "dam compare also fits the other methods in another process meanwhile")
 
 
 def _params_option(p) -> None:

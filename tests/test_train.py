@@ -190,3 +190,30 @@ def test_context_costs_back_off_to_the_phone_prior():
     # a seen one: counts pulled towards the prior
     np.testing.assert_allclose(np.exp(-cost[0, 2, 1]), (np.array([2, 1]) + 2 * prior) / (3 + 2))
     assert np.isinf(cost[1, :, :, 1]).all() and np.allclose(cost[1, :, :, 0], 0)
+
+
+# --- the controls' EM in processes -----------------------------------------------------------
+
+def test_twin_waves_put_each_control_after_the_one_it_starts_from():
+    from dam.model.train import twin_waves
+
+    # 1 starts from 0, 3 from 1 (a twin's twin), 4 from 2
+    assert [w.tolist() for w in twin_waves(np.array([-1, 0, -1, 1, 2]))] == [[0, 2], [1, 4], [3]]
+    assert [w.tolist() for w in twin_waves(np.array([-1, -1]))] == [[0, 1]]
+
+
+def test_the_controls_em_in_two_processes_gives_the_model_of_one():
+    """n_jobs processes run the controls' EM wave by wave (a control that copies another, here "x2",
+    after it): the widths, magnitudes, animemes and history are those of one process."""
+    from dam.model.train import _twins
+
+    curves, aligns, *_ = known_dam(np.random.default_rng(8), n_takes=4, noise=0.01)
+    rng = np.random.default_rng(9)
+    curves = [Curves(np.column_stack([c.values, c.values[:, 0] + 0.01 * rng.standard_normal(c.n_frames)]),
+                     ["x", "y", "x2"], c.fps) for c in curves]
+    assert _twins(np.vstack([c.values for c in curves])).tolist() == [-1, -1, 0]
+    one, two = (_fit(aligns, curves, max_iter=6, sigma_prior=10.0, timebase=0.5, n_jobs=n) for n in (None, 2))
+    for name in ("coef", "sigma", "magnitude"):
+        np.testing.assert_array_equal(getattr(one, name), getattr(two, name))
+    assert one.training["em_iterations"] == two.training["em_iterations"]
+    assert one.training["selection"] == two.training["selection"]

@@ -112,8 +112,9 @@ class DAM(BaseEstimator):
         (:mod:`dam.model.closure`), for the bilabials the trained model does not close by itself
         (least squares on an aligner's phones blurs the closures away); False: the paper's DAM.
     n_jobs : int >= 1 or None
-        Processes for the refits of the selection (:func:`dam.model.selection.choose_by_refits`;
-        None: 1); the model is the same whatever their number.
+        Processes for the refits of the selection (:func:`dam.model.selection.choose_by_refits`)
+        and for the EM of the controls, which are independent (None: 1); the model is the same
+        whatever their number.
 
     DESIGN.md section 4's numbers are the starting points; these defaults differ, each measured on
     the virtual actor (benchmarks/RESULTS.md, issue 15): one mode (modes drawn independently of the

@@ -8,7 +8,8 @@ Pinned by DESIGN.md section 4:
 - **M-step**: with ``a`` fixed, a Gauss–Newton step on ``log σ`` (analytic Jacobian,
   :func:`dam.model.dominance.sigma_jacobian`), halved until the residual decreases (never increases).
 - E and M alternate until the relative decrease of the residual is below ``tol`` (1e-4).
-  Controls are independent given the modes, so each control is its own EM.
+  Controls are independent given the modes, so each control is its own EM (``n_jobs`` of them at
+  once, in processes: the model is the same as one process's).
 
 :func:`fit_dam` (what :meth:`dam.DAM.fit` runs) first fits one DAM per phone; a control whose curve nearly copies an earlier one
 (left/right pairs) starts from that one's widths. Where ``max_modes > 1`` it then finds modes
@@ -32,6 +33,7 @@ import time
 import warnings
 
 import numpy as np
+from joblib import Parallel, delayed
 
 from crossmap.progress import track
 
@@ -237,6 +239,16 @@ def _twins(values, threshold: float = 0.95) -> np.ndarray:
     return out
 
 
+def twin_waves(twin) -> list:
+    """The controls in waves that :func:`fit_dam`'s EM can run at once: a control whose curve copies
+    an earlier one (``twin (K,)``, :func:`_twins`; -1 for none) starts from that one's widths, so it
+    comes in the wave after its twin's."""
+    depth = np.zeros(len(twin), dtype=np.int64)
+    for k, j in enumerate(twin):           # a twin is an earlier control: its depth is known
+        depth[k] = 0 if j < 0 else depth[j] + 1
+    return [np.flatnonzero(depth == d) for d in range(int(depth.max()) + 1 if len(depth) else 0)]
+
+
 def fit_dam(alignments, curves_list, *, progress: bool = False, **settings):
     """Train a DAM on phone alignments and their control curves (what :meth:`dam.DAM.fit` runs).
 
@@ -294,14 +306,22 @@ def fit_dam(alignments, curves_list, *, progress: bool = False, **settings):
 
     def em_all(modes, n_modes, max_iter, desc, from_twins=False):
         units, n_units = units_of(stack.labels, modes, n_modes)
-        for k in track(range(K), desc=desc, unit="control", enabled=progress):
-            if from_twins and twin[k] >= 0:
-                log_sigmas[k] = log_sigmas[twin[k]]
-                if log_alphas is not None:
-                    log_alphas[k] = log_alphas[twin[k]]
-            coefs[k], log_sigmas[k], la, fits[:, k], grams[k], h = _em_control(
-                stack, targets[:, k], sw[:, k], units, n_units, log_sigmas[k],
-                None if log_alphas is None else log_alphas[k], s, max_iter, penalty(k, n_modes), priors[k])
+
+        def results():
+            """(control, its EM), wave by wave, each wave's controls in ``n_jobs`` processes."""
+            for wave in twin_waves(twin) if from_twins else [range(K)]:
+                for k in wave:
+                    if from_twins and twin[k] >= 0:
+                        log_sigmas[k] = log_sigmas[twin[k]]
+                        if log_alphas is not None:
+                            log_alphas[k] = log_alphas[twin[k]]
+                yield from zip(wave, Parallel(n_jobs=s["n_jobs"], return_as="generator")(
+                    delayed(_em_control)(stack, targets[:, k], sw[:, k], units, n_units, log_sigmas[k],
+                                         None if log_alphas is None else log_alphas[k], s, max_iter,
+                                         penalty(k, n_modes), priors[k]) for k in wave))
+
+        for k, out in track(results(), total=K, desc=desc, unit="control", enabled=progress):
+            coefs[k], log_sigmas[k], la, fits[:, k], grams[k], h = out
             if log_alphas is not None:
                 log_alphas[k] = la
             histories[k] += h
