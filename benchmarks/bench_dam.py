@@ -68,6 +68,11 @@ def timed(fn, *args, repeat=1, **kw):
     return out, best_cpu, best_wall
 
 
+def same_model(a, b) -> bool:
+    """Whether two trained DAMs have the same animemes, widths and magnitudes to the bit."""
+    return all(np.array_equal(getattr(a, name), getattr(b, name)) for name in ("coef", "sigma", "magnitude"))
+
+
 def long_alignment(takes, n_phones):
     """Test takes' phones strung together (repeated) to ``n_phones``."""
     phones, t = [], 0.0
@@ -125,11 +130,15 @@ def main():
               f"(speed-up {PAPER_TRAIN_S_PER_CONTROL * K / cpu:,.0f}x)")
         print(f"  vs the 90 s target (selection included): {cpu / TARGET_TRAIN_S:.2f}; chosen prior on sigma "
               f"{m.settings['sigma_prior']:g} s, modes {m.settings['max_modes']}")
-        # the target is on 2 cores: the selection's refits in two processes (the same model)
+        # the target is on 2 cores: the selection's refits and the controls' EM in two processes (the same model)
         two, _, wall2 = timed(DAM(n_jobs=2).fit, aligns, curves)
-        same = np.array_equal(two.model_.coef, m.coef)
         print(f"  n_jobs=2: {wall2:.1f} s wall (one process: {wall:.1f} s; ratio {wall2 / wall:.2f}); vs the 90 s "
-              f"target: {wall2 / TARGET_TRAIN_S:.2f}; same model: {same}")
+              f"target: {wall2 / TARGET_TRAIN_S:.2f}; same model: {same_model(two.model_, m)}")
+        chosen = {k: m.settings[k] for k in ("sigma_prior", "timebase", "max_modes")}
+        em = {n: timed(DAM(n_jobs=n, **chosen).fit, aligns, curves) for n in (1, 2)}
+        print(f"  the training without the selection (its choices given): n_jobs=2 {em[2][2]:.1f} s wall, one "
+              f"process {em[1][2]:.1f} s (ratio {em[2][2] / em[1][2]:.2f}); same model: "
+              f"{same_model(em[1][0].model_, em[2][0].model_)}")
         before, cpu_b, _ = timed(DAM(**BEFORE).fit, aligns, curves)
         for name, model in (("default", m), ("before issue 15", before.model_)):
             frac, lo, hi = animeme_excursions(model)

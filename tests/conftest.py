@@ -30,6 +30,8 @@ SLOWEST_FILES = ("test_demo.py", "test_cli_lipsync.py", "test_page.py", "test_no
 
 
 def pytest_collection_modifyitems(items):
+    """The tests of :data:`SLOWEST_FILES` first, in that order; the others after them as collected
+    (a file renamed drops out of the list and only runs later: keep the list up to date)."""
     rank = {name: i for i, name in enumerate(SLOWEST_FILES)}
     items.sort(key=lambda item: rank.get(item.path.name, len(SLOWEST_FILES)))   # stable: files stay whole
 

@@ -126,9 +126,11 @@ def test_the_page_plays_both_faces_in_sync_with_the_recording(demo, tmp_path):
     assert report["loaded"] is True and report["errors"] == [], report
     sync = report["sync"]
     assert sync["played"] > 0.1 and sync["paused"] and sync["middle"] <= sync["audio"] < sync["duration"], sync
+    assert sync["button"] == "play", sync                    # the page's button paused it and says so
     assert [v["id"] for v in sync["viewers"]] == ["viewer", "viewer_ict"]
     for viewer in sync["viewers"]:
-        assert abs(viewer["time"] - min(sync["audio"], viewer["duration"])) <= 1 / 30, sync
+        shown = min(sync["audio"], viewer["duration"])        # the last key's pose would hold past the end
+        assert viewer["animation"] is not None and abs(viewer["time"] - shown) <= 1 / 30, sync
     assert [(v["src"], v["muted"], v["controls"]) for v in report["video"]] == [
         ("movie.mp4", False, True), ("movie_ict.mp4", False, True)]
     for face in ("viewer", "viewer_ict"):   # the stylized character and the realistic face

@@ -43,6 +43,9 @@ def test_one_model_is_the_viewer_called_viewer(tmp_path):
     assert 'id="viewer"' in html and " autoplay " in html and 'id="voice"' not in html   # no recording: it plays
 
 
+# Slow (20-50 s of software WebGL on a shared core): tests/test_demo.py plays the demo's page, written
+# by the same write_page with two viewers and a recording, in the default suite with the same checks.
+@pytest.mark.slow
 def test_two_viewers_play_pause_and_seek_with_the_recording(tmp_path):
     """Two characters offline from file URLs and one recording: both draw; play, seek to the middle,
     pause; each viewer's animation time is the recording's (within a frame at 30 fps), the movie

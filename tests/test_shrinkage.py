@@ -130,9 +130,14 @@ def test_modes_are_kept_only_where_held_out_error_drops():
 
 
 def test_refits_in_two_processes_give_the_model_of_one():
-    """The selection's refits run as n_jobs processes (joblib); the scores and the model do not change."""
+    """The selection's refits and the controls' EM run as n_jobs processes (joblib; the EM in waves,
+    "x2", a near copy of "x", after it): the scores and the model do not change."""
     curves, aligns, *_ = known_dam(np.random.default_rng(3), n_takes=6, noise=0.02)
+    rng = np.random.default_rng(4)
+    curves = [Curves(np.column_stack([c.values, c.values[:, 0] + 0.01 * rng.standard_normal(c.n_frames)]),
+                     ["x", "y", "x2"], c.fps) for c in curves]
     one, two = (_fit(aligns, curves, max_iter=5, n_jobs=n) for n in (None, 2))
     assert one.training["refit_cv"] == two.training["refit_cv"] and len(one.training["refit_cv"]) == 3
-    np.testing.assert_array_equal(one.coef, two.coef)
-    np.testing.assert_array_equal(one.sigma, two.sigma)
+    for name in ("coef", "sigma", "magnitude"):
+        np.testing.assert_array_equal(getattr(one, name), getattr(two, name))
+    assert one.training["em_iterations"] == two.training["em_iterations"]

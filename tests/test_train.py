@@ -192,28 +192,35 @@ def test_context_costs_back_off_to_the_phone_prior():
     assert np.isinf(cost[1, :, :, 1]).all() and np.allclose(cost[1, :, :, 0], 0)
 
 
-# --- the controls' EM in processes -----------------------------------------------------------
+# --- the controls' EM in waves ---------------------------------------------------------------
 
 def test_twin_waves_put_each_control_after_the_one_it_starts_from():
-    from dam.model.train import twin_waves
+    from dam.model.train import _twin_waves
 
     # 1 starts from 0, 3 from 1 (a twin's twin), 4 from 2
-    assert [w.tolist() for w in twin_waves(np.array([-1, 0, -1, 1, 2]))] == [[0, 2], [1, 4], [3]]
-    assert [w.tolist() for w in twin_waves(np.array([-1, -1]))] == [[0, 1]]
+    assert [w.tolist() for w in _twin_waves(np.array([-1, 0, -1, 1, 2]))] == [[0, 2], [1, 4], [3]]
+    assert [w.tolist() for w in _twin_waves(np.array([-1, -1]))] == [[0, 1]]
 
 
-def test_the_controls_em_in_two_processes_gives_the_model_of_one():
-    """n_jobs processes run the controls' EM wave by wave (a control that copies another, here "x2",
-    after it): the widths, magnitudes, animemes and history are those of one process."""
-    from dam.model.train import _twins
+def test_a_control_that_copies_another_starts_from_its_trained_widths(monkeypatch):
+    """The first EM runs "x2", a near copy of "x", after "x" and from x's trained widths (the waves
+    of n_jobs processes must keep that order); the others start from sigma_init."""
+    import dam.model.train as train
 
-    curves, aligns, *_ = known_dam(np.random.default_rng(8), n_takes=4, noise=0.01)
+    curves, aligns, *_ = known_dam(np.random.default_rng(8), n_takes=3, noise=0.01)
     rng = np.random.default_rng(9)
     curves = [Curves(np.column_stack([c.values, c.values[:, 0] + 0.01 * rng.standard_normal(c.n_frames)]),
                      ["x", "y", "x2"], c.fps) for c in curves]
-    assert _twins(np.vstack([c.values for c in curves])).tolist() == [-1, -1, 0]
-    one, two = (_fit(aligns, curves, max_iter=6, sigma_prior=10.0, timebase=0.5, n_jobs=n) for n in (None, 2))
-    for name in ("coef", "sigma", "magnitude"):
-        np.testing.assert_array_equal(getattr(one, name), getattr(two, name))
-    assert one.training["em_iterations"] == two.training["em_iterations"]
-    assert one.training["selection"] == two.training["selection"]
+    assert train._twins(np.vstack([c.values for c in curves])).tolist() == [-1, -1, 0]
+    calls, em = [], train._em_control
+
+    def recorded(stack, c, sw, units, n_units, log_sigma, *args):
+        out = em(stack, c, sw, units, n_units, log_sigma, *args)
+        calls.append((np.array(log_sigma), out[1]))
+        return out
+
+    monkeypatch.setattr(train, "_em_control", recorded)
+    _fit(aligns, curves, max_iter=3, sigma_prior=10.0, timebase=0.5, shrink_level=0.1, shrink_shape=0.1)
+    (x_in, x_out), (y_in, _), (x2_in, _) = calls[:3]
+    np.testing.assert_array_equal(x2_in, x_out)
+    assert np.all(x_in == np.log(0.5)) and np.all(y_in == np.log(0.5)) and not np.allclose(x_out, np.log(0.5))

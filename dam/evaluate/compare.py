@@ -126,9 +126,10 @@ def compare(train: Sequence, test: Sequence, *, methods=None, rig=None, truth: S
         Progress bars while fitting (of the methods fitted in this process).
     n_jobs : int, optional
         Above 1, the other methods are fitted in another process while the DAM (or the first
-        method, without one; its refits take ``n_jobs`` processes of their own when it is given
-        ``n_jobs``) fits here: the same models as one after the other. The process is a fresh
-        interpreter, so a script that calls this needs the ``if __name__ == "__main__":`` guard.
+        method, without one; its refits and its controls' EM take ``n_jobs`` processes of their
+        own when it is given ``n_jobs``) fits here: the same models as one after the other. The
+        process is a fresh interpreter, so a script that calls this needs the
+        ``if __name__ == "__main__":`` guard.
 
     Returns
     -------

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from dam.checks import one_blas_thread
 from dam.model.design import design_matrix, normal_equations, solve_normal
 from dam.model.shrinkage import control_weights, unit_penalty
 
@@ -235,8 +236,10 @@ def refit_errors(alignments, curves, folds, candidates: dict, fit, n_jobs=None) 
     return {key: e / total for key, e in out.items()}
 
 
+@one_blas_thread
 def fold_error(alignments, curves, folds, f: int, settings: dict, fit, weights) -> float:
-    """Weighted squared error on fold ``f``'s takes of ``fit`` trained with ``settings`` on the others."""
+    """Weighted squared error on fold ``f``'s takes of ``fit`` trained with ``settings`` on the others
+    (with one BLAS thread, also in a worker process, which does not inherit the training's limit)."""
     import warnings
 
     from dam.checks import UnseenPhoneWarning

@@ -37,7 +37,7 @@ from joblib import Parallel, delayed
 
 from crossmap.progress import track
 
-from dam.checks import check_pairs, frame_phones
+from dam.checks import check_pairs, frame_phones, one_blas_thread
 from dam.errors import DamError
 from dam.model import dominance as dm
 from dam.model.design import design_matrix, magnitude_jacobian, normal_equations, sigma_jacobian, solve_normal
@@ -114,11 +114,9 @@ def _mstep(stack: Stack, c, sw, coef, units, log_sigma, log_alpha, dom, fit, s: 
     """One Gauss–Newton step on ``log σ (n_labels,)`` with the coefficients fixed, halved until the
     objective decreases (so it never increases): the weighted residual ``Σ w (C − c)²`` plus the
     log-normal prior's ``(s²/v) Σ_p (log σ_p − m)²``, ``m`` the mean log width, ``s²`` the residual
-    variance per frame and ``v`` the prior variance: ``1 / prior["tau"]`` when given, else
-    ``prior["v"]``, estimated from the data (empirical Bayes: the EM update
-    ``v = mean_p((log σ_p − m)² + 1/h_p)``, ``h_p`` the posterior precision), so widths that the
-    data pins down follow it and the others back off to the control's typical width.
-    ``sw`` is √w, ``c`` the targets times √w.
+    variance per frame and ``v = 1 / prior["tau"]`` the prior variance (none for ``tau`` 0), so
+    widths that the data pins down follow it and the others back off to the control's typical
+    width. ``sw`` is √w, ``c`` the targets times √w.
 
     With ``log_alpha (n_labels,)`` (``magnitude``; None without) the step is joint in ``log σ`` and
     the log-magnitudes ``log α`` (:func:`dam.model.design.magnitude_jacobian`), whose prior is alike
@@ -131,11 +129,7 @@ def _mstep(stack: Stack, c, sw, coef, units, log_sigma, log_alpha, dom, fit, s: 
     centre = float(np.mean(log_sigma))
     r0 = fit * sw - c
     s2 = max(float(r0 @ r0) / max(float(sw @ sw), 1.0), 1e-300)
-    if prior["tau"] is None:
-        v = prior["v"]
-    else:
-        v = 1.0 / prior["tau"] if prior["tau"] > 0 else np.inf
-    tau = np.full(len(log_sigma), s2 / v)
+    tau = np.full(len(log_sigma), s2 * prior["tau"])
 
     magnitude = log_alpha is not None
     anchor = np.r_[np.full(n_sig, centre), np.zeros(n_labels if magnitude else 0)]
@@ -161,9 +155,6 @@ def _mstep(stack: Stack, c, sw, coef, units, log_sigma, log_alpha, dom, fit, s: 
         return log_sigma, log_alpha, dom, fit, False
     # A width that no frame's fit depends on (its phone fully dominated by its neighbours) has a
     # zero column: it stays put (or, with a prior, follows it), and the step is solved for the others.
-    if prior["tau"] is None:       # the empirical-Bayes update of v, for the next step
-        precision = np.diag(JtJ)[:n_sig] / s2 + 1.0 / v
-        prior["v"] = max(float(np.mean((log_sigma - centre) ** 2 + 1.0 / precision)), 1e-4)
     live = (np.diag(JtJ) > 1e-12 * scale) | (tau > 0)
     H = JtJ + np.diag(1e-9 * scale + tau)
     if magnitude:                   # the common shift of log α, which no fit sees
@@ -191,12 +182,14 @@ def _mstep(stack: Stack, c, sw, coef, units, log_sigma, log_alpha, dom, fit, s: 
     return log_sigma, log_alpha, dom, fit, False
 
 
+@one_blas_thread
 def _em_control(stack: Stack, c, sw, units, n_units: int, log_sigma, log_alpha, s: dict, max_iter: int, penalty,
                 prior):
     """EM of one control from widths ``log_sigma (n_labels,)`` and log-magnitudes ``log_alpha``
     (n_labels,) (None: α = 1, not learnt); ``sw`` √ of the frame weights,
     ``c`` the targets times ``sw``, ``penalty`` the E-step's ``(P, q)`` (:func:`unit_penalty`),
-    ``prior`` the prior on log σ (:func:`_mstep`; updated in place).
+    ``prior`` the priors' strengths (:func:`_mstep`). Run with one BLAS thread, also in a worker
+    process of :func:`fit_dam`'s ``n_jobs``, which does not inherit the training's limit.
 
     Returns coef (n_units, M+1), log σ (n_labels,), log α (n_labels,) or None, fit (n_frames,), the
     last E-step's Gram matrix and the objective after each E-step."""
@@ -239,10 +232,18 @@ def _twins(values, threshold: float = 0.95) -> np.ndarray:
     return out
 
 
-def twin_waves(twin) -> list:
-    """The controls in waves that :func:`fit_dam`'s EM can run at once: a control whose curve copies
-    an earlier one (``twin (K,)``, :func:`_twins`; -1 for none) starts from that one's widths, so it
-    comes in the wave after its twin's."""
+def _twin_waves(twin) -> list:
+    """The controls in waves whose EMs :func:`fit_dam` can run at once: a control whose curve copies
+    an earlier one starts from that one's widths, so it comes in the wave after its twin's.
+
+    Parameters
+    ----------
+    twin : (K,) int, each control's earlier twin or -1 (:func:`_twins`)
+
+    Returns
+    -------
+    list of (n,) int arrays, the controls of each wave in order
+    """
     depth = np.zeros(len(twin), dtype=np.int64)
     for k, j in enumerate(twin):           # a twin is an earlier control: its depth is known
         depth[k] = 0 if j < 0 else depth[j] + 1
@@ -288,7 +289,7 @@ def fit_dam(alignments, curves_list, *, progress: bool = False, **settings):
     levels = prior_means(stack.values, frame_w, stack.labels[frame_phones(stack.times, stack.starts)], stack.phones,
                          s["kappa"], np.bincount(stack.labels, minlength=n_labels))
     tau_alpha = None if s["magnitude_prior"] is None else s["magnitude_prior"] * fps
-    priors = [{"tau": s["sigma_prior"] * fps, "v": 1.0, "tau_alpha": tau_alpha} for _ in range(K)]
+    priors = [{"tau": s["sigma_prior"] * fps, "tau_alpha": tau_alpha} for _ in range(K)]
     choose = s["shrink_level"] is None or s["shrink_shape"] is None
     strength = np.array([[SHRINK_START if s["shrink_level"] is None else s["shrink_level"],
                           SHRINK_START if s["shrink_shape"] is None else s["shrink_shape"]]] * K)
@@ -309,7 +310,7 @@ def fit_dam(alignments, curves_list, *, progress: bool = False, **settings):
 
         def results():
             """(control, its EM), wave by wave, each wave's controls in ``n_jobs`` processes."""
-            for wave in twin_waves(twin) if from_twins else [range(K)]:
+            for wave in _twin_waves(twin) if from_twins else [range(K)]:
                 for k in wave:
                     if from_twins and twin[k] >= 0:
                         log_sigmas[k] = log_sigmas[twin[k]]
