@@ -8,6 +8,7 @@ found and what was expected.
 from __future__ import annotations
 
 import functools
+import threading
 import warnings
 from collections.abc import Sequence
 
@@ -173,6 +174,10 @@ def warn_unseen(unseen: dict[str, str]) -> None:
                       f"class (else SIL): {listing}", UnseenPhoneWarning, stacklevel=3)
 
 
+#: Whether this thread runs inside :func:`one_blas_thread` already.
+_limited = threading.local()
+
+
 def one_blas_thread(fit):
     """Run ``fit`` with BLAS and OpenMP on one thread: the lip-sync fits and the pipeline around
     them are many small products (matrices a few hundred wide), where threads only add contention
@@ -180,6 +185,8 @@ def one_blas_thread(fit):
     against 3.4 s; the demo's training on 5 takes 53 s against 1.1 s)."""
     @functools.wraps(fit)
     def wrapper(*args, **kwargs):
+        if getattr(_limited, "active", False):   # inside another: entering a limit costs milliseconds
+            return fit(*args, **kwargs)
         # threadpoolctl limits only the libraries already loaded, and scipy and scikit-learn ship
         # their own besides numpy's: load them first
         import scipy.linalg  # noqa: F401
@@ -189,7 +196,11 @@ def one_blas_thread(fit):
         from threadpoolctl import threadpool_limits
 
         with threadpool_limits(limits=1):
-            return fit(*args, **kwargs)
+            _limited.active = True
+            try:
+                return fit(*args, **kwargs)
+            finally:
+                _limited.active = False
 
     return wrapper
 

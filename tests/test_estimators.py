@@ -23,3 +23,26 @@ def test_constructor_contract(estimator, check):
 def test_every_parameter_is_constrained(estimator):
     """scikit-learn checks each parameter in fit (_parameter_constraints), none by hand."""
     assert set(estimator._parameter_constraints) == set(estimator.get_params())
+
+
+def test_one_blas_thread_limits_every_call_and_enters_the_limit_once_when_nested():
+    """The fits run with one BLAS thread, in their worker processes too; a call inside another
+    (an EM inside a refit inside a fit) keeps the outer limit instead of paying for its own."""
+    from threadpoolctl import threadpool_info
+
+    from dam.checks import one_blas_thread
+
+    threads = []
+
+    @one_blas_thread
+    def inner():
+        threads.append(max(i["num_threads"] for i in threadpool_info()))
+
+    @one_blas_thread
+    def outer():
+        inner()
+        threads.append(max(i["num_threads"] for i in threadpool_info()))
+
+    outer()
+    inner()                                    # alone again: the limit is its own
+    assert threads == [1, 1, 1]
