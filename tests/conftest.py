@@ -25,8 +25,8 @@ if not os.environ.get("HYPOTHESIS_EXPLORE"):
 #: `make test` hands whole files to its workers in collection order (--dist loadfile
 #: --no-loadscope-reorder): these go first, so the workers finish together instead of one starting a
 #: minute-long file as the other runs out of work.
-SLOWEST_FILES = ("test_demo.py", "test_cli_lipsync.py", "test_page.py", "test_notebooks.py", "test_layout.py",
-                 "test_cli_retarget.py", "test_live_page.py", "test_aligner.py", "test_takes.py", "test_io_objdir.py")
+SLOWEST_FILES = ("test_demo.py", "test_cli_lipsync.py", "test_notebooks.py", "test_layout.py", "test_cli_retarget.py",
+                 "test_live_page.py", "test_aligner.py", "test_takes.py", "test_io_objdir.py", "test_mapper.py")
 
 
 def pytest_collection_modifyitems(items):
