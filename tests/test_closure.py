@@ -60,9 +60,12 @@ def test_bad_closure_settings_and_arrays_are_refused():
                           ((key, axis, -np.ones(P)), "closure_hold >= 0")]:
         with pytest.raises(DamError, match=what):
             lip_model(arrays={"closure": closure})
-    half = key.copy()
-    half[0, 0] = 1.0
-    with pytest.raises(DamError, match="finite or all NaN"):
+    half, leaning = key.copy(), axis.copy()
+    half[0, 0], leaning[0, 1] = 1.0, 0.5          # control 1 not held, yet scored
+    with pytest.raises(DamError, match="0 where the key is NaN"):
+        lip_model(arrays={"closure": (half, leaning, zero)})
+    half[0, 1] = np.inf
+    with pytest.raises(DamError, match="closure_key must be finite or NaN"):
         lip_model(arrays={"closure": (half, axis, zero)})
 
 
@@ -83,6 +86,35 @@ def test_keys_find_the_closure_where_the_aligner_missed_it():
         assert np.isnan(key[p]).all() and not axis[p].any() and hold[p] == 0
     stack.values[:, 0] = np.nan                      # a gap in every frame: nothing to learn from
     assert closure_keys(stack) is None
+
+
+def test_a_key_holds_the_controls_the_closure_pins_and_leaves_those_that_follow_the_context():
+    """A third control, spreading, takes in each bilabial the next phone's (it anticipates the
+    vowel after, as in Keating's windows): its closures are as spread out as its frames, so the
+    key leaves it to the animemes; the lips and the jaw (shut, 0) are held, and synthesis changes
+    only them."""
+    rng = np.random.default_rng(3)
+    truths, shifted, curves = _takes(rng, 8, shift=0.035)
+    spread = []
+    for a, c in zip(truths, curves):
+        level = rng.uniform(0.0, 1.0, len(a.phones))
+        level[:-1] = np.where(np.isin(LABELS[:-1], ["M", "B", "P"]), level[1:], level[:-1])
+        smile = level[np.searchsorted([q.end for q in a.phones], c.times, side="right").clip(0, len(level) - 1)]
+        spread.append(Curves(np.column_stack([c.values, smile]), (*c.controls, "mouthSmile_L"), FPS))
+    stack = stack_takes(shifted, spread)
+    key, axis, hold = closure_keys(stack)
+    for label in ("M", "B", "P"):
+        p = stack.phones.index(label)
+        np.testing.assert_allclose(key[p, :2], [1.0, 0.0], atol=1e-12)
+        assert np.isnan(key[p, 2]) and axis[p, 2] == 0 and axis[p, 0] > 0
+        mean = np.nanmean(stack.values, axis=0)
+        assert axis[p, :2] @ (mean - key[p])[:2] == pytest.approx(-1.0)
+    times = np.arange(30) / FPS
+    open_ = np.tile([0.0, 0.5, 0.7], (30, 1))
+    p = stack.phones.index("B")
+    out = close_lips(open_.copy(), times, np.array([0.3]), np.array([0.06]), np.array([p]), key, axis, hold)
+    held = (out != open_).any(axis=1)
+    assert held.any() and (out[held, :2] == key[p, :2]).all() and (out[:, 2] == 0.7).all()
 
 
 def test_the_hold_is_how_long_the_lips_stay_shut_not_how_long_the_aligner_made_the_phone():

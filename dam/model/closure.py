@@ -24,9 +24,16 @@ reach it.
   the closures' mean in the median (its training phones were timed well enough) gets no key: on
   the clean corpora the DAM closes 96-97% by itself, and holding keys there cost up to 1.2% NRMSE
   (benchmarks/RESULTS.md).
+- **Pinned controls**: the key holds only the controls the closures pin, those whose closures lie
+  near their keys: their root mean square distance from them below :data:`PIN` times that of all
+  frames, over every bilabial at once. Closing the lips pins the lips and the jaw; spreading and
+  rounding go on following the phones around (Keating's windows), and a key there would hold each
+  occurrence at the mean of the contexts (through the channel at 40 takes mouthSmile 0.706 NRMSE,
+  0.730 with every control held; benchmarks/RESULTS.md). The others are NaN in the key and 0 in
+  the axis.
 - **Applied** (:func:`close_lips`): an occurrence none of whose frames in its *hold window*,
-  ``max(d_j, hold) / 2`` each side of its middle, scores 0 (as closed as the key) takes the key,
-  every control of it, over that window; an occurrence that closes already is left alone. A
+  ``max(d_j, hold) / 2`` each side of its middle, scores 0 (as closed as the key) takes the key's
+  pinned controls over that window; an occurrence that closes already is left alone. A
   looser bar (the score that 90% or 50% of the training closures reach) kept most blurred closures open
   (benchmarks/RESULTS.md, "Bilabial closure"). No rig is needed: the key is in the model's
   controls.
@@ -38,7 +45,7 @@ import numpy as np
 
 from dam.phones.arpabet import BILABIALS
 
-__all__ = ["SEARCH", "MIN_COUNT", "OPEN_SHARE", "closure_keys", "hold_windows", "close_lips"]
+__all__ = ["SEARCH", "MIN_COUNT", "OPEN_SHARE", "PIN", "closure_keys", "hold_windows", "close_lips"]
 
 #: Seconds around an occurrence in which its closure is looked for: twice the measurement
 #: channel's 25 ms mean absolute boundary error, so an aligner's typical error still finds it.
@@ -54,6 +61,12 @@ MIN_COUNT = 3
 #: with the mean of all; both before the hold became the closures' width) at 0.1-0.5% lower NRMSE;
 #: clean, where keys stay on at 10-20 takes, NRMSE 0.8-1.0% higher (benchmarks/RESULTS.md).
 OPEN_SHARE = 0.25
+#: A control is pinned by the closures when their root mean square distance from their keys is
+#: below this share of all frames': the keys then explain at least half its mean square there. On
+#: the virtual actor (5-80 takes, clean and through the channel) the lips' closures lie at 0-0.53
+#: of it, the jaw's at 0.50-0.66, rounding's at 0.62-0.79 and spreading's at 0.71-0.94, so
+#: rounding is held on the smallest corpora only (benchmarks/RESULTS.md).
+PIN = 0.5 ** 0.5
 
 
 def closure_keys(stack, fits=None, *, search: float = SEARCH, min_count: int = MIN_COUNT):
@@ -74,8 +87,9 @@ def closure_keys(stack, fits=None, *, search: float = SEARCH, min_count: int = M
     Returns
     -------
     (key, axis, hold), or None where no bilabial gets a key (nothing for synthesis to do):
-    key : (n_phones, n_controls) float64, NaN rows for the phones without one
-    axis : (n_phones, n_controls) float64, 0 rows for them
+    key : (n_phones, n_controls) float64, NaN rows for the phones without one, NaN entries for
+        the controls a closure does not pin
+    axis : (n_phones, n_controls) float64, 0 where the key is NaN
     hold : (n_phones,) seconds, 0 for them
     """
     X = stack.values
@@ -90,6 +104,7 @@ def closure_keys(stack, fits=None, *, search: float = SEARCH, min_count: int = M
     take = np.searchsorted(stack.phone_bounds, np.arange(len(stack.labels)), side="right") - 1
     bounds = list(zip(stack.frame_bounds[:-1], stack.frame_bounds[1:]))
     period = [float(np.median(np.diff(stack.times[f0:f1]))) if f1 - f0 > 1 else 0.0 for f0, f1 in bounds]
+    found, towards = {}, {}    # per keyed phone: the closures found, its direction
     for p, label in enumerate(stack.phones):
         if label not in BILABIALS:
             continue
@@ -129,8 +144,24 @@ def closure_keys(stack, fits=None, *, search: float = SEARCH, min_count: int = M
         # what synthesis holds: the closures without their least closed share
         scores = (closures - key[p]) @ axis[p]
         key[p] = closures[scores >= np.quantile(scores, OPEN_SHARE)].mean(axis=0)
-        axis[p] = direction / spread / ((key[p] - mean) @ (direction / spread))
-    return (key, axis, hold) if np.isfinite(key[:, 0]).any() else None
+        found[p], towards[p] = closures, direction / spread
+    if not found:
+        return None
+    # in the controls the closures pin, judged over every bilabial at once (they close the same
+    # lips; a phone's few closures alone would judge by chance at 5 takes), over all the closures
+    # found (the closed share is chosen along the axis, which a control that varies with the
+    # context leans on by chance)
+    near = sum(((c - key[p]) ** 2).sum(axis=0) for p, c in found.items())
+    far = sum(len(c) * ((X[observed] - key[p]) ** 2).mean(axis=0) for p, c in found.items())
+    pinned = near < PIN ** 2 * far
+    for p in found:
+        reach = (key[p] - mean)[pinned] @ towards[p][pinned]
+        if not reach > 0:      # what the closures pin does not move toward them: nothing to hold
+            key[p], axis[p], hold[p] = np.nan, 0.0, 0.0
+            continue
+        key[p, ~pinned] = np.nan
+        axis[p] = np.where(pinned, towards[p] / reach, 0.0)
+    return (key, axis, hold) if np.isfinite(key).any() else None
 
 
 def _closed_width(scores, pick: int, f0: int, f1: int) -> int:
@@ -159,7 +190,7 @@ def hold_windows(starts, durations, idx, key, hold):
     which : (n,) positions in the phone sequence of the phones with a closure key
     lo, hi : (n,) seconds: each window, ``max(d_j, hold) / 2`` each side of the phone's middle
     """
-    which = np.flatnonzero(np.isfinite(key[idx, 0]))
+    which = np.flatnonzero(np.isfinite(key[idx]).any(axis=1))
     middle = starts[which] + 0.5 * durations[which]
     half = 0.5 * np.maximum(durations[which], hold[idx[which]])
     return which, middle - half, middle + half
@@ -186,13 +217,15 @@ def _frame_ranges(times, t_lo, t_hi):
 
 
 def _best_scores(values, lo, hi, key, axis):
-    """Each window's highest score ``axis · (x − key)`` over its frames ``values[lo:hi]`` (non-empty)."""
-    score = np.r_[(values - key) @ axis, -np.inf]
+    """Each window's highest score ``axis · (x − key)`` over its frames ``values[lo:hi]`` (non-empty),
+    over the controls the key pins (the others are NaN in it and 0 in the axis)."""
+    score = np.r_[(values - np.nan_to_num(key)) @ axis, -np.inf]
     return np.maximum.reduceat(score, np.ravel([lo, hi], order="F"))[::2]
 
 
 def close_lips(values, times, starts, durations, idx, key, axis, hold, decisions=None):
-    """Close every bilabial that does not (in place): its hold window takes the closure key.
+    """Close every bilabial that does not (in place): its hold window takes the closure key in
+    the controls the key pins.
 
     Parameters
     ----------
@@ -231,5 +264,6 @@ def close_lips(values, times, starts, durations, idx, key, axis, hold, decisions
             elif whole[k]:
                 decisions[key_j] = bool(shut[k])
     for k in np.flatnonzero(shut):
-        values[lo[k]:hi[k]] = key[p[k]]
+        pinned = np.isfinite(key[p[k]])
+        values[lo[k]:hi[k], pinned] = key[p[k], pinned]
     return values

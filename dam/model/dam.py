@@ -108,7 +108,8 @@ class DAM(BaseEstimator):
         actor it did not lower the held-out error (benchmarks/RESULTS.md).
     closure : bool
         Every bilabial's synthesized curves close at least as far as the mean of its training
-        occurrences' closures, every control held at that key over a window where they do not
+        occurrences' closures, the controls the closures pin (the lips, the jaw; not spreading
+        and rounding, which follow the context) held at that key over a window where they do not
         (:mod:`dam.model.closure`), for the bilabials the trained model does not close by itself
         (least squares on an aligner's phones blurs the closures away); False: the paper's DAM.
     n_jobs : int >= 1 or None

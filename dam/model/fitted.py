@@ -101,10 +101,10 @@ class DamModel:
                 if a.shape != shape:
                     raise DamError(f"{name} must have shape {shape}, got {a.shape}")
             key, axis, hold = self.closure
-            keyed = np.isfinite(key).all(axis=1)
-            if (np.isfinite(key).any(axis=1) != keyed).any() or not (
+            if np.isinf(key).any() or (axis[np.isnan(key)] != 0).any() or not (
                     np.isfinite(axis).all() and np.isfinite(hold).all() and (hold >= 0).all()):
-                raise DamError("closure_key rows must be finite or all NaN, closure_axis finite, closure_hold >= 0")
+                raise DamError("closure_key must be finite or NaN (a control not held), closure_axis finite "
+                               "and 0 where the key is NaN, closure_hold >= 0")
         if np.isnan(self.context_cost).any():
             raise DamError("context_cost contains NaN")
         if not (np.isfinite(self.fps) and self.fps > 0):
