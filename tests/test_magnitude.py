@@ -130,6 +130,41 @@ def test_training_recovers_known_magnitudes_and_files_keep_them(tmp_path):
     assert np.all(load_model(tmp_path / "old.npz").model_.magnitude == 1.0)
 
 
+def test_a_strong_prior_keeps_the_magnitudes_each_viseme_class_shares():
+    """Curves whose open vowels (AA, and AH seen three times) dominate and whose IY and S give way:
+    under a strong prior the magnitudes are pulled toward their class's, not all toward one, so
+    AA's lead over IY is learned (1.8 in log α) and the rare AH takes its class's."""
+    from crossmap.core.curves import Curves
+
+    from dam.model.dam import DAM
+    from dam.phones.alignment import Alignment
+
+    rng = np.random.default_rng(0)
+    log_alpha = {"SIL": 0.0, "AA": 1.2, "AH": 1.2, "IY": -0.6, "B": 0.0, "S": -0.6}
+    level = {"SIL": 0.0, "AA": 1.0, "AH": 0.7, "IY": 0.3, "B": -0.5, "S": 0.1}
+    aligns, curves = [], []
+    for take in range(12):
+        seq = ["SIL", *rng.choice(["AA", "IY", "B", "S"], 24), "SIL"]
+        if take < 3:
+            seq[5] = "AH"
+        d = rng.uniform(0.06, 0.16, len(seq))
+        d[0] = d[-1] = 0.3
+        e = np.r_[0.0, np.cumsum(d)]
+        a = Alignment(list(zip(e[:-1], e[1:], seq)))
+        t = np.arange(int(e[-1] * 60)) / 60
+        dom = dm.dominance(t, a.starts, a.durations, np.full((len(seq), 1), 0.5),
+                           log_magnitude=np.array([[log_alpha[p]] for p in seq]))
+        coef = np.zeros((len(seq), 1, 4))
+        coef[:, 0, 0] = [level[p] for p in seq]
+        aligns.append(a)
+        curves.append(Curves(dm.concatenate(dom, dm.animeme_values(dom, coef)), ["x"], 60.0))
+    m = DAM(magnitude_prior=100.0, sigma_prior=10.0, timebase=0.0, exponent=2.0, closure=False, shrink_level=0.0,
+            shrink_shape=0.0).fit(aligns, curves).model_
+    learned = dict(zip(m.phones, np.log(m.magnitude[:, 0])))
+    assert learned["AA"] - learned["IY"] == pytest.approx(1.8, abs=0.1)      # toward 0 all: 0.48
+    assert abs(learned["AH"] - learned["AA"]) < 0.1
+
+
 def test_the_prior_on_magnitudes_is_chosen_by_refitted_folds():
     from dam.model.dam import DAM
     from dam.model.selection import MAGNITUDE_PRIORS

@@ -10,7 +10,7 @@ from dam.checks import frame_phones
 from dam.errors import DamError
 from dam.model.dam import DAM
 from dam.model.selection import cross_validate_penalties, fold_statistics, take_folds
-from dam.model.shrinkage import legendre_rows, penalty_block, prior_means, unit_penalty
+from dam.model.shrinkage import class_anchors, legendre_rows, penalty_block, prior_means, unit_penalty
 from dam.model.stack import stack_takes
 
 from fixtures import PHONES, known_dam
@@ -49,6 +49,19 @@ def test_penalty_block_is_the_prior_of_its_definition():
     b = legendre_rows(3) @ a
     np.testing.assert_allclose(a @ P @ a - 2 * mu * level * r0 @ a + level * mu ** 2,
                                level * (b[0] - mu) ** 2 + shape * (b[1:] @ b[1:]), rtol=1e-10)
+
+
+def test_class_anchors_back_off_to_the_class_then_the_mean_of_every_phone():
+    """The dominance priors' anchors: each class's mean weighted by occurrences, backed off to all
+    phones' mean by ``weight`` occurrences: a class seen twice lands near the mean, one seen 200
+    times keeps its own."""
+    x = np.array([-1.0, 1.0, 0.5, 3.0])
+    classes, counts = np.array([0, 0, 1, 2]), np.array([90, 10, 200, 2])
+    mean = counts @ x / counts.sum()
+    np.testing.assert_allclose(class_anchors(x, classes, counts, weight=10.0),
+                               [(-90 + 10 + 10 * mean) / 110] * 2 + [(100 + 10 * mean) / 210, (6 + 10 * mean) / 12])
+    np.testing.assert_allclose(class_anchors(x, classes, counts, weight=0.0), [-0.8, -0.8, 0.5, 3.0])
+    np.testing.assert_allclose(class_anchors(x, classes, counts, weight=1e12), mean)
 
 
 def test_prior_means_back_off_to_the_class_then_the_global_mean():

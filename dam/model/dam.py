@@ -72,8 +72,10 @@ class DAM(BaseEstimator):
     kappa : float > 0
         Prior weight, in occurrences, that pulls each phone's mean toward its viseme class's.
     sigma_prior : float >= 0 or None
-        Strength (seconds of data) of the log-normal prior on the dominance widths, 0 for none; None:
-        chosen, with whether modes lower the held-out error, by refitting folds of takes
+        Strength (seconds of data) of the log-normal prior on the dominance widths, which pulls
+        each phone's toward its viseme class's mean width, and that toward every phone's
+        (:func:`dam.model.shrinkage.class_anchors`), 0 for none; None: chosen, with whether modes
+        lower the held-out error, by refitting folds of takes
         (:func:`dam.model.selection.choose_by_refits`).
     silence_weight : float >= 0
         Weight of training frames in silence more than 0.1 s from speech.
@@ -88,10 +90,10 @@ class DAM(BaseEstimator):
     magnitude : bool
         Learn a dominance magnitude ``α_{p,k}`` per phone and control (Cohen–Massaro's; a phone can
         then dominate its neighbours more than they dominate it), jointly with σ in the M-step, with
-        a log-normal prior toward ``α = 1`` (``magnitude_prior``); False: DESIGN.md's dominance,
-        every phone equally strong at its centre.
+        a log-normal prior toward its viseme class's (``magnitude_prior``; a class's phones
+        coarticulate alike); False: DESIGN.md's dominance, every phone equally strong at its centre.
     magnitude_prior : float >= 0 or None
-        Strength (seconds of data) of the prior on ``log α`` toward 0; None: chosen by refitting folds
+        Strength (seconds of data) of the prior on ``log α``; None: chosen by refitting folds
         of takes (:func:`dam.model.selection.choose_by_refits`; it chose the default, 1, at 40 and 80
         takes, and costs 2.5x the training time).
     timebase : float in [0, 1] or None

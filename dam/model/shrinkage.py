@@ -23,7 +23,8 @@ import numpy as np
 
 from dam.phones.arpabet import SIL, VISEME_CLASS
 
-__all__ = ["legendre_rows", "penalty_block", "unit_penalty", "prior_means", "frame_weights", "control_weights"]
+__all__ = ["ANCHOR_WEIGHT", "legendre_rows", "penalty_block", "unit_penalty", "prior_means", "class_anchors",
+           "frame_weights", "control_weights"]
 
 
 def legendre_rows(degree: int) -> np.ndarray:
@@ -85,6 +86,39 @@ def prior_means(values, weights, own_label, phones, kappa: float, n_occurrences)
     np.add.at(s_c, cls, s_p)
     mu_c = (s_c + prior * glob) / (w_c + prior)
     return (s_p + prior * mu_c[cls]) / (w_p + prior)
+
+
+#: Occurrences of prior weight that pull a viseme class's mean log width (or log magnitude) toward
+#: the mean of every phone (:func:`class_anchors`): a class seen a few times backs off to the mean,
+#: one seen in hundreds of occurrences keeps its own (benchmarks/RESULTS.md).
+ANCHOR_WEIGHT = 10.0
+
+
+def class_anchors(x, classes, counts, weight: float = ANCHOR_WEIGHT) -> np.ndarray:
+    """Where the priors of the dominance pull each phone's log width or log magnitude ``x``: its
+    viseme class's mean, ``(Σ_{p∈c} n_p x_p + w x̄) / (Σ_{p∈c} n_p + w)``, with ``x̄`` the mean of
+    every phone, all weighted by occurrences ``n_p``. Phones of a class coarticulate alike (a
+    consonant that barely moves the lip corners is weak in mouthSmile, as are its class's others),
+    so the priors keep what a class shares and pull in only what one phone's few occurrences make
+    of it alone.
+
+    Parameters
+    ----------
+    x : (n_labels,) float
+    classes : (n_labels,) int, each label's viseme class
+    counts : (n_labels,) occurrences of each label in training
+    weight : float >= 0, ``w`` in occurrences
+
+    Returns
+    -------
+    (n_labels,) float64
+    """
+    x = np.asarray(x, dtype=np.float64)
+    n = np.asarray(counts, dtype=np.float64)
+    mean = float(n @ x / n.sum())
+    n_c = np.bincount(classes, weights=n)
+    s_c = np.bincount(classes, weights=n * x)
+    return ((s_c + weight * mean) / (n_c + weight))[classes]
 
 
 def unit_penalty(unit_levels, degree: int, level: float, shape: float):

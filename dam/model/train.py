@@ -21,8 +21,9 @@ Beyond DESIGN.md: the E-step's least squares is weighted per frame (0 at NaN gap
 masked, ``silence_weight`` in long silences: :func:`dam.model.shrinkage.frame_weights`) and
 penalized toward each phone's shrunk mean (:mod:`dam.model.shrinkage`), with strengths chosen per
 control by grouped cross-validation (:func:`dam.model.selection.choose_shrinkage`) when not given;
-the M-step's objective adds a log-normal prior on σ (:func:`_mstep`; with ``magnitude`` the M-step
-also learns each phone's log-magnitude ``log α``, with the same prior toward 0), whose strength (and whether
+the M-step's objective adds a log-normal prior on σ toward the phone's viseme class (:func:`_mstep`;
+with ``magnitude`` the M-step also learns each phone's log-magnitude ``log α``, with a prior alike),
+whose strength (and whether
 modes pay for themselves) is chosen, when not given, by refitting folds of takes
 (:func:`dam.model.selection.choose_by_refits`).
 """
@@ -46,7 +47,7 @@ from dam.model.fitted import DamModel
 from dam.model.modes import (context_costs, initial_modes, merge_weak_modes, mode_scores, occurrence_features,
                              renumber, units_of)
 from dam.model.selection import SHRINK_START, choose_by_refits, choose_shrinkage, refits_needed
-from dam.model.shrinkage import control_weights, frame_weights, prior_means, unit_penalty
+from dam.model.shrinkage import class_anchors, control_weights, frame_weights, prior_means, unit_penalty
 from dam.model.stack import Stack, stack_takes
 from dam.phones.alignment import without_short_pauses
 
@@ -113,26 +114,30 @@ def _forward(stack: Stack, log_sigma, coef, units, s: dict, log_alpha=None):
 def _mstep(stack: Stack, c, sw, coef, units, log_sigma, log_alpha, dom, fit, s: dict, prior: dict):
     """One Gauss–Newton step on ``log σ (n_labels,)`` with the coefficients fixed, halved until the
     objective decreases (so it never increases): the weighted residual ``Σ w (C − c)²`` plus the
-    log-normal prior's ``(s²/v) Σ_p (log σ_p − m)²``, ``m`` the mean log width, ``s²`` the residual
-    variance per frame and ``v = 1 / prior["tau"]`` the prior variance (none for ``tau`` 0), so
-    widths that the data pins down follow it and the others back off to the control's typical
-    width. ``sw`` is √w, ``c`` the targets times √w.
+    log-normal prior's ``(s²/v) Σ_p (log σ_p − m_p)²``, ``m_p`` the mean log width of the phone's
+    viseme class backed off to all phones' (:func:`dam.model.shrinkage.class_anchors`, each side's
+    widths on their own), ``s²`` the residual variance per frame and ``v = 1 / prior["tau"]`` the
+    prior variance (none for ``tau`` 0), so widths that the data pins down follow it and the others
+    back off to their class's. ``sw`` is √w, ``c`` the targets times √w.
 
     With ``log_alpha (n_labels,)`` (``magnitude``; None without) the step is joint in ``log σ`` and
     the log-magnitudes ``log α`` (:func:`dam.model.design.magnitude_jacobian`), whose prior is alike
-    with mean 0 and variance ``1 / prior["tau_alpha"]``. A common shift of every ``log α`` changes
-    no fit (the concatenation is normalized), so the step is pinned in that direction and
-    ``log α`` re-centred to mean 0 (the prior only gains from it). Returns (log σ, log α, dom, fit, moved)."""
+    (toward the class's mean log α) with variance ``1 / prior["tau_alpha"]``. A common shift of
+    every ``log α`` changes neither the fit (the concatenation is normalized) nor the prior, so the
+    step is pinned in that direction and ``log α`` re-centred to mean 0. Returns (log σ, log α,
+    dom, fit, moved)."""
     from scipy import linalg
 
     n_labels, n_sig = len(stack.phones), len(log_sigma)     # n_sig: 2 n_labels with two sides
-    centre = float(np.mean(log_sigma))
+    counts = np.bincount(stack.labels, minlength=n_labels)
     r0 = fit * sw - c
     s2 = max(float(r0 @ r0) / max(float(sw @ sw), 1.0), 1e-300)
     tau = np.full(len(log_sigma), s2 * prior["tau"])
 
     magnitude = log_alpha is not None
-    anchor = np.r_[np.full(n_sig, centre), np.zeros(n_labels if magnitude else 0)]
+    # each side's widths and the magnitudes toward their classes', where they stand at this step
+    priored = [*log_sigma.reshape(-1, n_labels)] + ([log_alpha] if magnitude else [])
+    anchor = np.concatenate([class_anchors(x, stack.classes, counts) for x in priored])
     params = np.r_[log_sigma, log_alpha] if magnitude else log_sigma
     if magnitude:                   # the magnitudes' prior, with its own strength
         tau = np.r_[tau, np.full(n_labels, s2 * prior["tau_alpha"])]
