@@ -5,6 +5,7 @@ import hashlib
 import json
 from collections import Counter
 
+import ezc3d
 import numpy as np
 import pytest
 
@@ -23,12 +24,24 @@ from dam.phones.arpabet import SIL, VOWELS
 from dam.phones.lexicon import Lexicon
 
 #: sha256 over the sorted "<file> <sha256>" lines of `write_corpus(n_takes=3, seed=4, moss, actor,
-#: fps=25)` made by the code before the channel and styles options existed (commit b64c9ce)
-DEFAULT_CORPUS_DIGEST = "652cbf1702740022d71385d335a94626f4e0580a79c1da8b855af27f31c1b051"
+#: fps=25)` made by the code before the channel and styles options existed (commit b64c9ce), C3D
+#: files by content: ezc3d stamps its own version into every file it writes (EZC3D:VERSION), so
+#: their bytes change with each ezc3d release (1.7.2's did)
+DEFAULT_CORPUS_DIGEST = "4c9c4abcca66e0ad20dd865ba206574ad767e4dace9360bea232d17e8f9b3595"
+
+
+def _content(f):
+    """A corpus file's bytes; a C3D file's points, analogs and parameters but the writer's stamp."""
+    if f.suffix != ".c3d":
+        return f.read_bytes()
+    c = ezc3d.c3d(str(f))
+    params = {g: {k: np.asarray(v["value"]).tolist() for k, v in ps.items() if k != "__METADATA__"}
+              for g, ps in c["parameters"].items() if g != "EZC3D"}
+    return c["data"]["points"].tobytes() + c["data"]["analogs"].tobytes() + json.dumps(params, sort_keys=True).encode()
 
 
 def _digest(folder):
-    lines = "".join(f"{f.relative_to(folder)} {hashlib.sha256(f.read_bytes()).hexdigest()}\n"
+    lines = "".join(f"{f.relative_to(folder)} {hashlib.sha256(_content(f)).hexdigest()}\n"
                     for f in sorted(folder.rglob("*")) if f.is_file())
     return hashlib.sha256(lines.encode()).hexdigest()
 
