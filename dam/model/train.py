@@ -23,9 +23,8 @@ penalized toward each phone's shrunk mean (:mod:`dam.model.shrinkage`), with str
 control by grouped cross-validation (:func:`dam.model.selection.choose_shrinkage`) when not given;
 the M-step's objective adds a log-normal prior on σ toward the phone's viseme class (:func:`_mstep`;
 with ``magnitude`` the M-step also learns each phone's log-magnitude ``log α``, with a prior alike),
-whose strength (and whether
-modes pay for themselves) is chosen, when not given, by refitting folds of takes
-(:func:`dam.model.selection.choose_by_refits`).
+whose strength (and whether modes pay for themselves) is chosen, when not given, by refitting folds
+of takes (:func:`dam.model.selection.choose_by_refits`).
 """
 
 from __future__ import annotations
