@@ -3,7 +3,9 @@
 import dataclasses
 import hashlib
 import json
+import re
 from collections import Counter
+from pathlib import Path
 
 import ezc3d
 import numpy as np
@@ -23,27 +25,44 @@ from dam.phones.alignment import Alignment, read_textgrid, without_short_pauses
 from dam.phones.arpabet import SIL, VOWELS
 from dam.phones.lexicon import Lexicon
 
-#: sha256 over the sorted "<file> <sha256>" lines of `write_corpus(n_takes=3, seed=4, moss, actor,
-#: fps=25)` made by the code before the channel and styles options existed (commit b64c9ce), C3D
-#: files by content: ezc3d stamps its own version into every file it writes (EZC3D:VERSION), so
-#: their bytes change with each ezc3d release (1.7.2's did)
-DEFAULT_CORPUS_DIGEST = "4c9c4abcca66e0ad20dd865ba206574ad767e4dace9360bea232d17e8f9b3595"
+#: Each file of `write_corpus(n_takes=3, seed=4, moss, actor, fps=25)` as the code made it before
+#: the channel and styles options existed (commit b64c9ce): the sha256 of its text with the numbers
+#: taken out, how many numbers it holds, and their sums under three weightings. Not its bytes: the
+#: floats' last bits can follow the machine (on AVX-512 numpy's exp and log are its own, not libm's;
+#: the byte digest made on one machine failed on another) and ezc3d stamps its version into every
+#: C3D file it writes.
+DEFAULT_CORPUS = json.loads((Path(__file__).parent / "default_corpus_b64c9ce.json").read_text())
+
+_NUMBER = re.compile(rb"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?")
 
 
-def _content(f):
-    """A corpus file's bytes; a C3D file's points, analogs and parameters but the writer's stamp."""
-    if f.suffix != ".c3d":
-        return f.read_bytes()
-    c = ezc3d.c3d(str(f))
-    params = {g: {k: np.asarray(v["value"]).tolist() for k, v in ps.items() if k != "__METADATA__"}
-              for g, ps in c["parameters"].items() if g != "EZC3D"}
-    return c["data"]["points"].tobytes() + c["data"]["analogs"].tobytes() + json.dumps(params, sort_keys=True).encode()
+def _parts(f):
+    """A corpus file's text with its numbers taken out, and its numbers (n,) in order; a C3D file's
+    labels, units and gaps, and its rate and marker positions."""
+    if f.suffix == ".c3d":
+        c = ezc3d.c3d(str(f))
+        point, X = c["parameters"]["POINT"], c["data"]["points"][:3]
+        text = json.dumps([point["LABELS"]["value"], point["UNITS"]["value"]]).encode()
+        return text + np.packbits(np.isnan(X)).tobytes(), np.r_[point["RATE"]["value"], X[np.isfinite(X)]]
+    data = f.read_bytes()
+    return _NUMBER.sub(b"#", data), np.array([float(m) for m in _NUMBER.findall(data)])
 
 
-def _digest(folder):
-    lines = "".join(f"{f.relative_to(folder)} {hashlib.sha256(_content(f)).hexdigest()}\n"
-                    for f in sorted(folder.rglob("*")) if f.is_file())
-    return hashlib.sha256(lines.encode()).hexdigest()
+def _sums(numbers):
+    """Sums of ``numbers`` weighted by 1, their place and its square: a reordering changes them."""
+    place = np.arange(len(numbers)) / max(len(numbers), 1)
+    return [float(w @ numbers) for w in (np.ones_like(place), place, place ** 2)]
+
+
+def _describe(folder):
+    """Each file of a corpus folder as :data:`DEFAULT_CORPUS` holds it."""
+    out = {}
+    for f in sorted(folder.rglob("*")):
+        if f.is_file():
+            text, numbers = _parts(f)
+            out[str(f.relative_to(folder))] = {"text": hashlib.sha256(text).hexdigest(), "n": len(numbers),
+                                               "sums": _sums(numbers), "scale": float(np.abs(numbers).sum())}
+    return out
 
 
 @pytest.fixture(scope="module")
@@ -97,10 +116,16 @@ def test_corpus_cli_bad_channel_options(tmp_path, capsys):
 
 # -- defaults unchanged ---------------------------------------------------------------------------
 
-def test_default_corpus_is_byte_identical_to_before_the_options(rigs, tmp_path):
+def test_default_corpus_is_the_one_before_the_options(rigs, tmp_path):
     write_corpus(tmp_path / "c", n_takes=3, seed=4, character=rigs[0], actor=rigs[1], character_name="moss",
                  actor_name="actor", fps=25.0)
-    assert _digest(tmp_path / "c") == DEFAULT_CORPUS_DIGEST
+    made = _describe(tmp_path / "c")
+    assert sorted(made) == sorted(DEFAULT_CORPUS)
+    for name, expected in DEFAULT_CORPUS.items():
+        assert (made[name]["text"], made[name]["n"]) == (expected["text"], expected["n"]), name
+        # a few ulps on every number (C3D's float32 among them), not one number moved by 1e-8 of them all
+        np.testing.assert_allclose(made[name]["sums"], expected["sums"], rtol=0, atol=1e-8 * expected["scale"],
+                                   err_msg=name)
 
 
 # -- the channel's parts ------------------------------------------------------------------------
