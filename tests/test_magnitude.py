@@ -131,16 +131,18 @@ def test_training_recovers_known_magnitudes_and_files_keep_them(tmp_path):
 
 
 def test_a_strong_prior_keeps_the_magnitudes_each_viseme_class_shares():
-    """Curves whose open vowels (AA, and AH seen three times) dominate and whose IY and S give way:
-    under a strong prior the magnitudes are pulled toward their class's, not all toward one, so
-    AA's lead over IY is learned (1.8 in log α) and the rare AH takes its class's."""
+    """Curves whose open vowel AA dominates and whose IY and S give way, and an AH seen three times
+    that gives way like IY: under a strong prior the magnitudes are pulled toward their class's,
+    not all toward one, so AA's lead over IY is learned (1.8 in log α) and the rare AH is pulled
+    toward its class's AA (unpriored it learns IY's; a prior toward one value for all pulls every
+    phone toward the same, AH at 0.28 of the way from IY to AA)."""
     from crossmap.core.curves import Curves
 
     from dam.model.dam import DAM
     from dam.phones.alignment import Alignment
 
     rng = np.random.default_rng(0)
-    log_alpha = {"SIL": 0.0, "AA": 1.2, "AH": 1.2, "IY": -0.6, "B": 0.0, "S": -0.6}
+    log_alpha = {"SIL": 0.0, "AA": 1.2, "AH": -0.6, "IY": -0.6, "B": 0.0, "S": -0.6}
     level = {"SIL": 0.0, "AA": 1.0, "AH": 0.7, "IY": 0.3, "B": -0.5, "S": 0.1}
     aligns, curves = [], []
     for take in range(12):
@@ -162,7 +164,7 @@ def test_a_strong_prior_keeps_the_magnitudes_each_viseme_class_shares():
             shrink_shape=0.0).fit(aligns, curves).model_
     learned = dict(zip(m.phones, np.log(m.magnitude[:, 0])))
     assert learned["AA"] - learned["IY"] == pytest.approx(1.8, abs=0.1)      # toward 0 all: 0.48
-    assert abs(learned["AH"] - learned["AA"]) < 0.1
+    assert (learned["AH"] - learned["IY"]) / (learned["AA"] - learned["IY"]) > 0.6     # measured 0.79
 
 
 def test_the_prior_on_magnitudes_is_chosen_by_refitted_folds():
