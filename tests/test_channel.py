@@ -123,7 +123,9 @@ def test_default_corpus_is_the_one_before_the_options(rigs, tmp_path):
     assert sorted(made) == sorted(DEFAULT_CORPUS)
     for name, expected in DEFAULT_CORPUS.items():
         assert (made[name]["text"], made[name]["n"]) == (expected["text"], expected["n"]), name
-        # a few ulps on every number (C3D's float32 among them), not one number moved by 1e-8 of them all
+        # room for a few ulps on every number (C3D's float32 among them); a change of many numbers
+        # fails, and so does one number moved by more than 1e-8 of the file's absolute sum (1e-4 in
+        # a truth CSV, 0.2 mm in a C3D file)
         np.testing.assert_allclose(made[name]["sums"], expected["sums"], rtol=0, atol=1e-8 * expected["scale"],
                                    err_msg=name)
 

@@ -84,7 +84,8 @@ def test_cli_serves_the_page_and_sends_osc_and_live_link(model_file, tmp_path, m
     unreal = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     unreal.bind(("127.0.0.1", 0))
     # without --realtime the command streams as fast as it synthesizes: a burst of a datagram per
-    # frame that the default receive buffer (about 200 datagrams) dropped a few of on a loaded machine
+    # frame that the default receive buffer (about 200 datagrams) dropped a few of on a loaded machine;
+    # the kernel caps the request at net.core.rmem_max (4 MiB here, 208 kB on a stock kernel)
     for sock in (osc.socket, unreal):
         sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 23)
     unreal.settimeout(0.5)

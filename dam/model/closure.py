@@ -30,7 +30,8 @@ reach it.
   rounding go on following the phones around (Keating's windows), and a key there would hold each
   occurrence at the mean of the contexts (through the channel at 40 takes mouthSmile 0.706 NRMSE,
   0.730 with every control held; benchmarks/RESULTS.md). The others are NaN in the key and 0 in
-  the axis.
+  the axis, and synthesis scores frames along the pinned controls only. The two choices made
+  before (whether the model closes a bilabial by itself, and the hold) score along the whole axis.
 - **Applied** (:func:`close_lips`): an occurrence none of whose frames in its *hold window*,
   ``max(d_j, hold) / 2`` each side of its middle, scores 0 (as closed as the key) takes the key's
   pinned controls over that window; an occurrence that closes already is left alone. A

@@ -115,16 +115,19 @@ def _mstep(stack: Stack, c, sw, coef, units, log_sigma, log_alpha, dom, fit, s: 
     objective decreases (so it never increases): the weighted residual ``Σ w (C − c)²`` plus the
     log-normal prior's ``(s²/v) Σ_p (log σ_p − m_p)²``, ``m_p`` the mean log width of the phone's
     viseme class backed off to all phones' (:func:`dam.model.shrinkage.class_anchors`, each side's
-    widths on their own), ``s²`` the residual variance per frame and ``v = 1 / prior["tau"]`` the
-    prior variance (none for ``tau`` 0), so widths that the data pins down follow it and the others
-    back off to their class's. ``sw`` is √w, ``c`` the targets times √w.
+    widths on their own; the anchors are taken at the step's start and held through its halvings,
+    so the objective that never increases is the step's), ``s²`` the residual variance per frame
+    and ``v = 1 / prior["tau"]`` the prior variance (none for ``tau`` 0), so widths that the data
+    pins down follow it and the others back off to their class's. ``sw`` is √w, ``c`` the targets
+    times √w.
 
     With ``log_alpha (n_labels,)`` (``magnitude``; None without) the step is joint in ``log σ`` and
     the log-magnitudes ``log α`` (:func:`dam.model.design.magnitude_jacobian`), whose prior is alike
     (toward the class's mean log α) with variance ``1 / prior["tau_alpha"]``. A common shift of
-    every ``log α`` changes neither the fit (the concatenation is normalized) nor the prior, so the
-    step is pinned in that direction and ``log α`` re-centred to mean 0. Returns (log σ, log α,
-    dom, fit, moved)."""
+    every ``log α`` changes neither the fit (the concatenation is normalized) nor the prior with
+    its anchors shifted alike, so the step is pinned in that direction and ``log α`` re-centred to
+    mean 0 (against the step's held anchors the re-centring can cost the prior a little: their mean
+    stays within 0.02 of 0 in tests/test_magnitude.py). Returns (log σ, log α, dom, fit, moved)."""
     from scipy import linalg
 
     n_labels, n_sig = len(stack.phones), len(log_sigma)     # n_sig: 2 n_labels with two sides
