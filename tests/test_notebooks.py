@@ -7,9 +7,10 @@ import pytest
 from nbclient import NotebookClient
 
 NOTEBOOKS = sorted((Path(__file__).resolve().parents[1] / "notebooks").glob("*.ipynb"))
-#: notebooks that train and compare lip-sync models on a corpus take minutes: they run with
-#: `pytest -m slow` (and `make notebooks`), not in the default suite
-SLOW = {"02-train-and-synthesize.ipynb", "03-compare-with-baselines.ipynb"}
+#: notebooks that train and compare lip-sync models on a corpus take minutes, and the retargeting
+#: one 37 s on a slow 2-core machine (whose suite it pushed past five minutes; its steps have tests of
+#: their own): they run with `pytest -m slow` (and `make notebooks`), not in the default suite
+SLOW = {"01-retarget-capture.ipynb", "02-train-and-synthesize.ipynb", "03-compare-with-baselines.ipynb"}
 
 
 def test_there_are_notebooks():
