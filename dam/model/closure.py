@@ -99,8 +99,9 @@ def closure_keys(stack, fits=None, *, search: float = SEARCH, min_count: int = M
     observed = np.isfinite(X).all(axis=1)
     if not observed.any():      # every frame has a gap somewhere: no closure to learn
         return None
-    mean = X[observed].mean(axis=0)
-    spread = X[observed].std(axis=0)
+    X_seen = X[observed]
+    mean = X_seen.mean(axis=0)
+    spread = X_seen.std(axis=0)
     spread = np.where(spread > 0, spread, 1.0)
     take = np.searchsorted(stack.phone_bounds, np.arange(len(stack.labels)), side="right") - 1
     bounds = list(zip(stack.frame_bounds[:-1], stack.frame_bounds[1:]))
@@ -152,9 +153,9 @@ def closure_keys(stack, fits=None, *, search: float = SEARCH, min_count: int = M
     # lips; a phone's few closures alone would judge by chance at 5 takes), over all the closures
     # found (the closed share is chosen along the axis, which a control that varies with the
     # context leans on by chance)
-    near = sum(((c - key[p]) ** 2).sum(axis=0) for p, c in found.items())
-    far = sum(len(c) * ((X[observed] - key[p]) ** 2).mean(axis=0) for p, c in found.items())
-    pinned = near < PIN ** 2 * far
+    to_keys = sum(((c - key[p]) ** 2).sum(axis=0) for p, c in found.items())
+    to_all = sum(len(c) * ((X_seen - key[p]) ** 2).mean(axis=0) for p, c in found.items())
+    pinned = to_keys < PIN ** 2 * to_all
     for p in found:
         reach = (key[p] - mean)[pinned] @ towards[p][pinned]
         if not reach > 0:      # what the closures pin does not move toward them: nothing to hold

@@ -80,12 +80,18 @@ def prior_means(values, weights, own_label, phones, kappa: float, n_occurrences)
     prior = kappa * per_occ
     classes = sorted({VISEME_CLASS[p] for p in phones})
     cls = np.array([classes.index(VISEME_CLASS[p]) for p in phones])
-    w_c = np.zeros((len(classes), values.shape[1]))
-    s_c = np.zeros_like(w_c)
-    np.add.at(w_c, cls, w_p)
-    np.add.at(s_c, cls, s_p)
-    mu_c = (s_c + prior * glob) / (w_c + prior)
-    return (s_p + prior * mu_c[cls]) / (w_p + prior)
+    return (s_p + prior * _class_means(s_p, w_p, cls, prior, glob)) / (w_p + prior)
+
+
+def _class_means(sums, counts, classes, weight, mean) -> np.ndarray:
+    """Each label's viseme-class mean backed off to ``mean`` by ``weight``,
+    ``(Σ_{p∈c} s_p + w m) / (Σ_{p∈c} n_p + w)``, from per-label sums ``s_p`` and counts ``n_p``
+    (n_labels, ...): the one back-off of :func:`prior_means` and :func:`class_anchors`."""
+    n_c = np.zeros((int(classes.max()) + 1,) + np.shape(counts)[1:])
+    s_c = np.zeros_like(n_c)
+    np.add.at(n_c, classes, counts)
+    np.add.at(s_c, classes, sums)
+    return ((s_c + weight * mean) / (n_c + weight))[classes]
 
 
 #: Occurrences of prior weight that pull a viseme class's mean log width (or log magnitude) toward
@@ -115,10 +121,7 @@ def class_anchors(x, classes, counts, weight: float = ANCHOR_WEIGHT) -> np.ndarr
     """
     x = np.asarray(x, dtype=np.float64)
     n = np.asarray(counts, dtype=np.float64)
-    mean = float(n @ x / n.sum())
-    n_c = np.bincount(classes, weights=n)
-    s_c = np.bincount(classes, weights=n * x)
-    return ((s_c + weight * mean) / (n_c + weight))[classes]
+    return _class_means(n * x, n, classes, weight, float(n @ x / n.sum()))
 
 
 def unit_penalty(unit_levels, degree: int, level: float, shape: float):

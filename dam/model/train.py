@@ -127,7 +127,8 @@ def _mstep(stack: Stack, c, sw, coef, units, log_sigma, log_alpha, dom, fit, s: 
     every ``log α`` changes neither the fit (the concatenation is normalized) nor the prior with
     its anchors shifted alike, so the step is pinned in that direction and ``log α`` re-centred to
     mean 0 (against the step's held anchors the re-centring can cost the prior a little: their mean
-    stays within 0.02 of 0 in tests/test_magnitude.py). Returns (log σ, log α, dom, fit, moved)."""
+    is off 0 by at most 0.033 in tests/test_magnitude.py's strong prior). Returns (log σ, log α,
+    dom, fit, moved)."""
     from scipy import linalg
 
     n_labels, n_sig = len(stack.phones), len(log_sigma)     # n_sig: 2 n_labels with two sides
