@@ -40,7 +40,8 @@ $(GLTF_VALIDATOR) $(PLAYWRIGHT) $(MODEL_VIEWER) &:
 # One pytest worker per core (pytest-xdist), a test file's tests on one worker so its module
 # fixtures are built once, the slowest files first (tests/conftest.py). pytest exits 5 when it
 # collects nothing: say so, a run that tests nothing is a failure. `make test-slow` runs what the
-# default run leaves out (notebooks that train on a corpus, long checks): about ten minutes more.
+# default run leaves out (notebooks that retarget or train on a corpus, long checks): about ten
+# minutes more.
 test: $(STAMP) $(GLTF_VALIDATOR) $(PLAYWRIGHT) $(MODEL_VIEWER)
 	$(BIN)/python -m pytest -q -n auto --dist loadfile --no-loadscope-reorder; rc=$$?; \
 	if [ $$rc -eq 5 ]; then echo "make test: pytest collected no tests" >&2; fi; exit $$rc
