@@ -25,14 +25,22 @@ def test_every_parameter_is_constrained(estimator):
     assert set(estimator._parameter_constraints) == set(estimator.get_params())
 
 
-def test_one_blas_thread_limits_every_call_and_enters_the_limit_once_when_nested():
+def test_one_blas_thread_limits_every_call_and_enters_the_limit_once_when_nested(monkeypatch):
     """The fits run with one BLAS thread, in their worker processes too; a call inside another
     (an EM inside a refit inside a fit) keeps the outer limit instead of paying for its own."""
+    import threadpoolctl
     from threadpoolctl import threadpool_info
 
     from dam.checks import one_blas_thread
 
-    threads = []
+    threads, entered = [], []
+    limits = threadpoolctl.threadpool_limits
+
+    def counted(*args, **kwargs):
+        entered.append(kwargs)
+        return limits(*args, **kwargs)
+
+    monkeypatch.setattr(threadpoolctl, "threadpool_limits", counted)
 
     @one_blas_thread
     def inner():
@@ -45,4 +53,4 @@ def test_one_blas_thread_limits_every_call_and_enters_the_limit_once_when_nested
 
     outer()
     inner()                                    # alone again: the limit is its own
-    assert threads == [1, 1, 1]
+    assert threads == [1, 1, 1] and len(entered) == 2
