@@ -102,7 +102,7 @@ def test_silence_only(aligner):
         aligner.align(silence, "hello world", sample_rate=16000)
     with pytest.warns(NoSpeechWarning):
         a = aligner.align(silence, sample_rate=16000)
-    assert a.labels == ["SIL"] and a.end == 3.0 and a.words == [] and a.info.recognized
+    assert a.labels == ["SIL"] and a.end == 3.0 and a.words == () and a.info.recognized
 
 
 def test_transcript_that_does_not_match_the_speech(aligner):

@@ -91,21 +91,27 @@ def test_concatenations_with_both_shapes_equal_the_dense_formula(timebase):
 
 
 @pytest.mark.parametrize("timebase, two_sided", [(0.0, False), (0.5, True), (1.0, False)])
-def test_blocks_of_frames_give_exactly_the_one_pass_values(monkeypatch, timebase, two_sided):
-    """Synthesis passes over a long sequence block by block (``dm.BLOCK`` frames) for the cache:
-    each block sees the phones one pass would, so the values are the same to the bit."""
+def test_the_compiled_concatenation_truncates_as_training_does(timebase, two_sided):
+    """Synthesis's kernel finds each frame's phones itself; it must see and drop the phones training's
+    pattern does (:func:`dm.dominance`, the cut-off, the frame's phone and its neighbours always
+    seen), so it gives the values of the sparse route, which the cut-off changes."""
     t, s, d, labels, _, _ = _setup(11, n_phones=200, n_labels=6)
     rng = np.random.default_rng(2)
     K = 3
-    sigma, after = rng.uniform(0.2, 1.5, (6, K)), rng.uniform(0.2, 1.5, (6, K))
-    kw = dict(labels=labels, units=labels, log_magnitude=rng.normal(0, 0.5, (6, K)), timebase=timebase,
-              sigma_after=after if two_sided else None, cutoff=1e-2)
+    # some narrow enough that frames far from their centres see no dominance above the cut-off
+    sigma, after = rng.uniform(0.02, 1.5, (6, K)), rng.uniform(0.02, 1.5, (6, K))
+    log_alpha = rng.normal(0, 0.5, (6, K))
     coef = rng.normal(size=(6, K, 4))
-    monkeypatch.setattr(dm, "BLOCK", 10 ** 9)
-    whole = dm.concatenation(t, s, d, sigma, coef, **kw)
-    for block in (1, 7, 100, len(t) - 1):
-        monkeypatch.setattr(dm, "BLOCK", block)
-        np.testing.assert_array_equal(dm.concatenation(t, s, d, sigma, coef, **kw), whole)
+    sa = after if two_sided else None
+    shape = dict(timebase=timebase, cutoff=1e-2)
+    fused = dm.concatenation(t, s, d, sigma, coef, labels=labels, units=labels, log_magnitude=log_alpha,
+                             sigma_after=sa, **shape)
+    dom = dm.dominance(t, s, d, sigma[labels], log_magnitude=log_alpha[labels],
+                       sigma_after=None if sa is None else sa[labels], **shape)
+    np.testing.assert_allclose(fused, dm.concatenate(dom, dm.animeme_values(dom, coef[labels])), rtol=0, atol=1e-12)
+    exact = dm.concatenation(t, s, d, sigma, coef, labels=labels, units=labels, log_magnitude=log_alpha,
+                             sigma_after=sa, timebase=timebase, cutoff=1e-14)
+    assert np.abs(exact - fused).max() > 1e-4
 
 
 def _known_two_sided(seed, fps=60.0):

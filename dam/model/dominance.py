@@ -46,9 +46,6 @@ DELTA = 1e-12     # δ: keeps the normalization finite
 CENTRE = 0.5      # c: dominance peaks at the middle of the phone
 EXPONENT = 2.0    # e: Gaussian fall-off
 TIME_UNIT = 0.1   # d_0, s: a typical phone's duration, the unit of a dominance measured in seconds
-#: Frames per pass of :func:`concatenation`: a block's work arrays (about ten phones a frame) stay
-#: in the cache, which one pass over a long sequence's outgrows.
-BLOCK = 8192
 
 
 def reach_radius(sigma, *, eps: float = EPS, exponent: float = EXPONENT, cutoff: float = CUTOFF,
@@ -352,14 +349,14 @@ def dominance(times, starts, durations, sigma, *, eps: float = EPS, delta: float
 def concatenation(times, starts, durations, sigma, coef, *, labels=None, units=None, eps: float = EPS,
                   delta: float = DELTA, centre: float = CENTRE, exponent: float = EXPONENT, cutoff: float = CUTOFF,
                   clamp: float = CLAMP, log_magnitude=None, timebase: float = 0.0, sigma_after=None) -> np.ndarray:
-    """``C*(t)`` of one sequence in fused passes (synthesis): the sparse evaluation of
-    :func:`dam.model.dense.concatenate_dense`, compiled (:func:`dam.model._kernels.concatenate_frames`), so no work
-    array larger than a frame's phones is ever made, over :data:`BLOCK` frames at a time (the same
-    values as one pass; 10,000 phones 12-19% faster, benchmarks/RESULTS.md).
+    """``C*(t)`` of one sequence in one fused pass (synthesis): the sparse evaluation of
+    :func:`dam.model.dense.concatenate_dense`, compiled (:func:`dam.model._kernels.concatenate_frames`).
+    Each frame finds the phones it sees as it goes, so no work array larger than a frame's phones
+    is ever made (no :class:`Pattern`: 25% faster than building one, benchmarks/RESULTS.md).
 
     Parameters
     ----------
-    times : (n_frames,)
+    times : (n_frames,) sorted
     starts, durations : (n_phones,)
     sigma : (n_labels, n_controls) widths, row ``labels[j]`` for occurrence ``j``
     coef : (n_units, n_controls, M+1) animemes, row ``units[j]`` for occurrence ``j``
@@ -374,46 +371,22 @@ def concatenation(times, starts, durations, sigma, coef, *, labels=None, units=N
     -------
     (n_frames, n_controls) float64
     """
+    from dam.model._kernels import concatenate_frames
+
     sigma = np.asarray(sigma, dtype=np.float64)
     coef = np.asarray(coef, dtype=np.float64)
     t = np.asarray(times, dtype=np.float64)
     s, d = np.asarray(starts, dtype=np.float64), np.asarray(durations, dtype=np.float64)
-    labels = np.arange(len(s)) if labels is None else np.asarray(labels)
-    units = np.arange(len(s)) if units is None else np.asarray(units)
+    labels = np.arange(len(s)) if labels is None else np.asarray(labels, dtype=np.int64)
+    units = np.arange(len(s)) if units is None else np.asarray(units, dtype=np.int64)
     lm = np.zeros_like(sigma) if log_magnitude is None else np.asarray(log_magnitude, dtype=np.float64)
     sa = None if sigma_after is None else np.asarray(sigma_after, dtype=np.float64)
-    kw = dict(eps=eps, delta=delta, centre=centre, exponent=exponent, cutoff=cutoff, clamp=clamp, timebase=timebase)
-    if len(t) <= BLOCK:
-        return _concatenation_block(t, s, d, sigma, coef, labels, units, lm, sa, **kw)
-    # a block of frames sees the same phones (and so gives the same values) as in one pass over all
     lo, hi = _extents(s, d, sigma[labels], eps=eps, centre=centre, exponent=exponent, cutoff=cutoff,
                       log_magnitude=lm[labels], timebase=timebase, sigma_after=None if sa is None else sa[labels])
-    out = np.empty((len(t), coef.shape[1]))
-    for i0 in range(0, len(t), BLOCK):
-        i1 = min(i0 + BLOCK, len(t))
-        reach = np.flatnonzero((lo <= t[i1 - 1]) & (hi >= t[i0]))
-        j = slice(reach[0], reach[-1] + 1)
-        out[i0:i1] = _concatenation_block(t[i0:i1], s[j], d[j], sigma, coef, labels[j], units[j], lm, sa, **kw)
-    return out
-
-
-def _concatenation_block(times, starts, durations, sigma, coef, labels, units, lm, sa, *, eps, delta, centre,
-                         exponent, cutoff, clamp, timebase):
-    """:func:`concatenation` of ``times`` in one pass, every table given."""
-    pattern, u, dist, near, after = _seen(times, starts, durations, sigma[labels], eps=eps, centre=centre,
-                                          exponent=exponent, cutoff=cutoff, first=None, lo_edge=None, hi_edge=None,
-                                          log_magnitude=lm[labels], timebase=timebase,
-                                          sigma_after=None if sa is None else sa[labels])
-    from dam.model._kernels import concatenate_frames
-
-    # each side of a phone its own row of the width and magnitude tables (the kernel sees labels)
-    widths, label_of = _sided(sigma, sa, labels[pattern.cols], after, len(sigma))
-    if after is not None:
-        lm = np.concatenate([lm, lm])
-    inv_t = 1.0 / (widths * widths + eps)                             # (n_labels or 2 n_labels, K)
-    per_degree = np.ascontiguousarray(coef.transpose(0, 2, 1))       # (n_units, M+1, K)
-    return concatenate_frames(pattern.indptr, label_of, units[pattern.cols], u, dist, near, inv_t,
-                              np.ascontiguousarray(lm), per_degree, float(clamp), log(cutoff), float(delta))
+    widths = np.concatenate([sigma, sigma if sa is None else sa])     # before each centre, then after it
+    return concatenate_frames(t, s, d, time_scale(d, timebase), lo, hi, labels, units, 1.0 / (widths * widths + eps),
+                              np.ascontiguousarray(lm), np.ascontiguousarray(coef.transpose(0, 2, 1)), float(centre),
+                              float(exponent), float(clamp), log(cutoff), float(delta))
 
 
 def _horner(u, coef, cols, clamp: float, dtype) -> np.ndarray:

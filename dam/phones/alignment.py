@@ -46,7 +46,8 @@ class Interval:
 
 
 class Alignment:
-    """Phones (and optionally words) on one time line.
+    """Phones (and optionally words) on one time line; not changed once made (its tiers are tuples,
+    its times kept as arrays).
 
     Parameters
     ----------
@@ -56,8 +57,8 @@ class Alignment:
     """
 
     def __init__(self, phones, words=()):
-        self.phones = [Interval(float(s), float(e), normalize_phone(p)) for s, e, p in phones]
-        self.words = [Interval(float(s), float(e), str(w)) for s, e, w in words]
+        self.phones = tuple(Interval(float(s), float(e), normalize_phone(p)) for s, e, p in phones)
+        self.words = tuple(Interval(float(s), float(e), str(w)) for s, e, w in words)
         if not self.phones:
             raise DamError("an alignment needs at least one phone")
         for tier, items in (("phones", self.phones), ("words", self.words)):
@@ -67,6 +68,8 @@ class Alignment:
             for it in items:
                 if not it.end > it.start:
                     raise DamError(f"{tier}: interval {it.label!r} at {it.start:.3f}s has no duration")
+        self._starts = np.array([p.start for p in self.phones])
+        self._durations = np.array([p.end - p.start for p in self.phones])
 
     @property
     def labels(self) -> list[str]:
@@ -74,13 +77,13 @@ class Alignment:
 
     @property
     def starts(self) -> np.ndarray:
-        """(n_phones,) s_j in seconds."""
-        return np.array([p.start for p in self.phones])
+        """(n_phones,) s_j in seconds (a copy)."""
+        return self._starts.copy()
 
     @property
     def durations(self) -> np.ndarray:
-        """(n_phones,) d_j in seconds."""
-        return np.array([p.duration for p in self.phones])
+        """(n_phones,) d_j in seconds (a copy)."""
+        return self._durations.copy()
 
     @property
     def end(self) -> float:

@@ -6,6 +6,7 @@ uses them, the phone labels do not); every spelling of silence becomes ``SIL``.
 
 from __future__ import annotations
 
+import functools
 import re
 
 from dam.errors import DamError
@@ -50,8 +51,12 @@ VISEME_CLASS = {
 _SILENCES = {"", "sil", "sp", "spn", "sil0", "<sil>", "silence", "pau"}
 
 
+@functools.lru_cache(maxsize=4096)
 def normalize_phone(label: str) -> str:
-    """ARPAbet label without stress digit, upper case; silence spellings become ``SIL``."""
+    """ARPAbet label without stress digit, upper case; silence spellings become ``SIL``.
+
+    Memoized: an alignment of 10,000 phones holds a few dozen labels, and synthesis makes
+    alignments again (short pauses folded)."""
     lab = label.strip()
     if lab.lower() in _SILENCES:
         return SIL
