@@ -49,6 +49,9 @@ TARGET_TRAIN_S = 90.0                     # issue 15: training with the cross-va
 BEFORE = dict(max_modes=3, exponent=2.0, clamp=1.0, cutoff=1e-6, shrink_level=0.0, shrink_shape=0.0,
               sigma_prior=0.0, magnitude=False, timebase=0.0)
 TARGET_SYNTH_S_PER_PHONE = 20e-6
+#: Runs of each synthesis timing, the fastest kept: a shared machine's bursts of load (up to 1.6x
+#: here) hit single runs of a few hundred milliseconds, rarely ten in a row.
+SYNTH_REPEAT = 10
 
 
 def animeme_excursions(model, lo=-0.25, hi=1.25):
@@ -168,9 +171,9 @@ def main():
         long = long_alignment(test, n_long)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            out, cpu_s, wall_s = timed(synthesize, m, long, 60.0, repeat=3)
+            out, cpu_s, wall_s = timed(synthesize, m, long, 60.0, repeat=SYNTH_REPEAT)
             idx, _ = phone_indices(m.phones, m.counts, long.labels)
-            _, cpu_a, _ = timed(choose_modes, m, idx, long.labels, long.durations, repeat=3)
+            _, cpu_a, _ = timed(choose_modes, m, idx, long.labels, long.durations, repeat=SYNTH_REPEAT)
         per = cpu_s / n_long
         multi = int((m.n_modes[idx] > 1).sum())
         print(f"\nsynthesis, {n_long} phones ({long.end:.0f} s of speech, {out.n_frames} frames at 60 fps, "
@@ -184,7 +187,7 @@ def main():
             short = long_alignment(test, n_short)
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
-                ours_s, cpu_os, _ = timed(synthesize, m, short, 60.0, repeat=3)
+                ours_s, cpu_os, _ = timed(synthesize, m, short, 60.0, repeat=SYNTH_REPEAT)
                 idx_s, _ = phone_indices(m.phones, m.counts, short.labels)
                 modes = choose_modes(m, idx_s, short.labels, short.durations)
             u = m.unit_offset[idx_s] + modes
@@ -202,7 +205,7 @@ def main():
             al = long_alignment(test, n)
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
-                _, c, _ = timed(synthesize, m, al, 60.0, repeat=3)
+                _, c, _ = timed(synthesize, m, al, 60.0, repeat=SYNTH_REPEAT)
             scale.append(c / n * 1e6)
         print(f"  linear scaling, us per phoneme at 1k / 3k / 10k phones: {' / '.join(f'{v:.1f}' for v in scale)}")
 
@@ -210,7 +213,7 @@ def main():
         sel, cpu_t, wall_t = timed(DAM(**SELECTED).fit, aligns, curves)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            _, cpu_ss, _ = timed(synthesize, sel.model_, long, 60.0, repeat=3)
+            _, cpu_ss, _ = timed(synthesize, sel.model_, long, 60.0, repeat=SYNTH_REPEAT)
         per_sel = cpu_ss / n_long
         print(f"\nselected DAM {SELECTED}: training {cpu_t:.1f} s [{wall_t:.1f} s] "
               f"(vs 90 s: {cpu_t / TARGET_TRAIN_S:.2f}); synthesis {per_sel * 1e6:.1f} us per phoneme "

@@ -233,7 +233,7 @@ def run_condition(name: str, folder: Path, args, rig) -> list[dict]:
 
     curves, train_phones, test_phones = CONDITIONS[name]
     corpus = read_corpus(folder, curves=curves, textgrid=train_phones)
-    train = corpus.pairs("train")
+    train = corpus.pairs("train", gaps=True)
     test_in = read_corpus(folder, curves=curves, textgrid=test_phones).pairs("test")   # what they synthesize from
     if args.fold_pauses:
         from dam.phones.alignment import without_short_pauses

@@ -164,7 +164,7 @@ def _cmd_train(args) -> None:
     check_outputs([args.out], [("the corpus", args.corpus)], prog="dam")
     estimator = METHODS[method](**params)
     corpus = read_corpus(args.corpus, curves=args.curves, textgrid=args.textgrid)
-    pairs = corpus.pairs("train", progress=not args.quiet)
+    pairs = corpus.pairs("train", progress=not args.quiet, gaps=True)
     alignments, curves = zip(*pairs)
     estimator.fit(list(alignments), list(curves), progress=not args.quiet)
     save_model(estimator, args.out)
@@ -303,7 +303,7 @@ def _cmd_compare(args) -> None:
         check_out_folder(args.plot)
     corpus = read_corpus(args.corpus, curves=args.curves, textgrid=args.textgrid)
     rig = _corpus_rig(corpus, args.rig)
-    train = corpus.pairs("train", progress=not args.quiet)
+    train = corpus.pairs("train", progress=not args.quiet, gaps=True)
     test, truth = _scoring_pairs(args, corpus, "test")
     methods = {_METHODS[m]: METHODS[_METHODS[m]](**(params if m == "dam" else {})) for m in args.methods}
     result = compare(train, test, methods=methods, rig=rig, truth=truth, progress=not args.quiet, n_jobs=args.jobs)

@@ -9,7 +9,11 @@ A corpus folder (``dam corpus`` writes one; a studio can assemble one from retar
     takes/<id><suffix>     control curves, e.g. .truth.csv (ground truth) or .retarget.csv
 
 ``fps`` and ``controls`` are checked against the files when the manifest has them; a
-``format_version`` newer than this reader is refused. Files are read when asked for, so opening
+``format_version`` newer than this reader is refused. Where the capture lost the face, the curves
+retargeted from it are a bridged guess: a manifest's ``"measured": {"curves": suffix}`` names those
+curves and its entry per take in ``"takes"`` may list the frames, ``"lost_frames": [[first, last],
+...]`` (``dam corpus --channel`` writes both), and :meth:`Corpus.pairs` can give them as NaN gaps,
+which the estimators leave out of training. Files are read when asked for, so opening
 a large corpus is cheap; every error names the file at fault.
 """
 
@@ -17,6 +21,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
+
+import numpy as np
 
 from crossmap.core.capture import Capture
 from crossmap.core.curves import Curves
@@ -49,6 +55,8 @@ class CorpusTake:
     fps: float | None = None
     controls: tuple[str, ...] | None = None
     textgrid_suffix: str = ".TextGrid"
+    #: (first, last) frame runs where these curves are a guess (the capture lost the face)
+    lost: tuple[tuple[int, int], ...] = ()
 
     def path(self, suffix: str) -> Path:
         return self.folder / f"{self.id}{suffix}"
@@ -104,12 +112,15 @@ class Corpus:
             raise FormatError(self.path / "manifest.json", f"no split {name!r}; splits are train, test")
         return [self.takes[i] for i in getattr(self, name)]
 
-    def pairs(self, name: str, *, progress: bool = False) -> list[tuple[Alignment, Curves]]:
+    def pairs(self, name: str, *, progress: bool = False, gaps: bool = False) -> list[tuple[Alignment, Curves]]:
         """(phones, curves) of every take of split ``name``: the ``(X, y)`` the lip-sync estimators
-        train on (``DAM().fit(*zip(*corpus.pairs("train")))``).
+        train on (``DAM().fit(*zip(*corpus.pairs("train", gaps=True)))``).
 
         Each pair is checked here (same controls as the first take, no infinite values, curves and phones
         spanning the same time), so an error names the take's files rather than a list index.
+        ``gaps``: the frames where the capture lost the face (the module docstring) are NaN, gaps
+        the estimators leave out of training (scores need every frame of their reference, so
+        scoring asks for none).
         """
         from dam.checks import check_pair
 
@@ -119,11 +130,18 @@ class Corpus:
         out = []
         for take in track(takes, desc=f"reading {name} takes", enabled=progress):
             try:
-                pair = check_pair(take.alignment, take.curves, out[0][1].controls if out else None,
-                                  f"with {take.id}{take.textgrid_suffix}")
+                alignment, curves = check_pair(take.alignment, take.curves, out[0][1].controls if out else None,
+                                               f"with {take.id}{take.textgrid_suffix}")
             except DamError as e:
                 raise FormatError(take.path(take.curves_suffix), str(e)) from None
-            out.append(pair)
+            if gaps and take.lost:
+                if take.lost[-1][1] >= curves.n_frames:
+                    raise FormatError(self.path / "manifest.json", f"take {take.id}: lost_frames reach frame "
+                                      f"{take.lost[-1][1]}, but {take.id}{take.curves_suffix} has {curves.n_frames}")
+                curves = Curves(curves.values, curves.controls, curves.fps, curves.start)
+                for first, last in take.lost:
+                    curves.values[first:last + 1] = np.nan
+            out.append((alignment, curves))
         return out
 
     @property
@@ -134,6 +152,26 @@ class Corpus:
     def keys(self) -> KeyFaces:
         """The key faces (``keys.json``); a corpus without one is an error naming the file."""
         return read_keys(self.keys_path)
+
+
+def _lost_frames(path: Path, manifest: dict, curves: str) -> dict[str, tuple[tuple[int, int], ...]]:
+    """{take id: its lost frame runs} when ``curves`` are the manifest's measured curves, else {}."""
+    measured = manifest.get("measured")
+    if not isinstance(measured, dict) or measured.get("curves") != curves:
+        return {}
+    out = {}
+    for entry in manifest.get("takes", []):
+        runs = entry.get("lost_frames", []) if isinstance(entry, dict) else None
+        ok = isinstance(runs, list) and all(
+            isinstance(r, list) and len(r) == 2 and all(isinstance(f, int) and f >= 0 for f in r) and r[0] <= r[1]
+            for r in runs)
+        if not ok or sorted(map(tuple, runs)) != list(map(tuple, runs)):
+            name = entry.get("id") if isinstance(entry, dict) else repr(entry)
+            raise FormatError(path, f"take {name}: lost_frames must be increasing [first, last] frame pairs, "
+                              f"got {runs!r}")
+        if runs:
+            out[entry.get("id")] = tuple(map(tuple, runs))
+    return out
 
 
 def _ids(path: Path, manifest: dict, name: str) -> tuple[str, ...]:
@@ -183,7 +221,8 @@ def read_corpus(path: str | Path, *, curves: str = ".truth.csv", textgrid: str =
     controls = None if controls is None else tuple(controls)
     fps = None if fps is None else float(fps)
     folder = path / "takes"
-    takes = {i: CorpusTake(i, split, folder, curves, fps, controls, textgrid)
+    lost = _lost_frames(mpath, manifest, curves)
+    takes = {i: CorpusTake(i, split, folder, curves, fps, controls, textgrid, lost.get(i, ()))
              for split, ids in (("train", train), ("test", test)) for i in ids}
     needed = {"curves": lambda t: [t.path(curves)], "alignment": lambda t: [t.path(textgrid)],
               "capture": lambda t: [] if t.capture_path else [t.path(".c3d")]}

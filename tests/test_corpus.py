@@ -66,6 +66,30 @@ def test_bad_manifests_name_the_file(corpus, tmp_path, changes, message):
         read_corpus(folder)
 
 
+def _with_lost_frames(corpus, tmp_path, runs):
+    """The corpus with its truth curves copied as measured ones, and ``runs`` lost in take000."""
+    folder = _copy(corpus, tmp_path)
+    for path in (folder / "takes").glob("*.truth.csv"):
+        shutil.copy(path, path.with_name(path.name.replace(".truth.csv", ".measured.csv")))
+    takes = json.loads((folder / "manifest.json").read_text())["takes"]
+    for entry in takes:
+        entry["lost_frames"] = runs if entry["id"] == "take000" else []
+    _edit_manifest(folder, measured={"curves": ".measured.csv"}, takes=takes)
+    return folder
+
+
+@pytest.mark.parametrize("runs, message", [
+    ([[5, 3]], r"take take000: lost_frames must be increasing \[first, last\] frame pairs, got \[\[5, 3\]\]"),
+    ([[8, 9], [2, 3]], "take take000: lost_frames must be increasing"),
+    ([[1.5, 3]], "take take000: lost_frames must be increasing"),
+    ([[0, 99999]], "take take000: lost_frames reach frame 99999, but take000.measured.csv has"),
+])
+def test_bad_lost_frames_name_the_manifest_and_the_take(corpus, tmp_path, runs, message):
+    folder = _with_lost_frames(corpus, tmp_path, runs)
+    with pytest.raises(FormatError, match="manifest.json: " + message):
+        read_corpus(folder, curves=".measured.csv").pairs("train", gaps=True)
+
+
 def test_missing_files_and_mismatches_are_found(corpus, tmp_path):
     folder = _copy(corpus, tmp_path)
     (folder / "takes" / "take001.TextGrid").unlink()
@@ -136,6 +160,24 @@ def test_read_the_corpus_dam_corpus_wrote(corpus):
     kcap = crossmap.load(corpus / keys.capture)
     keys.check(kcap.n_frames, moss.controls)
     assert keys.frame("jawOpen") == sum(keys.controls["jawOpen"]) // 2
+
+
+def test_lost_frames_become_gaps_in_the_measured_curves_only(corpus, tmp_path):
+    """Where the capture lost the face, the measured curves are a guess: with ``gaps`` those frames
+    are NaN (the estimators mask them); the truth curves, and the measured ones without ``gaps``,
+    are read as written."""
+    folder = _with_lost_frames(corpus, tmp_path, [[2, 4], [10, 10]])
+    measured = read_corpus(folder, curves=".measured.csv")
+    assert measured.split("train")[0].id == "take000"
+    gapped = measured.pairs("train", gaps=True)
+    as_written = measured.pairs("train")
+    lost = np.zeros(gapped[0][1].n_frames, bool)
+    lost[[2, 3, 4, 10]] = True
+    np.testing.assert_array_equal(np.isnan(gapped[0][1].values).all(axis=1), lost)
+    assert not np.isnan(gapped[0][1].values[~lost]).any()
+    np.testing.assert_array_equal(gapped[0][1].values[~lost], as_written[0][1].values[~lost])
+    assert not any(np.isnan(c.values).any() for _, c in as_written + gapped[1:])
+    assert not any(np.isnan(c.values).any() for _, c in read_corpus(folder).pairs("train", gaps=True))
 
 
 def test_keys_round_trip_and_legacy_files(tmp_path):

@@ -68,6 +68,31 @@ def test_frame_and_occurrence_means_against_direct_computation():
         assert frame.counts_[i] == len(rows) and frame.frames_[i] == sum(len(r) for r in rows)
 
 
+def test_nan_gaps_do_not_count_and_a_hidden_phone_takes_its_class_mean():
+    """Frames a capture lost (NaN) are left out of the means; a phone whose every frame of a
+    control lies in a gap takes its viseme class's mean there (B's class holds M)."""
+    aligns, curves, _ = _takes(np.random.default_rng(4))
+    gapped = [Curves(c.values, c.controls, c.fps) for c in curves]
+    for c, a in zip(gapped, aligns):
+        c.values[::3, 0] = np.nan
+        for lab, f in zip(a.labels, occurrence_frames(c.times, a.starts, a.durations)):
+            if lab == "B":
+                c.values[f, 1] = np.nan
+    for weighting in ("frame", "occurrence"):
+        est, whole = PhoneMean(weighting=weighting).fit(aligns, gapped), PhoneMean(weighting=weighting).fit(aligns, curves)
+        assert np.isfinite(est.mean_).all()
+        aa, b, m = (est.phones_.index(p) for p in ("AA", "B", "M"))
+        np.testing.assert_allclose(est.mean_[aa], whole.mean_[aa], atol=0.01)
+        np.testing.assert_allclose(est.mean_[b, 0], whole.mean_[b, 0], atol=0.01)
+        np.testing.assert_allclose(est.mean_[b, 1], est.mean_[m, 1], atol=1e-12)
+    # frame-weighted, jawOpen: the mean of AA's finite frames
+    est = PhoneMean().fit(aligns, gapped)
+    rows = np.concatenate([c.values[f, 0] for c, a in zip(gapped, aligns)
+                           for lab, f in zip(a.labels, occurrence_frames(c.times, a.starts, a.durations))
+                           if lab == "AA"])
+    np.testing.assert_allclose(est.mean_[est.phones_.index("AA"), 0], np.nanmean(rows), atol=1e-12)
+
+
 def test_short_phones_get_the_frame_nearest_their_centre():
     times = np.arange(10) / 10.0
     frames = occurrence_frames(times, np.array([0.0, 0.31, 0.33, 0.6]), np.array([0.31, 0.02, 0.27, 0.3]))

@@ -17,6 +17,8 @@ each phone's mean toward its viseme class's mean (:data:`dam.phones.arpabet.VISE
 the class's training frames), so a phone seen once is not taken at its word; the default 0 keeps
 plain means. A phone never seen in training backs off to the most frequent trained phone of its
 viseme class, else to silence, exactly as DAM's synthesis does (:func:`dam.synthesis.request.phone_indices`).
+NaN gaps (frames a capture lost) do not count; a phone whose frames of a control all lie in gaps
+takes its class's mean there (every phone's, where the gaps hide the whole class).
 
 Model file (kind ``phone_mean``; NPZ, JSON header, no pickle): ``mean (n_phones, n_controls)``,
 ``counts (n_phones,)`` occurrences and ``frames (n_phones,)`` frames behind each mean.
@@ -83,25 +85,31 @@ def phone_means(alignments, curves, phones, *, weighting: str = "frame", prior: 
     """
     index = {p: i for i, p in enumerate(phones)}
     L, K = len(phones), curves[0].n_controls
-    total, weight = np.zeros((L, K)), np.zeros(L)
+    total, weight = np.zeros((L, K)), np.zeros((L, K))
     counts, frames = np.zeros(L, np.int64), np.zeros(L, np.int64)
     for a, c in zip(alignments, curves):
         for label, f in zip(a.labels, occurrence_frames(c.times, a.starts, a.durations)):
             i = index[label]
             counts[i] += 1
             frames[i] += len(f)
+            seen = np.isfinite(c.values[f])             # NaN gaps do not count
+            v, n = np.where(seen, c.values[f], 0.0).sum(axis=0), seen.sum(axis=0)
             if weighting == "frame":
-                total[i] += c.values[f].sum(axis=0)
-                weight[i] += len(f)
+                total[i] += v
+                weight[i] += n
             else:
-                total[i] += c.values[f].mean(axis=0)
-                weight[i] += 1
+                total[i] += np.where(n > 0, v / np.maximum(n, 1), 0.0)
+                weight[i] += n > 0
+    # a class's mean, or every phone's where gaps hide the whole class
+    every = total.sum(axis=0) / np.maximum(weight.sum(axis=0), 1e-300)
     classes = np.array([VISEME_CLASS[p] for p in phones])
     pooled = np.zeros((L, K))
     for cls in set(classes):
         same = classes == cls
-        pooled[same] = total[same].sum(axis=0) / weight[same].sum()
-    return (total + prior * pooled) / (weight + prior)[:, None], counts, frames
+        w = weight[same].sum(axis=0)
+        pooled[same] = np.where(w > 0, total[same].sum(axis=0) / np.maximum(w, 1e-300), every)
+    w = weight + prior
+    return np.where(w > 0, (total + prior * pooled) / np.maximum(w, 1e-300), pooled), counts, frames
 
 
 class PhoneMean(BaseEstimator):
