@@ -352,7 +352,7 @@ def concatenation(times, starts, durations, sigma, coef, *, labels=None, units=N
     """``C*(t)`` of one sequence in one fused pass (synthesis): the sparse evaluation of
     :func:`dam.model.dense.concatenate_dense`, compiled (:func:`dam.model._kernels.concatenate_frames`).
     Each frame finds the phones it sees as it goes, so no work array larger than a frame's phones
-    is ever made (no :class:`Pattern`: 25% faster than building one, benchmarks/RESULTS.md).
+    is ever made (no :class:`Pattern`: 0.82 of the time it took with one, benchmarks/RESULTS.md).
 
     Parameters
     ----------
