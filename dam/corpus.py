@@ -137,7 +137,8 @@ class Corpus:
             if gaps and take.lost:
                 if take.lost[-1][1] >= curves.n_frames:
                     raise FormatError(self.path / "manifest.json", f"take {take.id}: lost_frames reach frame "
-                                      f"{take.lost[-1][1]}, but {take.id}{take.curves_suffix} has {curves.n_frames}")
+                                      f"{take.lost[-1][1]}, but {take.id}{take.curves_suffix} has {curves.n_frames} "
+                                      f"frames")
                 curves = Curves(curves.values, curves.controls, curves.fps, curves.start)
                 for first, last in take.lost:
                     curves.values[first:last + 1] = np.nan
@@ -164,11 +165,11 @@ def _lost_frames(path: Path, manifest: dict, curves: str) -> dict[str, tuple[tup
         runs = entry.get("lost_frames", []) if isinstance(entry, dict) else None
         ok = isinstance(runs, list) and all(
             isinstance(r, list) and len(r) == 2 and all(isinstance(f, int) and f >= 0 for f in r) and r[0] <= r[1]
-            for r in runs)
-        if not ok or sorted(map(tuple, runs)) != list(map(tuple, runs)):
+            for r in runs) and all(b[0] > a[1] for a, b in zip(runs, runs[1:]))
+        if not ok:
             name = entry.get("id") if isinstance(entry, dict) else repr(entry)
-            raise FormatError(path, f"take {name}: lost_frames must be increasing [first, last] frame pairs, "
-                              f"got {runs!r}")
+            raise FormatError(path, f"take {name}: lost_frames must be increasing, disjoint [first, last] frame "
+                              f"pairs, got {runs!r}")
         if runs:
             out[entry.get("id")] = tuple(map(tuple, runs))
     return out

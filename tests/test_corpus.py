@@ -79,8 +79,11 @@ def _with_lost_frames(corpus, tmp_path, runs):
 
 
 @pytest.mark.parametrize("runs, message", [
-    ([[5, 3]], r"take take000: lost_frames must be increasing \[first, last\] frame pairs, got \[\[5, 3\]\]"),
+    ([[5, 3]], r"take take000: lost_frames must be increasing, disjoint \[first, last\] frame pairs, "
+               r"got \[\[5, 3\]\]"),
     ([[8, 9], [2, 3]], "take take000: lost_frames must be increasing"),
+    ([[0, 5], [4, 8]], "take take000: lost_frames must be increasing"),       # overlapping
+    ([[0, 99999], [1, 2]], "take take000: lost_frames must be increasing"),   # an earlier run ends later
     ([[1.5, 3]], "take take000: lost_frames must be increasing"),
     ([[0, 99999]], "take take000: lost_frames reach frame 99999, but take000.measured.csv has"),
 ])
@@ -88,6 +91,16 @@ def test_bad_lost_frames_name_the_manifest_and_the_take(corpus, tmp_path, runs, 
     folder = _with_lost_frames(corpus, tmp_path, runs)
     with pytest.raises(FormatError, match="manifest.json: " + message):
         read_corpus(folder, curves=".measured.csv").pairs("train", gaps=True)
+
+
+def test_lost_frames_may_reach_the_last_frame_but_not_beyond(corpus, tmp_path):
+    n = read_corpus(corpus).pairs("train")[0][1].n_frames
+    (_, curves), *_ = read_corpus(_with_lost_frames(corpus, tmp_path / "a", [[n - 2, n - 1]]),
+                                  curves=".measured.csv").pairs("train", gaps=True)
+    assert np.isnan(curves.values[-2:]).all() and not np.isnan(curves.values[:-2]).any()
+    with pytest.raises(FormatError, match=f"lost_frames reach frame {n}, but take000.measured.csv has {n} frames"):
+        read_corpus(_with_lost_frames(corpus, tmp_path / "b", [[n - 2, n]]), curves=".measured.csv").pairs(
+            "train", gaps=True)
 
 
 def test_missing_files_and_mismatches_are_found(corpus, tmp_path):

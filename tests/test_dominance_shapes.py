@@ -90,12 +90,15 @@ def test_concatenations_with_both_shapes_equal_the_dense_formula(timebase):
     assert np.abs(one - dense).max() > 1e-2
 
 
-@pytest.mark.parametrize("timebase, two_sided", [(0.0, False), (0.5, True), (1.0, False)])
-def test_the_compiled_concatenation_truncates_as_training_does(timebase, two_sided):
+@pytest.mark.parametrize("timebase, two_sided, exponent", [(0.0, False, 2.0), (0.5, True, 1.0), (1.0, False, 0.6)])
+def test_the_compiled_concatenation_truncates_as_training_does(timebase, two_sided, exponent):
     """Synthesis's kernel finds each frame's phones itself; it must see and drop the phones training's
     pattern does (:func:`dm.dominance`, the cut-off, the frame's phone and its neighbours always
-    seen), so it gives the values of the sparse route, which the cut-off changes."""
+    seen), so it gives the values of the sparse route, which the cut-off changes; frames before the
+    first phone and after the last included."""
     t, s, d, labels, _, _ = _setup(11, n_phones=200, n_labels=6)
+    s = s + 0.2
+    t = np.r_[t, t[-1] + np.arange(1, 30) / 60.0 + 0.2]
     rng = np.random.default_rng(2)
     K = 3
     # some narrow enough that frames far from their centres see no dominance above the cut-off
@@ -103,15 +106,17 @@ def test_the_compiled_concatenation_truncates_as_training_does(timebase, two_sid
     log_alpha = rng.normal(0, 0.5, (6, K))
     coef = rng.normal(size=(6, K, 4))
     sa = after if two_sided else None
-    shape = dict(timebase=timebase, cutoff=1e-2)
+    shape = dict(timebase=timebase, cutoff=1e-2, exponent=exponent)
     fused = dm.concatenation(t, s, d, sigma, coef, labels=labels, units=labels, log_magnitude=log_alpha,
                              sigma_after=sa, **shape)
     dom = dm.dominance(t, s, d, sigma[labels], log_magnitude=log_alpha[labels],
                        sigma_after=None if sa is None else sa[labels], **shape)
     np.testing.assert_allclose(fused, dm.concatenate(dom, dm.animeme_values(dom, coef[labels])), rtol=0, atol=1e-12)
     exact = dm.concatenation(t, s, d, sigma, coef, labels=labels, units=labels, log_magnitude=log_alpha,
-                             sigma_after=sa, timebase=timebase, cutoff=1e-14)
+                             sigma_after=sa, timebase=timebase, exponent=exponent, cutoff=1e-14)
     assert np.abs(exact - fused).max() > 1e-4
+    with pytest.raises(ValueError, match="times must be increasing"):
+        dm.concatenation(t[::-1], s, d, sigma, coef, labels=labels, units=labels)
 
 
 def _known_two_sided(seed, fps=60.0):

@@ -80,7 +80,7 @@ def concatenate_frames(times, starts, durations, scale, lo, hi, label_of, unit_o
     strongest phone (it would change the weights by less than the cut-off). Weights are relative to
     the strongest phone, so δ is too (as the module docstring of :mod:`dam.model.dominance` says).
 
-    times : (n_frames,) sorted; starts, durations, scale, lo, hi, label_of, unit_of : (n_phones,)
+    times : (n_frames,) increasing; starts (increasing), durations, scale, lo, hi, label_of, unit_of : (n_phones,)
     (``scale`` the :func:`~dam.model.dominance.time_scale`); inv_t : (2 n_labels, n_controls)
     ``1 / (σ² + ε)``, the widths before each centre then those after; log_mag : (n_labels,
     n_controls) ``log α``; per_degree : (n_units, M+1, n_controls)

@@ -351,13 +351,13 @@ def concatenation(times, starts, durations, sigma, coef, *, labels=None, units=N
                   clamp: float = CLAMP, log_magnitude=None, timebase: float = 0.0, sigma_after=None) -> np.ndarray:
     """``C*(t)`` of one sequence in one fused pass (synthesis): the sparse evaluation of
     :func:`dam.model.dense.concatenate_dense`, compiled (:func:`dam.model._kernels.concatenate_frames`).
-    Each frame finds the phones it sees as it goes, so no work array larger than a frame's phones
-    is ever made (no :class:`Pattern`: 0.82 of the time it took with one, benchmarks/RESULTS.md).
+    Each frame finds the phones it sees as it goes, so no array with an entry per frame and phone
+    is made (no :class:`Pattern`: 0.82 of the time it took with one, benchmarks/RESULTS.md).
 
     Parameters
     ----------
-    times : (n_frames,) sorted
-    starts, durations : (n_phones,)
+    times : (n_frames,) increasing
+    starts, durations : (n_phones,), starts increasing
     sigma : (n_labels, n_controls) widths, row ``labels[j]`` for occurrence ``j``
     coef : (n_units, n_controls, M+1) animemes, row ``units[j]`` for occurrence ``j``
     labels, units : (n_phones,) int, optional
@@ -381,6 +381,9 @@ def concatenation(times, starts, durations, sigma, coef, *, labels=None, units=N
     units = np.arange(len(s)) if units is None else np.asarray(units, dtype=np.int64)
     lm = np.zeros_like(sigma) if log_magnitude is None else np.asarray(log_magnitude, dtype=np.float64)
     sa = None if sigma_after is None else np.asarray(sigma_after, dtype=np.float64)
+    for name, v in (("times", t), ("starts", s)):     # the kernel's pointers only move forward
+        if (np.diff(v) < 0).any():
+            raise ValueError(f"concatenation: {name} must be increasing")
     lo, hi = _extents(s, d, sigma[labels], eps=eps, centre=centre, exponent=exponent, cutoff=cutoff,
                       log_magnitude=lm[labels], timebase=timebase, sigma_after=None if sa is None else sa[labels])
     widths = np.concatenate([sigma, sigma if sa is None else sa])     # before each centre, then after it

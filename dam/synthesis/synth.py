@@ -1,8 +1,8 @@
 """Synthesis with a trained DAM: modes by A*, then the normalized concatenation at any frame rate.
 
-The index work (which phones each frame sees) is vectorized numpy; the sum itself is one compiled
-loop over frames (:mod:`dam.model._kernels`); the A* over the mode graph runs only where phones have
-several modes. Neither scipy nor scikit-learn is imported, so a command line that synthesizes
+The phones' extents are vectorized numpy; which phones each frame sees, and the sum, are one
+compiled loop over frames (:mod:`dam.model._kernels`); the A* over the mode graph runs only where
+phones have several modes. Neither scipy nor scikit-learn is imported, so a command line that synthesizes
 starts fast.
 """
 
