@@ -115,8 +115,12 @@ def test_the_compiled_concatenation_truncates_as_training_does(timebase, two_sid
     exact = dm.concatenation(t, s, d, sigma, coef, labels=labels, units=labels, log_magnitude=log_alpha,
                              sigma_after=sa, timebase=timebase, exponent=exponent, cutoff=1e-14)
     assert np.abs(exact - fused).max() > 1e-4
-    with pytest.raises(ValueError, match="times must be increasing"):
-        dm.concatenation(t[::-1], s, d, sigma, coef, labels=labels, units=labels)
+    # each frame on its own: in any order, the same values
+    order = np.random.default_rng(3).permutation(len(t))
+    np.testing.assert_array_equal(dm.concatenation(t[order], s, d, sigma, coef, labels=labels, units=labels,
+                                                   log_magnitude=log_alpha, sigma_after=sa, **shape), fused[order])
+    with pytest.raises(ValueError, match="starts must be increasing"):
+        dm.concatenation(t, s[::-1], d, sigma, coef, labels=labels, units=labels)
 
 
 def _known_two_sided(seed, fps=60.0):

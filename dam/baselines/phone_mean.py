@@ -92,24 +92,28 @@ def phone_means(alignments, curves, phones, *, weighting: str = "frame", prior: 
             i = index[label]
             counts[i] += 1
             frames[i] += len(f)
-            seen = np.isfinite(c.values[f])             # NaN gaps do not count
-            v, n = np.where(seen, c.values[f], 0.0).sum(axis=0), seen.sum(axis=0)
+            x = c.values[f]
+            seen = np.isfinite(x)                       # NaN gaps do not count
+            v, n = np.where(seen, x, 0.0).sum(axis=0), seen.sum(axis=0)
             if weighting == "frame":
                 total[i] += v
                 weight[i] += n
             else:
-                total[i] += np.where(n > 0, v / np.maximum(n, 1), 0.0)
+                total[i] += _mean_or(v, n, 0.0)
                 weight[i] += n > 0
     # a class's mean, or every phone's where gaps hide the whole class
-    every = total.sum(axis=0) / np.maximum(weight.sum(axis=0), 1e-300)
+    every = _mean_or(total.sum(axis=0), weight.sum(axis=0), 0.0)
     classes = np.array([VISEME_CLASS[p] for p in phones])
     pooled = np.zeros((L, K))
     for cls in set(classes):
         same = classes == cls
-        w = weight[same].sum(axis=0)
-        pooled[same] = np.where(w > 0, total[same].sum(axis=0) / np.maximum(w, 1e-300), every)
-    w = weight + prior
-    return np.where(w > 0, (total + prior * pooled) / np.maximum(w, 1e-300), pooled), counts, frames
+        pooled[same] = _mean_or(total[same].sum(axis=0), weight[same].sum(axis=0), every)
+    return _mean_or(total + prior * pooled, weight + prior, pooled), counts, frames
+
+
+def _mean_or(total, weight, fallback):
+    """``total / weight`` where the weight is positive, else ``fallback``."""
+    return np.where(weight > 0, total / np.maximum(weight, 1e-300), fallback)
 
 
 class PhoneMean(BaseEstimator):

@@ -69,63 +69,40 @@ def gram_blocks(g: int):
 
 
 @njit(cache=True)
-def concatenate_frames(times, starts, durations, scale, lo, hi, label_of, unit_of, inv_t, log_mag, per_degree,
-                       centre, exponent, clamp, log_cutoff, delta):
+def concatenate_frames(times, first, stop, own, starts, durations, scale, lo, hi, label_of, unit_of, inv_t, log_mag,
+                       per_degree, centre, exponent, clamp, log_cutoff, delta):
     """``C*`` of every frame and control of one sequence: the fused loop of
     :func:`dam.model.dominance.concatenation`, each frame's phones found as it goes (no pattern).
 
     Frame ``t_i`` sees phone ``j`` where ``lo[j] <= t_i <= hi[j]``, as :func:`dam.model.dominance.frame_pattern`
-    says; an entry whose dominance is below the cut-off and that is not its frame's phone or a
-    neighbour of it counts as unseen, and so does one below the cut-off relative to the frame's
-    strongest phone (it would change the weights by less than the cut-off). Weights are relative to
-    the strongest phone, so δ is too (as the module docstring of :mod:`dam.model.dominance` says).
+    says, looking among ``first[i] <= j < stop[i]``; an entry whose dominance is below the cut-off
+    and that is not its frame's phone ``own[i]`` or a neighbour of it counts as unseen, and so does
+    one below the cut-off relative to the frame's strongest phone (it would change the weights by
+    less than the cut-off). Weights are relative to the strongest phone, so δ is too (as the module
+    docstring of :mod:`dam.model.dominance` says).
 
-    times : (n_frames,) increasing; starts (increasing), durations, scale, lo, hi, label_of, unit_of : (n_phones,)
-    (``scale`` the :func:`~dam.model.dominance.time_scale`); inv_t : (2 n_labels, n_controls)
-    ``1 / (σ² + ε)``, the widths before each centre then those after; log_mag : (n_labels,
-    n_controls) ``log α``; per_degree : (n_units, M+1, n_controls)
+    times, first, stop, own : (n_frames,); starts, durations, scale, lo, hi, label_of, unit_of :
+    (n_phones,) (``scale`` the :func:`~dam.model.dominance.time_scale`); inv_t : (2 n_labels,
+    n_controls) ``1 / (σ² + ε)``, the widths before each centre then those after; log_mag :
+    (n_labels, n_controls) ``log α``; per_degree : (n_units, M+1, n_controls)
     """
-    n, P, n_labels = len(times), len(starts), len(log_mag)
+    n, n_labels = len(times), len(log_mag)
     K, M1 = inv_t.shape[1], per_degree.shape[1]
-    # the phones that may reach t_i are a..b-1: from a on, hi's running maximum reaches t_i; up to
-    # b, lo's running minimum from the right is at or before it (both move forward with t_i)
-    reach_hi, reach_lo = np.empty(P), np.empty(P)
-    r = -np.inf
-    for j in range(P):
-        r = max(r, hi[j])
-        reach_hi[j] = r
-    r = np.inf
-    for j in range(P - 1, -1, -1):
-        r = min(r, lo[j])
-        reach_lo[j] = r
-    widest, a, b = 1, 0, 0
-    for i in range(n):
-        while a < P - 1 and reach_hi[a] < times[i]:
-            a += 1
-        while b < P and reach_lo[b] <= times[i]:
-            b += 1
-        widest = max(widest, b - a)
     out = np.empty((n, K))
+    widest = max(1, np.max(stop - first)) if n else 1
     logd, seen, u_of = np.empty((widest, K)), np.empty(widest, dtype=np.int64), np.empty(widest)
     top, num, den = np.empty(K), np.empty(K), np.empty(K)
-    a, b, own = 0, 0, 0
     for i in range(n):
         t = times[i]
-        while a < P - 1 and reach_hi[a] < t:
-            a += 1
-        while b < P and reach_lo[b] <= t:
-            b += 1
-        while own < P - 1 and starts[own + 1] <= t:      # the phone t lies in
-            own += 1
         top[:] = -1e300
         n_seen = 0
-        for j in range(a, b):
+        for j in range(first[i], stop[i]):
             if lo[j] > t or hi[j] < t:
                 continue
             u = (t - starts[j]) / durations[j]
             x = abs(u - centre) * scale[j]
             dist = x * x if exponent == 2.0 else (x if exponent == 1.0 else x ** exponent)
-            l, near = label_of[j], abs(j - own) <= 1
+            l, near = label_of[j], abs(j - own[i]) <= 1
             row = l + n_labels if u > centre else l
             for k in range(K):
                 v = log_mag[l, k] - inv_t[row, k] * dist

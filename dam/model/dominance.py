@@ -34,6 +34,7 @@ from math import log
 
 import numpy as np
 
+from dam.checks import frame_phones
 from dam.model.animeme import CLAMP
 
 __all__ = ["CUTOFF", "EPS", "DELTA", "CENTRE", "EXPONENT", "TIME_UNIT", "time_scale", "reach_radius",
@@ -381,15 +382,19 @@ def concatenation(times, starts, durations, sigma, coef, *, labels=None, units=N
     units = np.arange(len(s)) if units is None else np.asarray(units, dtype=np.int64)
     lm = np.zeros_like(sigma) if log_magnitude is None else np.asarray(log_magnitude, dtype=np.float64)
     sa = None if sigma_after is None else np.asarray(sigma_after, dtype=np.float64)
-    for name, v in (("times", t), ("starts", s)):     # the kernel's pointers only move forward
-        if (np.diff(v) < 0).any():
-            raise ValueError(f"concatenation: {name} must be increasing")
+    if (np.diff(s) < 0).any():
+        raise ValueError("concatenation: starts must be increasing")
     lo, hi = _extents(s, d, sigma[labels], eps=eps, centre=centre, exponent=exponent, cutoff=cutoff,
                       log_magnitude=lm[labels], timebase=timebase, sigma_after=None if sa is None else sa[labels])
+    # the phones that may reach t_i: from the first whose extents so far reach it, to the last
+    # whose extents from there on start at or before it
+    first = np.searchsorted(np.maximum.accumulate(hi), t, side="left")
+    stop = np.searchsorted(np.minimum.accumulate(lo[::-1])[::-1], t, side="right")
     widths = np.concatenate([sigma, sigma if sa is None else sa])     # before each centre, then after it
-    return concatenate_frames(t, s, d, time_scale(d, timebase), lo, hi, labels, units, 1.0 / (widths * widths + eps),
-                              np.ascontiguousarray(lm), np.ascontiguousarray(coef.transpose(0, 2, 1)), float(centre),
-                              float(exponent), float(clamp), log(cutoff), float(delta))
+    return concatenate_frames(t, first, stop, frame_phones(t, s), s, d, time_scale(d, timebase), lo, hi, labels, units,
+                              1.0 / (widths * widths + eps), np.ascontiguousarray(lm),
+                              np.ascontiguousarray(coef.transpose(0, 2, 1)), float(centre), float(exponent),
+                              float(clamp), log(cutoff), float(delta))
 
 
 def _horner(u, coef, cols, clamp: float, dtype) -> np.ndarray:

@@ -39,6 +39,7 @@ class Stack:
     frame_bounds: np.ndarray  # (n_takes + 1,) take b holds frames frame_bounds[b]:frame_bounds[b + 1]
     phone_bounds: np.ndarray  # (n_takes + 1,) and phones phone_bounds[b]:phone_bounds[b + 1]
     classes: np.ndarray     # (n_labels,) viseme class index of each trained phone label
+    counts: np.ndarray      # (n_labels,) occurrences of each trained phone label
 
     def dominance(self, log_sigma, s: dict, log_alpha=None) -> dm.Dominance:
         """Dominance of every occurrence, one control: ``log_sigma`` the per-label log widths, (n_labels,),
@@ -77,8 +78,10 @@ def stack_takes(alignments, curves, gap: float = 1.0) -> Stack:
         hi_e.append(end)
         offset = end + gap
     cat = np.concatenate
-    return Stack(cat(times), np.vstack(values), cat(starts), cat(durs), cat(labels).astype(np.int64),
+    labels = cat(labels).astype(np.int64)
+    return Stack(cat(times), np.vstack(values), cat(starts), cat(durs), labels,
                   cat(first), np.array(lo_e), np.array(hi_e), cat(prev).astype(np.int64),
                   cat(nxt).astype(np.int64), tuple(labels_all), np.r_[0, np.cumsum([len(t) for t in times])],
                   np.r_[0, np.cumsum([len(a) for a in alignments])],
-                  np.array([CLASS_INDEX[VISEME_CLASS[p]] for p in labels_all], dtype=np.int64))
+                  np.array([CLASS_INDEX[VISEME_CLASS[p]] for p in labels_all], dtype=np.int64),
+                  np.bincount(labels, minlength=len(labels_all)))

@@ -132,7 +132,6 @@ def _mstep(stack: Stack, c, sw, coef, units, log_sigma, log_alpha, dom, fit, s: 
     from scipy import linalg
 
     n_labels, n_sig = len(stack.phones), len(log_sigma)     # n_sig: 2 n_labels with two sides
-    counts = np.bincount(stack.labels, minlength=n_labels)
     r0 = fit * sw - c
     s2 = max(float(r0 @ r0) / max(float(sw @ sw), 1.0), 1e-300)
     tau = np.full(len(log_sigma), s2 * prior["tau"])
@@ -140,7 +139,7 @@ def _mstep(stack: Stack, c, sw, coef, units, log_sigma, log_alpha, dom, fit, s: 
     magnitude = log_alpha is not None
     # each side's widths and the magnitudes toward their classes', where they stand at this step
     priored = [*log_sigma.reshape(-1, n_labels)] + ([log_alpha] if magnitude else [])
-    anchor = np.concatenate([class_anchors(x, stack.classes, counts) for x in priored])
+    anchor = np.concatenate([class_anchors(x, stack.classes, stack.counts) for x in priored])
     params = np.r_[log_sigma, log_alpha] if magnitude else log_sigma
     if magnitude:                   # the magnitudes' prior, with its own strength
         tau = np.r_[tau, np.full(n_labels, s2 * prior["tau_alpha"])]
@@ -295,7 +294,7 @@ def fit_dam(alignments, curves_list, *, progress: bool = False, **settings):
     weights = control_weights(stack.values)
     n_live = int((weights > 0).sum())
     levels = prior_means(stack.values, frame_w, stack.labels[frame_phones(stack.times, stack.starts)], stack.phones,
-                         s["kappa"], np.bincount(stack.labels, minlength=n_labels))
+                         s["kappa"], stack.counts)
     tau_alpha = None if s["magnitude_prior"] is None else s["magnitude_prior"] * fps
     priors = [{"tau": s["sigma_prior"] * fps, "tau_alpha": tau_alpha} for _ in range(K)]
     choose = s["shrink_level"] is None or s["shrink_shape"] is None
@@ -404,4 +403,4 @@ def fit_dam(alignments, curves_list, *, progress: bool = False, **settings):
                     sigma_after=np.exp(log_sigmas[:, n_labels:]).T if s["asymmetric"] else None,
                     magnitude=None if log_alphas is None else np.exp(log_alphas).T,
                     context_cost=cost, closure=closure_keys(stack, fits) if s["closure"] else None,
-                    counts=np.bincount(stack.labels, minlength=n_labels), fps=fps, settings=s, training=training)
+                    counts=stack.counts, fps=fps, settings=s, training=training)
