@@ -135,13 +135,14 @@ def estimators(args) -> dict:
 
 def leave_one_out(make, clips) -> np.ndarray:
     """(n_clips, 2) z-RMSE of each held-out clip's speech frames, per feature."""
+    from dam.evaluate.compare import predict_frames
     from dam.evaluate.metrics import speech_frames
 
     errors = []
     for i, (alignment, curves) in enumerate(clips):
         train = [c for j, c in enumerate(clips) if j != i]
         est = make().fit([a for a, _ in train], [c for _, c in train])
-        pred = est.predict(alignment, curves.fps).values[:curves.n_frames]
+        pred = predict_frames(est, alignment, curves).values
         speech = speech_frames(curves.times, alignment)
         errors.append(np.sqrt(np.mean((pred[speech] - curves.values[speech]) ** 2, axis=0)))
     return np.array(errors)

@@ -261,7 +261,7 @@ def _check_movie(movie: str, args) -> None:
 
 def _cmd_eval(args) -> None:
     from dam.corpus import read_corpus
-    from dam.evaluate.compare import METHODS, format_table
+    from dam.evaluate.compare import METHODS, format_table, predict_frames
     from dam.evaluate.metrics import score
     from dam.checks import check_controls
     from dam.model.file import load_model
@@ -272,7 +272,7 @@ def _cmd_eval(args) -> None:
     pairs, scored = _scoring_pairs(args, corpus, args.split)
     check_controls(model, pairs[0][1].controls)
     alignments, truths = [a for a, _ in scored], [c for _, c in scored]
-    predictions = [model.predict(a, c.fps, rig=rig) for a, c in pairs]
+    predictions = [predict_frames(model, a, t, rig=rig) for (a, _), t in zip(pairs, truths)]
     scores, truth = score(truths, predictions, alignments, rig=rig), score(truths, truths, alignments, rig=rig)
     name = next(m for m, cls in METHODS.items() if isinstance(model, cls))
     if args.json:

@@ -6,7 +6,7 @@ import pytest
 from dam.baselines.mmm import MMM
 from dam.baselines.cohen_massaro import CohenMassaro
 from dam.errors import DamError
-from dam.evaluate.compare import compare, cross_validate
+from dam.evaluate.compare import compare, cross_validate, predict_frames
 from dam.model.dam import DAM
 
 from fixtures import assert_picture, known_dam
@@ -60,6 +60,8 @@ def test_compare_trains_every_method_on_the_same_takes(corpus, tmp_path):
         assert [p.n_frames for p in preds] == [t.n_frames for _, t in test]
     table = c.table()
     assert table.splitlines()[0].split() == ["method", "NRMSE", "corr", "peak", "err", "closure", "fit", "s"]
+    # no rig, no closure rate: a dash in its column, the seconds still in theirs
+    assert len({len(line) for line in table.splitlines()}) == 1 and "%" not in table
     assert "DAM" in table and "Cohen-Massaro" in table and "MMM" in table
     d = c.as_dict()
     assert set(d["methods"]) == {"dam", "cohen_massaro", "mmm"} and d["n_test_takes"] == 2
@@ -77,3 +79,23 @@ def test_cross_validation_scores_every_fold(corpus):
     cv = cross_validate(FAST["dam"], train, n_splits=3)
     assert len(cv["folds"]) == 3 and cv["nrmse"] == pytest.approx(np.mean([f["nrmse"] for f in cv["folds"]]))
     assert cv["closure_rate"] is None
+
+
+def test_takes_whose_curves_end_a_frame_off_their_phones_are_scored_on_the_curves_frames(corpus):
+    """An aligner ends at the audio's end and a video at its last frame: training accepts a take
+    whose phones and curves end up to two frames apart, and so must scoring (it raised before)."""
+    from crossmap.core.curves import Curves
+
+    train, test = corpus
+    (a0, c0), (a1, c1) = test
+    short = Curves(c0.values[:-1], c0.controls, c0.fps)
+    long_ = Curves(np.vstack([c1.values, c1.values[-1:]]), c1.controls, c1.fps)
+    c = compare(train, [(a0, short), (a1, long_)], methods={"dam": FAST["dam"]})
+    full = [c.estimators["dam"].predict(a, t.fps).values for a, t in test]
+    cut, held = c.predictions["dam"]
+    np.testing.assert_array_equal(cut.values, full[0][:-1])
+    np.testing.assert_array_equal(held.values, np.vstack([full[1], full[1][-1:]]))
+    assert np.isfinite(cross_validate(FAST["dam"], train[:3] + [(a0, short)], n_splits=2)["nrmse"])
+    far = Curves(c0.values[:-3], c0.controls, c0.fps)
+    with pytest.raises(DamError, match="more than 2 apart; are they the same take"):
+        predict_frames(c.estimators["dam"], a0, far)

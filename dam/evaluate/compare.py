@@ -19,15 +19,36 @@ from sklearn.base import clone
 from dam.baselines.cohen_massaro import CohenMassaro
 from dam.baselines.mmm import MMM
 from dam.baselines.phone_mean import PhoneMean
+from dam.checks import LENGTH_TOLERANCE_FRAMES
 from dam.errors import DamError
 from dam.evaluate.metrics import Scores, score
 from dam.model.dam import DAM
 
-__all__ = ["METHODS", "Comparison", "compare", "cross_validate", "format_table"]
+__all__ = ["METHODS", "Comparison", "compare", "cross_validate", "format_table", "predict_frames"]
 
 #: The methods of the comparison, in table order; phone-mean is the floor the others must beat.
 METHODS = {"dam": DAM, "cohen_massaro": CohenMassaro, "mmm": MMM, "phone_mean": PhoneMean}
 _TITLES = {"dam": "DAM", "cohen_massaro": "Cohen-Massaro", "mmm": "MMM", "phone_mean": "phone-mean"}
+
+
+def predict_frames(est, alignment, reference, *, rig=None):
+    """``est.predict(alignment)`` on the frames of ``reference`` (Curves): what is scored against it.
+
+    A take's phones and curves may end up to :data:`dam.checks.LENGTH_TOLERANCE_FRAMES` frames apart
+    (an aligner ends at the audio's end, a video its last frame; training accepts that), while
+    synthesis ends with the phones: its extra frames are cut, and missing ones hold its last frame.
+    """
+    from crossmap.core.curves import Curves
+
+    pred = est.predict(alignment, reference.fps, rig=rig)
+    n = reference.n_frames
+    if pred.n_frames == n:
+        return pred
+    if abs(pred.n_frames - n) > LENGTH_TOLERANCE_FRAMES:
+        raise DamError(f"the phones give {pred.n_frames} frames at {reference.fps:g} fps, the reference "
+                       f"{n}: more than {LENGTH_TOLERANCE_FRAMES:g} apart; are they the same take?")
+    values = pred.values[np.minimum(np.arange(n), pred.n_frames - 1)]
+    return Curves(values, pred.controls, pred.fps, pred.start)
 
 
 def _split_pairs(pairs, what: str):
@@ -87,15 +108,18 @@ def format_table(scores: Mapping[str, Scores], truth: Scores | None = None, fit_
     head = f"{'method':<15}{'NRMSE':>8}{'corr':>8}{'peak err':>10}{'closure':>9}{'fit s':>8}"
     lines = [head, "-" * len(head)]
 
-    def fmt(v, spec):
-        return format(v, spec) if v is not None and np.isfinite(v) else "-"
+    def fmt(v, spec, unit=""):
+        """``v`` in its column (``spec``'s width), or a dash there where it is missing."""
+        if v is not None and np.isfinite(v):
+            return format(v, spec) + unit
+        return "-".rjust(int(spec.split(".")[0])) + " " * len(unit)
 
     for m, s in scores.items():
         mean = s.mean()
         rate = None if mean["closure_rate"] is None else 100 * mean["closure_rate"]
         secs = None if fit_seconds is None else fit_seconds.get(m)
         lines.append(f"{_TITLES.get(m, m):<15}{fmt(mean['nrmse'], '8.3f')}{fmt(mean['correlation'], '8.3f')}"
-                     f"{fmt(mean['peak_error'], '10.4f')}{fmt(rate, '8.1f')}%{fmt(secs, '8.1f')}")
+                     f"{fmt(mean['peak_error'], '10.4f')}{fmt(rate, '8.1f', '%')}{fmt(secs, '8.1f')}")
     if truth is not None and truth.closure_rate is not None:
         lines.append(f"{'(truth)':<15}{'':>8}{'':>8}{'':>10}{100 * truth.closure_rate:8.1f}%")
     return "\n".join(lines)
@@ -170,7 +194,7 @@ def compare(train: Sequence, test: Sequence, *, methods=None, rig=None, truth: S
     estimators, scores, predictions, seconds = {}, {}, {}, {}
     for name in names:
         est, seconds[name] = fitted[name]
-        pred = [est.predict(a, c.fps, rig=rig) for a, c in zip(te_a, sc_c)]
+        pred = [predict_frames(est, a, c, rig=rig) for a, c in zip(te_a, sc_c)]
         estimators[name], predictions[name] = est, pred
         scores[name] = score(sc_c, pred, sc_a, rig=rig)
     reference = score(sc_c, sc_c, sc_a, rig=rig)
@@ -197,7 +221,7 @@ def cross_validate(estimator, pairs: Sequence, *, n_splits: int = 4, rig=None, r
         fit_i = [i for i in range(n) if i not in held]
         est = clone(estimator).fit([alignments[i] for i in fit_i], [curves[i] for i in fit_i], progress=progress)
         val = sorted(held)
-        pred = [est.predict(alignments[i], curves[i].fps, rig=rig) for i in val]
+        pred = [predict_frames(est, alignments[i], curves[i], rig=rig) for i in val]
         folds.append(score([curves[i] for i in val], pred, [alignments[i] for i in val], rig=rig).mean())
     out = {k: (float(np.mean([f[k] for f in folds])) if all(f[k] is not None for f in folds) else None)
            for k in folds[0]}
