@@ -13,7 +13,9 @@ A corpus folder (``dam corpus`` writes one; a studio can assemble one from retar
 retargeted from it are a bridged guess: a manifest's ``"measured": {"curves": suffix}`` names those
 curves and its entry per take in ``"takes"`` may list the frames, ``"lost_frames": [[first, last],
 ...]`` (``dam corpus --channel`` writes both), and :meth:`Corpus.pairs` can give them as NaN gaps,
-which the estimators leave out of training. Files are read when asked for, so opening
+which the estimators leave out of training. So can it the values a curves CSV leaves empty (or
+writes ``nan``), where a user's tracker export lost the face: gaps in just those cells, bridged
+linearly when the curves are read for anything else. Files are read when asked for, so opening
 a large corpus is cheap; every error names the file at fault.
 """
 
@@ -28,6 +30,7 @@ from crossmap.core.capture import Capture
 from crossmap.core.curves import Curves
 from crossmap.errors import FileAccessError, FormatError
 from crossmap.io import load_as
+from crossmap.io.curves_csv import is_livelink, load_curves_csv
 from crossmap.io.keys import KeyFaces, read_keys
 from crossmap.progress import track
 from crossmap.validation import read_json_object
@@ -77,13 +80,23 @@ class CorpusTake:
 
     @property
     def curves(self) -> Curves:
+        return self.read_curves()[0]
+
+    def read_curves(self) -> tuple[Curves, np.ndarray]:
+        """The take's curves and ``(n_frames, n_controls)`` bool, the values missing from their file:
+        a curves CSV may leave a value empty (or ``nan``) where a tracker lost the face; the curves
+        bridge it linearly (:func:`crossmap.io.curves_csv.load_curves_csv`)."""
         path = self.path(self.curves_suffix)
-        curves = load_as(path, Curves)
+        if path.suffix.lower() == ".csv" and path.is_file() and not is_livelink(path):
+            curves, missing = load_curves_csv(path, gaps=True)
+        else:
+            curves = load_as(path, Curves)
+            missing = np.zeros(curves.values.shape, bool)
         self._check_fps(path, curves.fps)
         if self.controls is not None and curves.controls != self.controls:
             raise FormatError(path, f"controls {', '.join(curves.controls)} differ from the manifest's "
                                     f"{', '.join(self.controls)}")
-        return curves
+        return curves, missing
 
     @property
     def alignment(self) -> Alignment:
@@ -129,19 +142,24 @@ class Corpus:
             raise FormatError(self.path / "manifest.json", f"the {name} split is empty")
         out = []
         for take in track(takes, desc=f"reading {name} takes", enabled=progress):
+            read, missing = take.read_curves()
             try:
-                alignment, curves = check_pair(take.alignment, take.curves, out[0][1].controls if out else None,
+                alignment, curves = check_pair(take.alignment, read, out[0][1].controls if out else None,
                                                f"with {take.id}{take.textgrid_suffix}")
             except DamError as e:
                 raise FormatError(take.path(take.curves_suffix), str(e)) from None
-            if gaps and take.lost:
-                if take.lost[-1][1] >= curves.n_frames:
+            if gaps:
+                # the gaps go in after check_pair's reordering: Curves are made without NaN
+                missing = missing[:, [read.controls.index(c) for c in curves.controls]]
+                if take.lost and take.lost[-1][1] >= curves.n_frames:
                     raise FormatError(self.path / "manifest.json", f"take {take.id}: lost_frames reach frame "
                                       f"{take.lost[-1][1]}, but {take.id}{take.curves_suffix} has {curves.n_frames} "
                                       f"frames")
-                curves = Curves(curves.values, curves.controls, curves.fps, curves.start)
                 for first, last in take.lost:
-                    curves.values[first:last + 1] = np.nan
+                    missing[first:last + 1] = True
+                if missing.any():
+                    curves = Curves(curves.values, curves.controls, curves.fps, curves.start)
+                    curves.values[missing] = np.nan
             out.append((alignment, curves))
         return out
 

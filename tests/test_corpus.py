@@ -193,6 +193,37 @@ def test_lost_frames_become_gaps_in_the_measured_curves_only(corpus, tmp_path):
     assert not any(np.isnan(c.values).any() for _, c in read_corpus(folder).pairs("train", gaps=True))
 
 
+def test_values_missing_from_a_curves_csv_are_gaps_where_they_are_missing(corpus, tmp_path):
+    """A tracker's export with empty cells: training reads them as NaN gaps in those cells (with
+    the manifest's lost frames, when the curves are its measured ones), the rest as written;
+    without ``gaps`` the cells are bridged linearly."""
+    folder = _with_lost_frames(corpus, tmp_path, [[10, 10]])
+    path = folder / "takes" / "take000.measured.csv"
+    rows = path.read_text().splitlines()
+    header = rows[0].split(",")
+    k = header.index("jawOpen")
+    for i in (3, 4):                                   # frames 2 and 3 (row 0 is the header)
+        cells = rows[i].split(",")
+        cells[k] = ""
+        rows[i] = ",".join(cells)
+    path.write_text("\n".join(rows) + "\n")
+    measured = read_corpus(folder, curves=".measured.csv")
+    (_, gapped), *_ = measured.pairs("train", gaps=True)
+    (_, bridged), *_ = measured.pairs("train")
+    j = gapped.controls.index("jawOpen")
+    holes = np.isnan(gapped.values)
+    expect = np.zeros_like(holes)
+    expect[[2, 3], j] = True
+    expect[10] = True
+    np.testing.assert_array_equal(holes, expect)
+    np.testing.assert_array_equal(gapped.values[~holes], bridged.values[~holes])
+    written = [float(r.split(",")[k]) for r in rows[2:6:3]]          # frames 1 and 4
+    np.testing.assert_allclose(bridged.values[[2, 3], j], np.interp([2, 3], [1, 4], written))
+    from dam.baselines.phone_mean import PhoneMean
+    pairs = measured.pairs("train", gaps=True)
+    assert np.isfinite(PhoneMean().fit(*map(list, zip(*pairs))).predict(pairs[0][0]).values).all()
+
+
 def test_keys_round_trip_and_legacy_files(tmp_path):
     keys = KeyFaces((0, 19), {"jawOpen": (20, 39), "mouthClose": (40, 40)}, capture="k.c3d", fps=30.0)
     crossmap.save(keys, tmp_path / "keys.json")

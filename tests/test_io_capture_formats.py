@@ -15,6 +15,7 @@ from crossmap.core.capture import Capture
 from crossmap.core.curves import Curves
 from crossmap.errors import CrossmapError, FormatError
 from crossmap.io.arkit import ARKIT_NAMES
+from crossmap.io.curves_csv import load_curves_csv
 from crossmap.io.livelink import LIVELINK_COLUMNS
 
 
@@ -177,6 +178,28 @@ def test_curves_csv_errors(tmp_path):
     (tmp_path / "d.csv").write_text("time,x\n")
     with pytest.raises(FormatError, match="no frames"):
         crossmap.load(tmp_path / "d.csv")
+    (tmp_path / "e.csv").write_text("time,x,y\n0,1,2\n0.1,,3\n0.2,nan,4\n")
+    with pytest.raises(FormatError, match=r"e.csv.*NaN or infinite values \(controls x\)"):
+        crossmap.load(tmp_path / "e.csv")
+    (tmp_path / "f.csv").write_text("time,x,y\n0,,2\n0.1,,3\n")
+    with pytest.raises(FormatError, match="f.csv.*controls x have no value in any frame"):
+        load_curves_csv(tmp_path / "f.csv", gaps=True)
+    (tmp_path / "g.csv").write_text("time,x\n0,1\n,2\n")
+    with pytest.raises(FormatError, match="time column has missing values"):
+        load_curves_csv(tmp_path / "g.csv", gaps=True)
+
+
+def test_missing_values_of_a_curves_csv_are_gaps_when_asked_for(tmp_path):
+    """A tracker's export leaves a value empty (or nan) where it lost the face: read with ``gaps``,
+    each is bridged linearly in its control (held beyond the ends) and reported."""
+    (tmp_path / "t.csv").write_text("time,x,y\n0,,2\n0.1,1,\n0.2,nan,4\n0.3,3,5\n0.4,,6\n")
+    curves, missing = load_curves_csv(tmp_path / "t.csv", gaps=True)
+    np.testing.assert_array_equal(missing, [[1, 0], [0, 1], [1, 0], [0, 0], [1, 0]])
+    np.testing.assert_allclose(curves.values, [[1, 2], [1, 3], [2, 4], [3, 5], [3, 6]])
+    assert curves.fps == 10.0 and curves.controls == ("x", "y")
+    (tmp_path / "w.csv").write_text("time,x\n0,1\n0.1,2\n")
+    whole, none = load_curves_csv(tmp_path / "w.csv", gaps=True)
+    assert not none.any() and whole.values.tolist() == [[1], [2]]
 
 
 # -- round-trip properties ------------------------------------------------------------------

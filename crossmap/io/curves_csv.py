@@ -19,7 +19,7 @@ from crossmap.validation import check_curves_not_empty, reading
 from crossmap.io.livelink import load_livelink
 from crossmap.io.registry import register_format
 
-__all__ = ["load_csv", "load_curves_csv", "save_curves_csv", "read_csv_rows"]
+__all__ = ["load_csv", "load_curves_csv", "save_curves_csv", "read_csv_rows", "is_livelink"]
 
 
 def read_csv_rows(path: Path) -> list[list[str]]:
@@ -31,8 +31,14 @@ def read_csv_rows(path: Path) -> list[list[str]]:
         raise FormatError(path, f"not a CSV text file ({e})") from None
 
 
-def load_curves_csv(path: str | Path) -> Curves:
-    """Read a curves CSV (``time,<control>,...``)."""
+def load_curves_csv(path: str | Path, *, gaps: bool = False):
+    """Read a curves CSV (``time,<control>,...``).
+
+    A value left empty or written ``nan`` is missing (a tracker lost the face there). Curves hold
+    none, so by default such a file is refused; with ``gaps`` it is read as ``(curves, missing)``:
+    each control's missing values bridged linearly (held beyond its first and last value), and
+    ``missing (n_frames, n_controls)`` bool, where they were, for a trainer to leave out.
+    """
     path = Path(path)
     rows = read_csv_rows(path)
     if not rows or rows[0][0].strip().lower() != "time":
@@ -44,10 +50,12 @@ def load_curves_csv(path: str | Path) -> Curves:
         if len(r) != len(rows[0]):
             raise FormatError(path, f"line {lineno} has {len(r)} fields, the header has {len(rows[0])}")
     try:
-        table = np.asarray(rows[1:], dtype=np.float64)
+        table = np.asarray([[v if v.strip() else "nan" for v in r] for r in rows[1:]], dtype=np.float64)
     except ValueError:
         raise FormatError(path, "non-numeric value in the data rows") from None
     t = table[:, 0]
+    if not np.isfinite(t).all():
+        raise FormatError(path, "time column has missing values")
     if len(t) > 1:
         dt = np.diff(t)
         fps = 1.0 / np.median(dt)
@@ -55,8 +63,29 @@ def load_curves_csv(path: str | Path) -> Curves:
             raise FormatError(path, "time column is not at a constant frame rate")
     else:
         fps = 60.0
+    W = table[:, 1:]
+    missing = np.isnan(W)
+    if gaps and missing.any():
+        empty = [n for n, col in zip(names, W.T) if np.isnan(col).all()]
+        if empty:
+            raise FormatError(path, f"controls {', '.join(empty)} have no value in any frame")
+        W = W.copy()
+        for k in np.flatnonzero(np.isnan(W).any(axis=0)):
+            seen = ~np.isnan(W[:, k])
+            W[~seen, k] = np.interp(t[~seen], t[seen], W[seen, k])
     with reading(path):
-        return Curves(table[:, 1:], names, round(fps, 6), start=float(t[0]))
+        curves = Curves(W, names, round(fps, 6), start=float(t[0]))
+    return (curves, missing) if gaps else curves
+
+
+def is_livelink(path: str | Path) -> bool:
+    """Whether the CSV file at ``path`` is a Live Link Face file (its header starts with ``Timecode``)."""
+    path = Path(path)
+    try:
+        with reading(path), open(path, encoding="utf-8") as f:
+            return f.readline().lower().startswith("timecode")
+    except UnicodeDecodeError:
+        raise FormatError(path, "not a CSV text file") from None
 
 
 def load_csv(path: str | Path, fps: float | None = None, names: Sequence[str] | None = None) -> Curves:
@@ -66,12 +95,7 @@ def load_csv(path: str | Path, fps: float | None = None, names: Sequence[str] | 
     Face's ARKit names are mapped onto them, see :func:`crossmap.io.arkit.conform`).
     """
     path = Path(path)
-    try:
-        with reading(path), open(path, encoding="utf-8") as f:
-            first = f.readline()
-    except UnicodeDecodeError:
-        raise FormatError(path, "not a CSV text file") from None
-    if first.lower().startswith("timecode"):
+    if is_livelink(path):
         return load_livelink(path, fps or 60.0, names)
     curves = load_curves_csv(path)
     if names is None:
