@@ -115,6 +115,8 @@ def session_clips(seed: int, n_clips: int, cut: float, jitter, channel, folder: 
             X[:, k] = np.interp(t, t[ok], X[ok, k])
         ends = np.array([w.end for w in take.alignment.words])
         n = int(round(ends[np.argmin(np.abs(ends - cut))] * 25.0))
+        # the phones end at frame n's time and the curves a frame before, as an aligner ends at the
+        # audio's end and a video at its last frame (scoring samples on the curves' frames)
         Z = X[:n]
         Z = (Z - Z.mean(axis=0)) / Z.std(axis=0)
         aligned, _ = align(take.alignment, channel, rng)

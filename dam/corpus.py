@@ -14,8 +14,8 @@ retargeted from it are a bridged guess: a manifest's ``"measured": {"curves": su
 curves and its entry per take in ``"takes"`` may list the frames, ``"lost_frames": [[first, last],
 ...]`` (``dam corpus --channel`` writes both), and :meth:`Corpus.pairs` can give them as NaN gaps,
 which the estimators leave out of training. So can it the values a curves CSV leaves empty (or
-writes ``nan``), where a user's tracker export lost the face: gaps in just those cells, bridged
-linearly when the curves are read for anything else. Files are read when asked for, so opening
+writes ``nan``), where a user's tracker export lost the face: gaps in just those cells (read for
+anything else, such curves are refused: a reference to score against must be whole). Files are read when asked for, so opening
 a large corpus is cheap; every error names the file at fault.
 """
 
@@ -30,7 +30,7 @@ from crossmap.core.capture import Capture
 from crossmap.core.curves import Curves
 from crossmap.errors import FileAccessError, FormatError
 from crossmap.io import load_as
-from crossmap.io.curves_csv import is_livelink, load_curves_csv
+from crossmap.io.curves_csv import is_curves_csv, load_curves_csv_with_gaps
 from crossmap.io.keys import KeyFaces, read_keys
 from crossmap.progress import track
 from crossmap.validation import read_json_object
@@ -82,13 +82,17 @@ class CorpusTake:
     def curves(self) -> Curves:
         return self.read_curves()[0]
 
-    def read_curves(self) -> tuple[Curves, np.ndarray]:
-        """The take's curves and ``(n_frames, n_controls)`` bool, the values missing from their file:
-        a curves CSV may leave a value empty (or ``nan``) where a tracker lost the face; the curves
-        bridge it linearly (:func:`crossmap.io.curves_csv.load_curves_csv`)."""
+    def read_curves(self, *, gaps: bool = False) -> tuple[Curves, np.ndarray]:
+        """The take's curves and ``(n_frames, n_controls)`` bool, the values missing from their file.
+
+        A curves CSV may leave a value empty (or ``nan``) where a tracker lost the face. With
+        ``gaps`` (for training, which leaves them out) they are bridged linearly in the curves
+        (:func:`crossmap.io.curves_csv.load_curves_csv_with_gaps`); without, such a file is
+        refused, as curves to score against or to export must be whole.
+        """
         path = self.path(self.curves_suffix)
-        if path.suffix.lower() == ".csv" and path.is_file() and not is_livelink(path):
-            curves, missing = load_curves_csv(path, gaps=True)
+        if gaps and path.suffix.lower() == ".csv" and path.is_file() and is_curves_csv(path):
+            curves, missing = load_curves_csv_with_gaps(path)
         else:
             curves = load_as(path, Curves)
             missing = np.zeros(curves.values.shape, bool)
@@ -142,7 +146,7 @@ class Corpus:
             raise FormatError(self.path / "manifest.json", f"the {name} split is empty")
         out = []
         for take in track(takes, desc=f"reading {name} takes", enabled=progress):
-            read, missing = take.read_curves()
+            read, missing = take.read_curves(gaps=gaps)
             try:
                 alignment, curves = check_pair(take.alignment, read, out[0][1].controls if out else None,
                                                f"with {take.id}{take.textgrid_suffix}")

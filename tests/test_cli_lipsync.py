@@ -2,6 +2,7 @@
 written) first, then train -> synth round trips through every curves format, and the scores."""
 
 import json
+import shutil
 
 import numpy as np
 import pytest
@@ -260,6 +261,20 @@ def test_eval_scores_the_test_takes(capsys, corpus, model):
     mean = result["mean"]
     assert 0 < mean["nrmse"] < 1.5 and 0 < mean["correlation"] <= 1
     assert set(result["per_control"]) == set(load_model(model).controls_)
+
+
+def test_eval_scores_takes_whose_curves_end_a_frame_before_their_phones(capsys, corpus, model, tmp_path):
+    """A video's last frame and an aligner's end differ by a frame or so: training accepts it, and
+    so does scoring (it refused: "prediction has N frames, the truth N - 1")."""
+    short = tmp_path / "short"
+    shutil.copytree(corpus, short)
+    for take in json.loads((short / "manifest.json").read_text())["test"]:
+        path = short / "takes" / f"{take}.truth.csv"
+        path.write_text("\n".join(path.read_text().splitlines()[:-1]) + "\n")
+    code, out, err = _run(capsys, "eval", model, short, "--json")
+    assert code == 0, err
+    code, whole, err = _run(capsys, "eval", model, corpus, "--json")
+    assert json.loads(out)["mean"]["nrmse"] == pytest.approx(json.loads(whole)["mean"]["nrmse"], rel=0.05)
 
 
 def test_eval_on_the_train_split_fits_better_than_on_test(capsys, corpus, model):

@@ -193,35 +193,51 @@ def test_lost_frames_become_gaps_in_the_measured_curves_only(corpus, tmp_path):
     assert not any(np.isnan(c.values).any() for _, c in read_corpus(folder).pairs("train", gaps=True))
 
 
-def test_values_missing_from_a_curves_csv_are_gaps_where_they_are_missing(corpus, tmp_path):
-    """A tracker's export with empty cells: training reads them as NaN gaps in those cells (with
-    the manifest's lost frames, when the curves are its measured ones), the rest as written;
-    without ``gaps`` the cells are bridged linearly."""
-    folder = _with_lost_frames(corpus, tmp_path, [[10, 10]])
-    path = folder / "takes" / "take000.measured.csv"
+def _blank(path, control, frames):
+    """Leave the values of ``control`` at ``frames`` empty in a curves CSV; returns its header."""
     rows = path.read_text().splitlines()
     header = rows[0].split(",")
-    k = header.index("jawOpen")
-    for i in (3, 4):                                   # frames 2 and 3 (row 0 is the header)
-        cells = rows[i].split(",")
-        cells[k] = ""
-        rows[i] = ",".join(cells)
+    for f in frames:
+        cells = rows[f + 1].split(",")
+        cells[header.index(control)] = ""
+        rows[f + 1] = ",".join(cells)
     path.write_text("\n".join(rows) + "\n")
+    return header
+
+
+def test_values_missing_from_a_curves_csv_are_gaps_where_they_are_missing(corpus, tmp_path):
+    """A tracker's export with empty cells: training reads them as NaN gaps in those cells, with the
+    manifest's lost frames (the curves are its measured ones), the rest as written; curves read to
+    score against must be whole, so without ``gaps`` the file is refused."""
+    folder = _with_lost_frames(corpus, tmp_path, [[10, 10]])
+    _blank(folder / "takes" / "take000.measured.csv", "jawOpen", [2, 3])
     measured = read_corpus(folder, curves=".measured.csv")
     (_, gapped), *_ = measured.pairs("train", gaps=True)
-    (_, bridged), *_ = measured.pairs("train")
-    j = gapped.controls.index("jawOpen")
+    (_, written), *_ = read_corpus(folder).pairs("train")
     holes = np.isnan(gapped.values)
     expect = np.zeros_like(holes)
-    expect[[2, 3], j] = True
+    expect[[2, 3], gapped.controls.index("jawOpen")] = True
     expect[10] = True
     np.testing.assert_array_equal(holes, expect)
-    np.testing.assert_array_equal(gapped.values[~holes], bridged.values[~holes])
-    written = [float(r.split(",")[k]) for r in rows[2:6:3]]          # frames 1 and 4
-    np.testing.assert_allclose(bridged.values[[2, 3], j], np.interp([2, 3], [1, 4], written))
+    np.testing.assert_array_equal(gapped.values[~holes], written.values[~holes])
+    with pytest.raises(FormatError, match=r"take000.measured.csv: values missing \(left empty or nan\) in jawOpen"):
+        measured.pairs("train")
     from dam.baselines.phone_mean import PhoneMean
     pairs = measured.pairs("train", gaps=True)
     assert np.isfinite(PhoneMean().fit(*map(list, zip(*pairs))).predict(pairs[0][0]).values).all()
+
+
+def test_gaps_follow_their_control_when_a_take_orders_its_columns_differently(corpus, tmp_path):
+    folder = _copy(corpus, tmp_path)
+    _edit_manifest(folder, controls=None)
+    path = folder / "takes" / "take001.truth.csv"
+    rows = [r.split(",") for r in path.read_text().splitlines()]
+    path.write_text("\n".join(",".join([r[0]] + r[1:][::-1]) for r in rows) + "\n")   # columns reversed
+    _blank(path, "jawOpen", [4])
+    first, second = (c for _, c in read_corpus(folder).pairs("train", gaps=True)[:2])
+    assert second.controls == first.controls
+    assert np.flatnonzero(np.isnan(second.values).any(axis=0)).tolist() == [first.controls.index("jawOpen")]
+    assert np.isnan(second.values[4, first.controls.index("jawOpen")])
 
 
 def test_keys_round_trip_and_legacy_files(tmp_path):

@@ -96,6 +96,10 @@ def test_takes_whose_curves_end_a_frame_off_their_phones_are_scored_on_the_curve
     np.testing.assert_array_equal(cut.values, full[0][:-1])
     np.testing.assert_array_equal(held.values, np.vstack([full[1], full[1][-1:]]))
     assert np.isfinite(cross_validate(FAST["dam"], train[:3] + [(a0, short)], n_splits=2)["nrmse"])
-    far = Curves(c0.values[:-3], c0.controls, c0.fps)
-    with pytest.raises(DamError, match="more than 2 apart; are they the same take"):
+    # curves that start a frame after the phones: each frame scored against its own time's
+    late = Curves(c0.values[1:], c0.controls, c0.fps, start=1 / c0.fps)
+    np.testing.assert_array_equal(predict_frames(c.estimators["dam"], a0, late).values, full[0][1:])
+    assert predict_frames(c.estimators["dam"], a0, late).start == late.start
+    far = Curves(np.vstack([c0.values, c0.values[-3:]]), c0.controls, c0.fps)
+    with pytest.raises(DamError, match="reach 3 frames beyond the phones' 0.000-.* more than 2; are they the same"):
         predict_frames(c.estimators["dam"], a0, far)

@@ -15,7 +15,7 @@ from crossmap.core.capture import Capture
 from crossmap.core.curves import Curves
 from crossmap.errors import CrossmapError, FormatError
 from crossmap.io.arkit import ARKIT_NAMES
-from crossmap.io.curves_csv import load_curves_csv
+from crossmap.io.curves_csv import is_curves_csv, load_curves_csv_with_gaps
 from crossmap.io.livelink import LIVELINK_COLUMNS
 
 
@@ -179,27 +179,31 @@ def test_curves_csv_errors(tmp_path):
     with pytest.raises(FormatError, match="no frames"):
         crossmap.load(tmp_path / "d.csv")
     (tmp_path / "e.csv").write_text("time,x,y\n0,1,2\n0.1,,3\n0.2,nan,4\n")
-    with pytest.raises(FormatError, match=r"e.csv.*NaN or infinite values \(controls x\)"):
+    with pytest.raises(FormatError, match=r"e.csv: values missing \(left empty or nan\) in x: these curves must"):
         crossmap.load(tmp_path / "e.csv")
-    (tmp_path / "f.csv").write_text("time,x,y\n0,,2\n0.1,,3\n")
-    with pytest.raises(FormatError, match="f.csv.*controls x have no value in any frame"):
-        load_curves_csv(tmp_path / "f.csv", gaps=True)
-    (tmp_path / "g.csv").write_text("time,x\n0,1\n,2\n")
-    with pytest.raises(FormatError, match="time column has missing values"):
-        load_curves_csv(tmp_path / "g.csv", gaps=True)
+    (tmp_path / "f.csv").write_text("time,x,y\n0,,2\n0.1, ,3\n")
+    with pytest.raises(FormatError, match="f.csv: controls x have no value in any frame"):
+        load_curves_csv_with_gaps(tmp_path / "f.csv")
+    for name, text in (("g.csv", "time,x\n0,1\n,2\n"), ("h.csv", "time,x\n0,1\ninf,2\n")):
+        (tmp_path / name).write_text(text)
+        with pytest.raises(FormatError, match="time column has missing or infinite values"):
+            load_curves_csv_with_gaps(tmp_path / name)
 
 
 def test_missing_values_of_a_curves_csv_are_gaps_when_asked_for(tmp_path):
-    """A tracker's export leaves a value empty (or nan) where it lost the face: read with ``gaps``,
-    each is bridged linearly in its control (held beyond the ends) and reported."""
-    (tmp_path / "t.csv").write_text("time,x,y\n0,,2\n0.1,1,\n0.2,nan,4\n0.3,3,5\n0.4,,6\n")
-    curves, missing = load_curves_csv(tmp_path / "t.csv", gaps=True)
-    np.testing.assert_array_equal(missing, [[1, 0], [0, 1], [1, 0], [0, 0], [1, 0]])
-    np.testing.assert_allclose(curves.values, [[1, 2], [1, 3], [2, 4], [3, 5], [3, 6]])
+    """A tracker's export leaves a value empty (or nan) where it lost the face: read as gaps, each is
+    bridged linearly in its control (held beyond the ends) and reported, whole rows too."""
+    (tmp_path / "t.csv").write_text("time,x,y\n0,,2\n0.1,1,\n0.2, nan ,4\n0.3,3,5\n0.4,,6\n0.5,,\n")
+    curves, missing = load_curves_csv_with_gaps(tmp_path / "t.csv")
+    np.testing.assert_array_equal(missing, [[1, 0], [0, 1], [1, 0], [0, 0], [1, 0], [1, 1]])
+    np.testing.assert_allclose(curves.values, [[1, 2], [1, 3], [2, 4], [3, 5], [3, 6], [3, 6]])
     assert curves.fps == 10.0 and curves.controls == ("x", "y")
-    (tmp_path / "w.csv").write_text("time,x\n0,1\n0.1,2\n")
-    whole, none = load_curves_csv(tmp_path / "w.csv", gaps=True)
-    assert not none.any() and whole.values.tolist() == [[1], [2]]
+    (tmp_path / "w.csv").write_text("time,x\n0.5,1\n")
+    whole, none = load_curves_csv_with_gaps(tmp_path / "w.csv")
+    assert not none.any() and whole.values.tolist() == [[1]] and whole.start == 0.5
+    assert is_curves_csv(tmp_path / "w.csv")
+    (tmp_path / "ll.csv").write_text("Timecode,BlendShapeCount,JawOpen\n")
+    assert not is_curves_csv(tmp_path / "ll.csv")
 
 
 # -- round-trip properties ------------------------------------------------------------------

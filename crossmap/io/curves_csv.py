@@ -19,7 +19,8 @@ from crossmap.validation import check_curves_not_empty, reading
 from crossmap.io.livelink import load_livelink
 from crossmap.io.registry import register_format
 
-__all__ = ["load_csv", "load_curves_csv", "save_curves_csv", "read_csv_rows", "is_livelink"]
+__all__ = ["load_csv", "load_curves_csv", "load_curves_csv_with_gaps", "is_curves_csv", "save_curves_csv",
+           "read_csv_rows"]
 
 
 def read_csv_rows(path: Path) -> list[list[str]]:
@@ -31,15 +32,9 @@ def read_csv_rows(path: Path) -> list[list[str]]:
         raise FormatError(path, f"not a CSV text file ({e})") from None
 
 
-def load_curves_csv(path: str | Path, *, gaps: bool = False):
-    """Read a curves CSV (``time,<control>,...``).
-
-    A value left empty or written ``nan`` is missing (a tracker lost the face there). Curves hold
-    none, so by default such a file is refused; with ``gaps`` it is read as ``(curves, missing)``:
-    each control's missing values bridged linearly (held beyond its first and last value), and
-    ``missing (n_frames, n_controls)`` bool, where they were, for a trainer to leave out.
-    """
-    path = Path(path)
+def _curves_table(path: Path) -> tuple[list[str], np.ndarray, np.ndarray, float]:
+    """A curves CSV's control names, times ``(n_frames,)``, values ``(n_frames, n_controls)`` (NaN
+    where a value is left empty or written ``nan``) and frame rate."""
     rows = read_csv_rows(path)
     if not rows or rows[0][0].strip().lower() != "time":
         raise FormatError(path, "expected a header 'time,<control>,...'")
@@ -55,7 +50,7 @@ def load_curves_csv(path: str | Path, *, gaps: bool = False):
         raise FormatError(path, "non-numeric value in the data rows") from None
     t = table[:, 0]
     if not np.isfinite(t).all():
-        raise FormatError(path, "time column has missing values")
+        raise FormatError(path, "time column has missing or infinite values")
     if len(t) > 1:
         dt = np.diff(t)
         fps = 1.0 / np.median(dt)
@@ -63,27 +58,56 @@ def load_curves_csv(path: str | Path, *, gaps: bool = False):
             raise FormatError(path, "time column is not at a constant frame rate")
     else:
         fps = 60.0
-    W = table[:, 1:]
-    missing = np.isnan(W)
-    if gaps and missing.any():
-        empty = [n for n, col in zip(names, W.T) if np.isnan(col).all()]
-        if empty:
-            raise FormatError(path, f"controls {', '.join(empty)} have no value in any frame")
-        W = W.copy()
-        for k in np.flatnonzero(np.isnan(W).any(axis=0)):
-            seen = ~np.isnan(W[:, k])
-            W[~seen, k] = np.interp(t[~seen], t[seen], W[seen, k])
-    with reading(path):
-        curves = Curves(W, names, round(fps, 6), start=float(t[0]))
-    return (curves, missing) if gaps else curves
+    return names, t, table[:, 1:], round(fps, 6)
 
 
-def is_livelink(path: str | Path) -> bool:
-    """Whether the CSV file at ``path`` is a Live Link Face file (its header starts with ``Timecode``)."""
+def load_curves_csv(path: str | Path) -> Curves:
+    """Read a curves CSV (``time,<control>,...``); a value left empty or written ``nan`` is refused
+    (:func:`load_curves_csv_with_gaps` reads them as gaps)."""
     path = Path(path)
+    names, t, W, fps = _curves_table(path)
+    missing = [n for n, col in zip(names, np.isnan(W).T) if col.any()]
+    if missing:
+        raise FormatError(path, f"values missing (left empty or nan) in {', '.join(missing)}: these curves "
+                                f"must have every value")
+    with reading(path):
+        return Curves(W, names, fps, start=float(t[0]))
+
+
+def load_curves_csv_with_gaps(path: str | Path) -> tuple[Curves, np.ndarray]:
+    """Read a curves CSV whose missing values (left empty or written ``nan``: where a tracker lost
+    the face) are gaps. Curves hold none, so each control's are bridged linearly (held beyond its
+    first and last value).
+
+    Returns
+    -------
+    curves : Curves
+    missing : (n_frames, n_controls) bool, where values were missing, for a trainer to leave out
+    """
+    path = Path(path)
+    names, t, W, fps = _curves_table(path)
+    missing = np.isnan(W)
+    empty = [n for n, col in zip(names, missing.T) if col.all()]
+    if empty:
+        raise FormatError(path, f"controls {', '.join(empty)} have no value in any frame")
+    W = W.copy()
+    for k in np.flatnonzero(missing.any(axis=0)):
+        seen = ~missing[:, k]
+        W[~seen, k] = np.interp(t[~seen], t[seen], W[seen, k])
+    with reading(path):
+        return Curves(W, names, fps, start=float(t[0])), missing
+
+
+def is_curves_csv(path: str | Path) -> bool:
+    """Whether the file at ``path`` is a curves CSV: its header starts with ``time`` (a Live Link
+    Face file's with ``Timecode``)."""
+    return _first_field(Path(path)) == "time"
+
+
+def _first_field(path: Path) -> str:
     try:
         with reading(path), open(path, encoding="utf-8") as f:
-            return f.readline().lower().startswith("timecode")
+            return f.readline().split(",")[0].strip().lower()
     except UnicodeDecodeError:
         raise FormatError(path, "not a CSV text file") from None
 
@@ -95,7 +119,7 @@ def load_csv(path: str | Path, fps: float | None = None, names: Sequence[str] | 
     Face's ARKit names are mapped onto them, see :func:`crossmap.io.arkit.conform`).
     """
     path = Path(path)
-    if is_livelink(path):
+    if _first_field(path) == "timecode":
         return load_livelink(path, fps or 60.0, names)
     curves = load_curves_csv(path)
     if names is None:

@@ -16,6 +16,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from sklearn.base import clone
 
+from crossmap.core.curves import Curves
+
 from dam.baselines.cohen_massaro import CohenMassaro
 from dam.baselines.mmm import MMM
 from dam.baselines.phone_mean import PhoneMean
@@ -31,24 +33,24 @@ METHODS = {"dam": DAM, "cohen_massaro": CohenMassaro, "mmm": MMM, "phone_mean": 
 _TITLES = {"dam": "DAM", "cohen_massaro": "Cohen-Massaro", "mmm": "MMM", "phone_mean": "phone-mean"}
 
 
-def predict_frames(est, alignment, reference, *, rig=None):
-    """``est.predict(alignment)`` on the frames of ``reference`` (Curves): what is scored against it.
+def predict_frames(est, alignment, reference: Curves, *, rig=None) -> Curves:
+    """``est.predict(alignment)`` on the frames of ``reference``: what is scored against it.
 
-    A take's phones and curves may end up to :data:`dam.checks.LENGTH_TOLERANCE_FRAMES` frames apart
-    (an aligner ends at the audio's end, a video its last frame; training accepts that), while
-    synthesis ends with the phones: its extra frames are cut, and missing ones hold its last frame.
+    Synthesis runs from 0 s to the phones' end, while a take's curves may start later and end up
+    to :data:`dam.checks.LENGTH_TOLERANCE_FRAMES` frames apart from its phones (an aligner ends at
+    the audio's end, a video at its last frame; training accepts that): each frame of the reference
+    takes the synthesized frame at its time, the first or last beyond the synthesis's ends.
     """
-    from crossmap.core.curves import Curves
-
     pred = est.predict(alignment, reference.fps, rig=rig)
-    n = reference.n_frames
-    if pred.n_frames == n:
+    at = np.rint((reference.times - pred.start) * reference.fps).astype(np.int64)
+    beyond = max(-at.min(), at.max() - (pred.n_frames - 1), 0)
+    if beyond > LENGTH_TOLERANCE_FRAMES:
+        raise DamError(f"the reference's frames reach {beyond} frames beyond the phones' "
+                       f"{pred.start:.3f}-{pred.start + (pred.n_frames - 1) / pred.fps:.3f} s, more than "
+                       f"{LENGTH_TOLERANCE_FRAMES:g}; are they the same take?")
+    if pred.n_frames == reference.n_frames and not at[0]:
         return pred
-    if abs(pred.n_frames - n) > LENGTH_TOLERANCE_FRAMES:
-        raise DamError(f"the phones give {pred.n_frames} frames at {reference.fps:g} fps, the reference "
-                       f"{n}: more than {LENGTH_TOLERANCE_FRAMES:g} apart; are they the same take?")
-    values = pred.values[np.minimum(np.arange(n), pred.n_frames - 1)]
-    return Curves(values, pred.controls, pred.fps, pred.start)
+    return Curves(pred.values[np.clip(at, 0, pred.n_frames - 1)], pred.controls, reference.fps, reference.start)
 
 
 def _split_pairs(pairs, what: str):
@@ -112,7 +114,7 @@ def format_table(scores: Mapping[str, Scores], truth: Scores | None = None, fit_
         """``v`` in its column (``spec``'s width), or a dash there where it is missing."""
         if v is not None and np.isfinite(v):
             return format(v, spec) + unit
-        return "-".rjust(int(spec.split(".")[0])) + " " * len(unit)
+        return "-".rjust(len(format(0.0, spec))) + " " * len(unit)
 
     for m, s in scores.items():
         mean = s.mean()
