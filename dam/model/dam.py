@@ -114,6 +114,9 @@ class DAM(BaseEstimator):
         and rounding, which follow the context) held at that key over a window where they do not
         (:mod:`dam.model.closure`), for the bilabials the trained model does not close by itself
         (least squares on an aligner's phones blurs the closures away); False: the paper's DAM.
+        Scored against tracked features rather than looked at, the hold costs: on short clips of
+        video-tracked lip opening and mouth width 3.7-5.2% higher z-RMSE, as an aligner's late
+        phone holds the key on frames already opening (``benchmarks/dam_video_clips.py``).
     n_jobs : int >= 1 or None
         Processes for the refits of the selection (:func:`dam.model.selection.choose_by_refits`)
         and for the EM of the controls, which are independent (None: 1); the model is the same
