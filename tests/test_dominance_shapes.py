@@ -235,7 +235,7 @@ def test_the_timebase_is_chosen_by_refitted_folds_as_the_data_were_made(timebase
         curves.append(Curves(values + 0.01 * rng.standard_normal(values.shape), ["x", "y"], 60.0))
         aligns.append(a)
     est = DAM(timebase=None, sigma_prior=0.0, magnitude=False, closure=False, exponent=2.0, clamp=1.0,
-              cutoff=1e-6, max_iter=8).fit(aligns, curves)
+              cutoff=1e-6, max_iter=8, boundary_error=0.0).fit(aligns, curves)
     m = est.model_
     cv = m.training["refit_cv"]
     assert set(cv) == {"sigma_prior 0", "sigma_prior 0, timebase 1"}

@@ -131,3 +131,37 @@ def test_a_dam_gives_short_pauses_to_their_neighbours_in_training_and_synthesis(
     assert not np.allclose(kept.model_.coef, folded.model_.coef)
     with pytest.raises(DamError, match="short_pause"):
         DAM(short_pause=-1).fit(split, curves)
+
+
+def test_a_boundary_error_re_estimates_the_phones_synthesized_from(tmp_path):
+    """With ``boundary_error`` the phones are re-estimated under the training phones' durations
+    (dam.phones.boundaries) before synthesis, the same as synthesizing the re-estimated phones; the
+    model file keeps the priors, and one without them synthesizes the phones as given."""
+    from dam.model.dam import DAM
+    from dam.model.file import load_model, save_model
+    from dam.phones.alignment import without_short_pauses
+    from dam.phones.boundaries import reestimate
+
+    from fixtures import known_dam
+
+    curves, aligns, *_ = known_dam(np.random.default_rng(5), n_takes=4)
+    kw = dict(max_iter=3, shrink_level=0.0, shrink_shape=0.0, sigma_prior=0.0, timebase=0.5)
+    given = DAM(boundary_error=0.0, **kw).fit(aligns, curves)
+    moved = DAM(boundary_error=0.03, **kw).fit(aligns, curves)
+    np.testing.assert_array_equal(given.model_.coef, moved.model_.coef)          # synthesis only
+    assert DAM(**kw).fit(aligns, curves).model_.settings["boundary_error"] == 0.0  # no refits: as given
+    m = moved.model_
+    a = without_short_pauses(aligns[0], m.settings["short_pause"])
+    at, _ = phone_indices(m.phones, m.counts, a.labels)
+    expect = synthesize(given.model_, reestimate(a, *(d[at] for d in m.durations), 0.03)).values
+    np.testing.assert_array_equal(synthesize(m, aligns[0]).values, expect)
+    assert not np.allclose(expect, synthesize(given.model_, aligns[0]).values)
+    save_model(moved, tmp_path / "m.npz")
+    back = load_model(tmp_path / "m.npz")
+    np.testing.assert_array_equal(back.predict(aligns[0]).values, moved.predict(aligns[0]).values)
+    with np.load(tmp_path / "m.npz", allow_pickle=False) as z:             # a file from before the priors
+        arrays = {k: z[k] for k in z.files if not k.startswith("duration_")}
+    np.savez(tmp_path / "old.npz", **arrays)
+    old = load_model(tmp_path / "old.npz")
+    assert old.model_.durations is None
+    np.testing.assert_array_equal(old.predict(aligns[0]).values, given.predict(aligns[0]).values)

@@ -20,7 +20,7 @@ from crossmap.validation import check_params
 from dam.checks import one_blas_thread, training_range
 from dam.errors import DamError
 from dam.model.file import header, register_model
-from dam.model.fitted import CLOSURE_ARRAYS, DamModel
+from dam.model.fitted import CLOSURE_ARRAYS, DURATION_ARRAYS, DamModel
 from dam.model.modes import CLASSES
 from dam.model.train import fit_dam
 
@@ -117,6 +117,14 @@ class DAM(BaseEstimator):
         Scored against tracked features rather than looked at, the hold costs: on short clips of
         video-tracked lip opening and mouth width 3.7-5.2% higher z-RMSE, as an aligner's late
         phone holds the key on frames already opening (``benchmarks/dam_video_clips.py``).
+    boundary_error : float >= 0 or None
+        Seconds: the error of the phone boundaries synthesized from. Above 0 they are re-estimated
+        under each phone's duration prior from the training phones (:mod:`dam.phones.boundaries`),
+        as an aligner's should be; 0: the phones as given (true ones). None (the default): chosen
+        among :data:`dam.model.selection.BOUNDARY_ERRORS` by the refitted folds (the phones as given
+        when they do not run): through the measurement channel at 40 and 80 takes they take 20 ms,
+        0.2% / 0.4% lower NRMSE; with true phones none (benchmarks/RESULTS.md). Offline synthesis only:
+        live synthesis has no later boundaries to weigh a phone's with.
     n_jobs : int >= 1 or None
         Processes for the refits of the selection (:func:`dam.model.selection.choose_by_refits`)
         and for the EM of the controls, which are independent (None: 1); the model is the same
@@ -155,6 +163,7 @@ class DAM(BaseEstimator):
         "silence_weight": [_NONNEGATIVE], "short_pause": [_NONNEGATIVE], "cv_folds": [_COUNT], "magnitude": ["boolean"],
         "magnitude_prior": [_NONNEGATIVE, None], "timebase": [Interval(Real, 0, 1, closed="both"), None],
         "asymmetric": ["boolean"], "closure": ["boolean"],
+        "boundary_error": [Interval(Real, 0, 1, closed="both"), None],
         "n_jobs": [Interval(Integral, 1, None, closed="left"), None],
     }
 
@@ -163,7 +172,7 @@ class DAM(BaseEstimator):
                  sigma_min=0.05, sigma_max=3.0, tol=1e-4, max_iter=30, max_rounds=8, round_iter=3,
                  reassign_tol=0.025, smoothing=1.0, backoff=2.0, n_samples=5, random_state=0, shrink_level=None,
                  shrink_shape=None, kappa=2.0, sigma_prior=None, silence_weight=1.0, short_pause=0.1, cv_folds=5,
-                 magnitude=True, magnitude_prior=1.0, timebase=None, asymmetric=False, closure=True, n_jobs=None):
+                 magnitude=True, magnitude_prior=1.0, timebase=None, asymmetric=False, closure=True, boundary_error=None, n_jobs=None):
         self.degree, self.max_modes, self.min_occurrences = degree, max_modes, min_occurrences
         self.eps, self.delta, self.centre, self.exponent = eps, delta, centre, exponent
         self.clamp, self.cutoff, self.w_c, self.w_s, self.rho = clamp, cutoff, w_c, w_s, rho
@@ -176,6 +185,7 @@ class DAM(BaseEstimator):
         self.short_pause = short_pause
         self.magnitude, self.magnitude_prior, self.timebase = magnitude, magnitude_prior, timebase
         self.asymmetric, self.closure, self.n_jobs = asymmetric, closure, n_jobs
+        self.boundary_error = boundary_error
 
     @one_blas_thread
     def fit(self, X, y, *, progress: bool = False) -> "DAM":
@@ -217,6 +227,8 @@ def _to_arrays(est: DAM):
         arrays["sigma_after"] = m.sigma_after
     if m.closure is not None:           # files without it synthesize without the closure
         arrays.update(zip(CLOSURE_ARRAYS, m.closure))
+    if m.durations is not None:         # files without it synthesize from the phones as given
+        arrays.update(zip(DURATION_ARRAYS, m.durations))
     return meta, arrays
 
 
@@ -230,15 +242,17 @@ def _from_arrays(est: DAM, meta, a) -> DAM:
         settings = {"shrink_level": 0.0, "shrink_shape": 0.0, "sigma_prior": 0.0, **settings}
     # settings a file predates: what the DAM then did (one width, the fall-off in local time)
     settings = {**DAM().get_params(), "timebase": 0.0, "asymmetric": False, "closure": False, "short_pause": 0.0,
+                "boundary_error": 0.0,
                 **settings}
-    est.set_params(**{k: settings[k] for k in ("timebase", "asymmetric", "closure", "short_pause")
+    est.set_params(**{k: settings[k] for k in ("timebase", "asymmetric", "closure", "short_pause", "boundary_error")
                       if k not in meta.get("params", {})})         # a chosen timebase stays None among the params
     est.model_ = DamModel(controls=header(meta, "controls"), phones=header(meta, "phones"), n_modes=a["n_modes"],
                           coef=a["coef"], sigma=a["sigma"], context_cost=a["context_cost"], counts=a["counts"],
                           fps=header(meta, "fps"), settings=settings, training=meta.get("training", {}),
                           magnitude=a["magnitude"] if "magnitude" in a else None,
                           sigma_after=a["sigma_after"] if "sigma_after" in a else None,
-                          closure=tuple(a[n] for n in CLOSURE_ARRAYS) if CLOSURE_ARRAYS[0] in a else None)
+                          closure=tuple(a[n] for n in CLOSURE_ARRAYS) if CLOSURE_ARRAYS[0] in a else None,
+                          durations=tuple(a[n] for n in DURATION_ARRAYS) if DURATION_ARRAYS[0] in a else None)
     est.controls_ = est.model_.controls
     return est
 
@@ -258,6 +272,7 @@ def _(est: DAM) -> dict:
            "dominance": {k: s[k] for k in ("exponent", "centre", "clamp", "sigma_prior", "cutoff", "magnitude",
                                            "timebase", "asymmetric", "closure")},
            "pauses": {"short_pause": s.get("short_pause", 0.0), "silence_weight": s["silence_weight"]},
+           "boundary_error": s.get("boundary_error", 0.0),
            "training": {k: m.training[k] for k in ("n_takes", "n_frames", "seconds") if k in m.training}}
     selection = m.training.get("selection")
     if selection:

@@ -29,6 +29,8 @@ __all__ = ["DamModel"]
 
 #: The names of the closure's arrays in a model file (:mod:`dam.model.closure`)
 CLOSURE_ARRAYS = ("closure_key", "closure_axis", "closure_hold")
+#: The names of the duration prior's arrays in a model file (:mod:`dam.phones.boundaries`)
+DURATION_ARRAYS = ("duration_mean", "duration_spread")
 
 
 class DamModel:
@@ -44,6 +46,10 @@ class DamModel:
     closure : (key, axis, hold), optional
         The bilabials' closure (:func:`dam.model.closure.closure_keys`: ``(n_phones, n_controls)``
         twice, ``(n_phones,)``); None: synthesis does not enforce it.
+    durations : (mean, spread), optional
+        Each phone's duration prior from the training phones (:func:`dam.phones.boundaries.duration_stats`,
+        ``(n_phones,)`` twice, NaN for none), which synthesis re-estimates the boundaries with where
+        the settings' ``boundary_error`` is above 0; None: the phones as given.
     fps : float, training frame rate
     settings : dict, the training settings: every parameter of :class:`dam.DAM`
     training : dict, training statistics (error per control, iterations, time, cross-validated choices)
@@ -51,7 +57,7 @@ class DamModel:
 
     def __init__(self, *, controls, phones, n_modes, coef, sigma, context_cost, counts, fps: float,
                  settings: Mapping, training: Mapping | None = None, magnitude=None, sigma_after=None,
-                 closure=None):
+                 closure=None, durations=None):
         self.controls = tuple(str(c) for c in controls)
         self.phones = tuple(str(p) for p in phones)
         self.n_modes = np.asarray(n_modes, dtype=np.int64)
@@ -61,6 +67,7 @@ class DamModel:
         self._sigma_after = None if sigma_after is None else np.asarray(sigma_after, dtype=np.float64)
         self.context_cost = np.asarray(context_cost, dtype=np.float64)
         self.closure = None if closure is None else tuple(np.asarray(a, dtype=np.float64) for a in closure)
+        self.durations = None if durations is None else tuple(np.asarray(a, dtype=np.float64) for a in durations)
         self.counts = np.asarray(counts, dtype=np.int64)
         self.fps = float(fps)
         self.settings = dict(settings)
@@ -105,6 +112,11 @@ class DamModel:
                     np.isfinite(axis).all() and np.isfinite(hold).all() and (hold >= 0).all()):
                 raise DamError("closure_key must be finite or NaN (a control not held), closure_axis finite "
                                "and 0 where the key is NaN, closure_hold >= 0")
+        if self.durations is not None:
+            if len(self.durations) != 2 or any(a.shape != (P,) for a in self.durations):
+                raise DamError(f"durations must be (mean, spread), each of shape ({P},)")
+            if any(np.isinf(a).any() or (a[np.isfinite(a)] < 0).any() for a in self.durations):
+                raise DamError("duration_mean and duration_spread must be >= 0 or NaN (no prior)")
         if np.isnan(self.context_cost).any():
             raise DamError("context_cost contains NaN")
         if not (np.isfinite(self.fps) and self.fps > 0):

@@ -23,7 +23,7 @@ from dam.model.shrinkage import control_weights, unit_penalty
 
 __all__ = ["take_folds", "fold_statistics", "cross_validate_penalties", "choose_shrinkage", "refits_needed",
            "choose_by_refits", "SHRINK_GRID", "SHRINK_START", "SIGMA_PRIORS", "SIGMA_FOLDS", "SIGMA_ITER",
-           "MAGNITUDE_PRIORS", "MAGNITUDE_START", "TIMEBASES"]
+           "MAGNITUDE_PRIORS", "MAGNITUDE_START", "TIMEBASES", "BOUNDARY_ERRORS"]
 
 
 #: Candidate shrinkage strengths λ_l, λ_s (seconds of data; :mod:`dam.model.shrinkage`) for the cross-validation.
@@ -45,6 +45,11 @@ MAGNITUDE_PRIORS, MAGNITUDE_START = (0.1, 1.0, 10.0), 1.0
 #: chosen with: the fall-off halfway between local time and seconds, or in seconds, which a forced
 #: aligner's duration errors move less (benchmarks/RESULTS.md, "Where the channel's cost lies").
 TIMEBASES = (0.5, 1.0)
+#: Candidate boundary errors (s) of the phones synthesized from (:mod:`dam.phones.boundaries`): none
+#: (the phones as given: true ones, or an aligner's taken as they are), or an aligner's 20 ms (the
+#: measured pocketsphinx error on synthetic speech is 10.5 ms mean absolute, the channel assumes 25 ms:
+#: ``benchmarks/aligner_error.py``). Compared on every refit, synthesis only.
+BOUNDARY_ERRORS = (0.0, 0.02)
 
 
 def take_folds(n_takes: int, n_folds: int, random_state: int = 0) -> np.ndarray:
@@ -159,7 +164,11 @@ def choose_by_refits(alignments, curves, s: dict, fit):
     first prior, in the same round of refits as the priors, which are compared at the first
     timebase) and of the prior on the log-magnitudes (among :data:`MAGNITUDE_PRIORS`, when
     ``magnitude`` and ``magnitude_prior`` is None; given the σ prior and the timebase, themselves
-    chosen with the magnitudes' at :data:`MAGNITUDE_START`): grouped cross-validation over takes,
+    chosen with the magnitudes' at :data:`MAGNITUDE_START`) and the boundary error of the phones
+    synthesized from (among :data:`BOUNDARY_ERRORS`, when ``boundary_error`` is None: the chosen
+    candidate's folds synthesized with each, the phones re-estimated by
+    :func:`dam.phones.boundaries.reestimate`; the candidates are compared without it; not a reason
+    to refit on its own, :func:`refits_needed`): grouped cross-validation over takes,
     each fold's model refitted (σ, α and the modes are what small corpora overfit, so they cannot be
     held fixed here as the shrinkage's cross-validation does). Short EM runs; the held-out error is
     summed over frames and controls, each control scaled by its variance, relative to the
@@ -169,23 +178,27 @@ def choose_by_refits(alignments, curves, s: dict, fit):
 
     Returns ({setting: chosen value}, {candidate: relative held-out error})."""
     todo_alpha = s["magnitude"] and s["magnitude_prior"] is None
+    errors_b = BOUNDARY_ERRORS if s["boundary_error"] is None else (0.0,)
     n_folds = min(SIGMA_FOLDS, len(curves))
     if n_folds < 2:         # nothing to validate on: the strongest priors, one mode, the first timebase
         out = {"sigma_prior": SIGMA_PRIORS[-1], "max_modes": 1} if s["sigma_prior"] is None else {}
         out.update({"timebase": TIMEBASES[0]} if s["timebase"] is None else {})
+        out.update({"boundary_error": 0.0} if s["boundary_error"] is None else {})
         return {**out, **({"magnitude_prior": MAGNITUDE_PRIORS[-1]} if todo_alpha else {})}, {}
     folds = take_folds(len(curves), n_folds, s["random_state"])
     # the candidates differ in their dominances: the closure, a step after them, is left out
     quick = {**s, "max_modes": 1, "max_iter": SIGMA_ITER, "shrink_level": SHRINK_START,
-             "shrink_shape": SHRINK_START, "closure": False, "n_jobs": 1}
+             "shrink_shape": SHRINK_START, "closure": False, "boundary_error": 0.0, "n_jobs": 1}
     if todo_alpha:
         quick["magnitude_prior"] = MAGNITUDE_START
-    scores, out = {}, {}
+    scores, by_error, out = {}, {}, {}
 
     def score(candidates: dict) -> list:
-        """Relative held-out errors of ``{key: settings change}``, the new ones refitted in one round."""
+        """Relative held-out errors of ``{key: settings change}``, the new ones refitted in one round
+        (and in ``by_error`` those of each boundary error synthesized from)."""
         todo = {key: {**quick, **change} for key, change in candidates.items() if key not in scores}
-        scores.update(refit_errors(alignments, curves, folds, todo, fit, s["n_jobs"]))
+        by_error.update(refit_errors(alignments, curves, folds, todo, fit, s["n_jobs"], errors_b))
+        scores.update({key: e[0] for key, e in by_error.items()})
         return [scores[key] for key in candidates]
 
     priors = SIGMA_PRIORS if s["sigma_prior"] is None else (s["sigma_prior"],)
@@ -210,36 +223,45 @@ def choose_by_refits(alignments, curves, s: dict, fit):
                 [with_modes] = score({f"{key}, max_modes {s['max_modes']}": {
                     **change, "max_modes": s["max_modes"], "max_rounds": 2}})
                 out["max_modes"] = s["max_modes"] if with_modes < best else 1
+    key, change = config(prior, base)
     if todo_alpha:
-        key = config(prior, base)[0]
-        errors = score({key + ("" if a == MAGNITUDE_START else f", magnitude_prior {a:g}"):
-                        {"sigma_prior": prior, "timebase": base, "magnitude_prior": a} for a in MAGNITUDE_PRIORS})
+        candidates = {key + ("" if a == MAGNITUDE_START else f", magnitude_prior {a:g}"):
+                      {**change, "magnitude_prior": a} for a in MAGNITUDE_PRIORS}
+        errors = score(candidates)
         out["magnitude_prior"] = MAGNITUDE_PRIORS[int(np.argmin(errors))]
+        key = list(candidates)[int(np.argmin(errors))]
+    if len(errors_b) > 1:
+        score({key: change})         # refitted only when nothing else was to be chosen
+        out["boundary_error"] = errors_b[int(np.argmin(by_error[key]))]
+        scores.update({f"{key}, boundary_error {b:g}": e for b, e in zip(errors_b[1:], by_error[key][1:])})
     return out, scores
 
 
-def refit_errors(alignments, curves, folds, candidates: dict, fit, n_jobs=None) -> dict:
-    """``{key: held-out error}`` of ``fit`` with each candidate's settings over the folds (see
-    :func:`choose_by_refits`): every (candidate, fold) refit is one task, run by ``n_jobs``
-    processes (None or 1: in this one), summed in fold order, so the result does not depend on them."""
+def refit_errors(alignments, curves, folds, candidates: dict, fit, n_jobs=None, boundary_errors=(0.0,)) -> dict:
+    """``{key: held-out errors}`` of ``fit`` with each candidate's settings over the folds (see
+    :func:`choose_by_refits`), one per boundary error synthesized from: every (candidate, fold) refit
+    is one task, run by ``n_jobs`` processes (None or 1: in this one), summed in fold order, so the
+    result does not depend on them."""
     from joblib import Parallel, delayed
 
     values = np.vstack([c.values for c in curves])
     weights = control_weights(values)
     total = max(float(np.nansum((values - np.nanmean(values, axis=0)) ** 2 * weights)), 1e-300)
     tasks = [(key, f) for key in candidates for f in range(int(folds.max()) + 1)]
-    errors = Parallel(n_jobs=n_jobs)(delayed(fold_error)(alignments, curves, folds, f, candidates[key], fit, weights)
-                                     for key, f in tasks)
-    out = dict.fromkeys(candidates, 0.0)
+    errors = Parallel(n_jobs=n_jobs)(delayed(fold_error)(alignments, curves, folds, f, candidates[key], fit, weights,
+                                                         boundary_errors) for key, f in tasks)
+    out = {key: np.zeros(len(boundary_errors)) for key in candidates}
     for (key, _), e in zip(tasks, errors):
         out[key] += e
-    return {key: e / total for key, e in out.items()}
+    return {key: tuple(float(v) for v in e / total) for key, e in out.items()}
 
 
 @one_blas_thread
-def fold_error(alignments, curves, folds, f: int, settings: dict, fit, weights) -> float:
-    """Weighted squared error on fold ``f``'s takes of ``fit`` trained with ``settings`` on the others
-    (with one BLAS thread, also in a worker process, which does not inherit the training's limit)."""
+def fold_error(alignments, curves, folds, f: int, settings: dict, fit, weights, boundary_errors=(0.0,)) -> np.ndarray:
+    """Weighted squared errors on fold ``f``'s takes of ``fit`` trained with ``settings`` on the others,
+    synthesized from their phones re-estimated with each of ``boundary_errors`` (with one BLAS thread,
+    also in a worker process, which does not inherit the training's limit)."""
+    import copy
     import warnings
 
     from dam.checks import UnseenPhoneWarning
@@ -247,10 +269,13 @@ def fold_error(alignments, curves, folds, f: int, settings: dict, fit, weights) 
 
     rest = [i for i in range(len(curves)) if folds[i] != f]
     m = fit([alignments[j] for j in rest], [curves[j] for j in rest], **settings)
-    error = 0.0
-    for j in np.flatnonzero(folds == f):
-        with warnings.catch_warnings():   # a fold's phones its training folds lack: the user's data is not at fault
-            warnings.simplefilter("ignore", UnseenPhoneWarning)
-            pred = synthesize(m, alignments[j], curves[j].fps).values[:curves[j].n_frames]
-        error += float(np.nansum((pred - curves[j].values[:len(pred)]) ** 2 * weights))
+    error = np.zeros(len(boundary_errors))
+    for i, b in enumerate(boundary_errors):
+        mb = copy.copy(m)
+        mb.settings = {**m.settings, "boundary_error": b}
+        for j in np.flatnonzero(folds == f):
+            with warnings.catch_warnings():   # a fold's phones its training folds lack: the user's data is not at fault
+                warnings.simplefilter("ignore", UnseenPhoneWarning)
+                pred = synthesize(mb, alignments[j], curves[j].fps).values[:curves[j].n_frames]
+            error[i] += float(np.nansum((pred - curves[j].values[:len(pred)]) ** 2 * weights))
     return error

@@ -49,6 +49,7 @@ from dam.model.selection import SHRINK_START, choose_by_refits, choose_shrinkage
 from dam.model.shrinkage import class_anchors, control_weights, frame_weights, prior_means, unit_penalty
 from dam.model.stack import Stack, stack_takes
 from dam.phones.alignment import without_short_pauses
+from dam.phones.boundaries import duration_stats
 
 __all__ = ["fit_dam", "estep"]
 
@@ -285,6 +286,8 @@ def fit_dam(alignments, curves_list, *, progress: bool = False, **settings):
     if refits_needed(s):
         chosen, sigma_scores = choose_by_refits(alignments, curves, s, fit_dam)
         s.update(chosen)
+    if s["boundary_error"] is None:     # left to choose, but no refits ran: the phones as given
+        s["boundary_error"] = 0.0
     stack = stack_takes(alignments, curves)
     n_labels, K = len(stack.phones), stack.values.shape[1]
     fps = float(curves[0].fps)
@@ -403,4 +406,5 @@ def fit_dam(alignments, curves_list, *, progress: bool = False, **settings):
                     sigma_after=np.exp(log_sigmas[:, n_labels:]).T if s["asymmetric"] else None,
                     magnitude=None if log_alphas is None else np.exp(log_alphas).T,
                     context_cost=cost, closure=closure_keys(stack, fits) if s["closure"] else None,
+                    durations=duration_stats(alignments, stack.phones),
                     counts=stack.counts, fps=fps, settings=s, training=training)

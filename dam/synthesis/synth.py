@@ -17,8 +17,9 @@ from dam.errors import DamError
 from dam.model import dominance as dm
 from dam.model.closure import close_lips
 from dam.phones.alignment import without_short_pauses
+from dam.phones.boundaries import reestimate
 from dam.phones.arpabet import SIL, VISEME_CLASS
-from dam.synthesis.request import request
+from dam.synthesis.request import phone_indices, request
 from dam.synthesis.search import node_costs, select_modes
 
 __all__ = ["mode_costs", "choose_modes", "blend", "synthesize"]
@@ -116,6 +117,10 @@ def synthesize(model, alignment, fps: float | None = None, *, rig=None, ranges=N
     crossmap.Curves with the model's controls
     """
     alignment = without_short_pauses(as_alignment(alignment), model.settings.get("short_pause", 0.0))
+    sigma_b = model.settings.get("boundary_error", 0.0)
+    if sigma_b and model.durations is not None:      # an aligner's phones: their boundaries re-estimated
+        at, _ = phone_indices(model.phones, model.counts, alignment.labels)
+        alignment = reestimate(alignment, *(a[at] for a in model.durations), sigma_b)
     req = request(alignment, fps, trained_fps=model.fps, controls=model.controls, phones=model.phones,
                   counts=model.counts, rig=rig, ranges=ranges, trained_range=trained_range)
     idx, labels = req.phones, req.alignment.labels

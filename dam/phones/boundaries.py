@@ -1,0 +1,99 @@
+"""Phone boundaries from a forced aligner, re-estimated under a prior on each phone's duration.
+
+An aligner places each boundary with an error of some tens of milliseconds (``dam corpus
+--channel`` models 25 ms mean absolute, :mod:`dam.actor.channel`); a phone's duration then errs by
+the difference of two such errors, and a short phone by a large fraction of itself. The durations
+of the phones in the training takes say what each phone's duration usually is, so the boundaries
+are re-estimated as the maximum a posteriori of
+
+    Σ_i (b_i − b̂_i)² / σ_b²  +  Σ_j (b_{j+1} − b_j − μ_{p_j})² / s_{p_j}²
+
+over the inner boundaries ``b`` (the sequence's ends are kept): ``b̂`` the aligner's boundaries,
+``σ_b`` its error, ``μ_p, s_p`` phone ``p``'s duration mean and spread in training
+(:func:`duration_stats`); pauses carry no prior (their lengths are the speaker's). The normal
+equations are tridiagonal (:func:`reestimate`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from dam.errors import DamError
+from dam.phones.alignment import Alignment
+from dam.phones.arpabet import SIL
+
+__all__ = ["DURATION_KAPPA", "MIN_DURATION", "duration_stats", "reestimate"]
+
+#: Occurrences of weight pulling a rare phone's duration mean and spread toward every speech phone's.
+DURATION_KAPPA = 10.0
+#: Seconds: no re-estimated phone is shorter (an aligner's frames are 10 ms).
+MIN_DURATION = 0.01
+
+
+def duration_stats(alignments, phones) -> tuple[np.ndarray, np.ndarray]:
+    """Each phone's duration mean and spread (s) in ``alignments``, shrunk toward all speech phones'
+    by :data:`DURATION_KAPPA` occurrences; NaN for silence and phones never seen.
+
+    Returns
+    -------
+    mean, spread : (len(phones),) float64
+    """
+    durations = {}
+    for a in alignments:
+        for p in a.phones:
+            if p.label != SIL:
+                durations.setdefault(p.label, []).append(p.end - p.start)
+    mean, spread = np.full(len(phones), np.nan), np.full(len(phones), np.nan)
+    if not durations:
+        return mean, spread
+    every = np.concatenate([np.asarray(v) for v in durations.values()])
+    m0, v0 = every.mean(), every.var()
+    for i, label in enumerate(phones):
+        d = np.asarray(durations.get(label, []))
+        if label == SIL or not len(d):
+            continue
+        mean[i] = (d.sum() + DURATION_KAPPA * m0) / (len(d) + DURATION_KAPPA)
+        spread[i] = np.sqrt((((d - mean[i]) ** 2).sum() + DURATION_KAPPA * v0) / (len(d) + DURATION_KAPPA))
+    return mean, spread
+
+
+def reestimate(alignment: Alignment, mean, spread, sigma_b: float) -> Alignment:
+    """``alignment`` with its inner boundaries re-estimated (the module docstring's MAP).
+
+    Parameters
+    ----------
+    alignment : Alignment
+    mean, spread : (n_phones,) each phone's duration prior (s), NaN for none (pauses, unseen phones)
+    sigma_b : float
+        The aligner's boundary error (s); 0 returns ``alignment`` itself.
+    """
+    n = len(alignment)
+    mean, spread = np.asarray(mean, dtype=np.float64), np.asarray(spread, dtype=np.float64)
+    if mean.shape != (n,) or spread.shape != (n,):
+        raise DamError(f"mean and spread must give each of the {n} phones one duration prior, got shapes "
+                       f"{mean.shape} and {spread.shape}")
+    if not (np.isfinite(sigma_b) and sigma_b >= 0):
+        raise DamError(f"sigma_b must be a boundary error in seconds >= 0, got {sigma_b!r}")
+    if sigma_b == 0 or n < 2:
+        return alignment
+    from scipy.linalg import solveh_banded
+
+    b = np.r_[alignment.starts, alignment.end]                  # (n + 1,) boundaries, the ends kept
+    w = np.where(np.isfinite(mean) & (spread > 0), 1.0 / np.where(spread > 0, spread, 1.0) ** 2, 0.0)
+    mu = np.nan_to_num(mean)
+    wb = 1.0 / sigma_b ** 2
+    # normal equations over the inner boundaries b_1 .. b_{n-1}: phone j joins b_j and b_{j+1}
+    diag = wb + w[:-1] + w[1:]
+    rhs = wb * b[1:-1] + w[:-1] * mu[:-1] - w[1:] * mu[1:]
+    rhs[0] += w[0] * b[0]
+    rhs[-1] += w[-1] * b[-1]
+    banded = np.zeros((2, n - 1))
+    banded[0, 1:] = -w[1:-1]
+    banded[1] = diag
+    inner = solveh_banded(banded, rhs)
+    # the phones keep MIN_DURATION, the span its ends
+    d = np.maximum(np.diff(np.r_[b[0], inner, b[-1]]), MIN_DURATION)
+    edges = b[0] + np.r_[0.0, np.cumsum(d)] * (b[-1] - b[0]) / d.sum()
+    edges[-1] = b[-1]
+    return Alignment(list(zip(edges[:-1], edges[1:], alignment.labels)),
+                     [(w_.start, w_.end, w_.label) for w_ in alignment.words])

@@ -1,0 +1,87 @@
+"""dam.phones.boundaries: an aligner's boundaries re-estimated under each phone's duration prior."""
+
+import numpy as np
+import pytest
+
+from dam.errors import DamError
+from dam.phones.alignment import Alignment
+from dam.phones.boundaries import DURATION_KAPPA, MIN_DURATION, duration_stats, reestimate
+
+LABELS = ["SIL", "AA", "B", "IY", "SIL", "T", "AA", "SIL"]
+
+
+def _alignment(rng, labels=LABELS):
+    edges = np.r_[0.0, np.cumsum(rng.uniform(0.05, 0.2, len(labels)))]
+    return Alignment(list(zip(edges[:-1], edges[1:], labels)), [(edges[1], edges[4], "abby")])
+
+
+def _prior(labels):
+    table = {"AA": (0.12, 0.03), "B": (0.07, 0.02), "IY": (0.10, 0.03), "T": (0.06, 0.02)}
+    return (np.array([table.get(p, (np.nan, np.nan))[0] for p in labels]),
+            np.array([table.get(p, (np.nan, np.nan))[1] for p in labels]))
+
+
+def test_bad_priors_and_errors_are_refused():
+    a = _alignment(np.random.default_rng(0))
+    mean, spread = _prior(LABELS)
+    with pytest.raises(DamError, match="each of the 8 phones one duration prior, got shapes \\(7,\\)"):
+        reestimate(a, mean[:-1], spread, 0.02)
+    for bad in (-0.01, np.nan):
+        with pytest.raises(DamError, match="sigma_b must be a boundary error in seconds >= 0"):
+            reestimate(a, mean, spread, bad)
+
+
+def test_the_boundaries_are_the_least_squares_of_the_aligner_and_the_durations():
+    """Against the dense least-squares problem the module docstring states (the ends kept, pauses free)."""
+    a = _alignment(np.random.default_rng(1))
+    mean, spread = _prior(LABELS)
+    sigma_b = 0.02
+    out = reestimate(a, mean, spread, sigma_b)
+    b = np.r_[a.starts, a.end]
+    n = len(LABELS)
+    rows, rhs = [], []
+    for i in range(1, n):                                  # the aligner's inner boundaries
+        r = np.zeros(n - 1)
+        r[i - 1] = 1 / sigma_b
+        rows.append(r)
+        rhs.append(b[i] / sigma_b)
+    for j in np.flatnonzero(np.isfinite(mean)):            # each phone's duration, the ends known
+        r, c = np.zeros(n - 1), mean[j]
+        if j + 1 < n:
+            r[j] += 1
+        else:
+            c -= b[-1]
+        if j > 0:
+            r[j - 1] -= 1
+        else:
+            c += b[0]
+        rows.append(r / spread[j])
+        rhs.append(c / spread[j])
+    expect = np.linalg.lstsq(np.array(rows), np.array(rhs), rcond=None)[0]
+    np.testing.assert_allclose(out.starts[1:], expect, atol=1e-12)
+    assert out.starts[0] == a.starts[0] and out.end == a.end and out.labels == a.labels
+    assert [(w.start, w.end, w.label) for w in out.words] == [(w.start, w.end, w.label) for w in a.words]
+    assert reestimate(a, mean, spread, 0.0) is a
+    # a precise aligner keeps its boundaries; a vague one gives the prior's durations
+    np.testing.assert_allclose(reestimate(a, mean, spread, 1e-6).starts, a.starts, atol=1e-8)
+    vague = reestimate(a, mean, spread, 10.0)
+    speech = np.isfinite(mean)
+    np.testing.assert_allclose(vague.durations[speech], mean[speech], atol=1e-3)
+
+
+def test_no_phone_is_made_shorter_than_the_aligner_frame():
+    a = Alignment([(0.0, 0.30, "AA"), (0.30, 0.32, "B"), (0.32, 0.34, "IY")])
+    out = reestimate(a, np.array([0.05, 0.2, 0.05]), np.array([0.001, 0.001, 0.001]), 1.0)
+    assert out.durations.min() >= MIN_DURATION - 1e-12 and out.end == a.end
+
+
+def test_duration_stats_shrink_rare_phones_toward_every_speech_phone():
+    a = Alignment([(0.0, 0.2, "SIL"), (0.2, 0.3, "AA"), (0.3, 0.36, "B"), (0.36, 0.5, "AA"), (0.5, 0.9, "SIL")])
+    mean, spread = duration_stats([a], ["SIL", "AA", "B", "IY"])
+    every = np.array([0.1, 0.06, 0.14])
+    aa = np.array([0.1, 0.14])
+    m_aa = (aa.sum() + DURATION_KAPPA * every.mean()) / (2 + DURATION_KAPPA)
+    assert mean[1] == pytest.approx(m_aa)
+    assert spread[1] == pytest.approx(np.sqrt((((aa - m_aa) ** 2).sum() + DURATION_KAPPA * every.var())
+                                             / (2 + DURATION_KAPPA)))
+    assert np.isnan(mean[[0, 3]]).all() and np.isnan(spread[[0, 3]]).all()     # silence, and unseen IY
