@@ -85,3 +85,37 @@ def test_duration_stats_shrink_rare_phones_toward_every_speech_phone():
     assert spread[1] == pytest.approx(np.sqrt((((aa - m_aa) ** 2).sum() + DURATION_KAPPA * every.var())
                                              / (2 + DURATION_KAPPA)))
     assert np.isnan(mean[[0, 3]]).all() and np.isnan(spread[[0, 3]]).all()     # silence, and unseen IY
+
+
+def test_two_phones_speech_at_the_ends_and_no_priors():
+    """One inner boundary has a closed form; speech phones at the sequence's ends pull on the kept
+    ends (the end terms); with no prior at all the phones come back as they were."""
+    a = Alignment([(0.0, 0.2, "AA"), (0.2, 0.3, "B")])
+    w = 1 / np.array([0.03, 0.02]) ** 2
+    wb = 1 / 0.02 ** 2
+    expect = (wb * 0.2 + w[0] * (0.0 + 0.12) + w[1] * (0.3 - 0.07)) / (wb + w.sum())
+    out = reestimate(a, np.array([0.12, 0.07]), np.array([0.03, 0.02]), 0.02)
+    assert out.starts[1] == pytest.approx(expect) and out.end == 0.3
+    speech = Alignment([(0.0, 0.1, "AA"), (0.1, 0.15, "B"), (0.15, 0.4, "IY")])
+    mean, spread = np.array([0.12, 0.07, 0.10]), np.array([0.03, 0.02, 0.03])
+    got = reestimate(speech, mean, spread, 0.02)
+    b = np.array([0.0, 0.1, 0.15, 0.4])
+    wd, wb = 1 / spread ** 2, 1 / 0.02 ** 2
+    G = np.array([[wb + wd[0] + wd[1], -wd[1]], [-wd[1], wb + wd[1] + wd[2]]])
+    r = np.array([wb * b[1] + wd[0] * (b[0] + mean[0]) - wd[1] * mean[1],
+                  wb * b[2] + wd[1] * mean[1] + wd[2] * (b[3] - mean[2])])
+    np.testing.assert_allclose(got.starts[1:], np.linalg.solve(G, r), atol=1e-12)
+    pauses = Alignment([(0.0, 0.003, "SIL"), (0.003, 0.5, "SIL")])
+    assert reestimate(pauses, np.full(2, np.nan), np.full(2, np.nan), 0.02) is pauses
+
+
+def test_phones_the_solve_makes_too_short_take_their_minimum_from_the_others():
+    a = Alignment([(0.0, 0.45, "AA"), (0.45, 0.46, "B"), (0.46, 0.9, "IY")])
+    out = reestimate(a, np.array([0.45, 0.0, 0.45]), np.array([0.001, 1.0, 0.001]), 0.02)
+    assert out.durations.min() >= MIN_DURATION - 1e-12 and out.end == 0.9 and out.starts[0] == 0.0
+    tight = reestimate(Alignment([(0.0, 0.01, "AA"), (0.01, 0.02, "B")]), np.array([0.0, 0.02]),
+                       np.array([0.001, 0.001]), 1.0)
+    np.testing.assert_allclose(tight.durations, [MIN_DURATION, MIN_DURATION])
+    # three phones in 25 ms cannot all keep it: the aligner's phones as they were
+    squeezed = Alignment([(0.0, 0.005, "AA"), (0.005, 0.01, "B"), (0.01, 0.025, "IY")])
+    assert reestimate(squeezed, np.array([0.02, 0.0, 0.0]), np.full(3, 0.001), 1.0) is squeezed

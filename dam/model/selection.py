@@ -166,9 +166,9 @@ def choose_by_refits(alignments, curves, s: dict, fit):
     ``magnitude`` and ``magnitude_prior`` is None; given the σ prior and the timebase, themselves
     chosen with the magnitudes' at :data:`MAGNITUDE_START`) and the boundary error of the phones
     synthesized from (among :data:`BOUNDARY_ERRORS`, when ``boundary_error`` is None: the chosen
-    candidate's folds synthesized with each, the phones re-estimated by
-    :func:`dam.phones.boundaries.reestimate`; the candidates are compared without it; not a reason
-    to refit on its own, :func:`refits_needed`): grouped cross-validation over takes,
+    candidate's held-out error with each, every refit's folds synthesized from their phones as given
+    and re-estimated by :func:`dam.phones.boundaries.reestimate`; the candidates are compared as
+    given; not a reason to refit on its own, :func:`refits_needed`): grouped cross-validation over takes,
     each fold's model refitted (σ, α and the modes are what small corpora overfit, so they cannot be
     held fixed here as the shrinkage's cross-validation does). Short EM runs; the held-out error is
     summed over frames and controls, each control scaled by its variance, relative to the
@@ -229,9 +229,9 @@ def choose_by_refits(alignments, curves, s: dict, fit):
                       {**change, "magnitude_prior": a} for a in MAGNITUDE_PRIORS}
         errors = score(candidates)
         out["magnitude_prior"] = MAGNITUDE_PRIORS[int(np.argmin(errors))]
-        key = list(candidates)[int(np.argmin(errors))]
+        key, change = list(candidates.items())[int(np.argmin(errors))]
     if len(errors_b) > 1:
-        score({key: change})         # refitted only when nothing else was to be chosen
+        score({key: change})         # refitted only if not scored (fit_dam asks when other choices are left)
         out["boundary_error"] = errors_b[int(np.argmin(by_error[key]))]
         scores.update({f"{key}, boundary_error {b:g}": e for b, e in zip(errors_b[1:], by_error[key][1:])})
     return out, scores
@@ -239,7 +239,7 @@ def choose_by_refits(alignments, curves, s: dict, fit):
 
 def refit_errors(alignments, curves, folds, candidates: dict, fit, n_jobs=None, boundary_errors=(0.0,)) -> dict:
     """``{key: held-out errors}`` of ``fit`` with each candidate's settings over the folds (see
-    :func:`choose_by_refits`), one per boundary error synthesized from: every (candidate, fold) refit
+    :func:`choose_by_refits`), a tuple of one per boundary error synthesized from: every (candidate, fold) refit
     is one task, run by ``n_jobs`` processes (None or 1: in this one), summed in fold order, so the
     result does not depend on them."""
     from joblib import Parallel, delayed
@@ -258,8 +258,8 @@ def refit_errors(alignments, curves, folds, candidates: dict, fit, n_jobs=None, 
 
 @one_blas_thread
 def fold_error(alignments, curves, folds, f: int, settings: dict, fit, weights, boundary_errors=(0.0,)) -> np.ndarray:
-    """Weighted squared errors on fold ``f``'s takes of ``fit`` trained with ``settings`` on the others,
-    synthesized from their phones re-estimated with each of ``boundary_errors`` (with one BLAS thread,
+    """``(len(boundary_errors),)`` weighted squared errors on fold ``f``'s takes of ``fit`` trained with
+    ``settings`` on the others, synthesized from their phones re-estimated with each of ``boundary_errors`` (with one BLAS thread,
     also in a worker process, which does not inherit the training's limit)."""
     import copy
     import warnings

@@ -34,6 +34,11 @@ def duration_stats(alignments, phones) -> tuple[np.ndarray, np.ndarray]:
     """Each phone's duration mean and spread (s) in ``alignments``, shrunk toward all speech phones'
     by :data:`DURATION_KAPPA` occurrences; NaN for silence and phones never seen.
 
+    Parameters
+    ----------
+    alignments : sequence of Alignment, the training takes' phones
+    phones : sequence of str, the labels to give priors for (a model's phones)
+
     Returns
     -------
     mean, spread : (len(phones),) float64
@@ -66,6 +71,11 @@ def reestimate(alignment: Alignment, mean, spread, sigma_b: float) -> Alignment:
     mean, spread : (n_phones,) each phone's duration prior (s), NaN for none (pauses, unseen phones)
     sigma_b : float
         The aligner's boundary error (s); 0 returns ``alignment`` itself.
+
+    Returns
+    -------
+    Alignment with the same phones and words, its ends kept; ``alignment`` itself where no phone has
+    a prior, or where its phones cannot all keep :data:`MIN_DURATION`.
     """
     n = len(alignment)
     mean, spread = np.asarray(mean, dtype=np.float64), np.asarray(spread, dtype=np.float64)
@@ -74,12 +84,12 @@ def reestimate(alignment: Alignment, mean, spread, sigma_b: float) -> Alignment:
                        f"{mean.shape} and {spread.shape}")
     if not (np.isfinite(sigma_b) and sigma_b >= 0):
         raise DamError(f"sigma_b must be a boundary error in seconds >= 0, got {sigma_b!r}")
-    if sigma_b == 0 or n < 2:
+    w = np.where(np.isfinite(mean) & (spread > 0), 1.0 / np.where(spread > 0, spread, 1.0) ** 2, 0.0)
+    if sigma_b == 0 or n < 2 or not w.any():
         return alignment
     from scipy.linalg import solveh_banded
 
     b = np.r_[alignment.starts, alignment.end]                  # (n + 1,) boundaries, the ends kept
-    w = np.where(np.isfinite(mean) & (spread > 0), 1.0 / np.where(spread > 0, spread, 1.0) ** 2, 0.0)
     mu = np.nan_to_num(mean)
     wb = 1.0 / sigma_b ** 2
     # normal equations over the inner boundaries b_1 .. b_{n-1}: phone j joins b_j and b_{j+1}
@@ -87,13 +97,22 @@ def reestimate(alignment: Alignment, mean, spread, sigma_b: float) -> Alignment:
     rhs = wb * b[1:-1] + w[:-1] * mu[:-1] - w[1:] * mu[1:]
     rhs[0] += w[0] * b[0]
     rhs[-1] += w[-1] * b[-1]
-    banded = np.zeros((2, n - 1))
-    banded[0, 1:] = -w[1:-1]
-    banded[1] = diag
-    inner = solveh_banded(banded, rhs)
-    # the phones keep MIN_DURATION, the span its ends
-    d = np.maximum(np.diff(np.r_[b[0], inner, b[-1]]), MIN_DURATION)
-    edges = b[0] + np.r_[0.0, np.cumsum(d)] * (b[-1] - b[0]) / d.sum()
+    if n == 2:                                                  # one boundary (scipy wants a band of two)
+        inner = rhs / diag
+    else:
+        banded = np.zeros((2, n - 1))
+        banded[0, 1:] = -w[1:-1]
+        banded[1] = diag
+        inner = solveh_banded(banded, rhs)
+    d = np.diff(np.r_[b[0], inner, b[-1]])                      # sums to the span
+    if (d < MIN_DURATION).any():
+        # the phones below MIN_DURATION take it from the others, in proportion to what they have above it
+        d = np.maximum(d, MIN_DURATION)
+        room, excess = d - MIN_DURATION, d.sum() - (b[-1] - b[0])
+        if not room.sum() > excess:
+            return alignment
+        d -= room * (excess / room.sum())
+    edges = b[0] + np.r_[0.0, np.cumsum(d)]
     edges[-1] = b[-1]
     return Alignment(list(zip(edges[:-1], edges[1:], alignment.labels)),
-                     [(w_.start, w_.end, w_.label) for w_ in alignment.words])
+                     [(word.start, word.end, word.label) for word in alignment.words])

@@ -259,12 +259,12 @@ def plot_dominance(model_or_estimator, alignment, path: str | os.PathLike, *, co
 
     from dam.model.animeme import animeme
     from dam.checks import as_alignment, frame_times
-    from dam.synthesis.synth import choose_modes, synthesize
+    from dam.synthesis.synth import choose_modes, synthesis_phones, synthesize
     from dam.synthesis.request import phone_indices
 
     model = _dam_model(model_or_estimator)
     k = _control_index(model, control)
-    alignment = as_alignment(alignment)
+    alignment = synthesis_phones(model, alignment)      # the phones the blend drawn is made of
     if not (np.isfinite(fps) and fps > 0):
         raise DamError(f"fps must be positive, got {fps!r}")
     times = frame_times(alignment, fps)

@@ -17,12 +17,12 @@ from dam.errors import DamError
 from dam.model import dominance as dm
 from dam.model.closure import close_lips
 from dam.phones.alignment import without_short_pauses
-from dam.phones.boundaries import reestimate
 from dam.phones.arpabet import SIL, VISEME_CLASS
+from dam.phones.boundaries import reestimate
 from dam.synthesis.request import phone_indices, request
 from dam.synthesis.search import node_costs, select_modes
 
-__all__ = ["mode_costs", "choose_modes", "blend", "synthesize"]
+__all__ = ["mode_costs", "choose_modes", "blend", "synthesis_phones", "synthesize"]
 
 
 def mode_costs(model, idx, labels, durations):
@@ -93,9 +93,23 @@ def blend(model, times, starts, durations, idx, modes, decisions=None) -> np.nda
     return values
 
 
+def synthesis_phones(model, alignment):
+    """The phones synthesis animates (an Alignment): the short pauses given to their neighbours
+    (:func:`dam.phones.alignment.without_short_pauses`) and, where the model's ``boundary_error``
+    is above 0, the boundaries re-estimated under its phones' duration priors
+    (:func:`dam.phones.boundaries.reestimate`)."""
+    alignment = without_short_pauses(as_alignment(alignment), model.settings.get("short_pause", 0.0))
+    sigma_b = model.settings.get("boundary_error", 0.0)
+    if sigma_b and model.durations is not None:      # an aligner's phones
+        at, _ = phone_indices(model.phones, model.counts, alignment.labels)
+        alignment = reestimate(alignment, *(a[at] for a in model.durations), sigma_b)
+    return alignment
+
+
 def synthesize(model, alignment, fps: float | None = None, *, rig=None, ranges=None, modes=None,
                trained_range=None) -> Curves:
-    """Control curves for an aligned phone sequence.
+    """Control curves for an aligned phone sequence (as :func:`synthesis_phones` gives it: short
+    pauses given away, an aligner's boundaries re-estimated where the model chose so).
 
     Parameters
     ----------
@@ -108,7 +122,7 @@ def synthesize(model, alignment, fps: float | None = None, *, rig=None, ranges=N
         Clip to these ranges instead.
     modes : (n_phones,) int, optional
         Use these modes instead of searching (e.g. a training take's own assignment), one per phone
-        once the short pauses are given away (:func:`dam.phones.alignment.without_short_pauses`).
+        of :func:`synthesis_phones`.
     trained_range : (n_controls, 2) float, optional
         Each control's training range: the output stays inside it (and inside ``rig``'s or ``ranges``).
 
@@ -116,11 +130,7 @@ def synthesize(model, alignment, fps: float | None = None, *, rig=None, ranges=N
     -------
     crossmap.Curves with the model's controls
     """
-    alignment = without_short_pauses(as_alignment(alignment), model.settings.get("short_pause", 0.0))
-    sigma_b = model.settings.get("boundary_error", 0.0)
-    if sigma_b and model.durations is not None:      # an aligner's phones: their boundaries re-estimated
-        at, _ = phone_indices(model.phones, model.counts, alignment.labels)
-        alignment = reestimate(alignment, *(a[at] for a in model.durations), sigma_b)
+    alignment = synthesis_phones(model, alignment)
     req = request(alignment, fps, trained_fps=model.fps, controls=model.controls, phones=model.phones,
                   counts=model.counts, rig=rig, ranges=ranges, trained_range=trained_range)
     idx, labels = req.phones, req.alignment.labels
