@@ -15,8 +15,8 @@ curves and its entry per take in ``"takes"`` may list the frames, ``"lost_frames
 ...]`` (``dam corpus --channel`` writes both), and :meth:`Corpus.pairs` can give them as NaN gaps,
 which the estimators leave out of training. So can it the values a curves CSV leaves empty (or
 writes ``nan``), where a user's tracker export lost the face: gaps in just those cells (read for
-anything else, such curves are refused: a reference to score against must be whole). Files are read when asked for, so opening
-a large corpus is cheap; every error names the file at fault.
+anything else, such curves are refused: a reference to score against must be whole). Files are
+read when asked for, so opening a large corpus is cheap; every error names the file at fault.
 """
 
 from __future__ import annotations

@@ -79,7 +79,8 @@ def test_nan_gaps_do_not_count_and_a_hidden_phone_takes_its_class_mean():
             if lab == "B":
                 c.values[f, 1] = np.nan
     for weighting in ("frame", "occurrence"):
-        est, whole = PhoneMean(weighting=weighting).fit(aligns, gapped), PhoneMean(weighting=weighting).fit(aligns, curves)
+        est = PhoneMean(weighting=weighting).fit(aligns, gapped)
+        whole = PhoneMean(weighting=weighting).fit(aligns, curves)
         assert np.isfinite(est.mean_).all()
         aa, b, m = (est.phones_.index(p) for p in ("AA", "B", "M"))
         np.testing.assert_allclose(est.mean_[aa], whole.mean_[aa], atol=0.01)

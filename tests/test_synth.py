@@ -140,7 +140,8 @@ def test_a_boundary_error_re_estimates_the_phones_synthesized_from(tmp_path):
     from dam.model.dam import DAM
     from dam.model.file import load_model, save_model
     from dam.phones.alignment import without_short_pauses
-    from dam.phones.boundaries import reestimate
+    from dam.phones.boundaries import reestimated_times
+    from dam.synthesis.synth import synthesis_phones
 
     from fixtures import known_dam
 
@@ -153,7 +154,14 @@ def test_a_boundary_error_re_estimates_the_phones_synthesized_from(tmp_path):
     m = moved.model_
     a = without_short_pauses(aligns[0], m.settings["short_pause"])
     at, _ = phone_indices(m.phones, m.counts, a.labels)
-    expect = synthesize(given.model_, reestimate(a, *(d[at] for d in m.durations), 0.03)).values
+    starts, durations = reestimated_times(a.starts, a.durations, *(d[at] for d in m.durations), 0.03)
+    moved_phones = Alignment(list(zip(starts, starts + durations, a.labels)))
+    expect = synthesize(given.model_, moved_phones).values
+    # what the pictures draw: the same phones, the words kept
+    drawn = synthesis_phones(m, aligns[0])
+    np.testing.assert_allclose(drawn.starts, starts)
+    np.testing.assert_allclose(drawn.durations, durations)
+    assert drawn.words == a.words
     np.testing.assert_array_equal(synthesize(m, aligns[0]).values, expect)
     assert not np.allclose(expect, synthesize(given.model_, aligns[0]).values)
     save_model(moved, tmp_path / "m.npz")

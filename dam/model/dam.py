@@ -115,7 +115,7 @@ class DAM(BaseEstimator):
         (:mod:`dam.model.closure`), for the bilabials the trained model does not close by itself
         (least squares on an aligner's phones blurs the closures away); False: the paper's DAM.
         Scored against tracked features rather than looked at, the hold costs: on short clips of
-        video-tracked lip opening and mouth width 3.7-5.2% higher z-RMSE, as an aligner's late
+        video-tracked lip opening and mouth width 3.5-4.9% higher z-RMSE, as an aligner's late
         phone holds the key on frames already opening (``benchmarks/dam_video_clips.py``).
     boundary_error : float >= 0 or None
         Seconds: the error of the phone boundaries synthesized from. Above 0 they are re-estimated
@@ -172,7 +172,8 @@ class DAM(BaseEstimator):
                  sigma_min=0.05, sigma_max=3.0, tol=1e-4, max_iter=30, max_rounds=8, round_iter=3,
                  reassign_tol=0.025, smoothing=1.0, backoff=2.0, n_samples=5, random_state=0, shrink_level=None,
                  shrink_shape=None, kappa=2.0, sigma_prior=None, silence_weight=1.0, short_pause=0.1, cv_folds=5,
-                 magnitude=True, magnitude_prior=1.0, timebase=None, asymmetric=False, closure=True, boundary_error=None, n_jobs=None):
+                 magnitude=True, magnitude_prior=1.0, timebase=None, asymmetric=False, closure=True,
+                 boundary_error=None, n_jobs=None):
         self.degree, self.max_modes, self.min_occurrences = degree, max_modes, min_occurrences
         self.eps, self.delta, self.centre, self.exponent = eps, delta, centre, exponent
         self.clamp, self.cutoff, self.w_c, self.w_s, self.rho = clamp, cutoff, w_c, w_s, rho

@@ -167,7 +167,7 @@ def choose_by_refits(alignments, curves, s: dict, fit):
     chosen with the magnitudes' at :data:`MAGNITUDE_START`) and the boundary error of the phones
     synthesized from (among :data:`BOUNDARY_ERRORS`, when ``boundary_error`` is None: the chosen
     candidate's held-out error with each, every refit's folds synthesized from their phones as given
-    and re-estimated by :func:`dam.phones.boundaries.reestimate`; the candidates are compared as
+    and re-estimated by :func:`dam.phones.boundaries.reestimated_times`; the candidates are compared as
     given; not a reason to refit on its own, :func:`refits_needed`): grouped cross-validation over takes,
     each fold's model refitted (σ, α and the modes are what small corpora overfit, so they cannot be
     held fixed here as the shrinkage's cross-validation does). Short EM runs; the held-out error is
@@ -258,9 +258,10 @@ def refit_errors(alignments, curves, folds, candidates: dict, fit, n_jobs=None, 
 
 @one_blas_thread
 def fold_error(alignments, curves, folds, f: int, settings: dict, fit, weights, boundary_errors=(0.0,)) -> np.ndarray:
-    """``(len(boundary_errors),)`` weighted squared errors on fold ``f``'s takes of ``fit`` trained with
-    ``settings`` on the others, synthesized from their phones re-estimated with each of ``boundary_errors`` (with one BLAS thread,
-    also in a worker process, which does not inherit the training's limit)."""
+    """``(len(boundary_errors),)`` weighted squared errors on fold ``f``'s takes of ``fit`` trained
+    with ``settings`` on the others, synthesized from their phones re-estimated with each of
+    ``boundary_errors`` (with one BLAS thread, also in a worker process, which does not inherit the
+    training's limit)."""
     import copy
     import warnings
 

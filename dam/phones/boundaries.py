@@ -11,7 +11,7 @@ are re-estimated as the maximum a posteriori of
 over the inner boundaries ``b`` (the sequence's ends are kept): ``b̂`` the aligner's boundaries,
 ``σ_b`` its error, ``μ_p, s_p`` phone ``p``'s duration mean and spread in training
 (:func:`duration_stats`); pauses carry no prior (their lengths are the speaker's). The normal
-equations are tridiagonal (:func:`reestimate`).
+equations are tridiagonal (:func:`reestimated_times`).
 """
 
 from __future__ import annotations
@@ -19,10 +19,9 @@ from __future__ import annotations
 import numpy as np
 
 from dam.errors import DamError
-from dam.phones.alignment import Alignment
 from dam.phones.arpabet import SIL
 
-__all__ = ["DURATION_KAPPA", "MIN_DURATION", "duration_stats", "reestimate"]
+__all__ = ["DURATION_KAPPA", "MIN_DURATION", "duration_stats", "reestimated_times"]
 
 #: Occurrences of weight pulling a rare phone's duration mean and spread toward every speech phone's.
 DURATION_KAPPA = 10.0
@@ -62,22 +61,24 @@ def duration_stats(alignments, phones) -> tuple[np.ndarray, np.ndarray]:
     return mean, spread
 
 
-def reestimate(alignment: Alignment, mean, spread, sigma_b: float) -> Alignment:
-    """``alignment`` with its inner boundaries re-estimated (the module docstring's MAP).
+def reestimated_times(starts, durations, mean, spread, sigma_b: float) -> tuple[np.ndarray, np.ndarray]:
+    """Contiguous phones' starts and durations with the inner boundaries re-estimated (the module
+    docstring's MAP); arrays, so synthesis makes no Alignment for them.
 
     Parameters
     ----------
-    alignment : Alignment
+    starts, durations : (n_phones,) s_j, d_j of contiguous phones
     mean, spread : (n_phones,) each phone's duration prior (s), NaN for none (pauses, unseen phones)
     sigma_b : float
-        The aligner's boundary error (s); 0 returns ``alignment`` itself.
+        The aligner's boundary error (s); 0 returns ``starts`` and ``durations`` themselves.
 
     Returns
     -------
-    Alignment with the same phones and words, its ends kept; ``alignment`` itself where no phone has
-    a prior, or where its phones cannot all keep :data:`MIN_DURATION`.
+    starts, durations : (n_phones,), the first start and the last end kept; ``starts`` and
+    ``durations`` themselves where no phone has a prior, or where the phones cannot all keep
+    :data:`MIN_DURATION`.
     """
-    n = len(alignment)
+    n = len(starts)
     mean, spread = np.asarray(mean, dtype=np.float64), np.asarray(spread, dtype=np.float64)
     if mean.shape != (n,) or spread.shape != (n,):
         raise DamError(f"mean and spread must give each of the {n} phones one duration prior, got shapes "
@@ -86,10 +87,10 @@ def reestimate(alignment: Alignment, mean, spread, sigma_b: float) -> Alignment:
         raise DamError(f"sigma_b must be a boundary error in seconds >= 0, got {sigma_b!r}")
     w = np.where(np.isfinite(mean) & (spread > 0), 1.0 / np.where(spread > 0, spread, 1.0) ** 2, 0.0)
     if sigma_b == 0 or n < 2 or not w.any():
-        return alignment
+        return starts, durations
     from scipy.linalg import solveh_banded
 
-    b = np.r_[alignment.starts, alignment.end]                  # (n + 1,) boundaries, the ends kept
+    b = np.r_[starts, starts[-1] + durations[-1]]               # (n + 1,) boundaries, the ends kept
     mu = np.nan_to_num(mean)
     wb = 1.0 / sigma_b ** 2
     # normal equations over the inner boundaries b_1 .. b_{n-1}: phone j joins b_j and b_{j+1}
@@ -110,9 +111,8 @@ def reestimate(alignment: Alignment, mean, spread, sigma_b: float) -> Alignment:
         d = np.maximum(d, MIN_DURATION)
         room, excess = d - MIN_DURATION, d.sum() - (b[-1] - b[0])
         if not room.sum() > excess:
-            return alignment
+            return starts, durations
         d -= room * (excess / room.sum())
     edges = b[0] + np.r_[0.0, np.cumsum(d)]
     edges[-1] = b[-1]
-    return Alignment(list(zip(edges[:-1], edges[1:], alignment.labels)),
-                     [(word.start, word.end, word.label) for word in alignment.words])
+    return edges[:-1], np.diff(edges)

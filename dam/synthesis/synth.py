@@ -2,7 +2,8 @@
 
 The phones' extents are vectorized numpy; which phones each frame sees, and the sum, are one
 compiled loop over frames (:mod:`dam.model._kernels`); the A* over the mode graph runs only where
-phones have several modes. Neither scipy nor scikit-learn is imported, so a command line that synthesizes
+phones have several modes. Neither scipy nor scikit-learn is imported (scipy only when a model
+re-estimates an aligner's boundaries, :func:`phone_times`), so a command line that synthesizes
 starts fast.
 """
 
@@ -16,13 +17,13 @@ from dam.checks import as_alignment
 from dam.errors import DamError
 from dam.model import dominance as dm
 from dam.model.closure import close_lips
-from dam.phones.alignment import without_short_pauses
+from dam.phones.alignment import Alignment, without_short_pauses
 from dam.phones.arpabet import SIL, VISEME_CLASS
-from dam.phones.boundaries import reestimate
+from dam.phones.boundaries import reestimated_times
 from dam.synthesis.request import phone_indices, request
 from dam.synthesis.search import node_costs, select_modes
 
-__all__ = ["mode_costs", "choose_modes", "blend", "synthesis_phones", "synthesize"]
+__all__ = ["mode_costs", "choose_modes", "blend", "phone_times", "synthesis_phones", "synthesize"]
 
 
 def mode_costs(model, idx, labels, durations):
@@ -93,17 +94,28 @@ def blend(model, times, starts, durations, idx, modes, decisions=None) -> np.nda
     return values
 
 
-def synthesis_phones(model, alignment):
-    """The phones synthesis animates (an Alignment): the short pauses given to their neighbours
-    (:func:`dam.phones.alignment.without_short_pauses`) and, where the model's ``boundary_error``
-    is above 0, the boundaries re-estimated under its phones' duration priors
-    (:func:`dam.phones.boundaries.reestimate`)."""
-    alignment = without_short_pauses(as_alignment(alignment), model.settings.get("short_pause", 0.0))
+def phone_times(model, starts, durations, idx) -> tuple[np.ndarray, np.ndarray]:
+    """The starts and durations synthesis animates, ``(n_phones,)`` each: where the model's
+    ``boundary_error`` is above 0 (an aligner's phones), re-estimated under its phones' duration
+    priors (:func:`dam.phones.boundaries.reestimated_times`; ``idx`` indexes ``model.phones``)."""
     sigma_b = model.settings.get("boundary_error", 0.0)
-    if sigma_b and model.durations is not None:      # an aligner's phones
-        at, _ = phone_indices(model.phones, model.counts, alignment.labels)
-        alignment = reestimate(alignment, *(a[at] for a in model.durations), sigma_b)
-    return alignment
+    if not sigma_b or model.durations is None:
+        return starts, durations
+    return reestimated_times(starts, durations, *(a[idx] for a in model.durations), sigma_b)
+
+
+def synthesis_phones(model, alignment):
+    """The phones synthesis animates, as an Alignment (for pictures of them): the short pauses given
+    to their neighbours (:func:`dam.phones.alignment.without_short_pauses`), the times of
+    :func:`phone_times`."""
+    alignment = without_short_pauses(as_alignment(alignment), model.settings.get("short_pause", 0.0))
+    idx, _ = phone_indices(model.phones, model.counts, alignment.labels)
+    given = alignment.starts
+    starts, durations = phone_times(model, given, alignment.durations, idx)
+    if starts is given:
+        return alignment
+    return Alignment(list(zip(starts, starts + durations, alignment.labels)),
+                     [(w.start, w.end, w.label) for w in alignment.words])
 
 
 def synthesize(model, alignment, fps: float | None = None, *, rig=None, ranges=None, modes=None,
@@ -130,11 +142,11 @@ def synthesize(model, alignment, fps: float | None = None, *, rig=None, ranges=N
     -------
     crossmap.Curves with the model's controls
     """
-    alignment = synthesis_phones(model, alignment)
+    alignment = without_short_pauses(as_alignment(alignment), model.settings.get("short_pause", 0.0))
     req = request(alignment, fps, trained_fps=model.fps, controls=model.controls, phones=model.phones,
                   counts=model.counts, rig=rig, ranges=ranges, trained_range=trained_range)
     idx, labels = req.phones, req.alignment.labels
-    s, d = req.alignment.starts, req.alignment.durations
+    s, d = phone_times(model, req.alignment.starts, req.alignment.durations, idx)
     if modes is None:
         modes = choose_modes(model, idx, labels, d)
     else:
