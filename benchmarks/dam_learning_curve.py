@@ -20,6 +20,11 @@ channel's boundary error and offset drawn anew about them) and scores the render
 the truth: a predictor that knows the actor and the aligner's errors, so its NRMSE bounds from
 above what any model of the aligned phones can reach (the true-timing floor bounds it from below).
 
+How far each DAM lies below the best of the other methods, at each size, comes with the 95%
+interval of a paired bootstrap over the 20 test takes (``--bootstrap`` resamples, every method
+scored on the same ones: :func:`dam.evaluate.metrics.resampled_nrmse`): the sampling error of the
+test set, which says whether two margins differ, not whether another corpus would give the same.
+
 Examples::
 
     python benchmarks/dam_learning_curve.py                                   # everything (long)
@@ -77,6 +82,8 @@ def parse_args(argv=None):
     p.add_argument("--styles", choices=("random", "context"), default="random", help="the actor's styles")
     p.add_argument("--character", default="tilly")
     p.add_argument("--renders", type=int, default=20, help="renders per test take for the floor (0: no floor)")
+    p.add_argument("--bootstrap", type=int, default=2000, metavar="N",
+                   help="resamples of the test takes for each DAM's margin's interval (0: none)")
     p.add_argument("--corpus-dir", type=Path, help="keep the corpora here (reused when present)")
     p.add_argument("--out", type=Path, default=HERE / "dam_learning_curve", help="stem of the .json and .png")
     p.add_argument("--append", action="store_true",
@@ -229,7 +236,7 @@ def run_condition(name: str, folder: Path, args, rig) -> list[dict]:
     from sklearn.base import clone
 
     from dam.corpus import read_corpus
-    from dam.evaluate.metrics import score
+    from dam.evaluate.metrics import bootstrap_weights, resampled_nrmse, score
 
     curves, train_phones, test_phones = CONDITIONS[name]
     corpus = read_corpus(folder, curves=curves, textgrid=train_phones)
@@ -250,6 +257,7 @@ def run_condition(name: str, folder: Path, args, rig) -> list[dict]:
                      **{k: (None if v is None else float(v)) for k, v in s.items()}, "fit_s": 0.0})
     for n in sorted(args.sizes):
         alignments, curves = zip(*train[:n])
+        preds = {}
         for label, est in estimators(args).items():
             est = clone(est)
             if args.fold_pauses:
@@ -266,13 +274,52 @@ def run_condition(name: str, folder: Path, args, rig) -> list[dict]:
                     continue
                 seconds = time.process_time() - t0
                 pred = [est.predict(a, c.fps, rig=rig) for (_, c), (a, _) in zip(truth, test_in)]
+            preds[label] = pred
             s = score([c for _, c in truth], pred, [a for a, _ in truth], rig=rig).mean()
             rows.append({"condition": name, "takes": n, "minutes": minutes_at[n], "method": label,
                          **{k: (None if v is None else float(v)) for k, v in s.items()}, "fit_s": round(seconds, 1)})
             print(f"{name:8s} {n:3d} takes {minutes_at[n]:5.2f} min  {label:30s} NRMSE {s['nrmse']:.3f}  "
                   f"corr {s['correlation']:.3f}  peak {s['peak_error']:.4f}  closure "
                   f"{100 * (s['closure_rate'] or 0):5.1f}%  fit {seconds:6.1f} s", flush=True)
+        others = [m for m in preds if not m.startswith("DAM")]
+        if args.bootstrap and others:
+            W = bootstrap_weights(len(truth), args.bootstrap, seed=args.seed)
+            e = resampled_nrmse([c for _, c in truth], preds, [a for a, _ in truth], W)
+            best = np.min([e[m] for m in others], axis=0)
+            for r in rows:
+                if r["condition"] == name and r["takes"] == n and r["method"].startswith("DAM") and "error" not in r:
+                    margin = 1 - e[r["method"]] / best
+                    r["margin_interval"] = [float(np.percentile(margin, q)) for q in (2.5, 97.5)]
+                    r["margin_resamples"] = args.bootstrap
     return rows
+
+
+def margins(rows, cond: str) -> list[str]:
+    """Markdown: how far each DAM row lies below the best of the other methods at each size, with
+    the 95% interval of the paired bootstrap over the test takes where the run made one."""
+    mine = [r for r in rows if r["condition"] == cond and r["takes"] > 0 and "error" not in r]
+    others = [r for r in mine if not r["method"].startswith("DAM")]
+    sizes = sorted({r["takes"] for r in mine})
+    out = []
+    for method in dict.fromkeys(r["method"] for r in mine if r["method"].startswith("DAM")):
+        cells = []
+        for n in sizes:
+            r = next((r for r in mine if r["method"] == method and r["takes"] == n), None)
+            best = min((o["nrmse"] for o in others if o["takes"] == n), default=None)
+            if r is None or best is None:
+                cells.append("-")
+                continue
+            cell = f"{1 - r['nrmse'] / best:+.1%}"
+            if "margin_interval" in r:
+                lo, hi = r["margin_interval"]
+                cell += f" ({lo:+.1%} .. {hi:+.1%})"
+            cells.append(cell)
+        out.append(f"| {method} | " + " | ".join(cells) + " |")
+    if not out:
+        return []
+    head = " | ".join(f"{n} takes" for n in sizes)
+    return [f"\n{cond}, below the best of the other methods (95% interval, test takes resampled):\n",
+            f"| method | {head} |", "|---|" + "---|" * len(sizes)] + out
 
 
 def table(rows, floors) -> str:
@@ -298,6 +345,7 @@ def table(rows, floors) -> str:
                     cells.append("-" if r is None else "failed" if "error" in r else
                                  "-" if r[key] is None else fmt.format(r[key]))
                 out.append(f"| {method} | " + " | ".join(cells) + " |")
+        out += margins(rows, cond)
     out.append("")
     for r in rows:
         if r["takes"] == 0:

@@ -6,7 +6,7 @@ import pytest
 from crossmap.core.curves import Curves
 from dam.phones.alignment import Alignment
 from dam.errors import DamError
-from dam.evaluate.metrics import closure_hits, score, speech_frames
+from dam.evaluate.metrics import bootstrap_weights, closure_hits, resampled_nrmse, score, speech_frames
 
 from fixtures import grid_rig
 
@@ -32,6 +32,52 @@ def test_bad_input():
     short = Curves(truth.values[:-5], truth.controls, FPS)
     with pytest.raises(DamError, match="take 0: prediction has 295 frames, the truth 300"):
         score([truth], [short], [a])
+
+
+def test_resampled_nrmse_bad_input():
+    truth, a = _take()
+    pred = Curves(truth.values + 0.1, truth.controls, FPS)
+    for w in ([[1]], [1, 1], [[1, -1]], [[0, 0]], [[1, np.nan]]):
+        with pytest.raises(DamError, match=r"weights must be counts >= 0 of shape \(n_resamples, 2\)"):
+            resampled_nrmse([truth, truth], {"m": [pred, pred]}, [a, a], w)
+    with pytest.raises(DamError, match=r"predictions\['m'\]: 1 takes, the truths 2"):
+        resampled_nrmse([truth, truth], {"m": [pred]}, [a, a], [[1, 1]])
+    short = Curves(truth.values[:-5], truth.controls, FPS)
+    with pytest.raises(DamError, match=r"predictions\['m'\], take 1: .* 295 frames, the truth's .* 300"):
+        resampled_nrmse([truth, truth], {"m": [pred, short]}, [a, a], [[1, 1]])
+    with pytest.raises(DamError, match="n_takes >= 1 and n_resamples >= 1"):
+        bootstrap_weights(0, 10)
+
+
+def _three_takes():
+    rng = np.random.default_rng(3)
+    takes = []
+    for i in range(3):
+        truth, a = _take()
+        truth = Curves(truth.values * (1 + i) + 0.2 * i, truth.controls, FPS)
+        pred = Curves(truth.values + rng.normal(0, 0.1 + 0.1 * i, truth.values.shape), truth.controls, FPS)
+        takes.append((truth, pred, a))
+    return takes
+
+
+def test_resampled_nrmse_is_score_on_the_resampled_takes():
+    takes = _three_takes()
+    truths, preds, als = zip(*takes)
+    # the prediction's controls in another order: matched by name, as score does
+    swapped = [Curves(p.values[:, ::-1], p.controls[::-1], FPS) for p in preds]
+    out = resampled_nrmse(truths, {"m": swapped}, als, [[1, 1, 1], [2, 0, 1], [0, 0, 3]])["m"]
+    assert out[0] == pytest.approx(score(truths, preds, als).mean()["nrmse"], rel=1e-12)
+    twice = [takes[0], takes[0], takes[2]]
+    assert out[1] == pytest.approx(score(*(list(x) for x in zip(*twice))).mean()["nrmse"], rel=1e-12)
+    assert out[2] == pytest.approx(score([truths[2]], [preds[2]], [als[2]]).mean()["nrmse"], rel=1e-12)
+
+
+def test_bootstrap_weights_draw_every_resample_of_n_takes_reproducibly():
+    w = bootstrap_weights(7, 500, seed=4)
+    assert w.shape == (500, 7) and (w.sum(axis=1) == 7).all() and (w >= 0).all()
+    assert np.array_equal(w, bootstrap_weights(7, 500, seed=4))
+    assert not np.array_equal(w, bootstrap_weights(7, 500, seed=5))
+    assert abs(w.mean() - 1.0) < 0.05            # each take drawn once per resample on average
 
 
 def test_speech_frames_span_the_non_silent_phones_with_a_margin():

@@ -12,6 +12,11 @@ last), pooled over all takes, per control:
 For recognized phones, :func:`phone_errors`: the edit distance of two phone sequences (the phone
 error rate's numerator).
 
+How sure a comparison on a few takes is, :func:`resampled_nrmse`: the mean NRMSE of several methods
+on the same resamples of the takes (a paired bootstrap over takes, :func:`bootstrap_weights`). The
+take is the unit: its frames are correlated, so resampling frames would claim a certainty the
+takes do not give.
+
 And, given a rig, the **bilabial closure rate**: the fraction of p/b/m intervals inside which the
 lip aperture (``rig.lip_aperture``) of the curves falls below 10 % of its range over the take
 (the range of the reference take's aperture, when one is given, so every method faces the same bar).
@@ -26,7 +31,7 @@ import numpy as np
 from dam.errors import DamError
 from dam.phones.arpabet import BILABIALS, SIL
 
-__all__ = ["Scores", "speech_frames", "closure_hits", "score", "phone_errors"]
+__all__ = ["Scores", "speech_frames", "closure_hits", "score", "phone_errors", "bootstrap_weights", "resampled_nrmse"]
 
 
 @dataclass
@@ -195,3 +200,68 @@ def phone_errors(heard, reference) -> int:
             cur.append(min(prev[j] + 1, cur[j - 1] + 1, prev[j - 1] + (x != y)))
         prev = cur
     return prev[-1]
+
+
+def bootstrap_weights(n_takes: int, n_resamples: int, seed: int = 0) -> np.ndarray:
+    """``(n_resamples, n_takes)`` int64: how often each take is drawn in each resample of ``n_takes``
+    takes with replacement (deterministic for ``seed``)."""
+    if n_takes < 1 or n_resamples < 1:
+        raise DamError(f"bootstrap_weights needs n_takes >= 1 and n_resamples >= 1, got {n_takes} and {n_resamples}")
+    picks = np.random.default_rng(seed).integers(0, n_takes, (n_resamples, n_takes))
+    return np.stack([np.bincount(row, minlength=n_takes) for row in picks])
+
+
+def resampled_nrmse(truths, predictions: dict, alignments, weights, *, margin: float = 0.1) -> dict:
+    """The mean NRMSE over the controls (as ``score(...).mean()["nrmse"]``) of each method on
+    resamples of the takes, every method on the same ones (paired).
+
+    Parameters
+    ----------
+    truths : sequence of crossmap.Curves, one per take
+    predictions : {method: sequence of crossmap.Curves}, each one per take, with the truth's controls
+        (in any order) and frames
+    alignments : sequence of Alignment, one per take
+    weights : (n_resamples, n_takes) array_like of counts >= 0, each row a resample
+        (:func:`bootstrap_weights`); a row of ones is the takes as given
+    margin : float
+        Seconds of context around the speech.
+
+    Returns
+    -------
+    {method: (n_resamples,) float64}
+    """
+    truths, alignments = list(truths), list(alignments)
+    W = np.asarray(weights, dtype=np.float64)
+    if W.ndim != 2 or W.shape[1] != len(truths) or not np.isfinite(W).all() or (W < 0).any() \
+            or not (W.sum(axis=1) > 0).all():
+        raise DamError(f"weights must be counts >= 0 of shape (n_resamples, {len(truths)}), one column per "
+                       f"take and none all zero, got shape {W.shape}")
+    names = truths[0].controls
+    T = []
+    for i, (t, a) in enumerate(zip(truths, alignments)):
+        if set(t.controls) != set(names):
+            raise DamError(f"take {i}: truth controls {list(t.controls)} differ from the first take's {list(names)}")
+        T.append(t.select(names).values[speech_frames(t.times, a, margin)])
+    shift = np.vstack(T).mean(axis=0)           # the sums below without cancellation
+    n = np.array([len(tv) for tv in T], dtype=np.float64)
+    s1 = np.stack([(tv - shift).sum(axis=0) for tv in T])
+    s2 = np.stack([((tv - shift) ** 2).sum(axis=0) for tv in T])
+    N = W @ n
+    with np.errstate(invalid="ignore", divide="ignore"):
+        sd = np.sqrt(np.maximum((W @ s2) / N[:, None] - ((W @ s1) / N[:, None]) ** 2, 0.0))
+    out = {}
+    for method, preds in predictions.items():
+        preds = list(preds)
+        if len(preds) != len(truths):
+            raise DamError(f"predictions[{method!r}]: {len(preds)} takes, the truths {len(truths)}")
+        sse = []
+        for i, (p, t, a) in enumerate(zip(preds, truths, alignments)):
+            if set(p.controls) != set(names) or p.n_frames != t.n_frames:
+                raise DamError(f"predictions[{method!r}], take {i}: controls {list(p.controls)} and {p.n_frames} "
+                               f"frames, the truth's {list(names)} and {t.n_frames}")
+            m = speech_frames(t.times, a, margin)
+            sse.append(((p.select(names).values[m] - t.select(names).values[m]) ** 2).sum(axis=0))
+        with np.errstate(invalid="ignore", divide="ignore"):
+            nrmse = np.where(sd > 1e-12, np.sqrt((W @ np.stack(sse)) / N[:, None]) / sd, np.nan)
+            out[method] = np.array([_nanmean(row) for row in nrmse])
+    return out
