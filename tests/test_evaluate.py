@@ -58,13 +58,22 @@ def test_compare_trains_every_method_on_the_same_takes(corpus, tmp_path):
     assert nrmse["dam"] < 0.1 < min(nrmse["cohen_massaro"], nrmse["mmm"])
     for m, preds in c.predictions.items():
         assert [p.n_frames for p in preds] == [t.n_frames for _, t in test]
-    table = c.table()
-    assert table.splitlines()[0].split() == ["method", "NRMSE", "corr", "peak", "err", "closure", "fit", "s"]
+    table = c.table().splitlines()
+    assert table[0].split() == ["method", "NRMSE", "corr", "peak", "err", "closure", "fit", "s"]
     # no rig, no closure rate: a dash in its column, the seconds still in theirs
-    assert len({len(line) for line in table.splitlines()}) == 1 and "%" not in table
-    assert "DAM" in table and "Cohen-Massaro" in table and "MMM" in table
+    methods = table[:5]
+    assert len({len(line) for line in methods}) == 1 and not any("%" in line for line in methods)
+    assert [line.split()[0] for line in methods[2:]] == ["DAM", "Cohen-Massaro", "MMM"]
+    # then the others against the DAM, paired over the test takes
+    assert table[5] == "NRMSE against DAM's, 95% interval over resamples of the 2 test takes:"
+    against = c.against()
+    assert list(against) == ["cohen_massaro", "mmm"]
+    for m, (change, lo, hi) in against.items():
+        assert change == pytest.approx(nrmse[m] / nrmse["dam"] - 1, rel=1e-12) and lo <= change <= hi
+    assert table[6].split()[:2] == ["Cohen-Massaro", f"{against['cohen_massaro'][0]:+.1%}"]
     d = c.as_dict()
     assert set(d["methods"]) == {"dam", "cohen_massaro", "mmm"} and d["n_test_takes"] == 2
+    assert d["against"]["reference"] == "dam" and d["against"]["methods"]["mmm"]["change"] == against["mmm"][0]
     assert d["methods"]["dam"]["per_control"]["x"]["nrmse"] < 0.1
     out = tmp_path / "fig4.png"
     c.plot(out, take=1, control="x")

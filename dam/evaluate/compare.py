@@ -4,6 +4,10 @@
 training pairs, synthesizes the test alignments, and scores them with :func:`dam.evaluate.metrics.score`.
 :func:`cross_validate` scores one estimator by K-fold cross-validation over takes, for choosing
 hyper-parameters on the training split only.
+
+A few test takes make a noisy verdict, so :meth:`Comparison.against` gives each method's NRMSE
+relative to the DAM's with its 95% interval over resamples of the test takes (every method scored
+on the same ones), and the table says it.
 """
 
 from __future__ import annotations
@@ -23,7 +27,7 @@ from dam.baselines.mmm import MMM
 from dam.baselines.phone_mean import PhoneMean
 from dam.checks import LENGTH_TOLERANCE_FRAMES
 from dam.errors import DamError
-from dam.evaluate.metrics import Scores, score
+from dam.evaluate.metrics import Scores, bootstrap_weights, resampled_nrmse, score
 from dam.model.dam import DAM
 
 __all__ = ["METHODS", "Comparison", "compare", "cross_validate", "format_table", "predict_frames"]
@@ -31,6 +35,8 @@ __all__ = ["METHODS", "Comparison", "compare", "cross_validate", "format_table",
 #: The methods of the comparison, in table order; phone-mean is the floor the others must beat.
 METHODS = {"dam": DAM, "cohen_massaro": CohenMassaro, "mmm": MMM, "phone_mean": PhoneMean}
 _TITLES = {"dam": "DAM", "cohen_massaro": "Cohen-Massaro", "mmm": "MMM", "phone_mean": "phone-mean"}
+#: Resamples of the test takes behind :meth:`Comparison.against`'s intervals.
+RESAMPLES = 2000
 
 
 def predict_frames(est, alignment, reference: Curves, *, rig=None) -> Curves:
@@ -85,13 +91,50 @@ class Comparison:
     truth: Scores
     test: list = field(repr=False)
 
+    def reference(self) -> str:
+        """The method the others are measured against: the DAM, or the first without one."""
+        return "dam" if "dam" in self.scores else next(iter(self.scores))
+
+    def against(self, *, n_resamples: int = RESAMPLES, seed: int = 0) -> dict:
+        """Each other method's mean NRMSE relative to :meth:`reference`'s, minus 1 (above 0: worse),
+        and the 95% interval of that over ``n_resamples`` resamples of the test takes with
+        replacement, every method on the same ones (a paired bootstrap,
+        :func:`dam.evaluate.metrics.resampled_nrmse`).
+
+        Returns
+        -------
+        {method: (change, low, high)}, empty with one method
+        """
+        ref = self.reference()
+        if len(self.scores) < 2:
+            return {}
+        alignments, truths = zip(*self.test)
+        W = np.vstack([np.ones(len(truths)), bootstrap_weights(len(truths), n_resamples, seed)])
+        e = resampled_nrmse(truths, self.predictions, alignments, W)
+        out = {}
+        for m in self.scores:
+            if m != ref:
+                change = e[m] / e[ref] - 1
+                out[m] = (float(change[0]), *(float(np.percentile(change[1:], q)) for q in (2.5, 97.5)))
+        return out
+
     def table(self) -> str:
-        return format_table(self.scores, self.truth, self.fit_seconds)
+        """:func:`format_table`, then each method against the reference with its interval."""
+        lines = [format_table(self.scores, self.truth, self.fit_seconds)]
+        against = self.against()
+        if against:
+            lines.append(f"NRMSE against {_TITLES.get(self.reference(), self.reference())}'s, 95% interval over "
+                         f"resamples of the {len(self.test)} test takes:")
+            lines += [f"  {_TITLES.get(m, m):<15}{c:+8.1%}  ({lo:+.1%} .. {hi:+.1%})"
+                      for m, (c, lo, hi) in against.items()]
+        return "\n".join(lines)
 
     def as_dict(self) -> dict:
+        against = {m: {"change": c, "interval": [lo, hi]} for m, (c, lo, hi) in self.against().items()}
         return {"methods": {m: {**s.as_dict(), "fit_seconds": round(self.fit_seconds[m], 3)}
                             for m, s in self.scores.items()},
-                "truth_closure_rate": self.truth.closure_rate, "n_test_takes": len(self.test)}
+                "truth_closure_rate": self.truth.closure_rate, "n_test_takes": len(self.test),
+                "against": {"reference": self.reference(), "resamples": RESAMPLES, "methods": against}}
 
     def plot(self, path: str | os.PathLike, *, take: int = 0, control: str = "jawOpen", methods=None) -> None:
         """The paper's Figure 4 for test take ``take``: ``control`` of the truth and each method
