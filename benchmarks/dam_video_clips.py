@@ -17,7 +17,10 @@ the result can be reproduced and the same failure looked for:
   (:func:`dam.actor.channel.align`: boundary error, split short pauses, audio-visual offset).
 - **Score**: each method trained on the other clips, z-RMSE on the held-out clip's speech frames
   (:func:`dam.evaluate.metrics.speech_frames`) against its measured (tracked) features, the only
-  reference real data has; averaged over clips, then over sessions (seeds).
+  reference real data has; averaged over clips, then over sessions (seeds). Each method's mean
+  against the default DAM's comes with its 95% interval over resamples of the clips, each session's
+  clips drawn from its own, every method on the same draws (a paired bootstrap): how sure the
+  verdict of 12 clips a session is, not how another speaker would come out.
 
 Two conditions: ``realistic`` (the default jitter, ``dam corpus --channel``'s aligner: 25 ms, 20 ms
 offsets) and ``harsh`` (jitter doubled, 40 ms boundary error, 40 ms offsets). The rows are the
@@ -27,6 +30,7 @@ the real recordings.
 
     .venv/bin/python benchmarks/dam_video_clips.py                       # 3 sessions x 2 conditions, 2 processes
     .venv/bin/python benchmarks/dam_video_clips.py --seeds 7 --conditions realistic --methods dam phone-mean
+    .venv/bin/python benchmarks/dam_video_clips.py --report benchmarks/dam_video_clips.json   # its tables again
 """
 
 from __future__ import annotations
@@ -75,6 +79,7 @@ def parse_args(argv=None):
                    help="a further DAM configuration (a row of its own); repeatable")
     p.add_argument("--jobs", type=int, default=2, help="processes, one session and condition each")
     p.add_argument("--out", type=Path, default=HERE / "dam_video_clips.json")
+    p.add_argument("--report", type=Path, metavar="JSON", help="print the tables of a run's JSON, run nothing")
     return p.parse_args(argv)
 
 
@@ -186,11 +191,47 @@ def table(results, conditions_) -> str:
     for r in results:
         per_session.append(f"| {r['condition']} | {r['seed']} | " + " | ".join(
             f"{np.mean(r['rows'][label]['z_rmse']):.3f}" for label in labels) + " |")
-    return "\n".join(lines + per_session)
+    against = []
+    if "dam" in labels and len(labels) > 1:
+        against = ["", "Against the default DAM's mean z-RMSE (95% interval, the clips resampled within each session):",
+                   "", "| condition | " + " | ".join(m for m in labels if m != "dam") + " |",
+                   "|---|" + "---|" * (len(labels) - 1)]
+        for cond in conditions_:
+            change = against_dam([r for r in results if r["condition"] == cond])
+            against.append(f"| {cond} | " + " | ".join(f"{c:+.1%} ({lo:+.1%} .. {hi:+.1%})"
+                                                        for c, lo, hi in change.values()) + " |")
+    return "\n".join(lines + per_session + against)
+
+
+def against_dam(runs, n_resamples: int = 2000, seed: int = 0) -> dict:
+    """{method: (change, low, high)}: each other method's mean z-RMSE over ``runs``' clips relative
+    to the default DAM's, minus 1, and its 95% interval over resamples of each session's clips
+    (every method on the same draws)."""
+    rng = np.random.default_rng(seed)
+    # per session, each clip's z-RMSE averaged over the features
+    per = {m: [np.mean(r["rows"][m]["z_rmse"], axis=1) for r in runs] for m in runs[0]["rows"]}
+    draws = [rng.integers(0, len(x), (n_resamples, len(x))) for x in per["dam"]]
+
+    def means(m):
+        """(1 + n_resamples,): the mean over sessions of their clips' mean, as run, then per resample."""
+        return np.r_[np.mean([x.mean() for x in per[m]]),
+                     np.mean([x[d].mean(axis=1) for x, d in zip(per[m], draws)], axis=0)]
+
+    ref = means("dam")
+    out = {}
+    for m in per:
+        if m != "dam":
+            c = means(m) / ref - 1
+            out[m] = (float(c[0]), *(float(np.percentile(c[1:], q)) for q in (2.5, 97.5)))
+    return out
 
 
 def main(argv=None) -> None:
     args = parse_args(argv)
+    if args.report is not None:
+        saved = json.loads(args.report.read_text())
+        print(table(saved["results"], saved["args"]["conditions"]))
+        return
     jobs = [(seed, cond, args) for cond in args.conditions for seed in args.seeds]
     t0 = time.time()
     with ProcessPoolExecutor(max_workers=max(1, args.jobs)) as pool:
