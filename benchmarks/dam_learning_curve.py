@@ -290,7 +290,7 @@ def run_condition(name: str, folder: Path, args, rig) -> list[dict]:
                 if r["condition"] == name and r["takes"] == n and r["method"].startswith("DAM") and "error" not in r:
                     margin = 1 - e[r["method"]] / best
                     r["margin_interval"] = [float(np.percentile(margin, q)) for q in (2.5, 97.5)]
-                    r["margin_resamples"] = args.bootstrap
+                    r["margin_resamples"], r["margin_against"] = args.bootstrap, sorted(others)
     return rows
 
 
@@ -310,7 +310,7 @@ def margins(rows, cond: str) -> list[str]:
                 cells.append("-")
                 continue
             cell = f"{1 - r['nrmse'] / best:+.1%}"
-            if "margin_interval" in r:
+            if r.get("margin_against") == sorted(o["method"] for o in others if o["takes"] == n):
                 lo, hi = r["margin_interval"]
                 cell += f" ({lo:+.1%} .. {hi:+.1%})"
             cells.append(cell)
@@ -456,6 +456,12 @@ def main(argv=None) -> int:
         old = json.loads(args.out.with_suffix(".json").read_text())
         mine = {(r["condition"], r["takes"], r["method"]) for r in rows}
         rows = [r for r in old["rows"] if (r["condition"], r["takes"], r["method"]) not in mine] + rows
+        # an older DAM row's interval was drawn against the other methods' rows of its run
+        rerun = {(c, n) for c, n, m in mine if not m.startswith("DAM")}
+        for r in rows:
+            if (r["condition"], r["takes"]) in rerun and (r["condition"], r["takes"], r["method"]) not in mine:
+                r.pop("margin_interval", None)
+                r.pop("margin_against", None)
         floors, runs = floors or old["floor"], old["runs"] + runs
     print(table(rows, floors))
     meta = {"runs": runs, "rows": rows, "floor": floors}

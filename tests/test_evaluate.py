@@ -64,16 +64,17 @@ def test_compare_trains_every_method_on_the_same_takes(corpus, tmp_path):
     methods = table[:5]
     assert len({len(line) for line in methods}) == 1 and not any("%" in line for line in methods)
     assert [line.split()[0] for line in methods[2:]] == ["DAM", "Cohen-Massaro", "MMM"]
-    # then the others against the DAM, paired over the test takes
-    assert table[5] == "NRMSE against DAM's, 95% interval over resamples of the 2 test takes:"
+    # then the others against the DAM: two test takes are too few for an interval
+    assert table[5] == "NRMSE against DAM's, no interval with 2 test takes:"
     against = c.against()
     assert list(against) == ["cohen_massaro", "mmm"]
     for m, (change, lo, hi) in against.items():
-        assert change == pytest.approx(nrmse[m] / nrmse["dam"] - 1, rel=1e-12) and lo <= change <= hi
-    assert table[6].split()[:2] == ["Cohen-Massaro", f"{against['cohen_massaro'][0]:+.1%}"]
+        assert change == pytest.approx(nrmse[m] / nrmse["dam"] - 1, rel=1e-12) and np.isnan(lo) and np.isnan(hi)
+    assert table[6].split() == ["Cohen-Massaro", f"{against['cohen_massaro'][0]:+.1%}"]
     d = c.as_dict()
     assert set(d["methods"]) == {"dam", "cohen_massaro", "mmm"} and d["n_test_takes"] == 2
-    assert d["against"]["reference"] == "dam" and d["against"]["methods"]["mmm"]["change"] == against["mmm"][0]
+    assert d["against"]["reference"] == "dam"
+    assert d["against"]["methods"]["mmm"] == {"change": against["mmm"][0], "interval": [None, None]}
     assert d["methods"]["dam"]["per_control"]["x"]["nrmse"] < 0.1
     out = tmp_path / "fig4.png"
     c.plot(out, take=1, control="x")
@@ -81,6 +82,23 @@ def test_compare_trains_every_method_on_the_same_takes(corpus, tmp_path):
     with pytest.raises(DamError, match="control 'jawOpen' is not in the curves"):
         c.plot(tmp_path / "no.png")
     assert not (tmp_path / "no.png").exists()
+
+
+def test_against_the_dam_pairs_every_method_on_the_same_resampled_takes(corpus):
+    train, test = corpus
+    c = compare(train[:4], train[4:] + test, methods={k: FAST[k] for k in ("dam", "mmm")})
+    # a method that predicts what the DAM predicts: 0 on every resample, only if they are paired
+    c.scores["copy"], c.predictions["copy"] = c.scores["dam"], c.predictions["dam"]
+    against = c.against()
+    assert against["copy"] == (0.0, 0.0, 0.0)
+    change, lo, hi = against["mmm"]
+    nrmse = {m: s.mean()["nrmse"] for m, s in c.scores.items()}
+    assert change == pytest.approx(nrmse["mmm"] / nrmse["dam"] - 1, rel=1e-12) and lo < change < hi
+    assert against == c.against()                               # the same resamples for the same seed
+    table = c.table().splitlines()
+    assert "NRMSE against DAM's, 95% interval over resamples of the 4 test takes:" in table
+    [mmm] = [line.split() for line in table if line.startswith("  MMM")]
+    assert mmm == ["MMM", f"{change:+.1%}", f"({lo:+.1%}", "..", f"{hi:+.1%})"]
 
 
 def test_cross_validation_scores_every_fold(corpus):

@@ -37,9 +37,14 @@ def test_bad_input():
 def test_resampled_nrmse_bad_input():
     truth, a = _take()
     pred = Curves(truth.values + 0.1, truth.controls, FPS)
-    for w in ([[1]], [1, 1], [[1, -1]], [[0, 0]], [[1, np.nan]]):
-        with pytest.raises(DamError, match=r"weights must be counts >= 0 of shape \(n_resamples, 2\)"):
+    for w in ([[1]], [1, 1]):
+        with pytest.raises(DamError, match=r"weights must have shape \(n_resamples, 2\), one column per take"):
             resampled_nrmse([truth, truth], {"m": [pred, pred]}, [a, a], w)
+    for w in ([[1, -1]], [[0, 0]], [[1, np.nan]]):
+        with pytest.raises(DamError, match="weights must be counts >= 0 .finite., each resample drawing at least"):
+            resampled_nrmse([truth, truth], {"m": [pred, pred]}, [a, a], w)
+    with pytest.raises(DamError, match="as many alignments as truths, at least one .got 1 and 2."):
+        resampled_nrmse([truth, truth], {"m": [pred, pred]}, [a], [[1, 1]])
     with pytest.raises(DamError, match=r"predictions\['m'\]: 1 takes, the truths 2"):
         resampled_nrmse([truth, truth], {"m": [pred]}, [a, a], [[1, 1]])
     short = Curves(truth.values[:-5], truth.controls, FPS)
@@ -72,12 +77,29 @@ def test_resampled_nrmse_is_score_on_the_resampled_takes():
     assert out[2] == pytest.approx(score([truths[2]], [preds[2]], [als[2]]).mean()["nrmse"], rel=1e-12)
 
 
+def test_a_resample_of_takes_where_a_control_rests_leaves_it_out_as_score_does():
+    # control b rests at 0 in take 0 and moves in take 1: a resample of take 0 alone has no variance
+    # in b, far from the pooled mean (shifting by that mean would leave rounding error there, not 0)
+    rng = np.random.default_rng(0)
+    takes = []
+    for i in range(2):
+        truth, a = _take()
+        b = np.zeros(truth.n_frames) if i == 0 else np.abs(np.sin(np.arange(truth.n_frames) / 7.0))
+        truth = Curves(np.column_stack([truth.values[:, 0], b]), truth.controls, FPS)
+        takes.append((truth, Curves(truth.values + rng.normal(0, 0.2, truth.values.shape), truth.controls, FPS), a))
+    truths, preds, als = zip(*takes)
+    out = resampled_nrmse(truths, {"m": preds}, als, [[2, 0], [1, 1]])["m"]
+    assert out[0] == pytest.approx(score([truths[0]] * 2, [preds[0]] * 2, [als[0]] * 2).mean()["nrmse"], rel=1e-12)
+    assert out[1] == pytest.approx(score(truths, preds, als).mean()["nrmse"], rel=1e-12)
+
+
 def test_bootstrap_weights_draw_every_resample_of_n_takes_reproducibly():
     w = bootstrap_weights(7, 500, seed=4)
     assert w.shape == (500, 7) and (w.sum(axis=1) == 7).all() and (w >= 0).all()
     assert np.array_equal(w, bootstrap_weights(7, 500, seed=4))
     assert not np.array_equal(w, bootstrap_weights(7, 500, seed=5))
-    assert abs(w.mean() - 1.0) < 0.05            # each take drawn once per resample on average
+    # each take drawn as a multinomial's count: once per resample on average, variance (n - 1) / n
+    assert abs(w.mean() - 1.0) < 1e-12 and abs(w.var() - 6 / 7) < 0.1
 
 
 def test_speech_frames_span_the_non_silent_phones_with_a_margin():

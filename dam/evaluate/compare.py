@@ -27,7 +27,7 @@ from dam.baselines.mmm import MMM
 from dam.baselines.phone_mean import PhoneMean
 from dam.checks import LENGTH_TOLERANCE_FRAMES
 from dam.errors import DamError
-from dam.evaluate.metrics import Scores, bootstrap_weights, resampled_nrmse, score
+from dam.evaluate.metrics import Scores, _num, bootstrap_weights, resampled_nrmse, score
 from dam.model.dam import DAM
 
 __all__ = ["METHODS", "Comparison", "compare", "cross_validate", "format_table", "predict_frames"]
@@ -35,8 +35,9 @@ __all__ = ["METHODS", "Comparison", "compare", "cross_validate", "format_table",
 #: The methods of the comparison, in table order; phone-mean is the floor the others must beat.
 METHODS = {"dam": DAM, "cohen_massaro": CohenMassaro, "mmm": MMM, "phone_mean": PhoneMean}
 _TITLES = {"dam": "DAM", "cohen_massaro": "Cohen-Massaro", "mmm": "MMM", "phone_mean": "phone-mean"}
-#: Resamples of the test takes behind :meth:`Comparison.against`'s intervals.
-RESAMPLES = 2000
+#: Resamples of the test takes behind :meth:`Comparison.against`'s intervals, and the fewest test
+#: takes that get one (two takes make three distinct resamples: no interval worth the name).
+RESAMPLES, MIN_INTERVAL_TAKES = 2000, 3
 
 
 def predict_frames(est, alignment, reference: Curves, *, rig=None) -> Curves:
@@ -99,23 +100,30 @@ class Comparison:
         """Each other method's mean NRMSE relative to :meth:`reference`'s, minus 1 (above 0: worse),
         and the 95% interval of that over ``n_resamples`` resamples of the test takes with
         replacement, every method on the same ones (a paired bootstrap,
-        :func:`dam.evaluate.metrics.resampled_nrmse`).
+        :func:`dam.evaluate.metrics.resampled_nrmse`; resamples without an NRMSE, e.g. of takes
+        without speech only, left out).
 
         Returns
         -------
-        {method: (change, low, high)}, empty with one method
+        {method: (change, low, high)}, empty with one method; NaN where undefined (``low`` and
+        ``high`` with fewer than :data:`MIN_INTERVAL_TAKES` test takes)
         """
         ref = self.reference()
         if len(self.scores) < 2:
             return {}
         alignments, truths = zip(*self.test)
-        W = np.vstack([np.ones(len(truths)), bootstrap_weights(len(truths), n_resamples, seed)])
+        n_draws = n_resamples if len(truths) >= MIN_INTERVAL_TAKES else 0
+        W = np.ones((1, len(truths)))
+        if n_draws:
+            W = np.vstack([W, bootstrap_weights(len(truths), n_draws, seed)])
         e = resampled_nrmse(truths, self.predictions, alignments, W)
         out = {}
         for m in self.scores:
             if m != ref:
                 change = e[m] / e[ref] - 1
-                out[m] = (float(change[0]), *(float(np.percentile(change[1:], q)) for q in (2.5, 97.5)))
+                drawn = change[1:][np.isfinite(change[1:])]
+                low, high = np.percentile(drawn, (2.5, 97.5)) if len(drawn) else (np.nan, np.nan)
+                out[m] = (float(change[0]), float(low), float(high))
         return out
 
     def table(self) -> str:
@@ -123,14 +131,21 @@ class Comparison:
         lines = [format_table(self.scores, self.truth, self.fit_seconds)]
         against = self.against()
         if against:
-            lines.append(f"NRMSE against {_TITLES.get(self.reference(), self.reference())}'s, 95% interval over "
-                         f"resamples of the {len(self.test)} test takes:")
-            lines += [f"  {_TITLES.get(m, m):<15}{c:+8.1%}  ({lo:+.1%} .. {hi:+.1%})"
-                      for m, (c, lo, hi) in against.items()]
+            n = len(self.test)
+            lines.append(f"NRMSE against {_TITLES.get(self.reference(), self.reference())}'s, " + (
+                f"95% interval over resamples of the {n} test takes:" if n >= MIN_INTERVAL_TAKES else
+                f"no interval with {n} test take{'s' if n > 1 else ''}:"))
+
+            def pct(v):
+                return f"{v:+.1%}" if np.isfinite(v) else "-"
+
+            lines += [f"  {_TITLES.get(m, m):<15}{pct(c):>8}" + (f"  ({pct(lo)} .. {pct(hi)})" if np.isfinite(lo)
+                                                                  else "") for m, (c, lo, hi) in against.items()]
         return "\n".join(lines)
 
     def as_dict(self) -> dict:
-        against = {m: {"change": c, "interval": [lo, hi]} for m, (c, lo, hi) in self.against().items()}
+        against = {m: {"change": _num(c), "interval": [_num(lo), _num(hi)]}
+                   for m, (c, lo, hi) in self.against().items()}
         return {"methods": {m: {**s.as_dict(), "fit_seconds": round(self.fit_seconds[m], 3)}
                             for m, s in self.scores.items()},
                 "truth_closure_rate": self.truth.closure_rate, "n_test_takes": len(self.test),

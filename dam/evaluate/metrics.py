@@ -203,8 +203,18 @@ def phone_errors(heard, reference) -> int:
 
 
 def bootstrap_weights(n_takes: int, n_resamples: int, seed: int = 0) -> np.ndarray:
-    """``(n_resamples, n_takes)`` int64: how often each take is drawn in each resample of ``n_takes``
-    takes with replacement (deterministic for ``seed``)."""
+    """How often each take is drawn in each resample of ``n_takes`` takes with replacement.
+
+    Parameters
+    ----------
+    n_takes, n_resamples : int >= 1
+    seed : int
+        The resamples are the same for the same seed.
+
+    Returns
+    -------
+    (n_resamples, n_takes) int64, each row summing to ``n_takes``
+    """
     if n_takes < 1 or n_resamples < 1:
         raise DamError(f"bootstrap_weights needs n_takes >= 1 and n_resamples >= 1, got {n_takes} and {n_resamples}")
     picks = np.random.default_rng(seed).integers(0, n_takes, (n_resamples, n_takes))
@@ -231,24 +241,31 @@ def resampled_nrmse(truths, predictions: dict, alignments, weights, *, margin: f
     {method: (n_resamples,) float64}
     """
     truths, alignments = list(truths), list(alignments)
+    if not truths or len(alignments) != len(truths):
+        raise DamError(f"resampled_nrmse needs as many alignments as truths, at least one (got {len(alignments)} "
+                       f"and {len(truths)})")
     W = np.asarray(weights, dtype=np.float64)
-    if W.ndim != 2 or W.shape[1] != len(truths) or not np.isfinite(W).all() or (W < 0).any() \
-            or not (W.sum(axis=1) > 0).all():
-        raise DamError(f"weights must be counts >= 0 of shape (n_resamples, {len(truths)}), one column per "
-                       f"take and none all zero, got shape {W.shape}")
+    if W.ndim != 2 or W.shape[1] != len(truths):
+        raise DamError(f"weights must have shape (n_resamples, {len(truths)}), one column per take, got shape "
+                       f"{W.shape}")
+    if not np.isfinite(W).all() or (W < 0).any() or not (W.sum(axis=1) > 0).all():
+        raise DamError("weights must be counts >= 0 (finite), each resample drawing at least one take")
     names = truths[0].controls
     T = []
     for i, (t, a) in enumerate(zip(truths, alignments)):
         if set(t.controls) != set(names):
             raise DamError(f"take {i}: truth controls {list(t.controls)} differ from the first take's {list(names)}")
         T.append(t.select(names).values[speech_frames(t.times, a, margin)])
-    shift = np.vstack(T).mean(axis=0)           # the sums below without cancellation
+    # each resample's variance from its takes' means and centred sums of squares: a resample far
+    # from the pooled mean (a control still in the takes it drew) keeps its variance exactly 0
     n = np.array([len(tv) for tv in T], dtype=np.float64)
-    s1 = np.stack([(tv - shift).sum(axis=0) for tv in T])
-    s2 = np.stack([((tv - shift) ** 2).sum(axis=0) for tv in T])
+    means = np.stack([tv.mean(axis=0) if len(tv) else np.zeros(len(names)) for tv in T])      # (n_takes, K)
+    m2 = np.stack([((tv - mu) ** 2).sum(axis=0) for tv, mu in zip(T, means)])
     N = W @ n
     with np.errstate(invalid="ignore", divide="ignore"):
-        sd = np.sqrt(np.maximum((W @ s2) / N[:, None] - ((W @ s1) / N[:, None]) ** 2, 0.0))
+        mu = (W @ (n[:, None] * means)) / N[:, None]                                             # (n_resamples, K)
+        between = sum(W[:, [t]] * n[t] * (means[t] - mu) ** 2 for t in range(len(T)))
+        sd = np.sqrt((W @ m2 + between) / N[:, None])
     out = {}
     for method, preds in predictions.items():
         preds = list(preds)
