@@ -292,7 +292,7 @@ def test_compare_prints_the_table_and_plots_figure_4(capsys, corpus, tmp_path):
                           "--quiet")
     assert code == 0, err
     assert "DAM" in out and "MMM" in out and "Cohen" not in out
-    assert "NRMSE against DAM's, 95% interval over resamples of the" in out
+    assert "NRMSE against DAM's, no interval with 2 test takes:" in out   # 2 held-out takes: too few
     assert_picture(plot)
     code, out, err = _run(capsys, "compare", corpus, "--methods", "mmm", "--json", "--quiet")
     assert code == 0 and set(json.loads(out)["methods"]) == {"mmm"}
