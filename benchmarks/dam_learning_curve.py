@@ -281,27 +281,32 @@ def run_condition(name: str, folder: Path, args, rig) -> list[dict]:
             print(f"{name:8s} {n:3d} takes {minutes_at[n]:5.2f} min  {label:30s} NRMSE {s['nrmse']:.3f}  "
                   f"corr {s['correlation']:.3f}  peak {s['peak_error']:.4f}  closure "
                   f"{100 * (s['closure_rate'] or 0):5.1f}%  fit {seconds:6.1f} s", flush=True)
-        others = [m for m in preds if not m.startswith("DAM")]
+        others = [m for m in preds if not _is_dam(m)]
         if args.bootstrap and others:
             W = bootstrap_weights(len(truth), args.bootstrap, seed=args.seed)
             e = resampled_nrmse([c for _, c in truth], preds, [a for a, _ in truth], W)
             best = np.min([e[m] for m in others], axis=0)
             for r in rows:
-                if r["condition"] == name and r["takes"] == n and r["method"].startswith("DAM") and "error" not in r:
+                if r["condition"] == name and r["takes"] == n and _is_dam(r["method"]) and "error" not in r:
                     margin = 1 - e[r["method"]] / best
                     r["margin_interval"] = [float(np.percentile(margin, q)) for q in (2.5, 97.5)]
                     r["margin_resamples"], r["margin_against"] = args.bootstrap, sorted(others)
     return rows
 
 
+def _is_dam(label: str) -> bool:
+    """Whether a row's method is a DAM (the default's label or a ``--dam-params`` one's)."""
+    return label.startswith("DAM")
+
+
 def margins(rows, cond: str) -> list[str]:
     """Markdown: how far each DAM row lies below the best of the other methods at each size, with
     the 95% interval of the paired bootstrap over the test takes where the run made one."""
     mine = [r for r in rows if r["condition"] == cond and r["takes"] > 0 and "error" not in r]
-    others = [r for r in mine if not r["method"].startswith("DAM")]
+    others = [r for r in mine if not _is_dam(r["method"])]
     sizes = sorted({r["takes"] for r in mine})
     out = []
-    for method in dict.fromkeys(r["method"] for r in mine if r["method"].startswith("DAM")):
+    for method in dict.fromkeys(r["method"] for r in mine if _is_dam(r["method"])):
         cells = []
         for n in sizes:
             r = next((r for r in mine if r["method"] == method and r["takes"] == n), None)
@@ -457,7 +462,7 @@ def main(argv=None) -> int:
         mine = {(r["condition"], r["takes"], r["method"]) for r in rows}
         rows = [r for r in old["rows"] if (r["condition"], r["takes"], r["method"]) not in mine] + rows
         # an older DAM row's interval was drawn against the other methods' rows of its run
-        rerun = {(c, n) for c, n, m in mine if not m.startswith("DAM")}
+        rerun = {(c, n) for c, n, m in mine if not _is_dam(m)}
         for r in rows:
             if (r["condition"], r["takes"]) in rerun and (r["condition"], r["takes"], r["method"]) not in mine:
                 r.pop("margin_interval", None)

@@ -207,15 +207,16 @@ def against_dam(runs, n_resamples: int = 2000, seed: int = 0) -> dict:
     """{method: (change, low, high)}: each other method's mean z-RMSE over ``runs``' clips relative
     to the default DAM's, minus 1, and its 95% interval over resamples of each session's clips
     (every method on the same draws)."""
-    rng = np.random.default_rng(seed)
+    from dam.evaluate.metrics import bootstrap_weights
+
     # per session, each clip's z-RMSE averaged over the features
     per = {m: [np.mean(r["rows"][m]["z_rmse"], axis=1) for r in runs] for m in runs[0]["rows"]}
-    draws = [rng.integers(0, len(x), (n_resamples, len(x))) for x in per["dam"]]
+    draws = [bootstrap_weights(len(x), n_resamples, seed + s) for s, x in enumerate(per["dam"])]
 
     def means(m):
         """(1 + n_resamples,): the mean over sessions of their clips' mean, as run, then per resample."""
         return np.r_[np.mean([x.mean() for x in per[m]]),
-                     np.mean([x[d].mean(axis=1) for x, d in zip(per[m], draws)], axis=0)]
+                     np.mean([W @ x / len(x) for x, W in zip(per[m], draws)], axis=0)]
 
     ref = means("dam")
     out = {}

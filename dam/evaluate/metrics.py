@@ -251,11 +251,12 @@ def resampled_nrmse(truths, predictions: dict, alignments, weights, *, margin: f
     if not np.isfinite(W).all() or (W < 0).any() or not (W.sum(axis=1) > 0).all():
         raise DamError("weights must be counts >= 0 (finite), each resample drawing at least one take")
     names = truths[0].controls
-    T = []
+    speech, T = [], []
     for i, (t, a) in enumerate(zip(truths, alignments)):
         if set(t.controls) != set(names):
             raise DamError(f"take {i}: truth controls {list(t.controls)} differ from the first take's {list(names)}")
-        T.append(t.select(names).values[speech_frames(t.times, a, margin)])
+        speech.append(speech_frames(t.times, a, margin))
+        T.append(t.select(names).values[speech[-1]])
     # each resample's variance from its takes' means and centred sums of squares: a resample far
     # from the pooled mean (a control still in the takes it drew) keeps its variance exactly 0
     n = np.array([len(tv) for tv in T], dtype=np.float64)
@@ -272,12 +273,11 @@ def resampled_nrmse(truths, predictions: dict, alignments, weights, *, margin: f
         if len(preds) != len(truths):
             raise DamError(f"predictions[{method!r}]: {len(preds)} takes, the truths {len(truths)}")
         sse = []
-        for i, (p, t, a) in enumerate(zip(preds, truths, alignments)):
+        for i, (p, t) in enumerate(zip(preds, truths)):
             if set(p.controls) != set(names) or p.n_frames != t.n_frames:
                 raise DamError(f"predictions[{method!r}], take {i}: controls {list(p.controls)} and {p.n_frames} "
                                f"frames, the truth's {list(names)} and {t.n_frames}")
-            m = speech_frames(t.times, a, margin)
-            sse.append(((p.select(names).values[m] - t.select(names).values[m]) ** 2).sum(axis=0))
+            sse.append(((p.select(names).values[speech[i]] - T[i]) ** 2).sum(axis=0))
         with np.errstate(invalid="ignore", divide="ignore"):
             nrmse = np.where(sd > 1e-12, np.sqrt((W @ np.stack(sse)) / N[:, None]) / sd, np.nan)
             out[method] = np.array([_nanmean(row) for row in nrmse])
