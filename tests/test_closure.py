@@ -6,7 +6,7 @@ import pytest
 from crossmap.core.curves import Curves
 
 from dam.errors import DamError
-from dam.model.closure import OPEN_SHARE, close_lips, closure_keys
+from dam.model.closure import OPEN_SHARE, close_lips, closure_keys, lip_seal, seal_lips, sealed_phones
 from dam.model.stack import stack_takes
 from dam.phones.alignment import Alignment, without_short_pauses
 
@@ -16,6 +16,12 @@ FPS = 30.0
 LABELS = ["SIL", "AA", "M", "IY", "B", "AA", "P", "IY", "SIL"]
 
 
+def _timeline(rng):
+    """A take's phone boundaries ``edges`` (LABELS, 70-140 ms each) and its frame times ``t``."""
+    edges = np.r_[0.0, np.cumsum(rng.uniform(0.07, 0.14, len(LABELS)))]
+    return edges, np.arange(int(edges[-1] * FPS)) / FPS
+
+
 def _takes(rng, n_takes, shift=0.0):
     """Curves whose control 0 is 1 exactly during the true bilabials (lips shut) and control 1 a
     vowel's opening; the alignments returned have every inner boundary of a take moved by
@@ -23,9 +29,7 @@ def _takes(rng, n_takes, shift=0.0):
     truth's are returned too)."""
     truths, shifted, curves = [], [], []
     for _ in range(n_takes):
-        d = rng.uniform(0.07, 0.14, len(LABELS))
-        edges = np.r_[0.0, np.cumsum(d)]
-        t = np.arange(int(edges[-1] * FPS)) / FPS
+        edges, t = _timeline(rng)
         X = np.zeros((len(t), 2))
         for (s, e, p) in zip(edges[:-1], edges[1:], LABELS):
             inside = (t >= s) & (t < e)
@@ -67,6 +71,19 @@ def test_bad_closure_settings_and_arrays_are_refused():
     half[0, 1] = np.inf
     with pytest.raises(DamError, match="closure_key must be finite or NaN"):
         lip_model(arrays={"closure": (half, axis, zero)})
+
+
+def test_bad_seal_arrays_are_refused():
+    K = len(lip_model().controls)
+    centre, Q = np.zeros(K), np.zeros((K, K))
+    Q[0, 0] = 1.0
+    for seal, what in [((centre,), "seal must be"),
+                       ((centre[:2], Q), "seal_centre must have shape"),
+                       ((centre, Q[:2]), "seal_projector must have shape"),
+                       ((centre, 2 * Q), "a projector"),
+                       ((np.full(K, np.nan), Q), "must be finite")]:
+        with pytest.raises(DamError, match=what):
+            lip_model(arrays={"seal": seal})
 
 
 def test_keys_find_the_closure_where_the_aligner_missed_it():
@@ -264,3 +281,102 @@ def test_streaming_with_narrow_dominance_and_closure_is_exactly_offline():
     idx, values, when = play(m, a, lookahead=10.0)
     np.testing.assert_allclose(values, synthesize(m, a).values, atol=1e-12)
     assert (when < a.end).mean() > 0.3
+
+
+def _jaw_takes(rng, n_takes):
+    """Curves in which the lips close over the jaw: in a bilabial mouthClose equals jawOpen, which
+    sits anywhere in [0, 0.6] (the vowels around); a vowel opens the jaw with the lips apart
+    (mouthClose 0); mouthSmile_L follows the context in both. True phones."""
+    alignments, curves = [], []
+    for _ in range(n_takes):
+        edges, t = _timeline(rng)
+        X = np.zeros((len(t), 3))
+        for (s, e, p) in zip(edges[:-1], edges[1:], LABELS):
+            inside = (t >= s) & (t < e)
+            jaw = rng.uniform(0.0, 0.6) if p in ("M", "B", "P") else rng.uniform(0.3, 0.9) if p != "SIL" else 0.0
+            X[inside] = [jaw, jaw if p in ("M", "B", "P") else 0.0, rng.uniform(0.0, 1.0)]
+        curves.append(Curves(X, ("jawOpen", "mouthClose", "mouthSmile_L"), FPS))
+        alignments.append(Alignment(list(zip(edges[:-1], edges[1:], LABELS))))
+    return alignments, curves
+
+
+def test_the_seal_is_what_every_closure_holds_and_its_least_change_in_units_of_spread():
+    """No control is pinned by these closures (the jaw and the smile vary through them), yet each
+    holds mouthClose = jawOpen: the seal is that one combination, a closure stays as it is, and a
+    frame with the lips apart moves onto it by the least change in units of each control's spread
+    (against Lagrange's solution for the one constraint)."""
+    alignments, curves = _jaw_takes(np.random.default_rng(7), 10)
+    stack = stack_takes(alignments, curves)
+    centre, Q = lip_seal(stack)
+    np.testing.assert_allclose(Q @ Q, Q, atol=1e-12)
+    assert np.linalg.matrix_rank(Q, tol=1e-9) == 1
+    assert centre[0] == pytest.approx(centre[1])
+    closed = np.array([[0.1, 0.1, 0.9], [0.55, 0.55, 0.2]])
+    np.testing.assert_allclose(closed - (closed - centre) @ Q, closed, atol=1e-9)
+    x = np.array([0.5, 0.2, 0.3])
+    sealed = x - (x - centre) @ Q
+    spread = np.nanstd(stack.values, axis=0)
+    lam = (x[0] - x[1]) / (spread[0] ** 2 + spread[1] ** 2)
+    np.testing.assert_allclose(sealed, [x[0] - lam * spread[0] ** 2, x[1] + lam * spread[1] ** 2, x[2]], atol=1e-9)
+    stack.values[:, 0] = np.nan                     # a gap in every frame: nothing to learn from
+    assert lip_seal(stack) is None
+    few, few_curves = _jaw_takes(np.random.default_rng(7), 1)    # 3 closures for 3 dimensions
+    assert lip_seal(stack_takes(few, few_curves)) is None
+
+
+def test_seal_lips_moves_the_frames_of_the_sealed_bilabials_only():
+    centre, Q = np.array([0.3, 0.3, 0.5]), np.zeros((3, 3))
+    Q[:2, :2] = [[0.5, -0.5], [-0.5, 0.5]]          # mouthClose = jawOpen, equal spreads
+    times = np.arange(30) / FPS
+    values = np.tile([0.6, 0.1, 0.4], (30, 1))
+    starts, durations = np.array([0.2, 0.5]), np.array([0.1, 0.1])
+    out = seal_lips(values.copy(), times, starts, durations, np.array([True, False]), centre, Q)
+    inside = (times >= 0.2 - 1e-9) & (times <= 0.3 + 1e-9)
+    np.testing.assert_allclose(out[inside], np.tile([0.35, 0.35, 0.4], (inside.sum(), 1)))
+    np.testing.assert_array_equal(out[~inside], values[~inside])
+    m = lip_model()
+    P, K = len(m.phones), len(m.controls)
+    key = np.full((P, K), np.nan)
+    key[m.phones.index("B"), 0] = 1.0
+    sealed = sealed_phones(m.phones, (key, np.zeros((P, K)), np.zeros(P)))
+    assert [m.phones[p] for p in np.flatnonzero(sealed)] == sorted({"M", "P"}, key=m.phones.index)
+    assert sealed_phones(m.phones, None).sum() == 3
+
+
+def test_a_dam_seals_its_unkeyed_bilabials_offline_streaming_and_from_its_file(tmp_path):
+    from crossmap.describe import describe
+    from dam.model.dam import DAM
+    from dam.model.file import load_model, save_model
+    from dam.synthesis.synth import synthesize
+
+    from test_live_synth import play
+
+    alignments, curves = _jaw_takes(np.random.default_rng(8), 10)
+    fast = dict(shrink_level=0.1, shrink_shape=0.1, sigma_prior=1.0, timebase=0.5, max_iter=10)
+    est = DAM(**fast).fit(alignments, curves)
+    m = est.model_
+    unkeyed = {m.phones[p] for p in np.flatnonzero(sealed_phones(m.phones, m.closure))}
+    assert m.seal is not None and unkeyed       # true phones: the model closes some by itself, no key
+    test, _ = _jaw_takes(np.random.default_rng(9), 1)
+    a = test[0]
+    sealed = synthesize(m, a).values
+    m.seal, seal = None, m.seal
+    free = synthesize(m, a).values
+    m.seal = seal
+    t = np.arange(len(sealed)) / m.fps
+    inside = np.zeros(len(t), bool)
+    for p in a.phones:
+        if p.label in unkeyed:
+            inside |= (t >= p.start - 1e-9) & (t <= p.end + 1e-9)
+    np.testing.assert_array_equal(sealed[~inside], free[~inside])
+    np.testing.assert_allclose(sealed[inside, 0], sealed[inside, 1], atol=1e-9)
+    assert np.abs(free[inside, 0] - free[inside, 1]).max() > 0.02     # the animemes alone come near
+    _, streamed, _ = play(m, a, lookahead=1e9, step=0.013)
+    np.testing.assert_allclose(streamed, sealed, rtol=0, atol=1e-12)
+    save_model(est, tmp_path / "m.npz")
+    loaded = load_model(tmp_path / "m.npz").model_
+    for x, y in zip(loaded.seal, m.seal):
+        np.testing.assert_array_equal(x, y)
+    info = describe(est)["bilabials"]                # what dam info prints
+    assert set(info["sealed"]) == unkeyed and info["seal_combinations"] == 1
+    assert set(info["keyed"]) == {"M", "B", "P"} - unkeyed

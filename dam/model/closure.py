@@ -38,15 +38,25 @@ reach it.
   looser bar (the score that 90% or 50% of the training closures reach) kept most blurred closures open
   (benchmarks/RESULTS.md, "Bilabial closure"). No rig is needed: the key is in the model's
   controls.
+- **The seal** (:func:`lip_seal`, :func:`seal_lips`), for the bilabials without a key: the model
+  closes them in the median, yet beside an open vowel an occurrence can stop short, its jaw
+  following the vowel and the lips not closing over it (on prosody-driven speech, true phones, 6
+  to 9% of the test bilabials; benchmarks/RESULTS.md). No control is pinned there, but
+  combinations are (on an ARKit rig ``mouthClose`` equals ``jawOpen`` when the lips meet), and
+  every frame of such a bilabial goes onto the combinations all the training closures hold, by the
+  least change in units of each control's spread. A key would hold one pose; the seal lets the
+  jaw go where the vowels put it and closes the lips over it.
 """
 
 from __future__ import annotations
 
 import numpy as np
+from scipy.linalg import eigh
 
 from dam.phones.arpabet import BILABIALS
 
-__all__ = ["SEARCH", "MIN_COUNT", "OPEN_SHARE", "PIN", "closure_keys", "hold_windows", "close_lips"]
+__all__ = ["SEARCH", "MIN_COUNT", "OPEN_SHARE", "PIN", "TIGHT", "FLAT", "closure_keys", "hold_windows", "close_lips",
+           "lip_seal", "sealed_phones", "seal_lips"]
 
 #: Seconds around an occurrence in which its closure is looked for: twice the measurement
 #: channel's 25 ms mean absolute boundary error, so an aligner's typical error still finds it.
@@ -68,6 +78,15 @@ OPEN_SHARE = 0.25
 #: of it, the jaw's at 0.50-0.66, rounding's at 0.62-0.79 and spreading's at 0.71-0.94, so
 #: rounding is held on the smallest corpora only (benchmarks/RESULTS.md).
 PIN = 0.5 ** 0.5
+#: A combination of the controls is held by the closures when they vary along it less than this
+#: share of the training frames' variance (:func:`lip_seal`). On the virtual actor's corpora
+#: (5-80 takes, random and prosody-driven styles) the closures hold five combinations at 0.003 or
+#: below, the next at 0.16-0.36, with true curves and phones; through the measurement channel one
+#: at 0.007-0.036, the next at 0.058-0.148 (benchmarks/RESULTS.md).
+TIGHT = 0.05
+#: Directions in which the training frames vary less than this share of their total variance are
+#: no dimension of theirs (:func:`lip_seal`): every frame holds them, closed or not.
+FLAT = 1e-3
 
 
 def closure_keys(stack, fits=None, *, search: float = SEARCH, min_count: int = MIN_COUNT):
@@ -96,37 +115,15 @@ def closure_keys(stack, fits=None, *, search: float = SEARCH, min_count: int = M
     X = stack.values
     P, K = len(stack.phones), X.shape[1]
     key, axis, hold = np.full((P, K), np.nan), np.zeros((P, K)), np.zeros(P)
-    observed = np.isfinite(X).all(axis=1)
-    if not observed.any():      # every frame has a gap somewhere: no closure to learn
+    seen = _seen(stack)
+    if seen is None:            # every frame has a gap somewhere: no closure to learn
         return None
+    observed, mean, spread = seen
     X_seen = X[observed]
-    mean = X_seen.mean(axis=0)
-    spread = X_seen.std(axis=0)
-    spread = np.where(spread > 0, spread, 1.0)
-    take = np.searchsorted(stack.phone_bounds, np.arange(len(stack.labels)), side="right") - 1
     bounds = list(zip(stack.frame_bounds[:-1], stack.frame_bounds[1:]))
     period = [float(np.median(np.diff(stack.times[f0:f1]))) if f1 - f0 > 1 else 0.0 for f0, f1 in bounds]
     found, towards = {}, {}    # per keyed phone: the closures found, its direction
-    for p, label in enumerate(stack.phones):
-        if label not in BILABIALS:
-            continue
-        occ = np.flatnonzero(stack.labels == p)
-        if len(occ) < min_count:
-            continue
-        windows = []           # per occurrence: its take, its own frames and those searched
-        for j in occ:
-            f0, f1 = bounds[take[j]]
-            t = stack.times[f0:f1]
-            s, e = stack.starts[j], stack.starts[j] + stack.durations[j]
-            windows.append((take[j], f0 + np.flatnonzero(observed[f0:f1] & (t >= s) & (t < e)),
-                            f0 + np.flatnonzero(observed[f0:f1] & (t >= s - search) & (t < e + search))))
-        frames = [X[own] for _, own, _ in windows if len(own)]
-        if not frames:
-            continue
-        direction = (np.vstack(frames).mean(axis=0) - mean) / spread
-        if not np.linalg.norm(direction) > 0:
-            continue
-        picks = [(b, near[np.argmax((X[near] - mean) / spread @ direction)]) for b, _, near in windows if len(near)]
+    for p, occ, direction, picks in _closures(stack, seen, search, min_count):
         closures = X[[i for _, i in picks]]
         key[p] = closures.mean(axis=0)
         reach = (key[p] - mean) @ (direction / spread)
@@ -166,6 +163,93 @@ def closure_keys(stack, fits=None, *, search: float = SEARCH, min_count: int = M
     return (key, axis, hold) if np.isfinite(key).any() else None
 
 
+def lip_seal(stack, *, search: float = SEARCH, min_count: int = MIN_COUNT, tight: float = TIGHT,
+             flat: float = FLAT):
+    """The combinations of the controls that every training closure holds at one value: the lips' seal.
+
+    Closed lips are not one pose: the jaw sits higher or lower with the vowels around, and the lips
+    close over it (on an ARKit rig ``mouthClose`` follows ``jawOpen``), so no control is pinned, but
+    combinations of them are. In units of each control's spread they are the generalized
+    eigenvectors ``Σ_c v = λ Σ v`` of the closures' covariance ``Σ_c`` (the closures of every
+    bilabial, :func:`_closures`, pooled: they close the same lips) and all training frames' ``Σ``,
+    with ``λ`` below ``tight``: the closures vary along them less than that share of the frames'.
+    Directions in which the frames hardly vary at all (below ``flat`` of their total variance: a
+    rig's mirrored pairs) are left out, as every frame holds them.
+
+    Parameters
+    ----------
+    stack : dam.model.stack.Stack
+        The training takes (NaN gaps are skipped).
+    search, min_count : as :func:`closure_keys`'s
+    tight, flat : float
+        The thresholds above.
+
+    Returns
+    -------
+    (centre, projector), or None where there are fewer closures than twice the frames' dimensions,
+    or no combination they hold:
+    centre : (n_controls,) float64, the closures' mean
+    projector : (n_controls, n_controls) float64
+        ``Q``: a frame ``x`` (a row) goes onto the seal by ``x − (x − centre) Q``, the least change
+        in units of each control's spread; ``Q Q = Q``.
+    """
+    seen = _seen(stack)
+    if seen is None:
+        return None
+    observed, mean, spread = seen
+    picks = [i for *_, found in _closures(stack, seen, search, min_count) for _, i in found]
+    Z = (stack.values[observed] - mean) / spread
+    Z_c = (stack.values[picks] - mean) / spread
+    level, U = np.linalg.eigh(np.atleast_2d(np.cov(Z.T)))
+    own = level > flat * level.sum()                # the frames' own dimensions
+    if len(picks) < 2 * max(own.sum(), 1):
+        return None
+    U = U[:, own]
+    lam, V = eigh(U.T @ np.atleast_2d(np.cov(Z_c.T)) @ U, np.diag(level[own]))
+    D = U @ V[:, lam < tight]
+    if not D.shape[1]:
+        return None
+    P = D @ np.linalg.solve(D.T @ D, D.T)           # orthogonal projector onto them, spread units
+    return stack.values[picks].mean(axis=0), P * spread[None, :] / spread[:, None]
+
+
+def sealed_phones(phones, closure) -> np.ndarray:
+    """``(n_phones,)`` bool: the model's bilabials that the seal keeps closed, those without a
+    closure key (a keyed one takes its key where it does not close)."""
+    bilabial = np.isin(np.asarray(phones), list(BILABIALS))
+    return bilabial if closure is None else bilabial & ~np.isfinite(closure[0]).any(axis=1)
+
+
+def seal_lips(values, times, starts, durations, sealed, centre, projector):
+    """Seal the lips over each sealed bilabial's frames (in place): each frame in ``[s_j, s_j + d_j]``
+    goes onto the closures' seal by the least change in units of each control's spread
+    (:func:`lip_seal`). A phone between two frames has none to seal (and so a frame's seal depends
+    on the phones around it only, however streaming cuts the frames into parts).
+
+    Parameters
+    ----------
+    values : (n_frames, n_controls) float64
+        Synthesized curves at ``times`` (increasing); changed in place.
+    times : (n_frames,) seconds
+    starts, durations : (n_phones,) s_j, d_j
+    sealed : (n_phones,) bool, the occurrences to seal (:func:`sealed_phones` of their phones)
+    centre, projector : the model's seal
+
+    Returns
+    -------
+    values
+    """
+    which = np.flatnonzero(sealed)
+    lo = np.searchsorted(times, starts[which] - 1e-9)
+    hi = np.searchsorted(times, starts[which] + durations[which] + 1e-9)
+    frames = np.zeros(len(times) + 1, dtype=np.int64)
+    np.add.at(frames, lo, 1)
+    np.add.at(frames, hi, -1)
+    inside = np.flatnonzero(np.cumsum(frames[:-1]) > 0)
+    values[inside] -= (values[inside] - centre) @ projector
+    return values
+
+
 def _closed_width(scores, pick: int, f0: int, f1: int) -> int:
     """Frames the lips stay closed around frame ``pick`` of the take ``f0:f1`` of ``scores``: those
     next to it that score at least halfway from its own score down to the mean frame's (−1)."""
@@ -176,6 +260,49 @@ def _closed_width(scores, pick: int, f0: int, f1: int) -> int:
     while b < f1 - 1 and scores[b + 1] >= level:
         b += 1
     return b - a + 1
+
+
+def _seen(stack):
+    """``(observed, mean, spread)`` of the training frames without gaps (``(n_frames,)`` bool, the
+    mean frame and each control's spread, 1 for a constant one), or None if every frame has one."""
+    observed = np.isfinite(stack.values).all(axis=1)
+    if not observed.any():
+        return None
+    X_seen = stack.values[observed]
+    spread = X_seen.std(axis=0)
+    return observed, X_seen.mean(axis=0), np.where(spread > 0, spread, 1.0)
+
+
+def _closures(stack, seen, search: float, min_count: int):
+    """Each bilabial's training closures: ``(p, occ, direction, picks)`` per phone ``p`` with at least
+    ``min_count`` occurrences ``occ``, ``direction`` (n_controls,) from the mean frame to the mean of
+    its frames in units of each control's spread, and per occurrence ``(take, frame)``: the frame
+    farthest along it within ``search`` seconds of the phone."""
+    X = stack.values
+    observed, mean, spread = seen
+    take = np.searchsorted(stack.phone_bounds, np.arange(len(stack.labels)), side="right") - 1
+    bounds = list(zip(stack.frame_bounds[:-1], stack.frame_bounds[1:]))
+    for p, label in enumerate(stack.phones):
+        if label not in BILABIALS:
+            continue
+        occ = np.flatnonzero(stack.labels == p)
+        if len(occ) < min_count:
+            continue
+        windows = []           # per occurrence: its take, its own frames and those searched
+        for j in occ:
+            f0, f1 = bounds[take[j]]
+            t = stack.times[f0:f1]
+            s, e = stack.starts[j], stack.starts[j] + stack.durations[j]
+            windows.append((take[j], f0 + np.flatnonzero(observed[f0:f1] & (t >= s) & (t < e)),
+                            f0 + np.flatnonzero(observed[f0:f1] & (t >= s - search) & (t < e + search))))
+        frames = [X[own] for _, own, _ in windows if len(own)]
+        if not frames:
+            continue
+        direction = (np.vstack(frames).mean(axis=0) - mean) / spread
+        if not np.linalg.norm(direction) > 0:
+            continue
+        yield p, occ, direction, [(b, near[np.argmax((X[near] - mean) / spread @ direction)])
+                                  for b, _, near in windows if len(near)]
 
 
 def hold_windows(starts, durations, idx, key, hold):

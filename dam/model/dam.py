@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from numbers import Integral, Real
 
+import numpy as np
 from sklearn.base import BaseEstimator
 from sklearn.utils._param_validation import Interval
 from sklearn.utils.validation import check_is_fitted
@@ -19,8 +20,9 @@ from crossmap.validation import check_params
 
 from dam.checks import one_blas_thread, training_range
 from dam.errors import DamError
+from dam.model.closure import sealed_phones
 from dam.model.file import header, register_model
-from dam.model.fitted import CLOSURE_ARRAYS, DURATION_ARRAYS, DamModel
+from dam.model.fitted import CLOSURE_ARRAYS, DURATION_ARRAYS, SEAL_ARRAYS, DamModel
 from dam.model.modes import CLASSES
 from dam.model.train import fit_dam
 
@@ -113,7 +115,9 @@ class DAM(BaseEstimator):
         occurrences' closures, the controls the closures pin (the lips, the jaw; not spreading
         and rounding, which follow the context) held at that key over a window where they do not
         (:mod:`dam.model.closure`), for the bilabials the trained model does not close by itself
-        (least squares on an aligner's phones blurs the closures away); False: the paper's DAM.
+        (least squares on an aligner's phones blurs the closures away); the others' frames go onto
+        the combinations of controls every training closure holds (the seal: the lips closed over
+        wherever the jaw is); False: the paper's DAM.
         Scored against tracked features rather than looked at, the hold costs: on short clips of
         video-tracked lip opening and mouth width 3.5-4.9% higher z-RMSE, as an aligner's late
         phone holds the key on frames already opening (``benchmarks/dam_video_clips.py``).
@@ -228,6 +232,8 @@ def _to_arrays(est: DAM):
         arrays["sigma_after"] = m.sigma_after
     if m.closure is not None:           # files without it synthesize without the closure
         arrays.update(zip(CLOSURE_ARRAYS, m.closure))
+    if m.seal is not None:              # files without it synthesize without the seal
+        arrays.update(zip(SEAL_ARRAYS, m.seal))
     if m.durations is not None:         # files without it synthesize from the phones as given
         arrays.update(zip(DURATION_ARRAYS, m.durations))
     return meta, arrays
@@ -253,6 +259,7 @@ def _from_arrays(est: DAM, meta, a) -> DAM:
                           magnitude=a["magnitude"] if "magnitude" in a else None,
                           sigma_after=a["sigma_after"] if "sigma_after" in a else None,
                           closure=tuple(a[n] for n in CLOSURE_ARRAYS) if CLOSURE_ARRAYS[0] in a else None,
+                          seal=tuple(a[n] for n in SEAL_ARRAYS) if SEAL_ARRAYS[0] in a else None,
                           durations=tuple(a[n] for n in DURATION_ARRAYS) if DURATION_ARRAYS[0] in a else None)
     est.controls_ = est.model_.controls
     return est
@@ -283,6 +290,12 @@ def _(est: DAM) -> dict:
                                f"{v.get('cv_rmse_flat_means', float('nan')):.4g})" for c, v in selection.items()}
     else:
         out["shrinkage"] = {"level": s["shrink_level"], "shape": s["shrink_shape"]}
+    if m.closure is not None or m.seal is not None:
+        keyed = [] if m.closure is None else [m.phones[p] for p in np.flatnonzero(np.isfinite(m.closure[0]).any(axis=1))]
+        out["bilabials"] = {"keyed": keyed,
+                            "sealed": [m.phones[p] for p in np.flatnonzero(sealed_phones(m.phones, m.closure))]
+                            if m.seal is not None else [],
+                            "seal_combinations": 0 if m.seal is None else int(round(np.trace(m.seal[1])))}
     refits = m.training.get("refit_cv")
     if refits:       # the refitted folds' held-out errors, relative to the curves' variance
         out["refit_cv"] = {candidate: round(float(e), 5) for candidate, e in refits.items()}

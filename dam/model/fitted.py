@@ -29,6 +29,8 @@ __all__ = ["DamModel"]
 
 #: The names of the closure's arrays in a model file (:mod:`dam.model.closure`)
 CLOSURE_ARRAYS = ("closure_key", "closure_axis", "closure_hold")
+#: The names of the lips' seal's arrays in a model file (:func:`dam.model.closure.lip_seal`)
+SEAL_ARRAYS = ("seal_centre", "seal_projector")
 #: The names of the duration prior's arrays in a model file (:mod:`dam.phones.boundaries`)
 DURATION_ARRAYS = ("duration_mean", "duration_spread")
 
@@ -46,6 +48,9 @@ class DamModel:
     closure : (key, axis, hold), optional
         The bilabials' closure (:func:`dam.model.closure.closure_keys`: ``(n_phones, n_controls)``
         twice, ``(n_phones,)``); None: synthesis does not enforce it.
+    seal : (centre, projector), optional
+        The lips' seal of the bilabials without a key (:func:`dam.model.closure.lip_seal`:
+        ``(n_controls,)``, ``(n_controls, n_controls)``); None: synthesis does not enforce it.
     durations : (mean, spread), optional
         Each phone's duration prior from the training phones (:func:`dam.phones.boundaries.duration_stats`,
         ``(n_phones,)`` twice, NaN for none), which synthesis re-estimates the boundaries with where
@@ -57,7 +62,7 @@ class DamModel:
 
     def __init__(self, *, controls, phones, n_modes, coef, sigma, context_cost, counts, fps: float,
                  settings: Mapping, training: Mapping | None = None, magnitude=None, sigma_after=None,
-                 closure=None, durations=None):
+                 closure=None, seal=None, durations=None):
         self.controls = tuple(str(c) for c in controls)
         self.phones = tuple(str(p) for p in phones)
         self.n_modes = np.asarray(n_modes, dtype=np.int64)
@@ -67,6 +72,7 @@ class DamModel:
         self._sigma_after = None if sigma_after is None else np.asarray(sigma_after, dtype=np.float64)
         self.context_cost = np.asarray(context_cost, dtype=np.float64)
         self.closure = None if closure is None else tuple(np.asarray(a, dtype=np.float64) for a in closure)
+        self.seal = None if seal is None else tuple(np.asarray(a, dtype=np.float64) for a in seal)
         self.durations = None if durations is None else tuple(np.asarray(a, dtype=np.float64) for a in durations)
         self.counts = np.asarray(counts, dtype=np.int64)
         self.fps = float(fps)
@@ -112,6 +118,15 @@ class DamModel:
                     np.isfinite(axis).all() and np.isfinite(hold).all() and (hold >= 0).all()):
                 raise DamError("closure_key must be finite or NaN (a control not held), closure_axis finite "
                                "and 0 where the key is NaN, closure_hold >= 0")
+        if self.seal is not None:
+            if len(self.seal) != 2:
+                raise DamError(f"seal must be (centre, projector), got {len(self.seal)} arrays")
+            for name, a, shape in zip(SEAL_ARRAYS, self.seal, ((K,), (K, K))):
+                if a.shape != shape:
+                    raise DamError(f"{name} must have shape {shape}, got {a.shape}")
+            Q = self.seal[1]
+            if not (all(np.isfinite(a).all() for a in self.seal) and np.allclose(Q @ Q, Q, atol=1e-8)):
+                raise DamError("seal_centre and seal_projector must be finite, seal_projector a projector (Q Q = Q)")
         if self.durations is not None:
             if len(self.durations) != 2 or any(a.shape != (P,) for a in self.durations):
                 raise DamError(f"durations must be (mean, spread), each of shape ({P},)")

@@ -41,7 +41,7 @@ from dam.checks import check_pairs, frame_phones, one_blas_thread
 from dam.errors import DamError
 from dam.model import dominance as dm
 from dam.model.design import design_matrix, magnitude_jacobian, normal_equations, sigma_jacobian, solve_normal
-from dam.model.closure import closure_keys
+from dam.model.closure import closure_keys, lip_seal
 from dam.model.fitted import DamModel
 from dam.model.modes import (context_costs, initial_modes, merge_weak_modes, mode_scores, occurrence_features,
                              renumber, units_of)
@@ -406,5 +406,6 @@ def fit_dam(alignments, curves_list, *, progress: bool = False, **settings):
                     sigma_after=np.exp(log_sigmas[:, n_labels:]).T if s["asymmetric"] else None,
                     magnitude=None if log_alphas is None else np.exp(log_alphas).T,
                     context_cost=cost, closure=closure_keys(stack, fits) if s["closure"] else None,
+                    seal=lip_seal(stack) if s["closure"] else None,
                     durations=duration_stats(alignments, stack.phones),
                     counts=stack.counts, fps=fps, settings=s, training=training)

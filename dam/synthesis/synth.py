@@ -16,7 +16,7 @@ from crossmap.core.curves import Curves
 from dam.checks import as_alignment
 from dam.errors import DamError
 from dam.model import dominance as dm
-from dam.model.closure import close_lips
+from dam.model.closure import close_lips, seal_lips, sealed_phones
 from dam.phones.alignment import Alignment, without_short_pauses
 from dam.phones.arpabet import SIL, VISEME_CLASS
 from dam.phones.boundaries import reestimated_times
@@ -91,6 +91,8 @@ def blend(model, times, starts, durations, idx, modes, decisions=None) -> np.nda
                               sigma_after=model.widths_after)
     if model.closure is not None:
         close_lips(values, times, starts, durations, idx, *model.closure, decisions=decisions)
+    if model.seal is not None:
+        seal_lips(values, times, starts, durations, sealed_phones(model.phones, model.closure)[idx], *model.seal)
     return values
 
 
