@@ -15,6 +15,7 @@ One core: BLAS is pinned to one thread before numpy loads. Times are CPU seconds
     .venv/bin/python benchmarks/bench_dam.py
 """
 
+import copy
 import os
 
 for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
@@ -183,11 +184,15 @@ def main():
         print(f"  vs paper 0.8 ms: {per / PAPER_SYNTH_S_PER_PHONE:.4f} "
               f"(speed-up {PAPER_SYNTH_S_PER_PHONE / per:,.0f}x)")
         print(f"  vs the 20 us target: {per / TARGET_SYNTH_S_PER_PHONE:.2f}")
+        # the concatenation against its dense evaluation: the bilabials' closure and seal, which
+        # change the curves after it, left out
+        bare = copy.copy(m)
+        bare.closure = bare.seal = None
         for n_short in (100, 300):
             short = long_alignment(test, n_short)
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
-                ours_s, cpu_os, _ = timed(synthesize, m, short, 60.0, repeat=SYNTH_REPEAT)
+                ours_s, cpu_os, _ = timed(synthesize, bare, short, 60.0, repeat=SYNTH_REPEAT)
                 idx_s, _ = phone_indices(m.phones, m.counts, short.labels)
                 modes = choose_modes(m, idx_s, short.labels, short.durations)
             u = m.unit_offset[idx_s] + modes
