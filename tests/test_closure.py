@@ -286,15 +286,17 @@ def test_streaming_with_narrow_dominance_and_closure_is_exactly_offline():
 def _jaw_takes(rng, n_takes):
     """Curves in which the lips close over the jaw: in a bilabial mouthClose equals jawOpen, which
     sits anywhere in [0, 0.6] (the vowels around); a vowel opens the jaw with the lips apart
-    (mouthClose 0); mouthSmile_L follows the context in both. True phones."""
+    (mouthClose 0); mouthSmile_L takes a value per take (the speaker's mood), through closures and
+    vowels alike. True phones."""
     alignments, curves = [], []
     for _ in range(n_takes):
         edges, t = _timeline(rng)
         X = np.zeros((len(t), 3))
+        X[:, 2] = rng.uniform(0.0, 1.0)
         for (s, e, p) in zip(edges[:-1], edges[1:], LABELS):
             inside = (t >= s) & (t < e)
             jaw = rng.uniform(0.0, 0.6) if p in ("M", "B", "P") else rng.uniform(0.3, 0.9) if p != "SIL" else 0.0
-            X[inside] = [jaw, jaw if p in ("M", "B", "P") else 0.0, rng.uniform(0.0, 1.0)]
+            X[inside, :2] = [jaw, jaw if p in ("M", "B", "P") else 0.0]
         curves.append(Curves(X, ("jawOpen", "mouthClose", "mouthSmile_L"), FPS))
         alignments.append(Alignment(list(zip(edges[:-1], edges[1:], LABELS))))
     return alignments, curves
@@ -305,23 +307,37 @@ def test_the_seal_is_what_every_closure_holds_and_its_least_change_in_units_of_s
     holds mouthClose = jawOpen: the seal is that one combination, a closure stays as it is, and a
     frame with the lips apart moves onto it by the least change in units of each control's spread
     (against Lagrange's solution for the one constraint)."""
-    alignments, curves = _jaw_takes(np.random.default_rng(7), 10)
+    rng = np.random.default_rng(7)
+    alignments, curves = _jaw_takes(rng, 10)
+    # a mirrored pair, as a rig's left and right: every frame holds their difference, not a seal
+    curves = [Curves(np.column_stack([c.values, c.values[:, 2]]), (*c.controls, "mouthSmile_R"), FPS)
+              for c in curves]
     stack = stack_takes(alignments, curves)
     centre, Q = lip_seal(stack)
     np.testing.assert_allclose(Q @ Q, Q, atol=1e-12)
     assert np.linalg.matrix_rank(Q, tol=1e-9) == 1
     assert centre[0] == pytest.approx(centre[1])
-    closed = np.array([[0.1, 0.1, 0.9], [0.55, 0.55, 0.2]])
+    closed = np.array([[0.1, 0.1, 0.9, 0.9], [0.55, 0.55, 0.2, 0.2]])
     np.testing.assert_allclose(closed - (closed - centre) @ Q, closed, atol=1e-9)
-    x = np.array([0.5, 0.2, 0.3])
+    x = np.array([0.5, 0.2, 0.3, 0.3])
     sealed = x - (x - centre) @ Q
     spread = np.nanstd(stack.values, axis=0)
     lam = (x[0] - x[1]) / (spread[0] ** 2 + spread[1] ** 2)
-    np.testing.assert_allclose(sealed, [x[0] - lam * spread[0] ** 2, x[1] + lam * spread[1] ** 2, x[2]], atol=1e-9)
+    np.testing.assert_allclose(sealed, [x[0] - lam * spread[0] ** 2, x[1] + lam * spread[1] ** 2, x[2], x[3]],
+                               atol=1e-9)
     stack.values[:, 0] = np.nan                     # a gap in every frame: nothing to learn from
     assert lip_seal(stack) is None
     few, few_curves = _jaw_takes(np.random.default_rng(7), 1)    # 3 closures for 3 dimensions
     assert lip_seal(stack_takes(few, few_curves)) is None
+    # closures that hold nothing: the bilabials' lips drawn as the vowels' are, apart over the jaw
+    loose = []
+    for a, c in zip(alignments, curves):
+        X = c.values.copy()
+        for q in a.phones:
+            if q.label in ("M", "B", "P"):
+                X[(c.times >= q.start) & (c.times < q.end), :2] = [rng.uniform(0.3, 0.9), 0.0]
+        loose.append(Curves(X, c.controls, FPS))
+    assert lip_seal(stack_takes(alignments, loose)) is None
 
 
 def test_seal_lips_moves_the_frames_of_the_sealed_bilabials_only():
@@ -331,9 +347,12 @@ def test_seal_lips_moves_the_frames_of_the_sealed_bilabials_only():
     values = np.tile([0.6, 0.1, 0.4], (30, 1))
     starts, durations = np.array([0.2, 0.5]), np.array([0.1, 0.1])
     out = seal_lips(values.copy(), times, starts, durations, np.array([True, False]), centre, Q)
-    inside = (times >= 0.2 - 1e-9) & (times <= 0.3 + 1e-9)
+    inside = (times >= 0.2 - 1e-9) & (times < 0.3 - 1e-9)      # the next phone's first frame stays
     np.testing.assert_allclose(out[inside], np.tile([0.35, 0.35, 0.4], (inside.sum(), 1)))
     np.testing.assert_array_equal(out[~inside], values[~inside])
+    # an aligner's 30 ms phone between two frames: the frames within SEAL_MIN of its middle
+    out = seal_lips(values.copy(), times, np.array([0.405]), np.array([0.03]), np.array([True]), centre, Q)
+    assert np.flatnonzero((out != values).any(axis=1)).tolist() == [12, 13]
     m = lip_model()
     P, K = len(m.phones), len(m.controls)
     key = np.full((P, K), np.nan)
@@ -380,3 +399,22 @@ def test_a_dam_seals_its_unkeyed_bilabials_offline_streaming_and_from_its_file(t
     info = describe(est)["bilabials"]                # what dam info prints
     assert set(info["sealed"]) == unkeyed and info["seal_combinations"] == 1
     assert set(info["keyed"]) == {"M", "B", "P"} - unkeyed
+
+
+def test_streaming_seals_as_offline_synthesis_does_while_frames_leave_early():
+    from dam.synthesis.synth import synthesize
+
+    from test_live_synth import play
+
+    K = len(lip_model().controls)
+    centre, Q = np.full(K, 0.3), np.zeros((K, K))
+    Q[:2, :2] = [[0.5, -0.5], [-0.5, 0.5]]          # mouthClose = jawOpen
+    m = lip_model(5, timebase=0.0, arrays={"seal": (centre, Q)})
+    m.sigma[:] = 0.05                                 # frames may leave before the lookahead
+    a = random_alignment(LIVE_LABELS, np.random.default_rng(6))
+    _, values, when = play(m, a, lookahead=10.0)
+    offline = synthesize(m, a).values
+    np.testing.assert_allclose(values, offline, atol=1e-12)
+    assert (when < a.end).mean() > 0.3
+    m.seal = None
+    assert np.abs(offline - synthesize(m, a).values).max() > 0.05

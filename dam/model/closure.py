@@ -40,8 +40,8 @@ reach it.
   controls.
 - **The seal** (:func:`lip_seal`, :func:`seal_lips`), for the bilabials without a key: the model
   closes them in the median, yet beside an open vowel an occurrence can stop short, its jaw
-  following the vowel and the lips not closing over it (on prosody-driven speech, true phones, 6
-  to 9% of the test bilabials; benchmarks/RESULTS.md). No control is pinned there, but
+  following the vowel and the lips not closing over it (on prosody-driven speech, true phones, 4
+  to 8% of the test bilabials; benchmarks/RESULTS.md). No control is pinned there, but
   combinations are (on an ARKit rig ``mouthClose`` equals ``jawOpen`` when the lips meet), and
   every frame of such a bilabial goes onto the combinations all the training closures hold, by the
   least change in units of each control's spread. A key would hold one pose; the seal lets the
@@ -55,7 +55,7 @@ from scipy.linalg import eigh
 
 from dam.phones.arpabet import BILABIALS
 
-__all__ = ["SEARCH", "MIN_COUNT", "OPEN_SHARE", "PIN", "TIGHT", "FLAT", "closure_keys", "hold_windows", "close_lips",
+__all__ = ["SEARCH", "MIN_COUNT", "OPEN_SHARE", "PIN", "TIGHT", "FLAT", "SEAL_MIN", "closure_keys", "hold_windows", "close_lips",
            "lip_seal", "sealed_phones", "seal_lips"]
 
 #: Seconds around an occurrence in which its closure is looked for: twice the measurement
@@ -79,7 +79,10 @@ OPEN_SHARE = 0.25
 #: rounding is held on the smallest corpora only (benchmarks/RESULTS.md).
 PIN = 0.5 ** 0.5
 #: A combination of the controls is held by the closures when they vary along it less than this
-#: share of the training frames' variance (:func:`lip_seal`). On the virtual actor's corpora
+#: share of the training frames' variance, times ``(1 − √(d/n))²`` for ``n`` closures in ``d``
+#: dimensions: the smallest share that many would show by chance (Marchenko–Pastur's lower edge),
+#: so that a few closures that hold nothing do not make a seal (:func:`lip_seal`; without the
+#: factor 3% of 20 random closures in 10 dimensions did). On the virtual actor's corpora
 #: (5-80 takes, random and prosody-driven styles) the closures hold five combinations at 0.003 or
 #: below, the next at 0.16-0.36, with true curves and phones; through the measurement channel one
 #: at 0.007-0.036, the next at 0.058-0.148 (benchmarks/RESULTS.md).
@@ -87,6 +90,9 @@ TIGHT = 0.05
 #: Directions in which the training frames vary less than this share of their total variance are
 #: no dimension of theirs (:func:`lip_seal`): every frame holds them, closed or not.
 FLAT = 1e-3
+#: Seconds a sealed bilabial's window lasts at least, about its middle (:func:`seal_lips`): one frame
+#: at 24 fps, so that an aligner's 30 ms phone between two frames still has one to seal.
+SEAL_MIN = 1 / 24
 
 
 def closure_keys(stack, fits=None, *, search: float = SEARCH, min_count: int = MIN_COUNT):
@@ -172,7 +178,8 @@ def lip_seal(stack, *, search: float = SEARCH, min_count: int = MIN_COUNT, tight
     combinations of them are. In units of each control's spread they are the generalized
     eigenvectors ``Σ_c v = λ Σ v`` of the closures' covariance ``Σ_c`` (the closures of every
     bilabial, :func:`_closures`, pooled: they close the same lips) and all training frames' ``Σ``,
-    with ``λ`` below ``tight``: the closures vary along them less than that share of the frames'.
+    with ``λ`` below ``tight (1 − √(d/n))²`` (:data:`TIGHT`): the closures vary along them less than
+    that share of the frames'.
     Directions in which the frames hardly vary at all (below ``flat`` of their total variance: a
     rig's mirrored pairs) are left out, as every frame holds them.
 
@@ -186,8 +193,8 @@ def lip_seal(stack, *, search: float = SEARCH, min_count: int = MIN_COUNT, tight
 
     Returns
     -------
-    (centre, projector), or None where there are fewer closures than twice the frames' dimensions,
-    or no combination they hold:
+    (centre, projector), or None where every frame has a gap, there are fewer closures than twice
+    the frames' dimensions, or they hold no combination:
     centre : (n_controls,) float64, the closures' mean
     projector : (n_controls, n_controls) float64
         ``Q``: a frame ``x`` (a row) goes onto the seal by ``x − (x − centre) Q``, the least change
@@ -206,7 +213,7 @@ def lip_seal(stack, *, search: float = SEARCH, min_count: int = MIN_COUNT, tight
         return None
     U = U[:, own]
     lam, V = eigh(U.T @ np.atleast_2d(np.cov(Z_c.T)) @ U, np.diag(level[own]))
-    D = U @ V[:, lam < tight]
+    D = U @ V[:, lam < tight * (1 - np.sqrt(own.sum() / len(picks))) ** 2]
     if not D.shape[1]:
         return None
     P = D @ np.linalg.solve(D.T @ D, D.T)           # orthogonal projector onto them, spread units
@@ -221,10 +228,11 @@ def sealed_phones(phones, closure) -> np.ndarray:
 
 
 def seal_lips(values, times, starts, durations, sealed, centre, projector):
-    """Seal the lips over each sealed bilabial's frames (in place): each frame in ``[s_j, s_j + d_j]``
-    goes onto the closures' seal by the least change in units of each control's spread
-    (:func:`lip_seal`). A phone between two frames has none to seal (and so a frame's seal depends
-    on the phones around it only, however streaming cuts the frames into parts).
+    """Seal the lips over each sealed bilabial's frames (in place): each frame in ``[s_j, s_j + d_j)``,
+    or in the :data:`SEAL_MIN` seconds about its middle if it is shorter, goes onto the closures' seal
+    by the least change in units of each control's spread (:func:`lip_seal`). The windows are in
+    seconds, not frames, so a frame's seal depends on the phones around it only, however streaming
+    cuts the frames into parts.
 
     Parameters
     ----------
@@ -240,8 +248,10 @@ def seal_lips(values, times, starts, durations, sealed, centre, projector):
     values
     """
     which = np.flatnonzero(sealed)
-    lo = np.searchsorted(times, starts[which] - 1e-9)
-    hi = np.searchsorted(times, starts[which] + durations[which] + 1e-9)
+    middle = starts[which] + 0.5 * durations[which]
+    half = 0.5 * np.maximum(durations[which], SEAL_MIN)
+    lo = np.searchsorted(times, middle - half - 1e-9)
+    hi = np.searchsorted(times, middle + half - 1e-9)
     frames = np.zeros(len(times) + 1, dtype=np.int64)
     np.add.at(frames, lo, 1)
     np.add.at(frames, hi, -1)

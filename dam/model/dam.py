@@ -291,7 +291,8 @@ def _(est: DAM) -> dict:
     else:
         out["shrinkage"] = {"level": s["shrink_level"], "shape": s["shrink_shape"]}
     if m.closure is not None or m.seal is not None:
-        keyed = [] if m.closure is None else [m.phones[p] for p in np.flatnonzero(np.isfinite(m.closure[0]).any(axis=1))]
+        keyed = [] if m.closure is None else [m.phones[p]
+                                              for p in np.flatnonzero(np.isfinite(m.closure[0]).any(axis=1))]
         out["bilabials"] = {"keyed": keyed,
                             "sealed": [m.phones[p] for p in np.flatnonzero(sealed_phones(m.phones, m.closure))]
                             if m.seal is not None else [],
