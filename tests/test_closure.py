@@ -398,7 +398,9 @@ def test_a_dam_seals_its_unkeyed_bilabials_offline_streaming_and_from_its_file(t
         np.testing.assert_array_equal(x, y)
     info = describe(est)["bilabials"]                # what dam info prints
     assert set(info["sealed"]) == unkeyed and info["seal_combinations"] == 1
-    assert set(info["keyed"]) == {"M", "B", "P"} - unkeyed
+    assert set(info["keyed"]) == {"M", "B", "P"} - unkeyed and info["neither"] == []
+    est.model_.seal = None                          # too few closures for a seal: said, not hidden
+    assert set(describe(est)["bilabials"]["neither"]) == unkeyed
 
 
 def test_streaming_seals_as_offline_synthesis_does_while_frames_leave_early():

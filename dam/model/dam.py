@@ -25,6 +25,7 @@ from dam.model.file import header, register_model
 from dam.model.fitted import CLOSURE_ARRAYS, DURATION_ARRAYS, SEAL_ARRAYS, DamModel
 from dam.model.modes import CLASSES
 from dam.model.train import fit_dam
+from dam.phones.arpabet import BILABIALS
 
 __all__ = ["DAM", "CV_SELECTED"]
 
@@ -293,9 +294,9 @@ def _(est: DAM) -> dict:
     if m.closure is not None or m.seal is not None:
         keyed = [] if m.closure is None else [m.phones[p]
                                               for p in np.flatnonzero(np.isfinite(m.closure[0]).any(axis=1))]
-        out["bilabials"] = {"keyed": keyed,
-                            "sealed": [m.phones[p] for p in np.flatnonzero(sealed_phones(m.phones, m.closure))]
-                            if m.seal is not None else [],
+        sealed = [m.phones[p] for p in np.flatnonzero(sealed_phones(m.phones, m.closure))] if m.seal is not None else []
+        out["bilabials"] = {"keyed": keyed, "sealed": sealed,
+                            "neither": [p for p in m.phones if p in BILABIALS and p not in keyed + sealed],
                             "seal_combinations": 0 if m.seal is None else int(round(np.trace(m.seal[1])))}
     refits = m.training.get("refit_cv")
     if refits:       # the refitted folds' held-out errors, relative to the curves' variance
