@@ -137,3 +137,21 @@ def test_pictures_are_written_for_a_model_and_an_estimator(tmp_path):
     for name in ("modes.png", "modes_aa.png", "dominance.png", "part.png"):
         assert _is_drawn_png(tmp_path / name), name
     assert sorted(p.name for p in tmp_path.iterdir()) == ["dominance.png", "modes.png", "modes_aa.png", "part.png"]
+
+
+def test_the_dominance_picture_draws_the_blend_synthesis_makes_of_an_aligners_phones(tmp_path, saved_figures):
+    """A model that re-estimates an aligner's boundaries: the blend drawn is synthesis of the phones
+    as given (re-estimated once, as the drawn phones are), not of the drawn phones re-estimated again."""
+    from dam.synthesis.synth import synthesis_phones, synthesize
+
+    from fixtures import known_dam
+
+    curves, aligns, *_ = known_dam(np.random.default_rng(5), n_takes=4)
+    est = DAM(boundary_error=0.03, max_iter=3, shrink_level=0.0, shrink_shape=0.0, sigma_prior=0.0,
+              timebase=0.5).fit(aligns, curves)
+    m, control = est.model_, est.model_.controls[0]
+    plot_dominance(m, aligns[0], tmp_path / "d.png", control=control, fps=30.0)
+    blend = saved_figures[-1].axes[2].lines[0].get_ydata()
+    np.testing.assert_allclose(blend, synthesize(m, aligns[0], 30.0)[control], atol=1e-12)
+    twice = synthesize(m, synthesis_phones(m, aligns[0]), 30.0)[control]
+    assert np.abs(twice - blend).max() > 1e-3            # what the picture drew before

@@ -264,7 +264,8 @@ def plot_dominance(model_or_estimator, alignment, path: str | os.PathLike, *, co
 
     model = _dam_model(model_or_estimator)
     k = _control_index(model, control)
-    alignment = synthesis_phones(model, alignment)      # the phones the blend drawn is made of
+    given = as_alignment(alignment)
+    alignment = synthesis_phones(model, given)          # the phones the blend drawn is made of
     if not (np.isfinite(fps) and fps > 0):
         raise DamError(f"fps must be positive, got {fps!r}")
     times = frame_times(alignment, fps)
@@ -282,7 +283,8 @@ def plot_dominance(model_or_estimator, alignment, path: str | os.PathLike, *, co
     idx, _ = phone_indices(model.phones, model.counts, alignment.labels)
     modes = choose_modes(model, idx, alignment.labels, alignment.durations)
     units = model.unit_offset[idx] + modes
-    curve = synthesize(model, alignment, fps, modes=modes)[control]
+    # from the phones as given: synthesize makes them these phones itself (re-estimating them twice moves them)
+    curve = synthesize(model, given, fps, modes=modes)[control]
     # the phones drawn: those the span shows, by their interval or their share of the control
     shown = (at >= lo) & (at <= hi)
     drawn = [j for j, p in enumerate(alignment.phones)
