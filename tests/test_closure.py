@@ -1,12 +1,15 @@
 """dam.model.closure: bilabial closure keys learned from the curves, and synthesis that reaches them."""
 
+import copy
+
 import numpy as np
 import pytest
 
 from crossmap.core.curves import Curves
 
 from dam.errors import DamError
-from dam.model.closure import OPEN_SHARE, close_lips, closure_keys, lip_seal, seal_lips, sealed_phones
+from dam.model.closure import (OPEN_SHARE, SEAL_SPARE, close_lips, closure_keys, lip_seal, seal_directions, seal_lips,
+                               sealed_phones)
 from dam.model.stack import stack_takes
 from dam.phones.alignment import Alignment, without_short_pauses
 
@@ -340,6 +343,26 @@ def test_the_seal_is_what_every_closure_holds_and_its_least_change_in_units_of_s
     assert lip_seal(stack_takes(alignments, loose)) is None
 
 
+def test_few_closures_that_hold_nothing_seldom_make_a_seal_and_as_few_that_hold_one_do():
+    """Closures drawn from the frames themselves hold nothing: with as few as the seal takes
+    (d + SEAL_SPARE in d dimensions) fewer than 1.5% of draws make one; the same number holding
+    one combination (to 1% of its spread) finds it."""
+    rng = np.random.default_rng(3)
+    for d in (2, 6, 14):
+        n, chance, found = d + SEAL_SPARE, 0, 0
+        for _ in range(800):
+            Z = rng.normal(size=(600, d)) * rng.uniform(0.2, 2.0, d)
+            picks = Z[rng.choice(600, n, replace=False)]
+            chance += seal_directions(Z, picks) is not None
+            held = picks.copy()
+            held[:, 0] = held[:, 1] * Z[:, 0].std() / Z[:, 1].std() + rng.normal(0, 0.01 * Z[:, 0].std(), n)
+            D = seal_directions(Z, held)
+            found += D is not None and D.shape[1] == 1
+        assert chance / 800 < 0.015, (d, chance)
+        assert found / 800 > 0.95, (d, found)
+    assert seal_directions(Z, picks[: 14 + SEAL_SPARE - 1]) is None    # one closure short
+
+
 def test_seal_lips_moves_the_frames_of_the_sealed_bilabials_only():
     centre, Q = np.array([0.3, 0.3, 0.5]), np.zeros((3, 3))
     Q[:2, :2] = [[0.5, -0.5], [-0.5, 0.5]]          # mouthClose = jawOpen, equal spreads
@@ -354,15 +377,11 @@ def test_seal_lips_moves_the_frames_of_the_sealed_bilabials_only():
     out = seal_lips(values.copy(), times, np.array([0.405]), np.array([0.03]), np.array([True]), centre, Q)
     assert np.flatnonzero((out != values).any(axis=1)).tolist() == [12, 13]
     m = lip_model()
-    P, K = len(m.phones), len(m.controls)
-    key = np.full((P, K), np.nan)
-    key[m.phones.index("B"), 0] = 1.0
-    sealed = sealed_phones(m.phones, (key, np.zeros((P, K)), np.zeros(P)))
-    assert [m.phones[p] for p in np.flatnonzero(sealed)] == sorted({"M", "P"}, key=m.phones.index)
-    assert sealed_phones(m.phones, None).sum() == 3
+    sealed = sealed_phones(m.phones)        # every bilabial, keyed or not
+    assert [m.phones[p] for p in np.flatnonzero(sealed)] == sorted({"M", "B", "P"}, key=m.phones.index)
 
 
-def test_a_dam_seals_its_unkeyed_bilabials_offline_streaming_and_from_its_file(tmp_path):
+def test_a_dam_seals_its_bilabials_offline_streaming_and_from_its_file(tmp_path):
     from crossmap.describe import describe
     from dam.model.dam import DAM
     from dam.model.file import load_model, save_model
@@ -374,8 +393,9 @@ def test_a_dam_seals_its_unkeyed_bilabials_offline_streaming_and_from_its_file(t
     fast = dict(shrink_level=0.1, shrink_shape=0.1, sigma_prior=1.0, timebase=0.5, max_iter=10)
     est = DAM(**fast).fit(alignments, curves)
     m = est.model_
-    unkeyed = {m.phones[p] for p in np.flatnonzero(sealed_phones(m.phones, m.closure))}
-    assert m.seal is not None and unkeyed       # true phones: the model closes some by itself, no key
+    bilabials = {"M", "B", "P"}
+    keyed = {m.phones[p] for p in np.flatnonzero(np.isfinite(m.closure[0]).any(axis=1))}
+    assert m.seal is not None and keyed < bilabials     # true phones: the model closes some by itself, no key
     test, _ = _jaw_takes(np.random.default_rng(9), 1)
     a = test[0]
     sealed = synthesize(m, a).values
@@ -385,22 +405,37 @@ def test_a_dam_seals_its_unkeyed_bilabials_offline_streaming_and_from_its_file(t
     t = np.arange(len(sealed)) / m.fps
     inside = np.zeros(len(t), bool)
     for p in a.phones:
-        if p.label in unkeyed:
+        if p.label in bilabials:
             inside |= (t >= p.start - 1e-9) & (t <= p.end + 1e-9)
     np.testing.assert_array_equal(sealed[~inside], free[~inside])
     np.testing.assert_allclose(sealed[inside, 0], sealed[inside, 1], atol=1e-9)
     assert np.abs(free[inside, 0] - free[inside, 1]).max() > 0.02     # the animemes alone come near
     _, streamed, _ = play(m, a, lookahead=1e9, step=0.013)
     np.testing.assert_allclose(streamed, sealed, rtol=0, atol=1e-12)
+    # a key pinning mouthClose alone, the jaw left to the vowels: the seal closes the lips over the jaw
+    key, axis, hold = (x.copy() for x in m.closure)
+    key[:, 0], axis[:, 0] = np.nan, 0.0
+    with_key = copy.copy(m)
+    with_key.closure = (key, axis, hold)
+    keyed_P = np.zeros(len(t), bool)
+    for p in a.phones:
+        if p.label == "P":
+            keyed_P |= (t >= p.start - 1e-9) & (t <= p.end + 1e-9)
+    assert keyed_P.any()
+    closed = synthesize(with_key, a).values[keyed_P]
+    np.testing.assert_allclose(closed[:, 0], closed[:, 1], atol=1e-9)
+    with_key.seal = None
+    pinned = synthesize(with_key, a).values[keyed_P]
+    assert np.abs(pinned[:, 0] - pinned[:, 1]).max() > 0.02
     save_model(est, tmp_path / "m.npz")
     loaded = load_model(tmp_path / "m.npz").model_
     for x, y in zip(loaded.seal, m.seal):
         np.testing.assert_array_equal(x, y)
     info = describe(est)["bilabials"]                # what dam info prints
-    assert set(info["sealed"]) == unkeyed and info["seal_combinations"] == 1
-    assert set(info["keyed"]) == {"M", "B", "P"} - unkeyed and info["neither"] == []
+    assert set(info["sealed"]) == bilabials and info["seal_combinations"] == 1
+    assert set(info["keyed"]) == keyed and info["neither"] == []
     est.model_.seal = None                          # too few closures for a seal: said, not hidden
-    assert set(describe(est)["bilabials"]["neither"]) == unkeyed
+    assert set(describe(est)["bilabials"]["neither"]) == bilabials - keyed
 
 
 def test_streaming_seals_as_offline_synthesis_does_while_frames_leave_early():

@@ -38,14 +38,16 @@ reach it.
   looser bar (the score that 90% or 50% of the training closures reach) kept most blurred closures open
   (benchmarks/RESULTS.md, "Bilabial closure"). No rig is needed: the key is in the model's
   controls.
-- **The seal** (:func:`lip_seal`, :func:`seal_lips`), for the bilabials without a key: the model
-  closes them in the median, yet beside an open vowel an occurrence can stop short, its jaw
-  following the vowel and the lips not closing over it (on prosody-driven speech, true phones, 4
-  to 8% of the test bilabials; benchmarks/RESULTS.md). No control is pinned there, but
-  combinations are (on an ARKit rig ``mouthClose`` equals ``jawOpen`` when the lips meet), and
-  every frame of such a bilabial goes onto the combinations all the training closures hold, by the
-  least change in units of each control's spread. A key would hold one pose; the seal lets the
-  jaw go where the vowels put it and closes the lips over it.
+- **The seal** (:func:`lip_seal`, :func:`seal_lips`), for every bilabial, after its key if it has
+  one: a bilabial without a key closes in the median, yet beside an open vowel an occurrence can
+  stop short, its jaw following the vowel and the lips not closing over it (on prosody-driven
+  speech, true phones, 4 to 8% of the test bilabials; benchmarks/RESULTS.md). No control is
+  pinned there, but combinations are (on an ARKit rig ``mouthClose`` equals ``jawOpen`` when the
+  lips meet), and every frame of a bilabial goes onto the combinations all the training closures
+  hold, by the least change in units of each control's spread. A key holds one pose of what it
+  pins, and where it pins mouthClose with the jaw left to the vowels the lips can stay apart (on a
+  second corpus, 4 of 75 test bilabials at 20 takes); the seal lets the jaw go where the vowels put
+  it and closes the lips over it.
 """
 
 from __future__ import annotations
@@ -55,8 +57,8 @@ from scipy.linalg import eigh
 
 from dam.phones.arpabet import BILABIALS
 
-__all__ = ["SEARCH", "MIN_COUNT", "OPEN_SHARE", "PIN", "TIGHT", "FLAT", "SEAL_MIN", "closure_keys", "hold_windows", "close_lips",
-           "lip_seal", "sealed_phones", "seal_lips"]
+__all__ = ["SEARCH", "MIN_COUNT", "OPEN_SHARE", "PIN", "TIGHT", "FLAT", "SEAL_SPARE", "SEAL_MIN", "closure_keys", "hold_windows", "close_lips",
+           "lip_seal", "seal_directions", "sealed_phones", "seal_lips"]
 
 #: Seconds around an occurrence in which its closure is looked for: twice the measurement
 #: channel's 25 ms mean absolute boundary error, so an aligner's typical error still finds it.
@@ -90,6 +92,12 @@ TIGHT = 0.05
 #: Directions in which the training frames vary less than this share of their total variance are
 #: no dimension of theirs (:func:`lip_seal`): every frame holds them, closed or not.
 FLAT = 1e-3
+#: Closures the seal needs beyond the frames' dimensions ``d`` (:func:`lip_seal`): with ``d + 3``
+#: closures that hold nothing, drawn from Gaussian frames, 0.2-0.6% of draws made a seal in 2-16
+#: dimensions (4,000 draws each; ``2 d`` closures, the rule before, made 1.1% in 2). Five takes of
+#: speech hold 17 closures in 14 dimensions, fewer than ``2 d``, and their seal closes the lips
+#: (benchmarks/RESULTS.md, "A second corpus").
+SEAL_SPARE = 3
 #: Seconds a sealed bilabial's window lasts at least, about its middle (:func:`seal_lips`): one frame
 #: at 24 fps, so that an aligner's 30 ms phone between two frames still has one to seal.
 SEAL_MIN = 1 / 24
@@ -193,8 +201,8 @@ def lip_seal(stack, *, search: float = SEARCH, min_count: int = MIN_COUNT, tight
 
     Returns
     -------
-    (centre, projector), or None where every frame has a gap, there are fewer closures than twice
-    the frames' dimensions, or they hold no combination:
+    (centre, projector), or None where every frame has a gap, there are fewer closures than the
+    frames' dimensions and :data:`SEAL_SPARE`, or they hold no combination:
     centre : (n_controls,) float64, the closures' mean
     projector : (n_controls, n_controls) float64
         ``Q``: a frame ``x`` (a row) goes onto the seal by ``x − (x − centre) Q``, the least change
@@ -205,26 +213,46 @@ def lip_seal(stack, *, search: float = SEARCH, min_count: int = MIN_COUNT, tight
         return None
     observed, mean, spread = seen
     picks = [i for *_, found in _closures(stack, seen, search, min_count) for _, i in found]
-    Z = (stack.values[observed] - mean) / spread
-    Z_c = (stack.values[picks] - mean) / spread
-    level, U = np.linalg.eigh(np.atleast_2d(np.cov(Z.T)))
-    own = level > flat * level.sum()                # the frames' own dimensions
-    if len(picks) < 2 * max(own.sum(), 1):
-        return None
-    U = U[:, own]
-    lam, V = eigh(U.T @ np.atleast_2d(np.cov(Z_c.T)) @ U, np.diag(level[own]))
-    D = U @ V[:, lam < tight * (1 - np.sqrt(own.sum() / len(picks))) ** 2]
-    if not D.shape[1]:
+    D = seal_directions((stack.values[observed] - mean) / spread, (stack.values[picks] - mean) / spread,
+                        tight=tight, flat=flat)
+    if D is None:
         return None
     P = D @ np.linalg.solve(D.T @ D, D.T)           # orthogonal projector onto them, spread units
     return stack.values[picks].mean(axis=0), P * spread[None, :] / spread[:, None]
 
 
-def sealed_phones(phones, closure) -> np.ndarray:
-    """``(n_phones,)`` bool: the model's bilabials that the seal keeps closed, those without a
-    closure key (a keyed one takes its key where it does not close)."""
-    bilabial = np.isin(np.asarray(phones), list(BILABIALS))
-    return bilabial if closure is None else bilabial & ~np.isfinite(closure[0]).any(axis=1)
+def seal_directions(Z, Z_c, *, tight: float = TIGHT, flat: float = FLAT):
+    """The combinations the closures ``Z_c`` hold against the frames ``Z`` (:func:`lip_seal`'s test).
+
+    Parameters
+    ----------
+    Z : (n_frames, K) float64, the training frames in units of each control's spread
+    Z_c : (n, K) float64, the closures alike
+    tight, flat : as :func:`lip_seal`'s
+
+    Returns
+    -------
+    (K, k) float64, k >= 1 directions in those units, or None: fewer closures than the frames' own
+    dimensions ``d`` and :data:`SEAL_SPARE`, or none held.
+    """
+    level, U = np.linalg.eigh(np.atleast_2d(np.cov(Z.T)))
+    own = level > flat * level.sum()                # the frames' own dimensions
+    d, n = int(own.sum()), len(Z_c)
+    if n < d + SEAL_SPARE:
+        return None
+    U = U[:, own]
+    lam, V = eigh(U.T @ np.atleast_2d(np.cov(Z_c.T)) @ U, np.diag(level[own]))
+    D = U @ V[:, lam < tight * (1 - np.sqrt(d / n)) ** 2]
+    return D if D.shape[1] else None
+
+
+def sealed_phones(phones) -> np.ndarray:
+    """``(n_phones,)`` bool: the bilabials, which the seal keeps closed, keyed or not. A key holds
+    what every closure of its phone pins (:func:`close_lips`), but the lips close where a
+    combination of controls meets (mouthClose with jawOpen on the virtual actor's rig), which a
+    pinned mouthClose with the jaw left to the vowels can miss; the seal, applied after the key,
+    closes them over the jaw where it is (benchmarks/RESULTS.md, "A second corpus")."""
+    return np.isin(np.asarray(phones), list(BILABIALS))
 
 
 def seal_lips(values, times, starts, durations, sealed, centre, projector):

@@ -294,7 +294,7 @@ def _(est: DAM) -> dict:
     if m.closure is not None or m.seal is not None:
         keyed = [] if m.closure is None else [m.phones[p]
                                               for p in np.flatnonzero(np.isfinite(m.closure[0]).any(axis=1))]
-        sealed = [m.phones[p] for p in np.flatnonzero(sealed_phones(m.phones, m.closure))] if m.seal is not None else []
+        sealed = [m.phones[p] for p in np.flatnonzero(sealed_phones(m.phones))] if m.seal is not None else []
         out["bilabials"] = {"keyed": keyed, "sealed": sealed,
                             "neither": [p for p in m.phones if p in BILABIALS and p not in keyed + sealed],
                             "seal_combinations": 0 if m.seal is None else int(round(np.trace(m.seal[1])))}

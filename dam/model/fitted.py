@@ -49,7 +49,7 @@ class DamModel:
         The bilabials' closure (:func:`dam.model.closure.closure_keys`: ``(n_phones, n_controls)``
         twice, ``(n_phones,)``); None: synthesis does not enforce it.
     seal : (centre, projector), optional
-        The lips' seal of the bilabials without a key (:func:`dam.model.closure.lip_seal`:
+        The lips' seal of every bilabial, after its key (:func:`dam.model.closure.lip_seal`:
         ``(n_controls,)``, ``(n_controls, n_controls)``); None: synthesis does not enforce it.
     durations : (mean, spread), optional
         Each phone's duration prior from the training phones (:func:`dam.phones.boundaries.duration_stats`,

@@ -92,7 +92,7 @@ def blend(model, times, starts, durations, idx, modes, decisions=None) -> np.nda
     if model.closure is not None:
         close_lips(values, times, starts, durations, idx, *model.closure, decisions=decisions)
     if model.seal is not None:
-        seal_lips(values, times, starts, durations, sealed_phones(model.phones, model.closure)[idx], *model.seal)
+        seal_lips(values, times, starts, durations, sealed_phones(model.phones)[idx], *model.seal)
     return values
 
 
