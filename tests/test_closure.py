@@ -330,8 +330,10 @@ def test_the_seal_is_what_every_closure_holds_and_its_least_change_in_units_of_s
                                atol=1e-9)
     stack.values[:, 0] = np.nan                     # a gap in every frame: nothing to learn from
     assert lip_seal(stack) is None
-    few, few_curves = _jaw_takes(np.random.default_rng(7), 1)    # 3 closures for 3 dimensions
-    assert lip_seal(stack_takes(few, few_curves)) is None
+    # one take holds 3 closures (one per bilabial) in 3 dimensions, two takes d + SEAL_SPARE = 6
+    few = [stack_takes(*_jaw_takes(np.random.default_rng(7), n)) for n in (1, 2)]
+    assert lip_seal(few[0], min_count=1) is None
+    assert np.linalg.matrix_rank(lip_seal(few[1], min_count=1)[1], tol=1e-9) == 1
     # closures that hold nothing: the bilabials' lips drawn as the vowels' are, apart over the jaw
     loose = []
     for a, c in zip(alignments, curves):
@@ -360,7 +362,7 @@ def test_few_closures_that_hold_nothing_seldom_make_a_seal_and_as_few_that_hold_
             found += D is not None and D.shape[1] == 1
         assert chance / 800 < 0.015, (d, chance)
         assert found / 800 > 0.95, (d, found)
-    assert seal_directions(Z, picks[: 14 + SEAL_SPARE - 1]) is None    # one closure short
+    assert seal_directions(Z, held[: 14 + SEAL_SPARE - 1]) is None     # one closure short of a held one
 
 
 def test_seal_lips_moves_the_frames_of_the_sealed_bilabials_only():
@@ -415,13 +417,15 @@ def test_a_dam_seals_its_bilabials_offline_streaming_and_from_its_file(tmp_path)
     # a key pinning mouthClose alone, the jaw left to the vowels: the seal closes the lips over the jaw
     key, axis, hold = (x.copy() for x in m.closure)
     key[:, 0], axis[:, 0] = np.nan, 0.0
+    hold[m.phones.index("P")] = 0.3             # held past the phone: the seal covers the hold
     with_key = copy.copy(m)
     with_key.closure = (key, axis, hold)
-    keyed_P = np.zeros(len(t), bool)
+    keyed_P, in_P = np.zeros(len(t), bool), np.zeros(len(t), bool)
     for p in a.phones:
         if p.label == "P":
-            keyed_P |= (t >= p.start - 1e-9) & (t <= p.end + 1e-9)
-    assert keyed_P.any()
+            keyed_P |= np.abs(t - 0.5 * (p.start + p.end)) < 0.15 - 1e-9
+            in_P |= (t >= p.start) & (t < p.end)
+    assert (keyed_P & ~in_P).any()
     closed = synthesize(with_key, a).values[keyed_P]
     np.testing.assert_allclose(closed[:, 0], closed[:, 1], atol=1e-9)
     with_key.seal = None

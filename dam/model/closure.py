@@ -46,8 +46,10 @@ reach it.
   lips meet), and every frame of a bilabial goes onto the combinations all the training closures
   hold, by the least change in units of each control's spread. A key holds one pose of what it
   pins, and where it pins mouthClose with the jaw left to the vowels the lips can stay apart (on a
-  second corpus, 4 of 75 test bilabials at 20 takes); the seal lets the jaw go where the vowels put
-  it and closes the lips over it.
+  second corpus, 4 of 75 test bilabials at 20 takes). The seal moves the jaw and the lips
+  together onto the closure, each by its share of the least change in spread units (on that
+  corpus a jaw 0.1 too open is sealed by jawOpen −0.089 and mouthClose +0.011), so no one pose
+  is imposed, and the key's hold window is sealed as a whole.
 """
 
 from __future__ import annotations
@@ -92,11 +94,13 @@ TIGHT = 0.05
 #: Directions in which the training frames vary less than this share of their total variance are
 #: no dimension of theirs (:func:`lip_seal`): every frame holds them, closed or not.
 FLAT = 1e-3
-#: Closures the seal needs beyond the frames' dimensions ``d`` (:func:`lip_seal`): with ``d + 3``
-#: closures that hold nothing, drawn from Gaussian frames, 0.2-0.6% of draws made a seal in 2-16
-#: dimensions (4,000 draws each; ``2 d`` closures, the rule before, made 1.1% in 2). Five takes of
-#: speech hold 17 closures in 14 dimensions, fewer than ``2 d``, and their seal closes the lips
-#: (benchmarks/RESULTS.md, "A second corpus").
+#: Distinct closures the seal needs beyond the frames' dimensions ``d`` (:func:`lip_seal`). With
+#: ``d + 3`` closures that hold nothing, drawn from Gaussian frames, 0.2-0.6% of draws made a seal
+#: in 2-16 dimensions (4,000 draws each); ``2 d``, the rule before, made 1.1% at d = 2 and 0-0.3%
+#: from d = 3 on, and ``d + 2`` 2.1% at d = 14 (800 draws). Three is the least that keeps chance
+#: below 1%; it is also what five takes of prosody-driven speech on a second corpus hold (17
+#: closures in 14 dimensions, below ``2 d``), where the seal closes 100% of the test bilabials
+#: against 93.3% without one (benchmarks/RESULTS.md, "A second corpus").
 SEAL_SPARE = 3
 #: Seconds a sealed bilabial's window lasts at least, about its middle (:func:`seal_lips`): one frame
 #: at 24 fps, so that an aligner's 30 ms phone between two frames still has one to seal.
@@ -212,7 +216,9 @@ def lip_seal(stack, *, search: float = SEARCH, min_count: int = MIN_COUNT, tight
     if seen is None:
         return None
     observed, mean, spread = seen
-    picks = [i for *_, found in _closures(stack, seen, search, min_count) for _, i in found]
+    # a frame two occurrences' searches both found is one closure, not two: a repeat would look held
+    picks = np.unique(np.array([i for *_, found in _closures(stack, seen, search, min_count) for _, i in found],
+                               dtype=np.int64))
     D = seal_directions((stack.values[observed] - mean) / spread, (stack.values[picks] - mean) / spread,
                         tight=tight, flat=flat)
     if D is None:
@@ -251,16 +257,17 @@ def sealed_phones(phones) -> np.ndarray:
     what every closure of its phone pins (:func:`close_lips`), but the lips close where a
     combination of controls meets (mouthClose with jawOpen on the virtual actor's rig), which a
     pinned mouthClose with the jaw left to the vowels can miss; the seal, applied after the key,
-    closes them over the jaw where it is (benchmarks/RESULTS.md, "A second corpus")."""
+    brings the two together (benchmarks/RESULTS.md, "A second corpus")."""
     return np.isin(np.asarray(phones), list(BILABIALS))
 
 
-def seal_lips(values, times, starts, durations, sealed, centre, projector):
+def seal_lips(values, times, starts, durations, sealed, centre, projector, hold=None):
     """Seal the lips over each sealed bilabial's frames (in place): each frame in ``[s_j, s_j + d_j)``,
-    or in the :data:`SEAL_MIN` seconds about its middle if it is shorter, goes onto the closures' seal
-    by the least change in units of each control's spread (:func:`lip_seal`). The windows are in
-    seconds, not frames, so a frame's seal depends on the phones around it only, however streaming
-    cuts the frames into parts.
+    or in the :data:`SEAL_MIN` seconds about its middle if it is shorter, or in its key's hold window
+    if that is longer (:func:`hold_windows`, so no frame the key holds is left unsealed beside
+    sealed ones), goes onto the closures' seal by the least change in units of each control's
+    spread (:func:`lip_seal`). The windows are in seconds, not frames, so a frame's seal depends
+    on the phones around it only, however streaming cuts the frames into parts.
 
     Parameters
     ----------
@@ -270,6 +277,8 @@ def seal_lips(values, times, starts, durations, sealed, centre, projector):
     starts, durations : (n_phones,) s_j, d_j
     sealed : (n_phones,) bool, the occurrences to seal (:func:`sealed_phones` of their phones)
     centre, projector : the model's seal
+    hold : (n_phones,) seconds, optional
+        Each occurrence's key's hold (0 or NaN without a key).
 
     Returns
     -------
@@ -278,6 +287,8 @@ def seal_lips(values, times, starts, durations, sealed, centre, projector):
     which = np.flatnonzero(sealed)
     middle = starts[which] + 0.5 * durations[which]
     half = 0.5 * np.maximum(durations[which], SEAL_MIN)
+    if hold is not None:
+        half = np.fmax(half, 0.5 * hold[which])
     lo = np.searchsorted(times, middle - half - 1e-9)
     hi = np.searchsorted(times, middle + half - 1e-9)
     frames = np.zeros(len(times) + 1, dtype=np.int64)

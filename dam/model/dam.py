@@ -116,9 +116,10 @@ class DAM(BaseEstimator):
         occurrences' closures, the controls the closures pin (the lips, the jaw; not spreading
         and rounding, which follow the context) held at that key over a window where they do not
         (:mod:`dam.model.closure`), for the bilabials the trained model does not close by itself
-        (least squares on an aligner's phones blurs the closures away); the others' frames go onto
-        the combinations of controls every training closure holds (the seal: the lips closed over
-        wherever the jaw is); False: the paper's DAM.
+        (least squares on an aligner's phones blurs the closures away); then every bilabial's
+        frames (a keyed one's over its hold window) go onto the combinations of controls every
+        training closure holds (the seal: the lips and the jaw brought together by the least
+        change); False: the paper's DAM.
         Scored against tracked features rather than looked at, the hold costs: on short clips of
         video-tracked lip opening and mouth width 3.5-4.9% higher z-RMSE, as an aligner's late
         phone holds the key on frames already opening (``benchmarks/dam_video_clips.py``).

@@ -66,7 +66,8 @@ def choose_modes(model, idx, labels, durations) -> np.ndarray:
 def blend(model, times, starts, durations, idx, modes, decisions=None) -> np.ndarray:
     """The normalized concatenation of the model's animemes at ``times``
     (:func:`dam.model.dominance.concatenation` with the model's settings), the bilabials closed
-    (:func:`dam.model.closure.close_lips`, where the model learned their closure), unclipped (the
+    (:func:`dam.model.closure.close_lips`, where the model learned their closure) and then sealed
+    (:func:`dam.model.closure.seal_lips`, where it learned the seal), unclipped (the
     caller's :class:`~dam.synthesis.request.Request` clips to the training and target ranges).
 
     Parameters
@@ -89,10 +90,13 @@ def blend(model, times, starts, durations, idx, modes, decisions=None) -> np.nda
                               centre=st["centre"], exponent=st["exponent"], cutoff=st["cutoff"], clamp=st["clamp"],
                               log_magnitude=model.log_magnitude, timebase=st["timebase"],
                               sigma_after=model.widths_after)
+    hold = None
     if model.closure is not None:
         close_lips(values, times, starts, durations, idx, *model.closure, decisions=decisions)
+        key, _, holds = model.closure
+        hold = np.where(np.isfinite(key[idx]).any(axis=1), holds[idx], 0.0)
     if model.seal is not None:
-        seal_lips(values, times, starts, durations, sealed_phones(model.phones)[idx], *model.seal)
+        seal_lips(values, times, starts, durations, sealed_phones(model.phones)[idx], *model.seal, hold=hold)
     return values
 
 
