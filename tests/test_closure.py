@@ -426,8 +426,11 @@ def test_a_dam_seals_its_bilabials_offline_streaming_and_from_its_file(tmp_path)
             keyed_P |= np.abs(t - 0.5 * (p.start + p.end)) < 0.15 - 1e-9
             in_P |= (t >= p.start) & (t < p.end)
     assert (keyed_P & ~in_P).any()
-    closed = synthesize(with_key, a).values[keyed_P]
+    offline = synthesize(with_key, a).values
+    closed = offline[keyed_P]
     np.testing.assert_allclose(closed[:, 0], closed[:, 1], atol=1e-9)
+    _, streamed, _ = play(with_key, a, lookahead=1e9, step=0.013)      # the hold's seal streamed alike
+    np.testing.assert_allclose(streamed, offline, rtol=0, atol=1e-12)
     with_key.seal = None
     pinned = synthesize(with_key, a).values[keyed_P]
     assert np.abs(pinned[:, 0] - pinned[:, 1]).max() > 0.02

@@ -97,7 +97,7 @@ FLAT = 1e-3
 #: Distinct closures the seal needs beyond the frames' dimensions ``d`` (:func:`lip_seal`). With
 #: ``d + 3`` closures that hold nothing, drawn from Gaussian frames, 0.2-0.6% of draws made a seal
 #: in 2-16 dimensions (4,000 draws each); ``2 d``, the rule before, made 1.1% at d = 2 and 0-0.3%
-#: from d = 3 on, and ``d + 2`` 2.1% at d = 14 (800 draws). Three is the least that keeps chance
+#: from d = 3 on, and ``d + 2`` 1.5-2.5% at d = 2-16. Three is the least that keeps chance
 #: below 1%; it is also what five takes of prosody-driven speech on a second corpus hold (17
 #: closures in 14 dimensions, below ``2 d``), where the seal closes 100% of the test bilabials
 #: against 93.3% without one (benchmarks/RESULTS.md, "A second corpus").
