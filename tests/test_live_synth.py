@@ -19,11 +19,11 @@ def collect(frames_list):
     return idx, np.concatenate([f.values for f in frames_list])
 
 
-def play(model, alignment, lookahead, step=0.01, reveal=0.0, upcoming=0, times=None):
+def play(model, alignment, lookahead, step=0.01, reveal=0.0, upcoming=0, times=None, rig=None):
     """Stream ``alignment`` by hand, an update every ``step`` seconds (or at the audio ``times``);
     returns (indices, values, audio time of each frame's emission)."""
     source = ScriptedPhones(alignment, reveal=reveal, upcoming=upcoming)
-    synth = StreamingSynth(model, lookahead=lookahead)
+    synth = StreamingSynth(model, lookahead=lookahead, rig=rig)
     out, when = [], []
     if times is None:
         times = np.minimum(np.arange(1, int(np.ceil(alignment.end / step - 1e-9)) + 1) * step, alignment.end)

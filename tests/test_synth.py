@@ -83,7 +83,8 @@ def test_clipping_to_rig_or_ranges():
     m = random_model(rng, K=3)
     rig = grid_rig(4)
     m = DamModel(controls=rig.controls[:3], phones=m.phones, n_modes=m.n_modes, coef=m.coef * 5, sigma=m.sigma,
-                 context_cost=m.context_cost, counts=m.counts, fps=60.0, settings=m.settings)
+                 context_cost=m.context_cost, counts=m.counts, fps=60.0,
+                 settings={**m.settings, "closure": False})         # no lip contact on the rig: clipping only
     a = random_alignment(["SIL", "AA", "B", "IY", "SIL"], rng)
     free = synthesize(m, a)
     assert free.values.min() < 0 and free.values.max() > 1          # no clipping unless asked

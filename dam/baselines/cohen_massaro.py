@@ -193,7 +193,8 @@ class CohenMassaro(BaseEstimator):
         return self
 
     def predict(self, alignment, fps: float | None = None, *, rig=None, ranges=None) -> Curves:
-        """Curves for ``alignment`` at ``fps`` (default: training fps), clipped to ``rig``/``ranges`` if given."""
+        """Curves for ``alignment`` at ``fps`` (default: training fps), clipped to ``rig``/``ranges`` if given;
+        a rig's lips brought together over every bilabial (:mod:`dam.synthesis.contact`)."""
         req = predict_request(self, alignment, fps, rig=rig, ranges=ranges)
         idx, s, d = req.phones, req.alignment.starts, req.alignment.durations
         values = np.column_stack([

@@ -201,7 +201,8 @@ class MMM(BaseEstimator):
         return self
 
     def predict(self, alignment, fps: float | None = None, *, rig=None, ranges=None) -> Curves:
-        """Curves for ``alignment`` at ``fps`` (default: training fps), clipped to ``rig``/``ranges`` if given."""
+        """Curves for ``alignment`` at ``fps`` (default: training fps), clipped to ``rig``/``ranges`` if given;
+        a rig's lips brought together over every bilabial (:mod:`dam.synthesis.contact`)."""
         req = predict_request(self, alignment, fps, rig=rig, ranges=ranges)
         own = frame_phones(req.times, req.alignment.starts)
         values = self._synth(req.fps, req.phones[own], req.alignment.durations[own], self.mean_, self.var_,

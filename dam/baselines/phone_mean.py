@@ -153,7 +153,8 @@ class PhoneMean(BaseEstimator):
         return self
 
     def predict(self, alignment, fps: float | None = None, *, rig=None, ranges=None) -> Curves:
-        """Curves for ``alignment`` at ``fps`` (default: training fps), clipped to ``rig``/``ranges`` if given."""
+        """Curves for ``alignment`` at ``fps`` (default: training fps), clipped to ``rig``/``ranges`` if given;
+        a rig's lips brought together over every bilabial (:mod:`dam.synthesis.contact`)."""
         req = predict_request(self, alignment, fps, rig=rig, ranges=ranges)
         values = self.mean_[req.phones[frame_phones(req.times, req.alignment.starts)]].copy()
         return req.curves(values, self.controls_)

@@ -42,12 +42,13 @@ import numpy as np
 from dam.checks import clip_bounds, target_ranges, warn_unseen
 from dam.errors import DamError
 from dam.model import dominance as dm
-from dam.model.closure import hold_windows
+from dam.model.closure import SEAL_MIN, hold_windows, sealed_phones
 from dam.phones.alignment import Interval, fold_short_pauses
 from dam.phones.arpabet import SIL
+from dam.synthesis.contact import lip_contact, touch_lips
 from dam.synthesis.request import phone_indices
 from dam.synthesis.search import select_modes
-from dam.synthesis.synth import blend, mode_costs
+from dam.synthesis.synth import blend, key_holds, mode_costs
 
 __all__ = ["DEFAULT_LOOKAHEAD", "Frames", "StreamingSynth"]
 
@@ -101,7 +102,8 @@ class StreamingSynth:
         Seconds: the most a frame waits for the audio after its own time.
     rig, ranges : optional
         Clip the controls, as :func:`dam.synthesis.synth.synthesize` does (always inside the
-        training range of an estimator that carries one, ``training_range_``).
+        training range of an estimator that carries one, ``training_range_``); with a rig, its
+        lips meet over every bilabial, as offline.
     """
 
     def __init__(self, model, fps: float | None = None, *, lookahead: float = DEFAULT_LOOKAHEAD, rig=None,
@@ -118,6 +120,8 @@ class StreamingSynth:
             raise DamError(f"lookahead must be >= 0 seconds, got {lookahead!r}")
         self.lookahead = float(lookahead)
         self.bounds = clip_bounds(trained, target_ranges(model.controls, rig, ranges))
+        lips = rig is not None and model.settings.get("closure", True)
+        self.contact = lip_contact(rig, model.controls) if lips else None
         st = model.settings
         sigma_max = float(model.sigma.max())       # the widths before the centres: anticipation
         # can a phone not heard yet (local time < 0 at the frame) reach the cut-off there? (the
@@ -261,6 +265,11 @@ class StreamingSynth:
                 open_ = t_hi > settled
                 if open_.any():
                     settled = min(settled, float(t_lo[open_].min()))
+            if self.model.seal is not None or self.contact is not None:
+                # a bilabial not final yet (it starts after the last final phone ends) seals and
+                # touches frames up to half its window before its start: a key's hold or SEAL_MIN
+                longest = 0.0 if self.model.closure is None else float(self.model.closure[2].max())
+                settled = min(settled, self._phones[-1].end - 0.5 * max(SEAL_MIN, longest))
             if np.isfinite(settled):
                 due = max(due, int(np.ceil(settled * self.fps - 1e-9)) - 1)
         return due
@@ -308,8 +317,12 @@ class StreamingSynth:
             return Frames(self._next, np.zeros((0, K)), audio_time)
         modes = self._settle_modes(n_new, phones)
         idx, s, d, lo, hi = self._extents(phones)
-        values = blend(self.model, np.arange(self._next, self._through(last, s, d, idx) + 1) / self.fps, s, d, idx,
-                       modes, decisions=self._closed)[:last + 1 - self._next]
+        times = np.arange(self._next, self._through(last, s, d, idx) + 1) / self.fps
+        values = blend(self.model, times, s, d, idx, modes, decisions=self._closed)
+        if self.contact is not None:       # as offline (dam.synthesis.request.Request.curves)
+            touch_lips(values, times, s, d, sealed_phones([p.label for p in phones]), self.contact,
+                       hold=key_holds(self.model, idx), bounds=self.bounds)
+        values = values[:last + 1 - self._next]
         if self.bounds is not None:
             np.clip(values, self.bounds[:, 0], self.bounds[:, 1], out=values)
         frames = Frames(self._next, values, audio_time)

@@ -50,6 +50,8 @@ reach it.
   together onto the closure, each by its share of the least change in spread units (on that
   corpus a jaw 0.1 too open is sealed by jawOpen −0.089 and mouthClose +0.011), so no one pose
   is imposed, and the key's hold window is sealed as a whole.
+- **On the rig** the lips are brought together by the rig's own geometry, last, for every method
+  (:mod:`dam.synthesis.contact`).
 """
 
 from __future__ import annotations
@@ -60,7 +62,7 @@ from scipy.linalg import eigh
 from dam.phones.arpabet import BILABIALS
 
 __all__ = ["SEARCH", "MIN_COUNT", "OPEN_SHARE", "PIN", "TIGHT", "FLAT", "SEAL_SPARE", "SEAL_MIN", "closure_keys", "hold_windows", "close_lips",
-           "lip_seal", "seal_directions", "sealed_phones", "seal_lips"]
+           "lip_seal", "seal_directions", "sealed_phones", "sealed_frames", "seal_lips"]
 
 #: Seconds around an occurrence in which its closure is looked for: twice the measurement
 #: channel's 25 ms mean absolute boundary error, so an aligner's typical error still finds it.
@@ -261,29 +263,13 @@ def sealed_phones(phones) -> np.ndarray:
     return np.isin(np.asarray(phones), list(BILABIALS))
 
 
-def seal_lips(values, times, starts, durations, sealed, centre, projector, hold=None):
-    """Seal the lips over each sealed bilabial's frames (in place): each frame in ``[s_j, s_j + d_j)``,
-    or in the :data:`SEAL_MIN` seconds about its middle if it is shorter, or in its key's hold window
-    if that is longer (:func:`hold_windows`, so no frame the key holds is left unsealed beside
-    sealed ones), goes onto the closures' seal by the least change in units of each control's
-    spread (:func:`lip_seal`). The windows are in seconds, not frames, so a frame's seal depends
-    on the phones around it only, however streaming cuts the frames into parts.
-
-    Parameters
-    ----------
-    values : (n_frames, n_controls) float64
-        Synthesized curves at ``times`` (increasing); changed in place.
-    times : (n_frames,) seconds
-    starts, durations : (n_phones,) s_j, d_j
-    sealed : (n_phones,) bool, the occurrences to seal (:func:`sealed_phones` of their phones)
-    centre, projector : the model's seal
-    hold : (n_phones,) seconds, optional
-        Each occurrence's key's hold (0 or NaN without a key).
-
-    Returns
-    -------
-    values
-    """
+def sealed_frames(times, starts, durations, sealed, hold=None) -> np.ndarray:
+    """The frames of ``times`` (seconds, increasing) in any sealed bilabial's window, ``(n,)`` int:
+    ``[s_j, s_j + d_j)``, or the :data:`SEAL_MIN` seconds about its middle if it is shorter, or its
+    key's ``hold`` (``(n_phones,)`` seconds, 0 or NaN without a key) about it if that is longer
+    (:func:`hold_windows`: no frame a key holds is left unsealed beside sealed ones). The windows
+    are in seconds, so a frame's depends on the phones around it only, however streaming cuts the
+    frames into parts; ``sealed`` is ``(n_phones,)`` bool (:func:`sealed_phones`)."""
     which = np.flatnonzero(sealed)
     middle = starts[which] + 0.5 * durations[which]
     half = 0.5 * np.maximum(durations[which], SEAL_MIN)
@@ -294,7 +280,16 @@ def seal_lips(values, times, starts, durations, sealed, centre, projector, hold=
     frames = np.zeros(len(times) + 1, dtype=np.int64)
     np.add.at(frames, lo, 1)
     np.add.at(frames, hi, -1)
-    inside = np.flatnonzero(np.cumsum(frames[:-1]) > 0)
+    return np.flatnonzero(np.cumsum(frames[:-1]) > 0)
+
+
+def seal_lips(values, times, starts, durations, sealed, centre, projector, hold=None):
+    """Seal the lips over each sealed bilabial's window (:func:`sealed_frames`), in place: each frame
+    goes onto the closures' seal by the least change in units of each control's spread
+    (:func:`lip_seal`; ``centre``, ``projector`` the model's seal). ``values`` ``(n_frames,
+    n_controls)`` are the curves at ``times``; the other arguments are :func:`sealed_frames`'s.
+    Returns ``values``."""
+    inside = sealed_frames(times, starts, durations, sealed, hold)
     values[inside] -= (values[inside] - centre) @ projector
     return values
 

@@ -213,7 +213,9 @@ class DAM(BaseEstimator):
     def predict(self, alignment, fps: float | None = None, *, rig=None, ranges=None):
         """Curves (crossmap.Curves, the training controls) for ``alignment`` at ``fps`` (default: training fps).
 
-        ``rig`` or ``ranges`` ({control: (lo, hi)}) clip the controls to the target's ranges.
+        ``rig`` or ``ranges`` ({control: (lo, hi)}) clip the controls to the target's ranges; on a
+        rig the lips also meet over every bilabial (:mod:`dam.synthesis.contact`) unless the model
+        was trained with ``closure=False``.
         """
         from dam.synthesis.synth import synthesize
 

@@ -2,8 +2,9 @@
 
 :func:`request` checks the alignment, lays out the output frames, resolves the ranges to clip to
 (inside the range the model saw in training, and a rig's or given ones) and maps each phone to a trained one (:func:`phone_indices`: an unseen
-phone backs off to its viseme class, one warning names them all); :meth:`Request.curves` clips the
-synthesized values and makes them :class:`crossmap.Curves`.
+phone backs off to its viseme class, one warning names them all); :meth:`Request.curves` brings
+the rig's lips together over every bilabial (:mod:`dam.synthesis.contact`, for every method
+alike), clips the synthesized values and makes them :class:`crossmap.Curves`.
 """
 
 from __future__ import annotations
@@ -16,8 +17,10 @@ from crossmap.core.curves import Curves
 
 from dam.checks import as_alignment, clip_bounds, frame_times, target_ranges, warn_unseen
 from dam.errors import DamError
+from dam.model.closure import sealed_phones
 from dam.phones.alignment import Alignment
 from dam.phones.arpabet import SIL, VISEME_CLASS
+from dam.synthesis.contact import lip_contact, touch_lips
 
 __all__ = ["Request", "request", "phone_indices"]
 
@@ -66,6 +69,8 @@ class Request:
         Ranges to clip each control to (:func:`dam.checks.clip_bounds`).
     phones : (n_phones,) int64
         Index of each occurrence's (stand-in) trained phone.
+    contact : tuple or None
+        The target rig's lips brought together (:func:`dam.synthesis.contact.lip_contact`).
     """
 
     alignment: Alignment
@@ -73,21 +78,41 @@ class Request:
     times: np.ndarray
     bounds: np.ndarray | None
     phones: np.ndarray
+    contact: np.ndarray | None = None
 
-    def curves(self, values, controls) -> Curves:
-        """``values (n_frames, n_controls)`` clipped to the bounds, as Curves."""
+    def curves(self, values, controls, *, starts=None, durations=None, hold=None) -> Curves:
+        """The synthesized values with the rig's lips together over each bilabial's window, inside
+        the bounds (:func:`dam.synthesis.contact.touch_lips`), clipped to the bounds, as Curves.
+
+        Parameters
+        ----------
+        values : (n_frames, n_controls) float64 at ``times``; changed in place
+        controls : sequence of str, n_controls
+        starts, durations : (n_phones,) seconds, optional
+            The phones' times where the estimator animated them elsewhere than the alignment has
+            them (a DAM's re-estimated boundaries).
+        hold : (n_phones,) seconds, optional
+            Each occurrence's closure key's hold (:func:`dam.synthesis.synth.key_holds`).
+        """
+        if self.contact is not None:
+            a = self.alignment
+            touch_lips(values, self.times, a.starts if starts is None else starts,
+                       a.durations if durations is None else durations, sealed_phones(a.labels),
+                       self.contact, hold=hold, bounds=self.bounds)
         if self.bounds is not None:
             np.clip(values, self.bounds[:, 0], self.bounds[:, 1], out=values)
         return Curves(values, controls, self.fps)
 
 
 def request(alignment, fps, *, trained_fps: float, controls, phones, counts, rig=None, ranges=None,
-            trained_range=None) -> Request:
+            trained_range=None, lips: bool = True) -> Request:
     """Check a prediction's inputs (see the module docstring); ``fps`` None means ``trained_fps``;
-    ``trained_range (n_controls, 2)`` what the model saw in training (None: not known)."""
+    ``trained_range (n_controls, 2)`` what the model saw in training (None: not known); ``lips``
+    False leaves a rig's lips where the estimator put them (a DAM trained without its closure)."""
     alignment = as_alignment(alignment)
     fps = trained_fps if fps is None else fps
     idx, unseen = phone_indices(phones, counts, alignment.labels)
     warn_unseen(unseen)
-    return Request(alignment, fps, frame_times(alignment, fps),
-                   clip_bounds(trained_range, target_ranges(controls, rig, ranges)), idx)
+    bounds = clip_bounds(trained_range, target_ranges(controls, rig, ranges))
+    contact = lip_contact(rig, controls) if rig is not None and lips else None
+    return Request(alignment, fps, frame_times(alignment, fps), bounds, idx, contact)

@@ -23,7 +23,7 @@ from dam.phones.boundaries import reestimated_times
 from dam.synthesis.request import phone_indices, request
 from dam.synthesis.search import node_costs, select_modes
 
-__all__ = ["mode_costs", "choose_modes", "blend", "phone_times", "synthesis_phones", "synthesize"]
+__all__ = ["mode_costs", "choose_modes", "blend", "key_holds", "phone_times", "synthesis_phones", "synthesize"]
 
 
 def mode_costs(model, idx, labels, durations):
@@ -68,7 +68,8 @@ def blend(model, times, starts, durations, idx, modes, decisions=None) -> np.nda
     (:func:`dam.model.dominance.concatenation` with the model's settings), the bilabials closed
     (:func:`dam.model.closure.close_lips`, where the model learned their closure) and then sealed
     (:func:`dam.model.closure.seal_lips`, where it learned the seal), unclipped (the
-    caller's :class:`~dam.synthesis.request.Request` clips to the training and target ranges).
+    caller's :class:`~dam.synthesis.request.Request` brings a rig's lips together and clips to
+    the training and target ranges).
 
     Parameters
     ----------
@@ -90,14 +91,21 @@ def blend(model, times, starts, durations, idx, modes, decisions=None) -> np.nda
                               centre=st["centre"], exponent=st["exponent"], cutoff=st["cutoff"], clamp=st["clamp"],
                               log_magnitude=model.log_magnitude, timebase=st["timebase"],
                               sigma_after=model.widths_after)
-    hold = None
     if model.closure is not None:
         close_lips(values, times, starts, durations, idx, *model.closure, decisions=decisions)
-        key, _, holds = model.closure
-        hold = np.where(np.isfinite(key[idx]).any(axis=1), holds[idx], 0.0)
     if model.seal is not None:
-        seal_lips(values, times, starts, durations, sealed_phones(model.phones)[idx], *model.seal, hold=hold)
+        seal_lips(values, times, starts, durations, sealed_phones(model.phones)[idx], *model.seal,
+                  hold=key_holds(model, idx))
     return values
+
+
+def key_holds(model, idx):
+    """``(n_phones,)`` seconds each occurrence's closure key holds the lips (0 without a key), or
+    None where the model has no keys: the seal's windows (:func:`dam.model.closure.seal_lips`)."""
+    if model.closure is None:
+        return None
+    key, _, holds = model.closure
+    return np.where(np.isfinite(key[idx]).any(axis=1), holds[idx], 0.0)
 
 
 def phone_times(model, starts, durations, idx) -> tuple[np.ndarray, np.ndarray]:
@@ -135,7 +143,9 @@ def synthesize(model, alignment, fps: float | None = None, *, rig=None, ranges=N
     alignment : Alignment or sequence of (start, end, label)
     fps : frame rate of the output (default: the training frame rate); frames ``i/fps`` from 0 to the end
     rig : crossmap.Rig, optional
-        Clip each control to the rig's range; every model control must exist in the rig.
+        Bring the rig's lips together over every bilabial (:class:`~dam.synthesis.request.Request`,
+        unless the model was trained without its closure) and clip each control to the rig's
+        range; every model control must exist in the rig.
     ranges : {control: (lo, hi)}, optional
         Clip to these ranges instead.
     modes : (n_phones,) int, optional
@@ -150,7 +160,8 @@ def synthesize(model, alignment, fps: float | None = None, *, rig=None, ranges=N
     """
     alignment = without_short_pauses(as_alignment(alignment), model.settings.get("short_pause", 0.0))
     req = request(alignment, fps, trained_fps=model.fps, controls=model.controls, phones=model.phones,
-                  counts=model.counts, rig=rig, ranges=ranges, trained_range=trained_range)
+                  counts=model.counts, rig=rig, ranges=ranges, trained_range=trained_range,
+                  lips=model.settings.get("closure", True))
     idx, labels = req.phones, req.alignment.labels
     s, d = phone_times(model, req.alignment.starts, req.alignment.durations, idx)
     if modes is None:
@@ -160,4 +171,5 @@ def synthesize(model, alignment, fps: float | None = None, *, rig=None, ranges=N
         if modes.shape != idx.shape or (modes < 0).any() or (modes >= model.n_modes[idx]).any():
             raise DamError(f"modes must give each of the {len(idx)} phones (short pauses given to their "
                            f"neighbours) one of its modes")
-    return req.curves(blend(model, req.times, s, d, idx, modes), model.controls)
+    return req.curves(blend(model, req.times, s, d, idx, modes), model.controls, starts=s, durations=d,
+                      hold=key_holds(model, idx))
