@@ -119,7 +119,8 @@ class DAM(BaseEstimator):
         (least squares on an aligner's phones blurs the closures away); then every bilabial's
         frames (a keyed one's over its hold window) go onto the combinations of controls every
         training closure holds (the seal: the lips and the jaw brought together by the least
-        change); False: the paper's DAM.
+        change); given a rig at synthesis, the lips brought together on it
+        (:mod:`dam.synthesis.contact`); False: the paper's DAM, none of these.
         Scored against tracked features rather than looked at, the hold costs: on short clips of
         video-tracked lip opening and mouth width 3.5-4.9% higher z-RMSE, as an aligner's late
         phone holds the key on frames already opening (``benchmarks/dam_video_clips.py``).

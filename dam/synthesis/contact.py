@@ -28,7 +28,7 @@ __all__ = ["CONTACT_DAMPING", "CONTACT_PASSES", "lip_contact", "touch_lips"]
 #: Damping of the lips' contact on the rig (:func:`lip_contact`), as a share of the strongest way
 #: the rig's controls open its lips: a control that moves the lips' gap much less than that (a
 #: smile, a cheek puff) is left as synthesized, one that moves it much more (the jaw, mouthClose)
-#: goes where the lips meet. On the virtual actor 0.02-0.2 closed the same bilabials within 0.1%
+#: goes where the lips meet. On the virtual actor 0.02-0.2 closed the same bilabials within 0.15%
 #: NRMSE (benchmarks/RESULTS.md, "The lips meet on the rig").
 CONTACT_DAMPING = 0.05
 #: Passes of the bounded contact (:func:`touch_lips`): each holds the controls the last left out of
@@ -95,20 +95,20 @@ def touch_lips(values, times, starts, durations, sealed, contact, hold=None, bou
     G, mu = contact
     inside = sealed_frames(times, starts, durations, sealed, hold)
     X = values[inside]
+    A = G + mu * np.eye(len(G))
+    Y = X - np.linalg.solve(A, G @ X.T).T
     held = np.zeros(X.shape, dtype=bool)        # the controls held at a bound, per frame
-    Y = X - np.linalg.solve(G + mu * np.eye(len(G)), G @ X.T).T
     for _ in range(CONTACT_PASSES if bounds is not None else 0):
         out = (Y < bounds[:, 0]) | (Y > bounds[:, 1])
         if not (out & ~held).any():
             break
         held |= out
-        at = np.clip(Y, bounds[:, 0], bounds[:, 1])
-        for pattern in np.unique(held[held.any(axis=1)], axis=0):
-            rows = np.flatnonzero((held == pattern).all(axis=1))
-            free = ~pattern
-            start = np.where(pattern, at[rows], X[rows])           # the held ones at their bound
-            change = np.linalg.solve(G[np.ix_(free, free)] + mu * np.eye(free.sum()), G[free] @ start.T).T
-            Y[rows] = start
-            Y[np.ix_(rows, np.flatnonzero(free))] -= change
+        rows = np.flatnonzero(held.any(axis=1))
+        h = held[rows]
+        start = np.where(h, np.clip(Y[rows], bounds[:, 0], bounds[:, 1]), X[rows])
+        # per frame, the normal equations of the free controls; a held one's row is the identity
+        # and its right-hand side 0, so it stays at its bound
+        system = np.where(~h[:, :, None] & ~h[:, None, :], A, 0.0) + h[:, :, None] * np.eye(len(G))
+        Y[rows] = start - np.linalg.solve(system, np.where(h, 0.0, start @ G)[..., None])[..., 0]
     values[inside] = Y
     return values

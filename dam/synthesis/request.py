@@ -78,7 +78,7 @@ class Request:
     times: np.ndarray
     bounds: np.ndarray | None
     phones: np.ndarray
-    contact: np.ndarray | None = None
+    contact: tuple | None = None
 
     def curves(self, values, controls, *, starts=None, durations=None, hold=None) -> Curves:
         """The synthesized values with the rig's lips together over each bilabial's window, inside
