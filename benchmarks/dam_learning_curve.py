@@ -124,6 +124,8 @@ def estimators(args) -> dict:
     return out
 
 
+#: What a DAM row records of its model's settings: what the refitted folds chose.
+CHOSEN = ("sigma_prior", "timebase", "boundary_error", "closure", "max_modes")
 #: Pauses between speech phones shorter than this (s) are given back to their neighbours before the
 #: floor through the channel draws the truth's timing: the channel splits out pauses of 40-70 ms
 #: (``dam.actor.channel.PAUSE_S``, stretched by its boundary error), the truth's inner ones last >= 0.15 s.
@@ -277,7 +279,8 @@ def run_condition(name: str, folder: Path, args, rig) -> list[dict]:
             preds[label] = pred
             s = score([c for _, c in truth], pred, [a for a, _ in truth], rig=rig).mean()
             rows.append({"condition": name, "takes": n, "minutes": minutes_at[n], "method": label,
-                         **{k: (None if v is None else float(v)) for k, v in s.items()}, "fit_s": round(seconds, 1)})
+                         **{k: (None if v is None else float(v)) for k, v in s.items()}, "fit_s": round(seconds, 1),
+                         **({"chosen": {k: est.model_.settings[k] for k in CHOSEN}} if _is_dam(label) else {})})
             print(f"{name:8s} {n:3d} takes {minutes_at[n]:5.2f} min  {label:30s} NRMSE {s['nrmse']:.3f}  "
                   f"corr {s['correlation']:.3f}  peak {s['peak_error']:.4f}  closure "
                   f"{100 * (s['closure_rate'] or 0):5.1f}%  fit {seconds:6.1f} s", flush=True)

@@ -306,7 +306,7 @@ def random_model(rng, phones=("SIL", "AA", "B", "IY", "S", "T"), n_modes=None, K
     from dam.model.dam import DAM
     from dam.model.fitted import DamModel
     from dam.model.modes import CLASSES
-    from dam.model.selection import TIMEBASES      # a trained model's timebase is chosen, never None
+    from dam.model.selection import TIMEBASES      # a trained model's timebase and closure are chosen, never None
 
     n_modes = np.ones(len(phones), dtype=np.int64) if n_modes is None else np.asarray(n_modes)
     G = int(n_modes.max())
@@ -317,7 +317,8 @@ def random_model(rng, phones=("SIL", "AA", "B", "IY", "S", "T"), n_modes=None, K
                     coef=rng.normal(scale=0.4, size=(int(n_modes.sum()), K, degree + 1)),
                     sigma=rng.uniform(0.3, 0.9, (len(phones), K)), context_cost=cost,
                     counts=rng.integers(10, 100, len(phones)), fps=60.0,
-                    settings={**DAM().get_params(), "timebase": TIMEBASES[0], **settings}, **(arrays or {}))
+                    settings={**DAM().get_params(), "timebase": TIMEBASES[0], "closure": True, **settings},
+                    **(arrays or {}))
 
 
 def random_alignment(labels, rng, start=0.0):

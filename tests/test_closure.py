@@ -57,8 +57,9 @@ def test_bad_closure_settings_and_arrays_are_refused():
     from dam.model.dam import DAM
 
     truths, _, curves = _takes(np.random.default_rng(0), 2)
-    with pytest.raises(DamError, match="closure"):
-        DAM(closure=0.5).fit(truths, curves)
+    for bad in (0.5, "lips"):
+        with pytest.raises(DamError, match="closure"):
+            DAM(closure=bad).fit(truths, curves)
     m = lip_model()
     P, K = len(m.phones), len(m.controls)
     key, axis, zero = np.full((P, K), np.nan), np.zeros((P, K)), np.zeros(P)
@@ -462,3 +463,47 @@ def test_streaming_seals_as_offline_synthesis_does_while_frames_leave_early():
     assert (when < a.end).mean() > 0.3
     m.seal = None
     assert np.abs(offline - synthesize(m, a).values).max() > 0.05
+
+
+def test_the_folds_keep_the_closure_where_it_lowers_their_error_and_leave_it_to_a_rig_where_not():
+    from dam.model.dam import DAM
+
+    truths, shifted, curves = _takes(np.random.default_rng(2), 12, shift=0.04)
+    # true phones: the seal lowers the held-out error; phones 40 ms off: a held key raises it
+    for phones, chosen in ((truths, True), (shifted, "rig")):
+        m = DAM(max_iter=10).fit(phones, curves).model_
+        cv = m.training["refit_cv"]
+        [closed] = [k for k in cv if k.endswith(", closure")]
+        assert m.settings["closure"] == chosen and (cv[closed] < cv[closed.removesuffix(", closure")]) == (chosen is True)
+    assert m.closure is not None        # learned all the same: a rig's contact closes over its keys' hold windows
+
+
+def test_a_rig_brings_the_lips_together_in_place_of_the_keys_and_seal_and_a_closure_for_a_rig_leaves_bare_curves():
+    from crossmap.characters import load_character
+    from dam.synthesis.contact import lip_contact, touch_lips
+    from dam.synthesis.request import phone_indices
+    from dam.synthesis.synth import key_holds, synthesis_phones, synthesize
+
+    from test_live_synth import play
+
+    rig = load_character("tilly")
+    base, m, _ = _closing_model(4)
+    for_rig = copy.copy(m)
+    for_rig.settings = {**m.settings, "closure": "rig"}
+    a = random_alignment(LIVE_LABELS, np.random.default_rng(6))
+    bare = synthesize(base, a).values
+    assert np.abs(synthesize(m, a).values - bare).max() > 0.5          # the key, without a rig
+    np.testing.assert_array_equal(synthesize(for_rig, a).values, bare)
+    np.testing.assert_allclose(play(for_rig, a, lookahead=1e9, step=0.013)[1], bare, rtol=0, atol=1e-12)
+    # on the rig the contact closes the lips over the key's hold window, the key itself not applied
+    on_rig = synthesize(m, a, rig=rig).values
+    bounds = np.array([rig.ranges[rig.index(c)] for c in m.controls])
+    b = synthesis_phones(m, a)
+    expected = touch_lips(bare.copy(), np.arange(len(bare)) / m.fps, b.starts, b.durations, sealed_phones(b.labels),
+                          lip_contact(rig, m.controls), hold=key_holds(m, phone_indices(m.phones, m.counts, b.labels)[0]),
+                          bounds=bounds)
+    np.testing.assert_allclose(on_rig, np.clip(expected, *bounds.T), rtol=0, atol=1e-12)
+    assert np.abs(on_rig - np.clip(bare, *bounds.T)).max() > 0.1
+    np.testing.assert_array_equal(synthesize(for_rig, a, rig=rig).values, on_rig)
+    for model in (m, for_rig):
+        np.testing.assert_allclose(play(model, a, lookahead=1e9, step=0.013, rig=rig)[1], on_rig, rtol=0, atol=1e-12)

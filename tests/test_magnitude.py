@@ -173,7 +173,7 @@ def test_the_prior_on_magnitudes_is_chosen_by_refitted_folds():
 
     aligns, curves, *_ = _known_magnitudes(12)
     exact = dict(shrink_level=0.0, shrink_shape=0.0, sigma_prior=0.0, exponent=2.0, clamp=1.0, cutoff=1e-6,
-                 timebase=0.0, boundary_error=0.0)
+                 timebase=0.0, boundary_error=0.0, closure=True)
     m = DAM(magnitude=True, magnitude_prior=None, **exact).fit(aligns, curves).model_
     cv = m.training["refit_cv"]
     assert set(cv) == {"sigma_prior 0", *(f"sigma_prior 0, magnitude_prior {a:g}" for a in MAGNITUDE_PRIORS[::2])}

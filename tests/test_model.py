@@ -185,13 +185,20 @@ def test_the_header_and_dam_info_give_the_cross_validated_choices(tmp_path, fitt
         assert v["folds"] == 5 and v["cv_rmse"] <= min(v["cv_rmse_unshrunk"], v["cv_rmse_flat_means"]) + 1e-12
     refits = meta["training"]["refit_cv"]
     # the chosen pair is refitted too when it was not in the round (the weaker prior with timebase 1);
-    # the chosen one is synthesized from phones re-estimated with each boundary error too
-    assert set(refits) - {"sigma_prior 100, timebase 1"} - {k for k in refits if k.endswith(", boundary_error 0.02")} \
+    # the chosen one is synthesized from phones re-estimated with each boundary error too, and with
+    # the closure at the boundary error chosen
+    [closed] = [k for k in refits if k.endswith(", closure")]
+    assert set(refits) - {"sigma_prior 100, timebase 1", closed} \
+        - {k for k in refits if k.endswith(", boundary_error 0.02")} \
         == {"sigma_prior 10", "sigma_prior 100", "sigma_prior 10, timebase 1"}
     [moved] = [k for k in refits if k.endswith(", boundary_error 0.02")]
     base = moved.removesuffix(", boundary_error 0.02")
     assert meta["settings"]["boundary_error"] == (0.02 if refits[moved] < refits[base] else 0.0)
     assert meta["params"]["boundary_error"] is None
+    without = closed.removesuffix(", closure")
+    assert (without == moved) == (meta["settings"]["boundary_error"] == 0.02)
+    assert meta["settings"]["closure"] == (True if refits[closed] < refits[without] else "rig")
+    assert meta["params"]["closure"] is None
     assert meta["settings"]["timebase"] in (0.5, 1.0) and meta["params"]["timebase"] is None
     info = describe(load_model(path))
     assert info["kind"] == "dam" and "CV RMSE" in info["selection"]["x"]

@@ -150,7 +150,7 @@ def test_refits_in_two_processes_give_the_model_of_one():
     curves = [Curves(np.column_stack([c.values, c.values[:, 0] + 0.01 * rng.standard_normal(c.n_frames)]),
                      ["x", "y", "x2"], c.fps) for c in curves]
     one, two = (_fit(aligns, curves, max_iter=5, n_jobs=n) for n in (None, 2))
-    assert one.training["refit_cv"] == two.training["refit_cv"] and len(one.training["refit_cv"]) == 4
+    assert one.training["refit_cv"] == two.training["refit_cv"] and len(one.training["refit_cv"]) == 5
     for name in ("coef", "sigma", "magnitude"):
         np.testing.assert_array_equal(getattr(one, name), getattr(two, name))
     assert one.training["em_iterations"] == two.training["em_iterations"]

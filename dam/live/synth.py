@@ -48,7 +48,7 @@ from dam.phones.arpabet import SIL
 from dam.synthesis.contact import lip_contact, touch_lips
 from dam.synthesis.request import phone_indices
 from dam.synthesis.search import select_modes
-from dam.synthesis.synth import blend, key_holds, mode_costs
+from dam.synthesis.synth import blend, key_holds, mode_costs, own_closure
 
 __all__ = ["DEFAULT_LOOKAHEAD", "Frames", "StreamingSynth"]
 
@@ -122,6 +122,7 @@ class StreamingSynth:
         self.bounds = clip_bounds(trained, target_ranges(model.controls, rig, ranges))
         lips = rig is not None and model.settings.get("closure", True)
         self.contact = lip_contact(rig, model.controls) if lips else None
+        self._own = own_closure(model, self.contact)       # the model's keys and seal, as offline
         st = model.settings
         sigma_max = float(model.sigma.max())       # the widths before the centres: anticipation
         # can a phone not heard yet (local time < 0 at the frame) reach the cut-off there? (the
@@ -259,13 +260,13 @@ class StreamingSynth:
             first = len(self._phones) - 1 if self._end_may_move() else len(self._phones)
             if first < len(lo):
                 settled = min(settled, float(lo[first:].min()))
-            if self.model.closure is not None:
+            if self._own and self.model.closure is not None:
                 # a hold window is judged whole: none may start leaving before its end is settled
                 _, t_lo, t_hi = hold_windows(s, d, idx, self.model.closure[0], self.model.closure[2])
                 open_ = t_hi > settled
                 if open_.any():
                     settled = min(settled, float(t_lo[open_].min()))
-            if self.model.seal is not None or self.contact is not None:
+            if (self._own and self.model.seal is not None) or self.contact is not None:
                 # a bilabial not final yet (it starts after the last final phone ends) seals and
                 # touches frames up to half its window before its start: a key's hold or SEAL_MIN
                 longest = 0.0 if self.model.closure is None else float(self.model.closure[2].max())
@@ -318,7 +319,7 @@ class StreamingSynth:
         modes = self._settle_modes(n_new, phones)
         idx, s, d, lo, hi = self._extents(phones)
         times = np.arange(self._next, self._through(last, s, d, idx) + 1) / self.fps
-        values = blend(self.model, times, s, d, idx, modes, decisions=self._closed)
+        values = blend(self.model, times, s, d, idx, modes, decisions=self._closed, closure=self._own)
         if self.contact is not None:       # as offline (dam.synthesis.request.Request.curves)
             touch_lips(values, times, s, d, sealed_phones([p.label for p in phones]), self.contact,
                        hold=key_holds(self.model, idx), bounds=self.bounds)
@@ -333,7 +334,7 @@ class StreamingSynth:
     def _through(self, last: int, s, d, idx) -> int:
         """The last frame to synthesize for frames ``_next..last``: through the end of every
         bilabial hold window they reach, so that a window is judged whole (and once)."""
-        if self.model.closure is None:
+        if not self._own or self.model.closure is None:
             return last
         key, _, hold = self.model.closure
         _, t_lo, t_hi = hold_windows(s, d, idx, key, hold)

@@ -50,8 +50,9 @@ reach it.
   together onto the closure, each by its share of the least change in spread units (on that
   corpus a jaw 0.1 too open is sealed by jawOpen −0.089 and mouthClose +0.011), so no one pose
   is imposed, and the key's hold window is sealed as a whole.
-- **On the rig** the lips are brought together by the rig's own geometry, last, for every method
-  (:mod:`dam.synthesis.contact`).
+- **On the rig** the lips are brought together by the rig's own geometry instead, over the keys'
+  hold windows, for every method (:mod:`dam.synthesis.contact`): the keys and the seal are what
+  bare curves have (:func:`dam.synthesis.synth.own_closure`).
 """
 
 from __future__ import annotations

@@ -12,7 +12,7 @@ from numbers import Integral, Real
 
 import numpy as np
 from sklearn.base import BaseEstimator
-from sklearn.utils._param_validation import Interval
+from sklearn.utils._param_validation import Interval, StrOptions
 from sklearn.utils.validation import check_is_fitted
 
 from crossmap.describe import describe
@@ -111,19 +111,23 @@ class DAM(BaseEstimator):
         Different widths before and after each phone's centre (anticipation and carry-over, as
         Cohen–Massaro's ``θ←, θ→``), both under the prior on σ; off by default: on the virtual
         actor it did not lower the held-out error (benchmarks/RESULTS.md).
-    closure : bool
-        Every bilabial's synthesized curves close at least as far as the mean of its training
+    closure : bool, "rig" or None
+        True: every bilabial's synthesized curves close at least as far as the mean of its training
         occurrences' closures, the controls the closures pin (the lips, the jaw; not spreading
         and rounding, which follow the context) held at that key over a window where they do not
         (:mod:`dam.model.closure`), for the bilabials the trained model does not close by itself
         (least squares on an aligner's phones blurs the closures away); then every bilabial's
         frames (a keyed one's over its hold window) go onto the combinations of controls every
         training closure holds (the seal: the lips and the jaw brought together by the least
-        change); given a rig at synthesis, the lips brought together on it
-        (:mod:`dam.synthesis.contact`); False: the paper's DAM, none of these.
-        Scored against tracked features rather than looked at, the hold costs: on short clips of
-        video-tracked lip opening and mouth width 3.5-4.9% higher z-RMSE, as an aligner's late
-        phone holds the key on frames already opening (``benchmarks/dam_video_clips.py``).
+        change). Given a rig at synthesis, its lips are brought together instead, over the same
+        windows (:mod:`dam.synthesis.contact`, :func:`dam.synthesis.synth.own_closure`).
+        ``"rig"``: only that, bare curves left as the dominances give them. False: the paper's
+        DAM, none of these. None (the default): True or ``"rig"``, chosen by the refitted folds
+        (:func:`dam.model.selection.choose_by_refits`), True where the keys and seal lower the
+        held-out error of the curves themselves. They seldom do when the phones come from an
+        aligner: an aligner's late phone holds the key on frames already opening. On short clips
+        of video-tracked lip opening and mouth width the folds chose ``"rig"``, and True would
+        have cost 3.5-4.9% z-RMSE (``benchmarks/dam_video_clips.py``).
     boundary_error : float >= 0 or None
         Seconds: the error of the phone boundaries synthesized from. Above 0 they are re-estimated
         under each phone's duration prior from the training phones (:mod:`dam.phones.boundaries`),
@@ -169,7 +173,7 @@ class DAM(BaseEstimator):
         "shrink_shape": [_NONNEGATIVE, None], "kappa": [_POSITIVE], "sigma_prior": [_NONNEGATIVE, None],
         "silence_weight": [_NONNEGATIVE], "short_pause": [_NONNEGATIVE], "cv_folds": [_COUNT], "magnitude": ["boolean"],
         "magnitude_prior": [_NONNEGATIVE, None], "timebase": [Interval(Real, 0, 1, closed="both"), None],
-        "asymmetric": ["boolean"], "closure": ["boolean"],
+        "asymmetric": ["boolean"], "closure": ["boolean", StrOptions({"rig"}), None],
         "boundary_error": [Interval(Real, 0, 1, closed="both"), None],
         "n_jobs": [Interval(Integral, 1, None, closed="left"), None],
     }
@@ -179,7 +183,7 @@ class DAM(BaseEstimator):
                  sigma_min=0.05, sigma_max=3.0, tol=1e-4, max_iter=30, max_rounds=8, round_iter=3,
                  reassign_tol=0.025, smoothing=1.0, backoff=2.0, n_samples=5, random_state=0, shrink_level=None,
                  shrink_shape=None, kappa=2.0, sigma_prior=None, silence_weight=1.0, short_pause=0.1, cv_folds=5,
-                 magnitude=True, magnitude_prior=1.0, timebase=None, asymmetric=False, closure=True,
+                 magnitude=True, magnitude_prior=1.0, timebase=None, asymmetric=False, closure=None,
                  boundary_error=None, n_jobs=None):
         self.degree, self.max_modes, self.min_occurrences = degree, max_modes, min_occurrences
         self.eps, self.delta, self.centre, self.exponent = eps, delta, centre, exponent

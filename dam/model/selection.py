@@ -168,7 +168,11 @@ def choose_by_refits(alignments, curves, s: dict, fit):
     synthesized from (among :data:`BOUNDARY_ERRORS`, when ``boundary_error`` is None: the chosen
     candidate's held-out error with each, every refit's folds synthesized from their phones as given
     and re-estimated by :func:`dam.phones.boundaries.reestimated_times`; the candidates are compared as
-    given; not a reason to refit on its own, :func:`refits_needed`): grouped cross-validation over takes,
+    given; not a reason to refit on its own, :func:`refits_needed`) and whether the bilabials' closure
+    pays on the curves themselves (when ``closure`` is None: every refit learns it, the chosen
+    candidate's folds are synthesized with it and without it at the chosen boundary error; True if it
+    lowers the held-out error, else ``"rig"``, the closure kept for a rig's lips; neither a reason to
+    refit): grouped cross-validation over takes,
     each fold's model refitted (σ, α and the modes are what small corpora overfit, so they cannot be
     held fixed here as the shrinkage's cross-validation does). Short EM runs; the held-out error is
     summed over frames and controls, each control scaled by its variance, relative to the
@@ -179,25 +183,31 @@ def choose_by_refits(alignments, curves, s: dict, fit):
     Returns ({setting: chosen value}, {candidate: relative held-out error})."""
     todo_alpha = s["magnitude"] and s["magnitude_prior"] is None
     errors_b = BOUNDARY_ERRORS if s["boundary_error"] is None else (0.0,)
+    todo_closure = s["closure"] is None
+    # what each refit's folds are synthesized with, (boundary error, closure): the candidates
+    # compared on the first, the phones as given and the dominances alone
+    variants = [(b, False) for b in errors_b] + ([(b, True) for b in errors_b] if todo_closure else [])
     n_folds = min(SIGMA_FOLDS, len(curves))
     if n_folds < 2:         # nothing to validate on: the strongest priors, one mode, the first timebase
         out = {"sigma_prior": SIGMA_PRIORS[-1], "max_modes": 1} if s["sigma_prior"] is None else {}
         out.update({"timebase": TIMEBASES[0]} if s["timebase"] is None else {})
         out.update({"boundary_error": 0.0} if s["boundary_error"] is None else {})
+        out.update({"closure": True} if todo_closure else {})
         return {**out, **({"magnitude_prior": MAGNITUDE_PRIORS[-1]} if todo_alpha else {})}, {}
     folds = take_folds(len(curves), n_folds, s["random_state"])
-    # the candidates differ in their dominances: the closure, a step after them, is left out
+    # the candidates differ in their dominances; the closure, a step after them, is learned only to
+    # be chosen (it does not change the dominances)
     quick = {**s, "max_modes": 1, "max_iter": SIGMA_ITER, "shrink_level": SHRINK_START,
-             "shrink_shape": SHRINK_START, "closure": False, "boundary_error": 0.0, "n_jobs": 1}
+             "shrink_shape": SHRINK_START, "closure": todo_closure, "boundary_error": 0.0, "n_jobs": 1}
     if todo_alpha:
         quick["magnitude_prior"] = MAGNITUDE_START
     scores, by_error, out = {}, {}, {}
 
     def score(candidates: dict) -> list:
         """Relative held-out errors of ``{key: settings change}``, the new ones refitted in one round
-        (and in ``by_error`` those of each boundary error synthesized from)."""
+        (and in ``by_error`` those of each of the ``variants`` synthesized with)."""
         todo = {key: {**quick, **change} for key, change in candidates.items() if key not in scores}
-        by_error.update(refit_errors(alignments, curves, folds, todo, fit, s["n_jobs"], errors_b))
+        by_error.update(refit_errors(alignments, curves, folds, todo, fit, s["n_jobs"], variants))
         scores.update({key: e[0] for key, e in by_error.items()})
         return [scores[key] for key in candidates]
 
@@ -230,16 +240,21 @@ def choose_by_refits(alignments, curves, s: dict, fit):
         errors = score(candidates)
         out["magnitude_prior"] = MAGNITUDE_PRIORS[int(np.argmin(errors))]
         key, change = list(candidates.items())[int(np.argmin(errors))]
-    if len(errors_b) > 1:
+    if len(variants) > 1:
         score({key: change})         # refitted only if not scored (fit_dam asks when other choices are left)
-        out["boundary_error"] = errors_b[int(np.argmin(by_error[key]))]
-        scores.update({f"{key}, boundary_error {b:g}": e for b, e in zip(errors_b[1:], by_error[key][1:])})
+        e = dict(zip(variants, by_error[key]))
+        b = min(errors_b, key=lambda b: e[b, False])
+        out.update({"boundary_error": b} if len(errors_b) > 1 else {})
+        scores.update({f"{key}, boundary_error {other:g}": e[other, False] for other in errors_b[1:]})
+        if todo_closure:
+            out["closure"] = True if e[b, True] < e[b, False] else "rig"
+            scores[f"{key}{'' if b == errors_b[0] else f', boundary_error {b:g}'}, closure"] = e[b, True]
     return out, scores
 
 
-def refit_errors(alignments, curves, folds, candidates: dict, fit, n_jobs=None, boundary_errors=(0.0,)) -> dict:
+def refit_errors(alignments, curves, folds, candidates: dict, fit, n_jobs=None, variants=((0.0, False),)) -> dict:
     """``{key: held-out errors}`` of ``fit`` with each candidate's settings over the folds (see
-    :func:`choose_by_refits`), a tuple of one per boundary error synthesized from: every (candidate, fold) refit
+    :func:`choose_by_refits`), a tuple of one per variant synthesized with (:func:`fold_error`): every (candidate, fold) refit
     is one task, run by ``n_jobs`` processes (None or 1: in this one), summed in fold order, so the
     result does not depend on them."""
     from joblib import Parallel, delayed
@@ -249,19 +264,20 @@ def refit_errors(alignments, curves, folds, candidates: dict, fit, n_jobs=None, 
     total = max(float(np.nansum((values - np.nanmean(values, axis=0)) ** 2 * weights)), 1e-300)
     tasks = [(key, f) for key in candidates for f in range(int(folds.max()) + 1)]
     errors = Parallel(n_jobs=n_jobs)(delayed(fold_error)(alignments, curves, folds, f, candidates[key], fit, weights,
-                                                         boundary_errors) for key, f in tasks)
-    out = {key: np.zeros(len(boundary_errors)) for key in candidates}
+                                                         variants) for key, f in tasks)
+    out = {key: np.zeros(len(variants)) for key in candidates}
     for (key, _), e in zip(tasks, errors):
         out[key] += e
     return {key: tuple(float(v) for v in e / total) for key, e in out.items()}
 
 
 @one_blas_thread
-def fold_error(alignments, curves, folds, f: int, settings: dict, fit, weights, boundary_errors=(0.0,)) -> np.ndarray:
-    """``(len(boundary_errors),)`` weighted squared errors on fold ``f``'s takes of ``fit`` trained
-    with ``settings`` on the others, synthesized from their phones re-estimated with each of
-    ``boundary_errors`` (with one BLAS thread, also in a worker process, which does not inherit the
-    training's limit)."""
+def fold_error(alignments, curves, folds, f: int, settings: dict, fit, weights, variants=((0.0, False),)) -> np.ndarray:
+    """``(len(variants),)`` weighted squared errors on fold ``f``'s takes of ``fit`` trained with
+    ``settings`` on the others, synthesized with each of ``variants``, ``(boundary error, closure)``:
+    from their phones re-estimated with that boundary error, with the bilabials' closure the refit
+    learned or without it (with one BLAS thread, also in a worker process, which does not inherit
+    the training's limit)."""
     import copy
     import warnings
 
@@ -270,10 +286,12 @@ def fold_error(alignments, curves, folds, f: int, settings: dict, fit, weights, 
 
     rest = [i for i in range(len(curves)) if folds[i] != f]
     m = fit([alignments[j] for j in rest], [curves[j] for j in rest], **settings)
-    error = np.zeros(len(boundary_errors))
-    for i, b in enumerate(boundary_errors):
+    error = np.zeros(len(variants))
+    for i, (b, closure) in enumerate(variants):
         mb = copy.copy(m)
         mb.settings = {**m.settings, "boundary_error": b}
+        if not closure:
+            mb.closure = mb.seal = None
         for j in np.flatnonzero(folds == f):
             with warnings.catch_warnings():   # a fold's phones its training folds lack: the user's data is not at fault
                 warnings.simplefilter("ignore", UnseenPhoneWarning)

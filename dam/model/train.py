@@ -288,6 +288,8 @@ def fit_dam(alignments, curves_list, *, progress: bool = False, **settings):
         s.update(chosen)
     if s["boundary_error"] is None:     # left to choose, but no refits ran: the phones as given
         s["boundary_error"] = 0.0
+    if s["closure"] is None:            # and the bilabials closed
+        s["closure"] = True
     stack = stack_takes(alignments, curves)
     n_labels, K = len(stack.phones), stack.values.shape[1]
     fps = float(curves[0].fps)

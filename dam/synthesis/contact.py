@@ -9,11 +9,13 @@ vertices is linear in the weights. So when a prediction is given the target rig
 (:meth:`dam.synthesis.request.Request.curves`, the end of every estimator's ``predict``, and
 streaming synthesis alike), every frame of a bilabial's window goes, by damped least squares in
 the controls' own units, to where that gap is as at rest (the lips together on an ARKit rig),
-after the DAM's learned closure and before the clipping. On eight corpora of the virtual actor the
+before the clipping. On eight corpora of the virtual actor, after the DAM's learned closure, the
 DAM then closed 94.4-100% of the test bilabials at every size, clean or through the channel
 (76.4-100% before), its NRMSE within −0.5..+0.3%; Cohen–Massaro, MMM and phone-mean given the same
-closed 85-100% (benchmarks/RESULTS.md, "The lips meet on the rig"). A DAM trained without its
-closure (``closure: false``, for tracked features) does not get it.
+closed 85-100% (benchmarks/RESULTS.md, "The lips meet on the rig"). In place of the DAM's keys
+and seal, over its keys' hold windows, it closes as many at NRMSE up to 6% lower
+(:func:`dam.synthesis.synth.own_closure`; "The rig's contact instead of the keys"). A DAM trained
+with ``closure: false`` does not get it.
 """
 
 from __future__ import annotations

@@ -23,7 +23,8 @@ from dam.phones.boundaries import reestimated_times
 from dam.synthesis.request import phone_indices, request
 from dam.synthesis.search import node_costs, select_modes
 
-__all__ = ["mode_costs", "choose_modes", "blend", "key_holds", "phone_times", "synthesis_phones", "synthesize"]
+__all__ = ["mode_costs", "choose_modes", "blend", "key_holds", "own_closure", "phone_times", "synthesis_phones",
+           "synthesize"]
 
 
 def mode_costs(model, idx, labels, durations):
@@ -63,11 +64,11 @@ def choose_modes(model, idx, labels, durations) -> np.ndarray:
     return select_modes(*mode_costs(model, idx, labels, durations))[0]
 
 
-def blend(model, times, starts, durations, idx, modes, decisions=None) -> np.ndarray:
+def blend(model, times, starts, durations, idx, modes, decisions=None, closure: bool = True) -> np.ndarray:
     """The normalized concatenation of the model's animemes at ``times``
-    (:func:`dam.model.dominance.concatenation` with the model's settings), the bilabials closed
-    (:func:`dam.model.closure.close_lips`, where the model learned their closure) and then sealed
-    (:func:`dam.model.closure.seal_lips`, where it learned the seal), unclipped (the
+    (:func:`dam.model.dominance.concatenation` with the model's settings), with ``closure`` the
+    bilabials closed (:func:`dam.model.closure.close_lips`, where the model learned their closure)
+    and then sealed (:func:`dam.model.closure.seal_lips`, where it learned the seal), unclipped (the
     caller's :class:`~dam.synthesis.request.Request` brings a rig's lips together and clips to
     the training and target ranges).
 
@@ -80,6 +81,8 @@ def blend(model, times, starts, durations, idx, modes, decisions=None) -> np.nda
     modes : (n_phones,) each occurrence's mode
     decisions : dict, optional
         The closures decided before (streaming, :func:`dam.model.closure.close_lips`).
+    closure : bool
+        Apply the model's own closure (:func:`own_closure`); False: the bilabials as the dominances give them.
 
     Returns
     -------
@@ -91,9 +94,9 @@ def blend(model, times, starts, durations, idx, modes, decisions=None) -> np.nda
                               centre=st["centre"], exponent=st["exponent"], cutoff=st["cutoff"], clamp=st["clamp"],
                               log_magnitude=model.log_magnitude, timebase=st["timebase"],
                               sigma_after=model.widths_after)
-    if model.closure is not None:
+    if closure and model.closure is not None:
         close_lips(values, times, starts, durations, idx, *model.closure, decisions=decisions)
-    if model.seal is not None:
+    if closure and model.seal is not None:
         seal_lips(values, times, starts, durations, sealed_phones(model.phones)[idx], *model.seal,
                   hold=key_holds(model, idx))
     return values
@@ -106,6 +109,18 @@ def key_holds(model, idx):
         return None
     key, _, holds = model.closure
     return np.where(np.isfinite(key[idx]).any(axis=1), holds[idx], 0.0)
+
+
+def own_closure(model, contact) -> bool:
+    """Whether synthesis applies the model's own closure, its keys and seal (:func:`blend`): where
+    it was trained with ``closure`` True and no rig's lips are brought together (``contact``,
+    :func:`dam.synthesis.contact.lip_contact`, None without one). Given a rig, the contact closes
+    the lips over the keys' hold windows instead: on eight corpora of the virtual actor NRMSE up to
+    6% lower than with the keys and seal before it, as many bilabials closed (benchmarks/RESULTS.md,
+    "The rig's contact instead of the keys"). A model whose closure is for a rig (``"rig"``: the refitted
+    folds found that it does not lower the held-out error of the curves themselves,
+    :func:`dam.model.selection.choose_by_refits`) leaves bare curves as the dominances give them."""
+    return contact is None and model.settings.get("closure", True) is True
 
 
 def phone_times(model, starts, durations, idx) -> tuple[np.ndarray, np.ndarray]:
@@ -144,8 +159,9 @@ def synthesize(model, alignment, fps: float | None = None, *, rig=None, ranges=N
     fps : frame rate of the output (default: the training frame rate); frames ``i/fps`` from 0 to the end
     rig : crossmap.Rig, optional
         Bring the rig's lips together over every bilabial (:class:`~dam.synthesis.request.Request`,
-        unless the model was trained without its closure) and clip each control to the rig's
-        range; every model control must exist in the rig.
+        unless the model was trained without its closure; in place of the model's own closure,
+        :func:`own_closure`) and clip each control to the rig's range; every model control must
+        exist in the rig.
     ranges : {control: (lo, hi)}, optional
         Clip to these ranges instead.
     modes : (n_phones,) int, optional
@@ -171,5 +187,5 @@ def synthesize(model, alignment, fps: float | None = None, *, rig=None, ranges=N
         if modes.shape != idx.shape or (modes < 0).any() or (modes >= model.n_modes[idx]).any():
             raise DamError(f"modes must give each of the {len(idx)} phones (short pauses given to their "
                            f"neighbours) one of its modes")
-    return req.curves(blend(model, req.times, s, d, idx, modes), model.controls, starts=s, durations=d,
-                      hold=key_holds(model, idx))
+    values = blend(model, req.times, s, d, idx, modes, closure=own_closure(model, req.contact))
+    return req.curves(values, model.controls, starts=s, durations=d, hold=key_holds(model, idx))
