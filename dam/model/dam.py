@@ -150,10 +150,10 @@ class DAM(BaseEstimator):
     per phone and control, the fall-off measured halfway between local time and seconds or in
     seconds (``timebase`` chosen by the refitted cross-validation), and a ``cutoff`` of 1e-2,
     which bounds the reach that strong phones and heavy tails would otherwise have (at 40 takes it cost
-    0.05% NRMSE against 1e-3 and saved a third of the training time); the bilabial ``closure``, which
-    through the channel closes 98.6% of the bilabials at every size against 22-67% without it at a
-    slightly lower NRMSE (clean: 97-99% against 96-97%, NRMSE up to 1.0% higher where keys stay on); and
-    ``short_pause``.
+    0.05% NRMSE against 1e-3 and saved a third of the training time); the bilabial ``closure``
+    chosen by the refitted folds, a rig's lips brought together over the keys' hold windows (on
+    eight corpora 94.4-100% of the bilabials closed at every size through the channel, 100% clean,
+    NRMSE up to 8% lower than with the keys and seal before the contact); and ``short_pause``.
 
     Attributes
     ----------
