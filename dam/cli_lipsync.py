@@ -58,8 +58,9 @@ def add_lipsync(sub) -> None:
     p.add_argument("--lexicon", metavar="FILE", help="with --audio: user pronunciations, CMUdict format")
     p.add_argument("--fps", type=float, help="frame rate of the curves (default: the model's training rate)")
     p.add_argument("--rig", help="character rig (path or name): clips to its ranges and brings its lips together "
-                                 "over every bilabial (a DAM whose closure is 'rig', see dam info, closes them only "
-                                 "then); needed for .glb")
+                                 "over every bilabial, in place of a DAM's own closure keys (a DAM whose closure is "
+                                 "'rig', see dam info, closes them only then; one trained with closure false "
+                                 "never); needed for .glb")
     p.add_argument("--allow-missing-controls", action="store_true",
                    help="with --rig: write curves for a rig with controls the model never learned (left at 0)")
     add_writer_options(p)

@@ -476,10 +476,22 @@ def test_the_folds_keep_the_closure_where_it_lowers_their_error_and_leave_it_to_
         [closed] = [k for k in cv if k.endswith(", closure")]
         assert m.settings["closure"] == chosen and (cv[closed] < cv[closed.removesuffix(", closure")]) == (chosen is True)
     assert m.closure is not None        # learned all the same: a rig's contact closes over its keys' hold windows
+    # a boundary error given: the closure judged on the phones re-estimated with it, as synthesized
+    given = DAM(max_iter=10, boundary_error=0.02).fit(shifted, curves).model_
+    cv = given.training["refit_cv"]
+    [closed] = [k for k in cv if k.endswith(", closure")]
+    assert closed.endswith(", boundary_error 0.02, closure") and closed.removesuffix(", closure") in cv
+    assert given.settings["closure"] == (True if cv[closed] < cv[closed.removesuffix(", closure")] else "rig")
+    # no folds to refit (one take), or nothing left to choose by them: the closure, unvalidated
+    fixed = dict(sigma_prior=1.0, timebase=0.5, max_iter=5)
+    assert DAM(max_iter=5).fit(shifted[:1], curves[:1]).model_.settings["closure"] is True
+    assert DAM(**fixed).fit(shifted, curves).model_.settings["closure"] is True
+    assert DAM(closure=np.True_, **fixed).fit(shifted, curves).model_.settings["closure"] is True
 
 
 def test_a_rig_brings_the_lips_together_in_place_of_the_keys_and_seal_and_a_closure_for_a_rig_leaves_bare_curves():
     from crossmap.characters import load_character
+    from crossmap.core.rig import Rig
     from dam.synthesis.contact import lip_contact, touch_lips
     from dam.synthesis.request import phone_indices
     from dam.synthesis.synth import key_holds, synthesis_phones, synthesize
@@ -507,3 +519,9 @@ def test_a_rig_brings_the_lips_together_in_place_of_the_keys_and_seal_and_a_clos
     np.testing.assert_array_equal(synthesize(for_rig, a, rig=rig).values, on_rig)
     for model in (m, for_rig):
         np.testing.assert_allclose(play(model, a, lookahead=1e9, step=0.013, rig=rig)[1], on_rig, rtol=0, atol=1e-12)
+    # a rig without lip regions brings nothing together: there the keys close the lips, for a rig too
+    lipless = Rig(rig.V, rig.F, rig.B, rig.controls, ranges=rig.ranges, units=rig.units,
+                  regions={k: v for k, v in rig.regions.items() if not k.startswith("lips_")})
+    keyed = synthesize(m, a, rig=lipless).values
+    np.testing.assert_allclose(keyed, np.clip(synthesize(m, a).values, *bounds.T), rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(synthesize(for_rig, a, rig=lipless).values, keyed)

@@ -48,7 +48,7 @@ from dam.phones.arpabet import SIL
 from dam.synthesis.contact import lip_contact, touch_lips
 from dam.synthesis.request import phone_indices
 from dam.synthesis.search import select_modes
-from dam.synthesis.synth import blend, key_holds, mode_costs, own_closure
+from dam.synthesis.synth import blend, closure_setting, key_holds, mode_costs, own_closure
 
 __all__ = ["DEFAULT_LOOKAHEAD", "Frames", "StreamingSynth"]
 
@@ -120,9 +120,9 @@ class StreamingSynth:
             raise DamError(f"lookahead must be >= 0 seconds, got {lookahead!r}")
         self.lookahead = float(lookahead)
         self.bounds = clip_bounds(trained, target_ranges(model.controls, rig, ranges))
-        lips = rig is not None and model.settings.get("closure", True)
+        lips = rig is not None and closure_setting(model) is not False
         self.contact = lip_contact(rig, model.controls) if lips else None
-        self._own = own_closure(model, self.contact)       # the model's keys and seal, as offline
+        self._own = own_closure(model, rig, self.contact)       # the model's keys and seal, as offline
         st = model.settings
         sigma_max = float(model.sigma.max())       # the widths before the centres: anticipation
         # can a phone not heard yet (local time < 0 at the frame) reach the cut-off there? (the

@@ -124,7 +124,8 @@ class DAM(BaseEstimator):
         ``"rig"``: only that, bare curves left as the dominances give them. False: the paper's
         DAM, none of these. None (the default): True or ``"rig"``, chosen by the refitted folds
         (:func:`dam.model.selection.choose_by_refits`), True where the keys and seal lower the
-        held-out error of the curves themselves. They seldom do when the phones come from an
+        held-out error of the curves themselves (True, unvalidated, where no folds are refitted:
+        the priors and the timebase given, or a single take). They seldom do when the phones come from an
         aligner: an aligner's late phone holds the key on frames already opening. On short clips
         of video-tracked lip opening and mouth width the folds chose ``"rig"``, and True would
         have cost 3.5-4.9% z-RMSE (``benchmarks/dam_video_clips.py``).

@@ -185,8 +185,11 @@ def choose_by_refits(alignments, curves, s: dict, fit):
     errors_b = BOUNDARY_ERRORS if s["boundary_error"] is None else (0.0,)
     todo_closure = s["closure"] is None
     # what each refit's folds are synthesized with, (boundary error, closure): the candidates
-    # compared on the first, the phones as given and the dominances alone
-    variants = [(b, False) for b in errors_b] + ([(b, True) for b in errors_b] if todo_closure else [])
+    # compared on the first, the phones as given and the dominances alone; the closure at each
+    # boundary error the model may synthesize from
+    closure_b = errors_b if s["boundary_error"] is None else (s["boundary_error"],)
+    variants = list(dict.fromkeys([(b, False) for b in errors_b]
+                                  + ([(b, c) for b in closure_b for c in (False, True)] if todo_closure else [])))
     n_folds = min(SIGMA_FOLDS, len(curves))
     if n_folds < 2:         # nothing to validate on: the strongest priors, one mode, the first timebase
         out = {"sigma_prior": SIGMA_PRIORS[-1], "max_modes": 1} if s["sigma_prior"] is None else {}
@@ -243,12 +246,13 @@ def choose_by_refits(alignments, curves, s: dict, fit):
     if len(variants) > 1:
         score({key: change})         # refitted only if not scored (fit_dam asks when other choices are left)
         e = dict(zip(variants, by_error[key]))
-        b = min(errors_b, key=lambda b: e[b, False])
+        b = min(closure_b, key=lambda b: e[b, False])
         out.update({"boundary_error": b} if len(errors_b) > 1 else {})
-        scores.update({f"{key}, boundary_error {other:g}": e[other, False] for other in errors_b[1:]})
+        named = {x: key + ("" if x == 0.0 else f", boundary_error {x:g}") for x, _ in variants}
+        scores.update({named[x]: e[x, False] for x in named if x != 0.0})
         if todo_closure:
             out["closure"] = True if e[b, True] < e[b, False] else "rig"
-            scores[f"{key}{'' if b == errors_b[0] else f', boundary_error {b:g}'}, closure"] = e[b, True]
+            scores[named[b] + ", closure"] = e[b, True]
     return out, scores
 
 

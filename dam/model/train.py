@@ -290,6 +290,8 @@ def fit_dam(alignments, curves_list, *, progress: bool = False, **settings):
         s["boundary_error"] = 0.0
     if s["closure"] is None:            # and the bilabials closed
         s["closure"] = True
+    elif s["closure"] != "rig":
+        s["closure"] = bool(s["closure"])        # a numpy bool too, for the file's header and synthesis
     stack = stack_takes(alignments, curves)
     n_labels, K = len(stack.phones), stack.values.shape[1]
     fps = float(curves[0].fps)

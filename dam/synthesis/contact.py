@@ -13,7 +13,7 @@ before the clipping. On eight corpora of the virtual actor, after the DAM's lear
 DAM then closed 94.4-100% of the test bilabials at every size, clean or through the channel
 (76.4-100% before), its NRMSE within −0.5..+0.3%; Cohen–Massaro, MMM and phone-mean given the same
 closed 85-100% (benchmarks/RESULTS.md, "The lips meet on the rig"). In place of the DAM's keys
-and seal, over its keys' hold windows, it closes as many at NRMSE up to 6% lower
+and seal, over its keys' hold windows, it closes as many at NRMSE up to 8% lower
 (:func:`dam.synthesis.synth.own_closure`; "The rig's contact instead of the keys"). A DAM trained
 with ``closure: false`` does not get it.
 """

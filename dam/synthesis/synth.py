@@ -23,8 +23,8 @@ from dam.phones.boundaries import reestimated_times
 from dam.synthesis.request import phone_indices, request
 from dam.synthesis.search import node_costs, select_modes
 
-__all__ = ["mode_costs", "choose_modes", "blend", "key_holds", "own_closure", "phone_times", "synthesis_phones",
-           "synthesize"]
+__all__ = ["mode_costs", "choose_modes", "blend", "key_holds", "closure_setting", "own_closure", "phone_times",
+           "synthesis_phones", "synthesize"]
 
 
 def mode_costs(model, idx, labels, durations):
@@ -111,16 +111,27 @@ def key_holds(model, idx):
     return np.where(np.isfinite(key[idx]).any(axis=1), holds[idx], 0.0)
 
 
-def own_closure(model, contact) -> bool:
+def closure_setting(model):
+    """The model's ``closure`` as synthesis reads it: True, False or ``"rig"`` (a trained model's is
+    chosen; None, in settings made by hand from :class:`dam.DAM`'s defaults, is what training
+    takes without folds to choose by: True)."""
+    closure = model.settings.get("closure", True)
+    return "rig" if closure == "rig" else closure is None or bool(closure)
+
+
+def own_closure(model, rig, contact) -> bool:
     """Whether synthesis applies the model's own closure, its keys and seal (:func:`blend`): where
-    it was trained with ``closure`` True and no rig's lips are brought together (``contact``,
-    :func:`dam.synthesis.contact.lip_contact`, None without one). Given a rig, the contact closes
-    the lips over the keys' hold windows instead: on eight corpora of the virtual actor NRMSE up to
-    6% lower than with the keys and seal before it, as many bilabials closed (benchmarks/RESULTS.md,
-    "The rig's contact instead of the keys"). A model whose closure is for a rig (``"rig"``: the refitted
-    folds found that it does not lower the held-out error of the curves themselves,
-    :func:`dam.model.selection.choose_by_refits`) leaves bare curves as the dominances give them."""
-    return contact is None and model.settings.get("closure", True) is True
+    no rig's lips are brought together (``contact``, :func:`dam.synthesis.contact.lip_contact`,
+    None without a rig or on one without lip regions) and the model was trained with ``closure``
+    True, or ``"rig"`` and synthesizes for a ``rig`` all the same. Given a rig's lips, the contact
+    closes them over the keys' hold windows instead: on eight corpora of the virtual actor NRMSE
+    up to 8% lower than with the keys and seal before it, as many bilabials closed
+    (benchmarks/RESULTS.md, "The rig's contact instead of the keys"). ``"rig"`` is what the
+    refitted folds choose where the keys and seal do not lower the held-out error of the curves
+    themselves (:func:`dam.model.selection.choose_by_refits`): bare curves are then left as the
+    dominances give them."""
+    closure = closure_setting(model)
+    return contact is None and (closure is True or (closure == "rig" and rig is not None))
 
 
 def phone_times(model, starts, durations, idx) -> tuple[np.ndarray, np.ndarray]:
@@ -177,7 +188,7 @@ def synthesize(model, alignment, fps: float | None = None, *, rig=None, ranges=N
     alignment = without_short_pauses(as_alignment(alignment), model.settings.get("short_pause", 0.0))
     req = request(alignment, fps, trained_fps=model.fps, controls=model.controls, phones=model.phones,
                   counts=model.counts, rig=rig, ranges=ranges, trained_range=trained_range,
-                  lips=model.settings.get("closure", True))
+                  lips=closure_setting(model) is not False)
     idx, labels = req.phones, req.alignment.labels
     s, d = phone_times(model, req.alignment.starts, req.alignment.durations, idx)
     if modes is None:
@@ -187,5 +198,5 @@ def synthesize(model, alignment, fps: float | None = None, *, rig=None, ranges=N
         if modes.shape != idx.shape or (modes < 0).any() or (modes >= model.n_modes[idx]).any():
             raise DamError(f"modes must give each of the {len(idx)} phones (short pauses given to their "
                            f"neighbours) one of its modes")
-    values = blend(model, req.times, s, d, idx, modes, closure=own_closure(model, req.contact))
+    values = blend(model, req.times, s, d, idx, modes, closure=own_closure(model, rig, req.contact))
     return req.curves(values, model.controls, starts=s, durations=d, hold=key_holds(model, idx))
