@@ -442,6 +442,7 @@ def test_a_dam_seals_its_bilabials_offline_streaming_and_from_its_file(tmp_path)
     info = describe(est)["bilabials"]                # what dam info prints
     assert set(info["sealed"]) == bilabials and info["seal_combinations"] == 1
     assert set(info["keyed"]) == keyed and info["neither"] == []
+    assert info["applied"].startswith("to bare curves")         # closure True: no folds were refitted
     est.model_.seal = None                          # too few closures for a seal: said, not hidden
     assert set(describe(est)["bilabials"]["neither"]) == bilabials - keyed
 

@@ -306,7 +306,10 @@ def _(est: DAM) -> dict:
         sealed = [m.phones[p] for p in np.flatnonzero(sealed_phones(m.phones))] if m.seal is not None else []
         out["bilabials"] = {"keyed": keyed, "sealed": sealed,
                             "neither": [p for p in m.phones if p in BILABIALS and p not in keyed + sealed],
-                            "seal_combinations": 0 if m.seal is None else int(round(np.trace(m.seal[1])))}
+                            "seal_combinations": 0 if m.seal is None else int(round(np.trace(m.seal[1]))),
+                            # where the keys and seal go (dam.synthesis.synth.own_closure)
+                            "applied": "to bare curves; on a rig its contact over the keys' holds instead"
+                                       if s["closure"] is True else "on a rig only, its contact over the keys' holds"}
     refits = m.training.get("refit_cv")
     if refits:       # the refitted folds' held-out errors, relative to the curves' variance
         out["refit_cv"] = {candidate: round(float(e), 5) for candidate, e in refits.items()}
