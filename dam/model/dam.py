@@ -125,10 +125,10 @@ class DAM(BaseEstimator):
         DAM, none of these. None (the default): True or ``"rig"``, chosen by the refitted folds
         (:func:`dam.model.selection.choose_by_refits`), True where the keys and seal lower the
         held-out error of the curves themselves (True, unvalidated, where no folds are refitted:
-        the priors and the timebase given, or a single take). They seldom do when the phones come from an
-        aligner: an aligner's late phone holds the key on frames already opening. On short clips
-        of video-tracked lip opening and mouth width the folds chose ``"rig"``, and True would
-        have cost 3.5-4.9% z-RMSE (``benchmarks/dam_video_clips.py``).
+        the priors and the timebase given, or a single take). They seldom do when the phones come
+        from an aligner: an aligner's late phone holds the key on frames already opening. On short
+        clips of video-tracked lip opening and mouth width the folds chose ``"rig"``, and True
+        would have cost 3.5-4.9% z-RMSE (``benchmarks/dam_video_clips.py``).
     boundary_error : float >= 0 or None
         Seconds: the error of the phone boundaries synthesized from. Above 0 they are re-estimated
         under each phone's duration prior from the training phones (:mod:`dam.phones.boundaries`),
@@ -282,6 +282,8 @@ register_model("dam", DAM, _to_arrays, _from_arrays)
 def _(est: DAM) -> dict:
     """What ``dam info MODEL.npz`` prints: the model's size, its settings, per control the
     cross-validated shrinkage and its score, and the refitted folds' errors of the candidates."""
+    from dam.synthesis.synth import closure_setting
+
     check_is_fitted(est)
     m = est.model_
     s = m.settings
@@ -308,8 +310,9 @@ def _(est: DAM) -> dict:
                             "neither": [p for p in m.phones if p in BILABIALS and p not in keyed + sealed],
                             "seal_combinations": 0 if m.seal is None else int(round(np.trace(m.seal[1]))),
                             # where the keys and seal go (dam.synthesis.synth.own_closure)
-                            "applied": "to bare curves; on a rig its contact over the keys' holds instead"
-                                       if s["closure"] is True else "on a rig only, its contact over the keys' holds"}
+                            "applied": ("to bare curves; on a rig its contact over the keys' holds instead"
+                                        if closure_setting(m) is True
+                                        else "on a rig only, its contact over the keys' holds")}
     refits = m.training.get("refit_cv")
     if refits:       # the refitted folds' held-out errors, relative to the curves' variance
         out["refit_cv"] = {candidate: round(float(e), 5) for candidate, e in refits.items()}

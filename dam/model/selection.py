@@ -186,10 +186,10 @@ def choose_by_refits(alignments, curves, s: dict, fit):
     todo_closure = s["closure"] is None
     # what each refit's folds are synthesized with, (boundary error, closure): the candidates
     # compared on the first, the phones as given and the dominances alone; the closure at each
-    # boundary error the model may synthesize from
-    closure_b = errors_b if s["boundary_error"] is None else (s["boundary_error"],)
+    # boundary error the model may synthesize from (``synth_b``)
+    synth_b = errors_b if s["boundary_error"] is None else (s["boundary_error"],)
     variants = list(dict.fromkeys([(b, False) for b in errors_b]
-                                  + ([(b, c) for b in closure_b for c in (False, True)] if todo_closure else [])))
+                                  + ([(b, c) for b in synth_b for c in (False, True)] if todo_closure else [])))
     n_folds = min(SIGMA_FOLDS, len(curves))
     if n_folds < 2:         # nothing to validate on: the strongest priors, one mode, the first timebase
         out = {"sigma_prior": SIGMA_PRIORS[-1], "max_modes": 1} if s["sigma_prior"] is None else {}
@@ -246,7 +246,7 @@ def choose_by_refits(alignments, curves, s: dict, fit):
     if len(variants) > 1:
         score({key: change})         # refitted only if not scored (fit_dam asks when other choices are left)
         e = dict(zip(variants, by_error[key]))
-        b = min(closure_b, key=lambda b: e[b, False])
+        b = min(synth_b, key=lambda b: e[b, False])
         out.update({"boundary_error": b} if len(errors_b) > 1 else {})
         named = {x: key + ("" if x == 0.0 else f", boundary_error {x:g}") for x, _ in variants}
         scores.update({named[x]: e[x, False] for x in named if x != 0.0})
@@ -258,9 +258,9 @@ def choose_by_refits(alignments, curves, s: dict, fit):
 
 def refit_errors(alignments, curves, folds, candidates: dict, fit, n_jobs=None, variants=((0.0, False),)) -> dict:
     """``{key: held-out errors}`` of ``fit`` with each candidate's settings over the folds (see
-    :func:`choose_by_refits`), a tuple of one per variant synthesized with (:func:`fold_error`): every (candidate, fold) refit
-    is one task, run by ``n_jobs`` processes (None or 1: in this one), summed in fold order, so the
-    result does not depend on them."""
+    :func:`choose_by_refits`), a tuple of one per variant synthesized with (:func:`fold_error`):
+    every (candidate, fold) refit is one task, run by ``n_jobs`` processes (None or 1: in this
+    one), summed in fold order, so the result does not depend on them."""
     from joblib import Parallel, delayed
 
     values = np.vstack([c.values for c in curves])
